@@ -1,0 +1,282 @@
+"""The ``synth`` command line.  It parses, calls the public API, writes files and
+maps outcomes to exit codes; everything it does is available from Python.
+
+Exit codes
+----------
+0  success (a design was found / every check holds)
+1  the problem is infeasible (the artifact is still written) / a check fails
+2  bad input: nothing is written; one line on stderr names the file, the key
+   and what was expected
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+EXIT_OK, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
+
+_EPILOG = """\
+exit codes:
+  0  success: a design was found (solve), every check holds (verify)
+  1  the problem is infeasible, the artifact is still written with its status (solve);
+     a check fails (verify)
+  2  bad input: malformed or invalid spec/artifact; nothing is written, one line on stderr
+
+examples:
+  synth solve plants/furuta-lqr-appendix-c.toml --out furuta.json
+  synth verify furuta.json
+  synth simulate furuta.json --plot furuta.png
+  synth solve plants/ip02-networked-h2.toml --out ip02.json --jobs 2
+  synth models                      # built-in plants and their parameter sets
+
+Spec keys are documented in docs/spec.md; the artifact format in docs/artifact.md.
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's usage errors are bad input too: exit 2
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    from synth import __version__
+
+    p = _Parser(
+        prog="synth",
+        description="Design controllers by convex optimization and prove them: LQR, pole placement and "
+        "Lyapunov-Metzler switched H2 state feedback for continuous or sampled-data (networked) plants.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"synth {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    s = sub.add_parser("solve", help="build the plant, discretize, synthesize, write the artifact",
+                       description="Read SPEC (TOML), design the controller it asks for and write the JSON "
+                       "artifact. A summary goes to stdout, progress to stderr.",
+                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    s.add_argument("spec", metavar="SPEC.toml", help="spec file (see docs/spec.md)")
+    s.add_argument("--out", "-o", required=True, metavar="ARTIFACT.json", help="where to write the artifact")
+    s.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N",
+                   help="parallel workers for grids and sweeps (default: all cores)")
+    s.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
+
+    v = sub.add_parser("verify", help="re-check certificates and re-simulate an artifact",
+                       description="Re-check every certificate of ARTIFACT (Riccati residual, P > 0, "
+                       "closed-loop eigenvalues, LMI margins, placed poles, exact discretization) and "
+                       "simulate the closed loop on the linear and, for built-in plants, the nonlinear "
+                       "model. Prints one row per check with its figure.",
+                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    v.add_argument("artifact", metavar="ARTIFACT.json")
+    v.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N")
+    v.add_argument("--json", metavar="FILE", help="also write the checks as JSON")
+
+    m = sub.add_parser("simulate", help="simulate an artifact's closed loop and plot it",
+                       description="Simulate the closed loop of ARTIFACT from its x0 (or --x0) on the "
+                       "nonlinear plant when it is built in, else on the linear model, and draw the state "
+                       "and input trajectories.")
+    m.add_argument("artifact", metavar="ARTIFACT.json")
+    m.add_argument("--plot", metavar="FILE.png", help="draw states and input to this image")
+    m.add_argument("--x0", type=_floats, metavar="X1,X2,...", help="initial state (absolute)")
+    m.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon")
+    m.add_argument("--linear", action="store_true", help="simulate the linear model even for a built-in plant")
+    m.add_argument("--saturation", type=float, metavar="U_MAX", help="clip the input to [-U_MAX, U_MAX]")
+    m.add_argument("--csv", metavar="FILE.csv", help="write t, x, u, mode as CSV")
+
+    sub.add_parser("models", help="list the built-in plants, their states and parameter sets")
+    return p
+
+
+def _jobs(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of workers, found {text!r}") from None
+    if v == 0 or v < -1:
+        raise argparse.ArgumentTypeError(f"expected N >= 1 (or -1 for all cores), found {v}")
+    return v
+
+
+def _floats(text: str) -> np.ndarray:
+    try:
+        return np.array([float(t) for t in text.replace(" ", "").split(",") if t], float)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, found {text!r}") from None
+
+
+def _err(message: str) -> int:
+    print(f"synth: error: {message}", file=sys.stderr)
+    return EXIT_INPUT
+
+
+def _matrix_str(M) -> str:
+    return np.array2string(np.asarray(M), precision=4, suppress_small=True, max_line_width=100)
+
+
+def cmd_solve(args) -> int:
+    from synth.artifact import build_artifact, write_artifact
+    from synth.errors import SpecError
+    from synth.pipeline import solve_spec
+    from synth.spec import load_spec
+
+    out = Path(args.out)
+    try:
+        spec = load_spec(args.spec)
+        if not out.parent.is_dir() and str(out.parent):
+            raise SpecError(f"folder {str(out.parent)!r} does not exist", key="--out")
+        pm, design = solve_spec(spec, jobs=args.jobs)
+        art = build_artifact(spec, pm, design)
+        write_artifact(art, out)
+    except SpecError as exc:
+        msg = str(exc) if exc.source else f"{args.spec}: {exc}"
+        return _err(msg)
+    if not args.quiet:
+        _print_summary(art, out)
+    return EXIT_OK if design.status == "optimal" else EXIT_FAIL
+
+
+def _print_summary(art: dict, out: Path) -> None:
+    per = art["sampling_period"]
+    tb = "continuous time" if per is None else f"sampled, T = {per:g} s"
+    print(f"{art['name']}: {art['method']} ({tb}), status {art['status']}")
+    ctrl = art.get("controller")
+    if ctrl:
+        for i, K in enumerate(ctrl["gains"]):
+            label = "K" if len(ctrl["gains"]) == 1 else f"K_{i + 1}"
+            print(f"  {label} = {_matrix_str(K)}   (u = -K x)")
+        if "metzler" in ctrl:
+            print(f"  Pi = {_matrix_str(ctrl['metzler'])}")
+    costs = art.get("costs") or {}
+    if costs.get("guaranteed") is not None:
+        print(f"  guaranteed cost = {costs['guaranteed']:.6g}")
+    if costs.get("per_mode") and art["method"] == "lm-h2":
+        print("  single-mode costs = " + ", ".join(f"{c:.6g}" for c in costs["per_mode"]))
+    cert = art.get("certificates") or {}
+    if "closed_loop_eigenvalues" in cert:
+        ev = ", ".join(_c(z) for z in cert["closed_loop_eigenvalues"])
+        print(f"  closed-loop eigenvalues: {ev}")
+    print(f"  written to {out}")
+
+
+def _c(z) -> str:
+    re, im = z
+    return f"{re:.4g}" if abs(im) < 1e-12 else f"{re:.4g}{im:+.4g}j"
+
+
+def cmd_verify(args) -> int:
+    import json
+
+    from synth.artifact import load_artifact
+    from synth.errors import SpecError
+    from synth.verify import verify_artifact
+
+    try:
+        art = load_artifact(args.artifact)
+        checks = verify_artifact(art, jobs=args.jobs)
+    except SpecError as exc:
+        msg = str(exc) if exc.source else f"{args.artifact}: {exc}"
+        return _err(msg)
+    print(format_checks(checks, title=f"{art.get('name', '?')} ({art.get('method')})"))
+    if args.json:
+        Path(args.json).write_text(json.dumps([c.as_dict() for c in checks], indent=1) + "\n")
+    return EXIT_OK if all(c.passed for c in checks) else EXIT_FAIL
+
+
+def format_checks(checks, *, title: str = "") -> str:
+    """The verification table as text: check, figure, limit, result, detail."""
+    rows = []
+    for c in checks:
+        v = c.value
+        val = f"{v:.4g}" if isinstance(v, float) else str(v)
+        rows.append((c.name, val, c.limit, "pass" if c.passed else "FAIL", c.detail))
+    w = [max(len(r[i]) for r in rows + [("check", "value", "limit", "result", "")]) for i in range(4)]
+    head = f"{'check':<{w[0]}}  {'value':>{w[1]}}  {'limit':<{w[2]}}  {'result':<{w[3]}}  detail"
+    lines = [title, head, "-" * len(head)] if title else [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  {r[4]}")
+    n_fail = sum(not c.passed for c in checks)
+    lines.append(f"{len(checks) - n_fail} passed, {n_fail} failed")
+    return "\n".join(lines)
+
+
+def cmd_simulate(args) -> int:
+    from synth.artifact import load_artifact
+    from synth.errors import SpecError
+    from synth.simulate import simulate
+    from synth.verify.rebuild import rebuild
+    from synth.verify.state_feedback import horizon
+
+    try:
+        art = load_artifact(args.artifact)
+        rb = rebuild(art)
+        if rb.controller is None:
+            raise SpecError(f"the artifact has no controller (status {art['status']})", key="controller")
+        x0 = rb.x0 if args.x0 is None else args.x0
+        if x0.size != rb.model.n:
+            raise SpecError(f"expected {rb.model.n} values but found {x0.size}", key="--x0")
+        if args.t_final is not None and args.t_final <= 0:
+            raise SpecError(f"expected a horizon > 0 seconds, found {args.t_final}", key="--t-final")
+        if args.saturation is not None and args.saturation <= 0:
+            raise SpecError(f"expected a limit > 0, found {args.saturation}", key="--saturation")
+    except SpecError as exc:
+        msg = str(exc) if exc.source else f"{args.artifact}: {exc}"
+        return _err(msg)
+    sim = art.get("simulation") or {}
+    t_final = args.t_final or horizon(rb)
+    sat = args.saturation if args.saturation is not None else sim.get("saturation")
+    nonlinear = rb.plant is not None and not args.linear
+    if nonlinear:
+        limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
+        tr = simulate(rb.plant.dynamics, rb.controller, x0, t_final=t_final, period=rb.period, x_eq=rb.x_eq,
+                      u_eq=rb.u_eq, saturation=sat, angle_limits=limits, converge_tol=1e-2)
+        label = f"nonlinear {art['plant']['model']}"
+    else:
+        tr = simulate(rb.model, rb.controller, x0 - rb.x_eq, t_final=t_final, period=rb.period, saturation=sat)
+        label = "linear model"
+    print(f"{art['name']}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, "
+          f"final |x - x_eq| / |x0 - x_eq| = {tr.final_deviation:.3g}, max |u| = {np.abs(tr.u).max():.4g}"
+          + (f", {tr.switches} switches" if rb.controller.n_modes > 1 else ""))
+    if args.csv:
+        names = list(rb.model.state_names) + list(rb.model.input_names)
+        data = np.column_stack([tr.t, tr.x, tr.u, tr.mode])
+        np.savetxt(args.csv, data, delimiter=",", header=",".join(["t", *names, "mode"]), comments="")
+    if args.plot:
+        from synth.plot import plot_trajectory
+
+        plot_trajectory(tr, rb.model.state_names, rb.model.input_names, args.plot,
+                        title=f"{art['name']} ({art['method']}, {label})")
+        print(f"  plot written to {args.plot}")
+    return EXIT_OK
+
+
+def cmd_models(args) -> int:
+    from synth.plants import PLANTS
+
+    for name, cls in PLANTS.items():
+        doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
+        print(f"{name}: {doc}")
+        print(f"  states: {', '.join(cls.STATE_NAMES)}; input: {', '.join(cls.INPUT_NAMES)}")
+        sets = ", ".join(f"{s}{' (default)' if s == cls.DEFAULT_SET else ''}" for s in cls.PARAM_SETS)
+        print(f"  param_set: {sets}")
+    print("linear: any plant x' = A x + B u given by A and B in the spec")
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``synth`` console script."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_INPUT
+    handler = {"solve": cmd_solve, "verify": cmd_verify, "simulate": cmd_simulate, "models": cmd_models}
+    return handler[args.command](args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,214 @@
+"""The one immutable state-space type of synth: ``x' = A x + B u`` or
+``x[k+1] = A x[k] + B u[k]``.
+
+The time base is part of the value: ``period=None`` is continuous time, a
+positive float is the sampling period of a discrete-time model.  Arrays are
+copied and made read-only on construction, so a model cannot change after it
+was validated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from synth.errors import DimensionError, SpecError
+from synth import tolerances
+
+
+def as_matrix(value: Any, name: str, *, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
+    """Convert ``value`` to a finite 2-D float array, or raise a named error.
+
+    Parameters
+    ----------
+    value : array_like
+        Nested lists or an array. A flat list is read as a row vector only if
+        ``shape`` asks for one row; otherwise a 1-D input is an error.
+    name : str
+        Matrix name used in messages (``"A"``, ``"design.Q"``).
+    shape : tuple of (int or None), optional
+        Expected shape; ``None`` entries are free.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SpecError(f"expected a matrix of numbers (nested lists), found {value!r:.60}", key=name) from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        if shape is not None and shape[0] == 1:
+            arr = arr.reshape(1, -1)
+        elif shape is not None and shape[1] == 1:
+            arr = arr.reshape(-1, 1)
+        else:
+            raise DimensionError(
+                f"expected a matrix (a list of rows), found a flat list of {arr.size}", key=name
+            )
+    if arr.ndim != 2:
+        raise DimensionError(f"expected a 2-D matrix, found {arr.ndim} dimensions", key=name)
+    if arr.size and not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise SpecError(
+            f"entries must be finite numbers, found {arr[tuple(bad)]} at row {bad[0]}, column {bad[1]}",
+            key=name,
+        )
+    if shape is not None:
+        exp = tuple(arr.shape[i] if s is None else s for i, s in enumerate(shape))
+        if arr.shape != exp:
+            raise DimensionError(f"expected shape {exp} but found {arr.shape}", key=name)
+    return arr
+
+
+def as_vector(value: Any, name: str, *, length: int | None = None) -> np.ndarray:
+    """Convert ``value`` to a finite 1-D float array of the given length."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SpecError(f"expected a list of numbers, found {value!r:.60}", key=name) from None
+    if arr.ndim == 2 and 1 in arr.shape:
+        arr = arr.ravel()
+    if arr.ndim != 1:
+        raise DimensionError(f"expected a flat list of numbers, found shape {arr.shape}", key=name)
+    if not np.all(np.isfinite(arr)):
+        raise SpecError("entries must be finite numbers, found NaN or infinity", key=name)
+    if length is not None and arr.size != length:
+        raise DimensionError(f"expected length {length} but found {arr.size}", key=name)
+    return arr
+
+
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    out = np.array(arr, dtype=float, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class LinearModel:
+    """A linear time-invariant state-space model without outputs.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    period : float or None
+        ``None`` for continuous time; the sampling period in seconds (> 0)
+        for a discrete-time model.
+    state_names, input_names : tuple of str, optional
+        Labels used in tables and plots.
+
+    Raises
+    ------
+    DimensionError
+        If ``A`` is not square or ``B`` has a different number of rows.
+    SpecError
+        If an entry is not finite or ``period`` is not positive.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    period: float | None = None
+    state_names: tuple[str, ...] = field(default=())
+    input_names: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        A = as_matrix(self.A, "A")
+        if A.shape[0] != A.shape[1]:
+            raise DimensionError(f"expected a square matrix but found shape {A.shape}", key="A")
+        n = A.shape[0]
+        if n == 0:
+            raise DimensionError("the plant has no states", key="A")
+        B = as_matrix(self.B, "B", shape=(n, None))
+        if B.shape[1] == 0:
+            raise DimensionError("the plant has no inputs", key="B")
+        if self.period is not None:
+            p = float(self.period)
+            if not np.isfinite(p) or p <= 0:
+                raise SpecError(f"expected a sampling period > 0 seconds, found {self.period}", key="period")
+            object.__setattr__(self, "period", p)
+        object.__setattr__(self, "A", _frozen(A))
+        object.__setattr__(self, "B", _frozen(B))
+        sn = tuple(self.state_names) or tuple(f"x{i + 1}" for i in range(n))
+        un = tuple(self.input_names) or tuple(f"u{i + 1}" for i in range(B.shape[1]))
+        if len(sn) != n:
+            raise DimensionError(f"expected {n} state names but found {len(sn)}", key="state_names")
+        if len(un) != B.shape[1]:
+            raise DimensionError(f"expected {B.shape[1]} input names but found {len(un)}", key="input_names")
+        object.__setattr__(self, "state_names", sn)
+        object.__setattr__(self, "input_names", un)
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return self.B.shape[1]
+
+    @property
+    def is_discrete(self) -> bool:
+        """True for a sampled (discrete-time) model."""
+        return self.period is not None
+
+    def poles(self) -> np.ndarray:
+        """Eigenvalues of ``A``."""
+        return np.linalg.eigvals(self.A)
+
+    def is_stable_eigenvalue(self, lam: complex, margin: float = tolerances.STABILITY_MARGIN) -> bool:
+        """Whether ``lam`` lies strictly inside this time base's stability region."""
+        if self.is_discrete:
+            return abs(lam) < 1.0 - margin
+        return lam.real < -margin
+
+    def closed_loop(self, K: np.ndarray) -> np.ndarray:
+        """``A - B K`` for the feedback ``u = -K x``."""
+        K = as_matrix(K, "K", shape=(self.m, self.n))
+        return self.A - self.B @ K
+
+    def uncontrollable_eigenvalues(self, *, unstable_only: bool = False, rtol: float = 1e-9) -> list[complex]:
+        """Eigenvalues ``lam`` of ``A`` with ``rank [A - lam I, B] < n`` (PBH test).
+
+        Parameters
+        ----------
+        unstable_only : bool
+            Only report eigenvalues outside the open stability region: the
+            plant is stabilizable exactly when this list is empty.
+        """
+        out = []
+        scale = max(np.linalg.norm(self.A, 2), np.linalg.norm(self.B, 2), 1.0)
+        for lam in np.linalg.eigvals(self.A):
+            if unstable_only and self.is_stable_eigenvalue(lam, margin=0.0):
+                continue
+            M = np.hstack([self.A - lam * np.eye(self.n), self.B])
+            s = np.linalg.svd(M, compute_uv=False)
+            if s[-1] <= rtol * scale:
+                if not any(abs(lam - o) <= 1e-8 * scale for o in out):
+                    out.append(complex(lam))
+        return out
+
+    def to_control(self):
+        """The model as a :class:`control.StateSpace` with ``C = I``, ``D = 0``."""
+        import control
+
+        dt = 0 if self.period is None else self.period
+        return control.ss(self.A, self.B, np.eye(self.n), np.zeros((self.n, self.m)), dt)
+
+    @classmethod
+    def from_control(cls, sys) -> "LinearModel":
+        """Build from a :class:`control.StateSpace` (its ``C``, ``D`` are ignored).
+
+        ``dt = 0`` is continuous time; ``dt = True`` (unspecified period) is
+        rejected, because an exact discretization needs the period.
+        """
+        dt = sys.dt
+        if dt is True:
+            raise SpecError("a discrete-time system needs a numeric sampling period, found dt=True", key="dt")
+        period = None if (dt is None or dt == 0) else float(dt)
+        return cls(np.asarray(sys.A), np.asarray(sys.B), period)
+
+    def __repr__(self) -> str:
+        base = "continuous" if self.period is None else f"period={self.period:g}"
+        return f"LinearModel(n={self.n}, m={self.m}, {base})"

@@ -1,0 +1,220 @@
+"""Exact sampled-data discretization of a plant and of its quadratic cost.
+
+Seed 002, Theorem 2 (eqs. (59)-(64)): with the input held over each period,
+``u(t) = u_k`` on ``[kT, (k+1)T)``, the augmented matrix
+
+    calA = [[A, B], [0, 0]]                               (59)
+
+gives ``expm(calA T) = [[Ad, Bd], [0, I]]`` (61), and a continuous cost
+``integral z'z dt`` with ``z = E x + F u`` equals the discrete sum
+``sum_k [x_k; u_k]' W_d [x_k; u_k]`` where
+
+    W_d = integral_0^T expm(calA' t) [E F]'[E F] expm(calA t) dt   (62)
+
+computed here with Van Loan's block exponential (no quadrature).  ``W_d`` is
+factored as ``[Ed Fd]' [Ed Fd]`` by a symmetric eigendecomposition, trimmed
+to its numerical rank (eq. (70)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from synth import tolerances
+from synth.errors import DimensionError, SpecError
+from synth.linear import LinearModel, _frozen, as_matrix
+
+
+@dataclass(frozen=True, eq=False)
+class QuadraticCost:
+    """A quadratic stage cost ``[x; u]' W [x; u]`` with ``W = [[Q, N], [N', R]] >= 0``.
+
+    Build it from weights with :meth:`from_weights` or from an output
+    ``z = E x + F u`` with :meth:`from_output` (then ``W = [E F]'[E F]``).
+
+    Parameters
+    ----------
+    W : array_like, shape (n + m, n + m)
+        Symmetric positive semidefinite.
+    n : int
+        Number of states (the split between the x and u blocks).
+    """
+
+    W: np.ndarray
+    n: int
+
+    def __post_init__(self) -> None:
+        W = as_matrix(self.W, "W")
+        if W.shape[0] != W.shape[1] or W.shape[0] <= self.n:
+            raise DimensionError(f"expected a square cost matrix larger than n={self.n}, found {W.shape}",
+                                 key="W")
+        object.__setattr__(self, "W", _frozen(0.5 * (W + W.T)))
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return self.W.shape[0] - self.n
+
+    @property
+    def Q(self) -> np.ndarray:
+        return self.W[: self.n, : self.n]
+
+    @property
+    def R(self) -> np.ndarray:
+        return self.W[self.n :, self.n :]
+
+    @property
+    def N(self) -> np.ndarray:
+        return self.W[: self.n, self.n :]
+
+    @classmethod
+    def from_weights(cls, Q, R, N=None, *, n: int, m: int, check: bool = True) -> "QuadraticCost":
+        """Cost ``x'Qx + u'Ru + 2 x'N u``.
+
+        Raises
+        ------
+        DimensionError
+            On a size that does not match ``n`` states and ``m`` inputs.
+        SpecError
+            If ``Q`` is not symmetric positive semidefinite, ``R`` not
+            positive definite, or the whole ``W`` indefinite (``check=True``).
+        """
+        Q = as_matrix(Q, "Q", shape=(n, n))
+        R = as_matrix(R, "R", shape=(m, m))
+        N = np.zeros((n, m)) if N is None else as_matrix(N, "N", shape=(n, m))
+        if check:
+            _require_symmetric(Q, "Q")
+            _require_symmetric(R, "R")
+            _require_psd(Q, "Q")
+            ev = np.linalg.eigvalsh(R)
+            if ev.min() <= tolerances.DEFINITENESS * max(1.0, abs(ev).max()):
+                raise SpecError(f"R must be positive definite, found smallest eigenvalue {ev.min():.4g}",
+                                key="R")
+            W = np.block([[Q, N], [N.T, R]])
+            _require_psd(W, "[[Q, N], [N', R]]", hint="the cross term N is too large for Q and R")
+        return cls(np.block([[Q, N], [N.T, R]]), n)
+
+    @classmethod
+    def from_output(cls, E, F) -> "QuadraticCost":
+        """Cost ``z'z`` of the output ``z = E x + F u``."""
+        E = as_matrix(E, "E")
+        F = as_matrix(F, "F", shape=(E.shape[0], None))
+        EF = np.hstack([E, F])
+        return cls(EF.T @ EF, E.shape[1])
+
+    def factor(self, *, rtol: float = tolerances.PSD_RANK) -> tuple[np.ndarray, np.ndarray]:
+        """A rank-trimmed factor ``(E, F)`` with ``[E F]'[E F] = W``.
+
+        Uses the symmetric eigendecomposition ``W = V X V'`` (seed 002 eq. (70))
+        and keeps the eigenvalues above ``rtol * max eigenvalue``, so ``E`` has
+        as many rows as the numerical rank of ``W`` (at least one).
+        """
+        lam, V = np.linalg.eigh(self.W)
+        order = np.argsort(lam)[::-1]
+        lam, V = lam[order], V[:, order]
+        top = max(lam[0], 0.0)
+        keep = lam > rtol * top if top > 0 else np.zeros_like(lam, bool)
+        if not keep.any():
+            keep[0] = True
+        L = np.sqrt(np.clip(lam[keep], 0.0, None))[:, None] * V[:, keep].T
+        return L[:, : self.n], L[:, self.n :]
+
+    def stage(self, x: np.ndarray, u: np.ndarray) -> float:
+        """``[x; u]' W [x; u]``."""
+        xu = np.concatenate([np.ravel(x), np.ravel(u)])
+        return float(xu @ self.W @ xu)
+
+
+def _require_symmetric(M: np.ndarray, name: str) -> None:
+    scale = max(1.0, np.abs(M).max())
+    asym = np.abs(M - M.T).max()
+    if asym > tolerances.SYMMETRY * scale:
+        raise SpecError(f"must be symmetric, found max |{name} - {name}'| = {asym:.3g}", key=name)
+
+
+def _require_psd(M: np.ndarray, name: str, hint: str = "") -> None:
+    ev = np.linalg.eigvalsh(0.5 * (M + M.T))
+    if ev.min() < -tolerances.PSD_RANK * max(1.0, abs(ev).max()) - tolerances.DEFINITENESS:
+        extra = f" ({hint})" if hint else ""
+        raise SpecError(
+            f"must be positive semidefinite, found eigenvalue {ev.min():.4g}{extra}", key=name
+        )
+
+
+def discretize(model: LinearModel, period: float) -> LinearModel:
+    """Zero-order-hold discretization, seed 002 eq. (61).
+
+    Parameters
+    ----------
+    model : LinearModel
+        Continuous-time model.
+    period : float
+        Sampling period ``T > 0`` in seconds.
+    """
+    if model.is_discrete:
+        raise SpecError("the model is already discrete-time; discretize its continuous model", key="period")
+    T = _check_period(period)
+    n, m = model.n, model.m
+    calA = np.zeros((n + m, n + m))
+    calA[:n, :n] = model.A
+    calA[:n, n:] = model.B
+    Phi = expm(calA * T)
+    return LinearModel(Phi[:n, :n], Phi[:n, n:], T, model.state_names, model.input_names)
+
+
+def discretize_cost(model: LinearModel, cost: QuadraticCost, period: float) -> QuadraticCost:
+    """Exact sampled cost ``W_d`` of seed 002 eq. (62), by Van Loan's method.
+
+    With ``M = [[-calA', W], [0, calA]] T``, ``expm(M) = [[., G], [0, Phi]]``
+    and ``W_d = Phi' G`` (C. F. Van Loan, "Computing integrals involving the
+    matrix exponential", IEEE TAC 23(3), 1978).
+    """
+    if model.is_discrete:
+        raise SpecError("the cost of a discrete-time model cannot be sampled again", key="period")
+    if cost.n != model.n or cost.m != model.m:
+        raise DimensionError(
+            f"expected a cost for n={model.n}, m={model.m} but found n={cost.n}, m={cost.m}", key="W"
+        )
+    T = _check_period(period)
+    n, m = model.n, model.m
+    k = n + m
+    calA = np.zeros((k, k))
+    calA[:n, :n] = model.A
+    calA[:n, n:] = model.B
+    M = np.zeros((2 * k, 2 * k))
+    M[:k, :k] = -calA.T
+    M[:k, k:] = cost.W
+    M[k:, k:] = calA
+    E = expm(M * T)
+    Phi = E[k:, k:]
+    Wd = Phi.T @ E[:k, k:]
+    return QuadraticCost(0.5 * (Wd + Wd.T), n)
+
+
+def _check_period(period: float) -> float:
+    try:
+        T = float(period)
+    except (TypeError, ValueError):
+        raise SpecError(f"expected a number of seconds, found {period!r}", key="sampling.period") from None
+    if not np.isfinite(T) or T <= 0:
+        raise SpecError(f"expected a sampling period > 0 seconds, found {period}", key="sampling.period")
+    return T
+
+
+@dataclass(frozen=True, eq=False)
+class SampledProblem:
+    """A continuous plant, its exact discretization, and the sampled costs."""
+
+    continuous: LinearModel
+    discrete: LinearModel
+    costs: tuple[QuadraticCost, ...]
+    continuous_costs: tuple[QuadraticCost, ...]
+
+
+def sample(model: LinearModel, period: float, costs: list[QuadraticCost] | tuple[QuadraticCost, ...] = ()) -> SampledProblem:
+    """Discretize ``model`` and every cost in ``costs`` for the period ``period``."""
+    d = discretize(model, period)
+    return SampledProblem(model, d, tuple(discretize_cost(model, c, period) for c in costs), tuple(costs))

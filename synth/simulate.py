@@ -1,0 +1,315 @@
+"""Closed-loop simulation of a continuous plant, linear or nonlinear.
+
+The plant is integrated with scipy's ODE solvers.  A sampled controller
+(``period`` given) measures the state at ``t_k = k T`` (optionally with
+Gaussian measurement noise), computes its input and holds it until the next
+sample; a continuous controller acts inside the vector field.  The input may
+be saturated.  The running cost ``z'z = [dx; du]' W [dx; du]`` is integrated
+along with the state, so a simulated cost is an integral, not a sum.  This
+module knows nothing of how the controller was designed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from synth import tolerances
+from synth.linear import LinearModel
+from synth.sampling import QuadraticCost
+
+#: Simulation outcomes.
+CONVERGED, RUNNING, DIVERGED, FELL = "converged", "running", "diverged", "fell"
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A simulated closed loop.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K,)
+        Times of the recorded points (every sample, and intermediate points).
+    x : ndarray, shape (K, n)
+        States (absolute, not deviations).
+    u : ndarray, shape (K, m)
+        Input applied at ``t`` (the held value for a sampled controller).
+    mode : ndarray of int, shape (K,)
+        Active controller mode.
+    cost : float
+        ``integral_0^t_end z'z dt`` along the continuous plant.
+    sampled_cost : float or None
+        ``sum_k [dx_k; du_k]' W_d [dx_k; du_k]`` over the samples, if a
+        sampled cost was given (equal to ``cost`` by seed 002 Theorem 2 for a
+        linear plant without saturation).
+    switches : int
+        Number of mode changes.
+    status : str
+        ``"converged"`` (the state deviation fell below ``tol`` times its
+        initial size), ``"running"`` (neither converged nor diverged by
+        ``t_final``), ``"diverged"`` or ``"fell"`` (an angle passed its limit).
+    t_end : float
+        Where the run stopped.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    mode: np.ndarray
+    cost: float
+    sampled_cost: float | None
+    switches: int
+    status: str
+    t_end: float
+    x_eq: np.ndarray = field(repr=False, default=None)
+    saturated: bool = False
+
+    @property
+    def final_deviation(self) -> float:
+        """``||x(t_end) - x_eq|| / ||x(0) - x_eq||``."""
+        d0 = np.linalg.norm(self.x[0] - self.x_eq)
+        return float(np.linalg.norm(self.x[-1] - self.x_eq) / d0) if d0 > 0 else 0.0
+
+
+def linear_dynamics(model: LinearModel) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """``f(x, u) = A x + B u`` of a continuous-time model."""
+    if model.is_discrete:
+        raise ValueError("simulate the continuous-time plant; the discrete model is for design only")
+    A, B = np.asarray(model.A), np.asarray(model.B)
+    return lambda x, u: A @ x + B @ u
+
+
+def simulate(
+    plant: LinearModel | Callable[[np.ndarray, np.ndarray], np.ndarray],
+    controller: Callable[[np.ndarray], np.ndarray],
+    x0: np.ndarray,
+    *,
+    t_final: float,
+    period: float | None = None,
+    x_eq: np.ndarray | None = None,
+    u_eq: np.ndarray | None = None,
+    cost: QuadraticCost | None = None,
+    sampled_cost: QuadraticCost | None = None,
+    saturation: float | None = None,
+    noise_std: np.ndarray | float | None = None,
+    seed: int = 0,
+    angle_limits: dict[int, float] | None = None,
+    converge_tol: float = 1e-3,
+    rtol: float = tolerances.ODE_RTOL,
+    atol: float = tolerances.ODE_ATOL,
+    points_per_period: int = 4,
+    n_points: int = 600,
+    method: str = "DOP853",
+) -> Trajectory:
+    """Simulate ``x' = f(x, u)`` under ``u = u_eq + controller(x - x_eq)``.
+
+    Parameters
+    ----------
+    plant : LinearModel or callable
+        Continuous-time linear model or nonlinear vector field ``f(x, u)``.
+    controller : callable
+        Maps the state deviation ``x - x_eq`` to an input deviation, e.g. a
+        :class:`synth.controller.StateFeedback`; if it has ``mode(dx)`` the
+        active mode is recorded.
+    x0 : ndarray
+        Initial state (absolute).
+    t_final : float
+        Horizon in seconds.
+    period : float, optional
+        Sample-and-hold period of the controller; ``None`` for continuous
+        feedback.
+    cost, sampled_cost : QuadraticCost, optional
+        Continuous running cost integrated along the plant; sampled cost
+        summed over the samples.
+    saturation : float, optional
+        Input limit: every input entry is clipped to ``[-s, s]`` around zero
+        (absolute input, e.g. volts).
+    noise_std : float or ndarray, optional
+        Standard deviation of Gaussian noise added to each measured state
+        (sampled controllers only).
+    angle_limits : dict, optional
+        ``{state index: limit}``: the run stops with status ``"fell"`` when
+        ``|x_i - x_eq_i|`` exceeds the limit.
+    converge_tol : float
+        ``"converged"`` when ``||x - x_eq|| <= converge_tol ||x0 - x_eq||``
+        at the end.
+    """
+    f = linear_dynamics(plant) if isinstance(plant, LinearModel) else plant
+    x0 = np.asarray(x0, float)
+    n = x0.size
+    x_eq = np.zeros(n) if x_eq is None else np.asarray(x_eq, float)
+    probe = np.asarray(controller(np.zeros(n)), float)
+    m = probe.size
+    u_eq = np.zeros(m) if u_eq is None else np.atleast_1d(np.asarray(u_eq, float))
+    W = None if cost is None else np.asarray(cost.W)
+    Wd = None if sampled_cost is None else np.asarray(sampled_cost.W)
+    mode_of = getattr(controller, "mode", None)
+    limits = angle_limits or {}
+    noise = None
+    if noise_std is not None and np.any(np.asarray(noise_std) > 0):
+        if period is None:
+            raise ValueError("measurement noise needs a sampled controller (give a period)")
+        noise = np.broadcast_to(np.asarray(noise_std, float), (n,))
+    rng = np.random.default_rng(seed)
+    blowup = 1e6 * max(1.0, np.linalg.norm(x0 - x_eq))
+
+    clipped = [False]
+
+    def u_of(x_meas: np.ndarray) -> tuple[np.ndarray, int]:
+        dx = x_meas - x_eq
+        u = u_eq + np.asarray(controller(dx), float).ravel()
+        if saturation is not None and np.any(np.abs(u) > saturation):
+            u = np.clip(u, -saturation, saturation)
+            clipped[0] = True
+        return u, (0 if mode_of is None else int(mode_of(dx)))
+
+    def stage(x: np.ndarray, u: np.ndarray, M: np.ndarray) -> float:
+        xu = np.concatenate([x - x_eq, u - u_eq])
+        return float(xu @ M @ xu)
+
+    def events():
+        evs = []
+        for i, lim in limits.items():
+            def ev(t, y, i=i, lim=lim):
+                return lim - abs(y[i] - x_eq[i])
+            ev.terminal = True
+            evs.append(ev)
+
+        def big(t, y):
+            return blowup - np.linalg.norm(y[:n] - x_eq)
+        big.terminal = True
+        evs.append(big)
+        return evs
+
+    ts, xs, us, modes = [], [], [], []
+    total = 0.0
+    dsum = 0.0 if Wd is not None else None
+    status = RUNNING
+    t_end = t_final
+
+    if period is None:
+        def rhs(t, y):
+            x = y[:n]
+            u, _ = u_of(x)
+            dy = np.empty(n + 1)
+            dy[:n] = f(x, u)
+            dy[n] = 0.0 if W is None else stage(x, u, W)
+            return dy
+
+        t_eval = np.linspace(0.0, t_final, n_points)
+        sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([x0, [0.0]]), method=method, rtol=rtol,
+                        atol=atol, t_eval=t_eval, events=events())
+        X = sol.y[:n].T
+        for k, tk in enumerate(sol.t):
+            u, md = u_of(X[k])
+            ts.append(tk)
+            xs.append(X[k])
+            us.append(u)
+            modes.append(md)
+        if sol.status == -1:
+            raise RuntimeError(f"ODE integration failed: {sol.message}")
+        total = float(sol.y[n, -1])
+        t_end = float(sol.t[-1])
+        if sol.status == 1:
+            which = next(i for i, e in enumerate(sol.t_events) if len(e))
+            y_ev = sol.y_events[which][0]
+            total = float(y_ev[n])
+            t_end = float(sol.t_events[which][0])
+            u, md = u_of(y_ev[:n])
+            ts.append(t_end)
+            xs.append(y_ev[:n])
+            us.append(u)
+            modes.append(md)
+            status = FELL if which < len(limits) else DIVERGED
+    else:
+        steps = int(round(t_final / period))
+        steps = max(steps, 1)
+        x = x0.copy()
+        for k in range(steps):
+            tk = k * period
+            meas = x if noise is None else x + noise * rng.standard_normal(n)
+            u, md = u_of(meas)
+            if Wd is not None:
+                dsum += stage(x, u, Wd)
+
+            def rhs(t, y, u=u):
+                xx = y[:n]
+                dy = np.empty(n + 1)
+                dy[:n] = f(xx, u)
+                dy[n] = 0.0 if W is None else stage(xx, u, W)
+                return dy
+
+            sub = np.linspace(tk, tk + period, points_per_period + 1)
+            sol = solve_ivp(rhs, (tk, tk + period), np.concatenate([x, [0.0]]), method=method, rtol=rtol,
+                            atol=atol, t_eval=sub, events=events())
+            if sol.status == 1:
+                which = next(i for i, e in enumerate(sol.t_events) if len(e))
+                y_ev = sol.y_events[which][0]
+                for j, tj in enumerate(sol.t):
+                    ts.append(tj)
+                    xs.append(sol.y[:n, j])
+                    us.append(u)
+                    modes.append(md)
+                ts.append(float(sol.t_events[which][0]))
+                xs.append(y_ev[:n])
+                us.append(u)
+                modes.append(md)
+                total += float(y_ev[n])
+                t_end = float(sol.t_events[which][0])
+                status = FELL if which < len(limits) else DIVERGED
+                break
+            if sol.status != 0:
+                raise RuntimeError(f"ODE integration failed at t = {tk:g} s: {sol.message}")
+            for j, tj in enumerate(sol.t[:-1]):
+                ts.append(tj)
+                xs.append(sol.y[:n, j])
+                us.append(u)
+                modes.append(md)
+            total += float(sol.y[n, -1])
+            x = sol.y[:n, -1].copy()
+        else:
+            u, md = u_of(x)
+            ts.append(steps * period)
+            xs.append(x)
+            us.append(u)
+            modes.append(md)
+            t_end = steps * period
+    X = np.array(xs)
+    mode_arr = np.array(modes, int)
+    if status == RUNNING:
+        d0 = np.linalg.norm(x0 - x_eq)
+        if d0 == 0 or np.linalg.norm(X[-1] - x_eq) <= converge_tol * d0:
+            status = CONVERGED
+    sample_modes = mode_arr if period is None else mode_arr[:: points_per_period]
+    switches = int(np.count_nonzero(np.diff(sample_modes))) if sample_modes.size > 1 else 0
+    return Trajectory(
+        t=np.array(ts), x=X, u=np.array(us).reshape(len(us), m), mode=mode_arr, cost=total,
+        sampled_cost=dsum, switches=switches, status=status, t_end=t_end, x_eq=x_eq, saturated=clipped[0],
+    )
+
+
+def default_horizon(eigenvalues: np.ndarray, period: float | None, *, lo: float = 2.0, hi: float = 120.0) -> float:
+    """A horizon long enough for the slowest closed-loop mode to decay by about ``e^-12``.
+
+    Parameters
+    ----------
+    eigenvalues : ndarray
+        Closed-loop eigenvalues (s-plane, or z-plane when ``period`` is given).
+    """
+    ev = np.asarray(eigenvalues, complex)
+    if period is None:
+        rate = -np.max(ev.real)
+    else:
+        mags = np.abs(ev)
+        rate = -np.log(np.max(mags)) / period if np.max(mags) > 0 else np.inf
+    if not np.isfinite(rate):
+        return lo
+    if rate <= 0:
+        return hi
+    T = 12.0 / rate
+    if period is not None:
+        T = np.ceil(T / period) * period
+    return float(np.clip(T, lo, hi))

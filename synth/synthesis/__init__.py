@@ -1,0 +1,8 @@
+"""Synthesis methods: one entry point each, continuous or discrete decided by the model.
+
+* :func:`synth.synthesis.lqr.lqr`: linear-quadratic regulator (with cross term).
+* :func:`synth.synthesis.place.place`: pole placement.
+* :func:`synth.synthesis.lm_h2.lm_h2`: Lyapunov-Metzler switched H2 state feedback.
+
+Each returns a :class:`synth.synthesis.result.Design`.
+"""

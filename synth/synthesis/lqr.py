@@ -1,0 +1,165 @@
+"""Linear-quadratic regulator, continuous or discrete from the model's time base.
+
+Minimizes ``integral (x'Qx + u'Ru + 2x'Nu) dt`` (continuous) or
+``sum_k [x_k; u_k]' W [x_k; u_k]`` (discrete) with ``u = -K x``; seed 000
+eqs. (C.2)-(C.4) for the continuous case.  A sampled design passes the
+exactly discretized cost of :func:`synth.sampling.discretize_cost`, so the
+discrete optimum equals the continuous integral under a held input.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from synth import tolerances
+from synth.controller import StateFeedback
+from synth.errors import DimensionError, SolverError, SpecError
+from synth.linear import LinearModel
+from synth.sampling import QuadraticCost
+from synth.synthesis.result import OPTIMAL, Design
+
+
+def require_stabilizable(model: LinearModel, *, what: str = "plant") -> None:
+    """Raise :class:`SpecError` naming the first unstable uncontrollable eigenvalue."""
+    bad = model.uncontrollable_eigenvalues(unstable_only=True)
+    if bad:
+        region = "|z| >= 1" if model.is_discrete else "Re(s) >= 0"
+        lam = ", ".join(_fmt_complex(z) for z in bad)
+        raise SpecError(
+            f"the {what} is not stabilizable: eigenvalue {lam} ({region}) is uncontrollable "
+            "(rank [A - lambda I, B] < n)",
+            key="plant",
+        )
+
+
+def _fmt_complex(z: complex) -> str:
+    z = complex(z)
+    if abs(z.imag) < 1e-12 * max(1.0, abs(z)):
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g}{z.imag:+.6g}j"
+
+
+def riccati_residual(model: LinearModel, cost: QuadraticCost, P: np.ndarray) -> float:
+    """Relative residual of the algebraic Riccati equation at ``P``.
+
+    Continuous: ``A'P + PA - (PB + N) R^{-1} (B'P + N') + Q`` (seed 000 eq. (C.4)).
+    Discrete: ``A'PA - P - (A'PB + N)(R + B'PB)^{-1}(B'PA + N') + Q``.
+    Divided by ``max(1, ||Q||, ||P||)``.
+    """
+    A, B = model.A, model.B
+    Q, R, N = cost.Q, cost.R, cost.N
+    if model.is_discrete:
+        G = R + B.T @ P @ B
+        H = A.T @ P @ B + N
+        res = A.T @ P @ A - P - H @ np.linalg.solve(G, H.T) + Q
+    else:
+        H = P @ B + N
+        res = A.T @ P + P @ A - H @ np.linalg.solve(R, H.T) + Q
+    scale = max(1.0, np.linalg.norm(Q, 2), np.linalg.norm(P, 2))
+    return float(np.linalg.norm(res, 2) / scale)
+
+
+def lqr_gain(model: LinearModel, cost: QuadraticCost, P: np.ndarray) -> np.ndarray:
+    """Optimal gain for the Riccati solution ``P`` (``u = -K x``)."""
+    A, B = model.A, model.B
+    if model.is_discrete:
+        return np.linalg.solve(cost.R + B.T @ P @ B, B.T @ P @ A + cost.N.T)
+    return np.linalg.solve(cost.R, B.T @ P + cost.N.T)
+
+
+def solve_riccati(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray]:
+    """Stabilizing Riccati solution and gain, ``(P, K)``.
+
+    Raises
+    ------
+    SpecError
+        If the plant is not stabilizable, or the cost leaves an unstable mode
+        unobservable (no stabilizing solution).
+    SolverError
+        If scipy fails for another reason.
+    """
+    if cost.n != model.n or cost.m != model.m:
+        raise DimensionError(
+            f"expected a cost for n={model.n}, m={model.m} but found n={cost.n}, m={cost.m}", key="design"
+        )
+    ev = np.linalg.eigvalsh(cost.R)
+    if ev.min() <= tolerances.DEFINITENESS * max(1.0, abs(ev).max()):
+        raise SpecError(
+            f"the input weight R must be positive definite, found smallest eigenvalue {ev.min():.4g}",
+            key="design.R",
+        )
+    require_stabilizable(model)
+    solver = scipy.linalg.solve_discrete_are if model.is_discrete else scipy.linalg.solve_continuous_are
+    try:
+        P = solver(model.A, model.B, cost.Q, cost.R, s=cost.N)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SpecError(
+            "no stabilizing Riccati solution: an unstable mode of the plant is not penalized by Q "
+            f"(the pair (Q - N R^-1 N', A - B R^-1 N') must be detectable); scipy said: {exc}",
+            key="design.Q",
+        ) from None
+    P = 0.5 * (P + P.T)
+    K = lqr_gain(model, cost, P)
+    cl = np.linalg.eigvals(model.A - model.B @ K)
+    if not all(model.is_stable_eigenvalue(lam, margin=0.0) for lam in cl):
+        raise SpecError(
+            "the Riccati solution does not stabilize the plant: an unstable mode is not penalized by Q "
+            "(detectability fails)",
+            key="design.Q",
+        )
+    if not np.all(np.isfinite(P)):
+        raise SolverError("the Riccati solver returned non-finite values")
+    return P, K
+
+
+def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None,
+        continuous_model: LinearModel | None = None,
+        continuous_cost: QuadraticCost | None = None) -> Design:
+    """Linear-quadratic regulator ``u = -K x``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The design model; its ``period`` decides continuous or discrete.
+    cost : QuadraticCost
+        Stage cost on the same time base (for a sampled design, the exact
+        sampled cost).
+    x0 : ndarray, optional
+        Initial state; the guaranteed (optimal) cost is ``x0' P x0``.
+    continuous_model, continuous_cost : optional
+        The continuous-time model and cost a sampled design came from
+        (recorded in the result).
+
+    Returns
+    -------
+    Design
+        ``controller.K``, ``certificates`` with ``P``, the Riccati residual and
+        the closed-loop eigenvalues.
+
+    Notes
+    -----
+    Preconditions: ``R > 0``, ``(A, B)`` stabilizable (checked, with the
+    offending eigenvalue named), and the cost detecting every unstable mode.
+    """
+    P, K = solve_riccati(model, cost)
+    cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
+    guaranteed = None if x0 is None else float(x0 @ P @ x0)
+    name = "scipy.linalg.solve_discrete_are" if model.is_discrete else "scipy.linalg.solve_continuous_are"
+    return Design(
+        method="lqr",
+        status=OPTIMAL,
+        model=continuous_model or model,
+        design_model=model,
+        controller=StateFeedback(K),
+        costs=(cost,),
+        continuous_costs=(continuous_cost or cost,),
+        guaranteed=guaranteed,
+        solver=name,
+        certificates={
+            "P": P,
+            "riccati_residual": riccati_residual(model, cost, P),
+            "closed_loop_eigenvalues": cl,
+        },
+        x0=x0,
+    )

@@ -1,0 +1,92 @@
+"""Pole placement ``u = -K x`` with the closed-loop eigenvalues asked for.
+
+Poles are given in the s-plane.  For a sampled design they are mapped to
+``z = exp(s T)``, the eigenvalues the sampled loop needs to match the
+continuous ones at the sampling instants.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+from synth.controller import StateFeedback
+from synth.errors import SpecError
+from synth.linear import LinearModel
+from synth.synthesis.lqr import _fmt_complex
+from synth.synthesis.result import OPTIMAL, Design
+
+
+def check_poles(poles: np.ndarray, n: int, *, key: str = "design.poles") -> np.ndarray:
+    """Validate a requested pole set: ``n`` finite values, complex ones in conjugate pairs."""
+    poles = np.asarray(poles, dtype=complex).ravel()
+    if poles.size != n:
+        raise SpecError(f"expected {n} poles (one per state) but found {poles.size}", key=key)
+    if not np.all(np.isfinite(poles)):
+        raise SpecError("poles must be finite", key=key)
+    remaining = list(poles)
+    while remaining:
+        p = remaining.pop(0)
+        if abs(p.imag) <= 1e-12 * max(1.0, abs(p)):
+            continue
+        match = [i for i, q in enumerate(remaining) if abs(q - np.conj(p)) <= 1e-9 * max(1.0, abs(p))]
+        if not match:
+            raise SpecError(f"pole {_fmt_complex(p)} has no conjugate {_fmt_complex(np.conj(p))} in the list",
+                            key=key)
+        remaining.pop(match[0])
+    return poles
+
+
+def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = None,
+          x0: np.ndarray | None = None) -> Design:
+    """Place the closed-loop eigenvalues of ``A - B K`` at ``poles``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Design model; for a discrete one the s-plane ``poles`` are mapped
+        by ``z = exp(s T)``.
+    poles : array_like of complex
+        ``n`` s-plane poles, complex ones in conjugate pairs.
+
+    Raises
+    ------
+    SpecError
+        If the pole list is malformed, the plant has an uncontrollable mode
+        (named), or a pole's multiplicity exceeds ``rank B``.
+    """
+    s_poles = check_poles(poles, model.n)
+    bad = model.uncontrollable_eigenvalues()
+    if bad:
+        raise SpecError(
+            "the plant is not controllable, so its poles cannot all be placed: eigenvalue "
+            f"{', '.join(_fmt_complex(z) for z in bad)} is uncontrollable (rank [A - lambda I, B] < n)",
+            key="plant",
+        )
+    target = np.exp(s_poles * model.period) if model.is_discrete else s_poles
+    rank_b = np.linalg.matrix_rank(model.B)
+    for p in target:
+        mult = int(np.sum(np.abs(target - p) <= 1e-9 * max(1.0, abs(p))))
+        if mult > rank_b:
+            raise SpecError(
+                f"pole {_fmt_complex(p)} is repeated {mult} times but the plant has rank B = {rank_b} "
+                "inputs; a pole cannot be placed more often than rank B",
+                key="design.poles",
+            )
+    try:
+        res = scipy.signal.place_poles(model.A, model.B, target, method="YT", maxiter=100)
+    except ValueError as exc:
+        raise SpecError(f"pole placement failed: {exc}", key="design.poles") from None
+    K = np.real_if_close(res.gain_matrix)
+    K = np.asarray(np.real(K), float)
+    cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
+    return Design(
+        method="place",
+        status=OPTIMAL,
+        model=continuous_model or model,
+        design_model=model,
+        controller=StateFeedback(K),
+        solver="scipy.signal.place_poles",
+        certificates={"requested_poles": np.asarray(target, complex), "requested_s_poles": s_poles, "closed_loop_eigenvalues": cl},
+        x0=x0,
+    )

@@ -1,0 +1,25 @@
+"""Every numerical tolerance of synth, in one place.
+
+Tight for closed forms (matrix exponentials, Riccati equations), looser for
+interior-point SDP solutions.
+"""
+
+#: Relative residual accepted for an algebraic Riccati equation.
+RICCATI_RESIDUAL = 1e-8
+#: Symmetric matrices: relative asymmetry tolerated before symmetrizing.
+SYMMETRY = 1e-9
+#: Relative eigenvalue floor below which a PSD matrix is called singular.
+PSD_RANK = 1e-10
+#: Absolute floor of eigenvalues when testing definiteness of weights.
+DEFINITENESS = 1e-12
+#: Tolerance for an eigenvalue being on the stability boundary.
+STABILITY_MARGIN = 1e-9
+#: Placed poles must come back to this relative distance.
+POLE_MATCH = 1e-6
+#: Margin (relative to the matrix norm) required of an LMI re-checked a posteriori.
+LMI_CHECK = 1e-7
+#: Relative slack allowed between a simulated cost and a guaranteed bound.
+COST_BOUND = 1e-6
+#: ODE integration tolerances of the simulator.
+ODE_RTOL = 1e-10
+ODE_ATOL = 1e-12

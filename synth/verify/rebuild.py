@@ -1,0 +1,123 @@
+"""Rebuild what an artifact describes: models, plant, controller, initial state.
+
+Everything here reads the artifact only (never the spec file), so an
+artifact can be verified on another machine.  Malformed content raises
+:class:`synth.errors.SpecError` naming the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from synth.controller import StateFeedback, SwitchedStateFeedback
+from synth.errors import SpecError
+from synth.linear import LinearModel, as_matrix, as_vector
+from synth.plants import PLANTS, Plant, build_plant
+from synth.sampling import QuadraticCost, discretize
+
+
+@dataclass(frozen=True, eq=False)
+class Rebuilt:
+    """An artifact turned back into objects."""
+
+    art: dict[str, Any]
+    model: LinearModel
+    design_model: LinearModel
+    plant: Plant | None
+    x_eq: np.ndarray
+    u_eq: np.ndarray
+    controller: StateFeedback | SwitchedStateFeedback | None
+    x0: np.ndarray
+    sampled_costs: tuple[QuadraticCost, ...]
+
+    @property
+    def period(self) -> float | None:
+        return self.design_model.period
+
+
+def _get(d: dict, key: str, where: str):
+    if not isinstance(d, dict) or key not in d:
+        raise SpecError("missing key in the artifact", key=f"{where}.{key}" if where else key)
+    return d[key]
+
+
+def rebuild(art: dict[str, Any]) -> Rebuilt:
+    """Turn a loaded artifact into models, plant and controller."""
+    for key in ("method", "status", "model", "controller", "sampling_period", "plant"):
+        _get(art, key, "")
+    mdl = art["model"]
+    A = as_matrix(_get(mdl, "A", "model"), "model.A")
+    B = as_matrix(_get(mdl, "B", "model"), "model.B")
+    names = {}
+    if isinstance(mdl.get("state_names"), list) and len(mdl["state_names"]) == A.shape[0]:
+        names["state_names"] = tuple(mdl["state_names"])
+    if isinstance(mdl.get("input_names"), list) and len(mdl["input_names"]) == B.shape[1]:
+        names["input_names"] = tuple(mdl["input_names"])
+    model = LinearModel(A, B, None, **names)
+    T = art["sampling_period"]
+    if T is not None:
+        if isinstance(T, bool) or not isinstance(T, (int, float)) or T <= 0:
+            raise SpecError(f"expected a period > 0 or null, found {T!r}", key="sampling_period")
+        dmodel = discretize(model, T)
+    else:
+        dmodel = model
+    sampled: tuple[QuadraticCost, ...] = ()
+    if T is not None:
+        disc = _get(art, "discretization", "")
+        outs = _get(disc, "outputs", "discretization")
+        costs = []
+        for i, o in enumerate(outs):
+            Ed = as_matrix(_get(o, "Ed", f"discretization.outputs[{i}]"), f"discretization.outputs[{i}].Ed",
+                           shape=(None, model.n))
+            Fd = as_matrix(_get(o, "Fd", f"discretization.outputs[{i}]"), f"discretization.outputs[{i}].Fd",
+                           shape=(Ed.shape[0], model.m))
+            costs.append(QuadraticCost.from_output(Ed, Fd))
+        sampled = tuple(costs)
+    pl = art["plant"]
+    plant = None
+    x_eq = np.zeros(model.n)
+    u_eq = np.zeros(model.m)
+    if isinstance(pl, dict) and pl.get("model") in PLANTS:
+        plant = build_plant(pl["model"], pl.get("param_set"), pl.get("params") or {})
+        op = pl.get("operating_point") or {}
+        if "x" in op:
+            x_eq = as_vector(op["x"], "plant.operating_point.x", length=model.n)
+        if "u" in op:
+            u_eq = as_vector(op["u"], "plant.operating_point.u", length=model.m)
+    ctrl = None
+    c = art["controller"]
+    if c is not None:
+        gains = [as_matrix(K, f"controller.gains[{i}]", shape=(model.m, model.n))
+                 for i, K in enumerate(_get(c, "gains", "controller"))]
+        if not gains:
+            raise SpecError("expected at least one gain", key="controller.gains")
+        if art["method"] == "lm-h2":
+            Ps = [as_matrix(P, f"controller.lyapunov[{i}]", shape=(model.n, model.n))
+                  for i, P in enumerate(_get(c, "lyapunov", "controller"))]
+            ctrl = SwitchedStateFeedback(tuple(gains), tuple(Ps))
+        else:
+            ctrl = StateFeedback(gains[0])
+    x0 = _initial_state(art, model.n, plant)
+    return Rebuilt(art, model, dmodel, plant, x_eq, u_eq, ctrl, x0, sampled)
+
+
+def _initial_state(art: dict, n: int, plant: Plant | None) -> np.ndarray:
+    sim = art.get("simulation") or {}
+    if sim.get("x0") is not None:
+        return as_vector(sim["x0"], "simulation.x0", length=n)
+    if art.get("x0") is not None:
+        return as_vector(art["x0"], "x0", length=n)
+    return default_initial_state(n, plant)
+
+
+def default_initial_state(n: int, plant: Plant | None) -> np.ndarray:
+    """0.05 rad on the pendulum angle of a built-in plant; 0.1 on every state otherwise."""
+    x0 = np.zeros(n)
+    if plant is not None and type(plant).ANGLE_STATES:
+        x0[type(plant).ANGLE_STATES[0]] = 0.05
+    else:
+        x0[:] = 0.1
+    return x0
