@@ -1,0 +1,51 @@
+"""Shared fixtures: seeded random plants and spec helpers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PLANTS_DIR = ROOT / "plants"
+
+#: Seed 002 eq. (47): the identified IP02 linear model (state [x_c, theta, dx_c, dtheta], input V_m).
+IP02_A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, 1.2139, -5.4713, -0.0015], [0, 25.5963, -12.7038, -0.0311]])
+IP02_B = np.array([[0], [0], [0.9794], [2.2759]])
+#: Outputs of seed 002 section 3.3, recovered by inverting Theorem 2 on (68)-(69) (REFERENCE.md).
+IP02_E1 = np.array([[10.0, -6, 0, 0], [0, 0, 0, 0]])
+IP02_F1 = np.array([[0.0], [0.1]])
+IP02_E2 = np.array([[10.0, -6, 0, 0], [0, 0, 1, 0]])
+IP02_F2 = np.array([[0.0], [0.0]])
+IP02_X0 = np.array([0, 4 * np.pi / 180, 0, 0])
+
+
+def random_plant(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """A random (A, B), controllable with probability one, with eigenvalues of moderate size."""
+    A = rng.standard_normal((n, n))
+    A = A / max(1.0, np.abs(np.linalg.eigvals(A)).max()) * rng.uniform(0.5, 2.0)
+    B = rng.standard_normal((n, m))
+    return A, B
+
+
+def matrix_toml(M) -> str:
+    M = np.atleast_2d(np.asarray(M, float))
+    return "[" + ", ".join("[" + ", ".join(repr(float(v)) for v in row) + "]" for row in M) + "]"
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261213)
+
+
+@pytest.fixture
+def write_spec(tmp_path):
+    """Write spec text to a file and return its path."""
+
+    def _write(text: str, name: str = "spec.toml") -> Path:
+        p = tmp_path / name
+        p.write_text(text)
+        return p
+
+    return _write

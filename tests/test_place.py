@@ -1,0 +1,59 @@
+"""Pole placement: placed poles come back, bad pole lists are rejected."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linear_sum_assignment
+
+from synth.errors import SpecError
+from synth.linear import LinearModel
+from synth.synthesis.place import place
+
+#: Relative distance allowed between requested and obtained poles on random plants.
+POLES_BACK = 1e-6
+
+
+def _dist(a, b) -> float:
+    C = np.abs(np.asarray(a)[:, None] - np.asarray(b)[None, :])
+    r, c = linear_sum_assignment(C)
+    return float(np.max(C[r, c] / np.maximum(1.0, np.abs(np.asarray(a)[r]))))
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 6), m=st.integers(1, 2), discrete=st.booleans(), seed=st.integers(0, 2**32 - 1))
+def test_placed_poles_come_back(n, m, discrete, seed):
+    """On seeded random plants the closed-loop eigenvalues are the requested ones (z = exp(sT) if sampled)."""
+    rng = np.random.default_rng(seed)
+    A, B = rng.standard_normal((n, n)), rng.standard_normal((n, m))
+    n_pairs = int(rng.integers(0, n // 2 + 1))
+    poles = []
+    for _ in range(n_pairs):
+        re, im = -rng.uniform(0.5, 3.0), rng.uniform(0.2, 2.0)
+        poles += [complex(re, im), complex(re, -im)]
+    poles += list(-np.sort(rng.uniform(0.5, 4.0, n - len(poles))) - 0.3 * np.arange(n - len(poles)))
+    T = 0.1 if discrete else None
+    model = LinearModel(A, B, T)
+    d = place(model, poles)
+    cl = np.linalg.eigvals(model.A - model.B @ d.controller.K)
+    target = np.exp(np.array(poles) * T) if discrete else np.array(poles)
+    assert _dist(target, cl) < POLES_BACK
+
+
+def test_pole_list_errors():
+    model = LinearModel(np.array([[0.0, 1.0], [2.0, 0.0]]), np.array([[0.0], [1.0]]))
+    with pytest.raises(SpecError, match="expected 2 poles .* found 3"):
+        place(model, [-1, -2, -3])
+    with pytest.raises(SpecError, match="has no conjugate"):
+        place(model, [complex(-1, 1), complex(-1, 2)])
+    with pytest.raises(SpecError, match="repeated 2 times but the plant has rank B = 1"):
+        place(model, [-1.0, -1.0])
+
+
+def test_uncontrollable_plant_names_the_eigenvalue():
+    A = np.diag([-3.0, 1.0])
+    B = np.array([[0.0], [1.0]])
+    with pytest.raises(SpecError, match="eigenvalue -3 is uncontrollable"):
+        place(LinearModel(A, B), [-1.0, -2.0])
