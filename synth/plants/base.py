@@ -112,3 +112,30 @@ class Plant:
             e[j] = h
             B[:, j] = (self.dynamics(x, u + e) - self.dynamics(x, u - e)) / (2 * h)
         return A, B
+
+
+def scalar_input(u: np.ndarray | float) -> np.ndarray | float:
+    """The single input as a scalar (or a row, for vectorized calls)."""
+    u = np.asarray(u, dtype=float)
+    return u if u.ndim == 0 else u[0]
+
+
+def check_fields(plant: Plant, positive: tuple[str, ...], nonnegative: tuple[str, ...]) -> None:
+    """Coerce every field to float; raise SpecError on a non-finite or out-of-range value."""
+    for f in dataclasses.fields(plant):
+        val = getattr(plant, f.name)
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val):
+            raise SpecError(
+                f"expected a finite number, found {val!r}", key=f"plant.params.{f.name}"
+            )
+        object.__setattr__(plant, f.name, float(val))
+    for name in positive:
+        if getattr(plant, name) <= 0:
+            raise SpecError(
+                f"expected {name} > 0, found {getattr(plant, name)}", key=f"plant.params.{name}"
+            )
+    for name in nonnegative:
+        if getattr(plant, name) < 0:
+            raise SpecError(
+                f"expected {name} >= 0, found {getattr(plant, name)}", key=f"plant.params.{name}"
+            )
