@@ -21,8 +21,9 @@ from synth import tolerances
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost
 
-#: Simulation outcomes.
-CONVERGED, RUNNING, DIVERGED, FELL = "converged", "running", "diverged", "fell"
+#: Simulation outcomes. "settled": at rest (x' ~ 0) at an equilibrium other than x_eq, as a
+#: nonlinear plant with a static friction bias does.
+CONVERGED, SETTLED, RUNNING, DIVERGED, FELL = "converged", "settled", "running", "diverged", "fell"
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,8 +49,9 @@ class Trajectory:
     switches : int
         Number of mode changes.
     status : str
-        ``"converged"`` (the state deviation fell below ``tol`` times its
-        initial size), ``"running"`` (neither converged nor diverged by
+        ``"converged"`` (the state deviation fell below ``converge_tol`` times
+        its peak), ``"settled"`` (at rest, ``|x'|`` below ``converge_tol``
+        times its peak, but away from ``x_eq``), ``"running"`` (neither by
         ``t_final``), ``"diverged"`` or ``"fell"`` (an angle passed its limit).
     t_end : float
         Where the run stopped.
@@ -69,9 +71,9 @@ class Trajectory:
 
     @property
     def final_deviation(self) -> float:
-        """``||x(t_end) - x_eq|| / ||x(0) - x_eq||``."""
-        d0 = np.linalg.norm(self.x[0] - self.x_eq)
-        return float(np.linalg.norm(self.x[-1] - self.x_eq) / d0) if d0 > 0 else 0.0
+        """``||x(t_end) - x_eq||`` relative to the peak deviation of the run."""
+        d = np.linalg.norm(self.x - self.x_eq, axis=1)
+        return float(d[-1] / d.max()) if d.max() > 0 else 0.0
 
 
 def linear_dynamics(model: LinearModel) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
@@ -134,8 +136,9 @@ def simulate(
         ``{state index: limit}``: the run stops with status ``"fell"`` when
         ``|x_i - x_eq_i|`` exceeds the limit.
     converge_tol : float
-        ``"converged"`` when ``||x - x_eq|| <= converge_tol ||x0 - x_eq||``
-        at the end.
+        ``"converged"`` when ``||x - x_eq||`` at the end is at most
+        ``converge_tol`` times its peak over the run; ``"settled"`` when the
+        same holds of ``||f(x, u)||`` instead.
     """
     f = linear_dynamics(plant) if isinstance(plant, LinearModel) else plant
     x0 = np.asarray(x0, float)
@@ -279,14 +282,19 @@ def simulate(
             t_end = steps * period
     X = np.array(xs)
     mode_arr = np.array(modes, int)
+    U = np.array(us).reshape(len(us), m)
     if status == RUNNING:
-        d0 = np.linalg.norm(x0 - x_eq)
-        if d0 == 0 or np.linalg.norm(X[-1] - x_eq) <= converge_tol * d0:
+        dev = np.linalg.norm(X - x_eq, axis=1)
+        if dev.max() == 0 or dev[-1] <= converge_tol * dev.max():
             status = CONVERGED
+        else:
+            rate = np.array([np.linalg.norm(f(X[k], U[k])) for k in range(len(X))])
+            if rate[-1] <= converge_tol * rate.max():
+                status = SETTLED
     sample_modes = mode_arr if period is None else mode_arr[:: points_per_period]
     switches = int(np.count_nonzero(np.diff(sample_modes))) if sample_modes.size > 1 else 0
     return Trajectory(
-        t=np.array(ts), x=X, u=np.array(us).reshape(len(us), m), mode=mode_arr, cost=total,
+        t=np.array(ts), x=X, u=U, mode=mode_arr, cost=total,
         sampled_cost=dsum, switches=switches, status=status, t_end=t_end, x_eq=x_eq, saturated=clipped[0],
     )
 

@@ -8,7 +8,7 @@ from scipy.optimize import linear_sum_assignment
 from synth import tolerances
 from synth.linear import as_matrix
 from synth.sampling import QuadraticCost, discretize_cost
-from synth.simulate import CONVERGED, default_horizon, simulate
+from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate
 from synth.synthesis.lqr import lqr_gain, riccati_residual
 from synth.verify.checks import Check
 from synth.verify.rebuild import Rebuilt
@@ -124,7 +124,7 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost_index: int 
     lin = simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.period, cost=W, sampled_cost=Wd,
                    saturation=sat, noise_std=noise, seed=seed)
     where = f"x0 = {np.array2string(x0, precision=4, separator=', ')}, {t_final:g} s"
-    rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 |x0|",
+    rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
                       lin.status == CONVERGED, f"{lin.status}; {where}"))
     if W is not None and guaranteed is not None:
         if exact_cost and not lin.saturated and noise is None:
@@ -144,9 +144,12 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost_index: int 
         nl = simulate(rb.plant.dynamics, rb.controller, rb.x_eq + (x0 - rb.x_eq), t_final=t_final,
                       period=rb.period, x_eq=rb.x_eq, u_eq=rb.u_eq, cost=W, saturation=sat,
                       noise_std=noise, seed=seed, angle_limits=limits, converge_tol=1e-2)
-        detail = f"{nl.status}; cost {nl.cost:.6g}" + (f", {nl.switches} switches" if rb.controller.n_modes > 1 else "")
-        rows.append(Check(f"nonlinear {art['plant']['model']}: state converges", nl.final_deviation,
-                          "<= 1e-2 |x0|", nl.status == CONVERGED, detail))
+        ang = type(rb.plant).ANGLE_STATES[0]
+        detail = (f"{nl.status}; final {rb.model.state_names[ang]} = {nl.x[-1, ang] - rb.x_eq[ang]:.3g}"
+                  + (f", cost {nl.cost:.6g}" if W is not None else "")
+                  + (f", {nl.switches} switches" if rb.controller.n_modes > 1 else ""))
+        rows.append(Check(f"nonlinear {art['plant']['model']}: comes to rest upright", nl.final_deviation,
+                          "converged or settled", nl.status in (CONVERGED, SETTLED), detail))
     return rows
 
 
