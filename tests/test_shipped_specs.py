@@ -1,0 +1,73 @@
+"""Every shipped spec solves and verifies; verify catches a tampered artifact."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from synth.cli import main
+
+from conftest import PLANTS_DIR
+
+SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml"))
+
+
+@pytest.mark.parametrize("name", SPECS)
+def test_shipped_spec_solves_and_verifies(name, tmp_path, capsys):
+    out = tmp_path / "a.json"
+    assert main(["solve", str(PLANTS_DIR / name), "--out", str(out), "--jobs", "1"]) == 0
+    assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    art = json.loads(out.read_text())
+    assert art["schema"] == "synth-artifact/1"
+    assert art["provenance"]["spec_sha256"] and art["provenance"]["solver"]
+
+
+def test_furuta_appendix_c_artifact(tmp_path, capsys):
+    """Seed 000 (C.11) through the command line: K = [-0.8485, -1.4512, 17.3252, 2.2973]."""
+    out = tmp_path / "f.json"
+    assert main(["solve", str(PLANTS_DIR / "furuta-lqr-appendix-c.toml"), "--out", str(out)]) == 0
+    assert "17.3252" in capsys.readouterr().out
+    art = json.loads(out.read_text())
+    np.testing.assert_allclose(art["controller"]["gains"][0], [[-0.8485, -1.4512, 17.3252, 2.2973]], atol=0.6e-4)
+    assert art["sampling_period"] is None and "discretization" not in art
+    assert art["plant"]["linearization"] == "printed"
+    np.testing.assert_allclose(art["model"]["A"][1], [0, -18.92, 33.92, -0.68])
+
+
+def test_rwp_place_uses_the_plants_linearization(tmp_path):
+    """plants/rwp-place.toml: the artifact's model is the reaction wheel's own linearization."""
+    from synth.plants import ReactionWheel
+
+    out = tmp_path / "r.json"
+    assert main(["solve", str(PLANTS_DIR / "rwp-place.toml"), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    lin = ReactionWheel.from_params("table2").linearize()
+    np.testing.assert_allclose(art["model"]["A"], lin.A, rtol=1e-12)
+    ev = np.array([complex(*z) for z in art["certificates"]["closed_loop_eigenvalues"]])
+    s = np.log(ev) / art["sampling_period"]
+    assert np.min(np.abs(s - complex(-6.72, 12.9))) < 1e-6
+
+
+def test_verify_fails_on_a_tampered_gain(tmp_path, capsys):
+    """A gain that is no longer the Riccati-optimal one is caught (exit 1), with the row named."""
+    out = tmp_path / "a.json"
+    assert main(["solve", str(PLANTS_DIR / "double-integrator-lqr-sampled.toml"), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    art["controller"]["gains"][0][0][0] *= 1.01
+    out.write_text(json.dumps(art))
+    assert main(["verify", str(out)]) == 1
+    table = capsys.readouterr().out
+    row = next(line for line in table.splitlines() if line.startswith("K = optimal gain of P"))
+    assert "FAIL" in row
+
+
+def test_verify_fails_on_a_tampered_discretization(tmp_path, capsys):
+    out = tmp_path / "a.json"
+    assert main(["solve", str(PLANTS_DIR / "double-integrator-lqr-sampled.toml"), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    art["discretization"]["Ad"][0][1] += 1e-6
+    out.write_text(json.dumps(art))
+    assert main(["verify", str(out)]) == 1
+    assert "FAIL" in next(li for li in capsys.readouterr().out.splitlines() if li.startswith("Ad, Bd"))
