@@ -31,6 +31,7 @@ examples:
   synth verify furuta.json
   synth simulate furuta.json --plot furuta.png
   synth solve plants/ip02-networked-h2.toml --out ip02.json --jobs 2
+  synth plot ip02.json --grid grid.png --trajectories traj.png
   synth models                      # built-in plants and their parameter sets
 
 Spec keys are documented in docs/spec.md; the artifact format in docs/artifact.md.
@@ -87,6 +88,17 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--linear", action="store_true", help="simulate the linear model even for a built-in plant")
     m.add_argument("--saturation", type=float, metavar="U_MAX", help="clip the input to [-U_MAX, U_MAX]")
     m.add_argument("--csv", metavar="FILE.csv", help="write t, x, u, mode as CSV")
+
+    g = sub.add_parser("plot", help="draw an lm-h2 artifact: cost over the Metzler grid, trajectories",
+                       description="Pictures of a switched H2 design (seed 002 Figures 8 and 9): the "
+                       "guaranteed cost over the (p, q) grid against the best single-mode H2 cost, and "
+                       "the trajectories of the switched loop against each single-mode design with the "
+                       "switching signal. For lqr/place artifacts use `synth simulate --plot`.")
+    g.add_argument("artifact", metavar="ARTIFACT.json")
+    g.add_argument("--grid", metavar="FILE.png", help="heat map and surface of the guaranteed cost")
+    g.add_argument("--trajectories", metavar="FILE.png", help="switched vs single-mode trajectories")
+    g.add_argument("--nonlinear", action="store_true", help="simulate the nonlinear plant for the trajectories")
+    g.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon of the trajectories")
 
     sub.add_parser("models", help="list the built-in plants, their states and parameter sets")
     return p
@@ -254,6 +266,45 @@ def cmd_simulate(args) -> int:
     return EXIT_OK
 
 
+def cmd_plot(args) -> int:
+    from synth.artifact import load_artifact
+    from synth.errors import SpecError
+    from synth.verify.rebuild import rebuild
+
+    try:
+        if not (args.grid or args.trajectories):
+            raise SpecError("nothing to draw: give --grid FILE.png and/or --trajectories FILE.png", key="plot")
+        art = load_artifact(args.artifact)
+        if art.get("method") != "lm-h2":
+            raise SpecError(f"expected an lm-h2 artifact, found method {art.get('method')!r} "
+                            "(use synth simulate --plot)", key="method")
+        if art.get("controller") is None:
+            raise SpecError(f"the artifact has no controller (status {art['status']})", key="controller")
+        rb = rebuild(art)
+        if args.grid:
+            from synth.plot import plot_cost_grid
+
+            plot_cost_grid(art, args.grid)
+            print(f"grid plot written to {args.grid}")
+        if args.trajectories:
+            from synth.analysis import switched_vs_single
+            from synth.plot import plot_switched_vs_single
+
+            t_final = args.t_final or (art.get("simulation") or {}).get("t_final") or 10.0
+            hold = None if rb.period is not None else 1e-3
+            trs = switched_vs_single(rb, t_final=t_final, nonlinear=args.nonlinear, period=hold)
+            where = f"nonlinear {art['plant']['model']}" if args.nonlinear and rb.plant else "linear model"
+            plot_switched_vs_single(trs, rb.model.state_names, args.trajectories,
+                                    title=f"{art['name']}: switched vs single-mode H2 ({where})")
+            for label, tr in trs.items():
+                print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
+            print(f"trajectory plot written to {args.trajectories}")
+    except SpecError as exc:
+        msg = str(exc) if exc.source else f"{args.artifact}: {exc}"
+        return _err(msg)
+    return EXIT_OK
+
+
 def cmd_models(args) -> int:
     from synth.plants import PLANTS
 
@@ -274,7 +325,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT
-    handler = {"solve": cmd_solve, "verify": cmd_verify, "simulate": cmd_simulate, "models": cmd_models}
+    handler = {"solve": cmd_solve, "verify": cmd_verify, "simulate": cmd_simulate, "plot": cmd_plot,
+               "models": cmd_models}
     return handler[args.command](args)
 
 

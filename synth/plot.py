@@ -48,3 +48,91 @@ def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: st
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_cost_grid(art: dict, path: str | Path) -> Path:
+    """Guaranteed cost over the (p, q) Metzler grid with the best single-mode cost (seed 002 Figure 8).
+
+    Left: a heat map with the contour where the switched guarantee equals the best
+    single-mode H2 cost (the plane of Figure 8), infeasible points hatched, the optimum
+    marked. Right: the same as a 3-D surface with the plane.
+    """
+    plt = _pyplot()
+    grid = art.get("grid") or {}
+    if "p" not in grid or "q" not in grid:
+        raise SpecError("the artifact has no (p, q) grid (only two-mode lm-h2 designs have one)", key="grid")
+    p = np.asarray(grid["p"], float)
+    q = np.asarray(grid["q"], float)
+    C = np.array([[np.nan if v is None else v for v in row] for row in grid["cost"]], float)
+    best_single = min(art["costs"]["per_mode"])
+    fig = plt.figure(figsize=(11, 4.6))
+    ax = fig.add_subplot(1, 2, 1)
+    Pm, Qm = np.meshgrid(p, q, indexing="ij")
+    mesh = ax.pcolormesh(Qm, Pm, C, shading="nearest", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label="guaranteed H2 cost")
+    if np.isfinite(C).sum() > 3 and np.nanmin(C) < best_single < np.nanmax(C):
+        cs = ax.contour(Qm, Pm, np.where(np.isfinite(C), C, np.nanmax(C)), levels=[best_single], colors="w",
+                        linewidths=1.5)
+        ax.clabel(cs, fmt={best_single: f"best single mode {best_single:.4g}"}, fontsize=8)
+    bad = ~np.isfinite(C)
+    if bad.any():
+        ax.scatter(Qm[bad], Pm[bad], marker="x", color="r", s=20, label="infeasible")
+        ax.legend(loc="upper right", fontsize=8)
+    b = grid.get("best") or {}
+    if "p" in b:
+        ax.plot(b["q"], b["p"], "w*", ms=14, mec="k", label="optimum")
+    ax.set_xlabel("q")
+    ax.set_ylabel("p")
+    ax.set_title(f"guaranteed cost, min {art['costs']['guaranteed']:.4g} at (p, q) = ({b.get('p')}, {b.get('q')})",
+                 fontsize=9)
+    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+    ax3.plot_surface(Pm, Qm, np.ma.masked_invalid(C), cmap="viridis", alpha=0.9, linewidth=0)
+    ax3.plot_surface(Pm, Qm, np.full_like(C, best_single), color="gray", alpha=0.35, linewidth=0)
+    ax3.set_xlabel("p")
+    ax3.set_ylabel("q")
+    ax3.set_zlabel("cost")
+    ax3.set_title("switched guarantee vs best single-mode H2 (plane)", fontsize=9)
+    fig.suptitle(f"{art['name']}: Lyapunov-Metzler grid", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *, title: str = "") -> Path:
+    """State, input and switching signal of the switched design against single-mode designs (Figure 9).
+
+    Parameters
+    ----------
+    trajectories : dict
+        Label to :class:`synth.simulate.Trajectory`; the first is the switched design.
+    """
+    plt = _pyplot()
+    first = next(iter(trajectories.values()))
+    n = first.x.shape[1]
+    rows = n + 2
+    fig, axes = plt.subplots(rows, 1, figsize=(7.5, 1.45 * rows + 0.8), sharex=True)
+    for k, (label, tr) in enumerate(trajectories.items()):
+        style = dict(lw=1.6 if k == 0 else 1.0, ls="-" if k == 0 else "--")
+        for i in range(n):
+            axes[i].plot(tr.t, tr.x[:, i], label=f"{label} (cost {tr.cost:.4g})" if i == 0 else None, **style)
+        axes[n].step(tr.t, tr.u[:, 0], where="post", **style)
+    for i in range(n):
+        axes[i].set_ylabel(state_names[i] if i < len(state_names) else f"x{i + 1}")
+        axes[i].grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[n].set_ylabel("input")
+    axes[n].grid(alpha=0.3)
+    axes[n + 1].step(first.t, first.mode + 1, where="post", color="k", lw=0.8)
+    axes[n + 1].set_ylabel("sigma")
+    axes[n + 1].set_yticks(np.arange(1, first.mode.max() + 2))
+    axes[n + 1].set_title(f"switching signal: {first.switches} switches", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -12,7 +12,7 @@ module knows nothing of how the controller was designed.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -93,8 +93,8 @@ def simulate(
     period: float | None = None,
     x_eq: np.ndarray | None = None,
     u_eq: np.ndarray | None = None,
-    cost: QuadraticCost | None = None,
-    sampled_cost: QuadraticCost | None = None,
+    cost: QuadraticCost | Sequence[QuadraticCost] | None = None,
+    sampled_cost: QuadraticCost | Sequence[QuadraticCost] | None = None,
     saturation: float | None = None,
     noise_std: np.ndarray | float | None = None,
     seed: int = 0,
@@ -123,9 +123,11 @@ def simulate(
     period : float, optional
         Sample-and-hold period of the controller; ``None`` for continuous
         feedback.
-    cost, sampled_cost : QuadraticCost, optional
+    cost, sampled_cost : QuadraticCost or sequence of QuadraticCost, optional
         Continuous running cost integrated along the plant; sampled cost
-        summed over the samples.
+        summed over the samples.  A sequence holds one cost per controller
+        mode: the switched H2 cost of seed 002 weighs ``z_sigma``, the output
+        of the active mode.
     saturation : float, optional
         Input limit: every input entry is clipped to ``[-s, s]`` around zero
         (absolute input, e.g. volts).
@@ -147,8 +149,8 @@ def simulate(
     probe = np.asarray(controller(np.zeros(n)), float)
     m = probe.size
     u_eq = np.zeros(m) if u_eq is None else np.atleast_1d(np.asarray(u_eq, float))
-    W = None if cost is None else np.asarray(cost.W)
-    Wd = None if sampled_cost is None else np.asarray(sampled_cost.W)
+    W = _per_mode_weights(cost)
+    Wd = _per_mode_weights(sampled_cost)
     mode_of = getattr(controller, "mode", None)
     limits = angle_limits or {}
     noise = None
@@ -199,8 +201,11 @@ def simulate(
             u, _ = u_of(x)
             dy = np.empty(n + 1)
             dy[:n] = f(x, u)
-            dy[n] = 0.0 if W is None else stage(x, u, W)
+            dy[n] = 0.0 if W is None else stage(x, u, W[_m(x) if len(W) > 1 else 0])
             return dy
+
+        def _m(x):
+            return 0 if mode_of is None else int(mode_of(x - x_eq))
 
         t_eval = np.linspace(0.0, t_final, n_points)
         sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([x0, [0.0]]), method=method, rtol=rtol,
@@ -236,13 +241,14 @@ def simulate(
             meas = x if noise is None else x + noise * rng.standard_normal(n)
             u, md = u_of(meas)
             if Wd is not None:
-                dsum += stage(x, u, Wd)
+                dsum += stage(x, u, Wd[md if len(Wd) > 1 else 0])
+            Wk = None if W is None else W[md if len(W) > 1 else 0]
 
-            def rhs(t, y, u=u):
+            def rhs(t, y, u=u, Wk=Wk):
                 xx = y[:n]
                 dy = np.empty(n + 1)
                 dy[:n] = f(xx, u)
-                dy[n] = 0.0 if W is None else stage(xx, u, W)
+                dy[n] = 0.0 if Wk is None else stage(xx, u, Wk)
                 return dy
 
             sub = np.linspace(tk, tk + period, points_per_period + 1)
@@ -299,6 +305,14 @@ def simulate(
     )
 
 
+def _per_mode_weights(cost) -> list[np.ndarray] | None:
+    if cost is None:
+        return None
+    if isinstance(cost, QuadraticCost):
+        return [np.asarray(cost.W)]
+    return [np.asarray(c.W) for c in cost]
+
+
 def default_horizon(eigenvalues: np.ndarray, period: float | None, *, lo: float = 2.0, hi: float = 120.0) -> float:
     """A horizon long enough for the slowest closed-loop mode to decay by about ``e^-12``.
 
@@ -321,3 +335,83 @@ def default_horizon(eigenvalues: np.ndarray, period: float | None, *, lo: float 
     if period is not None:
         T = np.ceil(T / period) * period
     return float(np.clip(T, lo, hi))
+
+
+def simulate_fast_hold(
+    model: LinearModel,
+    controller,
+    x0: np.ndarray,
+    *,
+    t_final: float,
+    hold: float,
+    cost: QuadraticCost | Sequence[QuadraticCost] | None = None,
+    converge_tol: float = 1e-3,
+) -> Trajectory | list[Trajectory]:
+    """A continuous-time state feedback on a linear plant, applied through a fast hold.
+
+    The plant is propagated exactly over each hold interval (zero-order-hold
+    matrices and the exact interval cost of :mod:`synth.sampling`), so the only
+    approximation is the hold itself, of order ``hold``.  This is how a
+    continuous switching rule ``argmin_i x' P_i x`` is simulated: the rule
+    chatters (sliding modes), which an adaptive ODE solver resolves only with
+    very small steps.
+
+    Parameters
+    ----------
+    controller : StateFeedback or SwitchedStateFeedback
+    x0 : ndarray, shape (n,) or (b, n)
+        One initial state, or a batch of ``b`` simulated together (then a
+        list of trajectories is returned).
+    """
+    from synth.controller import SwitchedStateFeedback
+    from synth.sampling import discretize, discretize_cost
+
+    X0 = np.atleast_2d(np.asarray(x0, float))
+    b, n = X0.shape
+    d = discretize(model, hold)
+    Ks = np.stack([np.asarray(K) for K in controller.gains])          # (N, m, n)
+    N, m = Ks.shape[0], Ks.shape[1]
+    Phi = np.asarray(d.A)[None] - np.einsum("ij,kjl->kil", np.asarray(d.B), Ks)  # (N, n, n)
+    Ps = (np.stack([np.asarray(P) for P in controller.lyapunov])
+          if isinstance(controller, SwitchedStateFeedback) else None)
+    Ms = None
+    if cost is not None:
+        costs = [cost] if isinstance(cost, QuadraticCost) else list(cost)
+        Ms = []
+        for i in range(N):
+            W = np.asarray(discretize_cost(model, costs[i if len(costs) > 1 else 0], hold).W)
+            L = np.vstack([np.eye(n), -Ks[i]])
+            Ms.append(L.T @ W @ L)
+        Ms = np.stack(Ms)
+    steps = max(int(round(t_final / hold)), 1)
+    X = np.empty((steps + 1, b, n))
+    modes = np.zeros((steps + 1, b), int)
+    totals = np.zeros(b)
+    x = X0.copy()
+    cols = np.arange(b)
+    for k in range(steps + 1):
+        md = (np.argmin(np.einsum("bi,kij,bj->bk", x, Ps, x), axis=1) if Ps is not None
+              else np.zeros(b, int))
+        X[k], modes[k] = x, md
+        if k == steps:
+            break
+        if Ms is not None:
+            totals += np.einsum("bi,bij,bj->b", x, Ms[md], x)
+        x = np.einsum("bij,bj->bi", Phi[md], x)
+        if not np.isfinite(x).all():
+            break
+    U = -np.einsum("tbij,tbj->tbi", Ks[modes], X)
+    t = hold * np.arange(steps + 1)
+    out = []
+    for j in cols:
+        dev = np.linalg.norm(X[:, j], axis=1)
+        if not np.isfinite(dev).all() or dev.max() > 1e6 * max(1.0, dev[0]):
+            status = DIVERGED
+        elif dev.max() == 0 or dev[-1] <= converge_tol * dev.max():
+            status = CONVERGED
+        else:
+            status = RUNNING
+        out.append(Trajectory(t=t, x=X[:, j], u=U[:, j], mode=modes[:, j], cost=float(totals[j]),
+                              sampled_cost=None, switches=int(np.count_nonzero(np.diff(modes[:, j]))),
+                              status=status, t_end=float(t[-1]), x_eq=np.zeros(n)))
+    return out if np.ndim(x0) == 2 else out[0]
