@@ -7,6 +7,8 @@ continuous ones at the sampling instants.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.signal
 
@@ -74,9 +76,14 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
                 key="design.poles",
             )
     try:
-        res = scipy.signal.place_poles(model.A, model.B, target, method="YT", maxiter=100)
+        with warnings.catch_warnings(record=True) as caught:
+            # YT places the poles exactly; its iterations only improve robustness, and a
+            # non-converged iteration is reported in the certificates rather than warned about
+            warnings.simplefilter("always")
+            res = scipy.signal.place_poles(model.A, model.B, target, method="YT", maxiter=100)
     except ValueError as exc:
         raise SpecError(f"pole placement failed: {exc}", key="design.poles") from None
+    robust_converged = not any("Convergence was not reached" in str(w.message) for w in caught)
     K = np.real_if_close(res.gain_matrix)
     K = np.asarray(np.real(K), float)
     cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
@@ -87,6 +94,7 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         design_model=model,
         controller=StateFeedback(K),
         solver="scipy.signal.place_poles",
-        certificates={"requested_poles": np.asarray(target, complex), "requested_s_poles": s_poles, "closed_loop_eigenvalues": cl},
+        certificates={"requested_poles": np.asarray(target, complex), "requested_s_poles": s_poles,
+                      "closed_loop_eigenvalues": cl, "robustness_iteration_converged": robust_converged},
         x0=x0,
     )
