@@ -12,8 +12,10 @@ from synth.errors import SpecError
 from synth.linear import LinearModel
 from synth.synthesis.place import place
 
-#: Relative distance allowed between requested and obtained poles on random plants.
-POLES_BACK = 1e-6
+#: Requested and obtained poles may differ by this many machine epsilons times the
+#: eigenvalue condition number of the closed loop (Bauer-Fike: a backward-stable gain
+#: computation moves the eigenvalues by about eps * ||A - BK|| * cond(V)).
+POLES_BACK_EPS = 1e3
 
 
 def _dist(a, b) -> float:
@@ -39,7 +41,10 @@ def test_placed_poles_come_back(n, m, discrete, seed):
     d = place(model, poles)
     cl = np.linalg.eigvals(model.A - model.B @ d.controller.K)
     target = np.exp(np.array(poles) * T) if discrete else np.array(poles)
-    assert _dist(target, cl) < POLES_BACK
+    Acl = model.A - model.B @ d.controller.K
+    cond = np.linalg.cond(np.linalg.eig(Acl)[1])
+    bound = POLES_BACK_EPS * np.finfo(float).eps * cond * max(1.0, np.linalg.norm(Acl, 2))
+    assert _dist(target, cl) <= max(bound, 1e-12)
 
 
 def test_pole_list_errors():
