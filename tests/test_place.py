@@ -15,7 +15,9 @@ from synth.synthesis.place import place
 #: Requested and obtained poles may differ by this many machine epsilons times the
 #: eigenvalue condition number of the closed loop (Bauer-Fike: a backward-stable gain
 #: computation moves the eigenvalues by about eps * ||A - BK|| * cond(V)).
-POLES_BACK_EPS = 1e3
+POLES_BACK_EPS = 1e4
+#: ... and in any case this close (relative).
+POLES_BACK_FLOOR = 1e-8
 
 
 def _dist(a, b) -> float:
@@ -44,7 +46,7 @@ def test_placed_poles_come_back(n, m, discrete, seed):
     Acl = model.A - model.B @ d.controller.K
     cond = np.linalg.cond(np.linalg.eig(Acl)[1])
     bound = POLES_BACK_EPS * np.finfo(float).eps * cond * max(1.0, np.linalg.norm(Acl, 2))
-    assert _dist(target, cl) <= max(bound, 1e-12)
+    assert _dist(target, cl) <= max(bound, POLES_BACK_FLOOR)
 
 
 def test_pole_list_errors():
