@@ -11,6 +11,9 @@ import warnings
 
 import numpy as np
 import scipy.signal
+from scipy.optimize import linear_sum_assignment
+
+from synth import tolerances
 
 from synth.controller import StateFeedback
 from synth.errors import SpecError
@@ -37,6 +40,13 @@ def check_poles(poles: np.ndarray, n: int, *, key: str = "design.poles") -> np.n
                             key=key)
         remaining.pop(match[0])
     return poles
+
+
+def _pole_distance(target: np.ndarray, got: np.ndarray) -> float:
+    """Largest relative distance between matched requested and obtained poles."""
+    C = np.abs(target[:, None] - got[None, :])
+    r, c = linear_sum_assignment(C)
+    return float(np.max(C[r, c] / np.maximum(1.0, np.abs(target[r]))))
 
 
 def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = None,
@@ -75,17 +85,27 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
                 "inputs; a pole cannot be placed more often than rank B",
                 key="design.poles",
             )
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            # YT places the poles exactly; its iterations only improve robustness, and a
-            # non-converged iteration is reported in the certificates rather than warned about
-            warnings.simplefilter("always")
-            res = scipy.signal.place_poles(model.A, model.B, target, method="YT", maxiter=100)
-    except ValueError as exc:
-        raise SpecError(f"pole placement failed: {exc}", key="design.poles") from None
-    robust_converged = not any("Convergence was not reached" in str(w.message) for w in caught)
-    K = np.real_if_close(res.gain_matrix)
-    K = np.asarray(np.real(K), float)
+    best = None
+    for method in ("YT", "KNV0"):
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                # both methods place the poles; their iterations only improve robustness, and a
+                # non-converged iteration is reported in the certificates rather than warned about
+                warnings.simplefilter("always")
+                res = scipy.signal.place_poles(model.A, model.B, target, method=method, maxiter=100)
+        except ValueError as exc:
+            if best is not None:  # KNV0 does not take complex poles: keep YT's gain
+                break
+            raise SpecError(f"pole placement failed: {exc}", key="design.poles") from None
+        K = np.asarray(np.real(res.gain_matrix), float)
+        err = _pole_distance(target, np.linalg.eigvals(model.A - model.B @ K))
+        converged = not any("Convergence was not reached" in str(w.message) for w in caught)
+        if best is None or err < best[1]:
+            best = (K, err, method, converged)
+        # YT is the more robust method; fall back to KNV0 only when YT misplaces a pole
+        if err <= tolerances.POLE_MATCH * 1e-3:
+            break
+    K, _, method, robust_converged = best
     cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
     return Design(
         method="place",
@@ -93,7 +113,7 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         model=continuous_model or model,
         design_model=model,
         controller=StateFeedback(K),
-        solver="scipy.signal.place_poles",
+        solver=f"scipy.signal.place_poles ({method})",
         certificates={"requested_poles": np.asarray(target, complex), "requested_s_poles": s_poles,
                       "closed_loop_eigenvalues": cl, "robustness_iteration_converged": robust_converged},
         x0=x0,
