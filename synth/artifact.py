@@ -107,7 +107,7 @@ def build_artifact(spec, plant_model, design: Design) -> dict[str, Any]:
         art["controller"] = None
     costs: dict[str, Any] = {"guaranteed": design.guaranteed}
     if design.per_mode:
-        costs["per_mode"] = [float(v) for v in design.per_mode]
+        costs["per_mode"] = [None if v is None else float(v) for v in design.per_mode]
     elif design.guaranteed is not None:
         costs["per_mode"] = [design.guaranteed]
     art["costs"] = costs

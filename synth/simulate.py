@@ -370,7 +370,7 @@ def simulate_fast_hold(
     b, n = X0.shape
     d = discretize(model, hold)
     Ks = np.stack([np.asarray(K) for K in controller.gains])          # (N, m, n)
-    N, m = Ks.shape[0], Ks.shape[1]
+    N = Ks.shape[0]
     Phi = np.asarray(d.A)[None] - np.einsum("ij,kjl->kil", np.asarray(d.B), Ks)  # (N, n, n)
     Ps = (np.stack([np.asarray(P) for P in controller.lyapunov])
           if isinstance(controller, SwitchedStateFeedback) else None)

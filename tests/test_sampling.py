@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
+from synth import tolerances
 from synth.errors import DimensionError, SpecError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost, discretize, discretize_cost
@@ -75,7 +76,8 @@ def test_van_loan_equals_quadrature(rng):
 @settings(max_examples=25, deadline=None)
 @given(n=st.integers(1, 5), m=st.integers(1, 3), T=st.floats(0.01, 1.0), seed=st.integers(0, 2**32 - 1))
 def test_factor_reproduces_cost_and_is_rank_trimmed(n, m, T, seed):
-    """[Ed Fd]'[Ed Fd] = W_d, with as many rows as the numerical rank of W_d."""
+    """[Ed Fd]'[Ed Fd] = W_d up to the trimmed eigenvalues (each below PSD_RANK * lambda_max),
+    with as many rows as the numerical rank of W_d."""
     rng = np.random.default_rng(seed)
     A, B = rng.standard_normal((n, n)), rng.standard_normal((n, m))
     p = int(rng.integers(1, n + m + 1))
@@ -83,8 +85,9 @@ def test_factor_reproduces_cost_and_is_rank_trimmed(n, m, T, seed):
     Wd = discretize_cost(LinearModel(A, B), QuadraticCost.from_output(E, F), T)
     Ed, Fd = Wd.factor()
     EF = np.hstack([Ed, Fd])
-    np.testing.assert_allclose(EF.T @ EF, Wd.W, rtol=1e-9, atol=1e-11 * np.abs(Wd.W).max())
     lam = np.linalg.eigvalsh(Wd.W)
+    trimmed = (n + m) * tolerances.PSD_RANK * lam.max()
+    np.testing.assert_allclose(EF.T @ EF, Wd.W, rtol=1e-9, atol=trimmed + 1e-14 * lam.max())
     assert Ed.shape[0] == int(np.sum(lam > 1e-10 * lam.max()))
 
 

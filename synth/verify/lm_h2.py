@@ -26,7 +26,7 @@ def lm_h2_checks(rb: Rebuilt, *, jobs: int | None = None) -> list[Check]:
     from synth.verify.lm_h2_lmi import check_lm_h2_lmi
 
     art = rb.art
-    n, m = rb.model.n, rb.model.m
+    n = rb.model.n
     cont = [QuadraticCost.from_output(o["E"], o["F"]) for o in art["design"]["outputs"]]
     rows = discretization_checks(rb, cont)
     ctrl = rb.controller

@@ -1,0 +1,641 @@
+"""Lyapunov-Metzler switched H2 state feedback as cvxpy problems (seed 002, section 3).
+
+Pure functions of matrices: no spec, no I/O.  The Metzler matrix ``Pi`` enters
+as a cvxpy :class:`~cvxpy.Parameter`, so one compiled (DPP) problem is
+re-solved at every point of a grid search.
+
+Two formulations of the same feasible set in ``(S_i, Y_i)``:
+
+``"printed"``
+    The theorems as printed, with their slack variables.  Discrete time,
+    Theorem 3, eqs. (73), (74), (76)::
+
+        [[S_i, *, *], [A_i S_i + B_i Y_i, V_i, *], [E_i S_i + F_i Y_i, 0, I]] > 0,
+        V_i = J_i + J_i' - sum_j pi_ji T_ij,                                  (73)
+        [[T_ij, J_i'], [J_i, S_j]] > 0                                         (74)
+
+    with ``S_j`` (not the ``S_i`` of the text) in (74): the proof needs
+    ``T_ij >= J_i' S_j^{-1} J_i`` (see ``/work/shared/REFERENCE.md``).
+    Continuous time, Theorem 1, eqs. (52), (53), (55)::
+
+        [[He{A_i S_i + B_i Y_i} + sum_{j != i} pi_ji T_ij, *], [E_i S_i + F_i Y_i, -I]] < 0,   (52)
+        [[T_ij + S_i, *], [S_i, S_j]] > 0,  j != i.                                           (53)
+
+``"compact"``
+    The slacks eliminated exactly (their optimal values are
+    ``J_i = (sum_j pi_ji S_j^{-1})^{-1}``, ``T_ij = J_i' S_j^{-1} J_i`` in
+    discrete time and ``T_ij = S_i S_j^{-1} S_i - S_i`` in continuous time).
+    Discrete time::
+
+        (A S_i + B Y_i)' (sum_j pi_ji S_j^{-1}) (A S_i + B Y_i)
+            + (E_i S_i + F_i Y_i)' (E_i S_i + F_i Y_i) < S_i
+
+    written by a Schur complement of the column ``sqrt(pi_ji) (A S_i + B Y_i)``,
+    ``j = 1..N``, against ``blkdiag(S_1, ..., S_N)``; continuous time::
+
+        He{A S_i + B Y_i} + pi_ii S_i + sum_{j != i} pi_ji S_i S_j^{-1} S_i
+            + (E_i S_i + F_i Y_i)' (E_i S_i + F_i Y_i) < 0
+
+    with the column ``sqrt(pi_ji) S_i``, ``j != i``, against ``S_j``.  The
+    parameter is ``sqrt(Pi)`` (a parameter times an affine expression is DPP).
+
+Both bound the H2 cost from ``x0`` by ``min_i x0' S_i^{-1} x0`` through (76)
+(or (55)): ``[[q_i, x0'], [x0, S_i]] >= 0``.  The minimum over ``i`` of convex
+problems is not convex, so :func:`build` makes one problem per objective mode
+``k`` (minimize ``q_k``) and the guaranteed cost is the smallest of the ``N``
+optimal values.
+
+Strict inequalities
+-------------------
+An SDP solver returns points on the boundary of ``>= 0``, so the strict
+inequalities are imposed with a margin.  An absolute ``eps I`` has no natural
+scale here (``S_i`` spans many decades: about 1e-2 to 1e3 for IP02), so the
+margin is *relative to the Lyapunov matrix itself*: the decrease condition is
+imposed as ``X_i >= delta S_i``, where ``X_i`` is its Schur complement in
+S-form.  By congruence with ``P_i = S_i^{-1}`` this is ``M_i >= delta P_i`` for
+the P-form inequality ``M_i > 0`` that :mod:`synth.verify.lm_h2_lmi` re-checks,
+i.e. the generalized eigenvalue ``lambda_min(M_i, P_i) >= delta``:
+
+* discrete time, ``delta = MARGIN`` (dimensionless: the Lyapunov function
+  decreases by at least that fraction per step beyond the stage cost);
+* continuous time, ``delta = MARGIN * max(1, max_i ||A_i||_2)`` (a decay rate,
+  in units of the plant's fastest rate).
+
+``MARGIN = 1e-6`` is ten times the a-posteriori tolerance
+:data:`synth.tolerances.LMI_CHECK`, and changes the optimal cost by a relative
+``O(MARGIN)`` times the settling time in steps (about 1e-5 relative for
+IP02).  The remaining blocks (``S_j``, the identity of the output channel) are
+positive definite at every interior-point iterate and are re-checked a
+posteriori (``P_i > 0``).
+
+Coordinates
+-----------
+Each mode's variables may be expressed in their own coordinates
+(``S_i = T_i S~_i T_i'``, see :func:`lm_data`, ``balance``, and
+:meth:`LMData.working`): an exact change of variables and a congruence of
+every inequality, chosen so that ``S~_i`` is close to ``I``.  It changes
+nothing but the conditioning, which decides how many digits Clarabel returns.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import cvxpy as cp
+import numpy as np
+
+from synth.errors import DimensionError, SpecError
+from synth.linear import as_matrix, as_vector
+
+#: Relative margin of the strict Lyapunov-Metzler inequalities (see the module docstring).
+MARGIN = 1e-6
+#: The two formulations of the same feasible set, and the text's variant of (74) (see :func:`build`).
+FORMULATIONS = ("compact", "printed", "text")
+#: Solver used for every problem of this module; no silent fallback to another one.
+SOLVER = "CLARABEL"
+#: Point statuses, after cvxpy's vocabulary.
+OPTIMAL = "optimal"
+OPTIMAL_INACCURATE = "optimal_inaccurate"
+INFEASIBLE = "infeasible"
+_INFEASIBLE_STATUSES = {
+    cp.INFEASIBLE,
+    cp.INFEASIBLE_INACCURATE,
+    cp.UNBOUNDED,
+    cp.UNBOUNDED_INACCURATE,
+}
+#: Relative floor on F_i'F_i in continuous time (below it: cheap control).
+_CHEAP_CONTROL_RTOL = 1e-10
+#: Tolerance on the structure of a Metzler matrix (signs, column sums).
+METZLER_TOL = 1e-9
+#: Relative floor added to a balancing matrix (bounds cond(T_i) by about 1/sqrt(BALANCE_FLOOR)).
+BALANCE_FLOOR = 1e-4
+
+
+@dataclass(frozen=True, eq=False)
+class Working:
+    """Matrices in the solver's coordinates (:meth:`LMData.working`); ``X[j][i]`` is ``X~_ji``."""
+
+    A: list[list[np.ndarray]]
+    B: list[list[np.ndarray]]
+    E: list[np.ndarray]
+    F: list[np.ndarray]
+    R: list[list[np.ndarray]]
+    x0: list[np.ndarray]
+
+
+@dataclass(frozen=True, eq=False)
+class LMData:
+    """Validated matrices of a Lyapunov-Metzler H2 problem.
+
+    Build it with :func:`lm_data`.
+
+    Attributes
+    ----------
+    A, B : tuple of ndarray
+        One plant ``(A_i, B_i)`` per mode (repeated for a common plant).
+    E, F : tuple of ndarray
+        Output of mode ``i``: ``z = E_i x + F_i u``.  In discrete time these
+        are the factors ``(E_di, F_di)`` of the sampled cost (eq. (62)).
+    x0 : ndarray
+        Initial state ``H`` of the cost (eqs. (55), (76)).
+    discrete : bool
+        Theorem 3 (discrete time) or Theorem 1 (continuous time).
+    coordinates : tuple of ndarray
+        Invertible ``T_i``, one per mode: the solver's variables are
+        ``S~_i = T_i^{-1} S_i T_i^{-T}`` and ``Y~_i = Y_i T_i^{-T}`` (see
+        :func:`lm_data`, ``balance``).  Results are always returned in the
+        original coordinates.
+    """
+
+    A: tuple[np.ndarray, ...]
+    B: tuple[np.ndarray, ...]
+    E: tuple[np.ndarray, ...]
+    F: tuple[np.ndarray, ...]
+    x0: np.ndarray
+    discrete: bool
+    coordinates: tuple[np.ndarray, ...]
+
+    @property
+    def modes(self) -> int:
+        """Number of modes ``N``."""
+        return len(self.E)
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.A[0].shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return self.B[0].shape[1]
+
+    @property
+    def margin(self) -> float:
+        """The margin ``delta`` of the strict inequalities (module docstring)."""
+        if self.discrete:
+            return MARGIN
+        rate = max(float(np.linalg.norm(A, 2)) for A in self.A)
+        return MARGIN * max(1.0, rate)
+
+    def working(self) -> Working:
+        """The data seen by the solver, in the per-mode coordinates ``T_i``.
+
+        Every inequality is multiplied on both sides by the block diagonal of
+        the ``T_j^{-1}`` (a congruence) and written in ``S~_i, Y~_i``:
+        ``T_j^{-1} (A_i S_i + B_i Y_i) T_i^{-T} = A~_ji S~_i + B~_ji Y~_i`` with
+        ``A~_ji = T_j^{-1} A_i T_i``, ``B~_ji = T_j^{-1} B_i``;
+        ``(E_i S_i + F_i Y_i) T_i^{-T} = E~_i S~_i + F_i Y~_i`` with
+        ``E~_i = E_i T_i``; ``T_j^{-1} S_i T_i^{-T} = R_ji S~_i`` with
+        ``R_ji = T_j^{-1} T_i``.  The margin, relative to ``S_i``, is
+        congruence-invariant, so only the conditioning changes.
+        """
+        T = self.coordinates
+        Ti = [np.linalg.inv(t) for t in T]
+        N = self.modes
+        return Working(
+            A=[[Ti[j] @ self.A[i] @ T[i] for i in range(N)] for j in range(N)],
+            B=[[Ti[j] @ self.B[i] for i in range(N)] for j in range(N)],
+            E=[self.E[i] @ T[i] for i in range(N)],
+            F=list(self.F),
+            R=[[Ti[j] @ T[i] for i in range(N)] for j in range(N)],
+            x0=[Ti[i] @ self.x0 for i in range(N)],
+        )
+
+    def key(self) -> bytes:
+        """Bytes identifying the data (used to cache compiled problems)."""
+        parts = [np.array([self.discrete, self.modes, self.n, self.m], float).tobytes()]
+        for M in (*self.A, *self.B, *self.E, *self.F, self.x0, *self.coordinates):
+            parts.append(np.array(M.shape, float).tobytes())
+            parts.append(np.ascontiguousarray(M).tobytes())
+        return b"".join(parts)
+
+
+def lm_data(
+    A: np.ndarray | Sequence[np.ndarray],
+    B: np.ndarray | Sequence[np.ndarray],
+    outputs: Sequence[tuple[np.ndarray, np.ndarray]],
+    x0: np.ndarray,
+    *,
+    discrete: bool,
+    balance: np.ndarray | Sequence[np.ndarray | None] | None = None,
+    key: str = "design",
+) -> LMData:
+    """Validate the matrices of a Lyapunov-Metzler problem.
+
+    Parameters
+    ----------
+    A, B : array_like or sequence of array_like
+        A common plant ``(A, B)``, or one per mode (``N`` of each, same sizes).
+    outputs : sequence of (E, F)
+        ``N >= 2`` outputs ``z_i = E_i x + F_i u``; ``E_i`` is ``(p_i, n)``,
+        ``F_i`` is ``(p_i, m)``.
+    x0 : array_like, shape (n,)
+        Initial state, not all zero.
+    discrete : bool
+        Time base of ``A, B`` and of the outputs.
+    balance : ndarray or sequence of (ndarray or None), optional
+        Positive semidefinite matrices of the scale of the expected ``P_i``
+        (e.g. the single-mode Riccati solutions): one for all modes or one per
+        mode (``None`` entries take the mean of the others).  Mode ``i`` is
+        then solved in the coordinates where ``P_ref,i`` is close to ``I``:
+        ``T_i = L_i^{-T}`` with ``L_i L_i' = P_ref,i + BALANCE_FLOOR
+        lambda_max(P_ref,i) I`` (the floor bounds the condition number of
+        ``T_i`` when a mode barely observes a direction).  The Lyapunov
+        matrices of IP02 span five decades: in the original coordinates
+        Clarabel needs about twice the iterations and loses three digits.
+        ``None``: no change of coordinates.
+    key : str
+        Prefix of the spec keys named in errors (``"design.outputs[1].F"``).
+
+    Raises
+    ------
+    SpecError
+        Fewer than two outputs; ``x0`` all zero; in continuous time a
+        singular ``F_i'F_i`` (a cheap-control problem, whose H2 optimum is not
+        attained).
+    DimensionError
+        A matrix whose size does not match the plant.
+    """
+    if len(outputs) < 2:
+        raise SpecError(
+            f"a switched design needs at least 2 outputs (one per mode), found {len(outputs)}",
+            key=f"{key}.outputs",
+        )
+    N = len(outputs)
+    As, Bs = _per_mode(A, N, "A", key="plant.A"), _per_mode(B, N, "B", key="plant.B")
+    n = As[0].shape[0]
+    for i, Ai in enumerate(As):
+        if Ai.shape != (n, n):
+            raise DimensionError(f"expected shape {(n, n)} but found {Ai.shape}", key=f"plant.A[{i}]")
+    m = Bs[0].shape[1]
+    for i, Bi in enumerate(Bs):
+        if Bi.shape != (n, m):
+            raise DimensionError(f"expected shape {(n, m)} but found {Bi.shape}", key=f"plant.B[{i}]")
+    Es, Fs = [], []
+    for i, pair in enumerate(outputs):
+        try:
+            E, F = pair
+        except (TypeError, ValueError):
+            raise SpecError("expected a pair (E, F)", key=f"{key}.outputs[{i}]") from None
+        E = as_matrix(E, f"{key}.outputs[{i}].E", shape=(None, n))
+        F = as_matrix(F, f"{key}.outputs[{i}].F", shape=(E.shape[0], m))
+        if not discrete:
+            FtF = F.T @ F
+            lam = np.linalg.eigvalsh(FtF)
+            if lam.min() <= _CHEAP_CONTROL_RTOL * max(1.0, float(np.abs(lam).max())):
+                raise SpecError(
+                    f"mode {i + 1}: F_{i + 1}'F_{i + 1} is singular, a cheap-control problem "
+                    "(the continuous-time H2 optimum needs F_i'F_i > 0; penalize the input or "
+                    "design on the sampled plant)",
+                    key=f"{key}.outputs[{i}].F",
+                )
+        Es.append(E)
+        Fs.append(F)
+    x = as_vector(x0, f"{key}.x0", length=n)
+    if not np.any(x):
+        raise SpecError("the initial state x0 is all zero: the H2 cost from it is 0", key=f"{key}.x0")
+    coords = tuple(np.eye(n) for _ in range(N))
+    if balance is not None:
+        coords = _coordinates(balance, N, n)
+    return LMData(tuple(As), tuple(Bs), tuple(Es), tuple(Fs), x, bool(discrete), coords)
+
+
+def rebalanced(data: LMData, balance: Sequence[np.ndarray]) -> LMData:
+    """The same problem in other per-mode coordinates (see :func:`lm_data`, ``balance``)."""
+    return replace(data, coordinates=_coordinates(list(balance), data.modes, data.n))
+
+
+def _coordinates(balance, N: int, n: int) -> tuple[np.ndarray, ...]:
+    arr = balance if isinstance(balance, (list, tuple)) else [balance] * N
+    if len(arr) != N:
+        raise DimensionError(f"expected one balancing matrix per mode ({N}), found {len(arr)}", key="balance")
+    given = [None if b is None else _sym(as_matrix(b, "balance", shape=(n, n))) for b in arr]
+    known = [b for b in given if b is not None]
+    fill = sum(known) / len(known) if known else np.eye(n)
+    out = []
+    for b in given:
+        Pref = fill if b is None else b
+        lam_max = float(np.linalg.eigvalsh(Pref).max())
+        if not np.isfinite(lam_max) or lam_max <= 0:
+            raise SpecError("expected a positive semidefinite, nonzero matrix", key="balance")
+        try:
+            L = np.linalg.cholesky(Pref + BALANCE_FLOOR * lam_max * np.eye(n))
+        except np.linalg.LinAlgError:
+            raise SpecError("expected a positive semidefinite matrix", key="balance") from None
+        out.append(np.linalg.inv(L.T))
+    return tuple(out)
+
+
+def _per_mode(M, N: int, name: str, *, key: str) -> list[np.ndarray]:
+    try:
+        arr = np.asarray(M, dtype=float)
+    except (TypeError, ValueError):
+        raise DimensionError(f"expected {name} as one matrix or {N} matrices of one size",
+                             key=key) from None
+    if arr.ndim == 3:
+        if arr.shape[0] != N:
+            raise DimensionError(f"expected one {name} per mode ({N}) but found {arr.shape[0]}", key=key)
+        return [as_matrix(a, f"{key}[{i}]") for i, a in enumerate(arr)]
+    return [as_matrix(arr, key)] * N
+
+
+def check_metzler(Pi: np.ndarray, *, discrete: bool, tol: float = METZLER_TOL) -> np.ndarray:
+    """Validate a Metzler matrix of the class ``M_d`` (eq. (72)) or ``M_c`` (eq. (51)).
+
+    ``M_d``: entries ``>= 0``, columns sum to 1.  ``M_c``: off-diagonal entries
+    ``>= 0``, columns sum to 0.
+
+    Raises
+    ------
+    SpecError
+        If ``Pi`` is not square or violates the class by more than ``tol``.
+    """
+    Pi = np.asarray(Pi, dtype=float)
+    if Pi.ndim != 2 or Pi.shape[0] != Pi.shape[1]:
+        raise DimensionError(f"expected a square Metzler matrix, found shape {Pi.shape}", key="metzler")
+    N = Pi.shape[0]
+    off = Pi[~np.eye(N, dtype=bool)]
+    target = 1.0 if discrete else 0.0
+    if (off.size and off.min() < -tol) or (discrete and np.diag(Pi).min() < -tol):
+        raise SpecError(f"expected nonnegative {'entries' if discrete else 'off-diagonal entries'}, "
+                        f"found {Pi.min():.3g}", key="metzler")
+    dev = np.abs(Pi.sum(axis=0) - target).max()
+    if dev > tol:
+        raise SpecError(f"expected columns summing to {target:g}, found a deviation {dev:.3g}", key="metzler")
+    return Pi
+
+
+@dataclass(frozen=True, eq=False)
+class PointSolution:
+    """Outcome of one solve at one Metzler matrix for one objective mode.
+
+    Attributes
+    ----------
+    status : str
+        ``"optimal"``, ``"optimal_inaccurate"`` (a warning: kept, flagged) or
+        ``"infeasible"``.
+    cost : float or None
+        Optimal ``q_k`` (an upper bound of ``x0' S_k^{-1} x0``), ``None`` when
+        infeasible.
+    detail : str
+        The raw cvxpy status, or the solver's error message.
+    solve_time : float
+        Time inside Clarabel (``problem.solver_stats.solve_time``), seconds.
+    wall_time : float
+        Time of the whole ``problem.solve`` call, seconds.
+    S, Y : tuple of ndarray
+        ``S_i`` and ``Y_i`` of every mode, when asked for and feasible.
+    """
+
+    status: str
+    cost: float | None
+    detail: str
+    solve_time: float
+    wall_time: float
+    S: tuple[np.ndarray, ...] = ()
+    Y: tuple[np.ndarray, ...] = ()
+
+    @property
+    def feasible(self) -> bool:
+        return self.status in (OPTIMAL, OPTIMAL_INACCURATE)
+
+
+@dataclass(eq=False)
+class LMProblem:
+    """One compiled Lyapunov-Metzler problem: minimize ``q_k`` for a fixed mode ``k``.
+
+    Build it with :func:`build`; set ``Pi`` and solve with :meth:`solve`.
+    Only the parameters change between solves, so cvxpy compiles it once.
+    """
+
+    problem: cp.Problem
+    data: LMData
+    formulation: str
+    objective_mode: int
+    S: tuple[cp.Variable, ...]
+    Y: tuple[cp.Variable, ...]
+    q: cp.Variable
+    parameters: dict[str, cp.Parameter] = field(default_factory=dict)
+
+    def set_metzler(self, Pi: np.ndarray) -> None:
+        """Load the Metzler matrix ``Pi`` (``pi_ji`` = row ``j``, column ``i``) into the parameters."""
+        Pi = np.asarray(Pi, dtype=float)
+        N = self.data.modes
+        if Pi.shape != (N, N):
+            raise DimensionError(f"expected a {N} x {N} Metzler matrix, found {Pi.shape}", key="metzler")
+        off = ~np.eye(N, dtype=bool)
+        if self.data.discrete:
+            P = np.clip(Pi, 0.0, None)
+        else:
+            P = np.where(off, np.clip(Pi, 0.0, None), 0.0)
+        if "sqrt_pi" in self.parameters:
+            self.parameters["sqrt_pi"].value = np.sqrt(P)
+        if "pi" in self.parameters:
+            self.parameters["pi"].value = P
+        if "pi_diag" in self.parameters:
+            self.parameters["pi_diag"].value = np.minimum(np.diag(Pi), 0.0)
+
+    def solve(self, Pi: np.ndarray, *, extract: bool = False, **solver_options) -> PointSolution:
+        """Solve at ``Pi`` with Clarabel.
+
+        Clarabel raises :class:`cvxpy.error.SolverError` at some infeasible
+        points instead of returning a status; such a point is recorded as
+        infeasible (with the message in ``detail``).  Another solver is never
+        tried.
+
+        Parameters
+        ----------
+        Pi : ndarray, shape (N, N)
+        extract : bool
+            Also return ``S_i`` and ``Y_i``.
+        **solver_options
+            Passed to Clarabel (``tol_gap_rel=...``).
+        """
+        self.set_metzler(Pi)
+        t0 = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                # "Solution may be inaccurate": reported as the status instead.
+                warnings.simplefilter("ignore", UserWarning)
+                self.problem.solve(solver=SOLVER, **solver_options)
+        except cp.error.SolverError as exc:
+            wall = time.perf_counter() - t0
+            return PointSolution(INFEASIBLE, None, f"SolverError: {exc}", _solve_time(self.problem), wall)
+        wall = time.perf_counter() - t0
+        st = self.problem.status
+        stime = _solve_time(self.problem)
+        if st in _INFEASIBLE_STATUSES or st not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            return PointSolution(INFEASIBLE, None, str(st), stime, wall)
+        status = OPTIMAL if st == cp.OPTIMAL else OPTIMAL_INACCURATE
+        cost = float(self.problem.value)
+        S: tuple[np.ndarray, ...] = ()
+        Y: tuple[np.ndarray, ...] = ()
+        if extract:
+            T = self.data.coordinates
+            S = tuple(_sym(T[i] @ _sym(v.value) @ T[i].T) for i, v in enumerate(self.S))
+            Y = tuple(np.array(v.value, dtype=float) @ T[i].T for i, v in enumerate(self.Y))
+        return PointSolution(status, cost, str(st), stime, wall, S, Y)
+
+
+def _solve_time(problem: cp.Problem) -> float:
+    stats = problem.solver_stats
+    t = None if stats is None else stats.solve_time
+    return float(t) if t is not None else 0.0
+
+
+def _sym(M) -> np.ndarray:
+    M = np.array(M, dtype=float)
+    return 0.5 * (M + M.T)
+
+
+def _psd(M: cp.Expression) -> cp.Constraint:
+    # The block matrices are symmetric by construction; symmetrizing makes
+    # that explicit to cvxpy (its PSD constraint wants a symmetric argument).
+    return 0.5 * (M + M.T) >> 0
+
+
+def build(data: LMData, *, objective_mode: int, formulation: str = "compact") -> LMProblem:
+    """The Lyapunov-Metzler problem minimizing ``q_k``, ``k = objective_mode``.
+
+    Discrete time: Theorem 3 (eqs. (73), (74) with ``S_j``, (76)); continuous
+    time: Theorem 1 (eqs. (52), (53), (55)); see the module docstring for the
+    two formulations and the margin of the strict inequalities.
+
+    Parameters
+    ----------
+    data : LMData
+    objective_mode : int
+        ``k`` in ``0..N-1``.
+    formulation : {"compact", "printed", "text"}
+        ``"text"`` is Theorem 3 exactly as the seed prints it, with ``S_i`` in
+        (74): then ``sum_j pi_ji T_ij >= J_i' S_i^{-1} J_i`` and the conditions
+        collapse to one single-mode H2 inequality per mode (a valid but
+        conservative certificate: IP02 gives 0.0802 on the whole grid).  It is
+        kept to document the erratum; discrete time only.
+
+    Returns
+    -------
+    LMProblem
+        Parametrized by ``Pi``; call :meth:`LMProblem.solve`.
+    """
+    if formulation not in FORMULATIONS:
+        raise SpecError(f"expected one of {FORMULATIONS}, found {formulation!r}", key="design.formulation")
+    if not 0 <= objective_mode < data.modes:
+        raise SpecError(f"expected a mode in 0..{data.modes - 1}, found {objective_mode}", key="objective_mode")
+    if data.discrete:
+        return _build_discrete(data, objective_mode, formulation)
+    if formulation == "text":
+        raise SpecError("the 'text' variant exists for Theorem 3 (discrete time) only", key="design.formulation")
+    return _build_continuous(data, objective_mode, formulation)
+
+
+def _common(data: LMData, k: int, w: Working):
+    n, m, N = data.n, data.m, data.modes
+    S = tuple(cp.Variable((n, n), symmetric=True, name=f"S{i + 1}") for i in range(N))
+    Y = tuple(cp.Variable((m, n), name=f"Y{i + 1}") for i in range(N))
+    q = cp.Variable(name=f"q{k + 1}")
+    x0 = w.x0[k].reshape(-1, 1)
+    cost = cp.bmat([[cp.reshape(q, (1, 1), order="F"), x0.T], [x0, S[k]]])
+    return S, Y, q, [_psd(cost)]
+
+
+def _build_discrete(data: LMData, k: int, formulation: str) -> LMProblem:
+    n, N = data.n, data.modes
+    w = data.working()
+    S, Y, q, cons = _common(data, k, w)
+    delta = data.margin
+    params: dict[str, cp.Parameter] = {}
+
+    def G(j: int, i: int) -> cp.Expression:
+        # T_j^{-1} (A_i S_i + B_i Y_i) T_i^{-T}
+        return w.A[j][i] @ S[i] + w.B[j][i] @ Y[i]
+
+    if formulation == "compact":
+        r = cp.Parameter((N, N), nonneg=True, name="sqrt_pi")
+        params["sqrt_pi"] = r
+        for i in range(N):
+            H = w.E[i] @ S[i] + w.F[i] @ Y[i]
+            p = H.shape[0]
+            Gs = [G(j, i) for j in range(N)]
+            rows = [[(1.0 - delta) * S[i]] + [r[j, i] * Gs[j].T for j in range(N)] + [H.T]]
+            for j in range(N):
+                rows.append([r[j, i] * Gs[j]] + [S[j] if l == j else np.zeros((n, n)) for l in range(N)]
+                            + [np.zeros((n, p))])
+            rows.append([H] + [np.zeros((p, n))] * N + [np.eye(p)])
+            cons.append(_psd(cp.bmat(rows)))
+    else:
+        pi = cp.Parameter((N, N), nonneg=True, name="pi")
+        params["pi"] = pi
+        # J_i, T_ij in the coordinates of mode i (congruence with T_i^{-1}).
+        J = tuple(cp.Variable((n, n), name=f"J{i + 1}") for i in range(N))
+        T = {(i, j): cp.Variable((n, n), symmetric=True, name=f"T{i + 1}{j + 1}")
+             for i in range(N) for j in range(N)}
+        for i in range(N):
+            H = w.E[i] @ S[i] + w.F[i] @ Y[i]
+            p = H.shape[0]
+            V = J[i] + J[i].T - sum(pi[j, i] * T[i, j] for j in range(N))
+            Gi = G(i, i)
+            cons.append(_psd(cp.bmat([
+                [(1.0 - delta) * S[i], Gi.T, H.T],
+                [Gi, V, np.zeros((n, p))],
+                [H, np.zeros((p, n)), np.eye(p)],
+            ])))
+            for j in range(N):
+                # T_j^{-1} J_i T_i^{-T} = R_ji J~_i (text variant: S_i in place of S_j).
+                l = i if formulation == "text" else j
+                Jij = w.R[l][i] @ J[i]
+                cons.append(_psd(cp.bmat([[T[i, j], Jij.T], [Jij, S[l]]])))
+    problem = cp.Problem(cp.Minimize(q), cons)
+    return LMProblem(problem, data, formulation, k, S, Y, q, params)
+
+
+def _build_continuous(data: LMData, k: int, formulation: str) -> LMProblem:
+    n, N = data.n, data.modes
+    w = data.working()
+    S, Y, q, cons = _common(data, k, w)
+    delta = data.margin
+    params: dict[str, cp.Parameter] = {}
+    if formulation == "compact":
+        r = cp.Parameter((N, N), nonneg=True, name="sqrt_pi")
+        d = cp.Parameter(N, nonpos=True, name="pi_diag")
+        params["sqrt_pi"] = r
+        params["pi_diag"] = d
+        for i in range(N):
+            G = w.A[i][i] @ S[i] + w.B[i][i] @ Y[i]
+            H = w.E[i] @ S[i] + w.F[i] @ Y[i]
+            p = H.shape[0]
+            others = [j for j in range(N) if j != i]
+            top = -(G + G.T) - d[i] * S[i] - delta * S[i]
+            Rs = {j: w.R[j][i] @ S[i] for j in others}
+            rows = [[top] + [r[j, i] * Rs[j].T for j in others] + [H.T]]
+            for a, j in enumerate(others):
+                rows.append([r[j, i] * Rs[j]] + [S[j] if b == a else np.zeros((n, n))
+                                                 for b in range(len(others))] + [np.zeros((n, p))])
+            rows.append([H] + [np.zeros((p, n))] * len(others) + [np.eye(p)])
+            cons.append(_psd(cp.bmat(rows)))
+    else:
+        pi = cp.Parameter((N, N), nonneg=True, name="pi")
+        params["pi"] = pi
+        T = {(i, j): cp.Variable((n, n), symmetric=True, name=f"T{i + 1}{j + 1}")
+             for i in range(N) for j in range(N) if i != j}
+        for i in range(N):
+            G = w.A[i][i] @ S[i] + w.B[i][i] @ Y[i]
+            H = w.E[i] @ S[i] + w.F[i] @ Y[i]
+            p = H.shape[0]
+            L = G + G.T + sum(pi[j, i] * T[i, j] for j in range(N) if j != i) + delta * S[i]
+            cons.append(_psd(-cp.bmat([[L, H.T], [H, -np.eye(p)]])))
+            for j in range(N):
+                if j != i:
+                    Rij = w.R[j][i] @ S[i]
+                    cons.append(_psd(cp.bmat([[T[i, j] + S[i], Rij.T], [Rij, S[j]]])))
+    problem = cp.Problem(cp.Minimize(q), cons)
+    return LMProblem(problem, data, formulation, k, S, Y, q, params)
+
+
+def build_all(data: LMData, *, formulation: str = "compact") -> tuple[LMProblem, ...]:
+    """One problem per objective mode ``k = 0..N-1`` (see :func:`build`)."""
+    return tuple(build(data, objective_mode=k, formulation=formulation) for k in range(data.modes))

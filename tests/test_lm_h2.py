@@ -1,0 +1,403 @@
+"""Lyapunov-Metzler switched H2 state feedback (seed 002, section 3).
+
+Reference values are those of seed 002 (``002_2abd03f5dd54eb88.txt``),
+section 3.3, as checked in ``/work/shared/REFERENCE.md``: the IP02 model of
+eq. (47), sampled with T = 0.1 s (eq. (67)), the outputs (65)-(66) recovered
+from (68)-(69), H = x0 = [0, 4 pi/180, 0, 0], the grid step 0.1 of Figure 8.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from synth.errors import DimensionError, SpecError
+from synth.linear import LinearModel
+from synth.problems import lyapunov_metzler as lmp
+from synth.synthesis import grid as gridmod
+from synth.synthesis.lm_h2 import lm_h2
+from synth.verify.lm_h2_lmi import check_lm_h2_lmi
+
+#: Printed figures have 4 decimals: accept half a unit of the last one.
+COST_ATOL = 5e-5
+#: Eq. (81) against our S_2^{-1}: "to 3 digits" (REFERENCE.md), relative to its largest entry.
+P81_RTOL = 1e-3
+#: Eq. (83): gains are not pinned by the cost (REFERENCE.md); ours agree to about 0.1 %.
+K83_RTOL = 1e-2
+#: Two SDP formulations of one feasible set, solved by an interior-point method.
+FORMULATION_RTOL = 1e-4
+#: Guaranteed cost vs best single-mode (Riccati) cost: the SDP margin and solver accuracy.
+SINGLE_MODE_RTOL = 1e-3
+#: Same data, same solver, different processes: identical up to rounding.
+PARALLEL_RTOL = 1e-9
+
+A47 = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, 1.2139, -5.4713, -0.0015], [0, 25.5963, -12.7038, -0.0311]])
+B47 = np.array([[0], [0], [0.9794], [2.2759]])
+E1 = np.array([[10.0, -6, 0, 0], [0, 0, 0, 0]])
+F1 = np.array([[0.0], [0.1]])
+E2 = np.array([[10.0, -6, 0, 0], [0, 0, 1, 0]])
+F2 = np.array([[0.0], [0.0]])
+X0 = np.array([0.0, 4 * math.pi / 180, 0, 0])
+T_SAMPLE = 0.1
+P81 = np.array([
+    [31.5147, -18.8330, 4.4922, -2.0584],
+    [-18.8330, 12.7061, -3.5005, 1.5996],
+    [4.4922, -3.5005, 1.3164, -0.5859],
+    [-2.0584, 1.5996, -0.5859, 0.2655],
+])
+K83 = np.array([[63.5859, -106.8128, 32.7673, -20.5192]])
+
+
+def ip02(**kw):
+    opts = {"period": T_SAMPLE, "step": 0.1, "jobs": 1}
+    opts.update(kw)
+    return lm_h2(LinearModel(A47, B47), [(E1, F1), (E2, F2)], X0, **opts)
+
+
+@pytest.fixture(scope="module")
+def ip02_compact():
+    return ip02(formulation="compact")
+
+
+@pytest.fixture(scope="module")
+def ip02_printed():
+    return ip02(formulation="printed")
+
+
+def simulate_discrete(design, steps: int = 400) -> float:
+    """Sum of the sampled stage costs along the switched closed loop from x0."""
+    Ad, Bd = design.design_model.A, design.design_model.B
+    ctrl = design.controller
+    x = design.x0.copy()
+    total = 0.0
+    for _ in range(steps):
+        i = ctrl.mode(x)
+        u = ctrl(x)
+        total += design.costs[i].stage(x, u)
+        x = Ad @ x + Bd @ u
+    return total
+
+
+# --- IP02, seed 002 section 3.3 -------------------------------------------------------------
+
+
+def test_ip02_single_mode_costs(ip02_compact):
+    """Seed 002 (78)-(79): single-mode H2 costs 0.1074 (mode 1) and 0.0802 (mode 2).
+
+    The text swaps the two figures; REFERENCE.md: mode 1 is 0.1074, mode 2 0.0802.
+    """
+    assert ip02_compact.per_mode == pytest.approx((0.1074, 0.0802), abs=COST_ATOL)
+
+
+def test_ip02_guaranteed_cost(ip02_compact):
+    """Seed 002 section 3.3: guaranteed cost 0.0619 at (p, q) = (0, 0) for step 0.1."""
+    d = ip02_compact
+    assert d.status == "optimal"
+    assert d.guaranteed == pytest.approx(0.0619, abs=COST_ATOL)
+    assert d.grid["best"] == {"p": 0.0, "q": 0.0}
+    np.testing.assert_allclose(d.metzler, [[0.0, 1.0], [1.0, 0.0]])
+    assert d.grid["cost"][0][0] == pytest.approx(d.guaranteed, rel=1e-6)
+    assert len(d.grid["p"]) == len(d.grid["q"]) == 11
+    assert all(c is not None for row in d.grid["cost"] for c in row)
+    assert d.method == "lm-h2" and d.solver == "cvxpy/CLARABEL"
+    assert d.design_model.period == T_SAMPLE
+
+
+def test_ip02_lyapunov_matches_eq81(ip02_compact):
+    """Seed 002 eq. (81): S_2^{-1} of the minimizing mode, to 3 digits (REFERENCE.md)."""
+    d = ip02_compact
+    k = d.extra["objective_mode"]
+    assert k == 1
+    P = d.controller.lyapunov[k]
+    assert np.abs(P - P81).max() <= P81_RTOL * np.abs(P81).max()
+
+
+def test_ip02_gain_matches_eq83(ip02_compact):
+    """Seed 002 eq. (83), K_2 = Y_2 S_2^{-1} with u = K x; ours follow u = -K x."""
+    K = ip02_compact.controller.gains[1]
+    np.testing.assert_allclose(-K, K83, rtol=K83_RTOL)
+
+
+def test_ip02_a_posteriori_certificates(ip02_compact):
+    """Theorem 3 in P-form re-checked in numpy: margins > 0, P_i > 0, and the bound holds."""
+    d = ip02_compact
+    factors = [c.factor() for c in d.costs]
+    chk = check_lm_h2_lmi(d.design_model.A, d.design_model.B, factors, d.controller.gains,
+                          d.controller.lyapunov, d.metzler, discrete=True, x0=d.x0)
+    assert chk.passed, [c for c in chk.checks if not c.passed]
+    assert min(chk.lmi_margin) > 0 and min(chk.lyapunov_min_eig) > 0
+    assert chk.guaranteed == pytest.approx(d.guaranteed)
+    assert d.certificates["passed"]
+    assert d.guaranteed <= min(d.per_mode)
+    # The switched loop's cost is bounded by the guarantee (REFERENCE.md: 0.0563 for the
+    # printed design).
+    assert simulate_discrete(d) <= d.guaranteed * (1 + 1e-9)
+
+
+def test_ip02_printed_and_compact_agree(ip02_compact, ip02_printed):
+    """The printed Theorem 3 (slacks J_i, T_ij) and the compact form: same grid, same optimum."""
+    a = np.array(ip02_compact.grid["cost"], dtype=float)
+    b = np.array(ip02_printed.grid["cost"], dtype=float)
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(a, b, rtol=FORMULATION_RTOL)
+    assert ip02_printed.guaranteed == pytest.approx(0.0619, abs=COST_ATOL)
+
+
+def test_ip02_text_variant_gives_no_gain():
+    """REFERENCE.md: with S_i in the second LMI, as printed, the grid gives 0.0802 (no gain)."""
+    d = ip02(formulation="text", step=0.5)
+    costs = np.array(d.grid["cost"], dtype=float)
+    assert np.nanmin(costs) == pytest.approx(0.0802, abs=COST_ATOL)
+
+
+def test_ip02_bad_lmi_fails_the_check(ip02_compact):
+    """The verifier is not vacuous: the right matrices with the wrong Pi fail."""
+    d = ip02_compact
+    factors = [c.factor() for c in d.costs]
+    chk = check_lm_h2_lmi(d.design_model.A, d.design_model.B, factors, d.controller.gains,
+                          d.controller.lyapunov, np.eye(2), discrete=True)
+    assert not chk.passed
+    zero = [np.zeros_like(K) for K in d.controller.gains]
+    chk = check_lm_h2_lmi(d.design_model.A, d.design_model.B, factors, zero,
+                          d.controller.lyapunov, d.metzler, discrete=True)
+    assert not chk.passed
+
+
+# --- random plants: the switched cost is never above the best single mode -----------------
+
+
+def random_case(rng, *, n: int, m: int, modes: int, discrete: bool):
+    A = rng.standard_normal((n, n))
+    if discrete:
+        A *= 1.1 / max(abs(np.linalg.eigvals(A)))  # mildly unstable
+    B = rng.standard_normal((n, m))
+    outputs = []
+    for _ in range(modes):
+        p = rng.integers(1, n + 1)
+        E = rng.standard_normal((p, n))
+        F = np.vstack([rng.standard_normal((p, m)) * 0.1, np.eye(m) * rng.uniform(0.2, 1.0)])
+        outputs.append((np.vstack([E, np.zeros((m, n))]), F))
+    x0 = rng.standard_normal(n)
+    model = LinearModel(A, B, period=1.0 if discrete else None)
+    return model, outputs, x0
+
+
+RANDOM_CASES = [
+    # (seed, n, m, modes, discrete, step, max)
+    (1, 2, 1, 2, True, 0.5, None),
+    (2, 3, 1, 2, True, 0.5, None),
+    (3, 3, 2, 2, True, 0.5, None),
+    (4, 2, 1, 3, True, 1.0, None),
+    (5, 2, 1, 2, False, 1.0, 2.0),
+    (6, 3, 1, 2, False, 1.0, 2.0),
+    (7, 2, 1, 3, False, 2.0, 2.0),
+]
+
+
+@pytest.mark.parametrize("seed,n,m,modes,discrete,step,vmax", RANDOM_CASES)
+def test_random_plants_never_worse_than_single_mode(seed, n, m, modes, discrete, step, vmax):
+    """Pi = I (discrete) / Pi = 0 (continuous) decouple the conditions into single-mode H2
+    problems (seed 002, remark after Theorem 1), so guaranteed <= min per_mode."""
+    rng = np.random.default_rng(seed)
+    model, outputs, x0 = random_case(rng, n=n, m=m, modes=modes, discrete=discrete)
+    d = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, jobs=1)
+    assert d.status == "optimal"
+    assert d.guaranteed <= min(d.per_mode) * (1 + SINGLE_MODE_RTOL)
+    assert d.certificates["passed"], d.certificates
+    assert len(d.controller.gains) == modes
+    if discrete:
+        assert simulate_discrete(d) <= d.guaranteed * (1 + 1e-9)
+
+
+def test_random_continuous_formulations_agree():
+    """Theorem 1 printed (slacks T_ij) and compact: same costs on a small grid."""
+    rng = np.random.default_rng(11)
+    model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=False)
+    a = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="compact")
+    b = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="printed")
+    np.testing.assert_allclose(np.array(a.grid["cost"], float), np.array(b.grid["cost"], float),
+                               rtol=10 * FORMULATION_RTOL)
+
+
+def test_sampled_random_plant():
+    """A continuous random plant with period: the design model is its exact discretization."""
+    rng = np.random.default_rng(21)
+    model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=False)
+    d = lm_h2(model, outputs, x0, period=0.2, step=0.5, jobs=1)
+    assert d.design_model.period == 0.2 and d.model is model
+    assert d.guaranteed <= min(d.per_mode) * (1 + SINGLE_MODE_RTOL)
+    assert d.certificates["passed"]
+
+
+def test_infeasible_plant():
+    """An unstable mode no input reaches: every grid point infeasible, status 'infeasible'."""
+    model = LinearModel(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), period=1.0)
+    outs = [(np.eye(2), np.zeros((2, 1))), (np.array([[1.0, 1.0]]), np.array([[1.0]]))]
+    d = lm_h2(model, outs, np.array([1.0, 1.0]), period=None, step=0.5, jobs=1)
+    assert d.status == "infeasible"
+    assert d.controller is None and d.guaranteed is None and d.metzler is None
+    assert all(c is None for row in d.grid["cost"] for c in row)
+    assert d.grid["best"] is None
+    assert d.per_mode == (None, None)
+
+
+def test_solver_error_is_an_infeasible_point(monkeypatch):
+    """Clarabel raising SolverError at a point records the point as infeasible, no fallback."""
+    rng = np.random.default_rng(1)
+    model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=True)
+    data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
+    pr = lmp.build(data, objective_mode=0)
+
+    def broken(*args, **kwargs):
+        raise lmp.cp.error.SolverError("Solver 'CLARABEL' failed.")
+
+    monkeypatch.setattr(pr.problem, "solve", broken)
+    sol = pr.solve(np.eye(2))
+    assert sol.status == "infeasible" and sol.cost is None and sol.detail.startswith("SolverError")
+
+
+# --- grid and parallel execution ---------------------------------------------------------------
+
+
+def test_grid_two_modes():
+    """Eq. (77): p-major order, endpoints included (Pi = I at p = q = 1)."""
+    g = gridmod.metzler_grid(2, discrete=True, step=0.3)
+    np.testing.assert_allclose(g.p, [0, 0.3, 0.6, 0.9, 1.0])
+    assert len(g) == 25
+    np.testing.assert_allclose(g.points[1], [[0.0, 0.7], [1.0, 0.3]])
+    np.testing.assert_allclose(g.points[-1], np.eye(2))
+    gc = gridmod.metzler_grid(2, discrete=False, step=0.4, max=1.0)
+    np.testing.assert_allclose(gc.p, [0, 0.4, 0.8, 1.0])
+    np.testing.assert_allclose(gc.points[0], np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize("modes,discrete,step,vmax,size", [
+    (3, True, 0.5, None, math.comb(2 + 2, 2) ** 3),
+    (3, True, 1 / 3, None, math.comb(3 + 2, 2) ** 3),
+    (4, True, 1.0, None, 4 ** 4),
+    (3, False, 1.0, 1.0, 2 ** 6),
+])
+def test_grid_many_modes(modes, discrete, step, vmax, size):
+    """Each column on its simplex (discrete, C(1/h + N - 1, N - 1) columns) or its rates
+    on {0, h, .., max} (continuous): C^N points, all in M_d / M_c, with I / 0 among them."""
+    g = gridmod.metzler_grid(modes, discrete=discrete, step=step, max=vmax)
+    assert len(g) == size == gridmod.grid_size(modes, discrete=discrete, step=step, max=vmax)
+    for Pi in g.points:
+        lmp.check_metzler(Pi, discrete=discrete)
+    target = np.eye(modes) if discrete else np.zeros((modes, modes))
+    assert any(np.allclose(Pi, target) for Pi in g.points)
+
+
+@pytest.fixture(scope="module")
+def small_discrete():
+    rng = np.random.default_rng(3)
+    model, outputs, x0 = random_case(rng, n=3, m=1, modes=2, discrete=True)
+    data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
+    grid = gridmod.metzler_grid(2, discrete=True, step=0.25)
+    return data, grid, gridmod.solve_grid(data, grid, jobs=1)
+
+
+def test_two_jobs_same_grid(small_discrete):
+    """joblib with 2 loky workers, chunked, each compiling once: the same grid as in-process."""
+    data, grid, ref = small_discrete
+    par = gridmod.solve_grid(data, grid, jobs=2)
+    assert par.jobs == 2 and par.backend == "loky"
+    np.testing.assert_allclose(par.mode_costs, ref.mode_costs, rtol=PARALLEL_RTOL)
+    assert par.best == ref.best
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_same_grid(small_discrete):
+    """backend='dask' with a temporary local cluster (2 workers): the same grid."""
+    pytest.importorskip("dask.distributed")
+    data, grid, ref = small_discrete
+    sub = gridmod.MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[::3])
+    res = gridmod.solve_grid(data, sub, jobs=2, backend="dask")
+    assert res.backend == "dask"
+    np.testing.assert_allclose(res.mode_costs, ref.mode_costs[::3], rtol=PARALLEL_RTOL)
+
+
+@pytest.mark.slow
+def test_dask_scheduler_address_same_grid(small_discrete):
+    """backend='dask' with scheduler='tcp://...': an already running cluster is used."""
+    distributed = pytest.importorskip("dask.distributed")
+    data, grid, ref = small_discrete
+    sub = gridmod.MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[1::4])
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        res = gridmod.solve_grid(data, sub, jobs=2, backend="dask", scheduler=cluster.scheduler_address)
+    np.testing.assert_allclose(res.mode_costs, ref.mode_costs[1::4], rtol=PARALLEL_RTOL)
+
+
+def test_progress_line(small_discrete, capsys):
+    """progress=True draws a carriage-return line on stderr; stdout stays clean."""
+    data, grid, _ = small_discrete
+    sub = gridmod.MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[:3])
+    gridmod.solve_grid(data, sub, jobs=1, progress=True)
+    out, err = capsys.readouterr()
+    assert out == "" and "\r" in err and "3/3 points" in err
+
+
+# --- bad input: one SpecError each ------------------------------------------------------------
+
+
+def _raises(key: str, match: str | None = None, **kw):
+    args = {"model": LinearModel(A47, B47), "outputs": [(E1, F1), (E2, F2)], "x0": X0,
+            "period": T_SAMPLE, "step": 0.5, "jobs": 1}
+    args.update(kw)
+    model, outputs, x0 = args.pop("model"), args.pop("outputs"), args.pop("x0")
+    with pytest.raises(SpecError, match=match) as exc:
+        lm_h2(model, outputs, x0, **args)
+    assert exc.value.key == key
+    return exc.value
+
+
+def test_bad_one_output():
+    _raises("design.outputs", "at least 2", outputs=[(E1, F1)])
+
+
+def test_bad_E_columns():
+    err = _raises("design.outputs[1].E", outputs=[(E1, F1), (E2[:, :3], F2)])
+    assert isinstance(err, DimensionError)
+
+
+def test_bad_F_shape():
+    _raises("design.outputs[1].F", outputs=[(E1, F1), (E2, np.zeros((3, 1)))])
+
+
+def test_bad_x0_length():
+    _raises("design.x0", "length 4", x0=X0[:3])
+
+
+def test_bad_x0_zero():
+    _raises("design.x0", "all zero", x0=np.zeros(4))
+
+
+def test_bad_cheap_control_continuous():
+    """Theorem 1 needs F_i'F_i > 0: F_2 = 0 of IP02 is a cheap-control problem in continuous time."""
+    _raises("design.outputs[1].F", "F_2'F_2 is singular, a cheap-control problem",
+            period=None, step=1.0, max=2.0)
+
+
+def test_bad_step():
+    _raises("design.grid.step", r"\(0, 1\]", step=1.5)
+    _raises("design.grid.step", "> 0", step=0.0)
+
+
+def test_bad_continuous_needs_max():
+    outs = [(E1, F1), (E2, np.array([[0.0], [0.05]]))]
+    _raises("design.grid.max", "needs max", outputs=outs, period=None, step=1.0)
+
+
+def test_bad_simplex_step():
+    outs = [(E1, F1), (E2, F2), (E2, F1)]
+    _raises("design.grid.step", "1/k", outputs=outs, step=0.3)
+
+
+def test_bad_options():
+    _raises("design.formulation", formulation="sparse")
+    _raises("jobs", jobs=0)
+    _raises("scheduler", scheduler="tcp://127.0.0.1:8786")
+    _raises("backend", backend="spark")
