@@ -127,7 +127,9 @@ def _err(message: str) -> int:
 
 
 def _matrix_str(M) -> str:
-    return np.array2string(np.asarray(M), precision=4, suppress_small=True, max_line_width=100)
+    """A matrix on one line, rows in brackets: [[1, 0.5], [0, 2]]."""
+    M = np.atleast_2d(np.asarray(M, float))
+    return "[" + ", ".join("[" + ", ".join(f"{v:.6g}" for v in row) + "]" for row in M) + "]"
 
 
 def cmd_solve(args) -> int:
@@ -167,7 +169,8 @@ def _print_summary(art: dict, out: Path) -> None:
     if costs.get("guaranteed") is not None:
         print(f"  guaranteed cost = {costs['guaranteed']:.6g}")
     if costs.get("per_mode") and art["method"] == "lm-h2":
-        print("  single-mode costs = " + ", ".join(f"{c:.6g}" for c in costs["per_mode"]))
+        print("  single-mode costs = " + ", ".join("none (no stabilizing solution)" if c is None else f"{c:.6g}"
+                                                 for c in costs["per_mode"]))
     cert = art.get("certificates") or {}
     if "closed_loop_eigenvalues" in cert:
         ev = ", ".join(_c(z) for z in cert["closed_loop_eigenvalues"])

@@ -23,3 +23,6 @@ COST_BOUND = 1e-6
 #: ODE integration tolerances of the simulator.
 ODE_RTOL = 1e-10
 ODE_ATOL = 1e-12
+#: Relative slack between an SDP's optimal cost and a closed-form (Riccati) cost of the same
+#: problem: the margin of the strict LMIs costs about MARGIN times the settling time in steps.
+SDP_COST = 1e-4

@@ -48,12 +48,14 @@ def lm_h2_checks(rb: Rebuilt, *, jobs: int | None = None) -> list[Check]:
         rel = abs(stored - guaranteed) / max(abs(guaranteed), 1e-300)
         rows.append(Check("guaranteed cost = min_i x0'P_i x0", rel, "<= 1e-09", rel <= 1e-9,
                           f"stored {stored:.6g}, recomputed {guaranteed:.6g}"))
-    if per_mode and stored is not None:
-        best = min(per_mode)
-        rows.append(Check("switched guarantee <= best single mode", stored / best, "<= 1",
-                          stored <= best * (1 + tolerances.COST_BOUND),
+    finite = [c for c in per_mode if c is not None]
+    if finite and stored is not None:
+        best = min(finite)
+        rows.append(Check("switched guarantee <= best single mode", stored / best,
+                          f"<= 1 + {tolerances.SDP_COST:g}",
+                          stored <= best * (1 + tolerances.SDP_COST),
                           f"guaranteed {stored:.6g}, single-mode costs "
-                          + ", ".join(f"{c:.6g}" for c in per_mode)))
+                          + ", ".join("none" if c is None else f"{c:.6g}" for c in per_mode)))
 
     sim = art.get("simulation") or {}
     sat, noise, seed = sim.get("saturation"), sim.get("noise_std"), int(sim.get("seed") or 0)

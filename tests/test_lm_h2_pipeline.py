@@ -1,0 +1,122 @@
+"""lm-h2 through the spec, the artifact and ``synth verify``: the guarantee holds in
+simulation on seeded random plants, and bad lm-h2 input is exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from synth import tolerances
+from synth.artifact import build_artifact
+from synth.cli import main
+from synth.pipeline import solve_spec
+from synth.spec import parse_spec
+from synth.verify import verify_artifact
+
+from conftest import matrix_toml
+
+
+def _spec(A, B, outputs, x0, *, period=None, step=0.5, vmax=None, sim=""):
+    text = f'name = "random-lm-h2"\n[plant]\nmodel = "linear"\nA = {matrix_toml(A)}\nB = {matrix_toml(B)}\n'
+    if period is not None:
+        text += f"[sampling]\nperiod = {period!r}\n"
+    text += f'[design]\nmethod = "lm-h2"\nx0 = {list(map(float, x0))}\n'
+    for E, F in outputs:
+        text += f"[[design.outputs]]\nE = {matrix_toml(E)}\nF = {matrix_toml(F)}\n"
+    text += f"[design.grid]\nstep = {step!r}\n" + (f"max = {vmax!r}\n" if vmax is not None else "")
+    return text + sim
+
+
+def _random(seed: int, n: int, modes: int):
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n))
+    A *= 1.5 / max(abs(np.linalg.eigvals(A)))
+    B = rng.standard_normal((n, 1))
+    outs = []
+    for _ in range(modes):
+        E = np.vstack([rng.standard_normal((1, n)), np.zeros((1, n))])
+        F = np.array([[0.0], [rng.uniform(0.2, 1.0)]])
+        outs.append((E, F))
+    return A, B, outs, rng.standard_normal(n)
+
+
+@pytest.mark.parametrize(
+    "seed, n, modes, period, step, vmax",
+    [(1, 2, 2, 0.2, 0.5, None), (2, 3, 2, 0.3, 0.5, None), (3, 2, 3, 0.2, 1.0, None),
+     (4, 2, 2, None, 1.0, 2.0), (5, 3, 2, None, 1.0, 2.0), (6, 2, 3, None, 2.0, 2.0)],
+)
+def test_random_plant_guarantee_holds_in_simulation(seed, n, modes, period, step, vmax):
+    """Every verify check passes: LMI margins, P_i > 0, the guarantee below the best single mode,
+    the simulated cost from x0 and from random initial states below min_i x' P_i x."""
+    A, B, outs, x0 = _random(seed, n, modes)
+    spec = parse_spec(_spec(A, B, outs, x0, period=period, step=step, vmax=vmax,
+                            sim="[simulation]\nrandom_initial_states = 8\n"))
+    pm, design = solve_spec(spec, jobs=1)
+    assert design.status == "optimal"
+    assert design.guaranteed <= min(design.per_mode) * (1 + tolerances.SDP_COST)
+    checks = verify_artifact(build_artifact(spec, pm, design))
+    failed = [c for c in checks if not c.passed]
+    assert not failed, failed
+    names = {c.name for c in checks}
+    assert "linear plant: simulated cost <= guarantee" in names
+    assert any(name.startswith("8 random x0") for name in names)
+
+
+LM_PLANT = '[plant]\nmodel = "linear"\nA = [[0.0, 1.0], [2.0, 0.0]]\nB = [[0.0], [1.0]]\n'
+OUT_OK = '[[design.outputs]]\nE = [[1.0, 0.0], [0.0, 0.0]]\nF = [[0.0], [1.0]]\n'
+
+LM_CASES = {
+    "one output": (LM_PLANT + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [1.0, 0.0]\n' + OUT_OK
+                   + "[design.grid]\nstep = 0.5\n", "design.outputs: expected at least 2 outputs"),
+    "E columns": (LM_PLANT + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [1.0, 0.0]\n' + OUT_OK
+                  + '[[design.outputs]]\nE = [[1.0, 0.0, 0.0]]\nF = [[1.0]]\n[design.grid]\nstep = 0.5\n',
+                  "design.outputs[1].E: expected shape (1, 2) but found (1, 3)"),
+    "F rows": (LM_PLANT + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [1.0, 0.0]\n' + OUT_OK
+               + '[[design.outputs]]\nE = [[1.0, 0.0]]\nF = [[1.0], [0.0]]\n[design.grid]\nstep = 0.5\n',
+               "design.outputs[1].F: expected 1 rows (as E) but found 2"),
+    "x0 length": (LM_PLANT + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [1.0]\n' + OUT_OK * 2
+                  + "[design.grid]\nstep = 0.5\n", "design.x0: expected length 2 but found 1"),
+    "x0 zero": (LM_PLANT + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [0.0, 0.0]\n' + OUT_OK * 2
+                + "[design.grid]\nstep = 0.5\n", "design.x0: x0 must not be all zero"),
+    "step above 1": (LM_PLANT + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [1.0, 0.0]\n'
+                     + OUT_OK * 2 + "[design.grid]\nstep = 1.5\n", "design.grid.step: expected a step in (0, 1]"),
+    "step zero": (LM_PLANT + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [1.0, 0.0]\n'
+                  + OUT_OK * 2 + "[design.grid]\nstep = 0.0\n", "design.grid.step: expected a step in (0, 1]"),
+    "continuous without max": (LM_PLANT + '[design]\nmethod = "lm-h2"\nx0 = [1.0, 0.0]\n' + OUT_OK * 2
+                               + "[design.grid]\nstep = 0.5\n", "design.grid.max: missing key"),
+    "cheap control": (LM_PLANT + '[design]\nmethod = "lm-h2"\nx0 = [1.0, 0.0]\n' + OUT_OK
+                      + '[[design.outputs]]\nE = [[1.0, 0.0], [0.0, 1.0]]\nF = [[0.0], [0.0]]\n'
+                      + "[design.grid]\nstep = 1.0\nmax = 2.0\n", "mode 2"),
+    "missing grid": (LM_PLANT + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [1.0, 0.0]\n'
+                     + OUT_OK * 2, "design.grid: missing table"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(LM_CASES))
+def test_bad_lm_h2_input_exits_2(case, write_spec, tmp_path, capsys):
+    text, expected = LM_CASES[case]
+    spec = write_spec(text)
+    out = tmp_path / "out.json"
+    rc = main(["solve", str(spec), "--out", str(out), "--jobs", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and expected in err[0], err
+    assert not out.exists()
+
+
+def test_infeasible_grid_is_exit_1_with_the_grid(write_spec, tmp_path, capsys):
+    """No feasible point (an unstable mode no input reaches): exit 1, status infeasible, grid kept."""
+    text = ('[plant]\nmodel = "linear"\nA = [[1.5, 0.0], [0.0, 0.5]]\nB = [[0.0], [1.0]]\n'
+            '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\nx0 = [1.0, 1.0]\n' + OUT_OK * 2
+            + "[design.grid]\nstep = 0.5\n")
+    spec = write_spec(text)
+    out = tmp_path / "out.json"
+    rc = main(["solve", str(spec), "--out", str(out), "--jobs", "1"])
+    assert rc == 1
+    art = json.loads(out.read_text())
+    assert art["status"] == "infeasible" and art["controller"] is None
+    assert len(art["grid"]["cost"]) == 3 and all(c is None for row in art["grid"]["cost"] for c in row)
+    assert main(["verify", str(out)]) == 1
+    assert "infeasible" in capsys.readouterr().out
