@@ -20,6 +20,18 @@ def _pyplot():
     return plt
 
 
+def _save(fig, path: str | Path, title: str = "") -> Path:
+    import matplotlib.pyplot as plt
+
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: str = "") -> Path:
     """States (one panel each), the input (held values as steps) and, if switched, the mode."""
     plt = _pyplot()
@@ -41,13 +53,7 @@ def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: st
         axes[n + 1].set_ylabel("mode")
         axes[n + 1].set_yticks(np.arange(1, tr.mode.max() + 2))
     axes[-1].set_xlabel("t [s]")
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title)
 
 
 def plot_cost_grid(art: dict, path: str | Path) -> Path:
@@ -92,12 +98,7 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     ax3.set_ylabel("q")
     ax3.set_zlabel("cost")
     ax3.set_title("switched guarantee vs best single-mode H2 (plane)", fontsize=9)
-    fig.suptitle(f"{art['name']}: Lyapunov-Metzler grid", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, f"{art['name']}: Lyapunov-Metzler grid")
 
 
 def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *, title: str = "") -> Path:
@@ -129,10 +130,4 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
     axes[n + 1].set_yticks(np.arange(1, first.mode.max() + 2))
     axes[n + 1].set_title(f"switching signal: {first.switches} switches", fontsize=8)
     axes[-1].set_xlabel("t [s]")
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title)

@@ -33,13 +33,13 @@ SINGLE_MODE_RTOL = 1e-3
 #: Same data, same solver, different processes: identical up to rounding.
 PARALLEL_RTOL = 1e-9
 
-A47 = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, 1.2139, -5.4713, -0.0015], [0, 25.5963, -12.7038, -0.0311]])
-B47 = np.array([[0], [0], [0.9794], [2.2759]])
-E1 = np.array([[10.0, -6, 0, 0], [0, 0, 0, 0]])
-F1 = np.array([[0.0], [0.1]])
-E2 = np.array([[10.0, -6, 0, 0], [0, 0, 1, 0]])
-F2 = np.array([[0.0], [0.0]])
-X0 = np.array([0.0, 4 * math.pi / 180, 0, 0])
+from conftest import IP02_A as A47  # noqa: E402  seed 002 eq. (47) and the recovered outputs
+from conftest import IP02_B as B47  # noqa: E402
+from conftest import IP02_E1 as E1  # noqa: E402
+from conftest import IP02_E2 as E2  # noqa: E402
+from conftest import IP02_F1 as F1  # noqa: E402
+from conftest import IP02_F2 as F2  # noqa: E402
+from conftest import IP02_X0 as X0  # noqa: E402
 T_SAMPLE = 0.1
 P81 = np.array([
     [31.5147, -18.8330, 4.4922, -2.0584],

@@ -120,3 +120,24 @@ def test_infeasible_grid_is_exit_1_with_the_grid(write_spec, tmp_path, capsys):
     assert len(art["grid"]["cost"]) == 3 and all(c is None for row in art["grid"]["cost"] for c in row)
     assert main(["verify", str(out)]) == 1
     assert "infeasible" in capsys.readouterr().out
+
+
+def test_plot_command_draws_grid_and_trajectories(write_spec, tmp_path, capsys):
+    """synth plot: Figure 8 (cost over the grid) and Figure 9 (switched vs single-mode) as PNGs."""
+    A, B, outs, x0 = _random(1, 2, 2)
+    spec = write_spec(_spec(A, B, outs, x0, period=0.2, step=0.5))
+    art = tmp_path / "a.json"
+    assert main(["solve", str(spec), "--out", str(art), "--jobs", "1", "-q"]) == 0
+    grid, traj = tmp_path / "g.png", tmp_path / "t.png"
+    assert main(["plot", str(art), "--grid", str(grid), "--trajectories", str(traj), "--t-final", "4"]) == 0
+    for png in (grid, traj):
+        assert png.read_bytes()[:4] == b"\x89PNG"
+    out = capsys.readouterr().out
+    assert "switched: cost" in out and "mode 2 alone: cost" in out
+    assert main(["plot", str(art)]) == 2
+    lqr_art = tmp_path / "l.json"
+    lqr_spec = write_spec(LM_PLANT + '[design]\nmethod = "lqr"\nQ = [[1.0, 0.0], [0.0, 1.0]]\nR = [[1.0]]\n',
+                          "l.toml")
+    assert main(["solve", str(lqr_spec), "--out", str(lqr_art), "-q"]) == 0
+    assert main(["plot", str(lqr_art), "--grid", str(grid)]) == 2
+    assert "expected an lm-h2 artifact" in capsys.readouterr().err
