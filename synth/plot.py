@@ -46,7 +46,7 @@ def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: st
     for j in range(tr.u.shape[1]):
         axes[n].step(tr.t, tr.u[:, j], where="post", lw=1.0,
                      label=input_names[j] if j < len(input_names) else f"u{j + 1}")
-    axes[n].set_ylabel("input")
+    axes[n].set_ylabel(", ".join(input_names) if input_names else "input")
     axes[n].grid(alpha=0.3)
     if switched:
         axes[n + 1].step(tr.t, tr.mode + 1, where="post", lw=1.0, color="k")
