@@ -24,6 +24,10 @@ from synth.sampling import QuadraticCost
 #: Simulation outcomes. "settled": at rest (x' ~ 0) at an equilibrium other than x_eq, as a
 #: nonlinear plant with a static friction bias does.
 CONVERGED, SETTLED, RUNNING, DIVERGED, FELL = "converged", "settled", "running", "diverged", "fell"
+#: Controller kinds (:func:`controller_kind`).
+STATIC, SAMPLED_MEMORY, DYNAMIC = "static", "sampled-memory", "dynamic"
+#: Largest ODE step when a disturbance acts, so that short pulses are not stepped over.
+DISTURBANCE_MAX_STEP = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,11 +90,13 @@ def linear_dynamics(model: LinearModel) -> Callable[[np.ndarray, np.ndarray], np
 
 def simulate(
     plant: LinearModel | Callable[[np.ndarray, np.ndarray], np.ndarray],
-    controller: Callable[[np.ndarray], np.ndarray],
+    controller,
     x0: np.ndarray,
     *,
     t_final: float,
     period: float | None = None,
+    disturbance: Callable[[float], np.ndarray] | None = None,
+    n_inputs: int | None = None,
     x_eq: np.ndarray | None = None,
     u_eq: np.ndarray | None = None,
     cost: QuadraticCost | Sequence[QuadraticCost] | None = None,
@@ -112,10 +118,20 @@ def simulate(
     ----------
     plant : LinearModel or callable
         Continuous-time linear model or nonlinear vector field ``f(x, u)``.
-    controller : callable
-        Maps the state deviation ``x - x_eq`` to an input deviation, e.g. a
-        :class:`synth.controller.StateFeedback`; if it has ``mode(dx)`` the
-        active mode is recorded.
+    controller : callable or controller object
+        One of three kinds, recognized by their methods:
+
+        * static: ``controller(dx) -> du``, a map of the state deviation
+          ``dx = x - x_eq`` to an input deviation (e.g.
+          :class:`synth.controller.StateFeedback`); if it has ``mode(dx)`` the
+          active mode is recorded;
+        * sampled with memory (needs ``period``): ``reset(dy0)`` once, then
+          ``step(dy) -> du`` exactly once per sample with the measured
+          deviation (a discrete PID);
+        * continuous dynamic (``period=None``): ``n_states``,
+          ``initial_state(dy0)``, ``output(xc, dy, t) -> du`` and
+          ``derivative(xc, dy, t) -> dxc``; its states are integrated with the
+          plant (a dirty-derivative filter, a PI).
     x0 : ndarray
         Initial state (absolute).
     t_final : float
@@ -123,6 +139,11 @@ def simulate(
     period : float, optional
         Sample-and-hold period of the controller; ``None`` for continuous
         feedback.
+    disturbance : callable, optional
+        ``d(t)``, added to the (saturated) input inside the plant, e.g. a
+        voltage pulse; the cost weighs the controller's input only.
+    n_inputs : int, optional
+        Number of inputs, when neither the plant nor ``u_eq`` tells it.
     cost, sampled_cost : QuadraticCost or sequence of QuadraticCost, optional
         Continuous running cost integrated along the plant; sampled cost
         summed over the samples.  A sequence holds one cost per controller
@@ -142,12 +163,30 @@ def simulate(
         ``converge_tol`` times its peak over the run; ``"settled"`` when the
         same holds of ``||f(x, u)||`` instead.
     """
-    f = linear_dynamics(plant) if isinstance(plant, LinearModel) else plant
+    f0 = linear_dynamics(plant) if isinstance(plant, LinearModel) else plant
+    if disturbance is None:
+        f = f0
+    else:
+        def f(x, u, t=0.0):
+            return f0(x, u + np.asarray(disturbance(t), float).ravel())
     x0 = np.asarray(x0, float)
     n = x0.size
     x_eq = np.zeros(n) if x_eq is None else np.asarray(x_eq, float)
-    probe = np.asarray(controller(np.zeros(n)), float)
-    m = probe.size
+    kind = controller_kind(controller)
+    if kind == SAMPLED_MEMORY and period is None:
+        raise ValueError("a controller with reset/step is a sampled controller: give a period")
+    if kind == DYNAMIC and period is not None:
+        raise ValueError("a continuous dynamic controller cannot be sampled here: give period=None")
+    if n_inputs is not None:
+        m = int(n_inputs)
+    elif isinstance(plant, LinearModel):
+        m = plant.m
+    elif u_eq is not None:
+        m = np.atleast_1d(u_eq).size
+    elif kind == STATIC:
+        m = np.asarray(controller(np.zeros(n)), float).size
+    else:
+        m = 1
     u_eq = np.zeros(m) if u_eq is None else np.atleast_1d(np.asarray(u_eq, float))
     W = _per_mode_weights(cost)
     Wd = _per_mode_weights(sampled_cost)
@@ -163,12 +202,17 @@ def simulate(
 
     clipped = [False]
 
+    def saturate(u: np.ndarray) -> np.ndarray:
+        if saturation is not None and np.any(np.abs(u) > saturation):
+            clipped[0] = True
+            return np.clip(u, -saturation, saturation)
+        return u
+
     def u_of(x_meas: np.ndarray) -> tuple[np.ndarray, int]:
         dx = x_meas - x_eq
-        u = u_eq + np.asarray(controller(dx), float).ravel()
-        if saturation is not None and np.any(np.abs(u) > saturation):
-            u = np.clip(u, -saturation, saturation)
-            clipped[0] = True
+        if kind == SAMPLED_MEMORY:
+            return saturate(u_eq + np.asarray(controller.step(dx), float).ravel()), 0
+        u = saturate(u_eq + np.asarray(controller(dx), float).ravel())
         return u, (0 if mode_of is None else int(mode_of(dx)))
 
     def stage(x: np.ndarray, u: np.ndarray, M: np.ndarray) -> float:
@@ -196,37 +240,45 @@ def simulate(
     t_end = t_final
 
     if period is None:
+        nc = int(controller.n_states) if kind == DYNAMIC else 0
+        xc0 = (np.asarray(controller.initial_state(x0 - x_eq), float).ravel() if kind == DYNAMIC
+               else np.zeros(0))
+
+        def control(t, x, xc):
+            if kind == DYNAMIC:
+                return saturate(u_eq + np.asarray(controller.output(xc, x - x_eq, t), float).ravel()), 0
+            return u_of(x)
+
         def rhs(t, y):
-            x = y[:n]
-            u, _ = u_of(x)
-            dy = np.empty(n + 1)
-            dy[:n] = f(x, u)
-            dy[n] = 0.0 if W is None else stage(x, u, W[_m(x) if len(W) > 1 else 0])
+            x, xc = y[:n], y[n:n + nc]
+            u, md = control(t, x, xc)
+            dy = np.empty(n + nc + 1)
+            dy[:n] = f(x, u, t) if disturbance is not None else f(x, u)
+            if nc:
+                dy[n:n + nc] = controller.derivative(xc, x - x_eq, t)
+            dy[-1] = 0.0 if W is None else stage(x, u, W[md if len(W) > 1 else 0])
             return dy
 
-        def _m(x):
-            return 0 if mode_of is None else int(mode_of(x - x_eq))
-
         t_eval = np.linspace(0.0, t_final, n_points)
-        sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([x0, [0.0]]), method=method, rtol=rtol,
-                        atol=atol, t_eval=t_eval, events=events())
-        X = sol.y[:n].T
-        for k, tk in enumerate(sol.t):
-            u, md = u_of(X[k])
-            ts.append(tk)
-            xs.append(X[k])
-            us.append(u)
-            modes.append(md)
+        max_step = np.inf if disturbance is None else DISTURBANCE_MAX_STEP
+        sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([x0, xc0, [0.0]]), method=method, rtol=rtol,
+                        atol=atol, t_eval=t_eval, events=events(), max_step=max_step)
         if sol.status == -1:
             raise RuntimeError(f"ODE integration failed: {sol.message}")
-        total = float(sol.y[n, -1])
+        for k, tk in enumerate(sol.t):
+            u, md = control(tk, sol.y[:n, k], sol.y[n:n + nc, k])
+            ts.append(tk)
+            xs.append(sol.y[:n, k])
+            us.append(u)
+            modes.append(md)
+        total = float(sol.y[-1, -1])
         t_end = float(sol.t[-1])
         if sol.status == 1:
             which = next(i for i, e in enumerate(sol.t_events) if len(e))
             y_ev = sol.y_events[which][0]
-            total = float(y_ev[n])
+            total = float(y_ev[-1])
             t_end = float(sol.t_events[which][0])
-            u, md = u_of(y_ev[:n])
+            u, md = control(t_end, y_ev[:n], y_ev[n:n + nc])
             ts.append(t_end)
             xs.append(y_ev[:n])
             us.append(u)
@@ -236,6 +288,10 @@ def simulate(
         steps = int(round(t_final / period))
         steps = max(steps, 1)
         x = x0.copy()
+        if kind == SAMPLED_MEMORY:
+            meas0 = x if noise is None else x + noise * rng.standard_normal(n)
+            controller.reset(meas0 - x_eq)
+        max_step = np.inf if disturbance is None else DISTURBANCE_MAX_STEP
         for k in range(steps):
             tk = k * period
             meas = x if noise is None else x + noise * rng.standard_normal(n)
@@ -247,13 +303,13 @@ def simulate(
             def rhs(t, y, u=u, Wk=Wk):
                 xx = y[:n]
                 dy = np.empty(n + 1)
-                dy[:n] = f(xx, u)
+                dy[:n] = f(xx, u, t) if disturbance is not None else f(xx, u)
                 dy[n] = 0.0 if Wk is None else stage(xx, u, Wk)
                 return dy
 
             sub = np.linspace(tk, tk + period, points_per_period + 1)
             sol = solve_ivp(rhs, (tk, tk + period), np.concatenate([x, [0.0]]), method=method, rtol=rtol,
-                            atol=atol, t_eval=sub, events=events())
+                            atol=atol, t_eval=sub, events=events(), max_step=max_step)
             if sol.status == 1:
                 which = next(i for i, e in enumerate(sol.t_events) if len(e))
                 y_ev = sol.y_events[which][0]
@@ -280,7 +336,10 @@ def simulate(
             total += float(sol.y[n, -1])
             x = sol.y[:n, -1].copy()
         else:
-            u, md = u_of(x)
+            if kind == SAMPLED_MEMORY:  # no extra step: the controller's memory is not advanced
+                md = 0
+            else:
+                u, md = u_of(x)
             ts.append(steps * period)
             xs.append(x)
             us.append(u)
@@ -294,7 +353,7 @@ def simulate(
         if dev.max() == 0 or dev[-1] <= converge_tol * dev.max():
             status = CONVERGED
         else:
-            rate = np.array([np.linalg.norm(f(X[k], U[k])) for k in range(len(X))])
+            rate = np.array([np.linalg.norm(f0(X[k], U[k])) for k in range(len(X))])
             if rate[-1] <= converge_tol * rate.max():
                 status = SETTLED
     sample_modes = mode_arr if period is None else mode_arr[:: points_per_period]
@@ -303,6 +362,15 @@ def simulate(
         t=np.array(ts), x=X, u=U, mode=mode_arr, cost=total,
         sampled_cost=dsum, switches=switches, status=status, t_end=t_end, x_eq=x_eq, saturated=clipped[0],
     )
+
+
+def controller_kind(controller) -> str:
+    """``"static"``, ``"sampled-memory"`` or ``"dynamic"`` (see :func:`simulate`)."""
+    if all(hasattr(controller, a) for a in ("n_states", "initial_state", "output", "derivative")):
+        return DYNAMIC
+    if hasattr(controller, "reset") and hasattr(controller, "step"):
+        return SAMPLED_MEMORY
+    return STATIC
 
 
 def _per_mode_weights(cost) -> list[np.ndarray] | None:

@@ -84,3 +84,64 @@ def test_simulate_command_plots(tmp_path, capsys):
     data = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert data.shape[1] == 1 + 4 + 1 + 1
     assert "nonlinear furuta" in capsys.readouterr().out
+
+
+class _DiscretePI:
+    """u[k] = -(kp e[k] + ki T sum e): a sampled controller with memory (reset/step)."""
+
+    def __init__(self, kp: float, ki: float, T: float):
+        self.kp, self.ki, self.T = kp, ki, T
+        self.calls = 0
+
+    def reset(self, dy0):
+        self.acc = 0.0
+        self.calls = 0
+
+    def step(self, dy):
+        self.calls += 1
+        self.acc += self.T * dy[0]
+        return np.array([-(self.kp * dy[0] + self.ki * self.acc)])
+
+
+class _FilteredPD:
+    """u = -(kp x + kd v_f), v_f = dirty derivative of x: s/(tau s + 1), a dynamic controller."""
+
+    n_states = 1
+
+    def __init__(self, kp: float, kd: float, tau: float):
+        self.kp, self.kd, self.tau = kp, kd, tau
+
+    def initial_state(self, dy0):
+        return np.array([dy0[0]])  # filter state z with v_f = (x - z) / tau, starting at rest
+
+    def output(self, xc, dy, t):
+        vf = (dy[0] - xc[0]) / self.tau
+        return np.array([-(self.kp * dy[0] + self.kd * vf)])
+
+    def derivative(self, xc, dy, t):
+        return np.array([(dy[0] - xc[0]) / self.tau])
+
+
+def test_sampled_controller_with_memory_is_stepped_once_per_sample():
+    plant = LinearModel([[-1.0]], [[1.0]])
+    pi = _DiscretePI(2.0, 1.0, 0.1)
+    tr = simulate(plant, pi, np.array([1.0]), t_final=20.0, period=0.1)
+    assert pi.calls == 200
+    assert tr.status == CONVERGED
+
+
+def test_dynamic_controller_matches_its_exact_limit():
+    """A dirty-derivative PD with a fast filter approaches the PD on the exact velocity."""
+    plant = DOUBLE_INT
+    exact = simulate(plant, StateFeedback([[4.0, 2.0]]), np.array([1.0, 0.0]), t_final=8.0)
+    filt = simulate(plant, _FilteredPD(4.0, 2.0, 1e-3), np.array([1.0, 0.0]), t_final=8.0, n_inputs=1)
+    assert filt.status == CONVERGED
+    np.testing.assert_allclose(filt.x[-200:, 0], exact.x[-200:, 0], atol=5e-3)
+
+
+def test_disturbance_pulse_moves_the_state():
+    """A 0.1 s input pulse of the double integrator at rest: velocity jumps by amplitude x duration."""
+    pulse = lambda t: np.array([10.0 if t < 0.1 else 0.0])  # noqa: E731
+    tr = simulate(DOUBLE_INT, StateFeedback([[0.0, 0.0]]), np.zeros(2), t_final=0.5, period=0.01,
+                  disturbance=pulse)
+    assert tr.x[-1, 1] == pytest.approx(1.0, rel=1e-6)

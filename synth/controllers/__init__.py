@@ -1,0 +1,12 @@
+"""Controllers that are not state-feedback gains: the nonlinear and classical laws of the seeds.
+
+* :mod:`synth.controllers.pid`: discrete PID with filtered derivative and anti-windup for the
+  reaction-wheel pendulum (seed 003, eqs. (30)-(36)).
+* :mod:`synth.controllers.furuta`: partial feedback linearization and SIDA-PBC for the
+  Furuta pendulum (seed 000, chapters 4-5).
+
+Each is a controller object the simulator understands (see :mod:`synth.simulate`):
+a static map ``u = c(dx)``, a sampled controller with ``reset(dx0)`` and ``step(dy)``, or a
+continuous dynamic controller with ``n_states``, ``initial_state(dx0)``, ``output(xc, dy, t)``
+and ``derivative(xc, dy, t)``.
+"""
