@@ -32,6 +32,7 @@ examples:
   synth simulate furuta.json --plot furuta.png
   synth solve plants/ip02-networked-h2.toml --out ip02.json --jobs 2
   synth plot ip02.json --grid grid.png --trajectories traj.png
+  synth identify plants/ip02-identification.toml --out ip02-params.json
   synth models                      # built-in plants and their parameter sets
 
 Spec keys are documented in docs/spec.md; the artifact format in docs/artifact.md.
@@ -99,6 +100,13 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--trajectories", metavar="FILE.png", help="switched vs single-mode trajectories")
     g.add_argument("--nonlinear", action="store_true", help="simulate the nonlinear plant for the trajectories")
     g.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon of the trajectories")
+
+    from synth.identification import IDENTIFY_DESCRIPTION, add_identify_arguments
+
+    i = sub.add_parser("identify", help="identify plant parameters from recorded experiments (CSV)",
+                       description=IDENTIFY_DESCRIPTION, epilog=_EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_identify_arguments(i)
 
     sub.add_parser("models", help="list the built-in plants, their states and parameter sets")
     return p
@@ -328,8 +336,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT
+    from synth.identification import cmd_identify
+
     handler = {"solve": cmd_solve, "verify": cmd_verify, "simulate": cmd_simulate, "plot": cmd_plot,
-               "models": cmd_models}
+               "identify": cmd_identify, "models": cmd_models}
     return handler[args.command](args)
 
 

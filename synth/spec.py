@@ -198,6 +198,9 @@ def _names(value: Any, key: str) -> tuple[str, ...]:
 
 
 def _parse(raw: dict) -> Spec:
+    if "identification" in raw:
+        raise SpecError("this is an identification spec: run `synth identify` on it, not `synth solve`",
+                        key="identification")
     _check_keys(raw, _TOP_KEYS, "")
     for req in ("plant", "design"):
         if req not in raw:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import tomllib
 
 import numpy as np
 import pytest
@@ -11,7 +12,8 @@ from synth.cli import main
 
 from conftest import PLANTS_DIR
 
-SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml"))
+#: Design specs (identification specs are run by `synth identify`, see test_identification.py).
+SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml") if "identification" not in tomllib.loads(p.read_text()))
 
 
 @pytest.mark.parametrize("name", SPECS)

@@ -1,0 +1,88 @@
+"""Recorded data: CSV files with a header row of column names.
+
+Lines starting with ``#`` are comments (the shipped files carry their provenance
+there).  Every error names the file and the column or line.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from synth.errors import SpecError
+
+
+def read_csv(path: str | Path, columns: Sequence[str], *, time_column: str | None = None) -> dict[str, np.ndarray]:
+    """Read the named columns of a CSV file, validated.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file: ``#`` comment lines, then a header row of names, then rows of numbers.
+    columns : sequence of str
+        Names to return (others in the file are ignored).
+    time_column : str, optional
+        The column that must be strictly increasing; default ``columns[0]``.
+
+    Returns
+    -------
+    dict of str to ndarray
+        One float array per requested column.
+
+    Raises
+    ------
+    SpecError
+        Unreadable file, no header, a requested column missing (the message lists
+        those found), a row of the wrong length, a value that is not a finite
+        number (file line and column named), fewer than two rows, or a time column
+        that is not strictly increasing (the first offending line named).
+    """
+    path = Path(path)
+    src = str(path)
+    time_column = columns[0] if time_column is None else time_column
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            lines = [(n, line) for n, line in enumerate(fh, start=1)]
+    except OSError as exc:
+        raise SpecError(f"cannot read the data file: {exc.strerror}", source=src) from None
+    except UnicodeDecodeError:
+        raise SpecError("the data file is not UTF-8 text", source=src) from None
+    body = [(n, line) for n, line in lines if line.strip() and not line.lstrip().startswith("#")]
+    if not body:
+        raise SpecError("expected a header row of column names, found no data", source=src)
+    rows = list(csv.reader([line for _, line in body]))
+    numbers = [n for n, _ in body]
+    header = [h.strip() for h in rows[0]]
+    wanted = list(dict.fromkeys([*columns, time_column]))
+    missing = [c for c in wanted if c not in header]
+    if missing:
+        raise SpecError(f"missing column {', '.join(repr(c) for c in missing)}; the header (line {numbers[0]}) "
+                        f"has: {', '.join(repr(h) for h in header)}", source=src, key=missing[0])
+    if len(rows) < 3:
+        raise SpecError(f"expected at least two rows of data, found {len(rows) - 1}", source=src)
+    index = {c: header.index(c) for c in wanted}
+    out = {c: np.empty(len(rows) - 1) for c in wanted}
+    for r, (row, line_no) in enumerate(zip(rows[1:], numbers[1:])):
+        if len(row) != len(header):
+            raise SpecError(f"line {line_no}: expected {len(header)} fields, found {len(row)}", source=src)
+        for c, j in index.items():
+            text = row[j].strip()
+            try:
+                value = float(text)
+            except ValueError:
+                raise SpecError(f"line {line_no}: expected a number, found {text!r}", source=src, key=c) from None
+            if not math.isfinite(value):
+                raise SpecError(f"line {line_no}: expected a finite number, found {text!r}", source=src,
+                                key=c) from None
+            out[c][r] = value
+    t = out[time_column]
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if bad.size:
+        k = int(bad[0]) + 1
+        raise SpecError(f"time is not strictly increasing: line {numbers[k + 1]} has {t[k]:g} after "
+                        f"{t[k - 1]:g}", source=src, key=time_column)
+    return {c: out[c] for c in wanted}
