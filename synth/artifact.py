@@ -93,7 +93,9 @@ def build_artifact(spec, plant_model, design: Design) -> dict[str, Any]:
             "outputs": outputs,
         }
     ctrl = design.controller
-    if ctrl is not None:
+    if design.law is not None:
+        art["controller"] = design.law
+    elif ctrl is not None:
         c: dict[str, Any] = {"gains": [_mat(K) for K in ctrl.gains]}
         if design.method == "lm-h2":
             c["lyapunov"] = [_mat(P) for P in ctrl.lyapunov]
@@ -105,6 +107,8 @@ def build_artifact(spec, plant_model, design: Design) -> dict[str, Any]:
         art["controller"] = c
     else:
         art["controller"] = None
+    if design.sampled and not design.costs:
+        del art["discretization"]["outputs"]
     costs: dict[str, Any] = {"guaranteed": design.guaranteed}
     if design.per_mode:
         costs["per_mode"] = [None if v is None else float(v) for v in design.per_mode]
@@ -152,6 +156,8 @@ def _design_entry(spec, design: Design) -> dict[str, Any]:
         entry.update(Q=_mat(c.Q), R=_mat(c.R), N=_mat(c.N))
     elif d.method == "place":
         entry["poles"] = _cplx(d.poles)
+    elif d.method in ("pid", "pfl", "sida-pbc"):
+        entry.update(d.params)
     elif d.method == "lm-h2":
         entry["outputs"] = [{"E": _mat(o.E), "F": _mat(o.F)} for o in d.outputs]
         entry["grid"] = {"step": d.grid_step, "max": d.grid_max}

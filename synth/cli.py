@@ -162,12 +162,27 @@ def cmd_solve(args) -> int:
     return EXIT_OK if design.status == "optimal" else EXIT_FAIL
 
 
+def _print_law(law: dict) -> None:
+    if law.get("type") == "pid":
+        for loop in ("pendulum", "wheel"):
+            g = law[loop]
+            print(f"  {loop} loop: Kp = {g['Kp']:.6g}, Ki = {g['Ki']:.6g}, Kd = {g['Kd']:.6g}")
+        print(f"  T_s = {law['period']:g} s, T_f = {law['filter_time']:g} s, k_b = {law['antiwindup']:g}, "
+              f"saturation = {law['saturation']}")
+    else:
+        for key, val in law.items():
+            if key != "type":
+                print(f"  {key} = {val}")
+
+
 def _print_summary(art: dict, out: Path) -> None:
     per = art["sampling_period"]
     tb = "continuous time" if per is None else f"sampled, T = {per:g} s"
     print(f"{art['name']}: {art['method']} ({tb}), status {art['status']}")
     ctrl = art.get("controller")
-    if ctrl:
+    if ctrl and "gains" not in ctrl:
+        _print_law(ctrl)
+    elif ctrl:
         for i, K in enumerate(ctrl["gains"]):
             label = "K" if len(ctrl["gains"]) == 1 else f"K_{i + 1}"
             print(f"  {label} = {_matrix_str(K)}   (u = -K x)")

@@ -126,6 +126,10 @@ def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = N
         design = lm_h2(model, outputs, x0, period=T, step=d.grid_step, max=d.grid_max,
                        formulation=d.formulation, jobs=jobs, progress=progress)
         return pm, design
+    if d.method == "pid":
+        from synth.synthesis.pid import pid
+
+        return pm, pid(model, d.params, period=T, x0=x0)
     raise SpecError(f"unknown method {d.method!r}", key="design.method")  # pragma: no cover - spec checks
 
 

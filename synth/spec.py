@@ -22,7 +22,7 @@ import numpy as np
 from synth.errors import SpecError
 from synth.linear import as_matrix, as_vector
 
-METHODS = ("lqr", "place", "lm-h2")
+METHODS = ("lqr", "place", "lm-h2", "pid", "pfl", "sida-pbc")
 BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
 MODELS = ("linear", *BUILTIN_MODELS)
 
@@ -34,7 +34,9 @@ _DESIGN_KEYS = {
     "lqr": {"method", "Q", "R", "N", "x0"},
     "place": {"method", "poles", "x0"},
     "lm-h2": {"method", "x0", "outputs", "grid", "formulation"},
+    "pid": {"method", "x0", "filter_time", "antiwindup", "saturation", "pendulum", "wheel"},
 }
+_PID_LOOP_KEYS = {"Kp", "Ki", "Kd"}
 _OUTPUT_KEYS = {"E", "F"}
 _GRID_KEYS = {"step", "max"}
 _SIM_KEYS = {"t_final", "x0", "saturation", "noise_std", "seed", "nonlinear", "random_initial_states"}
@@ -76,6 +78,9 @@ class DesignSpec:
     grid_step: float | None = None
     grid_max: float | None = None
     formulation: str = "compact"
+    #: Method-specific settings of the controllers given by their gains (``pid``, ``pfl``,
+    #: ``sida-pbc``), validated for keys and types here and for values by the controller.
+    params: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -277,6 +282,21 @@ def _parse_design(t: dict, *, continuous: bool) -> DesignSpec:
             N=as_matrix(t["N"], "design.N") if "N" in t else None,
             x0=x0,
         )
+    if method == "pid":
+        if continuous:
+            raise SpecError("the discrete PID of seed 003 needs [sampling] period (T_s = 0.01 s in the seed)",
+                            key="sampling.period")
+        params: dict[str, Any] = {}
+        for key in ("filter_time", "antiwindup", "saturation"):
+            if key in t:
+                params[key] = _number(t[key], f"design.{key}")
+        for loop in ("pendulum", "wheel"):
+            if loop not in t:
+                raise SpecError("missing table: the PID gains Kp, Ki, Kd of this loop", key=f"design.{loop}")
+            g = _table(t[loop], f"design.{loop}")
+            _check_keys(g, _PID_LOOP_KEYS, f"design.{loop}")
+            params[loop] = {k: _number(v, f"design.{loop}.{k}") for k, v in g.items()}
+        return DesignSpec(method=method, x0=x0, params=params)
     if method == "place":
         if "poles" not in t:
             raise SpecError("missing key: method \"place\" needs poles = [[re, im], ...]", key="design.poles")

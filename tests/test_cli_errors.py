@@ -69,6 +69,15 @@ CASES = {
     "wrong x0 length": (GOOD_PLANT + GOOD_LQR + "x0 = [1.0]\n", "design.x0: expected length 2 but found 1"),
     "string where number": (GOOD_PLANT + "[sampling]\nperiod = 'fast'\n" + GOOD_LQR,
                             "sampling.period: expected a number, found str"),
+    "pid without sampling": ("[plant]\nmodel = 'reaction_wheel'\n[design]\nmethod = 'pid'\n",
+                             "sampling.period: the discrete PID of seed 003 needs [sampling] period"),
+    "pid gain typo": ("[plant]\nmodel = 'reaction_wheel'\n[sampling]\nperiod = 0.01\n[design]\nmethod = 'pid'\n"
+                      "[design.pendulum]\nKp = 1.0\nKi = 0.0\nKdd = 1.0\n[design.wheel]\nKp = 1.0\n",
+                      "design.pendulum.Kdd: unknown key (did you mean 'Kd'?)"),
+    "pid negative filter": ("[plant]\nmodel = 'reaction_wheel'\n[sampling]\nperiod = 0.01\n[design]\nmethod = 'pid'\n"
+                            "filter_time = -0.05\n[design.pendulum]\nKp = 1.0\nKi = 0.0\nKd = 0.0\n"
+                            "[design.wheel]\nKp = 1.0\nKi = 0.0\nKd = 0.0\n",
+                            "design.filter_time"),
     "flat matrix": ("[plant]\nmodel = 'linear'\nA = [0.0, 1.0]\nB = [[0.0], [1.0]]\n" + GOOD_LQR,
                     "plant.A: expected a matrix (a list of rows)"),
 }

@@ -16,11 +16,23 @@ from conftest import PLANTS_DIR
 SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml") if "identification" not in tomllib.loads(p.read_text()))
 
 
+#: Specs that reproduce a seed's design which does not work (the finding is the point):
+#: seed 003 Table 3 PID (an unstable pair z = 1.029 +- 0.025j) and Table 4 PID (the wheel
+#: speed unregulated, z = 1; on the nonlinear plant the friction bias spins the wheel up until
+#: the pendulum falls). solve writes the artifact with status "unstable" and exits 1.
+UNSTABLE_BY_DESIGN = {"rwp-pid-designed.toml", "rwp-pid-implemented.toml"}
+
+
 @pytest.mark.parametrize("name", SPECS)
 def test_shipped_spec_solves_and_verifies(name, tmp_path, capsys):
     out = tmp_path / "a.json"
-    assert main(["solve", str(PLANTS_DIR / name), "--out", str(out), "--jobs", "1"]) == 0
-    assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    expected = 1 if name in UNSTABLE_BY_DESIGN else 0
+    assert main(["solve", str(PLANTS_DIR / name), "--out", str(out), "--jobs", "1"]) == expected
+    assert main(["verify", str(out)]) == expected, capsys.readouterr().out
+    if expected:
+        table = capsys.readouterr().out
+        row = next(li for li in table.splitlines() if li.startswith("sampled linear closed loop"))
+        assert "FAIL" in row
     art = json.loads(out.read_text())
     assert art["schema"] == "synth-artifact/1"
     assert art["provenance"]["spec_sha256"] and art["provenance"]["solver"]

@@ -11,10 +11,12 @@ from synth.controller import StateFeedback, SwitchedStateFeedback
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost
 
-#: Status vocabulary, after cvxpy's.
+#: Status vocabulary, after cvxpy's; "unstable": a controller given by its gains (a PID) whose
+#: linear closed loop is not asymptotically stable.
 OPTIMAL = "optimal"
 INFEASIBLE = "infeasible"
-STATUSES = (OPTIMAL, INFEASIBLE)
+UNSTABLE = "unstable"
+STATUSES = (OPTIMAL, INFEASIBLE, UNSTABLE)
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +56,9 @@ class Design:
         The searched grid, JSON-ready (``lm-h2``).
     x0 : ndarray or None
         Initial state of the cost, if given.
+    law : dict or None
+        JSON description of a controller that is not a set of gains (``pid``,
+        ``pfl``, ``sida-pbc``): the artifact's ``controller`` entry.
     extra : dict
         Method-specific JSON-ready data copied into the artifact.
     """
@@ -72,6 +77,7 @@ class Design:
     metzler: np.ndarray | None = None
     grid: dict[str, Any] | None = None
     x0: np.ndarray | None = None
+    law: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property

@@ -26,6 +26,14 @@ def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Che
 
     rb = rebuild(art)
     method = art["method"]
+    if method == "pid":
+        from synth.verify.pid import pid_checks
+
+        rows = pid_checks(rb)
+        if art["status"] != "optimal":
+            rows.insert(0, Check("design status", art["status"], "optimal", False,
+                                 "the given gains do not stabilize the linear closed loop"))
+        return rows
     if art["status"] != "optimal" or rb.controller is None:
         return [Check("design status", art["status"], "optimal", False, "nothing to verify")]
     if method == "lqr":

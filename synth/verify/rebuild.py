@@ -65,7 +65,7 @@ def rebuild(art: dict[str, Any]) -> Rebuilt:
     else:
         dmodel = model
     sampled: tuple[QuadraticCost, ...] = ()
-    if T is not None:
+    if T is not None and "outputs" in (art.get("discretization") or {"outputs": None}):
         disc = _get(art, "discretization", "")
         outs = _get(disc, "outputs", "discretization")
         costs = []
@@ -89,7 +89,7 @@ def rebuild(art: dict[str, Any]) -> Rebuilt:
             u_eq = as_vector(op["u"], "plant.operating_point.u", length=model.m)
     ctrl = None
     c = art["controller"]
-    if c is not None:
+    if c is not None and "gains" in c:
         gains = [as_matrix(K, f"controller.gains[{i}]", shape=(model.m, model.n))
                  for i, K in enumerate(_get(c, "gains", "controller"))]
         if not gains:
