@@ -8,10 +8,18 @@ Times the IP02 11 x 11 grid of Figure 8 (discrete Theorem 3, T = 0.1 s, step
   does);
 * :func:`synth.synthesis.grid.solve_grid`: one DPP problem per objective
   mode compiled once per worker and re-solved, with 1 and 2 workers (cold:
-  including the start of the worker processes; warm: workers already up);
+  including the start of the worker processes; warm: workers already up),
+  each solve handing the compiled data to Clarabel directly (``via="clarabel"``,
+  the default) or, for comparison, through cvxpy's ``problem.solve``
+  (``via="cvxpy"``, the previous path);
 * the printed (slacks) against the compact formulation;
 * a three-mode variant of IP02 (mode 3: ``E_3 = [[10, -6, 0, 0], [0, 0, 0, 1]]``,
   ``F_3 = [[0], [0.05]]``), whose grid grows as ``C(1/h + 2, 2)^3``.
+
+The machine may be shared: every timed case runs ``--repeat`` times (default
+3) and the table shows the median wall and Clarabel times; compare rows of one
+run only.  "Clarabel / workers" is the whole grid's time inside Clarabel
+divided by the workers: the solve time the grid costs on that many cores.
 
 Prints a Markdown table; ``--json PATH`` also writes the figures.
 
@@ -60,6 +68,13 @@ class Row:
     guaranteed: float | None
     workers: int = 1
     speedup: float | None = None
+    repeats: int = 1
+    wall_all_s: list[float] | None = None
+
+    @property
+    def clarabel_per_worker(self) -> float:
+        """Seconds inside Clarabel divided by the workers."""
+        return self.clarabel_s / self.workers
 
     @property
     def share(self) -> float:
@@ -76,6 +91,16 @@ def ip02_data(outputs) -> lmp.LMData:
     return lmp.lm_data(d.A, d.B, [c.factor() for c in costs], X0, discrete=True, balance=riccati)
 
 
+def median(rows: list[Row]) -> Row:
+    """The runs of one case as one row: median wall and Clarabel times."""
+    r = rows[0]
+    r.wall_all_s = [x.wall_s for x in rows]
+    r.wall_s = float(np.median(r.wall_all_s))
+    r.clarabel_s = float(np.median([x.clarabel_s for x in rows]))
+    r.repeats = len(rows)
+    return r
+
+
 def naive(data: lmp.LMData, grid: gridmod.MetzlerGrid) -> Row:
     """A fresh problem per point and objective mode, compiled and solved, one process."""
     t0 = time.perf_counter()
@@ -85,7 +110,7 @@ def naive(data: lmp.LMData, grid: gridmod.MetzlerGrid) -> Row:
         vals = []
         for k in range(data.modes):
             pr = lmp.build(data, objective_mode=k)
-            sol = pr.solve(Pi, ignore_dpp=True, **gridmod.GRID_SOLVER_OPTIONS)
+            sol = pr.solve(Pi, via="cvxpy", ignore_dpp=True, **gridmod.GRID_SOLVER_OPTIONS)
             stime += sol.solve_time
             vals.append(sol.cost if sol.feasible else math.inf)
         costs.append(min(vals))
@@ -110,14 +135,15 @@ def cold(kw_jobs: int) -> None:
 
 
 def markdown(rows: list[Row]) -> str:
-    head = ("| case | points | solves | wall [s] | in Clarabel [s] | Clarabel / (wall x workers) "
-            "| speed-up vs naive | best cost |\n|---|---:|---:|---:|---:|---:|---:|---:|")
+    head = ("| case | points | solves | wall [s] | in Clarabel [s] | Clarabel / workers [s] "
+            "| Clarabel / (wall x workers) | speed-up vs naive | best cost |\n"
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     lines = [head]
     for r in rows:
         sp = "" if r.speedup is None else f"{r.speedup:.1f}x"
         g = "" if r.guaranteed is None else f"{r.guaranteed:.6f}"
         lines.append(f"| {r.case} | {r.points} | {r.solves} | {r.wall_s:.2f} | {r.clarabel_s:.2f} | "
-                     f"{100 * r.share:.0f} % | {sp} | {g} |")
+                     f"{r.clarabel_per_worker:.2f} | {100 * r.share:.0f} % | {sp} | {g} |")
     return "\n".join(lines)
 
 
@@ -128,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n3-step", type=float, default=0.5,
                     help="grid step of the three-mode case (default 0.5: 216 points; 1/3: 1000)")
     ap.add_argument("--skip-naive", action="store_true", help="skip the (slow) naive baseline")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per timed case, median shown (default 3)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = ap.parse_args(argv)
 
@@ -135,24 +162,41 @@ def main(argv: list[str] | None = None) -> int:
     grid = gridmod.metzler_grid(2, discrete=True, step=args.step)
     rows: list[Row] = []
 
-    if not args.skip_naive:
-        rows.append(naive(data, grid))
+    R = max(1, args.repeat)
+    J = args.jobs
+
+    # Cold rows: one run each (compiling, starting the workers).
     cold(1)
     r1, res1 = grid_row("compact, 1 worker (in-process, compile included)", data, grid, jobs=1)
-    rows.append(r1)
-    r1w, _ = grid_row("compact, 1 worker (warm)", data, grid, jobs=1)
-    rows.append(r1w)
-    cold(args.jobs)
-    rp, resp = grid_row(f"compact, {args.jobs} workers loky (cold: worker start)", data, grid, jobs=args.jobs)
-    rows.append(rp)
-    rpw, _ = grid_row(f"compact, {args.jobs} workers loky (warm)", data, grid, jobs=args.jobs)
-    rows.append(rpw)
-    cold(1)
-    rpr, resr = grid_row("printed (J_i, T_ij), 1 worker", data, grid, jobs=1, formulation="printed")
-    rows.append(rpr)
-    rprw, _ = grid_row(f"printed (J_i, T_ij), {args.jobs} workers (warm)", data, grid, jobs=args.jobs,
-                       formulation="printed")
-    rows.append(rprw)
+    cold(J)
+    rp, resp = grid_row(f"compact, {J} workers loky (cold: worker start)", data, grid, jobs=J)
+    rpr, resr = grid_row("printed (J_i, T_ij), 1 worker (compile included)", data, grid, jobs=1,
+                         formulation="printed")
+    grid_row("warm-up", data, grid, jobs=J, formulation="printed")
+    # Warm rows, interleaved run by run with the naive loop (the machine may be shared).
+    # "via cvxpy": the same compiled problems solved through cvxpy's problem.solve (the previous path).
+    warm_cases = [
+        ("compact via cvxpy problem.solve (previous path), 1 worker (warm)", {"jobs": 1, "via": "cvxpy"}),
+        (f"compact via cvxpy problem.solve (previous path), {J} workers (warm)", {"jobs": J, "via": "cvxpy"}),
+        ("compact, direct Clarabel, 1 worker (warm)", {"jobs": 1}),
+        (f"compact, direct Clarabel, {J} workers loky (warm)", {"jobs": J}),
+        (f"printed (J_i, T_ij), direct Clarabel, {J} workers (warm)", {"jobs": J, "formulation": "printed"}),
+    ]
+    runs: dict[str, list[Row]] = {c: [] for c, _ in warm_cases}
+    naive_runs: list[Row] = []
+    results: dict[str, gridmod.GridResult] = {}
+    for _ in range(R):
+        if not args.skip_naive:
+            naive_runs.append(naive(data, grid))
+        for case, kw in warm_cases:
+            row, results[case] = grid_row(case, data, grid, **kw)
+            runs[case].append(row)
+    warm_rows = {c: median(v) for c, v in runs.items()}
+    resc = results[warm_cases[0][0]]
+    if naive_runs:
+        rows.append(median(naive_runs))
+    rows += [warm_rows[c] for c, _ in warm_cases[:2]]
+    rows += [r1, warm_rows[warm_cases[2][0]], rp, warm_rows[warm_cases[3][0]], rpr, warm_rows[warm_cases[4][0]]]
 
     data3 = ip02_data(OUTPUTS + [MODE3])
     grid3 = gridmod.metzler_grid(3, discrete=True, step=args.n3_step)
@@ -167,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
 
     agree = float(np.nanmax(np.abs(res1.costs - resr.costs) / res1.costs))
     par = float(np.nanmax(np.abs(res1.costs - resp.costs) / res1.costs))
+    via = float(np.nanmax(np.abs(res1.mode_costs - resc.mode_costs) / res1.mode_costs))
     sizes = {f"1/{k}": math.comb(k + 2, 2) ** 3 for k in (1, 2, 3, 4, 5, 10)}
 
     print(f"# lm-h2 grid benchmark ({platform.processor() or platform.machine()}, "
@@ -177,6 +222,12 @@ def main(argv: list[str] | None = None) -> int:
           f"guaranteed cost {res1.costs[res1.best]:.6f}")
     print(f"- printed vs compact: max relative difference over the grid {agree:.1e}")
     print(f"- {args.jobs} workers vs 1: max relative difference {par:.1e}")
+    print(f"- direct Clarabel vs cvxpy problem.solve: max relative difference of the {resc.mode_costs.size} "
+          f"optimal values {via:.1e}")
+    if not args.skip_naive:
+        print(f"- median of {R} runs per timed case (naive walls: "
+              + ", ".join(f"{w:.2f}" for w in rows[0].wall_all_s) + " s); 10x the naive loop is "
+              f"{rows[0].wall_s / 10:.2f} s of wall")
     print(f"- Clarabel iterations dominate: {res1.solves} solves, "
           f"{1e3 * res1.solve_time / res1.solves:.1f} ms each inside Clarabel")
     print(f"- N = 3 ({len(grid3)} points): best cost {np.nanmin(res3.costs):.6f}, "
@@ -186,9 +237,12 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.json:
         out = {
-            "rows": [asdict(r) | {"clarabel_share": r.share} for r in rows],
+            "rows": [asdict(r) | {"clarabel_share": r.share, "clarabel_per_worker_s": r.clarabel_per_worker}
+                     for r in rows],
             "printed_vs_compact_max_rel": agree,
             "parallel_vs_serial_max_rel": par,
+            "direct_vs_cvxpy_max_rel": via,
+            "repeat": R,
             "n3_grid_sizes": sizes,
             "cores": os.cpu_count(),
             "python": platform.python_version(),

@@ -244,7 +244,7 @@ def test_infeasible_plant():
 
 
 def test_solver_error_is_an_infeasible_point(monkeypatch):
-    """Clarabel raising SolverError at a point records the point as infeasible, no fallback."""
+    """Clarabel raising SolverError at a point (cvxpy path) records the point as infeasible, no fallback."""
     rng = np.random.default_rng(1)
     model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=True)
     data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
@@ -254,8 +254,68 @@ def test_solver_error_is_an_infeasible_point(monkeypatch):
         raise lmp.cp.error.SolverError("Solver 'CLARABEL' failed.")
 
     monkeypatch.setattr(pr.problem, "solve", broken)
-    sol = pr.solve(np.eye(2))
+    sol = pr.solve(np.eye(2), via="cvxpy")
     assert sol.status == "infeasible" and sol.cost is None and sol.detail.startswith("SolverError")
+
+
+@pytest.mark.parametrize("status", ["NumericalError", "InsufficientProgress", "Unsolved"])
+def test_direct_solver_failure_is_an_infeasible_point(monkeypatch, status):
+    """Direct path: a failed Clarabel status is cvxpy's SolverError, an infeasible point, no fallback."""
+    rng = np.random.default_rng(1)
+    model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=True)
+    data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
+    pr = lmp.build(data, objective_mode=0)
+    calls = []
+
+    class Failed:
+        x = None
+        obj_val = math.nan
+        solve_time = 1e-3
+        iterations = 3
+
+        def __init__(self):
+            self.status = status
+
+    def failed(*args):
+        calls.append(args)
+        return Failed()
+
+    monkeypatch.setattr(lmp, "_run_clarabel", failed)
+    sol = pr.solve(np.eye(2), extract=True)
+    assert len(calls) == 1
+    assert sol.status == "infeasible" and sol.cost is None and sol.detail.startswith("SolverError")
+    out = gridmod.solve_point(data, "compact", pr, np.eye(2))
+    assert not out.accepted and out.solves == 1
+
+
+@pytest.mark.parametrize("discrete,formulation", [(True, "compact"), (True, "printed"), (False, "compact"),
+                                                  (False, "printed")])
+def test_direct_clarabel_matches_cvxpy(discrete, formulation):
+    """The direct Clarabel path hands Clarabel cvxpy's very data: the same costs, S_i, Y_i and statuses."""
+    rng = np.random.default_rng(7)
+    model, outputs, x0 = random_case(rng, n=3, m=1, modes=2, discrete=discrete)
+    data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=discrete)
+    grid = gridmod.metzler_grid(2, discrete=discrete, step=0.5, max=None if discrete else 2.0)
+    probs = lmp.build_all(data, formulation=formulation)
+    for Pi in grid.points:
+        for pr in probs:
+            a = pr.solve(Pi, extract=True, via="cvxpy", **gridmod.GRID_SOLVER_OPTIONS)
+            b = pr.solve(Pi, extract=True, **gridmod.GRID_SOLVER_OPTIONS)
+            assert a.status == b.status and a.detail == b.detail
+            if a.feasible:
+                assert b.cost == pytest.approx(a.cost, rel=1e-12, abs=0)
+                for Ma, Mb in zip(a.S + a.Y, b.S + b.Y):
+                    np.testing.assert_allclose(Mb, Ma, rtol=1e-9, atol=1e-12 * np.abs(Ma).max())
+
+
+def test_direct_bad_setting_and_via():
+    rng = np.random.default_rng(1)
+    model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=True)
+    pr = lmp.build(lmp.lm_data(model.A, model.B, outputs, x0, discrete=True), objective_mode=0)
+    with pytest.raises(TypeError, match="unrecognized solver setting"):
+        pr.solve(np.eye(2), no_such_setting=1)
+    with pytest.raises(SpecError):
+        pr.solve(np.eye(2), via="scs")
 
 
 # --- grid and parallel execution ---------------------------------------------------------------
@@ -401,3 +461,21 @@ def test_bad_options():
     _raises("jobs", jobs=0)
     _raises("scheduler", scheduler="tcp://127.0.0.1:8786")
     _raises("backend", backend="spark")
+
+
+def test_direct_path_falls_back_to_cvxpy(monkeypatch, small_discrete):
+    """If cvxpy lays out its compiled problem differently, solves go through problem.solve."""
+    from synth.problems import lyapunov_metzler as lmp_mod
+
+    def broken(problem):
+        raise KeyError("layout")
+
+    monkeypatch.setattr(lmp_mod._DirectData, "of", staticmethod(broken))
+    data, grid, _ = small_discrete
+    prob = lmp_mod.build(data, objective_mode=0)
+    prob.prepare()
+    assert prob.direct_error == "KeyError: 'layout'"
+    Pi = grid.points[0]
+    a = prob.solve(Pi)
+    b = lmp_mod.build(data, objective_mode=0).solve(Pi, via="cvxpy")
+    assert a.status == b.status and (a.cost is None or a.cost == pytest.approx(b.cost, rel=1e-9))

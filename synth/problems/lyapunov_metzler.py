@@ -75,6 +75,14 @@ Each mode's variables may be expressed in their own coordinates
 :meth:`LMData.working`): an exact change of variables and a congruence of
 every inequality, chosen so that ``S~_i`` is close to ``I``.  It changes
 nothing but the conditioning, which decides how many digits Clarabel returns.
+
+Solving
+-------
+:meth:`LMProblem.solve` hands the compiled problem's Clarabel data straight
+to ``clarabel.DefaultSolver`` (the data is tabulated once as an affine map of
+the parameters, :meth:`LMProblem.prepare`): the same data, statuses and
+solutions as ``problem.solve(solver="CLARABEL")`` (``via="cvxpy"``), without
+cvxpy's per-solve overhead (about 2 ms, a quarter of an IP02 solve).
 """
 
 from __future__ import annotations
@@ -83,6 +91,7 @@ import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
@@ -96,6 +105,8 @@ MARGIN = 1e-6
 FORMULATIONS = ("compact", "printed", "text")
 #: Solver used for every problem of this module; no silent fallback to another one.
 SOLVER = "CLARABEL"
+#: How :meth:`LMProblem.solve` reaches Clarabel: directly (default) or through ``problem.solve``.
+VIA = ("clarabel", "cvxpy")
 #: Point statuses, after cvxpy's vocabulary.
 OPTIMAL = "optimal"
 OPTIMAL_INACCURATE = "optimal_inaccurate"
@@ -420,9 +431,17 @@ class LMProblem:
     Y: tuple[cp.Variable, ...]
     q: cp.Variable
     parameters: dict[str, cp.Parameter] = field(default_factory=dict)
+    _direct: _DirectData | None = field(default=None, repr=False)
+    #: Why the direct path is unavailable (cvxpy internals it reads differ), if it is.
+    direct_error: str | None = field(default=None, repr=False)
 
     def set_metzler(self, Pi: np.ndarray) -> None:
         """Load the Metzler matrix ``Pi`` (``pi_ji`` = row ``j``, column ``i``) into the parameters."""
+        for name, value in self.parameter_values(Pi).items():
+            self.parameters[name].value = value
+
+    def parameter_values(self, Pi: np.ndarray) -> dict[str, np.ndarray]:
+        """The parameter values at ``Pi`` (by name), without loading them."""
         Pi = np.asarray(Pi, dtype=float)
         N = self.data.modes
         if Pi.shape != (N, N):
@@ -432,29 +451,68 @@ class LMProblem:
             P = np.clip(Pi, 0.0, None)
         else:
             P = np.where(off, np.clip(Pi, 0.0, None), 0.0)
+        values = {}
         if "sqrt_pi" in self.parameters:
-            self.parameters["sqrt_pi"].value = np.sqrt(P)
+            values["sqrt_pi"] = np.sqrt(P)
         if "pi" in self.parameters:
-            self.parameters["pi"].value = P
+            values["pi"] = P
         if "pi_diag" in self.parameters:
-            self.parameters["pi_diag"].value = np.minimum(np.diag(Pi), 0.0)
+            values["pi_diag"] = np.minimum(np.diag(Pi), 0.0)
+        return values
 
-    def solve(self, Pi: np.ndarray, *, extract: bool = False, **solver_options) -> PointSolution:
+    def prepare(self) -> None:
+        """Compile the problem and its Clarabel data map now (done by the first direct solve otherwise).
+
+        The map is read from cvxpy's compiled (DPP) problem; if this cvxpy
+        version lays it out differently, the reason is kept in
+        :attr:`direct_error` and every solve goes through ``problem.solve``
+        (the same data, the same solver, about 2 ms slower).
+        """
+        if self._direct is None and self.direct_error is None:
+            try:
+                self._direct = _DirectData.of(self)
+            except Exception as exc:  # noqa: BLE001 - any layout surprise means: use the public path
+                self.direct_error = f"{type(exc).__name__}: {exc}"
+                self.set_metzler(np.eye(len(self.S)))
+                self.problem.get_problem_data(SOLVER)
+
+    def solve(self, Pi: np.ndarray, *, extract: bool = False, via: str = "clarabel",
+              **solver_options) -> PointSolution:
         """Solve at ``Pi`` with Clarabel.
 
-        Clarabel raises :class:`cvxpy.error.SolverError` at some infeasible
-        points instead of returning a status; such a point is recorded as
-        infeasible (with the message in ``detail``).  Another solver is never
-        tried.
+        Clarabel fails (cvxpy's :class:`cvxpy.error.SolverError`, status
+        ``NumericalError`` / ``InsufficientProgress``) at some infeasible
+        points instead of returning an infeasibility certificate; such a point
+        is recorded as infeasible (with the message in ``detail``).  Another
+        solver is never tried.
 
         Parameters
         ----------
         Pi : ndarray, shape (N, N)
         extract : bool
             Also return ``S_i`` and ``Y_i``.
+        via : {"clarabel", "cvxpy"}
+            ``"clarabel"`` (default): the problem data ``(c, A, b)`` of the
+            compiled problem is an affine function of the parameters
+            (:class:`_DirectData`, evaluated once per problem); each solve
+            evaluates it, hands it to a new ``clarabel.DefaultSolver`` and maps
+            the solution back with cvxpy's own status map and variable
+            recovery, without cvxpy in the loop.  ``"cvxpy"``:
+            ``problem.solve`` (the same data, the same solver; about 2 ms more
+            per solve).
         **solver_options
-            Passed to Clarabel (``tol_gap_rel=...``).
+            Clarabel settings (``tol_gap_rel=...``); with ``via="cvxpy"`` also
+            cvxpy's own options (``ignore_dpp=True``).
         """
+        if via == "clarabel":
+            self.prepare()
+            if self._direct is not None:
+                # The shared cvxpy parameters are not touched (safe with the threading backend).
+                values = self.parameter_values(Pi)
+                return self._direct.solve(self, values, extract, solver_options)
+            via = "cvxpy"
+        if via != "cvxpy":
+            raise SpecError(f"expected one of {VIA}, found {via!r}", key="via")
         self.set_metzler(Pi)
         t0 = time.perf_counter()
         try:
@@ -475,9 +533,210 @@ class LMProblem:
         S: tuple[np.ndarray, ...] = ()
         Y: tuple[np.ndarray, ...] = ()
         if extract:
-            T = self.data.coordinates
-            S = tuple(_sym(T[i] @ _sym(v.value) @ T[i].T) for i, v in enumerate(self.S))
-            Y = tuple(np.array(v.value, dtype=float) @ T[i].T for i, v in enumerate(self.Y))
+            S, Y = self._original([v.value for v in self.S], [v.value for v in self.Y])
+        return PointSolution(status, cost, str(st), stime, wall, S, Y)
+
+    def _original(self, S_w, Y_w) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """``S_i, Y_i`` in the original coordinates from the working ones."""
+        T = self.data.coordinates
+        S = tuple(_sym(T[i] @ _sym(v) @ T[i].T) for i, v in enumerate(S_w))
+        Y = tuple(np.array(v, dtype=float) @ T[i].T for i, v in enumerate(Y_w))
+        return S, Y
+
+
+#: Clarabel statuses as cvxpy maps them (``cvxpy.reductions.solvers.conic_solvers.clarabel_conif``).
+_CLARABEL_STATUS = {
+    "Solved": cp.OPTIMAL,
+    "AlmostSolved": cp.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": cp.INFEASIBLE,
+    "AlmostPrimalInfeasible": cp.INFEASIBLE_INACCURATE,
+    "DualInfeasible": cp.UNBOUNDED,
+    "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
+    "MaxIterations": cp.USER_LIMIT,
+    "MaxTime": cp.USER_LIMIT,
+}
+#: cvxpy's message when Clarabel fails (any other status: NumericalError, InsufficientProgress, ...).
+_SOLVER_FAILED = ("Solver 'CLARABEL' failed. Try another solver, or solve with verbose=True for more "
+                  "information.")
+
+
+def _run_clarabel(P, q, A, b, cones, settings):
+    """One Clarabel solve (a seam for tests)."""
+    import clarabel
+
+    return clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+
+
+@dataclass(eq=False)
+class _DirectData:
+    """The Clarabel data of a compiled :class:`LMProblem` as an affine map of its parameters.
+
+    cvxpy compiles the DPP problem once into a ``ParamConeProg`` whose
+    ``(c, d, A, b)`` are affine in the parameter values; this evaluates that
+    map (``apply_parameters(..., keep_zeros=True)``) at zero and at every unit
+    parameter vector, so a solve needs one small matrix-vector product per
+    data array instead of cvxpy's ``apply_parameters`` and solving chain.
+    Clarabel receives exactly what ``problem.solve(solver="CLARABEL")`` passes
+    (``A`` negated as in ``ConicSolver.apply``, the same sparsity pattern with
+    its explicit zeros, which decides the chordal decomposition, the same
+    cones), so the iterates are bit-identical; the variables are recovered by
+    the (linear) inverse of cvxpy's reductions, tabulated the same way on the
+    unit vectors of ``x``.  Uses cvxpy internals of the 1.x series
+    (``ParamConeProg``, the solving chain's reductions and inverse data,
+    ``clarabel_conif.dims_to_solver_cones``); a changed pattern raises.
+
+    Clarabel's data updates (``DefaultSolver.update``, no new setup) are not
+    used: they are disallowed with chordal decomposition
+    (``is_data_update_allowed()`` is False with it, with or without presolve),
+    and without chordal decomposition an IP02 solve takes 19 iterations
+    instead of 15 and about twice as long.
+    """
+
+    names: list[str]
+    c0: np.ndarray
+    c1: np.ndarray
+    d0: float
+    d1: np.ndarray
+    a0: np.ndarray
+    a1: np.ndarray
+    b0: np.ndarray
+    b1: np.ndarray
+    indices: np.ndarray
+    indptr: np.ndarray
+    shape: tuple[int, int]
+    P: Any
+    cones: list
+    S_maps: list[tuple[np.ndarray, np.ndarray, tuple[int, int]]]
+    Y_maps: list[tuple[np.ndarray, np.ndarray, tuple[int, int]]]
+    _settings: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, lm: LMProblem) -> _DirectData:
+        import scipy.sparse as sp
+        from cvxpy.reductions.solution import Solution
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+        from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
+
+        prob = lm.problem
+        if not prob.is_dcp(dpp=True):
+            raise RuntimeError("the Lyapunov-Metzler problem is not DPP")
+        for p in prob.parameters():
+            if p.value is None:
+                p.value = np.zeros(p.shape)
+        data, chain, inverse = prob.get_problem_data(SOLVER)
+        if data.get(cp.settings.P) is not None and getattr(data[cp.settings.P], "nnz", 1):
+            raise RuntimeError("expected a conic problem without a quadratic objective")
+        pprog = data["param_prob"]
+        params = [(pprog.id_to_param[pid], int(np.prod(pprog.id_to_param[pid].shape, dtype=int)))
+                  for pid in sorted(pprog.id_to_param)]
+        total = sum(sz for _, sz in params)
+        by_id = {p.id: name for name, p in lm.parameters.items()}
+        if set(by_id) != {p.id for p, _ in params}:
+            raise RuntimeError("the compiled problem's parameters are not the LMProblem's")
+
+        def at(theta: np.ndarray):
+            vals, k = {}, 0
+            for p, sz in params:
+                vals[p.id] = theta[k:k + sz].reshape(p.shape, order="F")
+                k += sz
+            c, d, A, b = pprog.apply_parameters(id_to_param_value=vals, keep_zeros=True)
+            A = sp.csc_array(A, copy=True)
+            A.sort_indices()
+            return np.array(c, float), float(d), A, np.array(b, float)
+
+        c0, d0, A0, b0 = at(np.zeros(total))
+        cs, ds, As, bs = [], [], [], []
+        for k in range(total):
+            e = np.zeros(total)
+            e[k] = 1.0
+            c, d, A, b = at(e)
+            if not (np.array_equal(A.indices, A0.indices) and np.array_equal(A.indptr, A0.indptr)):
+                raise RuntimeError("cvxpy's keep_zeros pattern of A changed with the parameters")
+            cs.append(c - c0)
+            ds.append(d - d0)
+            As.append(A.data - A0.data)
+            bs.append(b - b0)
+
+        def mat(cols, rows):
+            return np.array(cols, float).T if cols else np.zeros((rows, 0))
+
+        # Variable recovery: cvxpy's inverse reductions on the unit vectors of x (linear).
+        nx = c0.size
+        wanted = [*lm.S, *lm.Y]
+
+        var_id = inverse[-1][ConicSolver.VAR_ID]
+
+        def recover(x: np.ndarray) -> list[np.ndarray]:
+            # What CLARABEL.invert returns for a solved x, through the other reductions.
+            sol = Solution(cp.OPTIMAL, 0.0, {var_id: x}, {}, {})
+            for red, inv in reversed(list(zip(chain.reductions[:-1], inverse[:-1]))):
+                sol = red.invert(sol, inv)
+            return [np.asarray(sol.primal_vars[v.id], float).reshape(v.shape, order="F") for v in wanted]
+
+        base = recover(np.zeros(nx))
+        cols = [[] for _ in wanted]
+        for k in range(nx):
+            e = np.zeros(nx)
+            e[k] = 1.0
+            for j, val in enumerate(recover(e)):
+                cols[j].append((val - base[j]).ravel(order="F"))
+        maps = [(np.array(cl).T, base[j].ravel(order="F"), wanted[j].shape) for j, cl in enumerate(cols)]
+        N = len(lm.S)
+        return cls(
+            names=[by_id[p.id] for p, _ in params], c0=c0, c1=mat(cs, nx), d0=d0, d1=np.array(ds, float),
+            a0=-A0.data, a1=-mat(As, A0.nnz), b0=b0, b1=mat(bs, b0.size),
+            indices=A0.indices.copy(), indptr=A0.indptr.copy(), shape=A0.shape,
+            P=sp.csc_array((nx, nx)), cones=dims_to_solver_cones(data[ConicSolver.DIMS]),
+            S_maps=maps[:N], Y_maps=maps[N:],
+        )
+
+    def settings(self, options: dict[str, Any]):
+        key = tuple(sorted(options.items()))
+        st = self._settings.get(key)
+        if st is None:
+            import clarabel
+
+            st = clarabel.DefaultSettings()
+            st.verbose = False
+            for name, value in options.items():
+                try:
+                    setattr(st, name, value)
+                except TypeError as exc:
+                    raise TypeError(f"Clarabel: Incorrect type for setting '{name}'.") from exc
+                except AttributeError as exc:
+                    raise TypeError(f"Clarabel: unrecognized solver setting '{name}'.") from exc
+            self._settings[key] = st
+        return st
+
+    def solve(self, lm: LMProblem, values: dict[str, np.ndarray], extract: bool,
+              options: dict[str, Any]) -> PointSolution:
+        import scipy.sparse as sp
+
+        t0 = time.perf_counter()
+        theta = np.concatenate([np.asarray(values[name], float).ravel(order="F") for name in self.names]) \
+            if self.names else np.zeros(0)
+        # The keep_zeros pattern, explicit zeros included: what cvxpy passes (it decides
+        # Clarabel's chordal decomposition, so dropping them would change the iterates).
+        A = sp.csc_array((self.a0 + self.a1 @ theta, self.indices, self.indptr), shape=self.shape)
+        q = self.c0 + self.c1 @ theta
+        b = self.b0 + self.b1 @ theta
+        res = _run_clarabel(self.P, q, A, b, self.cones, self.settings(options))
+        wall = time.perf_counter() - t0
+        stime = float(res.solve_time)
+        st = _CLARABEL_STATUS.get(str(res.status), cp.SOLVER_ERROR)
+        if st == cp.SOLVER_ERROR:
+            return PointSolution(INFEASIBLE, None, f"SolverError: {_SOLVER_FAILED}", stime, wall)
+        if st not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            return PointSolution(INFEASIBLE, None, str(st), stime, wall)
+        status = OPTIMAL if st == cp.OPTIMAL else OPTIMAL_INACCURATE
+        cost = float(res.obj_val) + self.d0 + float(self.d1 @ theta)
+        S: tuple[np.ndarray, ...] = ()
+        Y: tuple[np.ndarray, ...] = ()
+        if extract:
+            x = np.asarray(res.x, float)
+            vals = [(M @ x + v0).reshape(shape, order="F") for M, v0, shape in (*self.S_maps, *self.Y_maps)]
+            N = len(self.S_maps)
+            S, Y = lm._original(vals[:N], vals[N:])
         return PointSolution(status, cost, str(st), stime, wall, S, Y)
 
 

@@ -24,7 +24,8 @@ Execution
 ---------
 Each worker compiles the ``N`` DPP problems of
 :mod:`synth.problems.lyapunov_metzler` once (a per-process cache keyed by the
-data) and re-solves them at every point of its chunks.  ``jobs=1`` runs in
+data) and re-solves them at every point of its chunks, handing the data to Clarabel
+directly (no cvxpy per solve, see :class:`~synth.problems.lyapunov_metzler.LMProblem`).  ``jobs=1`` runs in
 this process without joblib.  At a point where the first objective is
 certified infeasible the other ``N - 1`` solves are skipped: feasibility does
 not depend on the objective.
@@ -73,7 +74,14 @@ BACKENDS = ("loky", "multiprocessing", "threading", "dask")
 #: Clarabel settings of every grid solve (and of the final re-solve, so that it reproduces
 #: the accepted grid solution).  Iterative refinement off: 13-20 % less solver time, the same
 #: costs to 6e-6 on random plants and 4e-7 on IP02; every solution is checked a posteriori.
-GRID_SOLVER_OPTIONS: dict[str, Any] = {"iterative_refinement_enable": False}
+#: Presolve (it only drops rows with infinite bounds, there are none) and the completion of
+#: the chordal dual (the duals are not used) off: a few % less solver time, bit-identical
+#: primal solutions.  The tolerances stay Clarabel's defaults.
+GRID_SOLVER_OPTIONS: dict[str, Any] = {
+    "iterative_refinement_enable": False,
+    "presolve_enable": False,
+    "chordal_decomposition_complete_dual": False,
+}
 #: Compiled problem sets kept per process (keyed by the data and formulation).
 _CACHE_SIZE = 4
 #: A solution failing the a-posteriori check by less than this relative margin is refined.
@@ -329,8 +337,10 @@ def compiled_problems(data: lmp.LMData, formulation: str) -> tuple[tuple[lmp.LMP
     """The ``N`` problems of :func:`synth.problems.lyapunov_metzler.build_all`, cached per process.
 
     Returns the problems and the seconds spent building and compiling them
-    (0 on a cache hit).  The first solve compiles a DPP problem; later solves
-    only substitute the parameters.
+    (0 on a cache hit).  Each problem is compiled once (DPP) and its Clarabel
+    data tabulated as an affine map of the parameters
+    (:meth:`~synth.problems.lyapunov_metzler.LMProblem.prepare`); a solve then
+    evaluates the map and calls Clarabel directly, without cvxpy.
     """
     key = (data.key(), formulation)
     if key in _PROBLEMS:
@@ -339,10 +349,9 @@ def compiled_problems(data: lmp.LMData, formulation: str) -> tuple[tuple[lmp.LMP
     t0 = time.perf_counter()
     probs = lmp.build_all(data, formulation=formulation)
     for pr in probs:
-        # Compile now (parameters need a value), so the first grid point is not
-        # charged with it.
-        pr.set_metzler(np.eye(data.modes) if data.discrete else np.zeros((data.modes, data.modes)))
-        pr.problem.get_problem_data(lmp.SOLVER)
+        # Compile now (and tabulate the parameters -> Clarabel data map), so the
+        # first grid point is not charged with it.
+        pr.prepare()
     _PROBLEMS[key] = probs
     while len(_PROBLEMS) > _CACHE_SIZE:
         _PROBLEMS.popitem(last=False)
@@ -403,7 +412,7 @@ def certify(data: lmp.LMData, Pi: np.ndarray, sol: lmp.PointSolution) -> bool:
 
 
 def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: np.ndarray,
-                solver_options: dict[str, Any] | None = None) -> PointOutcome:
+                solver_options: dict[str, Any] | None = None, via: str = "clarabel") -> PointOutcome:
     """Solve ``problem`` at ``Pi`` and certify the solution, refining it if needed.
 
     A solution that fails the a-posteriori check by less than
@@ -414,10 +423,12 @@ def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: 
     Riccati solution is then measured with a few digits less.  On random
     plants this recovers every such point, moving its cost by at most 6e-5
     relative.  A solution that fails by more, or whose ``P_i`` are not
-    positive definite, is rejected (an infeasible point).
+    positive definite, is rejected (an infeasible point).  ``via`` is passed to
+    :meth:`~synth.problems.lyapunov_metzler.LMProblem.solve` (``"cvxpy"``: the
+    same solves through ``problem.solve``, for comparison).
     """
     opts = dict(GRID_SOLVER_OPTIONS if solver_options is None else solver_options)
-    sol = problem.solve(Pi, extract=True, **opts)
+    sol = problem.solve(Pi, extract=True, via=via, **opts)
     if not sol.feasible:
         return PointOutcome(sol, False, False, 1, sol.solve_time)
     if certify(data, Pi, sol):
@@ -428,14 +439,14 @@ def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: 
     own = lmp.rebalanced(data, [np.linalg.inv(S) for S in sol.S])
     again = lmp.build(own, objective_mode=problem.objective_mode, formulation=formulation)
     compile_time = time.perf_counter() - t0
-    sol2 = again.solve(Pi, extract=True, **opts)
+    sol2 = again.solve(Pi, extract=True, via=via, **opts)
     ok = sol2.feasible and certify(data, Pi, sol2)
     return PointOutcome(sol2 if ok else sol, ok, True, 2, sol.solve_time + sol2.solve_time, compile_time)
 
 
 def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarray,
                 solver_options: dict[str, Any] | None = None,
-                report: Any = None) -> ChunkResult:
+                report: Any = None, via: str = "clarabel") -> ChunkResult:
     """Solve the ``N`` objectives at each Metzler matrix of ``points`` (:func:`solve_point`).
 
     The joblib / dask worker: importable (not a closure), so it pickles by
@@ -452,6 +463,8 @@ def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarr
         Clarabel settings.
     report : callable, optional
         Called with no argument after each point (in-process progress).
+    via : {"clarabel", "cvxpy"}
+        See :func:`solve_point`.
     """
     t0 = time.perf_counter()
     probs, compile_time = compiled_problems(data, formulation)
@@ -462,7 +475,7 @@ def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarr
     stime = 0.0
     for k, Pi in enumerate(points):
         for i, pr in enumerate(probs):
-            out = solve_point(data, formulation, pr, Pi, solver_options)
+            out = solve_point(data, formulation, pr, Pi, solver_options, via)
             sol = out.solution
             solves += out.solves
             stime += out.solve_time
@@ -573,6 +586,7 @@ def solve_grid(
     scheduler: str | None = None,
     progress: bool | None = None,
     solver_options: dict[str, Any] | None = None,
+    via: str = "clarabel",
 ) -> GridResult:
     """Solve the Lyapunov-Metzler problems at every point of ``grid``.
 
@@ -598,6 +612,10 @@ def solve_grid(
         at least :data:`PROGRESS_MIN_POINTS` points.
     solver_options : dict, optional
         Clarabel settings for every solve (default :data:`GRID_SOLVER_OPTIONS`).
+    via : {"clarabel", "cvxpy"}
+        ``"clarabel"``: each solve hands the compiled problem's data to
+        Clarabel directly; ``"cvxpy"``: through ``problem.solve`` (the same
+        data and results, about 2 ms more per solve; kept for comparison).
 
     Returns
     -------
@@ -609,6 +627,8 @@ def solve_grid(
                         f"{'discrete' if data.discrete else 'continuous'})", key="design.grid")
     if formulation not in lmp.FORMULATIONS:
         raise SpecError(f"expected one of {lmp.FORMULATIONS}, found {formulation!r}", key="design.formulation")
+    if via not in lmp.VIA:
+        raise SpecError(f"expected one of {lmp.VIA}, found {via!r}", key="via")
     if backend not in BACKENDS:
         raise SpecError(f"expected one of {BACKENDS}, found {backend!r}", key="backend")
     if scheduler is not None and backend != "dask":
@@ -621,12 +641,12 @@ def solve_grid(
     results: list[ChunkResult] = []
     try:
         if jobs == 1:
-            results.append(solve_chunk(data, formulation, 0, grid.points, solver_options, bar.advance))
+            results.append(solve_chunk(data, formulation, 0, grid.points, solver_options, bar.advance, via))
             used_backend = "in-process"
         else:
             used_backend = backend
             results = _run_parallel(data, formulation, grid, chunks, solver_options, jobs, backend,
-                                    scheduler, bar)
+                                    scheduler, bar, via)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
@@ -666,10 +686,10 @@ def solve_grid(
 
 def _run_parallel(data: lmp.LMData, formulation: str, grid: MetzlerGrid, chunks: list[np.ndarray],
                   solver_options: dict[str, Any] | None, jobs: int, backend: str, scheduler: str | None,
-                  bar: _Progress) -> list[ChunkResult]:
+                  bar: _Progress, via: str = "clarabel") -> list[ChunkResult]:
     import joblib
 
-    tasks = (joblib.delayed(solve_chunk)(data, formulation, k, grid.points[idx], solver_options)
+    tasks = (joblib.delayed(solve_chunk)(data, formulation, k, grid.points[idx], solver_options, None, via)
              for k, idx in enumerate(chunks))
     ctx = _dask_client(scheduler, jobs) if backend == "dask" else nullcontext()
     out: list[ChunkResult] = []
