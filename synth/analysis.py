@@ -1,4 +1,5 @@
-"""Comparisons built from an artifact: the switched design against each single-mode design."""
+"""Analyses built on a design: the switched design against each single-mode design, and the
+region of attraction of a controller on a nonlinear pendulum."""
 
 from __future__ import annotations
 
@@ -43,4 +44,51 @@ def switched_vs_single(rb: Rebuilt, *, t_final: float, nonlinear: bool = False,
     out = {"switched": run(rb.controller, cont)}
     for i, d in enumerate(single_mode_designs(rb)):
         out[f"mode {i + 1} alone"] = run(d.controller, cont[i])
+    return out
+
+
+def region_of_attraction(spec, pm, design, *, jobs: int | None = None) -> dict:
+    """The spec's ``[analysis]`` sweep of ``theta_u(0)`` from rest on the nonlinear Furuta pendulum.
+
+    The controller is the design's (an LQR gain or a seed-000 law); ``[analysis] filter_time``
+    (default: the design's own, else exact velocities) feeds it velocities from the dirty
+    derivative ``s / (T s + 1)``, as on the rig.  Returns ``{"region_of_attraction": ...,
+    "basin_slice": ...}`` (the slice only when the table asks for one): the dicts of
+    :class:`synth.roa.RegionOfAttraction` (``theta_u_deg``: the largest ``|theta_u(0)|`` from rest
+    that converges upright) and :class:`synth.roa.BasinSlice`.
+    """
+    import math
+
+    from synth.controller import StateFeedback
+    from synth.controllers.furuta import controller_from_design, filtered
+    from synth.errors import SpecError
+    from synth.plants import Furuta
+    from synth.roa import analysis_from_spec, slice_from_spec
+    from synth.synthesis.furuta_laws import default_cutoff
+
+    if not isinstance(pm.plant, Furuta):
+        raise SpecError("the region-of-attraction sweep is defined for the Furuta pendulum (theta_u)",
+                        key="analysis")
+    if design.period is not None:
+        raise SpecError("the region-of-attraction sweep needs a continuous-time controller", key="analysis")
+    cutoff = default_cutoff(spec)
+    cutoff = math.pi / 4 if cutoff is None else cutoff
+    sat = spec.simulation.saturation
+    a = spec.analysis
+    if design.law is not None:
+        params = dict(spec.design.params)
+        if "filter_time" in a:
+            params["filter_time"] = a["filter_time"]
+        ctrl = controller_from_design(pm.plant, params, cutoff=cutoff)
+    elif isinstance(design.controller, StateFeedback):
+        ctrl = design.controller
+        if a.get("filter_time", 0.0) > 0:
+            ctrl = filtered(ctrl, a["filter_time"])
+    else:
+        raise SpecError(f"no region-of-attraction sweep for method {design.method!r}", key="analysis")
+    roa = analysis_from_spec(pm.plant, ctrl, a, label=spec.name, saturation=sat, cutoff=cutoff, jobs=jobs)
+    out = {"region_of_attraction": roa.as_dict()}
+    basin = slice_from_spec(pm.plant, ctrl, a, label=spec.name, saturation=sat, cutoff=cutoff, jobs=jobs)
+    if basin is not None:
+        out["basin_slice"] = basin.as_dict()
     return out

@@ -122,6 +122,8 @@ def build_artifact(spec, plant_model, design: Design) -> dict[str, Any]:
     art["design"] = _design_entry(spec, design)
     art["simulation"] = _simulation_entry(spec)
     art["certificates"] = _certificates(design)
+    if design.analysis is not None:
+        art["analysis"] = design.analysis
     if design.extra:
         art["extra"] = design.extra
     art["provenance"] = {
@@ -175,6 +177,7 @@ def _simulation_entry(spec) -> dict[str, Any]:
         "seed": s.seed,
         "nonlinear": s.nonlinear,
         "random_initial_states": s.random_initial_states,
+        "cutoff": s.cutoff,
     }
 
 

@@ -95,7 +95,11 @@ def _parser() -> argparse.ArgumentParser:
                        "guaranteed cost over the (p, q) grid against the best single-mode H2 cost, and "
                        "the trajectories of the switched loop against each single-mode design with the "
                        "switching signal. For lqr/place artifacts use `synth simulate --plot`.")
-    g.add_argument("artifact", metavar="ARTIFACT.json")
+    g.add_argument("artifact", metavar="ARTIFACT.json", nargs="+",
+                   help="one lm-h2 artifact, or (with --basin) artifacts with a region-of-attraction analysis")
+    g.add_argument("--basin", metavar="FILE.png",
+                   help="regions of attraction of the artifacts side by side (1-D sweep, 2-D slices), "
+                   "with the seed's 30 degrees")
     g.add_argument("--grid", metavar="FILE.png", help="heat map and surface of the guaranteed cost")
     g.add_argument("--trajectories", metavar="FILE.png", help="switched vs single-mode trajectories")
     g.add_argument("--nonlinear", action="store_true", help="simulate the nonlinear plant for the trajectories")
@@ -170,9 +174,11 @@ def _print_law(law: dict) -> None:
         print(f"  T_s = {law['period']:g} s, T_f = {law['filter_time']:g} s, k_b = {law['antiwindup']:g}, "
               f"saturation = {law['saturation']}")
     else:
-        for key, val in law.items():
-            if key != "type":
-                print(f"  {key} = {val}")
+        print(f"  {law.get('structure', law['type'])}")
+        gains = {k: v for k, v in law.items() if k not in ("type", "structure", "cutoff", "filter_time")}
+        print("  " + ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in gains.items()))
+        print(f"  velocities: {'exact' if not law.get('filter_time') else 'dirty derivative s/(%g s + 1)' % law['filter_time']}"
+              + (f", cut-off |theta_u| > {law['cutoff']:.4g} rad" if law.get("cutoff") else ""))
 
 
 def _print_summary(art: dict, out: Path) -> None:
@@ -194,6 +200,10 @@ def _print_summary(art: dict, out: Path) -> None:
     if costs.get("per_mode") and art["method"] == "lm-h2":
         print("  single-mode costs = " + ", ".join("none (no stabilizing solution)" if c is None else f"{c:.6g}"
                                                  for c in costs["per_mode"]))
+    roa = (art.get("analysis") or {}).get("region_of_attraction")
+    if roa:
+        print(f"  region of attraction from rest: |theta_u(0)| <= {roa['theta_u_deg']:g} deg "
+              f"(swept to {max(abs(v) for v in roa['grid_deg']):g} deg)")
     cert = art.get("certificates") or {}
     if "closed_loop_eigenvalues" in cert:
         ev = ", ".join(_c(z) for z in cert["closed_loop_eigenvalues"])
@@ -298,8 +308,13 @@ def cmd_plot(args) -> int:
     from synth.verify.rebuild import rebuild
 
     try:
-        if not (args.grid or args.trajectories):
-            raise SpecError("nothing to draw: give --grid FILE.png and/or --trajectories FILE.png", key="plot")
+        if not (args.grid or args.trajectories or args.basin):
+            raise SpecError("nothing to draw: give --grid, --trajectories or --basin FILE.png", key="plot")
+        if args.basin:
+            return _plot_basin(args)
+        if len(args.artifact) != 1:
+            raise SpecError("--grid and --trajectories draw one artifact", key="plot")
+        args.artifact = args.artifact[0]
         art = load_artifact(args.artifact)
         if art.get("method") != "lm-h2":
             raise SpecError(f"expected an lm-h2 artifact, found method {art.get('method')!r} "
@@ -326,8 +341,31 @@ def cmd_plot(args) -> int:
                 print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
             print(f"trajectory plot written to {args.trajectories}")
     except SpecError as exc:
-        msg = str(exc) if exc.source else f"{args.artifact}: {exc}"
+        where = args.artifact if isinstance(args.artifact, str) else ", ".join(args.artifact)
+        msg = str(exc) if exc.source else f"{where}: {exc}"
         return _err(msg)
+    return EXIT_OK
+
+
+def _plot_basin(args) -> int:
+    from synth.artifact import load_artifact
+    from synth.errors import SpecError
+    from synth.roa import BasinSlice, RegionOfAttraction, plot_basins
+
+    sweeps, slices = [], []
+    for path in args.artifact:
+        art = load_artifact(path)
+        a = art.get("analysis") or {}
+        if "region_of_attraction" not in a:
+            raise SpecError("no region-of-attraction analysis (add an [analysis] table to its spec)",
+                            source=path, key="analysis")
+        roa = RegionOfAttraction.from_dict(a["region_of_attraction"])
+        sweeps.append(roa)
+        if "basin_slice" in a:
+            slices.append(BasinSlice.from_dict(a["basin_slice"]))
+        print(f"  {roa.label}: |theta_u(0)| <= {roa.theta_u_deg:g} deg from rest")
+    plot_basins(sweeps, slices, path=args.basin, reference_deg=30.0)
+    print(f"basin plot written to {args.basin} (dashed: the seed's 30 degrees)")
     return EXIT_OK
 
 

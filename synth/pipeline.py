@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -72,6 +72,16 @@ def _x0(spec: Spec, n: int) -> np.ndarray | None:
 
 
 def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = None) -> tuple[PlantModel, Design]:
+    """Run the design a spec asks for, then its ``[analysis]`` if any (see :func:`_solve`)."""
+    pm, design = _solve(spec, jobs=jobs, progress=progress)
+    if spec.analysis is not None and design.status == "optimal":
+        from synth.analysis import region_of_attraction
+
+        design = replace(design, analysis=region_of_attraction(spec, pm, design, jobs=jobs))
+    return pm, design
+
+
+def _solve(spec: Spec, *, jobs: int | None = None, progress: bool | None = None) -> tuple[PlantModel, Design]:
     """Run the whole design a spec asks for.
 
     Parameters
@@ -130,6 +140,10 @@ def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = N
         from synth.synthesis.pid import pid
 
         return pm, pid(model, d.params, period=T, x0=x0)
+    if d.method in ("pfl", "sida-pbc"):
+        from synth.synthesis.furuta_laws import default_cutoff, furuta_law
+
+        return pm, furuta_law(pm.plant, model, d.params, cutoff=default_cutoff(spec), x0=x0)
     raise SpecError(f"unknown method {d.method!r}", key="design.method")  # pragma: no cover - spec checks
 
 

@@ -27,7 +27,7 @@ BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
 MODELS = ("linear", *BUILTIN_MODELS)
 
 # Allowed keys of each table. A value of dict means a sub-table with its own keys.
-_TOP_KEYS = {"name", "description", "plant", "sampling", "design", "simulation"}
+_TOP_KEYS = {"name", "description", "plant", "sampling", "design", "simulation", "analysis"}
 _PLANT_KEYS = {"model", "A", "B", "param_set", "params", "linearization", "state_names", "input_names"}
 _SAMPLING_KEYS = {"period"}
 _DESIGN_KEYS = {
@@ -35,11 +35,15 @@ _DESIGN_KEYS = {
     "place": {"method", "poles", "x0"},
     "lm-h2": {"method", "x0", "outputs", "grid", "formulation"},
     "pid": {"method", "x0", "filter_time", "antiwindup", "saturation", "pendulum", "wheel"},
+    "pfl": {"method", "x0", "collocated", "Kp", "Kd", "filter_time"},
+    "sida-pbc": {"method", "x0", "k_e", "k_a", "K_k", "k_u", "K_p", "K_I", "filter_time"},
 }
+_ANALYSIS_KEYS = {"theta_u_max_deg", "theta_u_step_deg", "t_final", "filter_time", "slice_theta_u_max_deg",
+                  "slice_theta_u_step_deg", "slice_dtheta_u_max", "slice_dtheta_u_step"}
 _PID_LOOP_KEYS = {"Kp", "Ki", "Kd"}
 _OUTPUT_KEYS = {"E", "F"}
 _GRID_KEYS = {"step", "max"}
-_SIM_KEYS = {"t_final", "x0", "saturation", "noise_std", "seed", "nonlinear", "random_initial_states"}
+_SIM_KEYS = {"t_final", "x0", "saturation", "noise_std", "seed", "nonlinear", "random_initial_states", "cutoff"}
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,7 @@ class SimulationSpec:
     seed: int = 0
     nonlinear: bool = True
     random_initial_states: int = 20
+    cutoff: float | None = None
 
 
 @dataclass(frozen=True)
@@ -106,6 +111,8 @@ class Spec:
     design: DesignSpec
     simulation: SimulationSpec
     description: str = ""
+    #: The optional ``[analysis]`` table: a region-of-attraction sweep (built-in pendulums).
+    analysis: dict[str, float] | None = None
     source: str = "<string>"
     sha256: str = ""
     raw: dict[str, Any] = field(default_factory=dict)
@@ -150,6 +157,7 @@ def parse_spec(data: bytes | str, *, source: str = "<string>") -> Spec:
         design=spec.design,
         simulation=spec.simulation,
         description=spec.description,
+        analysis=spec.analysis,
         source=source,
         sha256=hashlib.sha256(raw_bytes).hexdigest(),
         raw=raw,
@@ -230,8 +238,15 @@ def _parse(raw: dict) -> Spec:
                             key="sampling.period")
     design = _parse_design(_table(raw["design"], "design"), continuous=period is None)
     simulation = _parse_simulation(_table(raw.get("simulation", {}), "simulation"))
+    analysis = None
+    if "analysis" in raw:
+        a = _table(raw["analysis"], "analysis")
+        _check_keys(a, _ANALYSIS_KEYS, "analysis")
+        analysis = {}
+        for k, v in a.items():
+            analysis[k] = _number(v, f"analysis.{k}", nonnegative=k == "filter_time", positive=k != "filter_time")
     return Spec(name=name, plant=plant, period=period, design=design, simulation=simulation,
-                description=description)
+                description=description, analysis=analysis)
 
 
 def _parse_plant(t: dict) -> PlantSpec:
@@ -296,6 +311,21 @@ def _parse_design(t: dict, *, continuous: bool) -> DesignSpec:
             g = _table(t[loop], f"design.{loop}")
             _check_keys(g, _PID_LOOP_KEYS, f"design.{loop}")
             params[loop] = {k: _number(v, f"design.{loop}.{k}") for k, v in g.items()}
+        return DesignSpec(method=method, x0=x0, params=params)
+    if method in ("pfl", "sida-pbc"):
+        if not continuous:
+            raise SpecError(f"method {method!r} is a continuous-time law (seed 000); remove [sampling]",
+                            key="sampling")
+        params = {"method": method}
+        for key, val in t.items():
+            if key in ("method", "x0"):
+                continue
+            if key == "collocated":
+                if not isinstance(val, bool):
+                    raise SpecError("expected true or false", key="design.collocated")
+                params[key] = val
+            else:
+                params[key] = _number(val, f"design.{key}", nonnegative=key == "filter_time")
         return DesignSpec(method=method, x0=x0, params=params)
     if method == "place":
         if "poles" not in t:
@@ -390,6 +420,8 @@ def _parse_simulation(t: dict) -> SimulationSpec:
         if not isinstance(t["nonlinear"], bool):
             raise SpecError("expected true or false", key="simulation.nonlinear")
         kw["nonlinear"] = t["nonlinear"]
+    if "cutoff" in t:
+        kw["cutoff"] = _number(t["cutoff"], "simulation.cutoff", positive=True)
     if "random_initial_states" in t:
         v = t["random_initial_states"]
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:

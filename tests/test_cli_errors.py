@@ -78,6 +78,13 @@ CASES = {
                             "filter_time = -0.05\n[design.pendulum]\nKp = 1.0\nKi = 0.0\nKd = 0.0\n"
                             "[design.wheel]\nKp = 1.0\nKi = 0.0\nKd = 0.0\n",
                             "design.filter_time"),
+    "sida gains violating (5.34)": ("[plant]\nmodel = 'furuta'\n[design]\nmethod = 'sida-pbc'\nk_e = 1.0\n"
+                                    "k_a = 3.0\nK_k = 3.0\nk_u = -700.0\nK_p = 10.0\nK_I = 10.0\n", "design.k_u"),
+    "sida with sampling": ("[plant]\nmodel = 'furuta'\n[sampling]\nperiod = 0.01\n[design]\nmethod = 'sida-pbc'\n",
+                           "sampling: method 'sida-pbc' is a continuous-time law"),
+    "sida on another plant": ("[plant]\nmodel = 'cartpole'\n[design]\nmethod = 'sida-pbc'\n", "plant.model"),
+    "analysis typo": ("[plant]\nmodel = 'furuta'\n[design]\nmethod = 'sida-pbc'\n[analysis]\ntheta_max_deg = 40.0\n",
+                      "analysis.theta_max_deg: unknown key"),
     "flat matrix": ("[plant]\nmodel = 'linear'\nA = [0.0, 1.0]\nB = [[0.0], [1.0]]\n" + GOOD_LQR,
                     "plant.A: expected a matrix (a list of rows)"),
 }

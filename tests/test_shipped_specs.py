@@ -21,6 +21,11 @@ SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml") if "identification" not
 #: speed unregulated, z = 1; on the nonlinear plant the friction bias spins the wheel up until
 #: the pendulum falls). solve writes the artifact with status "unstable" and exits 1.
 UNSTABLE_BY_DESIGN = {"rwp-pid-designed.toml", "rwp-pid-implemented.toml"}
+#: analysis.region_of_attraction.theta_u_deg measured on the nonlinear Furuta pendulum (from rest,
+#: +-12 V, cut-off pi/4, dirty-derivative velocities, 1 degree grid). Seed 000 reports about 30 deg
+#: for SIDA-PBC; with Tables 3.1-3.2, K(theta_u) of (5.28) changes sign at 9.17 deg, where (5.31) is
+#: singular (docs/furuta-control.md).
+ROA_DEG = {"furuta-sida-pbc.toml": 9.0, "furuta-lqr-appendix-c.toml": 39.0}
 
 
 @pytest.mark.parametrize("name", SPECS)
@@ -35,6 +40,9 @@ def test_shipped_spec_solves_and_verifies(name, tmp_path, capsys):
         assert "FAIL" in row
     art = json.loads(out.read_text())
     assert art["schema"] == "synth-artifact/1"
+    if name in ROA_DEG:
+        assert art["analysis"]["region_of_attraction"]["theta_u_deg"] == pytest.approx(ROA_DEG[name], abs=1.0)
+        assert art["analysis"]["basin_slice"]["converged_fraction"] > 0
     assert art["provenance"]["spec_sha256"] and art["provenance"]["solver"]
 
 

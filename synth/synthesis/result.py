@@ -78,6 +78,7 @@ class Design:
     grid: dict[str, Any] | None = None
     x0: np.ndarray | None = None
     law: dict[str, Any] | None = None
+    analysis: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property

@@ -34,6 +34,10 @@ def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Che
             rows.insert(0, Check("design status", art["status"], "optimal", False,
                                  "the given gains do not stabilize the linear closed loop"))
         return rows
+    if method in ("pfl", "sida-pbc"):
+        from synth.verify.furuta_laws import furuta_law_checks
+
+        return furuta_law_checks(rb)
     if art["status"] != "optimal" or rb.controller is None:
         return [Check("design status", art["status"], "optimal", False, "nothing to verify")]
     if method == "lqr":
