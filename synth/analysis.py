@@ -91,4 +91,26 @@ def region_of_attraction(spec, pm, design, *, jobs: int | None = None) -> dict:
     basin = slice_from_spec(pm.plant, ctrl, a, label=spec.name, saturation=sat, cutoff=cutoff, jobs=jobs)
     if basin is not None:
         out["basin_slice"] = basin.as_dict()
+    cert = _sublevel_certificate(pm.plant, design, spec, sat)
+    if cert is not None:
+        out["sublevel_certificate"] = cert
     return out
+
+
+def _sublevel_certificate(plant, design, spec, saturation) -> dict | None:
+    """The largest sublevel set of the design's Lyapunov function on whose fine sample the
+    derivative along the nonlinear closed loop (exact velocities) is negative: H_d of (5.26)
+    on the reduced dynamics (5.15) for SIDA-PBC; x'Px for the appendix-C LQR, P from the
+    Lyapunov equation of its gain on the derived linearization (its Riccati P on the printed
+    model is no Lyapunov function of the derived one)."""
+    import numpy as np
+
+    from synth.controllers.furuta import SidaGains
+    from synth.roa import APPENDIX_C_K, lqr_certificate, sida_certificate
+
+    if design.method == "sida-pbc":
+        return sida_certificate(plant, SidaGains.from_mapping(spec.design.params), model="reduced",
+                                saturation=saturation).as_dict()
+    if design.method == "lqr" and np.allclose(design.controller.K.ravel(), np.ravel(APPENDIX_C_K), atol=1e-3):
+        return lqr_certificate(plant, on="derived", saturation=saturation).as_dict()
+    return None

@@ -204,6 +204,10 @@ def _print_summary(art: dict, out: Path) -> None:
     if roa:
         print(f"  region of attraction from rest: |theta_u(0)| <= {roa['theta_u_deg']:g} deg "
               f"(swept to {max(abs(v) for v in roa['grid_deg']):g} deg)")
+        cert = (art.get("analysis") or {}).get("sublevel_certificate")
+        if cert:
+            print(f"  certified sublevel set ({cert['label']}): |theta_u| <= {cert['theta_u_deg']:.3g} deg "
+                  f"({cert['n_samples']} samples; bounded by {cert['limiting']})")
     cert = art.get("certificates") or {}
     if "closed_loop_eigenvalues" in cert:
         ev = ", ".join(_c(z) for z in cert["closed_loop_eigenvalues"])

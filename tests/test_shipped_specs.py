@@ -26,6 +26,9 @@ UNSTABLE_BY_DESIGN = {"rwp-pid-designed.toml", "rwp-pid-implemented.toml"}
 #: for SIDA-PBC; with Tables 3.1-3.2, K(theta_u) of (5.28) changes sign at 9.17 deg, where (5.31) is
 #: singular (docs/furuta-control.md).
 ROA_DEG = {"furuta-sida-pbc.toml": 9.0, "furuta-lqr-appendix-c.toml": 39.0}
+#: Largest certified sublevel set (theta_u extent, deg): H_d on the reduced dynamics, bounded by the
+#: singularity of (5.31) at 9.17 deg; x'Px of the appendix-C gain on the derived linearization.
+CERTIFIED_DEG = {"furuta-sida-pbc.toml": 8.9, "furuta-lqr-appendix-c.toml": 26.5}
 
 
 @pytest.mark.parametrize("name", SPECS)
@@ -43,6 +46,10 @@ def test_shipped_spec_solves_and_verifies(name, tmp_path, capsys):
     if name in ROA_DEG:
         assert art["analysis"]["region_of_attraction"]["theta_u_deg"] == pytest.approx(ROA_DEG[name], abs=1.0)
         assert art["analysis"]["basin_slice"]["converged_fraction"] > 0
+        cert = art["analysis"]["sublevel_certificate"]
+        assert cert["theta_u_deg"] == pytest.approx(CERTIFIED_DEG[name], abs=0.5)
+        # the certificate is inside what the sweep finds
+        assert cert["theta_u_deg"] <= art["analysis"]["region_of_attraction"]["theta_u_deg"] + 1.0
     assert art["provenance"]["spec_sha256"] and art["provenance"]["solver"]
 
 
