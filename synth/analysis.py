@@ -86,6 +86,12 @@ def region_of_attraction(spec, pm, design, *, jobs: int | None = None) -> dict:
             ctrl = filtered(ctrl, a["filter_time"])
     else:
         raise SpecError(f"no region-of-attraction sweep for method {design.method!r}", key="analysis")
+    import sys
+
+    n1 = 2 * int(round(a.get("theta_u_max_deg", 44.0) / a.get("theta_u_step_deg", 1.0))) + 1
+    print(f"{spec.name}: region of attraction, {n1} runs from rest"
+          + (" and a 2-D slice" if "slice_dtheta_u_max" in a else "") + f" on {jobs or 'all'} worker(s)...",
+          file=sys.stderr, flush=True)
     roa = analysis_from_spec(pm.plant, ctrl, a, label=spec.name, saturation=sat, cutoff=cutoff, jobs=jobs)
     out = {"region_of_attraction": roa.as_dict()}
     basin = slice_from_spec(pm.plant, ctrl, a, label=spec.name, saturation=sat, cutoff=cutoff, jobs=jobs)
