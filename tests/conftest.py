@@ -58,3 +58,24 @@ def write_spec(tmp_path):
         return p
 
     return _write
+
+
+@pytest.fixture(scope="session")
+def bench_out(tmp_path_factory) -> Path:
+    """The output directory of one ``python -m benchmarks --quick`` run (shared by the tests).
+
+    Runs the documented command once per session, as a subprocess from the repository root,
+    into a temporary directory; tests of the reproduction report, the performance tables and
+    the figures read what it wrote.
+    """
+    import subprocess
+    import sys
+
+    out = tmp_path_factory.mktemp("bench")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-m", "benchmarks", "--quick", "--jobs", "2", "--out", str(out)],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    (out / "run.log").write_text(proc.stdout + "\n--- stderr ---\n" + proc.stderr)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return out
