@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -96,7 +98,7 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     ax3.plot_surface(Pm, Qm, np.full_like(C, best_single), color="gray", alpha=0.35, linewidth=0)
     ax3.set_xlabel("p")
     ax3.set_ylabel("q")
-    ax3.set_zlabel("cost")
+    ax3.set_zlabel("cost", labelpad=12)
     ax3.set_title("switched guarantee vs best single-mode H2 (plane)", fontsize=9)
     return _save(fig, path, f"{art['name']}: Lyapunov-Metzler grid")
 
@@ -115,7 +117,7 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
     rows = n + 2
     fig, axes = plt.subplots(rows, 1, figsize=(7.5, 1.45 * rows + 0.8), sharex=True)
     for k, (label, tr) in enumerate(trajectories.items()):
-        style = dict(lw=1.6 if k == 0 else 1.0, ls="-" if k == 0 else "--")
+        style = {"lw": 1.6 if k == 0 else 1.0, "ls": "-" if k == 0 else "--"}
         for i in range(n):
             axes[i].plot(tr.t, tr.x[:, i], label=f"{label} (cost {tr.cost:.4g})" if i == 0 else None, **style)
         axes[n].step(tr.t, tr.u[:, 0], where="post", **style)
@@ -129,5 +131,75 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
     axes[n + 1].set_ylabel("sigma")
     axes[n + 1].set_yticks(np.arange(1, first.mode.max() + 2))
     axes[n + 1].set_title(f"switching signal: {first.switches} switches", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    return _save(fig, path, title)
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One panel of :func:`plot_runs`: a signal of every run against time.
+
+    Attributes
+    ----------
+    ylabel : str
+    signal : tuple of (str, int)
+        ``("x", i)`` for state ``i``, ``("u", j)`` for input ``j`` of each trajectory.
+    scale : float
+        Multiplies the signal (e.g. ``180 / pi`` to draw an angle in degrees).
+    refs : tuple of (float, str)
+        Horizontal reference lines (already scaled) with their legend labels, e.g. a seed's
+        printed value.
+    ylim : tuple of float, optional
+        Vertical limits (the runs may leave them, e.g. a pendulum that falls).
+    """
+
+    ylabel: str
+    signal: tuple[str, int]
+    scale: float = 1.0
+    refs: tuple[tuple[float, str], ...] = ()
+    ylim: tuple[float, float] | None = None
+
+
+def plot_runs(runs: Mapping[str, object], panels: Sequence[Panel], path: str | Path, *, title: str = "",
+              xlim: tuple[float, float] | None = None, held: bool = True, legend_loc: str = "best") -> Path:
+    """Several closed-loop runs overlaid, one panel per selected signal.
+
+    Parameters
+    ----------
+    runs : mapping
+        Legend label to :class:`synth.simulate.Trajectory` (drawn in order; the first solid
+        and thicker, inputs as held steps).
+    panels : sequence of Panel
+    xlim : tuple of float, optional
+        Time window [s].
+    held : bool
+        Draw inputs as held steps (a sampled controller); ``False`` for a continuous one.
+    legend_loc : str
+        Where the legends go (a matplotlib location).
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 1.9 * len(panels) + 0.9), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for ax, pnl in zip(axes, panels):
+        kind, idx = pnl.signal
+        for k, (label, tr) in enumerate(runs.items()):
+            y = (tr.x[:, idx] if kind == "x" else tr.u[:, idx]) * pnl.scale
+            style = {"lw": 1.5 if k == 0 else 1.1, "ls": "-" if k < 3 else "--", "label": label, "color": f"C{k}"}
+            if kind == "u" and held:
+                ax.step(tr.t, y, where="post", **style)
+            else:
+                ax.plot(tr.t, y, **style)
+        for j, (v, text) in enumerate(pnl.refs):
+            ax.axhline(v, color="0.35", lw=0.9, ls=(0, (4, 2)) if j % 2 == 0 else ":", label=text)
+        if pnl.ylim is not None:
+            ax.set_ylim(*pnl.ylim)
+        ax.set_ylabel(pnl.ylabel)
+        ax.grid(alpha=0.3)
+        # the first panel names the runs (and its references); the others only their references
+        shown = [(h, lab) for h, lab in zip(*ax.get_legend_handles_labels()) if ax is axes[0] or lab not in runs]
+        if shown:
+            ax.legend(*zip(*shown), fontsize=7, loc=legend_loc)
+    if xlim is not None:
+        axes[-1].set_xlim(*xlim)
     axes[-1].set_xlabel("t [s]")
     return _save(fig, path, title)
