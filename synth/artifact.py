@@ -203,7 +203,7 @@ def _certificates(design: Design) -> dict[str, Any]:
 
 
 def write_artifact(art: dict[str, Any], path: str | Path) -> Path:
-    """Write ``art`` as JSON to ``path`` atomically (temporary file, then rename).
+    """Validate ``art`` against the artifact's JSON Schema, then write it atomically.
 
     Raises
     ------
@@ -215,16 +215,33 @@ def write_artifact(art: dict[str, Any], path: str | Path) -> Path:
         If ``art`` violates the artifact's JSON Schema: synth built an artifact
         its own readers would reject, which is a bug in synth, not bad input.
     """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise SpecError(f"cannot write the artifact: folder {str(folder)!r} does not exist", key="--out")
     text = json.dumps(art, indent=1, allow_nan=False)
     try:
         validate_artifact(json.loads(text))
     except SpecError as exc:
         raise RuntimeError(f"internal error: synth built an artifact that violates its own schema "
                            f"({SCHEMA_FILE}): {exc}. Nothing was written; please report this.") from None
+    return write_json(art, path)
+
+
+def write_json(obj: dict[str, Any], path: str | Path) -> Path:
+    """Write ``obj`` as JSON to ``path`` atomically (temporary file, then rename).
+
+    Used for every JSON file synth writes (artifacts, identification results,
+    check tables): a reader never sees a half-written file.
+
+    Raises
+    ------
+    SpecError
+        If the target folder does not exist or is not writable.
+    ValueError
+        If ``obj`` holds NaN or infinity (JSON forbids them).
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise SpecError(f"cannot write {path.name}: folder {str(folder)!r} does not exist", key="--out")
+    text = json.dumps(obj, indent=1, allow_nan=False)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:

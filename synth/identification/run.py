@@ -471,7 +471,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         0 on success; 2 on bad input, with one line ``synth: error: ...`` on stderr
         and nothing written.
     """
-    from synth.artifact import write_artifact
+    from synth.artifact import write_json
 
     out = Path(args.out)
     try:
@@ -485,7 +485,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         result = run_identification(args.spec)
         if args.plot:
             plot_identification(result, args.spec, args.plot)
-        write_artifact(result, out)
+        write_json(result, out)
     except SpecError as exc:
         msg = str(exc) if exc.source else f"{args.spec}: {exc}"
         print(f"synth: error: {msg}", file=sys.stderr)
