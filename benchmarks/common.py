@@ -40,7 +40,7 @@ def spec_path(name: str) -> Path:
     return path
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def solved(name: str, jobs: int | None = None) -> Solved:
     """Solve ``plants/NAME.toml`` (once per process and ``jobs``) and build its artifact."""
     from synth.artifact import build_artifact
@@ -54,7 +54,7 @@ def solved(name: str, jobs: int | None = None) -> Solved:
     return Solved(name, spec, plant_model, design, build_artifact(spec, plant_model, design), seconds)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def identified(name: str = "ip02-identification") -> dict[str, Any]:
     """The result of ``synth identify plants/NAME.toml`` (as a dict)."""
     from synth.identification.run import run_identification

@@ -19,4 +19,4 @@ except PackageNotFoundError:  # running from a source tree that was not installe
 from synth.errors import DimensionError, SolverError, SpecError, SynthError
 from synth.linear import LinearModel
 
-__all__ = ["__version__", "DimensionError", "LinearModel", "SolverError", "SpecError", "SynthError"]
+__all__ = ["DimensionError", "LinearModel", "SolverError", "SpecError", "SynthError", "__version__"]

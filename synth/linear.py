@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from synth.errors import DimensionError, SpecError
 from synth import tolerances
+from synth.errors import DimensionError, SpecError
 
 
 def as_matrix(value: Any, name: str, *, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
@@ -197,7 +197,7 @@ class LinearModel:
         return control.ss(self.A, self.B, np.eye(self.n), np.zeros((self.n, self.m)), dt)
 
     @classmethod
-    def from_control(cls, sys) -> "LinearModel":
+    def from_control(cls, sys) -> LinearModel:
         """Build from a :class:`control.StateSpace` (its ``C``, ``D`` are ignored).
 
         ``dt = 0`` is continuous time; ``dt = True`` (unspecified period) is

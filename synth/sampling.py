@@ -71,7 +71,7 @@ class QuadraticCost:
         return self.W[: self.n, self.n :]
 
     @classmethod
-    def from_weights(cls, Q, R, N=None, *, n: int, m: int, check: bool = True) -> "QuadraticCost":
+    def from_weights(cls, Q, R, N=None, *, n: int, m: int, check: bool = True) -> QuadraticCost:
         """Cost ``x'Qx + u'Ru + 2 x'N u``.
 
         Raises
@@ -98,7 +98,7 @@ class QuadraticCost:
         return cls(np.block([[Q, N], [N.T, R]]), n)
 
     @classmethod
-    def from_output(cls, E, F) -> "QuadraticCost":
+    def from_output(cls, E, F) -> QuadraticCost:
         """Cost ``z'z`` of the output ``z = E x + F u``."""
         E = as_matrix(E, "E")
         F = as_matrix(F, "F", shape=(E.shape[0], None))

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import PLANTS_DIR
 
 from synth.errors import SpecError
 from synth.identification import (
@@ -27,8 +28,6 @@ from synth.identification import (
     theil,
     theil_verdict,
 )
-
-from conftest import PLANTS_DIR
 
 SPEC = PLANTS_DIR / "ip02-identification.toml"
 DATA = PLANTS_DIR / "data"

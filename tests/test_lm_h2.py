@@ -33,13 +33,14 @@ SINGLE_MODE_RTOL = 1e-3
 #: Same data, same solver, different processes: identical up to rounding.
 PARALLEL_RTOL = 1e-9
 
-from conftest import IP02_A as A47  # noqa: E402  seed 002 eq. (47) and the recovered outputs
-from conftest import IP02_B as B47  # noqa: E402
-from conftest import IP02_E1 as E1  # noqa: E402
-from conftest import IP02_E2 as E2  # noqa: E402
-from conftest import IP02_F1 as F1  # noqa: E402
-from conftest import IP02_F2 as F2  # noqa: E402
-from conftest import IP02_X0 as X0  # noqa: E402
+from conftest import IP02_A as A47
+from conftest import IP02_B as B47
+from conftest import IP02_E1 as E1
+from conftest import IP02_E2 as E2
+from conftest import IP02_F1 as F1
+from conftest import IP02_F2 as F2
+from conftest import IP02_X0 as X0
+
 T_SAMPLE = 0.1
 P81 = np.array([
     [31.5147, -18.8330, 4.4922, -2.0584],

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import matrix_toml
 
 from synth import tolerances
 from synth.artifact import build_artifact
@@ -14,8 +15,6 @@ from synth.cli import main
 from synth.pipeline import solve_spec
 from synth.spec import parse_spec
 from synth.verify import verify_artifact
-
-from conftest import matrix_toml
 
 
 def _spec(A, B, outputs, x0, *, period=None, step=0.5, vmax=None, sim=""):

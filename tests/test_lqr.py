@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+from conftest import IP02_A, IP02_B, IP02_E1, IP02_E2, IP02_F1, IP02_F2, IP02_X0
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -12,8 +13,6 @@ from synth.errors import SpecError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis.lqr import lqr, riccati_residual
-
-from conftest import IP02_A, IP02_B, IP02_E1, IP02_E2, IP02_F1, IP02_F2, IP02_X0
 
 #: Printed gains carry 4 decimals.
 PRINTED = 0.6e-4

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import matrix_toml, random_plant
 
 from synth.artifact import build_artifact
 from synth.pipeline import solve_spec
@@ -12,8 +13,6 @@ from synth.sampling import QuadraticCost
 from synth.simulate import simulate
 from synth.spec import parse_spec
 from synth.verify.rebuild import rebuild
-
-from conftest import matrix_toml, random_plant
 
 #: Relative agreement required between the ODE integral and the discrete sum (issue 2).
 THEOREM2_MATCH = 1e-9

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import IP02_A, IP02_B, IP02_E1, IP02_E2, IP02_F1, IP02_F2
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad_vec
@@ -13,8 +14,6 @@ from synth import tolerances
 from synth.errors import DimensionError, SpecError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost, discretize, discretize_cost
-
-from conftest import IP02_A, IP02_B, IP02_E1, IP02_E2, IP02_F1, IP02_F2
 
 #: The seed prints 4 decimals.
 PRINTED = 0.6e-4

@@ -7,10 +7,9 @@ import tomllib
 
 import numpy as np
 import pytest
+from conftest import PLANTS_DIR
 
 from synth.cli import main
-
-from conftest import PLANTS_DIR
 
 #: Design specs (identification specs are run by `synth identify`, see test_identification.py).
 SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml") if "identification" not in tomllib.loads(p.read_text()))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import PLANTS_DIR
 
 from synth.cli import main
 from synth.controller import StateFeedback
@@ -12,8 +13,6 @@ from synth.plants import Furuta
 from synth.sampling import QuadraticCost
 from synth.simulate import CONVERGED, DIVERGED, FELL, default_horizon, simulate
 from synth.synthesis.lqr import lqr
-
-from conftest import PLANTS_DIR
 
 DOUBLE_INT = LinearModel([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
 
@@ -141,7 +140,7 @@ def test_dynamic_controller_matches_its_exact_limit():
 
 def test_disturbance_pulse_moves_the_state():
     """A 0.1 s input pulse of the double integrator at rest: velocity jumps by amplitude x duration."""
-    pulse = lambda t: np.array([10.0 if t < 0.1 else 0.0])  # noqa: E731
+    pulse = lambda t: np.array([10.0 if t < 0.1 else 0.0])
     tr = simulate(DOUBLE_INT, StateFeedback([[0.0, 0.0]]), np.zeros(2), t_final=0.5, period=0.01,
                   disturbance=pulse)
     assert tr.x[-1, 1] == pytest.approx(1.0, rel=1e-6)

@@ -44,4 +44,4 @@ def build_plant(model: str, param_set: str | None = None, params: dict[str, Any]
     return cls.from_params(param_set, params)
 
 
-__all__ = ["PLANTS", "Plant", "build_plant", "CartPole", "Furuta", "ReactionWheel"]
+__all__ = ["PLANTS", "CartPole", "Furuta", "Plant", "ReactionWheel", "build_plant"]

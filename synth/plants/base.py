@@ -44,7 +44,7 @@ class Plant:
     ANGLE_STATES: ClassVar[tuple[int, ...]] = ()
 
     @classmethod
-    def from_params(cls, param_set: str | None = None, params: dict[str, Any] | None = None) -> "Plant":
+    def from_params(cls, param_set: str | None = None, params: dict[str, Any] | None = None) -> Plant:
         """Build the plant from a named parameter set, overridden by ``params``.
 
         Raises

@@ -25,8 +25,13 @@ def furuta_law(plant, model: LinearModel, params: dict[str, Any], *, cutoff: flo
         sign conditions (5.33)-(5.38) at upright (the message names the
         inequality), or the non-collocated law is undefined on the range.
     """
-    from synth.controllers.furuta import (PFLGains, SidaGains, check_sida_gains, controller_from_design,
-                                          sida_conditions)
+    from synth.controllers.furuta import (
+        PFLGains,
+        SidaGains,
+        check_sida_gains,
+        controller_from_design,
+        sida_conditions,
+    )
     from synth.plants import Furuta
 
     if not isinstance(plant, Furuta):

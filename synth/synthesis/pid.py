@@ -8,10 +8,10 @@ from typing import Any
 import numpy as np
 
 from synth.errors import SpecError
-from synth.tolerances import STABILITY_MARGIN
 from synth.linear import LinearModel
 from synth.sampling import discretize
 from synth.synthesis.result import OPTIMAL, UNSTABLE, Design
+from synth.tolerances import STABILITY_MARGIN
 
 
 def pid(model: LinearModel, params: dict[str, Any], *, period: float, x0: np.ndarray | None = None) -> Design:

@@ -14,7 +14,6 @@ import scipy.signal
 from scipy.optimize import linear_sum_assignment
 
 from synth import tolerances
-
 from synth.controller import StateFeedback
 from synth.errors import SpecError
 from synth.linear import LinearModel

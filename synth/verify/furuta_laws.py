@@ -17,7 +17,12 @@ PASSIVITY_MATCH = 1e-8
 
 def furuta_law_checks(rb: Rebuilt) -> list[Check]:
     """Rows for a Furuta law: certificate identities, then the simulation from ``x0``."""
-    from synth.controllers.furuta import SidaGains, controller_from_design, passive_output, sida_conditions
+    from synth.controllers.furuta import (
+        SidaGains,
+        controller_from_design,
+        passive_output,
+        sida_conditions,
+    )
     from synth.roa import hamiltonian_rate
 
     art = rb.art
