@@ -508,7 +508,7 @@ def roa_table(*, jobs: int, repeat: int, quick: bool) -> Table:
     def run(spec, pm, design, j: int) -> Callable[[], dict[str, Any]]:
         def f() -> dict[str, Any]:
             t0 = time.perf_counter()
-            out = region_of_attraction(spec, pm, design, jobs=j)
+            out = region_of_attraction(spec, pm, design, jobs=j, progress=False)
             wall = time.perf_counter() - t0
             roa = out["region_of_attraction"]
             return {"wall_s": wall, "simulations": len(roa["grid_deg"]), "theta_u_deg": roa["theta_u_deg"],

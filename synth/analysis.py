@@ -47,7 +47,7 @@ def switched_vs_single(rb: Rebuilt, *, t_final: float, nonlinear: bool = False,
     return out
 
 
-def region_of_attraction(spec, pm, design, *, jobs: int | None = None) -> dict:
+def region_of_attraction(spec, pm, design, *, jobs: int | None = None, progress: bool | None = None) -> dict:
     """The spec's ``[analysis]`` sweep of ``theta_u(0)`` from rest on the nonlinear Furuta pendulum.
 
     The controller is the design's (an LQR gain or a seed-000 law); ``[analysis] filter_time``
@@ -55,7 +55,8 @@ def region_of_attraction(spec, pm, design, *, jobs: int | None = None) -> dict:
     derivative ``s / (T s + 1)``, as on the rig.  Returns ``{"region_of_attraction": ...,
     "basin_slice": ...}`` (the slice only when the table asks for one): the dicts of
     :class:`synth.roa.RegionOfAttraction` (``theta_u_deg``: the largest ``|theta_u(0)|`` from rest
-    that converges upright) and :class:`synth.roa.BasinSlice`.
+    that converges upright) and :class:`synth.roa.BasinSlice`.  ``progress=False`` silences the
+    line announcing the sweep on stderr (printed otherwise: a sweep takes seconds to minutes).
     """
     import math
 
@@ -89,9 +90,10 @@ def region_of_attraction(spec, pm, design, *, jobs: int | None = None) -> dict:
     import sys
 
     n1 = 2 * int(round(a.get("theta_u_max_deg", 44.0) / a.get("theta_u_step_deg", 1.0))) + 1
-    print(f"{spec.name}: region of attraction, {n1} runs from rest"
-          + (" and a 2-D slice" if "slice_dtheta_u_max" in a else "") + f" on {jobs or 'all'} worker(s)...",
-          file=sys.stderr, flush=True)
+    if progress is not False:  # a sweep takes seconds to minutes: say so unless told not to
+        print(f"{spec.name}: region of attraction, {n1} runs from rest"
+              + (" and a 2-D slice" if "slice_dtheta_u_max" in a else "") + f" on {jobs or 'all'} worker(s)...",
+              file=sys.stderr, flush=True)
     roa = analysis_from_spec(pm.plant, ctrl, a, label=spec.name, saturation=sat, cutoff=cutoff, jobs=jobs)
     out = {"region_of_attraction": roa.as_dict()}
     basin = slice_from_spec(pm.plant, ctrl, a, label=spec.name, saturation=sat, cutoff=cutoff, jobs=jobs)

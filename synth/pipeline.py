@@ -77,7 +77,7 @@ def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = N
     if spec.analysis is not None and design.status == "optimal":
         from synth.analysis import region_of_attraction
 
-        design = replace(design, analysis=region_of_attraction(spec, pm, design, jobs=jobs))
+        design = replace(design, analysis=region_of_attraction(spec, pm, design, jobs=jobs, progress=progress))
     return pm, design
 
 
