@@ -417,9 +417,10 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
     checks = {c.name: c for c in verify_artifact(art, jobs=jobs)}
     lin_chk = checks["linear plant: simulated cost <= guarantee"]
     nl_name = next(n for n in checks if n.startswith("nonlinear") and "cost" in n)
-    lin_cost = float(lin_chk.value) * guaranteed
-    nl_cost = float(checks[nl_name].value) * guaranteed
-    switches = checks["linear plant: state converges"].detail
+    lin_cost = lin_chk.data["simulated_cost"]
+    nl_cost = checks[nl_name].data["simulated_cost"]
+    lin_run = checks["linear plant: state converges"].data
+    switches = f"{lin_run['switches']} switches in {lin_run['t_final']:g} s"
 
     # the printed design (80)-(83) itself, on the same terms
     printed = SwitchedStateFeedback((-np.asarray(P82_K1), -np.asarray(P83_K2)),

@@ -224,7 +224,7 @@ def write_artifact(art: dict[str, Any], path: str | Path) -> Path:
     return write_json(art, path)
 
 
-def write_json(obj: dict[str, Any], path: str | Path) -> Path:
+def write_json(obj: Any, path: str | Path) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically (temporary file, then rename).
 
     Used for every JSON file synth writes (artifacts, identification results,

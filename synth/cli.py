@@ -76,7 +76,9 @@ def _parser() -> argparse.ArgumentParser:
                        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     v.add_argument("artifact", metavar="ARTIFACT.json")
     v.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N")
-    v.add_argument("--json", metavar="FILE", help="also write the checks as JSON")
+    v.add_argument("--json", metavar="FILE",
+                   help="also write the checks as JSON: one object per row with name, value, limit, passed, "
+                   "detail and, where a row has them, data (its figures by name, e.g. simulated_cost, switches)")
 
     m = sub.add_parser("simulate", help="simulate an artifact's closed loop and plot it",
                        description="Simulate the closed loop of ARTIFACT from its x0 (or --x0) on the "
@@ -221,12 +223,12 @@ def _c(z) -> str:
 
 
 def cmd_verify(args) -> int:
-    import json
-
-    from synth.artifact import load_artifact
+    from synth.artifact import load_artifact, write_json
     from synth.errors import SpecError
     from synth.verify import verify_artifact
 
+    if args.json and str(Path(args.json).parent) and not Path(args.json).parent.is_dir():
+        return _err(f"--json: folder {str(Path(args.json).parent)!r} does not exist")
     try:
         art = load_artifact(args.artifact)
         checks = verify_artifact(art, jobs=args.jobs)
@@ -235,7 +237,10 @@ def cmd_verify(args) -> int:
         return _err(msg)
     print(format_checks(checks, title=f"{art.get('name', '?')} ({art.get('method')})"))
     if args.json:
-        Path(args.json).write_text(json.dumps([c.as_dict() for c in checks], indent=1) + "\n")
+        try:
+            write_json([c.as_dict() for c in checks], args.json)
+        except SpecError as exc:
+            return _err(f"--json: {exc}")
     return EXIT_OK if all(c.passed for c in checks) else EXIT_FAIL
 
 

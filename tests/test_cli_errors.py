@@ -166,3 +166,20 @@ def test_artifact_missing_key_exits_2(write_spec, tmp_path, capsys):
     rc = main(["verify", str(out)])
     assert rc == 2
     assert "model.B" in capsys.readouterr().err
+
+
+def test_verify_json_folder_missing_exits_2_before_verifying(write_spec, tmp_path, capsys):
+    spec = write_spec(GOOD_PLANT + GOOD_LQR)
+    out = tmp_path / "a.json"
+    assert main(["solve", str(spec), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    rc = main(["verify", str(out), "--json", str(tmp_path / "no" / "checks.json")])
+    captured = capsys.readouterr()
+    assert rc == 2
+    assert "--json" in captured.err and "does not exist" in captured.err
+    assert captured.out == ""  # refused before any check ran
+    # and to an existing folder: every row of the table, as JSON, atomically written
+    rc = main(["verify", str(out), "--json", str(tmp_path / "checks.json")])
+    rows = json.loads((tmp_path / "checks.json").read_text())
+    assert rc == 0 and rows and all(r["passed"] for r in rows)
+    assert {"name", "value", "limit", "passed", "detail"} <= set(rows[0])

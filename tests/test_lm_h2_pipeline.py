@@ -61,6 +61,15 @@ def test_random_plant_guarantee_holds_in_simulation(seed, n, modes, period, step
     names = {c.name for c in checks}
     assert "linear plant: simulated cost <= guarantee" in names
     assert any(name.startswith("8 random x0") for name in names)
+    # The figures behind the rows, for programs: the simulated cost is the row's ratio times the
+    # guarantee, and the guarantee is the design's min_i x0'P_i x0.
+    by = {c.name: c for c in checks}
+    cost = by["linear plant: simulated cost <= guarantee"]
+    assert cost.data["guaranteed"] == pytest.approx(design.guaranteed, rel=1e-12)
+    assert cost.data["simulated_cost"] == pytest.approx(cost.value * design.guaranteed, rel=1e-12)
+    run = by["linear plant: state converges"].data
+    assert run["status"] == "converged" and run["switches"] >= 0
+    assert cost.as_dict()["data"] == cost.data
 
 
 LM_PLANT = '[plant]\nmodel = "linear"\nA = [[0.0, 1.0], [2.0, 0.0]]\nB = [[0.0], [1.0]]\n'

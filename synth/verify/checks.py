@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -20,6 +21,9 @@ class Check:
     passed : bool
     detail : str
         Context (which matrix, which mode, which initial state).
+    data : dict
+        The figures behind the row, by name (``{"simulated_cost": ..., "switches": ...}``),
+        for programs that read the table; empty when ``value`` says it all.
     """
 
     name: str
@@ -27,10 +31,14 @@ class Check:
     limit: str
     passed: bool
     detail: str = ""
+    data: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         v = self.value
         if isinstance(v, float):
             v = float(v)
-        return {"name": self.name, "value": v, "limit": self.limit, "passed": bool(self.passed),
-                "detail": self.detail}
+        out = {"name": self.name, "value": v, "limit": self.limit, "passed": bool(self.passed),
+               "detail": self.detail}
+        if self.data:
+            out["data"] = dict(self.data)
+        return out

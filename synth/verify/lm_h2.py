@@ -72,10 +72,12 @@ def lm_h2_checks(rb: Rebuilt, *, jobs: int | None = None) -> list[Check]:
     lin = linear(x0, with_sampled=True)
     hold = "" if rb.period is not None else f"; continuous rule as a {period:.3g} s hold"
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
-                      lin.status == CONVERGED, f"{lin.status}; {lin.switches} switches in {t_final:g} s{hold}"))
+                      lin.status == CONVERGED, f"{lin.status}; {lin.switches} switches in {t_final:g} s{hold}",
+                      {"status": lin.status, "switches": int(lin.switches), "t_final": float(t_final)}))
     rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost / guaranteed, "<= 1",
                       lin.cost <= guaranteed * (1 + slack),
-                      f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}"))
+                      f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}",
+                      {"simulated_cost": float(lin.cost), "guaranteed": float(guaranteed)}))
     if sampled is not None and noise is None:
         rel = abs(lin.cost - lin.sampled_cost) / max(lin.sampled_cost, 1e-300)
         rows.append(Check("integral z'z = discrete sum (Theorem 2)", rel, f"<= {SAMPLED_COST_MATCH:.3g}",
@@ -110,10 +112,12 @@ def lm_h2_checks(rb: Rebuilt, *, jobs: int | None = None) -> list[Check]:
                       converge_tol=1e-2)
         rows.append(Check(f"nonlinear {art['plant']['model']}: comes to rest upright", nl.final_deviation,
                           "converged or settled", nl.status in (CONVERGED, SETTLED),
-                          f"{nl.status}; {nl.switches} switches"))
+                          f"{nl.status}; {nl.switches} switches",
+                          {"status": nl.status, "switches": int(nl.switches), "t_final": float(t_final)}))
         rows.append(Check(f"nonlinear {art['plant']['model']}: cost <= guarantee", nl.cost / guaranteed, "<= 1",
                           nl.cost <= guaranteed * (1 + slack),
-                          f"simulated {nl.cost:.6g} (linear {lin.cost:.6g}), guaranteed {guaranteed:.6g}"))
+                          f"simulated {nl.cost:.6g} (linear {lin.cost:.6g}), guaranteed {guaranteed:.6g}",
+                          {"simulated_cost": float(nl.cost), "guaranteed": float(guaranteed)}))
     return rows
 
 
