@@ -43,5 +43,19 @@ class DimensionError(SpecError):
     """A matrix of the wrong shape: says expected (r, c) and found (k, l)."""
 
 
+class ArgumentError(SynthError, ValueError):
+    """A Python argument of a library call is invalid; the message names the argument.
+
+    The library (everything below the spec layer) raises this, never :class:`SpecError`:
+    a Python user passed ``Pi`` or ``outputs[1]``, not a spec key.  The spec layer maps the
+    argument to the spec key it came from.
+    """
+
+    def __init__(self, message: str, *, argument: str | None = None):
+        self.argument = argument
+        self.detail = message
+        super().__init__(f"{argument}: {message}" if argument else message)
+
+
 class SolverError(SynthError, RuntimeError):
     """A numerical solver failed (not: reported infeasibility)."""
