@@ -9,9 +9,9 @@ Times the IP02 11 x 11 grid of Figure 8 (discrete Theorem 3, T = 0.1 s, step
 * :func:`synth.synthesis.grid.solve_grid`: one DPP problem per objective
   mode compiled once per worker and re-solved, with 1 and 2 workers (cold:
   including the start of the worker processes; warm: workers already up),
-  each solve handing the compiled data to Clarabel directly (``via="clarabel"``,
+  each solve handing the compiled data to Clarabel directly (``path="direct"``,
   the default) or, for comparison, through cvxpy's ``problem.solve``
-  (``via="cvxpy"``, the previous path);
+  (``path="cvxpy"``, the previous path);
 * the printed (slacks) against the compact formulation;
 * a three-mode variant of IP02 (mode 3: ``E_3 = [[10, -6, 0, 0], [0, 0, 0, 1]]``,
   ``F_3 = [[0], [0.05]]``), whose grid grows as ``C(1/h + 2, 2)^3``.
@@ -43,7 +43,8 @@ from synth.linear import LinearModel
 from synth.problems import lyapunov_metzler as lmp
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
-from synth.synthesis.lm_h2 import _single_mode_riccati
+from synth.synthesis.lm_h2 import single_mode_riccati
+from synth.synthesis.metzler import MetzlerGrid, metzler_grid
 
 A47 = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, 1.2139, -5.4713, -0.0015], [0, 25.5963, -12.7038, -0.0311]])
 B47 = np.array([[0], [0], [0.9794], [2.2759]])
@@ -87,7 +88,7 @@ def ip02_data(outputs) -> lmp.LMData:
     model = LinearModel(A47, B47)
     d = discretize(model, PERIOD)
     costs = [discretize_cost(model, QuadraticCost.from_output(E, F), PERIOD) for E, F in outputs]
-    riccati = [_single_mode_riccati(d, c) for c in costs]
+    riccati = [single_mode_riccati(d, c) for c in costs]
     return lmp.lm_data(d.A, d.B, [c.factor() for c in costs], X0, discrete=True, balance=riccati)
 
 
@@ -101,7 +102,7 @@ def median(rows: list[Row]) -> Row:
     return r
 
 
-def naive(data: lmp.LMData, grid: gridmod.MetzlerGrid) -> Row:
+def naive(data: lmp.LMData, grid: MetzlerGrid) -> Row:
     """A fresh problem per point and objective mode, compiled and solved, one process."""
     t0 = time.perf_counter()
     stime = 0.0
@@ -110,7 +111,7 @@ def naive(data: lmp.LMData, grid: gridmod.MetzlerGrid) -> Row:
         vals = []
         for k in range(data.modes):
             pr = lmp.build(data, objective_mode=k)
-            sol = pr.solve(Pi, via="cvxpy", ignore_dpp=True, **gridmod.GRID_SOLVER_OPTIONS)
+            sol = pr.solve(Pi, path="cvxpy", ignore_dpp=True, **gridmod.GRID_SOLVER_OPTIONS)
             stime += sol.solve_time
             vals.append(sol.cost if sol.feasible else math.inf)
         costs.append(min(vals))
@@ -119,7 +120,7 @@ def naive(data: lmp.LMData, grid: gridmod.MetzlerGrid) -> Row:
                min(costs))
 
 
-def grid_row(case: str, data: lmp.LMData, grid: gridmod.MetzlerGrid, **kw) -> tuple[Row, gridmod.GridResult]:
+def grid_row(case: str, data: lmp.LMData, grid: MetzlerGrid, **kw) -> tuple[Row, gridmod.GridResult]:
     res = gridmod.solve_grid(data, grid, progress=False, **kw)
     best = None if res.best is None else float(res.costs[res.best])
     return Row(case, len(grid), res.solves, res.wall_time, res.solve_time, best, res.jobs), res
@@ -159,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     data = ip02_data(OUTPUTS)
-    grid = gridmod.metzler_grid(2, discrete=True, step=args.step)
+    grid = metzler_grid(2, discrete=True, step=args.step)
     rows: list[Row] = []
 
     R = max(1, args.repeat)
@@ -199,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     rows += [r1, warm_rows[warm_cases[2][0]], rp, warm_rows[warm_cases[3][0]], rpr, warm_rows[warm_cases[4][0]]]
 
     data3 = ip02_data(OUTPUTS + [MODE3])
-    grid3 = gridmod.metzler_grid(3, discrete=True, step=args.n3_step)
+    grid3 = metzler_grid(3, discrete=True, step=args.n3_step)
     r3, res3 = grid_row(f"N = 3, step {args.n3_step:.3g}, {args.jobs} workers (warm)", data3, grid3,
                         jobs=args.jobs)
     rows.append(r3)

@@ -30,6 +30,7 @@ class Solved:
     design: Any
     artifact: dict[str, Any]
     seconds: float
+    analysis: dict[str, Any] | None = None
 
 
 def spec_path(name: str) -> Path:
@@ -49,9 +50,9 @@ def solved(name: str, jobs: int | None = None) -> Solved:
 
     spec = load_spec(spec_path(name))
     t0 = time.perf_counter()
-    plant_model, design = solve_spec(spec, jobs=jobs, progress=False)
+    result = solve_spec(spec, jobs=jobs, progress=False)
     seconds = time.perf_counter() - t0
-    return Solved(name, spec, plant_model, design, build_artifact(spec, plant_model, design), seconds)
+    return Solved(name, spec, result.plant, result.design, build_artifact(result), seconds, result.analysis)
 
 
 @functools.cache

@@ -113,14 +113,14 @@ def fig_cost_grid(figdir: Path, *, jobs: int, quick: bool) -> Figure:
 
 def fig_switched_vs_single(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     """Seed 002 Figure 9: the switched loop against each single-mode H2 loop, with sigma."""
-    from synth.analysis import switched_vs_single
+    from synth.checks.rebuild import rebuild
+    from synth.checks.switched import switched_vs_single_of
     from synth.plot import plot_switched_vs_single
-    from synth.verify.rebuild import rebuild
 
     art = solved("ip02-networked-h2", jobs).artifact
     rb = rebuild(art)
     t_final = float((art.get("simulation") or {}).get("t_final") or 30.0)
-    trs = switched_vs_single(rb, t_final=t_final)
+    trs = switched_vs_single_of(rb, t_final=t_final)
     title = "seed 002 Figure 9: switched vs single-mode H2 (sampled linear model, T = 0.1 s)"
     plot_switched_vs_single(trs, rb.model.state_names, figdir / "ip02-switched-vs-single.png", title=title)
     sw = trs["switched"]
@@ -166,8 +166,8 @@ def fig_identification(figdir: Path, *, jobs: int, quick: bool) -> Figure:
 
 # -- seed 000 ----------------------------------------------------------------------------------
 def _furuta_law(art: dict[str, Any]):
+    from synth.checks.rebuild import rebuild
     from synth.controllers.furuta import controller_from_design
-    from synth.verify.rebuild import rebuild
 
     rb = rebuild(art)
     ctrl = controller_from_design(rb.plant, dict(art["design"]), cutoff=art["controller"].get("cutoff"))
@@ -176,7 +176,8 @@ def _furuta_law(art: dict[str, Any]):
 
 def fig_region_of_attraction(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     """Seed 000 section 5.2.1 (Figures 5.2-5.5): regions of attraction, SIDA-PBC vs appendix-C LQR."""
-    from synth.roa import BasinSlice, RegionOfAttraction, plot_basins
+    from synth.analysis.furuta_roa import BasinSlice, RegionOfAttraction
+    from synth.plot import plot_basins
 
     arts = [solved(n, jobs).artifact for n in ("furuta-sida-pbc", "furuta-lqr-appendix-c")]
     sweeps = [RegionOfAttraction.from_dict(a["analysis"]["region_of_attraction"]) for a in arts]
@@ -269,9 +270,9 @@ def fig_pfl(figdir: Path, *, jobs: int, quick: bool) -> Figure:
 
 def fig_lqr_appendix_c(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     """Seed 000 Figures 5.18-5.22: the appendix-C LQR (C.11) on the nonlinear pendulum."""
+    from synth.checks.rebuild import rebuild
     from synth.plot import plot_trajectory
     from synth.simulate import simulate
-    from synth.verify.rebuild import rebuild
 
     art = solved("furuta-lqr-appendix-c", jobs).artifact
     rb = rebuild(art)
@@ -299,10 +300,10 @@ def fig_lqr_appendix_c(figdir: Path, *, jobs: int, quick: bool) -> Figure:
 
 def fig_control_signals(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     """Seed 000 Figure 5.17: control signals of SIDA-PBC and the LQR on the same test."""
+    from synth.checks.rebuild import rebuild
     from synth.controllers.furuta import filtered
     from synth.plot import Panel, plot_runs
     from synth.simulate import simulate
-    from synth.verify.rebuild import rebuild
 
     art_s = solved("furuta-sida-pbc", jobs).artifact
     rb, sida = _furuta_law(art_s)
@@ -333,13 +334,12 @@ def fig_control_signals(figdir: Path, *, jobs: int, quick: bool) -> Figure:
 
 # -- seed 003 ----------------------------------------------------------------------------------
 def _rwp_pid(art: dict[str, Any]):
-    from synth.controllers.pid import ReactionWheelPID
-    from synth.verify.rebuild import rebuild
+    from synth.checks.rebuild import rebuild
+    from synth.controllers.reaction_wheel_pid import ReactionWheelPID
 
     rb = rebuild(art)
     law = art["controller"]
-    params = {k: law[k] for k in ("pendulum", "wheel", "filter_time", "antiwindup", "saturation")}
-    return rb, ReactionWheelPID.from_spec(params, period=rb.period)
+    return rb, ReactionWheelPID.from_dict(law, period=rb.period)
 
 
 def _rwp_runs(rb, factory: Callable[[], Any], x0: np.ndarray, *, t_final: float, saturation: float | None,
@@ -358,7 +358,7 @@ def _rwp_runs(rb, factory: Callable[[], Any], x0: np.ndarray, *, t_final: float,
 @functools.cache
 def _pid_pulse_runs(jobs: int, t_final: float) -> tuple[Any, Any, dict[str, Any]]:
     """The Table 4 PID under the seed's pulse, nonlinear and linear, to ``t_final`` (shared by two figures)."""
-    from synth.controllers.pid import pulse
+    from synth.analysis.reaction_wheel import pulse
 
     rb, pid = _rwp_pid(solved("rwp-pid-implemented", jobs).artifact)
     runs = _rwp_runs(rb, pid.controller, np.zeros(4), t_final=t_final, saturation=pid.saturation,
@@ -374,18 +374,18 @@ def _window(tr: Any, t_end: float) -> Any:
 
 
 def _pulse_metrics(tr: Any, late_from: float) -> dict[str, float]:
-    """The seed-003 figures of a pulse run in its 5 s window, as :func:`synth.controllers.pid.pulse_test`
+    """The seed-003 figures of a pulse run in its 5 s window, as :func:`synth.analysis.reaction_wheel.pulse_test`
     measures them: first excursion, ``max |Theta|`` from ``late_from``, peak ``|V|``."""
-    from synth.controllers.pid import _first_extremum
+    from synth.analysis.reaction_wheel import first_extremum
 
     th = tr.x[:, 0]
-    return {"first_peak": _first_extremum(th), "late_error": float(np.abs(th[tr.t >= late_from]).max()),
+    return {"first_peak": first_extremum(th), "late_error": float(np.abs(th[tr.t >= late_from]).max()),
             "max_voltage": float(np.abs(tr.u).max())}
 
 
 def fig_rwp_pid_pulse(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     """Seed 003 Figure 10 (PID): the 10 V, 0.1 s pulse with the Table 4 gains, linear and nonlinear."""
-    from synth.controllers.pid import SEED_FIGURES
+    from benchmarks.pid_comparison import SEED_FIGURES
     from synth.plot import Panel, plot_runs
 
     _, _, long = _pid_pulse_runs(jobs, _drift_horizon(quick))
@@ -442,9 +442,10 @@ def fig_rwp_pid_drift(figdir: Path, *, jobs: int, quick: bool) -> Figure:
 
 def fig_rwp_place_pulse(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     """Seed 003 Figures 9-10 (pole placement): the pulse test, linear and nonlinear."""
-    from synth.controllers.pid import SEED_FIGURES, pulse
+    from benchmarks.pid_comparison import SEED_FIGURES
+    from synth.analysis.reaction_wheel import pulse
+    from synth.checks.rebuild import rebuild
     from synth.plot import Panel, plot_runs
-    from synth.verify.rebuild import rebuild
 
     art = solved("rwp-place", jobs).artifact
     rb = rebuild(art)
@@ -473,10 +474,10 @@ def fig_rwp_place_pulse(figdir: Path, *, jobs: int, quick: bool) -> Figure:
 
 def fig_rwp_offset(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     """Seed 003 Figure 13: the 0.086 rad start, PID (Table 4) and placement, at 12 V and 60 V."""
-    from synth.controllers.pid import offset_test, offset_voltage_bound
+    from synth.analysis.reaction_wheel import offset_test, offset_voltage_bound
+    from synth.checks.rebuild import rebuild
     from synth.plot import Panel, plot_runs
     from synth.simulate import simulate
-    from synth.verify.rebuild import rebuild
 
     rb_pid, pid = _rwp_pid(solved("rwp-pid-implemented", jobs).artifact)
     rb_pl = rebuild(solved("rwp-place", jobs).artifact)

@@ -10,7 +10,7 @@ the machine named in the header (:func:`benchmarks.common.machine`):
    :func:`synth.synthesis.grid.solve_grid`, compact and printed formulations,
    1 and ``jobs`` workers, cold (compile and worker start included) and warm.
 2. **N = 2 against N = 3 modes** (mode 3 of :data:`benchmarks.bench_lm_h2.MODE3`)
-   at matching steps ``1/k``: grid sizes (:func:`~synth.synthesis.grid.grid_size`)
+   at matching steps ``1/k``: grid sizes (:func:`~synth.synthesis.metzler.grid_size`)
    and time per point.
 3. **Grid step**: the IP02 grid at steps 0.5 ... 0.05, wall against points.
 4. **State dimension**: seeded random plants, n = 2 ... 12, m = 2, two modes
@@ -20,7 +20,7 @@ the machine named in the header (:func:`benchmarks.common.machine`):
    setup and the parameter map, the a-posteriori check, the rest.
 6. **Region-of-attraction sweeps** of ``plants/furuta-lqr-appendix-c.toml`` and
    ``plants/furuta-sida-pbc.toml`` (their ``[analysis]`` 1-D sweep through
-   :func:`synth.analysis.region_of_attraction`, the function the pipeline calls),
+   :func:`synth.pipeline.region_of_attraction`, the function the pipeline calls),
    1 and ``jobs`` workers.
 
 ``quick``: one run per row and smaller grids and sweeps (the header and each
@@ -45,6 +45,7 @@ import numpy as np
 
 from benchmarks import bench_lm_h2 as lmb
 from benchmarks.common import machine, progress, spec_path
+from synth.synthesis.metzler import grid_size, metzler_grid
 
 #: Seed 002 section 3.3: the guaranteed cost of the IP02 switched design (4 digits printed).
 SEED_IP02_COST = 0.0619
@@ -165,9 +166,10 @@ def _per_point(row: dict[str, Any]) -> None:
 
 def _warm_workers(data, grid, jobs: int, formulations: Sequence[str]) -> None:
     """Compile in this process and in every worker (the first few points of ``grid``, one per chunk)."""
+    from synth import parallel
     from synth.synthesis import grid as gridmod
 
-    few = dataclasses.replace(grid, points=grid.points[:gridmod.CHUNKS_PER_JOB * jobs], p=None, q=None)
+    few = dataclasses.replace(grid, points=grid.points[:parallel.CHUNKS_PER_JOB * jobs], p=None, q=None)
     for f in formulations:
         gridmod.compiled_problems(data, f)
         if jobs > 1:
@@ -181,11 +183,10 @@ def _loglog_slope(x: Sequence[float], y: Sequence[float]) -> float:
 # -- 1. the IP02 grid --------------------------------------------------------------------------
 def ip02_grid(*, jobs: int, repeat: int, quick: bool) -> Table:
     """Table 1."""
-    from synth.synthesis import grid as gridmod
 
     step = 0.25 if quick else 0.1
     data = lmb.ip02_data(lmb.OUTPUTS)
-    grid = gridmod.metzler_grid(2, discrete=True, step=step)
+    grid = metzler_grid(2, discrete=True, step=step)
     J = jobs
 
     def cold(j: int, **kw) -> Callable[[], dict[str, Any]]:
@@ -264,7 +265,6 @@ def ip02_grid(*, jobs: int, repeat: int, quick: bool) -> Table:
 
 # -- 2. N = 2 against N = 3 --------------------------------------------------------------------
 def modes_table(*, jobs: int, repeat: int, quick: bool) -> Table:
-    from synth.synthesis import grid as gridmod
 
     steps = (1.0,) if quick else (1.0, 0.5)
     datas = {2: lmb.ip02_data(lmb.OUTPUTS), 3: lmb.ip02_data(lmb.OUTPUTS + [lmb.MODE3])}
@@ -272,7 +272,7 @@ def modes_table(*, jobs: int, repeat: int, quick: bool) -> Table:
     grids = {}
     for h in steps:
         for N in (2, 3):
-            grids[(N, h)] = gridmod.metzler_grid(N, discrete=True, step=h)
+            grids[(N, h)] = metzler_grid(N, discrete=True, step=h)
             cases.append(((N, h), lambda N=N, h=h: _grid_run(datas[N], grids[(N, h)], jobs=jobs)))
     for N in (2, 3):
         _warm_workers(datas[N], grids[(N, steps[-1])], jobs, ("compact",))
@@ -280,7 +280,7 @@ def modes_table(*, jobs: int, repeat: int, quick: bool) -> Table:
     rows = []
     for (N, h), _ in cases:
         row = _median(runs[f"N={N} step={h}"])
-        row.update({"modes": N, "step": h, "grid_size": gridmod.grid_size(N, discrete=True, step=h)})
+        row.update({"modes": N, "step": h, "grid_size": grid_size(N, discrete=True, step=h)})
         _per_point(row)
         rows.append(row)
     t = Table(
@@ -302,7 +302,7 @@ def modes_table(*, jobs: int, repeat: int, quick: bool) -> Table:
             f"step {h:g}: {r3['points']} points against {r2['points']}; a point costs "
             f"{r3['per_point_ms'] / r2['per_point_ms']:.1f}x, the grid {r3['wall_s'] / r2['wall_s']:.1f}x; "
             f"N = 3 cost {r3['best']:.6f} " + ("<=" if le else ">") + f" N = 2 cost {r2['best']:.6f}")
-    sizes = {f"1/{k}": gridmod.grid_size(3, discrete=True, step=1 / k) for k in (1, 2, 3, 4, 5, 10)}
+    sizes = {f"1/{k}": grid_size(3, discrete=True, step=1 / k) for k in (1, 2, 3, 4, 5, 10)}
     t.summary.append("N = 3 grid sizes by step: " + ", ".join(f"{h}: {n}" for h, n in sizes.items())
                      + " (N = 2: (1/h + 1)^2)")
     return t
@@ -310,17 +310,16 @@ def modes_table(*, jobs: int, repeat: int, quick: bool) -> Table:
 
 # -- 3. grid step ------------------------------------------------------------------------------
 def step_table(*, jobs: int, repeat: int, quick: bool) -> Table:
-    from synth.synthesis import grid as gridmod
 
     steps = (0.5, 0.25, 0.1) if quick else (0.5, 0.25, 0.2, 0.1, 0.05)
     data = lmb.ip02_data(lmb.OUTPUTS)
-    grids = {h: gridmod.metzler_grid(2, discrete=True, step=h) for h in steps}
+    grids = {h: metzler_grid(2, discrete=True, step=h) for h in steps}
     _warm_workers(data, grids[steps[-1]], jobs, ("compact",))
     runs = _interleaved([(str(h), lambda h=h: _grid_run(data, grids[h], jobs=jobs)) for h in steps], repeat)
     rows = []
     for h in steps:
         row = _median(runs[str(h)])
-        row.update({"step": h, "grid_size": gridmod.grid_size(2, discrete=True, step=h)})
+        row.update({"step": h, "grid_size": grid_size(2, discrete=True, step=h)})
         _per_point(row)
         rows.append(row)
     P = np.array([r["points"] for r in rows], float)
@@ -359,7 +358,7 @@ def random_data(n: int, m: int = 2):
     from synth.linear import LinearModel
     from synth.problems import lyapunov_metzler as lmp
     from synth.sampling import QuadraticCost, discretize, discretize_cost
-    from synth.synthesis.lm_h2 import _single_mode_riccati
+    from synth.synthesis.lm_h2 import single_mode_riccati
 
     rng = np.random.default_rng([RANDOM_SEED, n, m])
     A = rng.standard_normal((n, n))
@@ -373,7 +372,7 @@ def random_data(n: int, m: int = 2):
     outputs = [(np.vstack([0.1 * np.eye(n), Z((m, n))]), np.vstack([Z((n, m)), 10 * np.eye(m)])),
                (np.vstack([np.eye(n), Z((m, n))]), np.vstack([Z((n, m)), 0.1 * np.eye(m)]))]
     costs = [discretize_cost(model, QuadraticCost.from_output(E, F), RANDOM_PERIOD) for E, F in outputs]
-    riccati = [_single_mode_riccati(d, c) for c in costs]
+    riccati = [single_mode_riccati(d, c) for c in costs]
     balance = riccati if any(P is not None for P in riccati) else None
     return lmp.lm_data(d.A, d.B, [c.factor() for c in costs], x0, discrete=True, balance=balance)
 
@@ -383,7 +382,7 @@ def dimension_table(*, repeat: int, quick: bool) -> Table:
 
     dims = (2, 4, 6) if quick else (2, 4, 6, 8, 10, 12)
     step = 1.0  # 4 points: an SDP of n = 12 takes about a second
-    grid = gridmod.metzler_grid(2, discrete=True, step=step)
+    grid = metzler_grid(2, discrete=True, step=step)
     rows = []
     for n in dims:
         progress(f"[performance] random plant n = {n} ...")
@@ -426,7 +425,7 @@ def breakdown_table(*, repeat: int, quick: bool, naive: dict[str, Any] | None = 
 
     step = 0.25 if quick else 0.1
     data = lmb.ip02_data(lmb.OUTPUTS)
-    grid = gridmod.metzler_grid(2, discrete=True, step=step)
+    grid = metzler_grid(2, discrete=True, step=step)
     probs, _ = gridmod.compiled_problems(data, "compact")
     opts = gridmod.GRID_SOLVER_OPTIONS
 
@@ -442,7 +441,7 @@ def breakdown_table(*, repeat: int, quick: bool, naive: dict[str, Any] | None = 
                 check += time.perf_counter() - t0
                 inside += sol.solve_time
                 call += sol.wall_time
-                cvx += pr.solve(Pi, extract=True, via="cvxpy", **opts).wall_time
+                cvx += pr.solve(Pi, extract=True, path="cvxpy", **opts).wall_time
                 solves += 1
         return {"inside": inside, "call": call, "check": check, "cvxpy": cvx, "solves": solves,
                 "whole": whole}
@@ -490,15 +489,16 @@ def breakdown_table(*, repeat: int, quick: bool, naive: dict[str, Any] | None = 
 
 # -- 6. region-of-attraction sweeps -----------------------------------------------------------
 def roa_table(*, jobs: int, repeat: int, quick: bool) -> Table:
-    from synth.analysis import region_of_attraction
-    from synth.pipeline import solve_spec
+    from synth import methods
+    from synth.pipeline import region_of_attraction, solve_spec
     from synth.spec import load_spec
 
     step_quick = 4.0
     prepared = []
     for name in ROA_SPECS:
         spec = load_spec(spec_path(name))
-        pm, design = solve_spec(dataclasses.replace(spec, analysis=None), jobs=1, progress=False)
+        solved = solve_spec(dataclasses.replace(spec, analysis=None), jobs=1, progress=False)
+        pm, design = solved.plant, solved.design
         # The 1-D sweep of the spec's [analysis] (its 2-D slice, several hundred runs, is left out).
         a = {k: v for k, v in spec.analysis.items() if not k.startswith("slice_")}
         if quick:
@@ -508,7 +508,7 @@ def roa_table(*, jobs: int, repeat: int, quick: bool) -> Table:
     def run(spec, pm, design, j: int) -> Callable[[], dict[str, Any]]:
         def f() -> dict[str, Any]:
             t0 = time.perf_counter()
-            out = region_of_attraction(spec, pm, design, jobs=j, progress=False)
+            out = region_of_attraction(spec, pm, design, methods.get(design.method), jobs=j, progress=False)
             wall = time.perf_counter() - t0
             roa = out["region_of_attraction"]
             return {"wall_s": wall, "simulations": len(roa["grid_deg"]), "theta_u_deg": roa["theta_u_deg"],
@@ -532,7 +532,7 @@ def roa_table(*, jobs: int, repeat: int, quick: bool) -> Table:
              if quick else "theta_u(0) from rest on the spec's range and step")
     t = Table(
         "roa", "6. Region-of-attraction sweeps",
-        f"synth.analysis.region_of_attraction (what the pipeline runs for an [analysis] table) on the "
+        f"synth.pipeline.region_of_attraction (what the pipeline runs for an [analysis] table) on the "
         f"1-D sweep of {sweep}: the nonlinear Furuta pendulum, +-12 V, cut-off pi/4, 10 s per run; "
         "the time includes the sublevel-set certificate (a fraction of a second); the 2-D slice of "
         "the same tables is not timed.",

@@ -318,14 +318,14 @@ def _sorted_poles(ev: np.ndarray) -> list[complex]:
 # seed 002
 # ---------------------------------------------------------------------------------------------
 def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
-    from synth.analysis import single_mode_designs
-    from synth.controller import SwitchedStateFeedback
+    from synth.checks.rebuild import rebuild
+    from synth.checks.switched import single_mode_designs_of
+    from synth.controllers.state_feedback import SwitchedStateFeedback
     from synth.linear import LinearModel
     from synth.sampling import QuadraticCost
     from synth.simulate import simulate
     from synth.synthesis.lm_h2 import lm_h2
     from synth.verify import verify_artifact
-    from synth.verify.rebuild import rebuild
 
     rep.seed = "002"
     progress("[reproduction] seed 002: ip02-networked-h2, cartpole-lqr ...")
@@ -363,7 +363,7 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
                                f"{'y has' if lost == 1 else 'ies have'} the opposite sign of ours.")
 
     rb = rebuild(art)
-    single = single_mode_designs(rb)
+    single = single_mode_designs_of(rb)
     conv = "The seed writes u = K x, synth u = -K x: the synth value is -K."
     rep.matrix("K_1, single-mode H2 gain of mode 1", "002 eq. (78)", P78_K1, -single[0].controller.K, atol=DEC4,
                tolerance="printed 4 decimals (|diff| <= 5e-5)", explanation=conv)
@@ -682,18 +682,13 @@ def _seed000(rep: Report, *, jobs: int) -> None:
 # seed 003
 # ---------------------------------------------------------------------------------------------
 def _seed003(rep: Report, *, jobs: int) -> None:
-    from synth.controller import StateFeedback
-    from synth.controllers.pid import (
-        TABLE3_PLACEMENT_K,
-        TABLE4_PLACEMENT_K,
-        ReactionWheelPID,
-        linear_closed_loop,
-        offset_test,
-        offset_voltage_bound,
-        pulse_test,
-    )
+    from benchmarks.pid_comparison import TABLE3_PLACEMENT_K, TABLE4_PLACEMENT_K
+    from synth.analysis.reaction_wheel import offset_test, offset_voltage_bound, pulse_test
+    from synth.controllers.reaction_wheel_pid import ReactionWheelPID
+    from synth.controllers.state_feedback import StateFeedback
     from synth.identification.theil import theil
     from synth.plants import build_plant
+    from synth.synthesis.pid import linear_closed_loop
 
     rep.seed = "003"
     progress("[reproduction] seed 003: rwp-place, rwp-pid-designed, rwp-pid-implemented ...")
@@ -746,7 +741,7 @@ def _seed003(rep: Report, *, jobs: int) -> None:
     for name in ("rwp-pid-designed", "rwp-pid-implemented"):
         s = solved(name, jobs)
         raw = s.spec.raw
-        pid_specs[name] = (s.artifact, ReactionWheelPID.from_spec(raw["design"], period=raw["sampling"]["period"]))
+        pid_specs[name] = (s.artifact, ReactionWheelPID.from_dict(raw["design"], period=raw["sampling"]["period"]))
     _a3, pid3 = pid_specs["rwp-pid-designed"]
     z3 = linear_closed_loop(plant.linearize(), pid3, include_wheel_angle=False)
     outer = z3[np.argmax(np.abs(z3))]

@@ -1,14 +1,18 @@
 """synth: controller synthesis by convex optimization, with certificates.
 
-The pipeline reads off the module names::
+The package's folders follow the pipeline::
 
     spec -> plants -> linear -> sampling -> problems -> synthesis
-         -> controller -> artifact -> simulate -> verify
+         -> methods -> artifact -> simulate -> verify
 
-Everything the ``synth`` command line does is available from Python; see
-:func:`synth.pipeline.solve_spec` for the one-call entry point.
+The names most users need are here (``synth.lqr``, ``synth.LinearModel``,
+``synth.solve_spec``, ...), imported on first use so that ``import synth`` stays light;
+everything the ``synth`` command line does is available from Python
+(:func:`synth.pipeline.solve_spec` is the one-call entry point).  ``docs/architecture.md``
+describes the layers.
 """
 
+from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
 
 try:
@@ -16,7 +20,56 @@ try:
 except PackageNotFoundError:  # running from a source tree that was not installed
     __version__ = "0.0.0+source"
 
-from synth.errors import DimensionError, SolverError, SpecError, SynthError
-from synth.linear import LinearModel
+from synth.errors import (
+    ArgumentError,
+    ArtifactError,
+    DataError,
+    DimensionError,
+    MissingDependencyError,
+    SolverError,
+    SpecError,
+    SynthError,
+)
 
-__all__ = ["DimensionError", "LinearModel", "SolverError", "SpecError", "SynthError", "__version__"]
+#: Public names and the module that defines each (PEP 562 lazy attributes).
+_LAZY = {
+    "LinearModel": "synth.linear",
+    "QuadraticCost": "synth.sampling",
+    "discretize": "synth.sampling",
+    "discretize_cost": "synth.sampling",
+    "StateFeedback": "synth.controllers.state_feedback",
+    "SwitchedStateFeedback": "synth.controllers.state_feedback",
+    "lqr": "synth.synthesis.lqr",
+    "place": "synth.synthesis.place",
+    "lm_h2": "synth.synthesis.lm_h2",
+    "metzler_grid": "synth.synthesis.metzler",
+    "check_lm_h2_lmi": "synth.problems.lmi_check",
+    "simulate": "synth.simulate",
+    "build_plant": "synth.plants",
+    "load_spec": "synth.spec",
+    "parse_spec": "synth.spec",
+    "solve_spec": "synth.pipeline",
+    "build_artifact": "synth.artifact",
+    "write_artifact": "synth.artifact",
+    "load_artifact": "synth.artifact",
+    "verify_artifact": "synth.verify",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'synth' has no attribute {name!r}")
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
+
+__all__ = [  # noqa: PLE0604 - the lazy names are strings too
+    "ArgumentError", "ArtifactError", "DataError", "DimensionError", "MissingDependencyError", "SolverError",
+    "SpecError", "SynthError", "__version__", *_LAZY,
+]

@@ -1,5 +1,6 @@
 """The ``synth`` command line.  It parses, calls the public API, writes files and
-maps outcomes to exit codes; everything it does is available from Python.
+maps outcomes to exit codes; everything it does is available from Python.  It is the only
+module that knows flags.
 
 Exit codes
 ----------
@@ -14,8 +15,6 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-
-import numpy as np
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
 
@@ -38,6 +37,29 @@ examples:
 Spec keys are documented in docs/spec.md; the artifact format in docs/artifact.md.
 """
 
+_JOBS_HELP = ("parallel workers for grids and sweeps: N >= 1, or -1 for every core (default: automatic, "
+              "every core when the work is large enough to pay for starting workers)")
+
+_IDENTIFY_DESCRIPTION = (
+    "Identify the IP02 cart-motor (A_eq, B_eq, M_eq) and pendulum (B_p, J_p) parameters from recorded "
+    "step responses and free decays (seed 002 section 2.5), validate them by Theil's coefficient "
+    "(seed 003 eq. (29)) and write the result as JSON. Exit 0 on success, 2 on bad input.")
+
+#: The methods and their one-line summaries, for ``synth solve --help`` (kept in step with
+#: :mod:`synth.methods` by a test; listed here so that ``--help`` imports no numerics).
+_METHODS_HELP = (
+    ("lqr", "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"),
+    ("place", "pole placement u = -K x (s-plane poles; sampled: z = exp(s T))"),
+    ("lm-h2", "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"),
+    ("pid", "the two-loop discrete PID of seed 003 (reaction-wheel pendulum)"),
+    ("pfl", "partial feedback linearization of the Furuta pendulum (seed 000, ch. 4)"),
+    ("sida-pbc", "SIDA-PBC, passivity-based control of the Furuta pendulum (seed 000, ch. 5)"),
+)
+
+
+def _methods_help() -> str:
+    return "\n".join(f"  {name:9s} {text}" for name, text in _METHODS_HELP)
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's usage errors are bad input too: exit 2
@@ -51,7 +73,8 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="synth",
         description="Design controllers by convex optimization and prove them: LQR, pole placement and "
-        "Lyapunov-Metzler switched H2 state feedback for continuous or sampled-data (networked) plants.",
+        "Lyapunov-Metzler switched H2 state feedback for continuous or sampled-data (networked) plants, "
+        "and the seeds' PID, PFL and SIDA-PBC laws.",
         epilog=_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -60,12 +83,12 @@ def _parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("solve", help="build the plant, discretize, synthesize, write the artifact",
                        description="Read SPEC (TOML), design the controller it asks for and write the JSON "
-                       "artifact. A summary goes to stdout, progress to stderr.",
+                       "artifact. A summary goes to stdout, progress to stderr.\n\nmethods ([design] method):\n"
+                       + _methods_help(),
                        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("spec", metavar="SPEC.toml", help="spec file (see docs/spec.md)")
     s.add_argument("--out", "-o", required=True, metavar="ARTIFACT.json", help="where to write the artifact")
-    s.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N",
-                   help="parallel workers for grids and sweeps (default: all cores)")
+    s.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N", help=_JOBS_HELP)
     s.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
 
     v = sub.add_parser("verify", help="re-check certificates and re-simulate an artifact",
@@ -75,7 +98,7 @@ def _parser() -> argparse.ArgumentParser:
                        "model. Prints one row per check with its figure.",
                        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     v.add_argument("artifact", metavar="ARTIFACT.json")
-    v.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N")
+    v.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N", help=_JOBS_HELP)
     v.add_argument("--json", metavar="FILE",
                    help="also write the checks as JSON: one object per row with name, value, limit, passed, "
                    "detail and, where a row has them, data (its figures by name, e.g. simulated_cost, switches)")
@@ -107,12 +130,13 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--nonlinear", action="store_true", help="simulate the nonlinear plant for the trajectories")
     g.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon of the trajectories")
 
-    from synth.identification import IDENTIFY_DESCRIPTION, add_identify_arguments
-
     i = sub.add_parser("identify", help="identify plant parameters from recorded experiments (CSV)",
-                       description=IDENTIFY_DESCRIPTION, epilog=_EPILOG,
+                       description=_IDENTIFY_DESCRIPTION, epilog=_EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_identify_arguments(i)
+    i.add_argument("spec", metavar="SPEC.toml", help="identification spec (see docs/identification.md)")
+    i.add_argument("--out", "-o", required=True, metavar="FILE.json", help="where to write the result")
+    i.add_argument("--plot", metavar="FILE.png", help="also draw data against the identified model")
+    i.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
 
     sub.add_parser("models", help="list the built-in plants, their states and parameter sets")
     return p
@@ -124,11 +148,13 @@ def _jobs(text: str) -> int:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number of workers, found {text!r}") from None
     if v == 0 or v < -1:
-        raise argparse.ArgumentTypeError(f"expected N >= 1 (or -1 for all cores), found {v}")
+        raise argparse.ArgumentTypeError(f"expected N >= 1 (or -1 for every core), found {v}")
     return v
 
 
-def _floats(text: str) -> np.ndarray:
+def _floats(text: str):
+    import numpy as np
+
     try:
         return np.array([float(t) for t in text.replace(" ", "").split(",") if t], float)
     except ValueError:
@@ -140,68 +166,54 @@ def _err(message: str) -> int:
     return EXIT_INPUT
 
 
-def _matrix_str(M) -> str:
-    """A matrix on one line, rows in brackets: [[1, 0.5], [0, 2]]."""
-    M = np.atleast_2d(np.asarray(M, float))
-    return "[" + ", ".join("[" + ", ".join(f"{v:.6g}" for v in row) + "]" for row in M) + "]"
+def _located(exc, where: str) -> str:
+    """The error's message, attributed to ``where`` when it names no file of its own."""
+    return str(exc) if getattr(exc, "source", None) else f"{where}: {exc}"
+
+
+def _user_errors() -> tuple[type[Exception], ...]:
+    from synth.errors import ArtifactError, DataError, MissingDependencyError, SpecError
+
+    return SpecError, ArtifactError, DataError, MissingDependencyError
+
+
+def _flag(exc, flag: str) -> str:
+    """A write error of the library (argument ``path``) as the flag that named the file."""
+    return f"{flag}: {exc.detail}"
 
 
 def cmd_solve(args) -> int:
+    from synth import methods
     from synth.artifact import build_artifact, write_artifact
-    from synth.errors import SpecError
+    from synth.errors import ArgumentError
     from synth.pipeline import solve_spec
     from synth.spec import load_spec
 
     out = Path(args.out)
     try:
         spec = load_spec(args.spec)
-        if not out.parent.is_dir() and str(out.parent):
-            raise SpecError(f"folder {str(out.parent)!r} does not exist", key="--out")
-        pm, design = solve_spec(spec, jobs=args.jobs)
-        art = build_artifact(spec, pm, design)
+        if str(out.parent) and not out.parent.is_dir():
+            return _err(f"--out: folder {str(out.parent)!r} does not exist")
+        solved = solve_spec(spec, jobs=args.jobs)
+        art = build_artifact(solved)
+    except _user_errors() as exc:
+        return _err(_located(exc, args.spec))
+    try:
         write_artifact(art, out)
-    except SpecError as exc:
-        msg = str(exc) if exc.source else f"{args.spec}: {exc}"
-        return _err(msg)
+    except ArgumentError as exc:
+        return _err(_flag(exc, "--out"))
     if not args.quiet:
-        _print_summary(art, out)
-    return EXIT_OK if design.status == "optimal" else EXIT_FAIL
+        _print_summary(art, out, methods.get(art["method"]))
+    return EXIT_OK if solved.design.status == "optimal" else EXIT_FAIL
 
 
-def _print_law(law: dict) -> None:
-    if law.get("type") == "pid":
-        for loop in ("pendulum", "wheel"):
-            g = law[loop]
-            print(f"  {loop} loop: Kp = {g['Kp']:.6g}, Ki = {g['Ki']:.6g}, Kd = {g['Kd']:.6g}")
-        print(f"  T_s = {law['period']:g} s, T_f = {law['filter_time']:g} s, k_b = {law['antiwindup']:g}, "
-              f"saturation = {law['saturation']}")
-    else:
-        print(f"  {law.get('structure', law['type'])}")
-        gains = {k: v for k, v in law.items() if k not in ("type", "structure", "cutoff", "filter_time")}
-        print("  " + ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in gains.items()))
-        print(f"  velocities: {'exact' if not law.get('filter_time') else 'dirty derivative s/(%g s + 1)' % law['filter_time']}"
-              + (f", cut-off |theta_u| > {law['cutoff']:.4g} rad" if law.get("cutoff") else ""))
-
-
-def _print_summary(art: dict, out: Path) -> None:
+def _print_summary(art: dict, out: Path, method) -> None:
     per = art["sampling_period"]
     tb = "continuous time" if per is None else f"sampled, T = {per:g} s"
     print(f"{art['name']}: {art['method']} ({tb}), status {art['status']}")
-    ctrl = art.get("controller")
-    if ctrl and "gains" not in ctrl:
-        _print_law(ctrl)
-    elif ctrl:
-        for i, K in enumerate(ctrl["gains"]):
-            label = "K" if len(ctrl["gains"]) == 1 else f"K_{i + 1}"
-            print(f"  {label} = {_matrix_str(K)}   (u = -K x)")
-        if "metzler" in ctrl:
-            print(f"  Pi = {_matrix_str(ctrl['metzler'])}")
-    costs = art.get("costs") or {}
-    if costs.get("guaranteed") is not None:
-        print(f"  guaranteed cost = {costs['guaranteed']:.6g}")
-    if costs.get("per_mode") and art["method"] == "lm-h2":
-        print("  single-mode costs = " + ", ".join("none (no stabilizing solution)" if c is None else f"{c:.6g}"
-                                                 for c in costs["per_mode"]))
+    if art.get("controller"):
+        for line in method.summary_lines(art):
+            print(f"  {line}")
     roa = (art.get("analysis") or {}).get("region_of_attraction")
     if roa:
         print(f"  region of attraction from rest: |theta_u(0)| <= {roa['theta_u_deg']:g} deg "
@@ -210,21 +222,13 @@ def _print_summary(art: dict, out: Path) -> None:
         if cert:
             print(f"  certified sublevel set ({cert['label']}): |theta_u| <= {cert['theta_u_deg']:.3g} deg "
                   f"({cert['n_samples']} samples; bounded by {cert['limiting']})")
-    cert = art.get("certificates") or {}
-    if "closed_loop_eigenvalues" in cert:
-        ev = ", ".join(_c(z) for z in cert["closed_loop_eigenvalues"])
-        print(f"  closed-loop eigenvalues: {ev}")
     print(f"  written to {out}")
 
 
-def _c(z) -> str:
-    re, im = z
-    return f"{re:.4g}" if abs(im) < 1e-12 else f"{re:.4g}{im:+.4g}j"
-
-
 def cmd_verify(args) -> int:
-    from synth.artifact import load_artifact, write_json
-    from synth.errors import SpecError
+    from synth.artifact import load_artifact
+    from synth.errors import ArgumentError
+    from synth.jsonfile import write_json
     from synth.verify import verify_artifact
 
     if args.json and str(Path(args.json).parent) and not Path(args.json).parent.is_dir():
@@ -232,15 +236,14 @@ def cmd_verify(args) -> int:
     try:
         art = load_artifact(args.artifact)
         checks = verify_artifact(art, jobs=args.jobs)
-    except SpecError as exc:
-        msg = str(exc) if exc.source else f"{args.artifact}: {exc}"
-        return _err(msg)
+    except _user_errors() as exc:
+        return _err(_located(exc, args.artifact))
     print(format_checks(checks, title=f"{art.get('name', '?')} ({art.get('method')})"))
     if args.json:
         try:
             write_json([c.as_dict() for c in checks], args.json)
-        except SpecError as exc:
-            return _err(f"--json: {exc}")
+        except ArgumentError as exc:
+            return _err(_flag(exc, "--json"))
     return EXIT_OK if all(c.passed for c in checks) else EXIT_FAIL
 
 
@@ -262,27 +265,29 @@ def format_checks(checks, *, title: str = "") -> str:
 
 
 def cmd_simulate(args) -> int:
+    import numpy as np
+
     from synth.artifact import load_artifact
-    from synth.errors import SpecError
+    from synth.checks.rebuild import rebuild
+    from synth.checks.simulation import horizon
+    from synth.errors import ArtifactError
     from synth.simulate import simulate
-    from synth.verify.rebuild import rebuild
-    from synth.verify.state_feedback import horizon
 
     try:
         art = load_artifact(args.artifact)
         rb = rebuild(art)
         if rb.controller is None:
-            raise SpecError(f"the artifact has no controller (status {art['status']})", key="controller")
+            raise ArtifactError(f"the artifact has no state-feedback controller to simulate (status "
+                                f"{art['status']}, method {art['method']})", key="controller")
         x0 = rb.x0 if args.x0 is None else args.x0
         if x0.size != rb.model.n:
-            raise SpecError(f"expected {rb.model.n} values but found {x0.size}", key="--x0")
+            return _err(f"--x0: expected {rb.model.n} values but found {x0.size}")
         if args.t_final is not None and args.t_final <= 0:
-            raise SpecError(f"expected a horizon > 0 seconds, found {args.t_final}", key="--t-final")
+            return _err(f"--t-final: expected a horizon > 0 seconds, found {args.t_final}")
         if args.saturation is not None and args.saturation <= 0:
-            raise SpecError(f"expected a limit > 0, found {args.saturation}", key="--saturation")
-    except SpecError as exc:
-        msg = str(exc) if exc.source else f"{args.artifact}: {exc}"
-        return _err(msg)
+            return _err(f"--saturation: expected a limit > 0, found {args.saturation}")
+    except _user_errors() as exc:
+        return _err(_located(exc, args.artifact))
     sim = art.get("simulation") or {}
     t_final = args.t_final or horizon(rb)
     sat = args.saturation if args.saturation is not None else sim.get("saturation")
@@ -305,31 +310,37 @@ def cmd_simulate(args) -> int:
     if args.plot:
         from synth.plot import plot_trajectory
 
-        plot_trajectory(tr, rb.model.state_names, rb.model.input_names, args.plot,
-                        title=f"{art['name']} ({art['method']}, {label})")
+        try:
+            plot_trajectory(tr, rb.model.state_names, rb.model.input_names, args.plot,
+                            title=f"{art['name']} ({art['method']}, {label})")
+        except _user_errors() as exc:
+            return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
     return EXIT_OK
 
 
 def cmd_plot(args) -> int:
     from synth.artifact import load_artifact
-    from synth.errors import SpecError
-    from synth.verify.rebuild import rebuild
+    from synth.checks.rebuild import rebuild
+    from synth.errors import ArtifactError
 
-    try:
-        if not (args.grid or args.trajectories or args.basin):
-            raise SpecError("nothing to draw: give --grid, --trajectories or --basin FILE.png", key="plot")
-        if args.basin:
+    if not (args.grid or args.trajectories or args.basin):
+        return _err("nothing to draw: give --grid, --trajectories or --basin FILE.png")
+    if args.basin:
+        try:
             return _plot_basin(args)
-        if len(args.artifact) != 1:
-            raise SpecError("--grid and --trajectories draw one artifact", key="plot")
-        args.artifact = args.artifact[0]
-        art = load_artifact(args.artifact)
+        except _user_errors() as exc:
+            return _err(_located(exc, ", ".join(args.artifact)))
+    if len(args.artifact) != 1:
+        return _err("--grid and --trajectories draw one artifact")
+    path = args.artifact[0]
+    try:
+        art = load_artifact(path)
         if art.get("method") != "lm-h2":
-            raise SpecError(f"expected an lm-h2 artifact, found method {art.get('method')!r} "
-                            "(use synth simulate --plot)", key="method")
+            raise ArtifactError(f"expected an lm-h2 artifact, found method {art.get('method')!r} "
+                                "(use synth simulate --plot)", key="method")
         if art.get("controller") is None:
-            raise SpecError(f"the artifact has no controller (status {art['status']})", key="controller")
+            raise ArtifactError(f"the artifact has no controller (status {art['status']})", key="controller")
         rb = rebuild(art)
         if args.grid:
             from synth.plot import plot_cost_grid
@@ -337,37 +348,36 @@ def cmd_plot(args) -> int:
             plot_cost_grid(art, args.grid)
             print(f"grid plot written to {args.grid}")
         if args.trajectories:
-            from synth.analysis import switched_vs_single
+            from synth.checks.switched import switched_vs_single_of
             from synth.plot import plot_switched_vs_single
 
             t_final = args.t_final or (art.get("simulation") or {}).get("t_final") or 10.0
-            hold = None if rb.period is not None else 1e-3
-            trs = switched_vs_single(rb, t_final=t_final, nonlinear=args.nonlinear, period=hold)
-            where = f"nonlinear {art['plant']['model']}" if args.nonlinear and rb.plant else "linear model"
+            nonlinear = args.nonlinear and rb.plant is not None
+            trs = switched_vs_single_of(rb, t_final=t_final, nonlinear=nonlinear, period=1e-3)
+            where = f"nonlinear {art['plant']['model']}" if nonlinear else "linear model"
             plot_switched_vs_single(trs, rb.model.state_names, args.trajectories,
                                     title=f"{art['name']}: switched vs single-mode H2 ({where})")
             for label, tr in trs.items():
                 print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
             print(f"trajectory plot written to {args.trajectories}")
-    except SpecError as exc:
-        where = args.artifact if isinstance(args.artifact, str) else ", ".join(args.artifact)
-        msg = str(exc) if exc.source else f"{where}: {exc}"
-        return _err(msg)
+    except _user_errors() as exc:
+        return _err(_located(exc, path))
     return EXIT_OK
 
 
 def _plot_basin(args) -> int:
+    from synth.analysis.furuta_roa import BasinSlice, RegionOfAttraction
     from synth.artifact import load_artifact
-    from synth.errors import SpecError
-    from synth.roa import BasinSlice, RegionOfAttraction, plot_basins
+    from synth.errors import ArtifactError
+    from synth.plot import plot_basins
 
     sweeps, slices = [], []
     for path in args.artifact:
         art = load_artifact(path)
         a = art.get("analysis") or {}
         if "region_of_attraction" not in a:
-            raise SpecError("no region-of-attraction analysis (add an [analysis] table to its spec)",
-                            source=path, key="analysis")
+            raise ArtifactError("no region-of-attraction analysis (add an [analysis] table to its spec)",
+                                source=path, key="analysis")
         roa = RegionOfAttraction.from_dict(a["region_of_attraction"])
         sweeps.append(roa)
         if "basin_slice" in a:
@@ -375,6 +385,34 @@ def _plot_basin(args) -> int:
         print(f"  {roa.label}: |theta_u(0)| <= {roa.theta_u_deg:g} deg from rest")
     plot_basins(sweeps, slices, path=args.basin, reference_deg=30.0)
     print(f"basin plot written to {args.basin} (dashed: the seed's 30 degrees)")
+    return EXIT_OK
+
+
+def cmd_identify(args) -> int:
+    from synth.errors import ArgumentError
+    from synth.identification.run import format_summary, plot_identification, run_identification
+    from synth.jsonfile import write_json
+
+    out = Path(args.out)
+    folder = out.parent if str(out.parent) else Path(".")
+    if not folder.is_dir():
+        return _err(f"--out: folder {str(folder)!r} does not exist")
+    if args.plot:
+        pfolder = Path(args.plot).parent
+        if str(pfolder) and not pfolder.is_dir():
+            return _err(f"--plot: folder {str(pfolder)!r} does not exist")
+    try:
+        result = run_identification(args.spec)
+        if args.plot:
+            plot_identification(result, args.spec, args.plot)
+        write_json(result, out)
+    except ArgumentError as exc:
+        return _err(_flag(exc, "--out"))
+    except _user_errors() as exc:
+        return _err(_located(exc, args.spec))
+    if not args.quiet:
+        print(format_summary(result))
+        print(f"wrote {out}")
     return EXIT_OK
 
 
@@ -398,8 +436,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_INPUT
-    from synth.identification import cmd_identify
-
     handler = {"solve": cmd_solve, "verify": cmd_verify, "simulate": cmd_simulate, "plot": cmd_plot,
                "identify": cmd_identify, "models": cmd_models}
     return handler[args.command](args)

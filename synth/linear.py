@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from synth import tolerances
-from synth.errors import DimensionError, SpecError
+from synth.errors import ArgumentError, DimensionError
 
 
 def as_matrix(value: Any, name: str, *, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
@@ -27,14 +27,14 @@ def as_matrix(value: Any, name: str, *, shape: tuple[int | None, int | None] | N
         Nested lists or an array. A flat list is read as a row vector only if
         ``shape`` asks for one row; otherwise a 1-D input is an error.
     name : str
-        Matrix name used in messages (``"A"``, ``"design.Q"``).
+        Argument name used in messages (``"A"``, ``"outputs[1].F"``).
     shape : tuple of (int or None), optional
         Expected shape; ``None`` entries are free.
     """
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise SpecError(f"expected a matrix of numbers (nested lists), found {value!r:.60}", key=name) from None
+        raise ArgumentError(f"expected a matrix of numbers (nested lists), found {value!r:.60}", argument=name) from None
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:
@@ -44,20 +44,20 @@ def as_matrix(value: Any, name: str, *, shape: tuple[int | None, int | None] | N
             arr = arr.reshape(-1, 1)
         else:
             raise DimensionError(
-                f"expected a matrix (a list of rows), found a flat list of {arr.size}", key=name
+                f"expected a matrix (a list of rows), found a flat list of {arr.size}", argument=name
             )
     if arr.ndim != 2:
-        raise DimensionError(f"expected a 2-D matrix, found {arr.ndim} dimensions", key=name)
+        raise DimensionError(f"expected a 2-D matrix, found {arr.ndim} dimensions", argument=name)
     if arr.size and not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise SpecError(
+        raise ArgumentError(
             f"entries must be finite numbers, found {arr[tuple(bad)]} at row {bad[0]}, column {bad[1]}",
-            key=name,
+            argument=name,
         )
     if shape is not None:
         exp = tuple(arr.shape[i] if s is None else s for i, s in enumerate(shape))
         if arr.shape != exp:
-            raise DimensionError(f"expected shape {exp} but found {arr.shape}", key=name)
+            raise DimensionError(f"expected shape {exp} but found {arr.shape}", argument=name)
     return arr
 
 
@@ -66,19 +66,20 @@ def as_vector(value: Any, name: str, *, length: int | None = None) -> np.ndarray
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise SpecError(f"expected a list of numbers, found {value!r:.60}", key=name) from None
+        raise ArgumentError(f"expected a list of numbers, found {value!r:.60}", argument=name) from None
     if arr.ndim == 2 and 1 in arr.shape:
         arr = arr.ravel()
     if arr.ndim != 1:
-        raise DimensionError(f"expected a flat list of numbers, found shape {arr.shape}", key=name)
+        raise DimensionError(f"expected a flat list of numbers, found shape {arr.shape}", argument=name)
     if not np.all(np.isfinite(arr)):
-        raise SpecError("entries must be finite numbers, found NaN or infinity", key=name)
+        raise ArgumentError("entries must be finite numbers, found NaN or infinity", argument=name)
     if length is not None and arr.size != length:
-        raise DimensionError(f"expected length {length} but found {arr.size}", key=name)
+        raise DimensionError(f"expected length {length} but found {arr.size}", argument=name)
     return arr
 
 
-def _frozen(arr: np.ndarray) -> np.ndarray:
+def frozen_array(arr: np.ndarray) -> np.ndarray:
+    """A read-only float copy of ``arr`` (what every immutable type of synth stores)."""
     out = np.array(arr, dtype=float, copy=True)
     out.setflags(write=False)
     return out
@@ -102,7 +103,7 @@ class LinearModel:
     ------
     DimensionError
         If ``A`` is not square or ``B`` has a different number of rows.
-    SpecError
+    ArgumentError
         If an entry is not finite or ``period`` is not positive.
     """
 
@@ -115,26 +116,26 @@ class LinearModel:
     def __post_init__(self) -> None:
         A = as_matrix(self.A, "A")
         if A.shape[0] != A.shape[1]:
-            raise DimensionError(f"expected a square matrix but found shape {A.shape}", key="A")
+            raise DimensionError(f"expected a square matrix but found shape {A.shape}", argument="A")
         n = A.shape[0]
         if n == 0:
-            raise DimensionError("the plant has no states", key="A")
+            raise DimensionError("the plant has no states", argument="A")
         B = as_matrix(self.B, "B", shape=(n, None))
         if B.shape[1] == 0:
-            raise DimensionError("the plant has no inputs", key="B")
+            raise DimensionError("the plant has no inputs", argument="B")
         if self.period is not None:
             p = float(self.period)
             if not np.isfinite(p) or p <= 0:
-                raise SpecError(f"expected a sampling period > 0 seconds, found {self.period}", key="period")
+                raise ArgumentError(f"expected a sampling period > 0 seconds, found {self.period}", argument="period")
             object.__setattr__(self, "period", p)
-        object.__setattr__(self, "A", _frozen(A))
-        object.__setattr__(self, "B", _frozen(B))
+        object.__setattr__(self, "A", frozen_array(A))
+        object.__setattr__(self, "B", frozen_array(B))
         sn = tuple(self.state_names) or tuple(f"x{i + 1}" for i in range(n))
         un = tuple(self.input_names) or tuple(f"u{i + 1}" for i in range(B.shape[1]))
         if len(sn) != n:
-            raise DimensionError(f"expected {n} state names but found {len(sn)}", key="state_names")
+            raise DimensionError(f"expected {n} state names but found {len(sn)}", argument="state_names")
         if len(un) != B.shape[1]:
-            raise DimensionError(f"expected {B.shape[1]} input names but found {len(un)}", key="input_names")
+            raise DimensionError(f"expected {B.shape[1]} input names but found {len(un)}", argument="input_names")
         object.__setattr__(self, "state_names", sn)
         object.__setattr__(self, "input_names", un)
 
@@ -205,7 +206,7 @@ class LinearModel:
         """
         dt = sys.dt
         if dt is True:
-            raise SpecError("a discrete-time system needs a numeric sampling period, found dt=True", key="dt")
+            raise ArgumentError("a discrete-time system needs a numeric sampling period, found dt=True", argument="sys")
         period = None if (dt is None or dt == 0) else float(dt)
         return cls(np.asarray(sys.A), np.asarray(sys.B), period)
 

@@ -1,41 +1,52 @@
-"""Spec to design in one call: the pipeline the command line runs.
+"""Spec to design in one call: the pipeline ``synth solve`` runs.
 
-``spec -> plant -> linear model -> sampled model and costs -> synthesis``.
+``spec -> plant -> linear model -> (sampled model and costs) -> the method's synthesis``,
+then the spec's ``[analysis]`` if any.  The method is found in the registry
+(:mod:`synth.methods`); this module knows none by name.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from synth.errors import DimensionError, SpecError
-from synth.linear import LinearModel, as_matrix, as_vector
-from synth.plants import Plant, build_plant
-from synth.sampling import QuadraticCost, discretize, discretize_cost
+from synth import methods, parallel
+from synth import spec_fields as sf
+from synth.errors import SpecError
+from synth.linear import LinearModel
+from synth.plants import PlantModel, build_plant
 from synth.spec import Spec
-from synth.synthesis.result import Design
+from synth.synthesis.result import OPTIMAL, Design
 
 
 @dataclass(frozen=True, eq=False)
-class PlantModel:
-    """The plant a spec describes: its nonlinear model (if built in) and its design model.
+class Solved:
+    """A spec through the pipeline.
 
     Attributes
     ----------
-    plant : Plant or None
-        Built-in nonlinear plant, ``None`` for ``model = "linear"``.
-    model : LinearModel
-        Continuous-time linear model the design uses (the linearization, the
-        seed's printed model, or the spec's ``(A, B)``).
-    x_eq, u_eq : ndarray
-        Operating point (zeros for a linear plant).
+    spec : Spec
+    plant : PlantModel
+        The plant and its design model.
+    design : Design
+        The method's result (a subclass of :class:`~synth.synthesis.result.Design`).
+    analysis : dict or None
+        The ``[analysis]`` results, JSON-ready: ``region_of_attraction``, ``basin_slice``,
+        ``sublevel_certificate``.
     """
 
-    plant: Plant | None
-    model: LinearModel
-    x_eq: np.ndarray
-    u_eq: np.ndarray
+    spec: Spec
+    plant: PlantModel
+    design: Design
+    analysis: dict[str, Any] | None = None
+
+    @property
+    def method(self) -> methods.Method:
+        """The method that made the design."""
+        return methods.get(self.design.method)
 
 
 def build_model(spec: Spec) -> PlantModel:
@@ -44,12 +55,16 @@ def build_model(spec: Spec) -> PlantModel:
     if p.model == "linear":
         A = p.A
         if A.shape[0] != A.shape[1]:
-            raise DimensionError(f"expected a square matrix but found shape {A.shape}", key="plant.A")
+            raise SpecError(f"expected a square matrix but found shape {A.shape}", key="plant.A")
         if p.B.shape[0] != A.shape[0]:
-            raise DimensionError(f"expected shape ({A.shape[0]}, m) but found {p.B.shape}", key="plant.B")
-        model = LinearModel(A, p.B, None, p.state_names, p.input_names)
+            raise SpecError(f"expected shape ({A.shape[0]}, m) but found {p.B.shape}", key="plant.B")
+        with sf.spec_keys({"state_names": "plant.state_names", "input_names": "plant.input_names",
+                           "A": "plant.A", "B": "plant.B"}, default="plant"):
+            model = LinearModel(A, p.B, None, p.state_names, p.input_names)
         return PlantModel(None, model, np.zeros(model.n), np.zeros(model.m))
-    plant = build_plant(p.model, p.param_set, p.params)
+    with sf.spec_keys({"model": "plant.model", "param_set": "plant.param_set", "params": "plant.params"},
+                      default="plant"):
+        plant = build_plant(p.model, p.param_set, p.params)
     if p.linearization == "printed":
         model = plant.printed_model()
         if model is None:
@@ -59,96 +74,109 @@ def build_model(spec: Spec) -> PlantModel:
         model = plant.linearize()
     x_eq, u_eq = plant.equilibrium()
     if p.state_names or p.input_names:
-        model = LinearModel(model.A, model.B, None, p.state_names or model.state_names,
-                            p.input_names or model.input_names)
+        with sf.spec_keys({"state_names": "plant.state_names", "input_names": "plant.input_names"},
+                          default="plant"):
+            model = LinearModel(model.A, model.B, None, p.state_names or model.state_names,
+                                p.input_names or model.input_names)
     return PlantModel(plant, model, np.asarray(x_eq, float), np.atleast_1d(np.asarray(u_eq, float)))
 
 
-def _x0(spec: Spec, n: int) -> np.ndarray | None:
-    if spec.design.x0 is None:
-        return None
-    x0 = as_vector(spec.design.x0, "design.x0", length=n)
-    return x0
-
-
-def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = None) -> tuple[PlantModel, Design]:
-    """Run the design a spec asks for, then its ``[analysis]`` if any (see :func:`_solve`)."""
-    pm, design = _solve(spec, jobs=jobs, progress=progress)
-    if spec.analysis is not None and design.status == "optimal":
-        from synth.analysis import region_of_attraction
-
-        design = replace(design, analysis=region_of_attraction(spec, pm, design, jobs=jobs, progress=progress))
-    return pm, design
-
-
-def _solve(spec: Spec, *, jobs: int | None = None, progress: bool | None = None) -> tuple[PlantModel, Design]:
-    """Run the whole design a spec asks for.
+def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = None) -> Solved:
+    """Run the design a spec asks for, then its ``[analysis]`` if any.
 
     Parameters
     ----------
     spec : Spec
     jobs : int, optional
-        Parallel workers of grid searches (default: all cores).
+        Parallel workers of grids and sweeps (:mod:`synth.parallel`: ``None`` automatic,
+        ``-1`` every core).
     progress : bool, optional
-        Show a progress bar on stderr for long grids (default: when stderr
-        is a terminal).
+        Progress on stderr for long runs (default: when the run is long).
 
     Returns
     -------
-    (PlantModel, Design)
+    Solved
+
+    Raises
+    ------
+    SpecError
+        Bad input, naming the spec key.
+    ArgumentError
+        A bad ``jobs``.
     """
+    jobs = parallel.check_jobs(jobs)
     pm = build_model(spec)
-    model = pm.model
-    n, m = model.n, model.m
-    d = spec.design
-    x0 = _x0(spec, n)
-    T = spec.period
-    if d.method == "lqr":
-        _named_sizes(d, n, m)
-        try:
-            cost = QuadraticCost.from_weights(d.Q, d.R, d.N, n=n, m=m)
-        except SpecError as exc:
-            key = exc.key if exc.key in ("Q", "R", "N") else "Q, R, N"
-            raise type(exc)(exc.detail, key=f"design.{key}") from None
-        from synth.synthesis.lqr import lqr
-
-        if T is None:
-            return pm, lqr(model, cost, x0=x0)
-        dm = discretize(model, T)
-        dcost = discretize_cost(model, cost, T)
-        return pm, lqr(dm, dcost, x0=x0, continuous_model=model, continuous_cost=cost)
-    if d.method == "place":
-        from synth.synthesis.place import place
-
-        dm = model if T is None else discretize(model, T)
-        return pm, place(dm, d.poles, continuous_model=model, x0=x0)
-    if d.method == "lm-h2":
-        from synth.synthesis.lm_h2 import lm_h2
-
-        if not np.any(x0):
-            raise SpecError("x0 must not be all zero: the H2 cost from the origin is zero for every design",
-                            key="design.x0")
-        outputs = []
-        for i, o in enumerate(d.outputs):
-            E = as_matrix(o.E, f"design.outputs[{i}].E", shape=(None, n))
-            F = as_matrix(o.F, f"design.outputs[{i}].F", shape=(E.shape[0], m))
-            outputs.append((E, F))
-        design = lm_h2(model, outputs, x0, period=T, step=d.grid_step, max=d.grid_max,
-                       formulation=d.formulation, jobs=jobs, progress=progress)
-        return pm, design
-    if d.method == "pid":
-        from synth.synthesis.pid import pid
-
-        return pm, pid(model, d.params, period=T, x0=x0)
-    if d.method in ("pfl", "sida-pbc"):
-        from synth.synthesis.furuta_laws import default_cutoff, furuta_law
-
-        return pm, furuta_law(pm.plant, model, d.params, cutoff=default_cutoff(spec), x0=x0)
-    raise SpecError(f"unknown method {d.method!r}", key="design.method")  # pragma: no cover - spec checks
+    method = methods.get(spec.design.method)
+    design = method.solve(spec.design, pm, period=spec.period, jobs=jobs, progress=progress)
+    analysis = None
+    if spec.analysis is not None and design.status == OPTIMAL:
+        analysis = region_of_attraction(spec, pm, design, method, jobs=jobs, progress=progress)
+    return Solved(spec, pm, design, analysis)
 
 
-def _named_sizes(d, n: int, m: int) -> None:
-    """Re-check weight sizes with spec key names (QuadraticCost names them Q, R, N)."""
-    for name, M, shape in (("Q", d.Q, (n, n)), ("R", d.R, (m, m)), ("N", d.N, (n, m))):
-        if M is not None and M.shape != shape:
-            raise DimensionError(f"expected shape {shape} but found {M.shape}", key=f"design.{name}")
+def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: methods.Method, *,
+                         jobs: int | None = None, progress: bool | None = None) -> dict[str, Any]:
+    """The spec's ``[analysis]`` sweep of ``theta_u(0)`` from rest on the nonlinear Furuta pendulum.
+
+    The controller is the design's (its method's
+    :meth:`~synth.methods.base.Method.sweep_controller`); ``[analysis] filter_time`` (default:
+    the design's own, else exact velocities) feeds it velocities from the dirty derivative
+    ``s / (T s + 1)``, as on the rig.  Returns ``{"region_of_attraction": ..., "basin_slice":
+    ..., "sublevel_certificate": ...}`` (the slice only when the table asks for one; the
+    certificate for SIDA-PBC and for an LQR gain).
+    """
+    from synth.analysis import furuta_roa
+    from synth.plants import Furuta
+
+    if not isinstance(pm.plant, Furuta):
+        raise SpecError("the region-of-attraction sweep is defined for the Furuta pendulum (theta_u)",
+                        key="analysis")
+    if design.period is not None:
+        raise SpecError("the region-of-attraction sweep needs a continuous-time controller", key="analysis")
+    cutoff = spec.simulation.cutoff if spec.simulation.cutoff is not None else math.pi / 4
+    sat = spec.simulation.saturation
+    a = spec.analysis
+    ctrl = method.sweep_controller(design, filter_time=a.get("filter_time"))
+    t_final = float(a.get("t_final", 10.0))
+    roa = furuta_roa.sweep_theta_u(pm.plant, ctrl, label=spec.name,
+                                   theta_u_max_deg=float(a.get("theta_u_max_deg", 44.0)),
+                                   step_deg=float(a.get("theta_u_step_deg", 1.0)), t_final=t_final,
+                                   saturation=sat, cutoff=cutoff, jobs=jobs, progress=progress)
+    out: dict[str, Any] = {"region_of_attraction": roa.as_dict()}
+    if "slice_dtheta_u_max" in a:
+        th_max = float(a.get("slice_theta_u_max_deg", a.get("theta_u_max_deg", 44.0)))
+        th_step = float(a.get("slice_theta_u_step_deg", 2 * a.get("theta_u_step_deg", 1.0)))
+        om_max = float(a["slice_dtheta_u_max"])
+        om_step = float(a.get("slice_dtheta_u_step", om_max / 10))
+        nt, no = int(round(th_max / th_step)), int(round(om_max / om_step))
+        basin = furuta_roa.sweep_slice(pm.plant, ctrl, label=spec.name, theta_u_deg=th_step * np.arange(-nt, nt + 1),
+                                       dtheta_u=om_step * np.arange(-no, no + 1), t_final=t_final,
+                                       saturation=sat, cutoff=cutoff, jobs=jobs, progress=progress)
+        out["basin_slice"] = basin.as_dict()
+    cert = _sublevel_certificate(pm, design, sat)
+    if cert is not None:
+        out["sublevel_certificate"] = cert.as_dict()
+    return out
+
+
+def _sublevel_certificate(pm: PlantModel, design: Design, saturation: float | None):
+    """The largest sublevel set of the design's Lyapunov function on whose fine sample the
+    derivative along the nonlinear closed loop (exact velocities) is negative: ``H_d`` of (5.26)
+    on the reduced dynamics (5.15) for SIDA-PBC; ``x'Px`` for a state-feedback gain with a
+    quadratic cost, ``P`` from the Lyapunov equation of the gain and the cost on the plant's own
+    (derived) linearization (a Riccati ``P`` on another model, such as the seed's printed one,
+    is no Lyapunov function of the derived one)."""
+    from synth.analysis import furuta_roa
+
+    if design.method == "sida-pbc":
+        return furuta_roa.sida_certificate(pm.plant, design.gains, model="reduced", saturation=saturation)
+    cost = getattr(design, "continuous_cost", None)
+    K = getattr(design.controller, "K", None)
+    if cost is None or K is None:
+        return None
+    A, B = pm.plant.jacobians(np.zeros(pm.model.n), np.zeros(pm.model.m))
+    P = furuta_roa.gain_lyapunov(np.asarray(A), np.asarray(B), K, cost.Q, cost.R, cost.N)
+    if np.linalg.eigvalsh(P).min() <= 0:
+        return None
+    return furuta_roa.quadratic_certificate(pm.plant, K, P, label="lqr (P on the derived model)",
+                                            saturation=saturation)

@@ -2,27 +2,34 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth.errors import ArtifactError, MissingDependencyError
+
+if TYPE_CHECKING:
+    from synth.analysis.furuta_roa import BasinSlice, RegionOfAttraction
 
 
-def _pyplot():
+def pyplot():
+    """``matplotlib.pyplot`` on the non-interactive Agg backend (the ``plot`` extra)."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:  # pragma: no cover - depends on the install
-        raise SpecError("plotting needs matplotlib: pip install 'synth[plot]'", key="--plot") from None
+        raise MissingDependencyError("plotting needs matplotlib: pip install 'synth[plot]'") from None
     return plt
 
 
-def _save(fig, path: str | Path, title: str = "") -> Path:
+def save_figure(fig, path: str | Path, title: str = "") -> Path:
+    """Title, tight layout, save at 120 dpi, close."""
     import matplotlib.pyplot as plt
 
     if title:
@@ -36,7 +43,7 @@ def _save(fig, path: str | Path, title: str = "") -> Path:
 
 def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: str = "") -> Path:
     """States (one panel each), the input (held values as steps) and, if switched, the mode."""
-    plt = _pyplot()
+    plt = pyplot()
     n = tr.x.shape[1]
     switched = tr.mode.size and tr.mode.max() > 0
     rows = n + 1 + (1 if switched else 0)
@@ -55,7 +62,7 @@ def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: st
         axes[n + 1].set_ylabel("mode")
         axes[n + 1].set_yticks(np.arange(1, tr.mode.max() + 2))
     axes[-1].set_xlabel("t [s]")
-    return _save(fig, path, title)
+    return save_figure(fig, path, title)
 
 
 def plot_cost_grid(art: dict, path: str | Path) -> Path:
@@ -65,10 +72,10 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     single-mode H2 cost (the plane of Figure 8), infeasible points hatched, the optimum
     marked. Right: the same as a 3-D surface with the plane.
     """
-    plt = _pyplot()
+    plt = pyplot()
     grid = art.get("grid") or {}
     if "p" not in grid or "q" not in grid:
-        raise SpecError("the artifact has no (p, q) grid (only two-mode lm-h2 designs have one)", key="grid")
+        raise ArtifactError("the artifact has no (p, q) grid (only two-mode lm-h2 designs have one)", key="grid")
     p = np.asarray(grid["p"], float)
     q = np.asarray(grid["q"], float)
     C = np.array([[np.nan if v is None else v for v in row] for row in grid["cost"]], float)
@@ -100,7 +107,7 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     ax3.set_ylabel("q")
     ax3.set_zlabel("cost", labelpad=12)
     ax3.set_title("switched guarantee vs best single-mode H2 (plane)", fontsize=9)
-    return _save(fig, path, f"{art['name']}: Lyapunov-Metzler grid")
+    return save_figure(fig, path, f"{art['name']}: Lyapunov-Metzler grid")
 
 
 def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *, title: str = "") -> Path:
@@ -111,7 +118,7 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
     trajectories : dict
         Label to :class:`synth.simulate.Trajectory`; the first is the switched design.
     """
-    plt = _pyplot()
+    plt = pyplot()
     first = next(iter(trajectories.values()))
     n = first.x.shape[1]
     rows = n + 2
@@ -132,7 +139,7 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
     axes[n + 1].set_yticks(np.arange(1, first.mode.max() + 2))
     axes[n + 1].set_title(f"switching signal: {first.switches} switches", fontsize=8)
     axes[-1].set_xlabel("t [s]")
-    return _save(fig, path, title)
+    return save_figure(fig, path, title)
 
 
 @dataclass(frozen=True)
@@ -177,7 +184,7 @@ def plot_runs(runs: Mapping[str, object], panels: Sequence[Panel], path: str | P
     legend_loc : str
         Where the legends go (a matplotlib location).
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 1.9 * len(panels) + 0.9), sharex=True, squeeze=False)
     axes = axes[:, 0]
     for ax, pnl in zip(axes, panels):
@@ -202,4 +209,54 @@ def plot_runs(runs: Mapping[str, object], panels: Sequence[Panel], path: str | P
     if xlim is not None:
         axes[-1].set_xlim(*xlim)
     axes[-1].set_xlabel("t [s]")
-    return _save(fig, path, title)
+    return save_figure(fig, path, title)
+
+
+def plot_basins(
+    sweeps: Sequence[RegionOfAttraction],
+    slices: Sequence[BasinSlice] = (),
+    *,
+    path: str | os.PathLike[str] | None = None,
+    reference_deg: float | None = 30.0,
+):
+    """Plot the 1-D sweeps (top) and the 2-D slices side by side (bottom).
+
+    Parameters
+    ----------
+    sweeps : sequence of RegionOfAttraction
+    slices : sequence of BasinSlice
+    path : path, optional
+        Save the figure there (PNG/PDF by extension).
+    reference_deg : float or None
+        Draw the seed's reported region (30 degrees, section 5.2.1) for comparison.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    plt = pyplot()
+
+    ncol = max(1, len(slices))
+    fig = plt.figure(figsize=(5.0 * ncol, 7.0 if slices else 3.0))
+    ax = fig.add_subplot(2 if slices else 1, 1, 1)
+    for k, r in enumerate(sweeps):
+        ok = np.array([o == "converged" for o in r.outcomes])
+        ax.scatter(r.grid_deg[ok], np.full(ok.sum(), k), marker="o", color="tab:green")
+        ax.scatter(r.grid_deg[~ok], np.full((~ok).sum(), k), marker="x", color="tab:red")
+        ax.plot([-r.theta_u_deg, r.theta_u_deg], [k + 0.2] * 2, color="k")
+    if reference_deg is not None:
+        for s in (-1, 1):
+            ax.axvline(s * reference_deg, ls="--", color="gray")
+    ax.set_yticks(range(len(sweeps)), [f"{r.label} ({r.theta_u_deg:g} deg)" for r in sweeps])
+    ax.set_xlabel("theta_u(0) [deg] (from rest; o converged, x not)")
+    for k, s in enumerate(slices):
+        a2 = fig.add_subplot(2, ncol, ncol + k + 1)
+        a2.pcolormesh(s.theta_u_deg, s.dtheta_u, s.converged.astype(float), cmap="RdYlGn", vmin=0, vmax=1,
+                      shading="nearest")
+        a2.set_title(f"{s.label}: {100 * s.fraction:.0f}% converge")
+        a2.set_xlabel("theta_u(0) [deg]")
+        a2.set_ylabel("theta_u'(0) [rad/s]")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path)
+    return fig

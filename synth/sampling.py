@@ -24,8 +24,8 @@ import numpy as np
 from scipy.linalg import expm
 
 from synth import tolerances
-from synth.errors import DimensionError, SpecError
-from synth.linear import LinearModel, _frozen, as_matrix
+from synth.errors import ArgumentError, DimensionError
+from synth.linear import LinearModel, as_matrix, frozen_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,8 +50,8 @@ class QuadraticCost:
         W = as_matrix(self.W, "W")
         if W.shape[0] != W.shape[1] or W.shape[0] <= self.n:
             raise DimensionError(f"expected a square cost matrix larger than n={self.n}, found {W.shape}",
-                                 key="W")
-        object.__setattr__(self, "W", _frozen(0.5 * (W + W.T)))
+                                 argument="W")
+        object.__setattr__(self, "W", frozen_array(0.5 * (W + W.T)))
 
     @property
     def m(self) -> int:
@@ -78,7 +78,7 @@ class QuadraticCost:
         ------
         DimensionError
             On a size that does not match ``n`` states and ``m`` inputs.
-        SpecError
+        ArgumentError
             If ``Q`` is not symmetric positive semidefinite, ``R`` not
             positive definite, or the whole ``W`` indefinite (``check=True``).
         """
@@ -91,8 +91,8 @@ class QuadraticCost:
             _require_psd(Q, "Q")
             ev = np.linalg.eigvalsh(R)
             if ev.min() <= tolerances.DEFINITENESS * max(1.0, abs(ev).max()):
-                raise SpecError(f"R must be positive definite, found smallest eigenvalue {ev.min():.4g}",
-                                key="R")
+                raise ArgumentError(f"R must be positive definite, found smallest eigenvalue {ev.min():.4g}",
+                                argument="R")
             W = np.block([[Q, N], [N.T, R]])
             _require_psd(W, "[[Q, N], [N', R]]", hint="the cross term N is too large for Q and R")
         return cls(np.block([[Q, N], [N.T, R]]), n)
@@ -132,15 +132,15 @@ def _require_symmetric(M: np.ndarray, name: str) -> None:
     scale = max(1.0, np.abs(M).max())
     asym = np.abs(M - M.T).max()
     if asym > tolerances.SYMMETRY * scale:
-        raise SpecError(f"must be symmetric, found max |{name} - {name}'| = {asym:.3g}", key=name)
+        raise ArgumentError(f"must be symmetric, found max |{name} - {name}'| = {asym:.3g}", argument=name)
 
 
 def _require_psd(M: np.ndarray, name: str, hint: str = "") -> None:
     ev = np.linalg.eigvalsh(0.5 * (M + M.T))
     if ev.min() < -tolerances.PSD_RANK * max(1.0, abs(ev).max()) - tolerances.DEFINITENESS:
         extra = f" ({hint})" if hint else ""
-        raise SpecError(
-            f"must be positive semidefinite, found eigenvalue {ev.min():.4g}{extra}", key=name
+        raise ArgumentError(
+            f"must be positive semidefinite, found eigenvalue {ev.min():.4g}{extra}", argument=name
         )
 
 
@@ -155,7 +155,8 @@ def discretize(model: LinearModel, period: float) -> LinearModel:
         Sampling period ``T > 0`` in seconds.
     """
     if model.is_discrete:
-        raise SpecError("the model is already discrete-time; discretize its continuous model", key="period")
+        raise ArgumentError("expected a continuous-time model, found a discrete-time one (period "
+                            f"{model.period:g} s); discretize its continuous model", argument="model")
     T = _check_period(period)
     n, m = model.n, model.m
     calA = np.zeros((n + m, n + m))
@@ -173,10 +174,11 @@ def discretize_cost(model: LinearModel, cost: QuadraticCost, period: float) -> Q
     matrix exponential", IEEE TAC 23(3), 1978).
     """
     if model.is_discrete:
-        raise SpecError("the cost of a discrete-time model cannot be sampled again", key="period")
+        raise ArgumentError("expected a continuous-time model: the cost of a discrete-time model cannot be "
+                            "sampled again", argument="model")
     if cost.n != model.n or cost.m != model.m:
         raise DimensionError(
-            f"expected a cost for n={model.n}, m={model.m} but found n={cost.n}, m={cost.m}", key="W"
+            f"expected a cost for n={model.n}, m={model.m} but found n={cost.n}, m={cost.m}", argument="cost"
         )
     T = _check_period(period)
     n, m = model.n, model.m
@@ -198,9 +200,9 @@ def _check_period(period: float) -> float:
     try:
         T = float(period)
     except (TypeError, ValueError):
-        raise SpecError(f"expected a number of seconds, found {period!r}", key="sampling.period") from None
+        raise ArgumentError(f"expected a number of seconds, found {period!r}", argument="period") from None
     if not np.isfinite(T) or T <= 0:
-        raise SpecError(f"expected a sampling period > 0 seconds, found {period}", key="sampling.period")
+        raise ArgumentError(f"expected a sampling period > 0 seconds, found {period}", argument="period")
     return T
 
 

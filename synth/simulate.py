@@ -123,7 +123,7 @@ def simulate(
 
         * static: ``controller(dx) -> du``, a map of the state deviation
           ``dx = x - x_eq`` to an input deviation (e.g.
-          :class:`synth.controller.StateFeedback`); if it has ``mode(dx)`` the
+          :class:`synth.controllers.state_feedback.StateFeedback`); if it has ``mode(dx)`` the
           active mode is recorded;
         * sampled with memory (needs ``period``): ``reset(dy0)`` once, then
           ``step(dy) -> du`` exactly once per sample with the measured
@@ -431,7 +431,6 @@ def simulate_fast_hold(
         One initial state, or a batch of ``b`` simulated together (then a
         list of trajectories is returned).
     """
-    from synth.controller import SwitchedStateFeedback
     from synth.sampling import discretize, discretize_cost
 
     X0 = np.atleast_2d(np.asarray(x0, float))
@@ -441,7 +440,7 @@ def simulate_fast_hold(
     N = Ks.shape[0]
     Phi = np.asarray(d.A)[None] - np.einsum("ij,kjl->kil", np.asarray(d.B), Ks)  # (N, n, n)
     Ps = (np.stack([np.asarray(P) for P in controller.lyapunov])
-          if isinstance(controller, SwitchedStateFeedback) else None)
+          if getattr(controller, "lyapunov", None) is not None else None)
     Ms = None
     if cost is not None:
         costs = [cost] if isinstance(cost, QuadraticCost) else list(cost)

@@ -15,16 +15,11 @@ from conftest import PLANTS_DIR, ROOT
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from synth.artifact import (
-    artifact_schema,
-    build_artifact,
-    load_artifact,
-    validate_artifact,
-    write_artifact,
-)
+from synth.artifact import build_artifact, load_artifact, write_artifact
 from synth.cli import main
-from synth.errors import SpecError
+from synth.errors import ArtifactError
 from synth.pipeline import solve_spec
+from synth.schema import artifact_schema, validate_artifact
 from synth.spec import parse_spec
 
 SCHEMA_FILE = ROOT / "synth" / "schema" / "artifact.schema.json"
@@ -86,8 +81,7 @@ def written(tmp_path_factory) -> dict[str, tuple]:
     out = {}
     for name, text in texts.items():
         spec = parse_spec(text, source=name)
-        pm, design = solve_spec(spec, jobs=1)
-        path = write_artifact(build_artifact(spec, pm, design), folder / f"{name}.json")
+        path = write_artifact(build_artifact(solve_spec(spec, jobs=1)), folder / f"{name}.json")
         out[name] = (path, json.loads(path.read_text()))
     return out
 
@@ -231,7 +225,7 @@ def test_deleting_required_keys_is_rejected_naming_one_of_them(written, data):
             continue  # its parent is already gone
         _delete(list(path))(art)
         deleted.append(path)
-    with pytest.raises(SpecError) as exc:
+    with pytest.raises(ArtifactError) as exc:
         validate_artifact(art)
     assert exc.value.key in {_dotted(d) for d in deleted}, (exc.value, deleted)
     assert "missing key" in exc.value.detail or exc.value.key == "schema"

@@ -70,7 +70,7 @@ CASES = {
     "string where number": (GOOD_PLANT + "[sampling]\nperiod = 'fast'\n" + GOOD_LQR,
                             "sampling.period: expected a number, found str"),
     "pid without sampling": ("[plant]\nmodel = 'reaction_wheel'\n[design]\nmethod = 'pid'\n",
-                             "sampling.period: the discrete PID of seed 003 needs [sampling] period"),
+                             "sampling.period: method 'pid' is a discrete-time law: it needs [sampling] period"),
     "pid gain typo": ("[plant]\nmodel = 'reaction_wheel'\n[sampling]\nperiod = 0.01\n[design]\nmethod = 'pid'\n"
                       "[design.pendulum]\nKp = 1.0\nKi = 0.0\nKdd = 1.0\n[design.wheel]\nKp = 1.0\n",
                       "design.pendulum.Kdd: unknown key (did you mean 'Kd'?)"),

@@ -165,7 +165,7 @@ def test_pfl_caption(sections):
 
 def test_lqr_caption_gain_is_c11(sections):
     """Seed 000 (C.11): K = [-0.85, -1.45, 17.33, 2.29] (computed [-0.8485, -1.4512, 17.3252, 2.2973])."""
-    from synth.roa import APPENDIX_C_K
+    from synth.analysis.furuta_roa import APPENDIX_C_K
 
     m = _measured(sections["furuta-lqr-appendix-c"])
     K = [float(v) for v in re.search(r"K = \[([^\]]+)\]", m).group(1).split(",")]
@@ -184,18 +184,17 @@ def test_pid_drift_caption(sections):
 @pytest.mark.parametrize("name, spec, late_from", [("rwp-pid-pulse", "rwp-pid-implemented", 2.2),
                                                     ("rwp-place-pulse", "rwp-place", 1.8)])
 def test_pulse_captions_agree_with_the_pulse_test(sections, name, spec, late_from):
-    """The first excursion and late error printed equal :func:`synth.controllers.pid.pulse_test` on the
+    """The first excursion and late error printed equal :func:`synth.analysis.reaction_wheel.pulse_test` on the
     design (the seed-003 section 5.1 test, as ``synth verify`` runs it) to the printed digits."""
     from benchmarks.common import solved
-    from synth.controllers.pid import ReactionWheelPID, pulse_test
-    from synth.verify.rebuild import rebuild
+    from synth.analysis.reaction_wheel import pulse_test
+    from synth.checks.rebuild import rebuild
+    from synth.controllers.reaction_wheel_pid import ReactionWheelPID
 
     art = solved(spec).artifact
     rb = rebuild(art)
     if art["method"] == "pid":
-        law = art["controller"]
-        ctrl = ReactionWheelPID.from_spec({k: law[k] for k in ("pendulum", "wheel", "filter_time", "antiwindup",
-                                                               "saturation")}, period=rb.period)
+        ctrl = ReactionWheelPID.from_dict(art["controller"], period=rb.period)
     else:
         ctrl = rb.controller
     res = pulse_test(rb.plant, ctrl, saturation=12.0, late_from=late_from)
@@ -208,7 +207,7 @@ def test_plot_runs_draws_overlaid_runs(tmp_path):
     """:func:`synth.plot.plot_runs` on two short closed loops writes a nonblank picture."""
     import matplotlib.image as mpimg
 
-    from synth.controller import StateFeedback
+    from synth.controllers.state_feedback import StateFeedback
     from synth.linear import LinearModel
     from synth.plot import Panel, plot_runs
     from synth.simulate import simulate

@@ -13,7 +13,16 @@ import numpy as np
 import pytest
 from conftest import PLANTS_DIR
 
-from synth.controller import StateFeedback
+from synth.analysis.furuta_roa import (
+    APPENDIX_C_K,
+    appendix_c_lyapunov,
+    hamiltonian_rate,
+    hamiltonian_rate_hessian,
+    lqr_certificate,
+    sida_certificate,
+    sweep_slice,
+    sweep_theta_u,
+)
 from synth.controllers.furuta import (
     FilteredFurutaLaw,
     FurutaLaw,
@@ -34,19 +43,9 @@ from synth.controllers.furuta import (
     sign_change_angle,
     strong_inertial_coupling,
 )
-from synth.errors import SpecError
+from synth.controllers.state_feedback import StateFeedback
+from synth.errors import ArgumentError
 from synth.plants.furuta import Furuta
-from synth.roa import (
-    APPENDIX_C_K,
-    appendix_c_lyapunov,
-    hamiltonian_rate,
-    hamiltonian_rate_hessian,
-    lqr_certificate,
-    plot_basins,
-    sida_certificate,
-    sweep_slice,
-    sweep_theta_u,
-)
 from synth.simulate import simulate
 
 #: The seed's reported region of attraction of SIDA-PBC, section 5.2.1.
@@ -157,10 +156,10 @@ def test_noncollocated_pfl_pendulum_follows_the_pd_and_coupling_check(plant):
         assert plant.dynamics(x, law(x))[3] == pytest.approx(-10.0 * x[2] - 4.0 * x[3], rel=1e-8, abs=1e-8)
     assert not strong_inertial_coupling(plant, math.pi / 2)
     assert strong_inertial_coupling(plant, math.pi / 4)
-    with pytest.raises(SpecError, match=r"\(4\.13\)") as e:
+    with pytest.raises(ArgumentError, match=r"\(4\.13\)") as e:
         pfl_controller(plant, collocated=False, theta_u_max=math.pi / 2)
-    assert e.value.key == "design.collocated"
-    with pytest.raises(SpecError):
+    assert e.value.argument == "collocated"
+    with pytest.raises(ArgumentError):
         pfl_controller(plant, collocated=False, theta_u_max=None)
     # from (4.22), theta_a'(0) = pi/12: the pendulum stays up, the arm drifts (internal dynamics (4.17))
     tr = simulate(plant.dynamics, pfl_controller(plant, collocated=False), np.array([0, math.pi / 12, 0, 0]),
@@ -228,6 +227,8 @@ def test_basin_slice_and_plot(plant, gains, sweeps, tmp_path):
     assert sl.converged[1, 1:4].all() and not sl.converged[:, [0, 4]].any()
     assert sl.theta_u_extent_deg(0.0) == 6.0
     json.dumps(sl.as_dict())
+    from synth.plot import plot_basins
+
     fig = plot_basins(list(sweeps), [sl], path=tmp_path / "basins.png")
     assert (tmp_path / "basins.png").stat().st_size > 0
     import matplotlib.pyplot as plt
@@ -264,28 +265,28 @@ def test_lqr_certificate(plant):
 @pytest.mark.parametrize(
     "bad, key, eq",
     [
-        ({"k_u": 800.0}, "design.k_u", "(5.37)"),
-        ({"k_a": -0.2}, "design.k_a", "(5.33)"),
-        ({"K_k": -1.0}, "design.K_k", "K_k >= 0"),
-        ({"K_I": -1.0}, "design.K_I", "K_I >= 0"),
-        ({"K_p": 0.0}, "design.K_p", "K_p > 0"),
-        ({"k_e": 0.0}, "design.k_e", "(5.37)"),
+        ({"k_u": 800.0}, "k_u", "(5.37)"),
+        ({"k_a": -0.2}, "k_a", "(5.33)"),
+        ({"K_k": -1.0}, "K_k", "K_k >= 0"),
+        ({"K_I": -1.0}, "K_I", "K_I >= 0"),
+        ({"K_p": 0.0}, "K_p", "K_p > 0"),
+        ({"k_e": 0.0}, "k_e", "(5.37)"),
     ],
 )
 def test_bad_sida_gains_name_the_inequality(bad, key, eq):
-    with pytest.raises(SpecError) as e:
+    with pytest.raises(ArgumentError) as e:
         SidaGains(**bad)
-    assert e.value.key == key and eq in str(e.value)
+    assert e.value.argument == key and eq in str(e.value)
 
 
 def test_gains_violating_534_at_upright(plant):
     """k_u = -700 > -833: K(0) > 0, det M_d(0) < 0: (5.34) fails at upright (as with the seed's 0.004)."""
-    with pytest.raises(SpecError, match=r"\(5\.34\)") as e:
+    with pytest.raises(ArgumentError, match=r"\(5\.34\)") as e:
         sida_pbc_controller(plant, SidaGains(k_u=-700.0))
-    assert e.value.key == "design.k_u"
-    with pytest.raises(SpecError) as e:
+    assert e.value.argument == "k_u"
+    with pytest.raises(ArgumentError) as e:
         PFLGains(Kp=0.0)
-    assert e.value.key == "design.Kp"
+    assert e.value.argument == "Kp"
 
 
 @pytest.mark.parametrize("name, cls", [("furuta-sida-pbc.toml", SidaGains), ("furuta-pfl.toml", PFLGains)])

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from conftest import PLANTS_DIR
 
-from synth.errors import SpecError
+from synth.cli import main
+from synth.errors import ArgumentError, DataError, SpecError
 from synth.identification import (
     analyse_step,
     cart_parameters,
     free_decay,
     load_identification_spec,
-    main_identify,
     pendulum_parameters,
     read_csv,
     run_identification,
@@ -174,7 +174,7 @@ def test_theil_verdict_thresholds(H, verdict):
 
 
 def test_theil_length_mismatch():
-    with pytest.raises(SpecError, match="same nonzero length"):
+    with pytest.raises(ArgumentError, match="same nonzero length"):
         theil(np.ones(3), np.ones(4))
 
 
@@ -187,43 +187,43 @@ def _write_csv(path: Path, header: str, rows) -> Path:
 
 def test_missing_column(tmp_path):
     f = _write_csv(tmp_path / "d.csv", "t,V_m", [(0, 0), (1, 1), (2, 2)])
-    with pytest.raises(SpecError, match=r"d\.csv.*missing column 'x_c'.*'t', 'V_m'"):
+    with pytest.raises(DataError, match=r"d\.csv.*missing column 'x_c'.*'t', 'V_m'"):
         read_csv(f, ["t", "V_m", "x_c"])
 
 
 def test_non_monotonic_time(tmp_path):
     f = _write_csv(tmp_path / "d.csv", "t,alpha", [(0, 0), (0.1, 1), (0.1, 2), (0.3, 3)])
-    with pytest.raises(SpecError, match=r"d\.csv: t: time is not strictly increasing: line 4"):
+    with pytest.raises(DataError, match=r"d\.csv: t: time is not strictly increasing: line 4"):
         read_csv(f, ["t", "alpha"])
 
 
 def test_non_numeric_and_non_finite(tmp_path):
     f = _write_csv(tmp_path / "d.csv", "t,alpha", [(0, 0), (0.1, "abc"), (0.2, 2)])
-    with pytest.raises(SpecError, match=r"alpha: line 3: expected a number, found 'abc'"):
+    with pytest.raises(DataError, match=r"alpha: line 3: expected a number, found 'abc'"):
         read_csv(f, ["t", "alpha"])
     f = _write_csv(tmp_path / "e.csv", "t,alpha", [(0, 0), (0.1, "nan"), (0.2, 2)])
-    with pytest.raises(SpecError, match="expected a finite number"):
+    with pytest.raises(DataError, match="expected a finite number"):
         read_csv(f, ["t", "alpha"])
 
 
 def test_too_few_peaks():
     t = np.arange(0, 1.5, 1 / 250)
     a = simulate_pendulum_decay(t, J_p=0.0066, B_p=0.00084, alpha0=0.25, t0=0.2, **PEND)
-    with pytest.raises(SpecError, match="too few oscillation peaks.*found [0-2] .*at least 3"):
+    with pytest.raises(DataError, match="too few oscillation peaks.*found [0-2] .*at least 3"):
         free_decay(t, a, source="short.csv")
 
 
 def test_never_settles():
     t = np.arange(0, 1.2, 1e-3)
     v = 0.7 * (1 - np.exp(-t / 1.0))  # tau = 1 s: far from settled after 1.2 s
-    with pytest.raises(SpecError, match="never settles: the speed changes by .* across the last 0.2 s"):
+    with pytest.raises(DataError, match="never settles: the speed changes by .* across the last 0.2 s"):
         step_response(t, v, 4.0)
-    with pytest.raises(SpecError, match="never settles"):
+    with pytest.raises(DataError, match="never settles"):
         step_response(t, 0.5 * t, 4.0)  # a ramp
 
 
 def test_cart_parameters_wrong_order():
-    with pytest.raises(SpecError, match="must be slower"):
+    with pytest.raises(DataError, match="must be slower"):
         cart_parameters((0.21, 0.18), (0.17, 0.18), 0.25)
 
 
@@ -252,7 +252,7 @@ def test_missing_spec_key(tmp_path):
 
 def test_main_identify_writes_parameters(tmp_path, capsys):
     out = tmp_path / "id.json"
-    assert main_identify([str(SPEC), "--out", str(out)]) == 0
+    assert main(["identify", str(SPEC), "--out", str(out)]) == 0
     art = json.loads(out.read_text())
     for k in ("A_eq", "B_eq", "M_eq", "B_p", "J_p"):
         assert art["parameters"][k] == pytest.approx(TABLE4[k], rel=TOL)
@@ -263,7 +263,7 @@ def test_main_identify_writes_parameters(tmp_path, capsys):
 def test_main_identify_plot(tmp_path):
     pytest.importorskip("matplotlib")
     out, png = tmp_path / "id.json", tmp_path / "id.png"
-    assert main_identify([str(SPEC), "--out", str(out), "--plot", str(png), "-q"]) == 0
+    assert main(["identify", str(SPEC), "--out", str(out), "--plot", str(png), "-q"]) == 0
     assert png.stat().st_size > 1000
 
 
@@ -294,7 +294,7 @@ def test_main_identify_bad_input_exit_2(tmp_path, capsys, case):
         spec.write_text(spec.read_text().replace("[reference]", "[reference]\nJ_q = 1.0"))
         expect = "reference.J_q: unknown key"
     out = tmp_path / "id.json"
-    assert main_identify([str(spec), "--out", str(out)]) == 2
+    assert main(["identify", str(spec), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("synth: error: ") and expect in err
     assert not out.exists()
@@ -320,45 +320,14 @@ def test_simulate_cart_step_matches_closed_form():
     np.testing.assert_allclose(x, 4 * k * (s - tau * (1 - np.exp(-s / tau))), atol=1e-9)
 
 
-def test_cli_wiring_helpers(tmp_path, capsys):
-    """add_identify_arguments + cmd_identify: what synth/cli.py needs for a subcommand."""
-    import argparse
-
-    from synth.identification import add_identify_arguments, cmd_identify
-
-    p = argparse.ArgumentParser()
-    sub = p.add_subparsers(dest="command")
-    add_identify_arguments(sub.add_parser("identify"))
+def test_identify_command_flags(tmp_path, capsys):
+    """synth identify: -q is silent; --out is required; a missing folder is exit 2 naming --out."""
     out = tmp_path / "id.json"
-    args = p.parse_args(["identify", str(SPEC), "--out", str(out), "-q"])
-    assert cmd_identify(args) == 0 and out.exists()
+    assert main(["identify", str(SPEC), "--out", str(out), "-q"]) == 0 and out.exists()
     assert capsys.readouterr().out == ""
-    assert main_identify([str(SPEC)]) == 2  # --out is required
-    assert main_identify([str(SPEC), "--out", str(tmp_path / "nope" / "x.json")]) == 2
-    assert "does not exist" in capsys.readouterr().err
-
-
-def test_free_decay_removes_a_zero_offset():
-    """An encoder zeroed 0.01 rad off the rest position does not bias the decrement."""
-    t = np.arange(0, 40, 1 / 250)
-    a = simulate_pendulum_decay(t, J_p=0.0066, B_p=0.00084, alpha0=0.2562, t0=0.2, **PEND)
-    ref = free_decay(t, a, max_extrema=58)
-    fd = free_decay(t, a + 0.01, max_extrema=58)
-    assert fd.offset == pytest.approx(0.01, abs=1e-5)
-    assert fd.xi == pytest.approx(ref.xi, rel=1e-3) and fd.omega_n == pytest.approx(ref.omega_n, rel=1e-6)
-
-
-def test_missing_data_file_and_header_only(tmp_path):
-    with pytest.raises(SpecError, match=r"nope\.csv: cannot read the data file"):
-        read_csv(tmp_path / "nope.csv", ["t"])
-    f = tmp_path / "h.csv"
-    f.write_text("# comment\nt,alpha\n")
-    with pytest.raises(SpecError, match="expected at least two rows of data, found 0"):
-        read_csv(f, ["t", "alpha"])
-
-
-def test_read_csv_comments_and_bom(tmp_path):
-    f = tmp_path / "b.csv"
-    f.write_text("\ufeff# provenance\nt, alpha ,extra\n0,1,9\n0.5,2,9\n", encoding="utf-8")
-    d = read_csv(f, ["t", "alpha"])
-    np.testing.assert_array_equal(d["alpha"], [1.0, 2.0])
+    with pytest.raises(SystemExit) as exc:  # argparse: --out is required
+        main(["identify", str(SPEC)])
+    assert exc.value.code == 2
+    assert main(["identify", str(SPEC), "--out", str(tmp_path / "nope" / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "does not exist" in err

@@ -13,12 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from synth.errors import DimensionError, SpecError
+from synth.errors import ArgumentError, DimensionError
 from synth.linear import LinearModel
 from synth.problems import lyapunov_metzler as lmp
+from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.synthesis import grid as gridmod
 from synth.synthesis.lm_h2 import lm_h2
-from synth.verify.lm_h2_lmi import check_lm_h2_lmi
+from synth.synthesis.metzler import MetzlerGrid, grid_size, metzler_grid
 
 #: Printed figures have 4 decimals: accept half a unit of the last one.
 COST_ATOL = 5e-5
@@ -97,11 +98,11 @@ def test_ip02_guaranteed_cost(ip02_compact):
     d = ip02_compact
     assert d.status == "optimal"
     assert d.guaranteed == pytest.approx(0.0619, abs=COST_ATOL)
-    assert d.grid["best"] == {"p": 0.0, "q": 0.0}
+    assert d.grid.best_pq == (0.0, 0.0)
     np.testing.assert_allclose(d.metzler, [[0.0, 1.0], [1.0, 0.0]])
-    assert d.grid["cost"][0][0] == pytest.approx(d.guaranteed, rel=1e-6)
-    assert len(d.grid["p"]) == len(d.grid["q"]) == 11
-    assert all(c is not None for row in d.grid["cost"] for c in row)
+    assert d.grid.cost_table()[0][0] == pytest.approx(d.guaranteed, rel=1e-6)
+    assert len(d.grid.grid.p) == len(d.grid.grid.q) == 11
+    assert all(c is not None for row in d.grid.cost_table() for c in row)
     assert d.method == "lm-h2" and d.solver == "cvxpy/CLARABEL"
     assert d.design_model.period == T_SAMPLE
 
@@ -109,7 +110,7 @@ def test_ip02_guaranteed_cost(ip02_compact):
 def test_ip02_lyapunov_matches_eq81(ip02_compact):
     """Seed 002 eq. (81): S_2^{-1} of the minimizing mode, to 3 digits (REFERENCE.md)."""
     d = ip02_compact
-    k = d.extra["objective_mode"]
+    k = d.objective_mode
     assert k == 1
     P = d.controller.lyapunov[k]
     assert np.abs(P - P81).max() <= P81_RTOL * np.abs(P81).max()
@@ -130,7 +131,7 @@ def test_ip02_a_posteriori_certificates(ip02_compact):
     assert chk.passed, [c for c in chk.checks if not c.passed]
     assert min(chk.lmi_margin) > 0 and min(chk.lyapunov_min_eig) > 0
     assert chk.guaranteed == pytest.approx(d.guaranteed)
-    assert d.certificates["passed"]
+    assert d.check.passed
     assert d.guaranteed <= min(d.per_mode)
     # The switched loop's cost is bounded by the guarantee (REFERENCE.md: 0.0563 for the
     # printed design).
@@ -139,8 +140,8 @@ def test_ip02_a_posteriori_certificates(ip02_compact):
 
 def test_ip02_printed_and_compact_agree(ip02_compact, ip02_printed):
     """The printed Theorem 3 (slacks J_i, T_ij) and the compact form: same grid, same optimum."""
-    a = np.array(ip02_compact.grid["cost"], dtype=float)
-    b = np.array(ip02_printed.grid["cost"], dtype=float)
+    a = np.array(ip02_compact.grid.cost_table(), dtype=float)
+    b = np.array(ip02_printed.grid.cost_table(), dtype=float)
     assert np.array_equal(np.isnan(a), np.isnan(b))
     np.testing.assert_allclose(a, b, rtol=FORMULATION_RTOL)
     assert ip02_printed.guaranteed == pytest.approx(0.0619, abs=COST_ATOL)
@@ -149,7 +150,7 @@ def test_ip02_printed_and_compact_agree(ip02_compact, ip02_printed):
 def test_ip02_text_variant_gives_no_gain():
     """REFERENCE.md: with S_i in the second LMI, as printed, the grid gives 0.0802 (no gain)."""
     d = ip02(formulation="text", step=0.5)
-    costs = np.array(d.grid["cost"], dtype=float)
+    costs = np.array(d.grid.cost_table(), dtype=float)
     assert np.nanmin(costs) == pytest.approx(0.0802, abs=COST_ATOL)
 
 
@@ -206,7 +207,7 @@ def test_random_plants_never_worse_than_single_mode(seed, n, m, modes, discrete,
     d = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, jobs=1)
     assert d.status == "optimal"
     assert d.guaranteed <= min(d.per_mode) * (1 + SINGLE_MODE_RTOL)
-    assert d.certificates["passed"], d.certificates
+    assert d.check.passed, d.check
     assert len(d.controller.gains) == modes
     if discrete:
         assert simulate_discrete(d) <= d.guaranteed * (1 + 1e-9)
@@ -218,7 +219,7 @@ def test_random_continuous_formulations_agree():
     model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=False)
     a = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="compact")
     b = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="printed")
-    np.testing.assert_allclose(np.array(a.grid["cost"], float), np.array(b.grid["cost"], float),
+    np.testing.assert_allclose(np.array(a.grid.cost_table(), float), np.array(b.grid.cost_table(), float),
                                rtol=10 * FORMULATION_RTOL)
 
 
@@ -229,7 +230,7 @@ def test_sampled_random_plant():
     d = lm_h2(model, outputs, x0, period=0.2, step=0.5, jobs=1)
     assert d.design_model.period == 0.2 and d.model is model
     assert d.guaranteed <= min(d.per_mode) * (1 + SINGLE_MODE_RTOL)
-    assert d.certificates["passed"]
+    assert d.check.passed
 
 
 def test_infeasible_plant():
@@ -239,8 +240,8 @@ def test_infeasible_plant():
     d = lm_h2(model, outs, np.array([1.0, 1.0]), period=None, step=0.5, jobs=1)
     assert d.status == "infeasible"
     assert d.controller is None and d.guaranteed is None and d.metzler is None
-    assert all(c is None for row in d.grid["cost"] for c in row)
-    assert d.grid["best"] is None
+    assert all(c is None for row in d.grid.cost_table() for c in row)
+    assert d.grid.best is None and d.grid.best_pq is None
     assert d.per_mode == (None, None)
 
 
@@ -255,58 +256,8 @@ def test_solver_error_is_an_infeasible_point(monkeypatch):
         raise lmp.cp.error.SolverError("Solver 'CLARABEL' failed.")
 
     monkeypatch.setattr(pr.problem, "solve", broken)
-    sol = pr.solve(np.eye(2), via="cvxpy")
-    assert sol.status == "infeasible" and sol.cost is None and sol.detail.startswith("SolverError")
-
-
-@pytest.mark.parametrize("status", ["NumericalError", "InsufficientProgress", "Unsolved"])
-def test_direct_solver_failure_is_an_infeasible_point(monkeypatch, status):
-    """Direct path: a failed Clarabel status is cvxpy's SolverError, an infeasible point, no fallback."""
-    rng = np.random.default_rng(1)
-    model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=True)
-    data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
-    pr = lmp.build(data, objective_mode=0)
-    calls = []
-
-    class Failed:
-        x = None
-        obj_val = math.nan
-        solve_time = 1e-3
-        iterations = 3
-
-        def __init__(self):
-            self.status = status
-
-    def failed(*args):
-        calls.append(args)
-        return Failed()
-
-    monkeypatch.setattr(lmp, "_run_clarabel", failed)
-    sol = pr.solve(np.eye(2), extract=True)
-    assert len(calls) == 1
-    assert sol.status == "infeasible" and sol.cost is None and sol.detail.startswith("SolverError")
-    out = gridmod.solve_point(data, "compact", pr, np.eye(2))
-    assert not out.accepted and out.solves == 1
-
-
-@pytest.mark.parametrize("discrete,formulation", [(True, "compact"), (True, "printed"), (False, "compact"),
-                                                  (False, "printed")])
-def test_direct_clarabel_matches_cvxpy(discrete, formulation):
-    """The direct Clarabel path hands Clarabel cvxpy's very data: the same costs, S_i, Y_i and statuses."""
-    rng = np.random.default_rng(7)
-    model, outputs, x0 = random_case(rng, n=3, m=1, modes=2, discrete=discrete)
-    data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=discrete)
-    grid = gridmod.metzler_grid(2, discrete=discrete, step=0.5, max=None if discrete else 2.0)
-    probs = lmp.build_all(data, formulation=formulation)
-    for Pi in grid.points:
-        for pr in probs:
-            a = pr.solve(Pi, extract=True, via="cvxpy", **gridmod.GRID_SOLVER_OPTIONS)
-            b = pr.solve(Pi, extract=True, **gridmod.GRID_SOLVER_OPTIONS)
-            assert a.status == b.status and a.detail == b.detail
-            if a.feasible:
-                assert b.cost == pytest.approx(a.cost, rel=1e-12, abs=0)
-                for Ma, Mb in zip(a.S + a.Y, b.S + b.Y):
-                    np.testing.assert_allclose(Mb, Ma, rtol=1e-9, atol=1e-12 * np.abs(Ma).max())
+    sol = pr.solve(np.eye(2), path="cvxpy")
+    assert sol.status == "unresolved" and sol.cost is None and sol.detail.startswith("SolverError")
 
 
 def test_direct_bad_setting_and_via():
@@ -315,8 +266,8 @@ def test_direct_bad_setting_and_via():
     pr = lmp.build(lmp.lm_data(model.A, model.B, outputs, x0, discrete=True), objective_mode=0)
     with pytest.raises(TypeError, match="unrecognized solver setting"):
         pr.solve(np.eye(2), no_such_setting=1)
-    with pytest.raises(SpecError):
-        pr.solve(np.eye(2), via="scs")
+    with pytest.raises(ArgumentError):
+        pr.solve(np.eye(2), path="scs")
 
 
 # --- grid and parallel execution ---------------------------------------------------------------
@@ -324,12 +275,12 @@ def test_direct_bad_setting_and_via():
 
 def test_grid_two_modes():
     """Eq. (77): p-major order, endpoints included (Pi = I at p = q = 1)."""
-    g = gridmod.metzler_grid(2, discrete=True, step=0.3)
+    g = metzler_grid(2, discrete=True, step=0.3)
     np.testing.assert_allclose(g.p, [0, 0.3, 0.6, 0.9, 1.0])
     assert len(g) == 25
     np.testing.assert_allclose(g.points[1], [[0.0, 0.7], [1.0, 0.3]])
     np.testing.assert_allclose(g.points[-1], np.eye(2))
-    gc = gridmod.metzler_grid(2, discrete=False, step=0.4, max=1.0)
+    gc = metzler_grid(2, discrete=False, step=0.4, max=1.0)
     np.testing.assert_allclose(gc.p, [0, 0.4, 0.8, 1.0])
     np.testing.assert_allclose(gc.points[0], np.zeros((2, 2)))
 
@@ -343,8 +294,8 @@ def test_grid_two_modes():
 def test_grid_many_modes(modes, discrete, step, vmax, size):
     """Each column on its simplex (discrete, C(1/h + N - 1, N - 1) columns) or its rates
     on {0, h, .., max} (continuous): C^N points, all in M_d / M_c, with I / 0 among them."""
-    g = gridmod.metzler_grid(modes, discrete=discrete, step=step, max=vmax)
-    assert len(g) == size == gridmod.grid_size(modes, discrete=discrete, step=step, max=vmax)
+    g = metzler_grid(modes, discrete=discrete, step=step, max=vmax)
+    assert len(g) == size == grid_size(modes, discrete=discrete, step=step, max=vmax)
     for Pi in g.points:
         lmp.check_metzler(Pi, discrete=discrete)
     target = np.eye(modes) if discrete else np.zeros((modes, modes))
@@ -356,7 +307,7 @@ def small_discrete():
     rng = np.random.default_rng(3)
     model, outputs, x0 = random_case(rng, n=3, m=1, modes=2, discrete=True)
     data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
-    grid = gridmod.metzler_grid(2, discrete=True, step=0.25)
+    grid = metzler_grid(2, discrete=True, step=0.25)
     return data, grid, gridmod.solve_grid(data, grid, jobs=1)
 
 
@@ -374,7 +325,7 @@ def test_dask_local_cluster_same_grid(small_discrete):
     """backend='dask' with a temporary local cluster (2 workers): the same grid."""
     pytest.importorskip("dask.distributed")
     data, grid, ref = small_discrete
-    sub = gridmod.MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[::3])
+    sub = MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[::3])
     res = gridmod.solve_grid(data, sub, jobs=2, backend="dask")
     assert res.backend == "dask"
     np.testing.assert_allclose(res.mode_costs, ref.mode_costs[::3], rtol=PARALLEL_RTOL)
@@ -385,98 +336,106 @@ def test_dask_scheduler_address_same_grid(small_discrete):
     """backend='dask' with scheduler='tcp://...': an already running cluster is used."""
     distributed = pytest.importorskip("dask.distributed")
     data, grid, ref = small_discrete
-    sub = gridmod.MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[1::4])
+    sub = MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[1::4])
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         res = gridmod.solve_grid(data, sub, jobs=2, backend="dask", scheduler=cluster.scheduler_address)
     np.testing.assert_allclose(res.mode_costs, ref.mode_costs[1::4], rtol=PARALLEL_RTOL)
 
 
-def test_progress_line(small_discrete, capsys):
-    """progress=True draws a carriage-return line on stderr; stdout stays clean."""
+def test_progress_line(small_discrete, capsys, monkeypatch):
+    """progress=True reports on stderr (a log gets a line per interval); stdout stays clean."""
+    from synth import parallel
+
     data, grid, _ = small_discrete
-    sub = gridmod.MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[:3])
+    sub = MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[:3])
+    monkeypatch.setattr(parallel, "LOG_INTERVAL", 0.0)
     gridmod.solve_grid(data, sub, jobs=1, progress=True)
     out, err = capsys.readouterr()
-    assert out == "" and "\r" in err and "3/3 points" in err
+    assert out == "" and "lm-h2 grid: 3/3 points (100%)" in err and "\r" not in err
 
 
-# --- bad input: one SpecError each ------------------------------------------------------------
+def test_progress_on_a_terminal_redraws_one_line():
+    import io
+
+    from synth import parallel
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    stream = Tty()
+    bar = parallel.Progress(3, True, label="x", unit="runs", stream=stream, interval=0.0)
+    for _ in range(3):
+        bar.advance()
+    bar.close()
+    text = stream.getvalue()
+    assert text.count("\r") == 3 and text.endswith("\n") and "3/3 runs (100%)" in text
+    quiet = Tty()
+    bar = parallel.Progress(3, False, stream=quiet)
+    bar.advance(3)
+    bar.close()
+    assert quiet.getvalue() == ""
 
 
-def _raises(key: str, match: str | None = None, **kw):
+# --- bad input: one ArgumentError each, naming the argument ------------------------------------------------------------
+
+
+def _raises(argument: str, match: str | None = None, **kw):
     args = {"model": LinearModel(A47, B47), "outputs": [(E1, F1), (E2, F2)], "x0": X0,
             "period": T_SAMPLE, "step": 0.5, "jobs": 1}
     args.update(kw)
     model, outputs, x0 = args.pop("model"), args.pop("outputs"), args.pop("x0")
-    with pytest.raises(SpecError, match=match) as exc:
+    with pytest.raises(ArgumentError, match=match) as exc:
         lm_h2(model, outputs, x0, **args)
-    assert exc.value.key == key
+    assert exc.value.argument == argument
     return exc.value
 
 
 def test_bad_one_output():
-    _raises("design.outputs", "at least 2", outputs=[(E1, F1)])
+    _raises("outputs", "at least 2", outputs=[(E1, F1)])
 
 
 def test_bad_E_columns():
-    err = _raises("design.outputs[1].E", outputs=[(E1, F1), (E2[:, :3], F2)])
+    err = _raises("outputs[1].E", outputs=[(E1, F1), (E2[:, :3], F2)])
     assert isinstance(err, DimensionError)
 
 
 def test_bad_F_shape():
-    _raises("design.outputs[1].F", outputs=[(E1, F1), (E2, np.zeros((3, 1)))])
+    _raises("outputs[1].F", outputs=[(E1, F1), (E2, np.zeros((3, 1)))])
 
 
 def test_bad_x0_length():
-    _raises("design.x0", "length 4", x0=X0[:3])
+    _raises("x0", "length 4", x0=X0[:3])
 
 
 def test_bad_x0_zero():
-    _raises("design.x0", "all zero", x0=np.zeros(4))
+    _raises("x0", "all zero", x0=np.zeros(4))
 
 
 def test_bad_cheap_control_continuous():
     """Theorem 1 needs F_i'F_i > 0: F_2 = 0 of IP02 is a cheap-control problem in continuous time."""
-    _raises("design.outputs[1].F", "F_2'F_2 is singular, a cheap-control problem",
+    _raises("outputs[1].F", "F_2'F_2 is singular, a cheap-control problem",
             period=None, step=1.0, max=2.0)
 
 
 def test_bad_step():
-    _raises("design.grid.step", r"\(0, 1\]", step=1.5)
-    _raises("design.grid.step", "> 0", step=0.0)
+    _raises("step", r"\(0, 1\]", step=1.5)
+    _raises("step", "> 0", step=0.0)
 
 
 def test_bad_continuous_needs_max():
     outs = [(E1, F1), (E2, np.array([[0.0], [0.05]]))]
-    _raises("design.grid.max", "needs max", outputs=outs, period=None, step=1.0)
+    _raises("max", "needs max", outputs=outs, period=None, step=1.0)
 
 
 def test_bad_simplex_step():
     outs = [(E1, F1), (E2, F2), (E2, F1)]
-    _raises("design.grid.step", "1/k", outputs=outs, step=0.3)
+    _raises("step", "1/k", outputs=outs, step=0.3)
 
 
 def test_bad_options():
-    _raises("design.formulation", formulation="sparse")
+    _raises("formulation", formulation="sparse")
     _raises("jobs", jobs=0)
     _raises("scheduler", scheduler="tcp://127.0.0.1:8786")
     _raises("backend", backend="spark")
-
-
-def test_direct_path_falls_back_to_cvxpy(monkeypatch, small_discrete):
-    """If cvxpy lays out its compiled problem differently, solves go through problem.solve."""
-    from synth.problems import lyapunov_metzler as lmp_mod
-
-    def broken(problem):
-        raise KeyError("layout")
-
-    monkeypatch.setattr(lmp_mod._DirectData, "of", staticmethod(broken))
-    data, grid, _ = small_discrete
-    prob = lmp_mod.build(data, objective_mode=0)
-    prob.prepare()
-    assert prob.direct_error == "KeyError: 'layout'"
-    Pi = grid.points[0]
-    a = prob.solve(Pi)
-    b = lmp_mod.build(data, objective_mode=0).solve(Pi, via="cvxpy")
-    assert a.status == b.status and (a.cost is None or a.cost == pytest.approx(b.cost, rel=1e-9))

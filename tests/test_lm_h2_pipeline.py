@@ -52,10 +52,11 @@ def test_random_plant_guarantee_holds_in_simulation(seed, n, modes, period, step
     A, B, outs, x0 = _random(seed, n, modes)
     spec = parse_spec(_spec(A, B, outs, x0, period=period, step=step, vmax=vmax,
                             sim="[simulation]\nrandom_initial_states = 8\n"))
-    pm, design = solve_spec(spec, jobs=1)
+    solved = solve_spec(spec, jobs=1)
+    design = solved.design
     assert design.status == "optimal"
     assert design.guaranteed <= min(design.per_mode) * (1 + tolerances.SDP_COST)
-    checks = verify_artifact(build_artifact(spec, pm, design))
+    checks = verify_artifact(build_artifact(solved))
     failed = [c for c in checks if not c.passed]
     assert not failed, failed
     names = {c.name for c in checks}

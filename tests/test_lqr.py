@@ -9,7 +9,7 @@ from conftest import IP02_A, IP02_B, IP02_E1, IP02_E2, IP02_F1, IP02_F2, IP02_X0
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis.lqr import lqr, riccati_residual
@@ -27,9 +27,9 @@ def test_furuta_appendix_c_gain():
     d = lqr(LinearModel(FURUTA_C5, FURUTA_C6), QuadraticCost.from_weights(np.diag([3.6, 0, 14.6, 0.25]), [[5.0]],
                                                                            n=4, m=1))
     np.testing.assert_allclose(d.controller.K, [[-0.8485, -1.4512, 17.3252, 2.2973]], atol=PRINTED)
-    assert d.certificates["riccati_residual"] < 1e-10
-    assert np.all(np.linalg.eigvalsh(d.certificates["P"]) > 0)
-    assert np.all(d.certificates["closed_loop_eigenvalues"].real < 0)
+    assert d.riccati_residual < 1e-10
+    assert np.all(np.linalg.eigvalsh(d.P) > 0)
+    assert np.all(d.closed_loop_eigenvalues.real < 0)
 
 
 @pytest.mark.parametrize(
@@ -69,8 +69,8 @@ def test_matches_python_control(n, m, discrete, seed):
     fn = control.dlqr if discrete else control.lqr
     K, P, _ = fn(A, B, Q, R, N)
     np.testing.assert_allclose(d.controller.K, K, rtol=1e-6, atol=1e-8)
-    np.testing.assert_allclose(d.certificates["P"], P, rtol=1e-6, atol=1e-8)
-    assert riccati_residual(model, QuadraticCost.from_weights(Q, R, N, n=n, m=m), d.certificates["P"]) < 1e-8
+    np.testing.assert_allclose(d.P, P, rtol=1e-6, atol=1e-8)
+    assert riccati_residual(model, QuadraticCost.from_weights(Q, R, N, n=n, m=m), d.P) < 1e-8
     cl = np.linalg.eigvals(A - B @ d.controller.K)
     assert np.all(np.abs(cl) < 1) if discrete else np.all(cl.real < 0)
 
@@ -79,9 +79,9 @@ def test_unstabilizable_names_the_eigenvalue():
     """An unstable mode the input cannot reach is reported with its eigenvalue."""
     A = np.diag([2.0, -1.0])
     B = np.array([[0.0], [1.0]])
-    with pytest.raises(SpecError, match=r"not stabilizable: eigenvalue 2 \(Re\(s\) >= 0\)"):
+    with pytest.raises(ArgumentError, match=r"not stabilizable: eigenvalue 2 \(Re\(s\) >= 0\)"):
         lqr(LinearModel(A, B), QuadraticCost.from_weights(np.eye(2), [[1.0]], n=2, m=1))
-    with pytest.raises(SpecError, match=r"eigenvalue 1.5 \(\|z\| >= 1\)"):
+    with pytest.raises(ArgumentError, match=r"eigenvalue 1.5 \(\|z\| >= 1\)"):
         lqr(LinearModel(np.diag([1.5, 0.2]), B, 0.1), QuadraticCost.from_weights(np.eye(2), [[1.0]], n=2, m=1))
 
 
@@ -90,12 +90,12 @@ def test_stable_uncontrollable_mode_is_fine():
     A = np.diag([-2.0, 1.0])
     B = np.array([[0.0], [1.0]])
     d = lqr(LinearModel(A, B), QuadraticCost.from_weights(np.eye(2), [[1.0]], n=2, m=1))
-    assert np.all(d.certificates["closed_loop_eigenvalues"].real < 0)
+    assert np.all(d.closed_loop_eigenvalues.real < 0)
 
 
 def test_undetectable_unstable_mode():
     """Q that ignores a marginal mode (an integrator) has no stabilizing Riccati solution: a clear error."""
     A = np.diag([0.0, -1.0])
     B = np.eye(2)
-    with pytest.raises(SpecError, match="not penalized by Q"):
+    with pytest.raises(ArgumentError, match="not penalized by Q"):
         lqr(LinearModel(A, B), QuadraticCost.from_weights(np.diag([0.0, 1.0]), np.eye(2), n=2, m=2))

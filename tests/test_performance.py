@@ -12,7 +12,7 @@ import re
 
 import pytest
 
-from synth.synthesis.grid import grid_size
+from synth.synthesis.metzler import grid_size
 
 #: Seed 002 section 3.3 prints the guaranteed cost with four digits.
 SEED_COST = 0.0619

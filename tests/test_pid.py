@@ -4,8 +4,8 @@ Seed 003, sections 4-5: two PIDs at T_s = 0.01 s, trapezoidal integral (31)-(32)
 difference (33) with the first-order filter (34) (corrected: y_f[k] = (1 - l) y_f[k-1] + l y_d[k],
 l = T_s / (T_f + T_s), T_f = 0.05 s), anti-windup (35)-(36); Tables 3 (designed) and 4
 (implemented) gains; the tests of section 5.1 (a 10 V, 0.1 s voltage pulse at rest, a start
-0.086 rad away).  Findings checked here are those of /work/shared/REFERENCE.md, "Further checks
-of seed 003", and docs/pid.md.
+0.086 rad away).  Findings checked here are the project's corrections of seed 003
+(docs/references.md) and docs/pid.md.
 """
 
 from __future__ import annotations
@@ -17,12 +17,22 @@ import numpy as np
 import pytest
 from conftest import PLANTS_DIR
 
-from synth.controller import StateFeedback
-from synth.controllers.pid import (
+from benchmarks.pid_comparison import (
     PLACEMENT_POLES,
-    SETTLING_BAND,
-    TABLE3_PENDULUM,
     TABLE3_PLACEMENT_K,
+    comparison_table,
+    placement_design,
+    render_markdown,
+)
+from synth.analysis.reaction_wheel import (
+    SETTLING_BAND,
+    offset_test,
+    offset_voltage_bound,
+    pulse,
+    pulse_test,
+)
+from synth.controllers.reaction_wheel_pid import (
+    TABLE3_PENDULUM,
     TABLE3_WHEEL,
     TABLE4_PENDULUM,
     TABLE4_WHEEL,
@@ -30,20 +40,14 @@ from synth.controllers.pid import (
     PIDGains,
     PIDLoop,
     ReactionWheelPID,
-    closed_loop_matrix,
-    comparison_table,
-    linear_closed_loop,
-    offset_test,
-    offset_voltage_bound,
-    placement_design,
-    pulse,
-    pulse_test,
-    render_markdown,
 )
-from synth.errors import SpecError
+from synth.controllers.state_feedback import StateFeedback
+from synth.errors import ArgumentError, SpecError
 from synth.plants.reaction_wheel import ReactionWheel
 from synth.sampling import discretize
 from synth.simulate import simulate
+from synth.spec import load_spec
+from synth.synthesis.pid import closed_loop_matrix, linear_closed_loop
 
 TS = 0.01
 
@@ -314,36 +318,61 @@ def test_markdown_renderer():
 def test_shipped_specs_hold_the_tables(name, pend, wheel):
     raw = tomllib.loads((PLANTS_DIR / name).read_text())
     assert raw["design"]["method"] == "pid" and raw["plant"]["model"] == "reaction_wheel"
-    pid = ReactionWheelPID.from_spec(raw["design"], period=raw["sampling"]["period"])
-    assert pid.pendulum.as_tuple() == pend and pid.wheel.as_tuple() == wheel
-    assert pid.period == 0.01 and pid.filter_time == 0.05 and pid.saturation == 12.0 and pid.antiwindup == 0.0
+    spec = load_spec(PLANTS_DIR / name)
+    assert spec.design.pendulum == pend and spec.design.wheel == wheel
+    assert spec.period == 0.01 and spec.design.filter_time == 0.05 and spec.design.saturation == 12.0
+    assert spec.design.antiwindup in (None, 0.0)
 
 
-@pytest.mark.parametrize("kw, key", [
-    ({"period": 0.0}, "sampling.period"),
-    ({"period": -0.01}, "sampling.period"),
-    ({"period": float("nan")}, "sampling.period"),
-    ({"filter_time": -0.05}, "design.filter_time"),
-    ({"antiwindup": -1.0}, "design.antiwindup"),
-    ({"saturation": 0.0}, "design.saturation"),
+@pytest.mark.parametrize("kw, argument", [
+    ({"period": 0.0}, "period"),
+    ({"period": -0.01}, "period"),
+    ({"period": float("nan")}, "period"),
+    ({"filter_time": -0.05}, "filter_time"),
+    ({"antiwindup": -1.0}, "antiwindup"),
+    ({"saturation": 0.0}, "saturation"),
 ])
-def test_bad_design_raises_spec_error(kw, key):
-    with pytest.raises(SpecError) as err:
+def test_bad_design_raises_argument_error(kw, argument):
+    """The law names its Python argument; the spec layer maps it to the key (next test)."""
+    with pytest.raises(ArgumentError) as err:
         ReactionWheelPID(PIDGains(1, 0, 0), PIDGains(0, 0, 0), **kw)
+    assert err.value.argument == argument
+
+
+_PID_SPEC = """
+[plant]
+model = "reaction_wheel"
+[sampling]
+period = 0.01
+[design]
+method = "pid"
+{extra}
+[design.pendulum]
+{pendulum}
+[design.wheel]
+Kp = 0
+Ki = 0
+Kd = 0
+"""
+
+
+@pytest.mark.parametrize("extra, pendulum, key", [
+    ("", "Kp = 1\nKi = 0\nKd = 'x'", "design.pendulum.Kd"),
+    ("", "Kp = 1\nKi = inf\nKd = 0", "design.pendulum.Ki"),
+    ("", "Kp = 1\nKi = 0", "design.pendulum.Kd"),
+    ("filter_time = -0.05", "Kp = 1\nKi = 0\nKd = 0", "design.filter_time"),
+    ("saturation = 0.0", "Kp = 1\nKi = 0\nKd = 0", "design.saturation"),
+])
+def test_bad_gains_raise_spec_error_naming_the_key(extra, pendulum, key):
+    from synth.pipeline import solve_spec
+    from synth.spec import parse_spec
+
+    with pytest.raises(SpecError) as err:
+        solve_spec(parse_spec(_PID_SPEC.format(extra=extra, pendulum=pendulum)))
     assert err.value.key == key
-
-
-def test_bad_gains_raise_spec_error():
-    with pytest.raises(SpecError) as err:
+    with pytest.raises(ArgumentError) as err:
         PIDGains(1.0, float("inf"), 0.0)
-    assert err.value.key == "design.Ki"
-    with pytest.raises(SpecError) as err:
-        ReactionWheelPID.from_spec({"pendulum": {"Kp": 1, "Ki": 0, "Kd": "x"}, "wheel": {"Kp": 0, "Ki": 0, "Kd": 0}},
-                                   period=0.01)
-    assert err.value.key == "design.pendulum.Kd"
-    with pytest.raises(SpecError) as err:
-        ReactionWheelPID.from_spec({"pendulum": {"Kp": 1, "Ki": 0, "Kd": 0}}, period=0.01)
-    assert err.value.key == "design.wheel"
+    assert err.value.argument == "Ki"
 
 
 def test_comparison_table_rows(plant):

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.synthesis.place import place
 
@@ -51,16 +51,16 @@ def test_placed_poles_come_back(n, m, discrete, seed):
 
 def test_pole_list_errors():
     model = LinearModel(np.array([[0.0, 1.0], [2.0, 0.0]]), np.array([[0.0], [1.0]]))
-    with pytest.raises(SpecError, match="expected 2 poles .* found 3"):
+    with pytest.raises(ArgumentError, match="expected 2 poles .* found 3"):
         place(model, [-1, -2, -3])
-    with pytest.raises(SpecError, match="has no conjugate"):
+    with pytest.raises(ArgumentError, match="has no conjugate"):
         place(model, [complex(-1, 1), complex(-1, 2)])
-    with pytest.raises(SpecError, match="repeated 2 times but the plant has rank B = 1"):
+    with pytest.raises(ArgumentError, match="repeated 2 times but the plant has rank B = 1"):
         place(model, [-1.0, -1.0])
 
 
 def test_uncontrollable_plant_names_the_eigenvalue():
     A = np.diag([-3.0, 1.0])
     B = np.array([[0.0], [1.0]])
-    with pytest.raises(SpecError, match="eigenvalue -3 is uncontrollable"):
+    with pytest.raises(ArgumentError, match="eigenvalue -3 is uncontrollable"):
         place(LinearModel(A, B), [-1.0, -2.0])

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.plants import PLANTS, CartPole, Furuta, ReactionWheel, build_plant
 from synth.plants.base import Plant
@@ -134,15 +134,15 @@ def test_dynamics_input_forms_and_vectorized(item: tuple[type[Plant], str]) -> N
 @pytest.mark.parametrize("cls", [CartPole, Furuta, ReactionWheel], ids=lambda c: c.NAME)
 def test_param_set_errors(cls: type[Plant]) -> None:
     """``from_params`` rejects an unknown set, an unknown key and non-finite values (SpecError)."""
-    with pytest.raises(SpecError, match="unknown parameter set"):
+    with pytest.raises(ArgumentError, match="unknown parameter set"):
         cls.from_params("no-such-set")
-    with pytest.raises(SpecError, match="unknown parameter"):
+    with pytest.raises(ArgumentError, match="unknown parameter"):
         cls.from_params(None, {"no_such_param": 1.0})
     field = dataclasses.fields(cls)[0].name
     for bad in (float("nan"), float("inf"), True, "1.0"):
-        with pytest.raises(SpecError):
+        with pytest.raises(ArgumentError):
             cls.from_params(None, {field: bad})
-    with pytest.raises(SpecError, match=f"{field} > 0"):
+    with pytest.raises(ArgumentError, match=f"{field} > 0"):
         cls.from_params(None, {field: -1.0})
     plant = cls.from_params(None, {field: 1.5})
     assert getattr(plant, field) == 1.5

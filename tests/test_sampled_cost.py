@@ -8,11 +8,11 @@ import pytest
 from conftest import matrix_toml, random_plant
 
 from synth.artifact import build_artifact
+from synth.checks.rebuild import rebuild
 from synth.pipeline import solve_spec
 from synth.sampling import QuadraticCost
 from synth.simulate import simulate
 from synth.spec import parse_spec
-from synth.verify.rebuild import rebuild
 
 #: Relative agreement required between the ODE integral and the discrete sum (issue 2).
 THEOREM2_MATCH = 1e-9
@@ -43,8 +43,7 @@ N = {matrix_toml(W[:n, n:])}
 x0 = {list(map(float, x0))}
 """
     spec = parse_spec(text)
-    pm, design = solve_spec(spec)
-    art = build_artifact(spec, pm, design)
+    art = build_artifact(solve_spec(spec))
     rb = rebuild(art)
     Ed = np.array(art["discretization"]["outputs"][0]["Ed"])
     Fd = np.array(art["discretization"]["outputs"][0]["Fd"])

@@ -11,7 +11,7 @@ from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
 from synth import tolerances
-from synth.errors import DimensionError, SpecError
+from synth.errors import ArgumentError, DimensionError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 
@@ -116,18 +116,18 @@ def test_lqr_cost_is_a_special_case():
 
 @pytest.mark.parametrize("period", [0.0, -0.1, float("nan"), float("inf")])
 def test_bad_period(period):
-    with pytest.raises(SpecError, match="period"):
+    with pytest.raises(ArgumentError, match="period"):
         discretize(LinearModel([[0.0]], [[1.0]]), period)
 
 
 def test_bad_cost_sizes():
     with pytest.raises(DimensionError, match=r"expected shape \(2, 2\) but found \(3, 3\)"):
         QuadraticCost.from_weights(np.eye(3), [[1.0]], n=2, m=1)
-    with pytest.raises(SpecError, match="positive semidefinite"):
+    with pytest.raises(ArgumentError, match="positive semidefinite"):
         QuadraticCost.from_weights(np.diag([1.0, -1.0]), [[1.0]], n=2, m=1)
-    with pytest.raises(SpecError, match="R must be positive definite"):
+    with pytest.raises(ArgumentError, match="R must be positive definite"):
         QuadraticCost.from_weights(np.eye(2), [[0.0]], n=2, m=1)
-    with pytest.raises(SpecError, match="cross term"):
+    with pytest.raises(ArgumentError, match="cross term"):
         QuadraticCost.from_weights(np.eye(2), [[1.0]], [[5.0], [0.0]], n=2, m=1)
 
 
@@ -136,7 +136,7 @@ def test_linear_model_validation():
         LinearModel(np.zeros((2, 3)), np.zeros((2, 1)))
     with pytest.raises(DimensionError, match=r"expected shape \(2, 1\) but found \(3, 1\)"):
         LinearModel(np.zeros((2, 2)), np.zeros((3, 1)))
-    with pytest.raises(SpecError, match="finite"):
+    with pytest.raises(ArgumentError, match="finite"):
         LinearModel([[np.nan, 0], [0, 0]], [[0], [1]])
     m = LinearModel([[0.0, 1], [0, 0]], [[0], [1]])
     with pytest.raises(ValueError):

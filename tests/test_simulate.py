@@ -7,7 +7,7 @@ import pytest
 from conftest import PLANTS_DIR
 
 from synth.cli import main
-from synth.controller import StateFeedback
+from synth.controllers.state_feedback import StateFeedback
 from synth.linear import LinearModel
 from synth.plants import Furuta
 from synth.sampling import QuadraticCost
@@ -26,10 +26,10 @@ def test_continuous_lqr_cost_equals_riccati():
     d = _lqr(DOUBLE_INT)
     c = QuadraticCost.from_weights(np.eye(2), np.eye(1), n=2, m=1)
     x0 = np.array([1.0, -0.5])
-    T = default_horizon(d.certificates["closed_loop_eigenvalues"], None)
+    T = default_horizon(d.closed_loop_eigenvalues, None)
     tr = simulate(DOUBLE_INT, d.controller, x0, t_final=T, cost=c)
     assert tr.status == CONVERGED
-    assert tr.cost == pytest.approx(x0 @ d.certificates["P"] @ x0, rel=1e-7)
+    assert tr.cost == pytest.approx(x0 @ d.P @ x0, rel=1e-7)
 
 
 def test_fast_hold_approaches_continuous_loop():

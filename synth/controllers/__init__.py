@@ -1,7 +1,10 @@
-"""Controllers that are not state-feedback gains: the nonlinear and classical laws of the seeds.
+"""Controllers as the simulator runs them: state feedback, switched state feedback, and the
+nonlinear and classical laws of the seeds.
 
-* :mod:`synth.controllers.pid`: discrete PID with filtered derivative and anti-windup for the
-  reaction-wheel pendulum (seed 003, eqs. (30)-(36)).
+* :mod:`synth.controllers.state_feedback`: ``u = -K x`` and ``u = -K_sigma x`` with
+  ``sigma(x) = argmin_i x' P_i x``.
+* :mod:`synth.controllers.reaction_wheel_pid`: discrete PID with filtered derivative and
+  anti-windup for the reaction-wheel pendulum (seed 003, eqs. (30)-(36)).
 * :mod:`synth.controllers.furuta`: partial feedback linearization and SIDA-PBC for the
   Furuta pendulum (seed 000, chapters 4-5).
 

@@ -55,7 +55,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError
 from synth.plants.furuta import Furuta
 
 Velocity = Literal["filtered", "exact"]
@@ -70,9 +70,9 @@ def _finite(name: str, value: float) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise SpecError(f"expected a real number but found {value!r}", key=f"design.{name}") from None
+        raise ArgumentError(f"expected a real number but found {value!r}", argument=name) from None
     if not math.isfinite(v):
-        raise SpecError(f"expected a finite number but found {v}", key=f"design.{name}")
+        raise ArgumentError(f"expected a finite number but found {v}", argument=name)
     return v
 
 
@@ -98,11 +98,11 @@ class PFLGains:
         for name in ("Kp", "Kd"):
             v = _finite(name, getattr(self, name))
             if v <= 0:
-                raise SpecError(f"expected > 0 (the PD on the double integrator is Hurwitz only "
-                                f"for Kp, Kd > 0) but found {v}", key=f"design.{name}")
+                raise ArgumentError(f"expected > 0 (the PD on the double integrator is Hurwitz only "
+                                f"for Kp, Kd > 0) but found {v}", argument=name)
             object.__setattr__(self, name, v)
         if not isinstance(self.collocated, (bool, np.bool_)):
-            raise SpecError(f"expected true or false but found {self.collocated!r}", key="design.collocated")
+            raise ArgumentError(f"expected true or false but found {self.collocated!r}", argument="collocated")
         object.__setattr__(self, "collocated", bool(self.collocated))
 
     @classmethod
@@ -127,10 +127,10 @@ class SidaGains:
 
     Raises
     ------
-    SpecError
-        With key ``design.<gain>`` naming the violated plant-independent condition:
-        (5.37) ``k_e k_u < 0`` (key ``design.k_u``, or ``design.k_e`` when ``k_e = 0``),
-        (5.33) ``k_e k_a + k_a^2 K_k > 0`` (key ``design.k_a``), ``K_k >= 0``, ``K_I >= 0``,
+    ArgumentError
+        With argument ``<gain>`` naming the violated plant-independent condition:
+        (5.37) ``k_e k_u < 0`` (argument ``k_u``, or ``k_e`` when ``k_e = 0``),
+        (5.33) ``k_e k_a + k_a^2 K_k > 0`` (argument ``k_a``), ``K_k >= 0``, ``K_I >= 0``,
         ``K_p > 0`` (the assumption before (5.28) and after (5.31)).  The plant-dependent
         conditions (5.34), (5.38) at upright are checked by :func:`check_sida_gains`.
     """
@@ -146,23 +146,23 @@ class SidaGains:
         for f in dataclasses.fields(self):
             object.__setattr__(self, f.name, _finite(f.name, getattr(self, f.name)))
         if self.K_k < 0:
-            raise SpecError(f"expected K_k >= 0 (assumption before (5.28)) but found {self.K_k}",
-                            key="design.K_k")
+            raise ArgumentError(f"expected K_k >= 0 (assumption before (5.28)) but found {self.K_k}",
+                            argument="K_k")
         if self.K_I < 0:
-            raise SpecError(f"expected K_I >= 0 (assumption before (5.28)) but found {self.K_I}",
-                            key="design.K_I")
+            raise ArgumentError(f"expected K_I >= 0 (assumption before (5.28)) but found {self.K_I}",
+                            argument="K_I")
         if self.K_p <= 0:
-            raise SpecError(f"expected K_p > 0 ((5.31)-(5.32)) but found {self.K_p}", key="design.K_p")
+            raise ArgumentError(f"expected K_p > 0 ((5.31)-(5.32)) but found {self.K_p}", argument="K_p")
         if self.k_e == 0:
-            raise SpecError("condition (5.37) k_e k_u < 0 is violated: k_e = 0", key="design.k_e")
+            raise ArgumentError("condition (5.37) k_e k_u < 0 is violated: k_e = 0", argument="k_e")
         if self.k_e * self.k_u >= 0:
-            raise SpecError(f"condition (5.37) k_e k_u < 0 is violated: k_e k_u = {self.k_e * self.k_u:g} "
+            raise ArgumentError(f"condition (5.37) k_e k_u < 0 is violated: k_e k_u = {self.k_e * self.k_u:g} "
                             f"(theta_u = 0 is then no isolated minimum of V_d (5.30), (5.36))",
-                            key="design.k_u")
+                            argument="k_u")
         m11 = self.k_e * self.k_a + self.k_a**2 * self.K_k
         if m11 <= 0:
-            raise SpecError(f"condition (5.33) k_e k_a + k_a^2 K_k > 0 is violated: it is {m11:g} "
-                            f"(M_d (5.29) is not positive definite)", key="design.k_a")
+            raise ArgumentError(f"condition (5.33) k_e k_a + k_a^2 K_k > 0 is violated: it is {m11:g} "
+                            f"(M_d (5.29) is not positive definite)", argument="k_a")
 
     @classmethod
     def from_mapping(cls, design: Mapping[str, Any]) -> SidaGains:
@@ -357,7 +357,7 @@ class FilteredFurutaLaw:
     ----------
     law : callable
         ``u = law(x)`` of the full state ``[theta_a, theta_a', theta_u, theta_u']``: a
-        :class:`FurutaLaw`, or e.g. :class:`synth.controller.StateFeedback` (the appendix-C
+        :class:`FurutaLaw`, or e.g. :class:`synth.controllers.state_feedback.StateFeedback` (the appendix-C
         LQR as run on the rig).
     filter_time : float
         ``T`` [s] (0.05 in appendix B).
@@ -395,7 +395,7 @@ def filtered(law: Callable[[np.ndarray], np.ndarray], filter_time: float = 0.05)
     """``law`` fed with dirty-derivative velocities (appendix B), e.g. ``filtered(StateFeedback(K))``."""
     T = _finite("filter_time", filter_time)
     if T <= 0:
-        raise SpecError(f"expected filter_time > 0 but found {T}", key="design.filter_time")
+        raise ArgumentError(f"expected filter_time > 0 but found {T}", argument="filter_time")
     return FilteredFurutaLaw(law, T)
 
 
@@ -403,10 +403,10 @@ def _wrap(law: FurutaLaw, velocity: Velocity, filter_time: float) -> FurutaLaw |
     if velocity == "exact":
         return law
     if velocity != "filtered":
-        raise SpecError(f'expected "filtered" or "exact" but found {velocity!r}', key="design.velocity")
+        raise ArgumentError(f'expected "filtered" or "exact" but found {velocity!r}', argument="velocity")
     T = _finite("filter_time", filter_time)
     if T < 0:
-        raise SpecError(f"expected filter_time >= 0 but found {T}", key="design.filter_time")
+        raise ArgumentError(f"expected filter_time >= 0 but found {T}", argument="filter_time")
     return law if T == 0 else FilteredFurutaLaw(law, T)
 
 
@@ -442,41 +442,41 @@ def pfl_controller(
 
     Raises
     ------
-    SpecError
-        ``design.collocated`` when the non-collocated law is asked for over a range that
+    ArgumentError
+        ``collocated`` when the non-collocated law is asked for over a range that
         contains ``theta_u = +-pi/2``, where the strong inertial coupling (4.13) fails.
     """
     gains = PFLGains(Kp, Kd, collocated)
     if not gains.collocated:
         lim = math.pi if theta_u_max is None else float(theta_u_max)
         if lim >= math.pi / 2 or not bool(strong_inertial_coupling(plant, lim)):
-            raise SpecError(
+            raise ArgumentError(
                 f"the strong inertial coupling (4.13), rank m_au(theta_u) = 1 with "
                 f"m_au = -m_2 r_2 l_1 cos theta_u, fails at theta_u = +-pi/2, inside the range "
                 f"|theta_u| <= {lim:.4g} rad; the non-collocated law (4.15) is singular there "
-                f"(use a cut-off below pi/2)", key="design.collocated")
+                f"(use a cut-off below pi/2)", argument="collocated")
     kind = "pfl-collocated" if gains.collocated else "pfl-noncollocated"
     return _wrap(FurutaLaw(plant, gains, kind), velocity, filter_time)
 
 
 def check_sida_gains(plant: Furuta, gains: SidaGains) -> None:
-    """Raise :class:`SpecError` unless the plant-dependent conditions hold at upright.
+    """Raise :class:`ArgumentError` unless the plant-dependent conditions hold at upright.
 
-    (5.34) ``det M_d(0) = k_e k_a k_u m_uu K(0) > 0`` and (5.38) ``K(0) != 0``; the key is
-    ``design.k_u`` (the gain the seed tunes for them, (5.40)-(5.41)).
+    (5.34) ``det M_d(0) = k_e k_a k_u m_uu K(0) > 0`` and (5.38) ``K(0) != 0``; the argument is
+    ``k_u`` (the gain the seed tunes for them, (5.40)-(5.41)).
     """
     K0 = float(K_of_theta(plant, gains, 0.0))
     det0 = gains.k_e * gains.k_a * gains.k_u * plant.pendulum_inertia * K0
     if K0 == 0.0:
-        raise SpecError("condition (5.38) K(theta_u) != 0 is violated at theta_u = 0: the law (5.31) "
-                        "is singular at upright", key="design.k_u")
+        raise ArgumentError("condition (5.38) K(theta_u) != 0 is violated at theta_u = 0: the law (5.31) "
+                        "is singular at upright", argument="k_u")
     if det0 <= 0:
         k_crit = -(gains.k_e + gains.k_a * gains.K_k) * plant.pendulum_inertia / (
             gains.K_k * plant.coupling**2) if gains.K_k > 0 else float("nan")
-        raise SpecError(
+        raise ArgumentError(
             f"condition (5.34) det M_d = k_e k_a k_u m_uu K(theta_u) > 0 is violated at theta_u = 0: "
             f"K(0) = {K0:.4g}, det M_d(0) = {det0:.4g} (with this plant K(0) < 0 needs "
-            f"k_u < {k_crit:.5g})", key="design.k_u")
+            f"k_u < {k_crit:.5g})", argument="k_u")
 
 
 def sida_pbc_controller(
@@ -500,7 +500,7 @@ def sida_pbc_controller(
 
     Raises
     ------
-    SpecError
+    ArgumentError
         When the gains violate (5.33), (5.37) (see :class:`SidaGains`) or (5.34)/(5.38) at
         ``theta_u = 0`` (:func:`check_sida_gains`).
     """
@@ -679,7 +679,7 @@ def controller_from_design(plant: Furuta, design: Mapping[str, Any], *,
                               velocity=velocity, theta_u_max=cutoff)
     if method == "sida-pbc":
         return sida_pbc_controller(plant, SidaGains.from_mapping(design), filter_time=T, velocity=velocity)
-    raise SpecError(f'expected "pfl" or "sida-pbc" but found {method!r}', key="design.method")
+    raise ArgumentError(f'expected "pfl" or "sida-pbc" but found {method!r}', argument="method")
 
 
 __all__ = [

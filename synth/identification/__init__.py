@@ -10,8 +10,7 @@ Pure functions, one per step of the seed's procedure:
 * :func:`pendulum_parameters`: ``J_p``, ``B_p`` by eq. (39);
 * :func:`theil`, :func:`theil_verdict`: seed 003 eq. (29) and its thresholds;
 * :func:`simulate_cart_step`, :func:`simulate_pendulum_decay`: the experiment models;
-* :func:`run_identification`, :func:`main_identify`: the spec-driven procedure and
-  the ``synth identify`` command.
+* :func:`run_identification`: the spec-driven procedure of ``synth identify``.
 
 See ``docs/identification.md``.
 """
@@ -27,31 +26,23 @@ from synth.identification.data import read_csv
 from synth.identification.models import simulate_cart_step, simulate_pendulum_decay
 from synth.identification.pendulum import FreeDecay, find_extrema, free_decay, pendulum_parameters
 from synth.identification.run import (
-    IDENTIFY_DESCRIPTION,
     IdentificationSpec,
-    add_identify_arguments,
-    cmd_identify,
     format_summary,
     load_identification_spec,
-    main_identify,
     run_identification,
 )
 from synth.identification.theil import theil, theil_verdict
 
 __all__ = [
-    "IDENTIFY_DESCRIPTION",
     "FreeDecay",
     "IdentificationSpec",
     "StepAnalysis",
-    "add_identify_arguments",
     "analyse_step",
     "cart_parameters",
-    "cmd_identify",
     "find_extrema",
     "format_summary",
     "free_decay",
     "load_identification_spec",
-    "main_identify",
     "pendulum_parameters",
     "read_csv",
     "run_identification",

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from scipy.signal import savgol_filter
 
-from synth.errors import SpecError
+from synth.errors import DataError
 
 #: Fraction of the steady state that defines tau (35): 1 - e^-1 (the seed's "63 %").
 FRACTION_AT_TAU = 1.0 - math.exp(-1.0)
@@ -85,21 +85,21 @@ def speed_from_position(t: np.ndarray, x: np.ndarray, *, window: float = 0.025,
 
     Raises
     ------
-    SpecError
+    DataError
         Non-uniform sampling (steps differing by more than 1 %) or too few samples.
     """
     t = np.asarray(t, float)
     x = np.asarray(x, float)
     steps = np.diff(t)
     if steps.size < 5:
-        raise SpecError(f"expected at least 6 samples, found {t.size}", source=source)
+        raise DataError(f"expected at least 6 samples, found {t.size}", source=source)
     dt = float(np.median(steps))
     if np.max(np.abs(steps - dt)) > 0.01 * dt:
-        raise SpecError(f"expected uniformly sampled time (steps of {dt:g} s), found steps from "
+        raise DataError(f"expected uniformly sampled time (steps of {dt:g} s), found steps from "
                         f"{steps.min():g} to {steps.max():g} s", source=source)
     n = max(5, round(window / dt) | 1)
     if n > t.size:
-        raise SpecError(f"the derivative window ({window:g} s) is longer than the record", source=source)
+        raise DataError(f"the derivative window ({window:g} s) is longer than the record", source=source)
     return savgol_filter(x, n, 2, deriv=1, delta=dt)
 
 
@@ -146,16 +146,16 @@ def analyse_step(
 
     Raises
     ------
-    SpecError
+    DataError
         The response never settles, does not move, or never reaches 63 %.
     """
     t = np.asarray(t, float)
     v = np.asarray(v, float)
     if voltage == 0:
-        raise SpecError("expected a nonzero step voltage", source=source, key="voltage")
+        raise DataError("expected a nonzero step voltage", source=source, key="voltage")
     t_end = float(t[-1])
     if t_end - t_step < 2 * settle_window:
-        raise SpecError(f"the step response never settles: the record ends {t_end - t_step:.3g} s after the "
+        raise DataError(f"the step response never settles: the record ends {t_end - t_step:.3g} s after the "
                         f"step, expected at least two settling windows ({2 * settle_window:g} s)",
                         source=source)
     tail = t >= t_end - settle_window
@@ -163,11 +163,11 @@ def analyse_step(
     slope, level = np.polyfit(tt - tt.mean(), vt, 1)
     mean = float(vt.mean())
     if not abs(mean) > 0 or abs(mean) < 20 * float(np.std(vt - (level + slope * (tt - tt.mean())))):
-        raise SpecError(f"the cart does not move: mean speed {mean:.3g} m/s over the last {settle_window:g} s",
+        raise DataError(f"the cart does not move: mean speed {mean:.3g} m/s over the last {settle_window:g} s",
                         source=source)
     drift = abs(float(slope)) * settle_window / abs(mean)
     if drift > settle_tolerance:
-        raise SpecError(
+        raise DataError(
             f"the step response never settles: the speed changes by {100 * drift:.2g} % across the last "
             f"{settle_window:g} s, expected under {100 * settle_tolerance:g} % (settle_tolerance); record a "
             "longer step or lower the voltage", source=source)
@@ -179,7 +179,7 @@ def analyse_step(
         target = abs(target)
         above = np.flatnonzero(va >= target)
         if above.size == 0 or above[0] == 0:
-            raise SpecError("the step response never reaches 63 % of its steady state after the step",
+            raise DataError("the step response never reaches 63 % of its steady state after the step",
                             source=source)
         k = int(above[0])
         frac = (target - va[k - 1]) / (va[k] - va[k - 1])
@@ -216,7 +216,7 @@ def analyse_step(
                 break
         correction = steady / mean - 1.0
     if not tau > 0:
-        raise SpecError(f"expected a positive time constant, found {tau:.3g} s", source=source)
+        raise DataError(f"expected a positive time constant, found {tau:.3g} s", source=source)
     return StepAnalysis(tau=tau, kappa0=steady / voltage, steady_speed=steady, tail_mean=mean,
                         drift=drift, correction=correction)
 
@@ -269,7 +269,7 @@ def cart_parameters(
 
     Raises
     ------
-    SpecError
+    DataError
         If ``tau' <= tau`` (the added mass must slow the cart) or ``M_k <= 0``.
 
     Examples
@@ -282,9 +282,9 @@ def cart_parameters(
     tau, kappa0 = float(step[0]), float(step[1])
     tau_m = float(step_with_mass[0])
     if not added_mass > 0:
-        raise SpecError(f"expected an added mass > 0, found {added_mass}", key="added_mass")
+        raise DataError(f"expected an added mass > 0, found {added_mass}", key="added_mass")
     if not tau_m > tau:
-        raise SpecError(f"the step with the added mass must be slower: found tau' = {tau_m:.4g} s <= "
+        raise DataError(f"the step with the added mass must be slower: found tau' = {tau_m:.4g} s <= "
                         f"tau = {tau:.4g} s; check which file is which", key="with_mass")
     B_eq = added_mass / (tau_m - tau)
     return B_eq * kappa0, B_eq, B_eq * tau

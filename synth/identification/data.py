@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth.errors import DataError
 
 
 def read_csv(path: str | Path, columns: Sequence[str], *, time_column: str | None = None) -> dict[str, np.ndarray]:
@@ -35,7 +35,7 @@ def read_csv(path: str | Path, columns: Sequence[str], *, time_column: str | Non
 
     Raises
     ------
-    SpecError
+    DataError
         Unreadable file, no header, a requested column missing (the message lists
         those found), a row of the wrong length, a value that is not a finite
         number (file line and column named), fewer than two rows, or a time column
@@ -48,41 +48,41 @@ def read_csv(path: str | Path, columns: Sequence[str], *, time_column: str | Non
         with path.open(newline="", encoding="utf-8-sig") as fh:
             lines = [(n, line) for n, line in enumerate(fh, start=1)]
     except OSError as exc:
-        raise SpecError(f"cannot read the data file: {exc.strerror}", source=src) from None
+        raise DataError(f"cannot read the data file: {exc.strerror}", source=src) from None
     except UnicodeDecodeError:
-        raise SpecError("the data file is not UTF-8 text", source=src) from None
+        raise DataError("the data file is not UTF-8 text", source=src) from None
     body = [(n, line) for n, line in lines if line.strip() and not line.lstrip().startswith("#")]
     if not body:
-        raise SpecError("expected a header row of column names, found no data", source=src)
+        raise DataError("expected a header row of column names, found no data", source=src)
     rows = list(csv.reader([line for _, line in body]))
     numbers = [n for n, _ in body]
     header = [h.strip() for h in rows[0]]
     wanted = list(dict.fromkeys([*columns, time_column]))
     missing = [c for c in wanted if c not in header]
     if missing:
-        raise SpecError(f"missing column {', '.join(repr(c) for c in missing)}; the header (line {numbers[0]}) "
+        raise DataError(f"missing column {', '.join(repr(c) for c in missing)}; the header (line {numbers[0]}) "
                         f"has: {', '.join(repr(h) for h in header)}", source=src, key=missing[0])
     if len(rows) < 3:
-        raise SpecError(f"expected at least two rows of data, found {len(rows) - 1}", source=src)
+        raise DataError(f"expected at least two rows of data, found {len(rows) - 1}", source=src)
     index = {c: header.index(c) for c in wanted}
     out = {c: np.empty(len(rows) - 1) for c in wanted}
     for r, (row, line_no) in enumerate(zip(rows[1:], numbers[1:])):
         if len(row) != len(header):
-            raise SpecError(f"line {line_no}: expected {len(header)} fields, found {len(row)}", source=src)
+            raise DataError(f"line {line_no}: expected {len(header)} fields, found {len(row)}", source=src)
         for c, j in index.items():
             text = row[j].strip()
             try:
                 value = float(text)
             except ValueError:
-                raise SpecError(f"line {line_no}: expected a number, found {text!r}", source=src, key=c) from None
+                raise DataError(f"line {line_no}: expected a number, found {text!r}", source=src, key=c) from None
             if not math.isfinite(value):
-                raise SpecError(f"line {line_no}: expected a finite number, found {text!r}", source=src,
+                raise DataError(f"line {line_no}: expected a finite number, found {text!r}", source=src,
                                 key=c) from None
             out[c][r] = value
     t = out[time_column]
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         k = int(bad[0]) + 1
-        raise SpecError(f"time is not strictly increasing: line {numbers[k + 1]} has {t[k]:g} after "
+        raise DataError(f"time is not strictly increasing: line {numbers[k + 1]} has {t[k]:g} after "
                         f"{t[k - 1]:g}", source=src, key=time_column)
     return {c: out[c] for c in wanted}

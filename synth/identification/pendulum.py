@@ -30,7 +30,7 @@ import math
 import numpy as np
 from scipy.special import ellipk
 
-from synth.errors import SpecError
+from synth.errors import DataError
 
 #: Fewest extrema the decrement method accepts (two intervals).
 MIN_EXTREMA = 3
@@ -191,7 +191,7 @@ def free_decay(
 
     Raises
     ------
-    SpecError
+    DataError
         Fewer than three extrema (two intervals) in the record, or a decay that
         does not decay (``tan(phi)`` not positive).
     """
@@ -199,7 +199,7 @@ def free_decay(
     if max_extrema is not None:
         times, values = times[:max_extrema], values[:max_extrema]
     if times.size < MIN_EXTREMA:
-        raise SpecError(
+        raise DataError(
             f"too few oscillation peaks for the decrement method: found {times.size} complete "
             f"sign-alternating extrema, expected at least {MIN_EXTREMA} (eqs. (43), (46)); record a longer "
             "free decay, or check the angle column and its zero", source=source, key="pendulum")
@@ -218,7 +218,7 @@ def free_decay(
     decrements = np.log(mags[:-1]) - np.log(mags[1:])
     total = float(decrements.sum())
     if not total > 0:
-        raise SpecError(f"the oscillation does not decay (sum of log decrements {total:.3g} <= 0); "
+        raise DataError(f"the oscillation does not decay (sum of log decrements {total:.3g} <= 0); "
                         "eq. (46) needs a damped record", source=source, key="pendulum")
     tan_phi = (m - 1) * math.pi / total
     xi = 1.0 / math.sqrt(1.0 + tan_phi**2)

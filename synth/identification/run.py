@@ -1,4 +1,4 @@
-"""``synth identify SPEC``: the spec, the whole procedure, the result and the command line.
+"""``synth identify SPEC``: the identification spec, the whole procedure and its result.
 
 The spec (TOML, strict: unknown keys are errors)::
 
@@ -37,25 +37,22 @@ The spec (TOML, strict: unknown keys are errors)::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime as _dt
 import hashlib
-import sys
 import tomllib
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth import spec_fields as sf
+from synth.errors import DataError, SpecError
 from synth.identification.cart import analyse_step, cart_parameters, speed_from_position
 from synth.identification.data import read_csv
 from synth.identification.models import simulate_cart_step, simulate_pendulum_decay
 from synth.identification.pendulum import free_decay, pendulum_parameters
 from synth.identification.theil import theil, theil_verdict
-from synth.spec import _check_keys, _number, _string, _table
 
 SCHEMA = "synth-identification/1"
 PARAMETERS = ("A_eq", "B_eq", "M_eq", "B_p", "J_p")
@@ -121,7 +118,7 @@ def _bool(value: Any, key: str) -> bool:
 
 
 def _path(value: Any, key: str, base: Path) -> Path:
-    text = _string(value, key)
+    text = sf.string(value, key)
     if not text:
         raise SpecError("expected a file path, found an empty string", key=key)
     p = Path(text)
@@ -172,37 +169,37 @@ def load_identification_spec(path: str | Path) -> IdentificationSpec:
 
 
 def _parse(raw: dict, base: Path) -> IdentificationSpec:
-    _check_keys(raw, _TOP, "")
-    name = _string(_required(raw, "name", ""), "name")
-    description = _string(raw.get("description", ""), "description")
-    ident = _table(_required(raw, "identification", ""), "identification")
-    _check_keys(ident, _IDENT, "identification")
-    M_p = _number(_required(ident, "M_p", "identification"), "identification.M_p", positive=True)
-    l_p = _number(_required(ident, "l_p", "identification"), "identification.l_p", positive=True)
-    g = _number(ident.get("g", 9.81), "identification.g", positive=True)
+    sf.check_keys(raw, _TOP, "")
+    name = sf.string(_required(raw, "name", ""), "name")
+    description = sf.string(raw.get("description", ""), "description")
+    ident = sf.table(_required(raw, "identification", ""), "identification")
+    sf.check_keys(ident, _IDENT, "identification")
+    M_p = sf.number(_required(ident, "M_p", "identification"), "identification.M_p", positive=True)
+    l_p = sf.number(_required(ident, "l_p", "identification"), "identification.l_p", positive=True)
+    g = sf.number(ident.get("g", 9.81), "identification.g", positive=True)
 
     w = "identification.cart"
-    c = _table(_required(ident, "cart", "identification"), w)
-    _check_keys(c, _CART, w)
+    c = sf.table(_required(ident, "cart", "identification"), w)
+    sf.check_keys(c, _CART, w)
     cart = CartSpec(
-        voltage=_number(_required(c, "voltage", w), f"{w}.voltage"),
-        added_mass=_number(_required(c, "added_mass", w), f"{w}.added_mass", positive=True),
+        voltage=sf.number(_required(c, "voltage", w), f"{w}.voltage"),
+        added_mass=sf.number(_required(c, "added_mass", w), f"{w}.added_mass", positive=True),
         without_mass=_path(_required(c, "without_mass", w), f"{w}.without_mass", base),
         with_mass=_path(_required(c, "with_mass", w), f"{w}.with_mass", base),
-        time_column=_string(c.get("time_column", "t"), f"{w}.time_column"),
-        voltage_column=_string(c.get("voltage_column", "V_m"), f"{w}.voltage_column"),
-        position_column=_string(c.get("position_column", "x_c"), f"{w}.position_column"),
-        derivative_window=_number(c.get("derivative_window", 0.025), f"{w}.derivative_window", positive=True),
-        settle_window=_number(c.get("settle_window", 0.2), f"{w}.settle_window", positive=True),
-        settle_tolerance=_number(c.get("settle_tolerance", 0.02), f"{w}.settle_tolerance", positive=True),
+        time_column=sf.string(c.get("time_column", "t"), f"{w}.time_column"),
+        voltage_column=sf.string(c.get("voltage_column", "V_m"), f"{w}.voltage_column"),
+        position_column=sf.string(c.get("position_column", "x_c"), f"{w}.position_column"),
+        derivative_window=sf.number(c.get("derivative_window", 0.025), f"{w}.derivative_window", positive=True),
+        settle_window=sf.number(c.get("settle_window", 0.2), f"{w}.settle_window", positive=True),
+        settle_tolerance=sf.number(c.get("settle_tolerance", 0.02), f"{w}.settle_tolerance", positive=True),
         truncation_correction=_bool(c.get("truncation_correction", True), f"{w}.truncation_correction"),
     )
     if cart.voltage == 0:
         raise SpecError("expected a nonzero step voltage, found 0", key=f"{w}.voltage")
 
     w = "identification.pendulum"
-    p = _table(_required(ident, "pendulum", "identification"), w)
-    _check_keys(p, _PEND, w)
+    p = sf.table(_required(ident, "pendulum", "identification"), w)
+    sf.check_keys(p, _PEND, w)
     recs = _required(p, "records", w)
     if isinstance(recs, str):
         recs = [recs]
@@ -213,8 +210,8 @@ def _parse(raw: dict, base: Path) -> IdentificationSpec:
         raise SpecError(f"expected a whole number >= 3 of extrema, found {extrema!r:.40}", key=f"{w}.extrema")
     pend = PendulumSpec(
         records=tuple(_path(r, f"{w}.records[{i}]", base) for i, r in enumerate(recs)),
-        time_column=_string(p.get("time_column", "t"), f"{w}.time_column"),
-        angle_column=_string(p.get("angle_column", "alpha"), f"{w}.angle_column"),
+        time_column=sf.string(p.get("time_column", "t"), f"{w}.time_column"),
+        angle_column=sf.string(p.get("angle_column", "alpha"), f"{w}.angle_column"),
         extrema=extrema,
         amplitude_correction=_bool(p.get("amplitude_correction", True), f"{w}.amplitude_correction"),
     )
@@ -222,10 +219,10 @@ def _parse(raw: dict, base: Path) -> IdentificationSpec:
     ref: dict[str, float] = {}
     ref_source = ""
     if "reference" in raw:
-        r = _table(raw["reference"], "reference")
-        _check_keys(r, _REF, "reference")
-        ref_source = _string(r.get("source", ""), "reference.source")
-        ref = {k: _number(r[k], f"reference.{k}", positive=True) for k in PARAMETERS if k in r}
+        r = sf.table(raw["reference"], "reference")
+        sf.check_keys(r, _REF, "reference")
+        ref_source = sf.string(r.get("source", ""), "reference.source")
+        ref = {k: sf.number(r[k], f"reference.{k}", positive=True) for k in PARAMETERS if k in r}
     return IdentificationSpec(name=name, description=description, M_p=M_p, l_p=l_p, g=g, cart=cart,
                               pendulum=pend, reference=ref, reference_source=ref_source)
 
@@ -243,12 +240,12 @@ def _cart_record(spec: CartSpec, path: Path) -> dict[str, Any]:
     t, V, x = cols[spec.time_column], cols[spec.voltage_column], cols[spec.position_column]
     on = np.flatnonzero(np.abs(V) >= 0.5 * abs(spec.voltage))
     if on.size == 0:
-        raise SpecError(f"no voltage step of {spec.voltage:g} V found (largest |V| is "
+        raise DataError(f"no voltage step of {spec.voltage:g} V found (largest |V| is "
                         f"{np.max(np.abs(V)):.3g} V)", source=src, key=spec.voltage_column)
     t_step = float(t[on[0]])
     applied = float(np.mean(V[on[0]:]))
     if abs(applied - spec.voltage) > 0.05 * abs(spec.voltage):
-        raise SpecError(f"expected a step of {spec.voltage:g} V (identification.cart.voltage), found a mean of "
+        raise DataError(f"expected a step of {spec.voltage:g} V (identification.cart.voltage), found a mean of "
                         f"{applied:.4g} V after t = {t_step:g} s", source=src, key=spec.voltage_column)
     v = speed_from_position(t, x, window=spec.derivative_window, source=src)
     step = analyse_step(t, v, spec.voltage, t_step=t_step, settle_window=spec.settle_window,
@@ -284,10 +281,12 @@ def run_identification(spec_path: str | Path) -> dict[str, Any]:
     Raises
     ------
     SpecError
-        Any bad input (spec, data files, a record that does not settle or has too
-        few extrema), attributed to its file.
+        A bad spec, attributed to it.
+    DataError
+        A data file that cannot be used (unreadable, malformed, a record that does not
+        settle or has too few extrema), attributed to the file.
     """
-    from synth.artifact import jsonable
+    from synth.jsonfile import jsonable
 
     spec = load_identification_spec(spec_path)
     c = spec.cart
@@ -296,7 +295,7 @@ def run_identification(spec_path: str | Path) -> dict[str, Any]:
     s0, s1 = rec0["step"], rec1["step"]
     try:
         A_eq, B_eq, M_eq = cart_parameters((s0.tau, s0.kappa0), (s1.tau, s1.kappa0), c.added_mass)
-    except SpecError as exc:
+    except DataError as exc:
         raise SpecError(exc.detail, source=spec.source, key=f"identification.cart.{exc.key}") from None
 
     theil_rows: list[dict[str, Any]] = []
@@ -405,9 +404,9 @@ def format_summary(result: dict[str, Any]) -> str:
 
 def plot_identification(result: dict[str, Any], spec_path: str | Path, path: str | Path) -> Path:
     """Draw each record against the identified model's simulation (needs matplotlib)."""
-    from synth.plot import _pyplot, _save
+    from synth.plot import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     spec = load_identification_spec(spec_path)
     par = result["parameters"]
     c = spec.cart
@@ -434,86 +433,4 @@ def plot_identification(result: dict[str, Any], spec_path: str | Path, path: str
         ax.plot(rec["extrema_times"], rec["extrema_values"], "r.", ms=3, label=f"extrema (m = {rec['m']})")
         ax.set(title=f"pendulum decay ({Path(f).name})", xlabel="t [s]", ylabel="alpha [rad]")
         ax.legend(fontsize=8)
-    return _save(fig, path, title=result["name"])
-
-
-IDENTIFY_DESCRIPTION = (
-    "Identify the IP02 cart-motor (A_eq, B_eq, M_eq) and pendulum (B_p, J_p) parameters from recorded "
-    "step responses and free decays (seed 002 section 2.5), validate them by Theil's coefficient "
-    "(seed 003 eq. (29)) and write the result as JSON. Exit 0 on success, 2 on bad input.")
-
-
-def add_identify_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the arguments of ``synth identify`` to ``parser`` (a subparser of the main CLI).
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The same parser.
-    """
-    parser.add_argument("spec", metavar="SPEC.toml", help="identification spec (see docs/identification.md)")
-    parser.add_argument("--out", "-o", required=True, metavar="FILE.json", help="where to write the result")
-    parser.add_argument("--plot", metavar="FILE.png", help="also draw data against the identified model")
-    parser.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
-    return parser
-
-
-def cmd_identify(args: argparse.Namespace) -> int:
-    """Run ``synth identify`` from parsed arguments (``spec``, ``out``, ``plot``, ``quiet``).
-
-    Returns
-    -------
-    int
-        0 on success; 2 on bad input, with one line ``synth: error: ...`` on stderr
-        and nothing written.
-    """
-    from synth.artifact import write_json
-
-    out = Path(args.out)
-    try:
-        folder = out.parent if str(out.parent) else Path(".")
-        if not folder.is_dir():
-            raise SpecError(f"folder {str(folder)!r} does not exist", key="--out")
-        if args.plot:
-            pfolder = Path(args.plot).parent
-            if str(pfolder) and not pfolder.is_dir():
-                raise SpecError(f"folder {str(pfolder)!r} does not exist", key="--plot")
-        result = run_identification(args.spec)
-        if args.plot:
-            plot_identification(result, args.spec, args.plot)
-        write_json(result, out)
-    except SpecError as exc:
-        msg = str(exc) if exc.source else f"{args.spec}: {exc}"
-        print(f"synth: error: {msg}", file=sys.stderr)
-        return 2
-    if not getattr(args, "quiet", False):
-        print(format_summary(result))
-        print(f"wrote {out}")
-    return 0
-
-
-def main_identify(argv: Sequence[str] | None = None) -> int:
-    """``synth identify SPEC --out FILE.json [--plot FILE.png] [--quiet]``.
-
-    Parameters
-    ----------
-    argv : sequence of str, optional
-        Arguments after ``identify`` (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        0 on success; 2 on bad input (one line ``synth: error: ...`` on stderr,
-        nothing written; argparse usage errors also give 2).
-    """
-    parser = add_identify_arguments(argparse.ArgumentParser(prog="synth identify",
-                                                            description=IDENTIFY_DESCRIPTION))
-    try:
-        args = parser.parse_args(None if argv is None else list(argv))
-    except SystemExit as exc:  # --help gives 0; usage errors are bad input: 2
-        return 0 if exc.code in (0, None) else 2
-    return cmd_identify(args)
+    return save_figure(fig, path, title=result["name"])

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError
 
 #: Upper bounds of "acceptable" and "reasonably acceptable" (seed 003, section 3.4).
 ACCEPTABLE, REASONABLE = 0.4, 0.7
@@ -42,9 +42,9 @@ def theil(measured: np.ndarray, model: np.ndarray) -> float:
     r = np.asarray(measured, float).ravel()
     rh = np.asarray(model, float).ravel()
     if r.size != rh.size or r.size == 0:
-        raise SpecError(f"expected two signals of the same nonzero length, found {r.size} and {rh.size}")
+        raise ArgumentError(f"expected two signals of the same nonzero length, found {r.size} and {rh.size}")
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(rh))):
-        raise SpecError("expected finite signals for Theil's coefficient")
+        raise ArgumentError("expected finite signals for Theil's coefficient")
     num = math.sqrt(float(np.mean((r - rh) ** 2)))
     den = math.sqrt(float(np.mean(r**2))) + math.sqrt(float(np.mean(rh**2)))
     if den == 0:

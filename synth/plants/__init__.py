@@ -14,10 +14,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError
 from synth.plants.base import Plant
 from synth.plants.cartpole import CartPole
 from synth.plants.furuta import Furuta
+from synth.plants.model import PlantModel
 from synth.plants.reaction_wheel import ReactionWheel
 
 PLANTS: dict[str, type[Plant]] = {
@@ -32,7 +33,7 @@ def build_plant(model: str, param_set: str | None = None, params: dict[str, Any]
 
     Raises
     ------
-    SpecError
+    ArgumentError
         If ``model`` is not a built-in plant (``"linear"`` is handled by the
         spec layer, it has no nonlinear model).
     """
@@ -40,8 +41,8 @@ def build_plant(model: str, param_set: str | None = None, params: dict[str, Any]
         cls = PLANTS[model]
     except KeyError:
         known = ", ".join(["linear", *sorted(PLANTS)])
-        raise SpecError(f"unknown model {model!r}; known: {known}", key="plant.model") from None
+        raise ArgumentError(f"unknown model {model!r}; known: {known}", argument="model") from None
     return cls.from_params(param_set, params)
 
 
-__all__ = ["PLANTS", "CartPole", "Furuta", "Plant", "ReactionWheel", "build_plant"]
+__all__ = ["PLANTS", "CartPole", "Furuta", "Plant", "PlantModel", "ReactionWheel", "build_plant"]

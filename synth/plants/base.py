@@ -27,7 +27,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError
 from synth.linear import LinearModel
 
 
@@ -49,25 +49,25 @@ class Plant:
 
         Raises
         ------
-        SpecError
+        ArgumentError
             On an unknown set name, an unknown parameter, or a value that is
             not a finite number.
         """
         name = param_set or cls.DEFAULT_SET
         if name not in cls.PARAM_SETS:
             known = ", ".join(sorted(cls.PARAM_SETS))
-            raise SpecError(f"unknown parameter set {name!r} for model {cls.NAME!r}; known: {known}",
-                            key="plant.param_set")
+            raise ArgumentError(f"unknown parameter set {name!r} for model {cls.NAME!r}; known: {known}",
+                            argument="param_set")
         values = dict(cls.PARAM_SETS[name])
         fields = {f.name for f in dataclasses.fields(cls)}
         for key, val in (params or {}).items():
             if key not in fields:
-                raise SpecError(
+                raise ArgumentError(
                     f"unknown parameter {key!r} for model {cls.NAME!r}; known: {', '.join(sorted(fields))}",
-                    key=f"plant.params.{key}",
+                    argument=f"params.{key}",
                 )
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val):
-                raise SpecError(f"expected a finite number, found {val!r}", key=f"plant.params.{key}")
+                raise ArgumentError(f"expected a finite number, found {val!r}", argument=f"params.{key}")
             values[key] = float(val)
         return cls(**values)
 
@@ -121,21 +121,21 @@ def scalar_input(u: np.ndarray | float) -> np.ndarray | float:
 
 
 def check_fields(plant: Plant, positive: tuple[str, ...], nonnegative: tuple[str, ...]) -> None:
-    """Coerce every field to float; raise SpecError on a non-finite or out-of-range value."""
+    """Coerce every field to float; raise ArgumentError on a non-finite or out-of-range value."""
     for f in dataclasses.fields(plant):
         val = getattr(plant, f.name)
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val):
-            raise SpecError(
-                f"expected a finite number, found {val!r}", key=f"plant.params.{f.name}"
+            raise ArgumentError(
+                f"expected a finite number, found {val!r}", argument=f"params.{f.name}"
             )
         object.__setattr__(plant, f.name, float(val))
     for name in positive:
         if getattr(plant, name) <= 0:
-            raise SpecError(
-                f"expected {name} > 0, found {getattr(plant, name)}", key=f"plant.params.{name}"
+            raise ArgumentError(
+                f"expected {name} > 0, found {getattr(plant, name)}", argument=f"params.{name}"
             )
     for name in nonnegative:
         if getattr(plant, name) < 0:
-            raise SpecError(
-                f"expected {name} >= 0, found {getattr(plant, name)}", key=f"plant.params.{name}"
+            raise ArgumentError(
+                f"expected {name} >= 0, found {getattr(plant, name)}", argument=f"params.{name}"
             )

@@ -22,7 +22,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.plants.base import Plant, check_fields, scalar_input
 
@@ -197,10 +197,10 @@ class ReactionWheel(Plant):
         """
         ratio = float(self.static_friction(0.0)) / (self.m * self.g * self.l)
         if abs(ratio) > 1.0:
-            raise SpecError(
+            raise ArgumentError(
                 f"expected |alpha1 - alpha2| / 2 <= m g l, found {abs(ratio):.3g} m g l: "
                 "no upright rest point",
-                key="plant.params.alpha1",
+                argument="params.alpha1",
             )
         return np.array([np.arcsin(ratio), 0.0, 0.0, 0.0]), np.zeros(1)
 

@@ -53,7 +53,7 @@ scale here (``S_i`` spans many decades: about 1e-2 to 1e3 for IP02), so the
 margin is *relative to the Lyapunov matrix itself*: the decrease condition is
 imposed as ``X_i >= delta S_i``, where ``X_i`` is its Schur complement in
 S-form.  By congruence with ``P_i = S_i^{-1}`` this is ``M_i >= delta P_i`` for
-the P-form inequality ``M_i > 0`` that :mod:`synth.verify.lm_h2_lmi` re-checks,
+the P-form inequality ``M_i > 0`` that :mod:`synth.problems.lmi_check` re-checks,
 i.e. the generalized eigenvalue ``lambda_min(M_i, P_i) >= delta``:
 
 * discrete time, ``delta = MARGIN`` (dimensionless: the Lyapunov function
@@ -78,45 +78,36 @@ nothing but the conditioning, which decides how many digits Clarabel returns.
 
 Solving
 -------
-:meth:`LMProblem.solve` hands the compiled problem's Clarabel data straight
-to ``clarabel.DefaultSolver`` (the data is tabulated once as an affine map of
-the parameters, :meth:`LMProblem.prepare`): the same data, statuses and
-solutions as ``problem.solve(solver="CLARABEL")`` (``via="cvxpy"``), without
-cvxpy's per-solve overhead (about 2 ms, a quarter of an IP02 solve).
+Each problem is compiled once and re-solved at every Metzler matrix through
+:class:`synth.problems.cvxpy_bridge.CompiledProblem`, the only module that
+reaches below cvxpy's modelling API (``path="direct"``: the compiled data as an
+affine map of the parameters, handed to the solving chain; ``path="cvxpy"``:
+``problem.solve``).  The path taken, and why, is :attr:`LMProblem.path` and
+:attr:`LMProblem.fallback_reason`.
 """
 
 from __future__ import annotations
 
-import time
-import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, replace
 
 import cvxpy as cp
 import numpy as np
 
-from synth.errors import DimensionError, SpecError
+from synth.errors import ArgumentError, DimensionError
 from synth.linear import as_matrix, as_vector
+from synth.problems.cvxpy_bridge import INFEASIBLE_STATUSES, PATHS, CompiledProblem
 
 #: Relative margin of the strict Lyapunov-Metzler inequalities (see the module docstring).
 MARGIN = 1e-6
 #: The two formulations of the same feasible set, and the text's variant of (74) (see :func:`build`).
 FORMULATIONS = ("compact", "printed", "text")
-#: Solver used for every problem of this module; no silent fallback to another one.
-SOLVER = "CLARABEL"
-#: How :meth:`LMProblem.solve` reaches Clarabel: directly (default) or through ``problem.solve``.
-VIA = ("clarabel", "cvxpy")
-#: Point statuses, after cvxpy's vocabulary.
+#: Point statuses, after cvxpy's vocabulary; "unresolved": the solver failed (a numerical
+#: error, an iteration limit) without certifying anything.
 OPTIMAL = "optimal"
 OPTIMAL_INACCURATE = "optimal_inaccurate"
 INFEASIBLE = "infeasible"
-_INFEASIBLE_STATUSES = {
-    cp.INFEASIBLE,
-    cp.INFEASIBLE_INACCURATE,
-    cp.UNBOUNDED,
-    cp.UNBOUNDED_INACCURATE,
-}
+UNRESOLVED = "unresolved"
 #: Relative floor on F_i'F_i in continuous time (below it: cheap control).
 _CHEAP_CONTROL_RTOL = 1e-10
 #: Tolerance on the structure of a Metzler matrix (signs, column sums).
@@ -233,7 +224,6 @@ def lm_data(
     *,
     discrete: bool,
     balance: np.ndarray | Sequence[np.ndarray | None] | None = None,
-    key: str = "design",
 ) -> LMData:
     """Validate the matrices of a Lyapunov-Metzler problem.
 
@@ -259,56 +249,54 @@ def lm_data(
         matrices of IP02 span five decades: in the original coordinates
         Clarabel needs about twice the iterations and loses three digits.
         ``None``: no change of coordinates.
-    key : str
-        Prefix of the spec keys named in errors (``"design.outputs[1].F"``).
 
     Raises
     ------
-    SpecError
-        Fewer than two outputs; ``x0`` all zero; in continuous time a
+    ArgumentError
+        Naming the argument (``outputs[1].F``, ``x0``, ``A[0]``): fewer than two outputs; ``x0`` all zero; in continuous time a
         singular ``F_i'F_i`` (a cheap-control problem, whose H2 optimum is not
         attained).
     DimensionError
         A matrix whose size does not match the plant.
     """
     if len(outputs) < 2:
-        raise SpecError(
+        raise ArgumentError(
             f"a switched design needs at least 2 outputs (one per mode), found {len(outputs)}",
-            key=f"{key}.outputs",
+            argument="outputs",
         )
     N = len(outputs)
-    As, Bs = _per_mode(A, N, "A", key="plant.A"), _per_mode(B, N, "B", key="plant.B")
+    As, Bs = _per_mode(A, N, "A"), _per_mode(B, N, "B")
     n = As[0].shape[0]
     for i, Ai in enumerate(As):
         if Ai.shape != (n, n):
-            raise DimensionError(f"expected shape {(n, n)} but found {Ai.shape}", key=f"plant.A[{i}]")
+            raise DimensionError(f"expected shape {(n, n)} but found {Ai.shape}", argument=f"A[{i}]")
     m = Bs[0].shape[1]
     for i, Bi in enumerate(Bs):
         if Bi.shape != (n, m):
-            raise DimensionError(f"expected shape {(n, m)} but found {Bi.shape}", key=f"plant.B[{i}]")
+            raise DimensionError(f"expected shape {(n, m)} but found {Bi.shape}", argument=f"B[{i}]")
     Es, Fs = [], []
     for i, pair in enumerate(outputs):
         try:
             E, F = pair
         except (TypeError, ValueError):
-            raise SpecError("expected a pair (E, F)", key=f"{key}.outputs[{i}]") from None
-        E = as_matrix(E, f"{key}.outputs[{i}].E", shape=(None, n))
-        F = as_matrix(F, f"{key}.outputs[{i}].F", shape=(E.shape[0], m))
+            raise ArgumentError("expected a pair (E, F)", argument=f"outputs[{i}]") from None
+        E = as_matrix(E, f"outputs[{i}].E", shape=(None, n))
+        F = as_matrix(F, f"outputs[{i}].F", shape=(E.shape[0], m))
         if not discrete:
             FtF = F.T @ F
             lam = np.linalg.eigvalsh(FtF)
             if lam.min() <= _CHEAP_CONTROL_RTOL * max(1.0, float(np.abs(lam).max())):
-                raise SpecError(
+                raise ArgumentError(
                     f"mode {i + 1}: F_{i + 1}'F_{i + 1} is singular, a cheap-control problem "
                     "(the continuous-time H2 optimum needs F_i'F_i > 0; penalize the input or "
                     "design on the sampled plant)",
-                    key=f"{key}.outputs[{i}].F",
+                    argument=f"outputs[{i}].F",
                 )
         Es.append(E)
         Fs.append(F)
-    x = as_vector(x0, f"{key}.x0", length=n)
+    x = as_vector(x0, "x0", length=n)
     if not np.any(x):
-        raise SpecError("the initial state x0 is all zero: the H2 cost from it is 0", key=f"{key}.x0")
+        raise ArgumentError("the initial state x0 is all zero: the H2 cost from it is 0", argument="x0")
     coords = tuple(np.eye(n) for _ in range(N))
     if balance is not None:
         coords = _coordinates(balance, N, n)
@@ -323,7 +311,7 @@ def rebalanced(data: LMData, balance: Sequence[np.ndarray]) -> LMData:
 def _coordinates(balance, N: int, n: int) -> tuple[np.ndarray, ...]:
     arr = balance if isinstance(balance, (list, tuple)) else [balance] * N
     if len(arr) != N:
-        raise DimensionError(f"expected one balancing matrix per mode ({N}), found {len(arr)}", key="balance")
+        raise DimensionError(f"expected one balancing matrix per mode ({N}), found {len(arr)}", argument="balance")
     given = [None if b is None else _sym(as_matrix(b, "balance", shape=(n, n))) for b in arr]
     known = [b for b in given if b is not None]
     fill = sum(known) / len(known) if known else np.eye(n)
@@ -332,26 +320,26 @@ def _coordinates(balance, N: int, n: int) -> tuple[np.ndarray, ...]:
         Pref = fill if b is None else b
         lam_max = float(np.linalg.eigvalsh(Pref).max())
         if not np.isfinite(lam_max) or lam_max <= 0:
-            raise SpecError("expected a positive semidefinite, nonzero matrix", key="balance")
+            raise ArgumentError("expected a positive semidefinite, nonzero matrix", argument="balance")
         try:
             L = np.linalg.cholesky(Pref + BALANCE_FLOOR * lam_max * np.eye(n))
         except np.linalg.LinAlgError:
-            raise SpecError("expected a positive semidefinite matrix", key="balance") from None
+            raise ArgumentError("expected a positive semidefinite matrix", argument="balance") from None
         out.append(np.linalg.inv(L.T))
     return tuple(out)
 
 
-def _per_mode(M, N: int, name: str, *, key: str) -> list[np.ndarray]:
+def _per_mode(M, N: int, name: str) -> list[np.ndarray]:
     try:
         arr = np.asarray(M, dtype=float)
     except (TypeError, ValueError):
         raise DimensionError(f"expected {name} as one matrix or {N} matrices of one size",
-                             key=key) from None
+                             argument=name) from None
     if arr.ndim == 3:
         if arr.shape[0] != N:
-            raise DimensionError(f"expected one {name} per mode ({N}) but found {arr.shape[0]}", key=key)
-        return [as_matrix(a, f"{key}[{i}]") for i, a in enumerate(arr)]
-    return [as_matrix(arr, key)] * N
+            raise DimensionError(f"expected one {name} per mode ({N}) but found {arr.shape[0]}", argument=name)
+        return [as_matrix(a, f"{name}[{i}]") for i, a in enumerate(arr)]
+    return [as_matrix(arr, name)] * N
 
 
 def check_metzler(Pi: np.ndarray, *, discrete: bool, tol: float = METZLER_TOL) -> np.ndarray:
@@ -362,21 +350,22 @@ def check_metzler(Pi: np.ndarray, *, discrete: bool, tol: float = METZLER_TOL) -
 
     Raises
     ------
-    SpecError
-        If ``Pi`` is not square or violates the class by more than ``tol``.
+    ArgumentError
+        If ``Pi`` is not square or violates the class by more than ``tol`` (argument
+        ``metzler``).
     """
     Pi = np.asarray(Pi, dtype=float)
     if Pi.ndim != 2 or Pi.shape[0] != Pi.shape[1]:
-        raise DimensionError(f"expected a square Metzler matrix, found shape {Pi.shape}", key="metzler")
+        raise DimensionError(f"expected a square Metzler matrix, found shape {Pi.shape}", argument="metzler")
     N = Pi.shape[0]
     off = Pi[~np.eye(N, dtype=bool)]
     target = 1.0 if discrete else 0.0
     if (off.size and off.min() < -tol) or (discrete and np.diag(Pi).min() < -tol):
-        raise SpecError(f"expected nonnegative {'entries' if discrete else 'off-diagonal entries'}, "
-                        f"found {Pi.min():.3g}", key="metzler")
+        raise ArgumentError(f"expected nonnegative {'entries' if discrete else 'off-diagonal entries'}, "
+                        f"found {Pi.min():.3g}", argument="metzler")
     dev = np.abs(Pi.sum(axis=0) - target).max()
     if dev > tol:
-        raise SpecError(f"expected columns summing to {target:g}, found a deviation {dev:.3g}", key="metzler")
+        raise ArgumentError(f"expected columns summing to {target:g}, found a deviation {dev:.3g}", argument="metzler")
     return Pi
 
 
@@ -387,19 +376,21 @@ class PointSolution:
     Attributes
     ----------
     status : str
-        ``"optimal"``, ``"optimal_inaccurate"`` (a warning: kept, flagged) or
-        ``"infeasible"``.
+        ``"optimal"``, ``"optimal_inaccurate"`` (a warning: kept, flagged),
+        ``"infeasible"`` (the solver certified it) or ``"unresolved"`` (the solver
+        failed without a certificate: a numerical error, an iteration limit).
     cost : float or None
-        Optimal ``q_k`` (an upper bound of ``x0' S_k^{-1} x0``), ``None`` when
-        infeasible.
+        Optimal ``q_k`` (an upper bound of ``x0' S_k^{-1} x0``), ``None`` unless feasible.
     detail : str
-        The raw cvxpy status, or the solver's error message.
+        The solver's raw status, or its error message.
     solve_time : float
-        Time inside Clarabel (``problem.solver_stats.solve_time``), seconds.
+        Seconds inside Clarabel.
     wall_time : float
-        Time of the whole ``problem.solve`` call, seconds.
+        Seconds of the whole solve.
     S, Y : tuple of ndarray
         ``S_i`` and ``Y_i`` of every mode, when asked for and feasible.
+    path : str
+        How Clarabel was reached (:data:`synth.problems.cvxpy_bridge.PATHS`).
     """
 
     status: str
@@ -409,6 +400,7 @@ class PointSolution:
     wall_time: float
     S: tuple[np.ndarray, ...] = ()
     Y: tuple[np.ndarray, ...] = ()
+    path: str = "direct"
 
     @property
     def feasible(self) -> bool:
@@ -419,8 +411,8 @@ class PointSolution:
 class LMProblem:
     """One compiled Lyapunov-Metzler problem: minimize ``q_k`` for a fixed mode ``k``.
 
-    Build it with :func:`build`; set ``Pi`` and solve with :meth:`solve`.
-    Only the parameters change between solves, so cvxpy compiles it once.
+    Build it with :func:`build`; solve it at any ``Pi`` with :meth:`solve`.  Only the
+    parameters change between solves, so cvxpy compiles it once.
     """
 
     problem: cp.Problem
@@ -430,22 +422,27 @@ class LMProblem:
     S: tuple[cp.Variable, ...]
     Y: tuple[cp.Variable, ...]
     q: cp.Variable
-    parameters: dict[str, cp.Parameter] = field(default_factory=dict)
-    _direct: _DirectData | None = field(default=None, repr=False)
-    #: Why the direct path is unavailable (cvxpy internals it reads differ), if it is.
-    direct_error: str | None = field(default=None, repr=False)
+    parameters: dict[str, cp.Parameter]
 
-    def set_metzler(self, Pi: np.ndarray) -> None:
-        """Load the Metzler matrix ``Pi`` (``pi_ji`` = row ``j``, column ``i``) into the parameters."""
-        for name, value in self.parameter_values(Pi).items():
-            self.parameters[name].value = value
+    def __post_init__(self) -> None:
+        self.compiled = CompiledProblem(self.problem, self.parameters, (*self.S, *self.Y))
+
+    @property
+    def path(self) -> str:
+        """``"direct"`` or ``"cvxpy"``: how solves reach Clarabel (after :meth:`prepare`)."""
+        return self.compiled.path
+
+    @property
+    def fallback_reason(self) -> str | None:
+        """Why solves go through ``problem.solve`` instead of the direct path, if they do."""
+        return self.compiled.fallback_reason
 
     def parameter_values(self, Pi: np.ndarray) -> dict[str, np.ndarray]:
-        """The parameter values at ``Pi`` (by name), without loading them."""
+        """The parameter values at ``Pi`` (``pi_ji`` = row ``j``, column ``i``), by name."""
         Pi = np.asarray(Pi, dtype=float)
         N = self.data.modes
         if Pi.shape != (N, N):
-            raise DimensionError(f"expected a {N} x {N} Metzler matrix, found {Pi.shape}", key="metzler")
+            raise DimensionError(f"expected a {N} x {N} Metzler matrix, found {Pi.shape}", argument="metzler")
         off = ~np.eye(N, dtype=bool)
         if self.data.discrete:
             P = np.clip(Pi, 0.0, None)
@@ -461,80 +458,49 @@ class LMProblem:
         return values
 
     def prepare(self) -> None:
-        """Compile the problem and its Clarabel data map now (done by the first direct solve otherwise).
+        """Compile now, and tabulate the direct path (done by the first solve otherwise)."""
+        if self.compiled.fallback_reason is None and self.compiled.path != "direct":
+            for name, value in self.parameter_values(np.eye(self.data.modes) if self.data.discrete
+                                                     else np.zeros((self.data.modes,) * 2)).items():
+                self.parameters[name].value = value
+        self.compiled.prepare()
 
-        The map is read from cvxpy's compiled (DPP) problem; if this cvxpy
-        version lays it out differently, the reason is kept in
-        :attr:`direct_error` and every solve goes through ``problem.solve``
-        (the same data, the same solver, about 2 ms slower).
-        """
-        if self._direct is None and self.direct_error is None:
-            try:
-                self._direct = _DirectData.of(self)
-            except Exception as exc:  # noqa: BLE001 - any layout surprise means: use the public path
-                self.direct_error = f"{type(exc).__name__}: {exc}"
-                self.set_metzler(np.eye(len(self.S)))
-                self.problem.get_problem_data(SOLVER)
-
-    def solve(self, Pi: np.ndarray, *, extract: bool = False, via: str = "clarabel",
+    def solve(self, Pi: np.ndarray, *, extract: bool = False, path: str = "direct",
               **solver_options) -> PointSolution:
         """Solve at ``Pi`` with Clarabel.
 
-        Clarabel fails (cvxpy's :class:`cvxpy.error.SolverError`, status
-        ``NumericalError`` / ``InsufficientProgress``) at some infeasible
-        points instead of returning an infeasibility certificate; such a point
-        is recorded as infeasible (with the message in ``detail``).  Another
-        solver is never tried.
+        Clarabel fails (status ``NumericalError`` / ``InsufficientProgress``) at some
+        points instead of returning a solution or an infeasibility certificate; such a
+        point is ``"unresolved"``, with the message in ``detail``.  Another solver is never
+        tried.
 
         Parameters
         ----------
         Pi : ndarray, shape (N, N)
         extract : bool
-            Also return ``S_i`` and ``Y_i``.
-        via : {"clarabel", "cvxpy"}
-            ``"clarabel"`` (default): the problem data ``(c, A, b)`` of the
-            compiled problem is an affine function of the parameters
-            (:class:`_DirectData`, evaluated once per problem); each solve
-            evaluates it, hands it to a new ``clarabel.DefaultSolver`` and maps
-            the solution back with cvxpy's own status map and variable
-            recovery, without cvxpy in the loop.  ``"cvxpy"``:
-            ``problem.solve`` (the same data, the same solver; about 2 ms more
-            per solve).
+            Also return ``S_i`` and ``Y_i`` (in the original coordinates).
+        path : {"direct", "cvxpy"}
+            See :mod:`synth.problems.cvxpy_bridge`.
         **solver_options
-            Clarabel settings (``tol_gap_rel=...``); with ``via="cvxpy"`` also
-            cvxpy's own options (``ignore_dpp=True``).
+            Clarabel settings (``tol_gap_rel=...``) and cvxpy's Clarabel options
+            (``accept_unknown=True``).
         """
-        if via == "clarabel":
+        if path not in PATHS:
+            raise ArgumentError(f"expected one of {', '.join(PATHS)}, found {path!r}", argument="path")
+        values = self.parameter_values(Pi)
+        if path == "direct":
             self.prepare()
-            if self._direct is not None:
-                # The shared cvxpy parameters are not touched (safe with the threading backend).
-                values = self.parameter_values(Pi)
-                return self._direct.solve(self, values, extract, solver_options)
-            via = "cvxpy"
-        if via != "cvxpy":
-            raise SpecError(f"expected one of {VIA}, found {via!r}", key="via")
-        self.set_metzler(Pi)
-        t0 = time.perf_counter()
-        try:
-            with warnings.catch_warnings():
-                # "Solution may be inaccurate": reported as the status instead.
-                warnings.simplefilter("ignore", UserWarning)
-                self.problem.solve(solver=SOLVER, **solver_options)
-        except cp.error.SolverError as exc:
-            wall = time.perf_counter() - t0
-            return PointSolution(INFEASIBLE, None, f"SolverError: {exc}", _solve_time(self.problem), wall)
-        wall = time.perf_counter() - t0
-        st = self.problem.status
-        stime = _solve_time(self.problem)
-        if st in _INFEASIBLE_STATUSES or st not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            return PointSolution(INFEASIBLE, None, str(st), stime, wall)
-        status = OPTIMAL if st == cp.OPTIMAL else OPTIMAL_INACCURATE
-        cost = float(self.problem.value)
+        out = self.compiled.solve(values, extract=extract, path=path, options=solver_options)
+        if not out.has_solution:
+            status = INFEASIBLE if out.status in INFEASIBLE_STATUSES else UNRESOLVED
+            return PointSolution(status, None, out.detail, out.solve_time, out.wall_time, path=out.path)
+        status = OPTIMAL if out.status == cp.OPTIMAL else OPTIMAL_INACCURATE
         S: tuple[np.ndarray, ...] = ()
         Y: tuple[np.ndarray, ...] = ()
         if extract:
-            S, Y = self._original([v.value for v in self.S], [v.value for v in self.Y])
-        return PointSolution(status, cost, str(st), stime, wall, S, Y)
+            N = self.data.modes
+            S, Y = self._original(out.variables[:N], out.variables[N:])
+        return PointSolution(status, out.value, out.detail, out.solve_time, out.wall_time, S, Y, out.path)
 
     def _original(self, S_w, Y_w) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
         """``S_i, Y_i`` in the original coordinates from the working ones."""
@@ -545,207 +511,6 @@ class LMProblem:
 
 
 #: Clarabel statuses as cvxpy maps them (``cvxpy.reductions.solvers.conic_solvers.clarabel_conif``).
-_CLARABEL_STATUS = {
-    "Solved": cp.OPTIMAL,
-    "AlmostSolved": cp.OPTIMAL_INACCURATE,
-    "PrimalInfeasible": cp.INFEASIBLE,
-    "AlmostPrimalInfeasible": cp.INFEASIBLE_INACCURATE,
-    "DualInfeasible": cp.UNBOUNDED,
-    "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
-    "MaxIterations": cp.USER_LIMIT,
-    "MaxTime": cp.USER_LIMIT,
-}
-#: cvxpy's message when Clarabel fails (any other status: NumericalError, InsufficientProgress, ...).
-_SOLVER_FAILED = ("Solver 'CLARABEL' failed. Try another solver, or solve with verbose=True for more "
-                  "information.")
-
-
-def _run_clarabel(P, q, A, b, cones, settings):
-    """One Clarabel solve (a seam for tests)."""
-    import clarabel
-
-    return clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
-
-
-@dataclass(eq=False)
-class _DirectData:
-    """The Clarabel data of a compiled :class:`LMProblem` as an affine map of its parameters.
-
-    cvxpy compiles the DPP problem once into a ``ParamConeProg`` whose
-    ``(c, d, A, b)`` are affine in the parameter values; this evaluates that
-    map (``apply_parameters(..., keep_zeros=True)``) at zero and at every unit
-    parameter vector, so a solve needs one small matrix-vector product per
-    data array instead of cvxpy's ``apply_parameters`` and solving chain.
-    Clarabel receives exactly what ``problem.solve(solver="CLARABEL")`` passes
-    (``A`` negated as in ``ConicSolver.apply``, the same sparsity pattern with
-    its explicit zeros, which decides the chordal decomposition, the same
-    cones), so the iterates are bit-identical; the variables are recovered by
-    the (linear) inverse of cvxpy's reductions, tabulated the same way on the
-    unit vectors of ``x``.  Uses cvxpy internals of the 1.x series
-    (``ParamConeProg``, the solving chain's reductions and inverse data,
-    ``clarabel_conif.dims_to_solver_cones``); a changed pattern raises.
-
-    Clarabel's data updates (``DefaultSolver.update``, no new setup) are not
-    used: they are disallowed with chordal decomposition
-    (``is_data_update_allowed()`` is False with it, with or without presolve),
-    and without chordal decomposition an IP02 solve takes 19 iterations
-    instead of 15 and about twice as long.
-    """
-
-    names: list[str]
-    c0: np.ndarray
-    c1: np.ndarray
-    d0: float
-    d1: np.ndarray
-    a0: np.ndarray
-    a1: np.ndarray
-    b0: np.ndarray
-    b1: np.ndarray
-    indices: np.ndarray
-    indptr: np.ndarray
-    shape: tuple[int, int]
-    P: Any
-    cones: list
-    S_maps: list[tuple[np.ndarray, np.ndarray, tuple[int, int]]]
-    Y_maps: list[tuple[np.ndarray, np.ndarray, tuple[int, int]]]
-    _settings: dict = field(default_factory=dict)
-
-    @classmethod
-    def of(cls, lm: LMProblem) -> _DirectData:
-        import scipy.sparse as sp
-        from cvxpy.reductions.solution import Solution
-        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
-        from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
-
-        prob = lm.problem
-        if not prob.is_dcp(dpp=True):
-            raise RuntimeError("the Lyapunov-Metzler problem is not DPP")
-        for p in prob.parameters():
-            if p.value is None:
-                p.value = np.zeros(p.shape)
-        data, chain, inverse = prob.get_problem_data(SOLVER)
-        if data.get(cp.settings.P) is not None and getattr(data[cp.settings.P], "nnz", 1):
-            raise RuntimeError("expected a conic problem without a quadratic objective")
-        pprog = data["param_prob"]
-        params = [(pprog.id_to_param[pid], int(np.prod(pprog.id_to_param[pid].shape, dtype=int)))
-                  for pid in sorted(pprog.id_to_param)]
-        total = sum(sz for _, sz in params)
-        by_id = {p.id: name for name, p in lm.parameters.items()}
-        if set(by_id) != {p.id for p, _ in params}:
-            raise RuntimeError("the compiled problem's parameters are not the LMProblem's")
-
-        def at(theta: np.ndarray):
-            vals, k = {}, 0
-            for p, sz in params:
-                vals[p.id] = theta[k:k + sz].reshape(p.shape, order="F")
-                k += sz
-            c, d, A, b = pprog.apply_parameters(id_to_param_value=vals, keep_zeros=True)
-            A = sp.csc_array(A, copy=True)
-            A.sort_indices()
-            return np.array(c, float), float(d), A, np.array(b, float)
-
-        c0, d0, A0, b0 = at(np.zeros(total))
-        cs, ds, As, bs = [], [], [], []
-        for k in range(total):
-            e = np.zeros(total)
-            e[k] = 1.0
-            c, d, A, b = at(e)
-            if not (np.array_equal(A.indices, A0.indices) and np.array_equal(A.indptr, A0.indptr)):
-                raise RuntimeError("cvxpy's keep_zeros pattern of A changed with the parameters")
-            cs.append(c - c0)
-            ds.append(d - d0)
-            As.append(A.data - A0.data)
-            bs.append(b - b0)
-
-        def mat(cols, rows):
-            return np.array(cols, float).T if cols else np.zeros((rows, 0))
-
-        # Variable recovery: cvxpy's inverse reductions on the unit vectors of x (linear).
-        nx = c0.size
-        wanted = [*lm.S, *lm.Y]
-
-        var_id = inverse[-1][ConicSolver.VAR_ID]
-
-        def recover(x: np.ndarray) -> list[np.ndarray]:
-            # What CLARABEL.invert returns for a solved x, through the other reductions.
-            sol = Solution(cp.OPTIMAL, 0.0, {var_id: x}, {}, {})
-            for red, inv in reversed(list(zip(chain.reductions[:-1], inverse[:-1]))):
-                sol = red.invert(sol, inv)
-            return [np.asarray(sol.primal_vars[v.id], float).reshape(v.shape, order="F") for v in wanted]
-
-        base = recover(np.zeros(nx))
-        cols = [[] for _ in wanted]
-        for k in range(nx):
-            e = np.zeros(nx)
-            e[k] = 1.0
-            for j, val in enumerate(recover(e)):
-                cols[j].append((val - base[j]).ravel(order="F"))
-        maps = [(np.array(cl).T, base[j].ravel(order="F"), wanted[j].shape) for j, cl in enumerate(cols)]
-        N = len(lm.S)
-        return cls(
-            names=[by_id[p.id] for p, _ in params], c0=c0, c1=mat(cs, nx), d0=d0, d1=np.array(ds, float),
-            a0=-A0.data, a1=-mat(As, A0.nnz), b0=b0, b1=mat(bs, b0.size),
-            indices=A0.indices.copy(), indptr=A0.indptr.copy(), shape=A0.shape,
-            P=sp.csc_array((nx, nx)), cones=dims_to_solver_cones(data[ConicSolver.DIMS]),
-            S_maps=maps[:N], Y_maps=maps[N:],
-        )
-
-    def settings(self, options: dict[str, Any]):
-        key = tuple(sorted(options.items()))
-        st = self._settings.get(key)
-        if st is None:
-            import clarabel
-
-            st = clarabel.DefaultSettings()
-            st.verbose = False
-            for name, value in options.items():
-                try:
-                    setattr(st, name, value)
-                except TypeError as exc:
-                    raise TypeError(f"Clarabel: Incorrect type for setting '{name}'.") from exc
-                except AttributeError as exc:
-                    raise TypeError(f"Clarabel: unrecognized solver setting '{name}'.") from exc
-            self._settings[key] = st
-        return st
-
-    def solve(self, lm: LMProblem, values: dict[str, np.ndarray], extract: bool,
-              options: dict[str, Any]) -> PointSolution:
-        import scipy.sparse as sp
-
-        t0 = time.perf_counter()
-        theta = np.concatenate([np.asarray(values[name], float).ravel(order="F") for name in self.names]) \
-            if self.names else np.zeros(0)
-        # The keep_zeros pattern, explicit zeros included: what cvxpy passes (it decides
-        # Clarabel's chordal decomposition, so dropping them would change the iterates).
-        A = sp.csc_array((self.a0 + self.a1 @ theta, self.indices, self.indptr), shape=self.shape)
-        q = self.c0 + self.c1 @ theta
-        b = self.b0 + self.b1 @ theta
-        res = _run_clarabel(self.P, q, A, b, self.cones, self.settings(options))
-        wall = time.perf_counter() - t0
-        stime = float(res.solve_time)
-        st = _CLARABEL_STATUS.get(str(res.status), cp.SOLVER_ERROR)
-        if st == cp.SOLVER_ERROR:
-            return PointSolution(INFEASIBLE, None, f"SolverError: {_SOLVER_FAILED}", stime, wall)
-        if st not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            return PointSolution(INFEASIBLE, None, str(st), stime, wall)
-        status = OPTIMAL if st == cp.OPTIMAL else OPTIMAL_INACCURATE
-        cost = float(res.obj_val) + self.d0 + float(self.d1 @ theta)
-        S: tuple[np.ndarray, ...] = ()
-        Y: tuple[np.ndarray, ...] = ()
-        if extract:
-            x = np.asarray(res.x, float)
-            vals = [(M @ x + v0).reshape(shape, order="F") for M, v0, shape in (*self.S_maps, *self.Y_maps)]
-            N = len(self.S_maps)
-            S, Y = lm._original(vals[:N], vals[N:])
-        return PointSolution(status, cost, str(st), stime, wall, S, Y)
-
-
-def _solve_time(problem: cp.Problem) -> float:
-    stats = problem.solver_stats
-    t = None if stats is None else stats.solve_time
-    return float(t) if t is not None else 0.0
-
-
 def _sym(M) -> np.ndarray:
     M = np.array(M, dtype=float)
     return 0.5 * (M + M.T)
@@ -782,13 +547,15 @@ def build(data: LMData, *, objective_mode: int, formulation: str = "compact") ->
         Parametrized by ``Pi``; call :meth:`LMProblem.solve`.
     """
     if formulation not in FORMULATIONS:
-        raise SpecError(f"expected one of {FORMULATIONS}, found {formulation!r}", key="design.formulation")
+        raise ArgumentError(f"expected one of {FORMULATIONS}, found {formulation!r}", argument="formulation")
     if not 0 <= objective_mode < data.modes:
-        raise SpecError(f"expected a mode in 0..{data.modes - 1}, found {objective_mode}", key="objective_mode")
+        raise ArgumentError(f"expected a mode in 0..{data.modes - 1}, found {objective_mode}",
+                            argument="objective_mode")
     if data.discrete:
         return _build_discrete(data, objective_mode, formulation)
     if formulation == "text":
-        raise SpecError("the 'text' variant exists for Theorem 3 (discrete time) only", key="design.formulation")
+        raise ArgumentError("the 'text' variant exists for Theorem 3 (discrete time) only",
+                            argument="formulation")
     return _build_continuous(data, objective_mode, formulation)
 
 

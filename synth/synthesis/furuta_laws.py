@@ -5,60 +5,94 @@ validates them against the conditions they claim and records where those conditi
 from __future__ import annotations
 
 import math
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth.controllers.furuta import (
+    PFLGains,
+    SidaConditions,
+    SidaGains,
+    check_sida_gains,
+    pfl_controller,
+    sida_conditions,
+    sida_pbc_controller,
+)
+from synth.errors import ArgumentError
 from synth.linear import LinearModel
+from synth.plants.furuta import Furuta
 from synth.synthesis.result import OPTIMAL, Design
 
+#: The laws of this module, by method name.
+LAWS = ("pfl", "sida-pbc")
 
-def furuta_law(plant, model: LinearModel, params: dict[str, Any], *, cutoff: float | None,
-               x0: np.ndarray | None = None) -> Design:
-    """Build a ``pfl`` or ``sida-pbc`` controller (:mod:`synth.controllers.furuta`).
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class FurutaLawDesign(Design):
+    """A validated Furuta law (:func:`furuta_law`); ``controller`` is the law itself (a static
+    map with exact velocities, a dynamic controller with the dirty-derivative filter).
+
+    Attributes
+    ----------
+    plant : Furuta
+    gains : PFLGains or SidaGains
+    filter_time : float
+        Dirty-derivative time constant ``T`` of ``s / (T s + 1)`` (0: exact velocities).
+    cutoff : float or None
+        The safety cut-off ``|theta_u|`` [rad] of the runs (the range the law must cover).
+    conditions : SidaConditions or None
+        Where (5.33)-(5.38) hold (SIDA-PBC).
+    """
+
+    plant: Furuta
+    gains: PFLGains | SidaGains
+    filter_time: float
+    cutoff: float | None
+    conditions: SidaConditions | None = None
+
+
+def furuta_law(plant: Furuta, model: LinearModel, law: str, gains: PFLGains | SidaGains, *,
+               filter_time: float = 0.05, cutoff: float | None = math.pi / 4,
+               x0: np.ndarray | None = None) -> FurutaLawDesign:
+    """Build and validate a ``pfl`` or ``sida-pbc`` controller (:mod:`synth.controllers.furuta`).
+
+    Parameters
+    ----------
+    plant : Furuta
+    model : LinearModel
+        Its linearization (recorded in the design).
+    law : {"pfl", "sida-pbc"}
+    gains : PFLGains or SidaGains
+    filter_time : float
+        0 for exact velocities.
+    cutoff : float or None
+        The range ``|theta_u| <= cutoff`` the law must be defined on (``None``: all angles).
 
     Raises
     ------
-    SpecError
-        If the plant is not the Furuta pendulum, or the gains violate the
-        sign conditions (5.33)-(5.38) at upright (the message names the
-        inequality), or the non-collocated law is undefined on the range.
+    ArgumentError
+        If the plant is not the Furuta pendulum (argument ``plant``), the gains violate the
+        sign conditions (5.33)-(5.38) at upright (the message names the inequality and the
+        gain), or the non-collocated law is undefined on the range (``collocated``).
     """
-    from synth.controllers.furuta import (
-        PFLGains,
-        SidaGains,
-        check_sida_gains,
-        controller_from_design,
-        sida_conditions,
-    )
-    from synth.plants import Furuta
-
     if not isinstance(plant, Furuta):
-        raise SpecError(f"method {params['method']!r} is the Furuta pendulum's law of seed 000; "
-                        "use plant model = \"furuta\"", key="plant.model")
-    controller_from_design(plant, params, cutoff=cutoff)  # validates every gain and the range
-    method = params["method"]
-    law: dict[str, Any] = {"type": method, "filter_time": float(params.get("filter_time", 0.05))}
-    certificates: dict[str, Any] = {}
-    if method == "pfl":
-        g = PFLGains.from_mapping(params)
-        law.update(collocated=g.collocated, Kp=g.Kp, Kd=g.Kd,
-                   structure="collocated (4.7)-(4.12): theta_a'' = v" if g.collocated
-                   else "non-collocated (4.13)-(4.18): theta_u'' = w")
+        raise ArgumentError(f"the {law} law of seed 000 is the Furuta pendulum's; found "
+                            f"{type(plant).__name__}", argument="plant")
+    if law not in LAWS:
+        raise ArgumentError(f"expected one of {', '.join(LAWS)}, found {law!r}", argument="law")
+    velocity = "exact" if filter_time == 0 else "filtered"
+    conditions = None
+    if law == "pfl":
+        if not isinstance(gains, PFLGains):
+            raise ArgumentError(f"expected PFLGains, found {type(gains).__name__}", argument="gains")
+        ctrl = pfl_controller(plant, collocated=gains.collocated, Kp=gains.Kp, Kd=gains.Kd,
+                              filter_time=filter_time, velocity=velocity, theta_u_max=cutoff)
     else:
-        g = SidaGains.from_mapping(params)
-        check_sida_gains(plant, g)
-        law.update(k_e=g.k_e, k_a=g.k_a, K_k=g.K_k, k_u=g.k_u, K_p=g.K_p, K_I=g.K_I,
-                   structure="collocated linearization (4.9) + outer law (5.31) with a PI on the passive output")
-        certificates["sida_conditions"] = sida_conditions(plant, g).as_dict()
-    law["cutoff"] = None if cutoff is None else float(cutoff)
-    return Design(method=method, status=OPTIMAL, model=model, design_model=model, controller=None,
-                  solver="given gains", certificates=certificates, x0=x0, law=law)
-
-
-def default_cutoff(spec) -> float | None:
-    """The ``[simulation] cutoff``, else the rig's pi/4 for the Furuta laws."""
-    if spec.simulation.cutoff is not None:
-        return spec.simulation.cutoff
-    return math.pi / 4 if spec.design.method in ("pfl", "sida-pbc") else None
+        if not isinstance(gains, SidaGains):
+            raise ArgumentError(f"expected SidaGains, found {type(gains).__name__}", argument="gains")
+        check_sida_gains(plant, gains)
+        ctrl = sida_pbc_controller(plant, gains, filter_time=filter_time, velocity=velocity)
+        conditions = sida_conditions(plant, gains)
+    return FurutaLawDesign(method=law, status=OPTIMAL, model=model, design_model=model, controller=ctrl,
+                           solver="given gains", x0=x0, plant=plant, gains=gains, filter_time=float(filter_time),
+                           cutoff=None if cutoff is None else float(cutoff), conditions=conditions)

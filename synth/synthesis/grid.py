@@ -1,36 +1,20 @@
-"""Exhaustive search over Metzler matrices for the Lyapunov-Metzler H2 design.
+"""Evaluating Metzler matrices for the Lyapunov-Metzler H2 design, and the exhaustive grid.
 
 Seed 002, section 3.3: the conditions of Theorems 1 and 3 are LMIs once the
-Metzler matrix ``Pi`` is fixed, so the design searches a grid of ``Pi`` and
-keeps the point of least guaranteed cost.
-
-Grids
------
-Two modes (eq. (77)): ``Pi = [[p, 1-q], [1-p, q]]`` in discrete time with
-``p, q`` in ``{0, h, 2h, ...} U {1}``; ``Pi = [[-p, q], [p, -q]]`` in continuous
-time with ``p, q`` in ``{0, h, 2h, ...} U {max}``.  Points are ordered with
-``p`` major: point ``a * len(q) + b`` is ``(p[a], q[b])``.
-
-``N > 2`` modes: each column of ``Pi`` independently.  Discrete time: the
-column lies on the probability simplex with step ``h = 1/k`` (``C(k + N - 1,
-N - 1)`` columns, so ``C(k + N - 1, N - 1)^N`` points); continuous time: its
-``N - 1`` off-diagonal entries on ``{0, h, ..., max}`` and the diagonal their
-negated sum (``(len(values))^((N - 1) N)`` points).  Both grids contain
-``Pi = I`` (discrete) and ``Pi = 0`` (continuous), where the conditions
-decouple into the single-mode H2 problems, so the switched guaranteed cost is
-never above the best single-mode cost.
+Metzler matrix ``Pi`` is fixed, so the design searches a grid of ``Pi``
+(:mod:`synth.synthesis.metzler`) and keeps the point of least guaranteed cost.
 
 Execution
 ---------
 Each worker compiles the ``N`` DPP problems of
 :mod:`synth.problems.lyapunov_metzler` once (a per-process cache keyed by the
-data) and re-solves them at every point of its chunks, handing the data to Clarabel
-directly (no cvxpy per solve, see :class:`~synth.problems.lyapunov_metzler.LMProblem`).  ``jobs=1`` runs in
-this process without joblib.  At a point where the first objective is
+data) and re-solves them at every point of its chunks
+(:mod:`synth.problems.cvxpy_bridge`).  Chunks run through :mod:`synth.parallel`
+(``jobs=1``: in this process).  At a point where the first objective is
 certified infeasible the other ``N - 1`` solves are skipped: feasibility does
 not depend on the objective.
 
-Every solution is re-checked in P-form (:func:`synth.verify.lm_h2_lmi.check_lm_h2_lmi`,
+Every solution is re-checked in P-form (:func:`synth.problems.lmi_check.check_lm_h2_lmi`,
 a few small eigenvalue problems) before its cost is accepted: near a plant
 that no switching can stabilize (an unstable mode out of reach of the input)
 the problem is infeasible only in the limit of a singular ``S_i``, and
@@ -42,35 +26,24 @@ infeasible point.  So every finite grid cost is certified, not only the best.
 
 from __future__ import annotations
 
-import itertools
-import math
-import os
-import sys
 import time
 from collections import OrderedDict
-from collections.abc import Iterator
-from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
-from synth.errors import SpecError
+from synth import parallel
+from synth.errors import ArgumentError
 from synth.problems import lyapunov_metzler as lmp
-from synth.verify.lm_h2_lmi import check_lm_h2_lmi
+from synth.problems.cvxpy_bridge import PATHS
+from synth.problems.lmi_check import check_lm_h2_lmi
+from synth.synthesis.metzler import MetzlerGrid
 
-#: Largest grid accepted (a guard against an accidental C(k + N - 1, N - 1)^N explosion).
-MAX_GRID_POINTS = 200_000
-#: Chunks per worker: more than one balances the load and feeds the progress line.
-CHUNKS_PER_JOB = 4
-#: Grids with at least this many points show a progress line on a terminal (``progress=None``).
+#: Grids with at least this many points show a progress line (``progress=None``).
 PROGRESS_MIN_POINTS = 50
-#: Seconds between two updates of the progress line.
-PROGRESS_INTERVAL = 0.2
 #: With ``jobs=None``, grids smaller than this run in-process (starting workers costs ~1.5 s).
 MIN_PARALLEL_POINTS = 32
-#: Joblib backends accepted besides ``"dask"``.
-BACKENDS = ("loky", "multiprocessing", "threading", "dask")
 #: Clarabel settings of every grid solve (and of the final re-solve, so that it reproduces
 #: the accepted grid solution).  Iterative refinement off: 13-20 % less solver time, the same
 #: costs to 6e-6 on random plants and 4e-7 on IP02; every solution is checked a posteriori.
@@ -86,158 +59,6 @@ GRID_SOLVER_OPTIONS: dict[str, Any] = {
 _CACHE_SIZE = 4
 #: A solution failing the a-posteriori check by less than this relative margin is refined.
 REFINE_WINDOW = 1e-2
-#: Grid values closer than this (relative to the step) are merged when building the axes.
-_AXIS_TOL = 1e-9
-
-
-@dataclass(frozen=True, eq=False)
-class MetzlerGrid:
-    """The Metzler matrices to search.
-
-    Attributes
-    ----------
-    discrete : bool
-        Class ``M_d`` (eq. (72)) or ``M_c`` (eq. (51)).
-    modes : int
-        ``N``.
-    step, max : float
-        Grid step; upper bound of the rates in continuous time (``None`` in
-        discrete time).
-    points : ndarray, shape (P, N, N)
-        The matrices, ``points[k][j, i] = pi_ji``.
-    p, q : ndarray or None
-        For two modes, the axes of eq. (77); ``points`` is ``p``-major.
-    """
-
-    discrete: bool
-    modes: int
-    step: float
-    max: float | None
-    points: np.ndarray
-    p: np.ndarray | None = None
-    q: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return self.points.shape[0]
-
-
-def pi_matrix(p: float, q: float, *, discrete: bool) -> np.ndarray:
-    """The two-mode Metzler matrix of eq. (77) (discrete) or its ``M_c`` analogue.
-
-    Discrete: ``[[p, 1 - q], [1 - p, q]]``; continuous: ``[[-p, q], [p, -q]]``.
-    """
-    if discrete:
-        return np.array([[p, 1.0 - q], [1.0 - p, q]]) + 0.0
-    return np.array([[-p, q], [p, -q]]) + 0.0  # + 0.0: no negative zeros in the artifact
-
-
-def _axis(step: float, top: float) -> np.ndarray:
-    k = math.floor(top / step + _AXIS_TOL)
-    vals = [min(i * step, top) for i in range(k + 1)]
-    if top - vals[-1] > _AXIS_TOL * step:
-        vals.append(top)
-    return np.array(vals)
-
-
-def _compositions(total: int, parts: int) -> Iterator[tuple[int, ...]]:
-    """All ``parts``-tuples of nonnegative integers summing to ``total``."""
-    for bars in itertools.combinations(range(total + parts - 1), parts - 1):
-        prev = -1
-        out = []
-        for b in bars:
-            out.append(b - prev - 1)
-            prev = b
-        out.append(total + parts - 2 - prev)
-        yield tuple(out)
-
-
-def grid_size(modes: int, *, discrete: bool, step: float, max: float | None = None) -> int:
-    """Number of points of :func:`metzler_grid` without building it."""
-    if modes == 2:
-        top = 1.0 if discrete else float(max)
-        return len(_axis(step, top)) ** 2
-    if discrete:
-        k = round(1.0 / step)
-        return math.comb(k + modes - 1, modes - 1) ** modes
-    return len(_axis(step, float(max))) ** ((modes - 1) * modes)
-
-
-def metzler_grid(modes: int, *, discrete: bool, step: float, max: float | None = None) -> MetzlerGrid:
-    """Build the grid of Metzler matrices searched by the design (module docstring).
-
-    Parameters
-    ----------
-    modes : int
-        ``N >= 2``.
-    discrete : bool
-    step : float
-        Discrete time: in ``(0, 1]``, and ``1/step`` an integer when ``N > 2``.
-        Continuous time: ``> 0``.
-    max : float, optional
-        Continuous time only, required: the largest rate ``pi_ji``, ``> 0``.
-
-    Raises
-    ------
-    SpecError
-        On a step or bound out of range (key ``design.grid.step`` /
-        ``design.grid.max``), or a grid of more than :data:`MAX_GRID_POINTS`.
-    """
-    if modes < 2:
-        raise SpecError(f"expected at least 2 modes, found {modes}", key="design.outputs")
-    step = _positive(step, "design.grid.step")
-    if discrete:
-        if step > 1.0:
-            raise SpecError(f"expected a step in (0, 1] (p, q are probabilities), found {step:g}",
-                            key="design.grid.step")
-        if max is not None:
-            raise SpecError("max applies to continuous-time designs only (discrete: p, q in [0, 1])",
-                            key="design.grid.max")
-        if modes > 2 and abs(1.0 / step - round(1.0 / step)) > 1e-9 * (1.0 / step):
-            raise SpecError(f"with {modes} modes each column lies on a simplex: expected a step 1/k, "
-                            f"found {step:g}", key="design.grid.step")
-    else:
-        if max is None:
-            raise SpecError("a continuous-time grid needs max (the largest rate pi_ji)",
-                            key="design.grid.max")
-        max = _positive(max, "design.grid.max")
-    size = grid_size(modes, discrete=discrete, step=step, max=max)
-    if size > MAX_GRID_POINTS:
-        raise SpecError(f"the grid has {size} points (more than {MAX_GRID_POINTS}); use a larger step",
-                        key="design.grid.step")
-    if modes == 2:
-        axis = _axis(step, 1.0 if discrete else max)
-        pts = np.array([pi_matrix(p, q, discrete=discrete) for p in axis for q in axis])
-        return MetzlerGrid(discrete, 2, step, max, pts, axis.copy(), axis.copy())
-    if discrete:
-        k = round(1.0 / step)
-        columns = [np.array(c, float) / k for c in _compositions(k, modes)]
-    else:
-        vals = _axis(step, max)
-        columns = []
-        for off in itertools.product(vals, repeat=modes - 1):
-            columns.append(np.array(off))
-    mats = []
-    for combo in itertools.product(range(len(columns)), repeat=modes):
-        Pi = np.empty((modes, modes))
-        for i, c in enumerate(combo):
-            col = columns[c]
-            if discrete:
-                Pi[:, i] = col
-            else:
-                Pi[np.arange(modes) != i, i] = col
-                Pi[i, i] = 0.0 - col.sum()
-        mats.append(Pi)
-    return MetzlerGrid(discrete, modes, step, max, np.array(mats))
-
-
-def _positive(value: Any, key: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise SpecError(f"expected a number, found {value!r}", key=key) from None
-    if not math.isfinite(v) or v <= 0:
-        raise SpecError(f"expected a number > 0, found {value}", key=key)
-    return v
 
 
 @dataclass(frozen=True, eq=False)
@@ -258,6 +79,7 @@ class ChunkResult:
     solve_time: float
     wall_time: float
     compile_time: float
+    path: str = "direct"
 
 
 @dataclass(frozen=True, eq=False)
@@ -294,6 +116,10 @@ class GridResult:
         Seconds spent building and compiling problems, summed over workers.
     jobs : int
     backend : str
+    formulation : str
+    solver_path : str
+        How the solves reached Clarabel: ``"direct"``, or ``"cvxpy (reason)"``
+        (:mod:`synth.problems.cvxpy_bridge`).
     """
 
     grid: MetzlerGrid
@@ -312,11 +138,22 @@ class GridResult:
     jobs: int
     backend: str
     formulation: str = "compact"
+    solver_path: str = "direct"
 
     @property
     def feasible(self) -> np.ndarray:
         """Boolean mask of the feasible points."""
         return np.isfinite(self.costs)
+
+    @property
+    def best_pq(self) -> tuple[float, float] | None:
+        """Two modes: ``(p, q)`` of the best point (``None`` if no point is feasible)."""
+        if self.grid.modes != 2:
+            raise ValueError("(p, q) exists for two modes only")
+        if self.best is None:
+            return None
+        nq = len(self.grid.q)
+        return float(self.grid.p[self.best // nq]), float(self.grid.q[self.best % nq])
 
     def cost_table(self) -> list[list[float | None]]:
         """Two modes: ``cost[a][b]`` at ``p[a], q[b]``, ``None`` where infeasible."""
@@ -405,14 +242,14 @@ def _check(data: lmp.LMData, Pi: np.ndarray, sol: lmp.PointSolution):
 def certify(data: lmp.LMData, Pi: np.ndarray, sol: lmp.PointSolution) -> bool:
     """Whether a returned ``(S_i, Y_i)`` passes the a-posteriori P-form check.
 
-    ``P_i = S_i^{-1}``, ``K_i = -Y_i P_i``; see :mod:`synth.verify.lm_h2_lmi`.
+    ``P_i = S_i^{-1}``, ``K_i = -Y_i P_i``; see :mod:`synth.problems.lmi_check`.
     """
     chk = _check(data, Pi, sol)
     return chk is not None and chk.passed
 
 
 def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: np.ndarray,
-                solver_options: dict[str, Any] | None = None, via: str = "clarabel") -> PointOutcome:
+                solver_options: dict[str, Any] | None = None, path: str = "direct") -> PointOutcome:
     """Solve ``problem`` at ``Pi`` and certify the solution, refining it if needed.
 
     A solution that fails the a-posteriori check by less than
@@ -423,12 +260,12 @@ def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: 
     Riccati solution is then measured with a few digits less.  On random
     plants this recovers every such point, moving its cost by at most 6e-5
     relative.  A solution that fails by more, or whose ``P_i`` are not
-    positive definite, is rejected (an infeasible point).  ``via`` is passed to
+    positive definite, is rejected (an infeasible point).  ``path`` is passed to
     :meth:`~synth.problems.lyapunov_metzler.LMProblem.solve` (``"cvxpy"``: the
     same solves through ``problem.solve``, for comparison).
     """
     opts = dict(GRID_SOLVER_OPTIONS if solver_options is None else solver_options)
-    sol = problem.solve(Pi, extract=True, via=via, **opts)
+    sol = problem.solve(Pi, extract=True, path=path, **opts)
     if not sol.feasible:
         return PointOutcome(sol, False, False, 1, sol.solve_time)
     if certify(data, Pi, sol):
@@ -439,14 +276,14 @@ def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: 
     own = lmp.rebalanced(data, [np.linalg.inv(S) for S in sol.S])
     again = lmp.build(own, objective_mode=problem.objective_mode, formulation=formulation)
     compile_time = time.perf_counter() - t0
-    sol2 = again.solve(Pi, extract=True, via=via, **opts)
+    sol2 = again.solve(Pi, extract=True, path=path, **opts)
     ok = sol2.feasible and certify(data, Pi, sol2)
     return PointOutcome(sol2 if ok else sol, ok, True, 2, sol.solve_time + sol2.solve_time, compile_time)
 
 
 def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarray,
                 solver_options: dict[str, Any] | None = None,
-                report: Any = None, via: str = "clarabel") -> ChunkResult:
+                report: Any = None, path: str = "direct") -> ChunkResult:
     """Solve the ``N`` objectives at each Metzler matrix of ``points`` (:func:`solve_point`).
 
     The joblib / dask worker: importable (not a closure), so it pickles by
@@ -463,7 +300,7 @@ def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarr
         Clarabel settings.
     report : callable, optional
         Called with no argument after each point (in-process progress).
-    via : {"clarabel", "cvxpy"}
+    path : {"direct", "cvxpy"}
         See :func:`solve_point`.
     """
     t0 = time.perf_counter()
@@ -475,7 +312,7 @@ def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarr
     stime = 0.0
     for k, Pi in enumerate(points):
         for i, pr in enumerate(probs):
-            out = solve_point(data, formulation, pr, Pi, solver_options, via)
+            out = solve_point(data, formulation, pr, Pi, solver_options, path)
             sol = out.solution
             solves += out.solves
             stime += out.solve_time
@@ -487,93 +324,23 @@ def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarr
                 continue
             if sol.feasible:
                 rejected += 1
-            elif sol.detail.startswith("SolverError"):
+            elif sol.status == lmp.UNRESOLVED:
                 errors += 1
-            elif i == 0 and sol.detail == "infeasible":
+            elif i == 0 and sol.status == lmp.INFEASIBLE:
                 break
         if report is not None:
             report()
     return ChunkResult(index, costs, inaccurate, errors, rejected, refined, solves, stime,
-                       time.perf_counter() - t0, compile_time)
+                       time.perf_counter() - t0, compile_time, _path_taken(probs[0], path))
 
 
-class _Progress:
-    """A one-line progress report on stderr, redrawn with a carriage return."""
-
-    def __init__(self, total: int, enabled: bool, stream: TextIO | None = None, label: str = "lm-h2 grid"):
-        self.total = total
-        self.enabled = enabled
-        self.stream = stream or sys.stderr
-        self.label = label
-        self.done = 0
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-
-    def advance(self, k: int = 1) -> None:
-        self.done += k
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self._last < PROGRESS_INTERVAL and self.done < self.total:
-            return
-        self._last = now
-        pct = 100.0 * self.done / max(self.total, 1)
-        self.stream.write(f"\r{self.label}: {self.done}/{self.total} points ({pct:3.0f}%) "
-                          f"{now - self.t0:6.1f} s")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+def _path_taken(problem: lmp.LMProblem, path: str) -> str:
+    """``"direct"``, ``"cvxpy (requested)"`` or ``"cvxpy (<why the direct path is unavailable>)"``."""
+    if path == "cvxpy":
+        return "cvxpy (requested)"
+    return "direct" if problem.fallback_reason is None else f"cvxpy ({problem.fallback_reason})"
 
 
-def _want_progress(progress: bool | None, total: int) -> bool:
-    if progress is not None:
-        return bool(progress)
-    isatty = getattr(sys.stderr, "isatty", None)
-    return bool(isatty and isatty()) and total >= PROGRESS_MIN_POINTS
-
-
-def _resolve_jobs(jobs: int | None) -> int:
-    if jobs is None:
-        return os.cpu_count() or 1
-    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise SpecError(f"expected a number of workers >= 1 (or None for all cores), found {jobs!r}",
-                        key="jobs")
-    return int(jobs)
-
-
-@contextmanager
-def _dask_client(scheduler: str | None, jobs: int) -> Iterator[Any]:
-    """A dask.distributed client: at ``scheduler``, or a temporary local cluster.
-
-    joblib's dask backend needs a ``Client`` to exist before
-    ``parallel_config(backend="dask")``.
-    """
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        raise SpecError("backend 'dask' needs the optional dependency dask[distributed] "
-                        "(pip install 'synth[distributed]')", key="backend") from None
-    if scheduler is not None:
-        client = Client(scheduler)
-        cluster = None
-    else:
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        client = Client(cluster)
-    try:
-        yield client
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-
-def _chunks(P: int, jobs: int) -> list[np.ndarray]:
-    n = min(P, jobs * CHUNKS_PER_JOB) if jobs > 1 else 1
-    return [c for c in np.array_split(np.arange(P), max(n, 1)) if c.size]
 
 
 def solve_grid(
@@ -586,7 +353,7 @@ def solve_grid(
     scheduler: str | None = None,
     progress: bool | None = None,
     solver_options: dict[str, Any] | None = None,
-    via: str = "clarabel",
+    path: str = "direct",
 ) -> GridResult:
     """Solve the Lyapunov-Metzler problems at every point of ``grid``.
 
@@ -595,12 +362,12 @@ def solve_grid(
     data : LMData
         From :func:`synth.problems.lyapunov_metzler.lm_data`.
     grid : MetzlerGrid
-        From :func:`metzler_grid`, same time base and number of modes.
+        From :func:`synth.synthesis.metzler.metzler_grid`, same time base and number of modes.
     formulation : {"compact", "printed", "text"}
     jobs : int, optional
-        Parallel workers; default all cores (in-process for grids of fewer
-        than :data:`MIN_PARALLEL_POINTS` points); ``1`` runs in this process
-        without joblib.
+        Parallel workers (:mod:`synth.parallel`): ``None`` all cores, in-process for
+        grids of fewer than :data:`MIN_PARALLEL_POINTS` points; ``-1`` all cores;
+        ``1`` in this process without joblib.
     backend : {"loky", "multiprocessing", "threading", "dask"}
         The joblib backend.  ``"dask"`` imports dask lazily.
     scheduler : str, optional
@@ -608,45 +375,44 @@ def solve_grid(
         (``"tcp://host:8786"``); ``None`` starts a local cluster of ``jobs``
         worker processes for this search.
     progress : bool, optional
-        Progress line on stderr; default: only on a terminal and for grids of
-        at least :data:`PROGRESS_MIN_POINTS` points.
+        Progress on stderr; default: for grids of at least :data:`PROGRESS_MIN_POINTS`
+        points.
     solver_options : dict, optional
         Clarabel settings for every solve (default :data:`GRID_SOLVER_OPTIONS`).
-    via : {"clarabel", "cvxpy"}
-        ``"clarabel"``: each solve hands the compiled problem's data to
-        Clarabel directly; ``"cvxpy"``: through ``problem.solve`` (the same
-        data and results, about 2 ms more per solve; kept for comparison).
+    path : {"direct", "cvxpy"}
+        How each solve reaches Clarabel (:mod:`synth.problems.cvxpy_bridge`);
+        ``"cvxpy"``: through ``problem.solve`` (the same data and results, about 2 ms
+        more per solve; kept for comparison).
 
     Returns
     -------
     GridResult
     """
     if grid.discrete != data.discrete or grid.modes != data.modes:
-        raise SpecError(f"the grid ({grid.modes} modes, {'discrete' if grid.discrete else 'continuous'}) "
-                        f"does not match the problem ({data.modes} modes, "
-                        f"{'discrete' if data.discrete else 'continuous'})", key="design.grid")
+        raise ArgumentError(f"the grid ({grid.modes} modes, {'discrete' if grid.discrete else 'continuous'}) "
+                            f"does not match the problem ({data.modes} modes, "
+                            f"{'discrete' if data.discrete else 'continuous'})", argument="grid")
     if formulation not in lmp.FORMULATIONS:
-        raise SpecError(f"expected one of {lmp.FORMULATIONS}, found {formulation!r}", key="design.formulation")
-    if via not in lmp.VIA:
-        raise SpecError(f"expected one of {lmp.VIA}, found {via!r}", key="via")
-    if backend not in BACKENDS:
-        raise SpecError(f"expected one of {BACKENDS}, found {backend!r}", key="backend")
-    if scheduler is not None and backend != "dask":
-        raise SpecError("a scheduler address is only used with backend='dask'", key="scheduler")
+        raise ArgumentError(f"expected one of {lmp.FORMULATIONS}, found {formulation!r}", argument="formulation")
+    if path not in PATHS:
+        raise ArgumentError(f"expected one of {PATHS}, found {path!r}", argument="path")
+    parallel.check_backend(backend, scheduler)
     P = len(grid)
-    jobs = 1 if jobs is None and P < MIN_PARALLEL_POINTS and backend != "dask" else _resolve_jobs(jobs)
-    bar = _Progress(P, _want_progress(progress, P))
+    small = P < MIN_PARALLEL_POINTS and backend != "dask"
+    jobs = parallel.resolve_jobs(jobs, tasks=P, small=small)
+    bar = parallel.Progress(P, parallel.want_progress(progress, long=P >= PROGRESS_MIN_POINTS),
+                            label="lm-h2 grid", unit="points")
     t0 = time.perf_counter()
-    chunks = _chunks(P, jobs)
+    chunks = parallel.split(P, jobs)
     results: list[ChunkResult] = []
     try:
         if jobs == 1:
-            results.append(solve_chunk(data, formulation, 0, grid.points, solver_options, bar.advance, via))
+            results.append(solve_chunk(data, formulation, 0, grid.points, solver_options, bar.advance, path))
             used_backend = "in-process"
         else:
             used_backend = backend
             results = _run_parallel(data, formulation, grid, chunks, solver_options, jobs, backend,
-                                    scheduler, bar, via)
+                                    scheduler, bar, path)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
@@ -681,21 +447,15 @@ def solve_grid(
         jobs=jobs,
         backend=used_backend,
         formulation=formulation,
+        solver_path=results[0].path if results else "direct",
     )
+
+
 
 
 def _run_parallel(data: lmp.LMData, formulation: str, grid: MetzlerGrid, chunks: list[np.ndarray],
                   solver_options: dict[str, Any] | None, jobs: int, backend: str, scheduler: str | None,
-                  bar: _Progress, via: str = "clarabel") -> list[ChunkResult]:
-    import joblib
-
-    tasks = (joblib.delayed(solve_chunk)(data, formulation, k, grid.points[idx], solver_options, None, via)
-             for k, idx in enumerate(chunks))
-    ctx = _dask_client(scheduler, jobs) if backend == "dask" else nullcontext()
-    out: list[ChunkResult] = []
-    with ctx, joblib.parallel_config(backend=backend, n_jobs=jobs):
-        parallel = joblib.Parallel(return_as="generator_unordered")
-        for r in parallel(tasks):
-            out.append(r)
-            bar.advance(len(chunks[r.index]))
-    return out
+                  bar: parallel.Progress, path: str = "direct") -> list[ChunkResult]:
+    tasks = [(data, formulation, k, grid.points[idx], solver_options, None, path) for k, idx in enumerate(chunks)]
+    return parallel.run_tasks(solve_chunk, tasks, jobs=jobs, backend=backend, scheduler=scheduler,
+                              on_result=lambda k, r: bar.advance(len(chunks[k])))

@@ -9,7 +9,7 @@ With a sampling period the plant and the costs are discretized exactly
 (Theorem 2, eqs. (59)-(64), :mod:`synth.sampling`) and Theorem 3 is solved on
 the factors ``(E_di, F_di)`` of the sampled costs; without one, Theorem 1 is
 solved in continuous time.  The Metzler matrix is searched on a grid
-(:mod:`synth.synthesis.grid`).
+(:mod:`synth.synthesis.metzler`, evaluated by :mod:`synth.synthesis.grid`).
 """
 
 from __future__ import annotations
@@ -17,21 +17,84 @@ from __future__ import annotations
 import builtins
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from synth.controller import SwitchedStateFeedback
-from synth.errors import SolverError, SpecError
+from synth.controllers.state_feedback import SwitchedStateFeedback
+from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel
 from synth.problems import lyapunov_metzler as lmp
+from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
 from synth.synthesis.lqr import solve_riccati
+from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
-from synth.verify.lm_h2_lmi import check_lm_h2_lmi
 
 #: What computed the switched design.
 SOLVER_NAME = "cvxpy/CLARABEL"
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class SwitchedH2Design(Design):
+    """A Lyapunov-Metzler switched H2 design (:func:`lm_h2`).
+
+    Attributes
+    ----------
+    costs : tuple of QuadraticCost
+        Per mode, the stage cost on ``design_model``'s time base (the exact sampled cost
+        of each output for a sampled design).
+    continuous_costs : tuple of QuadraticCost
+        The same costs in continuous time.
+    factors : tuple of (ndarray, ndarray)
+        The ``(E_i, F_i)`` the LMIs were written with (``(E_di, F_di)`` when sampled).
+    per_mode : tuple of (float or None)
+        Single-mode optimal H2 cost of each mode from ``x0`` (Riccati; ``None`` if the mode
+        has no stabilizing solution).
+    metzler : ndarray or None
+        The chosen ``Pi`` (``None`` when infeasible).
+    grid : GridResult
+        The searched grid and its outcome.
+    formulation : str
+    margin : float
+        The margin ``delta`` of the strict inequalities.
+    check : LMICheck or None
+        The a-posteriori check of the chosen design.
+    objective_mode : int or None
+        The mode ``k`` whose problem attained the guaranteed cost.
+    objective_value : float or None
+        Its optimal value ``q_k``.
+    S, Y : tuple of ndarray
+        The solution ``S_i, Y_i`` at the chosen point.
+    best_status : str or None
+        Solver status of the final solve.
+    best_refined : bool
+        Whether it needed the re-solve in its own coordinates.
+    solver_path : str
+        How the solves reached Clarabel: ``"direct"``, or ``"cvxpy"`` with the reason
+        (:mod:`synth.problems.cvxpy_bridge`).
+    total_time : float
+        Seconds of the whole design.
+    """
+
+    costs: tuple[QuadraticCost, ...]
+    continuous_costs: tuple[QuadraticCost, ...]
+    factors: tuple[tuple[np.ndarray, np.ndarray], ...]
+    per_mode: tuple[float | None, ...]
+    metzler: np.ndarray | None
+    grid: gridmod.GridResult
+    formulation: str
+    margin: float
+    check: LMICheck | None = None
+    objective_mode: int | None = None
+    objective_value: float | None = None
+    S: tuple[np.ndarray, ...] = ()
+    Y: tuple[np.ndarray, ...] = ()
+    best_status: str | None = None
+    best_refined: bool = False
+    solver_path: str = "direct"
+    total_time: float = 0.0
 
 
 def lm_h2(
@@ -47,7 +110,7 @@ def lm_h2(
     backend: str = "loky",
     scheduler: str | None = None,
     progress: bool | None = None,
-) -> Design:
+) -> SwitchedH2Design:
     """Switched H2 state feedback by the Lyapunov-Metzler inequalities.
 
     Implements seed 002 Theorem 3 (discrete time, eqs. (73), (74) with the
@@ -89,32 +152,22 @@ def lm_h2(
 
     Returns
     -------
-    Design
+    SwitchedH2Design
         ``method="lm-h2"``; ``status`` ``"optimal"`` or ``"infeasible"`` (no
         feasible grid point).  ``controller`` is a
-        :class:`~synth.controller.SwitchedStateFeedback` with
+        :class:`~synth.controllers.state_feedback.SwitchedStateFeedback` with
         ``K_i = -Y_i S_i^{-1}`` (so that ``u = -K_i x``) and ``P_i = S_i^{-1}``;
         ``guaranteed = min_i x0' P_i x0``; ``per_mode[i]`` the single-mode
-        optimal H2 cost from ``x0`` (Riccati; ``None`` if mode ``i`` has no
-        stabilizing solution); ``metzler`` the best ``Pi``; ``grid`` the
-        searched grid, JSON-ready::
-
-            N = 2:  {"p": [...], "q": [...], "cost": [[...]],        # cost[a][b] at p[a], q[b]
-                     "cost_by_mode": [[[...]]], "best": {"p", "q"}, "step", "max"}
-            N > 2:  {"points": [Pi, ...], "cost": [...], "cost_by_mode": [[...]],
-                     "best": {"index", "metzler"}, "step", "max", "modes"}
-
-        with ``None`` at infeasible points.  ``certificates`` holds the
-        a-posteriori check of :func:`synth.verify.lm_h2_lmi.check_lm_h2_lmi`
-        (``lmi_min_eig``, ``lmi_margin``, ``lyapunov_min_eig``, ``passed``),
-        ``S`` and ``Y`` and ``objective_mode``.
+        optimal H2 cost from ``x0``; ``metzler`` the best ``Pi``; ``grid`` the
+        searched grid; ``check`` the a-posteriori check
+        (:func:`synth.problems.lmi_check.check_lm_h2_lmi`) of the chosen design.
 
     Raises
     ------
-    SpecError
+    ArgumentError
         Fewer than two outputs, sizes that do not match the plant, ``x0``
         of the wrong length or zero, a bad grid step / ``max``, or, in
-        continuous time, a singular ``F_i'F_i`` (cheap control).
+        continuous time, a singular ``F_i'F_i`` (cheap control), naming the argument.
 
     Notes
     -----
@@ -124,22 +177,22 @@ def lm_h2(
     one), so they are not unique and match the seed's (80), (82), (83) only
     roughly.  Every grid solution is re-checked a posteriori before its cost
     counts (:func:`synth.synthesis.grid.solve_point`): narrow misses are
-    re-solved in their own coordinates (``extra["refined_solutions"]``),
-    the others are infeasible points (``extra["rejected_solutions"]``), as are
-    points where Clarabel raises (``extra["solver_errors"]``).  Points ending
-    ``optimal_inaccurate`` that pass the check are kept and counted in
-    ``extra["inaccurate_points"]``.  Each mode is solved in the coordinates of
+    re-solved in their own coordinates (``grid.refined``),
+    the others are infeasible points (``grid.rejected``), as are
+    points where Clarabel fails (``grid.solver_errors``).  Points ending
+    ``optimal_inaccurate`` that pass the check are kept and flagged
+    (``grid.inaccurate``).  Each mode is solved in the coordinates of
     its single-mode Riccati solution (:func:`synth.problems.lyapunov_metzler.lm_data`,
     ``balance``), which changes only the conditioning.
     """
     t_start = time.perf_counter()
     if not isinstance(model, LinearModel):
-        raise SpecError(f"expected a LinearModel, found {type(model).__name__}", key="plant")
+        raise ArgumentError(f"expected a LinearModel, found {type(model).__name__}", argument="model")
     outputs = list(outputs)
     if model.is_discrete:
         if period is not None and abs(float(period) - model.period) > 1e-12 * model.period:
-            raise SpecError(f"the model is already sampled with period {model.period:g}; "
-                            f"found period {period}", key="sampling.period")
+            raise ArgumentError(f"the model is already sampled with period {model.period:g}; "
+                                f"found period {period}", argument="period")
         continuous, design_model, discrete = model, model, True
     else:
         continuous = model
@@ -157,39 +210,22 @@ def lm_h2(
         factors = list(zip(checked.E, checked.F))
     N = len(factors)
 
-    riccati = [_single_mode_riccati(design_model, c) for c in costs]
+    riccati = [single_mode_riccati(design_model, c) for c in costs]
     per_mode = tuple(None if P is None else float(x0v @ P @ x0v) for P in riccati)
     # Each mode is solved in the coordinates of its own Riccati solution (conditioning only).
     balance = riccati if any(P is not None for P in riccati) else None
     data = lmp.lm_data(design_model.A, design_model.B, factors, x0v, discrete=discrete, balance=balance)
 
-    grid = gridmod.metzler_grid(N, discrete=discrete, step=step, max=max)
+    grid = metzler_grid(N, discrete=discrete, step=step, max=max)
     res = gridmod.solve_grid(data, grid, formulation=formulation, jobs=jobs, backend=backend,
                              scheduler=scheduler, progress=progress)
-    grid_dict = _grid_dict(res)
-    extra = {
-        "formulation": formulation,
-        "grid_time_s": res.wall_time,
-        "solver_time_s": res.solve_time,
-        "compile_time_s": res.compile_time,
-        "grid_points": len(grid),
-        "feasible_points": int(res.feasible.sum()),
-        "inaccurate_points": int(res.inaccurate.sum()),
-        "solver_errors": res.solver_errors,
-        "rejected_solutions": res.rejected,
-        "refined_solutions": res.refined,
-        "solves": res.solves,
-        "jobs": res.jobs,
-        "backend": res.backend,
-        "margin": data.margin,
-    }
     common = {"method": "lm-h2", "model": continuous, "design_model": design_model, "costs": costs,
-              "continuous_costs": ccosts, "per_mode": per_mode, "solver": SOLVER_NAME,
-              "grid": grid_dict, "x0": x0v}
+              "continuous_costs": ccosts, "factors": tuple((np.asarray(E), np.asarray(F)) for E, F in factors),
+              "per_mode": per_mode, "solver": SOLVER_NAME, "grid": res, "x0": x0v, "formulation": formulation,
+              "margin": data.margin}
     if res.best is None:
-        extra["total_time_s"] = time.perf_counter() - t_start
-        return Design(status=INFEASIBLE, controller=None, guaranteed=None, metzler=None,
-                      certificates={}, extra=extra, **common)
+        return SwitchedH2Design(status=INFEASIBLE, controller=None, metzler=None,
+                                solver_path=res.solver_path, total_time=time.perf_counter() - t_start, **common)
 
     Pi = grid.points[res.best]
     probs, _ = gridmod.compiled_problems(data, formulation)
@@ -204,22 +240,11 @@ def lm_h2(
     check = check_lm_h2_lmi(design_model.A, design_model.B, factors, gains, lyap, Pi, discrete=discrete,
                             x0=x0v)
     guaranteed = builtins.min(float(x0v @ P @ x0v) for P in lyap)
-    extra["objective_mode"] = res.best_mode
-    extra["best_status"] = sol.status
-    extra["best_refined"] = out.refined
-    extra["total_time_s"] = time.perf_counter() - t_start
-    certificates = {
-        "lmi_min_eig": [float(v) for v in check.lmi_min_eig],
-        "lmi_margin": [float(v) for v in check.lmi_margin],
-        "lyapunov_min_eig": [float(v) for v in check.lyapunov_min_eig],
-        "passed": bool(check.passed),
-        "objective_mode": int(res.best_mode),
-        "objective_value": float(sol.cost),
-        "S": [S.tolist() for S in sol.S],
-        "Y": [Y.tolist() for Y in sol.Y],
-    }
-    return Design(status=OPTIMAL, controller=SwitchedStateFeedback(tuple(gains), tuple(lyap)),
-                  guaranteed=guaranteed, metzler=Pi.copy(), certificates=certificates, extra=extra, **common)
+    return SwitchedH2Design(
+        status=OPTIMAL, controller=SwitchedStateFeedback(tuple(gains), tuple(lyap)), guaranteed=guaranteed,
+        metzler=Pi.copy(), check=check, objective_mode=int(res.best_mode), objective_value=float(sol.cost),
+        S=tuple(sol.S), Y=tuple(sol.Y), best_status=sol.status, best_refined=out.refined,
+        solver_path=res.solver_path, total_time=time.perf_counter() - t_start, **common)
 
 
 def _inverse_spd(S: np.ndarray) -> np.ndarray:
@@ -227,7 +252,7 @@ def _inverse_spd(S: np.ndarray) -> np.ndarray:
     return 0.5 * (P + P.T)
 
 
-def _single_mode_riccati(model: LinearModel, cost: QuadraticCost) -> np.ndarray | None:
+def single_mode_riccati(model: LinearModel, cost: QuadraticCost) -> np.ndarray | None:
     """Stabilizing Riccati solution of the single-mode H2 (LQR) problem, or ``None``.
 
     ``x0' P x0`` is the optimal H2 cost of the mode on its own (the seed's
@@ -235,31 +260,5 @@ def _single_mode_riccati(model: LinearModel, cost: QuadraticCost) -> np.ndarray 
     """
     try:
         return solve_riccati(model, cost)[0]
-    except SpecError:
+    except ArgumentError:
         return None
-
-
-def _grid_dict(res: gridmod.GridResult) -> dict:
-    g = res.grid
-    by_mode = [[None if not np.isfinite(c) else float(c) for c in row] for row in res.mode_costs]
-    out: dict = {"step": g.step, "max": g.max}
-    if g.modes == 2:
-        nq = len(g.q)
-        out.update({
-            "p": [float(v) for v in g.p],
-            "q": [float(v) for v in g.q],
-            "cost": res.cost_table(),
-            "cost_by_mode": [by_mode[a * nq:(a + 1) * nq] for a in range(len(g.p))],
-            "best": None if res.best is None else {"p": float(g.p[res.best // nq]),
-                                                   "q": float(g.q[res.best % nq])},
-        })
-    else:
-        out.update({
-            "modes": g.modes,
-            "points": [Pi.tolist() for Pi in g.points],
-            "cost": [None if not np.isfinite(c) else float(c) for c in res.costs],
-            "cost_by_mode": by_mode,
-            "best": None if res.best is None else {"index": res.best,
-                                                   "metzler": g.points[res.best].tolist()},
-        })
-    return out

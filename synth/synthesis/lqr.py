@@ -9,31 +9,61 @@ discrete optimum equals the continuous integral under a held input.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg
 
 from synth import tolerances
-from synth.controller import StateFeedback
-from synth.errors import DimensionError, SolverError, SpecError
+from synth.controllers.state_feedback import StateFeedback
+from synth.errors import ArgumentError, DimensionError, SolverError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost
 from synth.synthesis.result import OPTIMAL, Design
 
 
+@dataclass(frozen=True, eq=False, kw_only=True)
+class LQRDesign(Design):
+    """An LQR design (:func:`lqr`).
+
+    Attributes
+    ----------
+    cost : QuadraticCost
+        The stage cost minimized, on ``design_model``'s time base (the exact sampled cost
+        for a sampled design).
+    continuous_cost : QuadraticCost
+        The same cost in continuous time (before sampling); ``cost`` itself otherwise.
+    P : ndarray
+        The stabilizing Riccati solution; ``guaranteed = x0' P x0``.
+    riccati_residual : float
+        Relative residual of the Riccati equation at ``P`` (:func:`riccati_residual`).
+    closed_loop_eigenvalues : ndarray of complex
+        Eigenvalues of ``A - B K`` on the design time base.
+    """
+
+    cost: QuadraticCost
+    continuous_cost: QuadraticCost
+    P: np.ndarray
+    riccati_residual: float
+    closed_loop_eigenvalues: np.ndarray
+
+
 def require_stabilizable(model: LinearModel, *, what: str = "plant") -> None:
-    """Raise :class:`SpecError` naming the first unstable uncontrollable eigenvalue."""
+    """Raise :class:`~synth.errors.ArgumentError` (argument ``model``) naming the unstable
+    uncontrollable eigenvalues."""
     bad = model.uncontrollable_eigenvalues(unstable_only=True)
     if bad:
         region = "|z| >= 1" if model.is_discrete else "Re(s) >= 0"
-        lam = ", ".join(_fmt_complex(z) for z in bad)
-        raise SpecError(
+        lam = ", ".join(format_complex(z) for z in bad)
+        raise ArgumentError(
             f"the {what} is not stabilizable: eigenvalue {lam} ({region}) is uncontrollable "
             "(rank [A - lambda I, B] < n)",
-            key="plant",
+            argument="model",
         )
 
 
-def _fmt_complex(z: complex) -> str:
+def format_complex(z: complex) -> str:
+    """``z`` in six significant digits, ``"1.5"`` or ``"-0.2+3j"``."""
     z = complex(z)
     if abs(z.imag) < 1e-12 * max(1.0, abs(z)):
         return f"{z.real:.6g}"
@@ -73,40 +103,41 @@ def solve_riccati(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, 
 
     Raises
     ------
-    SpecError
-        If the plant is not stabilizable, or the cost leaves an unstable mode
-        unobservable (no stabilizing solution).
+    ArgumentError
+        If the plant is not stabilizable (argument ``model``), ``R`` is not positive
+        definite (``cost.R``), or the cost leaves an unstable mode unobservable (no
+        stabilizing solution, ``cost.Q``).
     SolverError
         If scipy fails for another reason.
     """
     if cost.n != model.n or cost.m != model.m:
         raise DimensionError(
-            f"expected a cost for n={model.n}, m={model.m} but found n={cost.n}, m={cost.m}", key="design"
+            f"expected a cost for n={model.n}, m={model.m} but found n={cost.n}, m={cost.m}", argument="cost"
         )
     ev = np.linalg.eigvalsh(cost.R)
     if ev.min() <= tolerances.DEFINITENESS * max(1.0, abs(ev).max()):
-        raise SpecError(
+        raise ArgumentError(
             f"the input weight R must be positive definite, found smallest eigenvalue {ev.min():.4g}",
-            key="design.R",
+            argument="cost.R",
         )
     require_stabilizable(model)
     solver = scipy.linalg.solve_discrete_are if model.is_discrete else scipy.linalg.solve_continuous_are
     try:
         P = solver(model.A, model.B, cost.Q, cost.R, s=cost.N)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise SpecError(
+        raise ArgumentError(
             "no stabilizing Riccati solution: an unstable mode of the plant is not penalized by Q "
             f"(the pair (Q - N R^-1 N', A - B R^-1 N') must be detectable); scipy said: {exc}",
-            key="design.Q",
+            argument="cost.Q",
         ) from None
     P = 0.5 * (P + P.T)
     K = lqr_gain(model, cost, P)
     cl = np.linalg.eigvals(model.A - model.B @ K)
     if not all(model.is_stable_eigenvalue(lam, margin=0.0) for lam in cl):
-        raise SpecError(
+        raise ArgumentError(
             "the Riccati solution does not stabilize the plant: an unstable mode is not penalized by Q "
             "(detectability fails)",
-            key="design.Q",
+            argument="cost.Q",
         )
     if not np.all(np.isfinite(P)):
         raise SolverError("the Riccati solver returned non-finite values")
@@ -115,7 +146,7 @@ def solve_riccati(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, 
 
 def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None,
         continuous_model: LinearModel | None = None,
-        continuous_cost: QuadraticCost | None = None) -> Design:
+        continuous_cost: QuadraticCost | None = None) -> LQRDesign:
     """Linear-quadratic regulator ``u = -K x``.
 
     Parameters
@@ -133,9 +164,9 @@ def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None
 
     Returns
     -------
-    Design
-        ``controller.K``, ``certificates`` with ``P``, the Riccati residual and
-        the closed-loop eigenvalues.
+    LQRDesign
+        ``controller.K``, the Riccati solution ``P``, its residual and the closed-loop
+        eigenvalues.
 
     Notes
     -----
@@ -146,20 +177,18 @@ def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None
     cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
     guaranteed = None if x0 is None else float(x0 @ P @ x0)
     name = "scipy.linalg.solve_discrete_are" if model.is_discrete else "scipy.linalg.solve_continuous_are"
-    return Design(
+    return LQRDesign(
         method="lqr",
         status=OPTIMAL,
         model=continuous_model or model,
         design_model=model,
         controller=StateFeedback(K),
-        costs=(cost,),
-        continuous_costs=(continuous_cost or cost,),
+        x0=x0,
         guaranteed=guaranteed,
         solver=name,
-        certificates={
-            "P": P,
-            "riccati_residual": riccati_residual(model, cost, P),
-            "closed_loop_eigenvalues": cl,
-        },
-        x0=x0,
+        cost=cost,
+        continuous_cost=continuous_cost or cost,
+        P=P,
+        riccati_residual=riccati_residual(model, cost, P),
+        closed_loop_eigenvalues=cl,
     )

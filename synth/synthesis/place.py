@@ -8,26 +8,50 @@ continuous ones at the sampling instants.
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal
 from scipy.optimize import linear_sum_assignment
 
 from synth import tolerances
-from synth.controller import StateFeedback
-from synth.errors import SpecError
+from synth.controllers.state_feedback import StateFeedback
+from synth.errors import ArgumentError
 from synth.linear import LinearModel
-from synth.synthesis.lqr import _fmt_complex
+from synth.synthesis.lqr import format_complex
 from synth.synthesis.result import OPTIMAL, Design
 
 
-def check_poles(poles: np.ndarray, n: int, *, key: str = "design.poles") -> np.ndarray:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class PlaceDesign(Design):
+    """A pole-placement design (:func:`place`).
+
+    Attributes
+    ----------
+    requested_s_poles : ndarray of complex
+        The poles asked for, in the s-plane.
+    requested_poles : ndarray of complex
+        The eigenvalues ``A - B K`` must have on the design time base (``exp(s T)`` when
+        sampled).
+    closed_loop_eigenvalues : ndarray of complex
+        What ``A - B K`` has.
+    robustness_converged : bool
+        Whether scipy's robustness iteration converged (the poles are placed either way).
+    """
+
+    requested_s_poles: np.ndarray
+    requested_poles: np.ndarray
+    closed_loop_eigenvalues: np.ndarray
+    robustness_converged: bool
+
+
+def check_poles(poles: np.ndarray, n: int) -> np.ndarray:
     """Validate a requested pole set: ``n`` finite values, complex ones in conjugate pairs."""
     poles = np.asarray(poles, dtype=complex).ravel()
     if poles.size != n:
-        raise SpecError(f"expected {n} poles (one per state) but found {poles.size}", key=key)
+        raise ArgumentError(f"expected {n} poles (one per state) but found {poles.size}", argument="poles")
     if not np.all(np.isfinite(poles)):
-        raise SpecError("poles must be finite", key=key)
+        raise ArgumentError("poles must be finite", argument="poles")
     remaining = list(poles)
     while remaining:
         p = remaining.pop(0)
@@ -35,8 +59,8 @@ def check_poles(poles: np.ndarray, n: int, *, key: str = "design.poles") -> np.n
             continue
         match = [i for i, q in enumerate(remaining) if abs(q - np.conj(p)) <= 1e-9 * max(1.0, abs(p))]
         if not match:
-            raise SpecError(f"pole {_fmt_complex(p)} has no conjugate {_fmt_complex(np.conj(p))} in the list",
-                            key=key)
+            raise ArgumentError(f"pole {format_complex(p)} has no conjugate {format_complex(np.conj(p))} in the list",
+                            argument="poles")
         remaining.pop(match[0])
     return poles
 
@@ -49,7 +73,7 @@ def _pole_distance(target: np.ndarray, got: np.ndarray) -> float:
 
 
 def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = None,
-          x0: np.ndarray | None = None) -> Design:
+          x0: np.ndarray | None = None) -> PlaceDesign:
     """Place the closed-loop eigenvalues of ``A - B K`` at ``poles``.
 
     Parameters
@@ -62,27 +86,28 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
 
     Raises
     ------
-    SpecError
-        If the pole list is malformed, the plant has an uncontrollable mode
-        (named), or a pole's multiplicity exceeds ``rank B``.
+    ArgumentError
+        If the pole list is malformed (argument ``poles``), the plant has an
+        uncontrollable mode (named; argument ``model``), or a pole's multiplicity exceeds
+        ``rank B``.
     """
     s_poles = check_poles(poles, model.n)
     bad = model.uncontrollable_eigenvalues()
     if bad:
-        raise SpecError(
+        raise ArgumentError(
             "the plant is not controllable, so its poles cannot all be placed: eigenvalue "
-            f"{', '.join(_fmt_complex(z) for z in bad)} is uncontrollable (rank [A - lambda I, B] < n)",
-            key="plant",
+            f"{', '.join(format_complex(z) for z in bad)} is uncontrollable (rank [A - lambda I, B] < n)",
+            argument="model",
         )
     target = np.exp(s_poles * model.period) if model.is_discrete else s_poles
     rank_b = np.linalg.matrix_rank(model.B)
     for p in target:
         mult = int(np.sum(np.abs(target - p) <= 1e-9 * max(1.0, abs(p))))
         if mult > rank_b:
-            raise SpecError(
-                f"pole {_fmt_complex(p)} is repeated {mult} times but the plant has rank B = {rank_b} "
+            raise ArgumentError(
+                f"pole {format_complex(p)} is repeated {mult} times but the plant has rank B = {rank_b} "
                 "inputs; a pole cannot be placed more often than rank B",
-                key="design.poles",
+                argument="poles",
             )
     best = None
     for method in ("YT", "KNV0"):
@@ -95,7 +120,7 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         except ValueError as exc:
             if best is not None:  # KNV0 does not take complex poles: keep YT's gain
                 break
-            raise SpecError(f"pole placement failed: {exc}", key="design.poles") from None
+            raise ArgumentError(f"pole placement failed: {exc}", argument="poles") from None
         K = np.asarray(np.real(res.gain_matrix), float)
         err = _pole_distance(target, np.linalg.eigvals(model.A - model.B @ K))
         converged = not any("Convergence was not reached" in str(w.message) for w in caught)
@@ -106,14 +131,16 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
             break
     K, _, method, robust_converged = best
     cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
-    return Design(
+    return PlaceDesign(
         method="place",
         status=OPTIMAL,
         model=continuous_model or model,
         design_model=model,
         controller=StateFeedback(K),
         solver=f"scipy.signal.place_poles ({method})",
-        certificates={"requested_poles": np.asarray(target, complex), "requested_s_poles": s_poles,
-                      "closed_loop_eigenvalues": cl, "robustness_iteration_converged": robust_converged},
         x0=x0,
+        requested_s_poles=s_poles,
+        requested_poles=np.asarray(target, complex),
+        closed_loop_eigenvalues=cl,
+        robustness_converged=robust_converged,
     )

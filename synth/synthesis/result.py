@@ -1,15 +1,20 @@
-"""The result object every synthesis method returns."""
+"""The result every synthesis function returns: a small common core, extended per method.
+
+:class:`Design` holds what every design has (what was solved, its status, the controller the
+simulator runs, the initial state of its cost).  Each method's module defines its own frozen
+subclass with typed fields for what only it produces (the Riccati solution of an LQR, the
+Metzler matrix and the searched grid of a switched H2 design, ...); the artifact layer turns
+them into JSON through the method's own module of :mod:`synth.methods`.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from synth.controller import StateFeedback, SwitchedStateFeedback
 from synth.linear import LinearModel
-from synth.sampling import QuadraticCost
 
 #: Status vocabulary, after cvxpy's; "unstable": a controller given by its gains (a PID) whose
 #: linear closed loop is not asymptotically stable.
@@ -19,72 +24,49 @@ UNSTABLE = "unstable"
 STATUSES = (OPTIMAL, INFEASIBLE, UNSTABLE)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Design:
-    """A designed controller with what it was designed for and its certificates.
+    """A designed controller and what it was designed for.
 
     Attributes
     ----------
     method : str
         ``"lqr"``, ``"place"``, ``"lm-h2"``, ...
     status : str
-        ``"optimal"`` or ``"infeasible"``.
+        One of :data:`STATUSES`.
     model : LinearModel
-        The continuous-time design model ``(A, B)``.
+        The continuous-time design model ``(A, B)`` (the design model itself when the plant
+        is given in discrete time).
     design_model : LinearModel
         The model the synthesis ran on: ``model`` itself, or its exact
         discretization when the design is sampled.
-    controller : StateFeedback or SwitchedStateFeedback or None
-        ``None`` when infeasible.
-    costs : tuple of QuadraticCost
-        The stage costs the design minimizes, on ``design_model``'s time base
-        (the sampled costs for a sampled design).
-    continuous_costs : tuple of QuadraticCost
-        The same costs in continuous time (before sampling).
-    guaranteed : float or None
-        Guaranteed cost from ``x0`` (``x0' P x0``), when ``x0`` is known.
-    per_mode : tuple of float
-        Single-mode optimal costs (``lm-h2``).
-    solver : str
-        What computed the result (``"scipy.linalg.solve_continuous_are"``,
-        ``"cvxpy/CLARABEL"``, ...).
-    certificates : dict
-        Figures a verifier re-checks (Riccati residual, placed poles, ...).
-    metzler : ndarray or None
-        Chosen Metzler matrix (``lm-h2``).
-    grid : dict or None
-        The searched grid, JSON-ready (``lm-h2``).
+    controller : object or None
+        What the simulator runs (:mod:`synth.simulate`): a
+        :class:`~synth.controllers.state_feedback.StateFeedback`, a switched one, or a
+        nonlinear or dynamic law; ``None`` when infeasible.
     x0 : ndarray or None
         Initial state of the cost, if given.
-    law : dict or None
-        JSON description of a controller that is not a set of gains (``pid``,
-        ``pfl``, ``sida-pbc``): the artifact's ``controller`` entry.
-    extra : dict
-        Method-specific JSON-ready data copied into the artifact.
+    guaranteed : float or None
+        The cost the design guarantees from ``x0`` (``x0' P x0``, ``min_i x0' P_i x0``).
+    solver : str
+        What computed the result (``"scipy.linalg.solve_continuous_are"``, ...).
     """
 
     method: str
     status: str
     model: LinearModel
     design_model: LinearModel
-    controller: StateFeedback | SwitchedStateFeedback | None
-    costs: tuple[QuadraticCost, ...] = ()
-    continuous_costs: tuple[QuadraticCost, ...] = ()
-    guaranteed: float | None = None
-    per_mode: tuple[float, ...] = ()
-    solver: str = ""
-    certificates: dict[str, Any] = field(default_factory=dict)
-    metzler: np.ndarray | None = None
-    grid: dict[str, Any] | None = None
+    controller: Any
     x0: np.ndarray | None = None
-    law: dict[str, Any] | None = None
-    analysis: dict[str, Any] | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
+    guaranteed: float | None = None
+    solver: str = ""
 
     @property
     def sampled(self) -> bool:
+        """True when the design ran on a discrete-time model."""
         return self.design_model.is_discrete
 
     @property
     def period(self) -> float | None:
+        """The sampling period of the design model (``None``: continuous time)."""
         return self.design_model.period

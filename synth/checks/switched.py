@@ -1,17 +1,20 @@
-"""Checks of ``lm-h2`` artifacts: the Lyapunov-Metzler certificate a posteriori, and
-simulations showing the switched loop respects its guaranteed cost (seed 002 chapter 3)."""
+"""Checks of switched state-feedback artifacts (``lm-h2``): the Lyapunov-Metzler certificate a
+posteriori, and simulations showing the switched loop respects its guaranteed cost (seed 002
+chapter 3)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from synth import tolerances
+from synth.checks.lmi import lmi_rows
+from synth.checks.rebuild import Rebuilt
+from synth.checks.rows import Check
+from synth.checks.simulation import SAMPLED_COST_MATCH, discretization_checks
 from synth.linear import as_matrix
+from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
 from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate, simulate_fast_hold
-from synth.verify.checks import Check
-from synth.verify.rebuild import Rebuilt
-from synth.verify.state_feedback import SAMPLED_COST_MATCH, discretization_checks
 
 #: Continuous-time switching is simulated as a fast sample-and-hold rule with this many
 #: samples per time constant of the fastest closed-loop mode; the bound then holds only up
@@ -21,10 +24,8 @@ CONTINUOUS_HOLD_PER_TAU = 50
 CONTINUOUS_BOUND_SLACK = 2e-2
 
 
-def lm_h2_checks(rb: Rebuilt, *, jobs: int | None = None) -> list[Check]:
+def switched_checks(rb: Rebuilt) -> list[Check]:
     """Certificate and simulation checks of a switched H2 design."""
-    from synth.verify.lm_h2_lmi import check_lm_h2_lmi
-
     art = rb.art
     n = rb.model.n
     cont = [QuadraticCost.from_output(o["E"], o["F"]) for o in art["design"]["outputs"]]
@@ -38,7 +39,7 @@ def lm_h2_checks(rb: Rebuilt, *, jobs: int | None = None) -> list[Check]:
         factors = [(np.asarray(o["E"], float), np.asarray(o["F"], float)) for o in art["design"]["outputs"]]
     lmi = check_lm_h2_lmi(rb.design_model.A, rb.design_model.B, factors, ctrl.gains, ctrl.lyapunov, Pi,
                           discrete=rb.period is not None)
-    rows += list(lmi.checks)
+    rows += lmi_rows(lmi)
 
     x0 = rb.x0 - rb.x_eq
     guaranteed = float(np.min(ctrl.values(x0)))
@@ -146,3 +147,33 @@ def _horizon(rb: Rebuilt) -> float:
     if not stable:
         return 30.0
     return default_horizon(np.array(stable), rb.period, hi=60.0)
+
+
+def artifact_costs(rb: Rebuilt) -> tuple[list[QuadraticCost], list[QuadraticCost]]:
+    """The continuous-time costs ``z_i'z_i`` of a switched artifact's modes, and the costs on its
+    design time base (the stored sampled costs when sampled)."""
+    cont = [QuadraticCost.from_output(o["E"], o["F"]) for o in rb.art["design"]["outputs"]]
+    return cont, (list(rb.sampled_costs) if rb.period is not None else cont)
+
+
+def single_mode_designs_of(rb: Rebuilt) -> list:
+    """The H2-optimal (LQR) design of each mode alone (:func:`synth.analysis.switched.single_mode_designs`)."""
+    from synth.analysis.switched import single_mode_designs
+
+    return single_mode_designs(rb.design_model, artifact_costs(rb)[1])
+
+
+def switched_vs_single_of(rb: Rebuilt, *, t_final: float, nonlinear: bool = False,
+                          period: float | None = None) -> dict:
+    """:func:`synth.analysis.switched.switched_vs_single` for a switched artifact: its sampling
+    period (or ``period``, a fast hold for a continuous rule), the nonlinear plant if asked and
+    built in."""
+    from synth.analysis.switched import switched_vs_single
+
+    cont, design_costs = artifact_costs(rb)
+    hold = rb.period if rb.period is not None else period
+    nl = nonlinear and rb.plant is not None
+    return switched_vs_single(rb.model, rb.controller, cont, rb.x0, design_model=rb.design_model,
+                              design_costs=design_costs, t_final=t_final, period=hold,
+                              dynamics=rb.plant.dynamics if nl else None, x_eq=rb.x_eq, u_eq=rb.u_eq,
+                              angle_index=type(rb.plant).ANGLE_STATES[0] if nl else None)

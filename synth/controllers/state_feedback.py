@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from synth.errors import DimensionError
-from synth.linear import _frozen, as_matrix
+from synth.linear import as_matrix, frozen_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,7 +27,7 @@ class StateFeedback:
     K: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "K", _frozen(as_matrix(self.K, "K")))
+        object.__setattr__(self, "K", frozen_array(as_matrix(self.K, "K")))
 
     @property
     def gains(self) -> tuple[np.ndarray, ...]:
@@ -60,17 +60,17 @@ class SwitchedStateFeedback:
     lyapunov: tuple[np.ndarray, ...]
 
     def __post_init__(self) -> None:
-        Ks = tuple(_frozen(as_matrix(K, f"gains[{i}]")) for i, K in enumerate(self.gains))
-        Ps = tuple(_frozen(as_matrix(P, f"lyapunov[{i}]")) for i, P in enumerate(self.lyapunov))
+        Ks = tuple(frozen_array(as_matrix(K, f"gains[{i}]")) for i, K in enumerate(self.gains))
+        Ps = tuple(frozen_array(as_matrix(P, f"lyapunov[{i}]")) for i, P in enumerate(self.lyapunov))
         if len(Ks) != len(Ps) or not Ks:
             raise DimensionError(f"expected as many gains as Lyapunov matrices, found {len(Ks)} and {len(Ps)}",
-                                 key="controller")
+                                 argument="gains")
         n = Ks[0].shape[1]
         for i, (K, P) in enumerate(zip(Ks, Ps)):
             if K.shape != Ks[0].shape:
-                raise DimensionError(f"expected shape {Ks[0].shape} but found {K.shape}", key=f"gains[{i}]")
+                raise DimensionError(f"expected shape {Ks[0].shape} but found {K.shape}", argument=f"gains[{i}]")
             if P.shape != (n, n):
-                raise DimensionError(f"expected shape {(n, n)} but found {P.shape}", key=f"lyapunov[{i}]")
+                raise DimensionError(f"expected shape {(n, n)} but found {P.shape}", argument=f"lyapunov[{i}]")
         object.__setattr__(self, "gains", Ks)
         object.__setattr__(self, "lyapunov", Ps)
         object.__setattr__(self, "_stack", np.stack(Ps))

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from synth import tolerances
-from synth.verify.checks import Check
+from synth.errors import DimensionError
 
 #: Tolerance on the structure of the Metzler matrix (signs, column sums).
 METZLER_TOL = 1e-9
@@ -45,37 +45,55 @@ class LMICheck:
 
     Attributes
     ----------
-    checks : tuple of Check
-        One row per mode for the inequality, one per ``P_i > 0``, one for the
-        Metzler structure.
+    discrete : bool
+        Theorem 3 (discrete time) or eq. (56) (continuous time).
     lmi_min_eig : tuple of float
         ``lambda_min(M_i)``.
     lmi_margin : tuple of float
         ``lambda_min(M_i, P_i)`` (``-inf`` if ``P_i`` is not positive definite).
-    lyapunov_min_eig : tuple of float
-        ``lambda_min(P_i)``.
+    lmi_required : tuple of float
+        The margin each mode must reach (``rtol`` times the mode's scale).
+    lyapunov_min_eig, lyapunov_max_eig : tuple of float
+        ``lambda_min(P_i)`` and ``lambda_max(P_i)``.
+    lyapunov_positive : tuple of bool
+        ``lambda_min(P_i) > PSD_RANK * |lambda_max(P_i)|``.
     metzler_violation : float
         Largest violation of the Metzler class (sign or column sum).
     guaranteed : float or None
         ``min_i x0' P_i x0`` when ``x0`` was given.
-    passed : bool
-        Every row passed.
     """
 
-    checks: tuple[Check, ...]
+    discrete: bool
     lmi_min_eig: tuple[float, ...]
     lmi_margin: tuple[float, ...]
+    lmi_required: tuple[float, ...]
     lyapunov_min_eig: tuple[float, ...]
+    lyapunov_max_eig: tuple[float, ...]
+    lyapunov_positive: tuple[bool, ...]
     metzler_violation: float
     guaranteed: float | None
-    passed: bool
+
+    @property
+    def lmi_passed(self) -> tuple[bool, ...]:
+        """Per mode: the margin reaches what is required."""
+        return tuple(bool(r >= q) for r, q in zip(self.lmi_margin, self.lmi_required))
+
+    @property
+    def metzler_passed(self) -> bool:
+        """The Metzler matrix is in its class to :data:`METZLER_TOL`."""
+        return bool(self.metzler_violation <= METZLER_TOL)
+
+    @property
+    def passed(self) -> bool:
+        """Every ``P_i > 0``, every inequality with its margin, and the Metzler class."""
+        return all(self.lyapunov_positive) and all(self.lmi_passed) and self.metzler_passed
 
 
 def _per_mode(M, N: int) -> list[np.ndarray]:
     arr = np.asarray(M, dtype=float)
     if arr.ndim == 3:
         if arr.shape[0] != N:
-            raise ValueError(f"expected {N} per-mode matrices, found {arr.shape[0]}")
+            raise DimensionError(f"expected {N} per-mode matrices, found {arr.shape[0]}", argument="A")
         return list(arr)
     return [arr] * N
 
@@ -153,16 +171,15 @@ def check_lm_h2_lmi(
     Ps = [0.5 * (np.asarray(P, float) + np.asarray(P, float).T) for P in lyapunov]
     Ks = [np.asarray(K, float) for K in gains]
     if not (len(Ps) == len(Ks) == N) or Pi.shape != (N, N):
-        raise ValueError(f"expected {N} gains, {N} Lyapunov matrices and a {N} x {N} Metzler matrix, "
-                         f"found {len(Ks)}, {len(Ps)} and {Pi.shape}")
-    rows: list[Check] = []
-    min_eig, margins, pmin = [], [], []
+        raise DimensionError(f"expected {N} gains, {N} Lyapunov matrices and a {N} x {N} Metzler matrix, "
+                             f"found {len(Ks)}, {len(Ps)} and {Pi.shape}", argument="metzler")
+    min_eig, margins, required, pmin, pmax, ppos = [], [], [], [], [], []
     for i in range(N):
         lam = np.linalg.eigvalsh(Ps[i])
         pmin.append(float(lam.min()))
+        pmax.append(float(lam.max()))
         floor = tolerances.PSD_RANK * max(float(np.abs(lam).max()), np.finfo(float).tiny)
-        rows.append(Check(f"P_{i + 1} > 0", float(lam.min()), f"> {tolerances.PSD_RANK:g} * ||P_{i + 1}||",
-                          bool(lam.min() > floor), f"largest eigenvalue {lam.max():.6g}"))
+        ppos.append(bool(lam.min() > floor))
     for i in range(N):
         E, F = (np.asarray(M, float) for M in outputs[i])
         M = lm_inequality(As[i], Bs[i], E, F, Ks[i], Ps, Pi, i, discrete=discrete)
@@ -176,18 +193,11 @@ def check_lm_h2_lmi(
             rel = -np.inf
         margins.append(rel)
         scale = 1.0 if discrete else max(1.0, float(np.linalg.norm(As[i], 2)))
-        need = rtol * scale
-        what = "P-form, eq. (56)" if not discrete else "P-form, Theorem 3"
-        rows.append(Check(f"Lyapunov-Metzler inequality, mode {i + 1}", rel,
-                          f">= {need:.3g} (lambda_min(M_{i + 1}, P_{i + 1}))", bool(rel >= need),
-                          f"{what}; lambda_min(M_{i + 1}) = {ev:.4g}"))
+        required.append(rtol * scale)
     viol = metzler_violation(Pi, discrete=discrete)
-    rows.append(Check("Metzler matrix class", viol, f"<= {METZLER_TOL:g}", bool(viol <= METZLER_TOL),
-                      "entries >= 0, columns sum to 1" if discrete
-                      else "off-diagonal >= 0, columns sum to 0"))
     guaranteed = None
     if x0 is not None:
         x = np.asarray(x0, float).ravel()
         guaranteed = float(min(x @ P @ x for P in Ps))
-    return LMICheck(tuple(rows), tuple(min_eig), tuple(margins), tuple(pmin), viol, guaranteed,
-                    all(r.passed for r in rows))
+    return LMICheck(bool(discrete), tuple(min_eig), tuple(margins), tuple(required), tuple(pmin), tuple(pmax),
+                    tuple(ppos), viol, guaranteed)

@@ -2,7 +2,7 @@
 
 Everything here reads the artifact only (never the spec file), so an
 artifact can be verified on another machine.  Malformed content raises
-:class:`synth.errors.SpecError` naming the key.
+:class:`synth.errors.ArtifactError` naming the key (its JSON path).
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from synth.controller import StateFeedback, SwitchedStateFeedback
-from synth.errors import SpecError
+from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
+from synth.errors import ArgumentError, ArtifactError
 from synth.linear import LinearModel, as_matrix, as_vector
 from synth.plants import PLANTS, Plant, build_plant
 from synth.sampling import QuadraticCost, discretize
@@ -40,12 +40,29 @@ class Rebuilt:
 
 def _get(d: dict, key: str, where: str):
     if not isinstance(d, dict) or key not in d:
-        raise SpecError("missing key in the artifact", key=f"{where}.{key}" if where else key)
+        raise ArtifactError("missing key in the artifact", key=f"{where}.{key}" if where else key)
     return d[key]
 
 
 def rebuild(art: dict[str, Any]) -> Rebuilt:
-    """Turn a loaded artifact into models, plant and controller."""
+    """Turn a loaded artifact into models, plant and controller.
+
+    The controller is rebuilt from ``controller.gains`` (with ``controller.switching``:
+    the switched rule on ``controller.lyapunov``); a law given by its gains (no
+    ``gains``) is left to its method (``controller`` is then ``None``).
+
+    Raises
+    ------
+    ArtifactError
+        Naming the key of malformed content.
+    """
+    try:
+        return _rebuild(art)
+    except ArgumentError as exc:
+        raise ArtifactError(exc.detail, key=exc.argument) from None
+
+
+def _rebuild(art: dict[str, Any]) -> Rebuilt:
     for key in ("method", "status", "model", "controller", "sampling_period", "plant"):
         _get(art, key, "")
     mdl = art["model"]
@@ -60,7 +77,7 @@ def rebuild(art: dict[str, Any]) -> Rebuilt:
     T = art["sampling_period"]
     if T is not None:
         if isinstance(T, bool) or not isinstance(T, (int, float)) or T <= 0:
-            raise SpecError(f"expected a period > 0 or null, found {T!r}", key="sampling_period")
+            raise ArtifactError(f"expected a period > 0 or null, found {T!r}", key="sampling_period")
         dmodel = discretize(model, T)
     else:
         dmodel = model
@@ -93,8 +110,8 @@ def rebuild(art: dict[str, Any]) -> Rebuilt:
         gains = [as_matrix(K, f"controller.gains[{i}]", shape=(model.m, model.n))
                  for i, K in enumerate(_get(c, "gains", "controller"))]
         if not gains:
-            raise SpecError("expected at least one gain", key="controller.gains")
-        if art["method"] == "lm-h2":
+            raise ArtifactError("expected at least one gain", key="controller.gains")
+        if "switching" in c:
             Ps = [as_matrix(P, f"controller.lyapunov[{i}]", shape=(model.n, model.n))
                   for i, P in enumerate(_get(c, "lyapunov", "controller"))]
             ctrl = SwitchedStateFeedback(tuple(gains), tuple(Ps))

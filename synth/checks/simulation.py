@@ -1,17 +1,17 @@
-"""Checks of single-gain designs (``lqr``, ``place``) and the simulations all designs share."""
+"""Verification rows every method shares: the stored discretization against a fresh one, the
+stability of a single-gain loop, and the closed loop re-simulated from ``x0`` on the linear
+model and, for built-in plants, on the nonlinear one."""
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from synth import tolerances
+from synth.checks.rebuild import Rebuilt
+from synth.checks.rows import Check
 from synth.linear import as_matrix
 from synth.sampling import QuadraticCost, discretize_cost
 from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate
-from synth.synthesis.lqr import lqr_gain, riccati_residual
-from synth.verify.checks import Check
-from synth.verify.rebuild import Rebuilt
 
 #: Simulated cost of an unsaturated linear LQR loop must equal x0' P x0 to this relative error.
 SIM_COST_MATCH = 1e-6
@@ -44,44 +44,6 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
     return rows
 
 
-def lqr_checks(rb: Rebuilt) -> list[Check]:
-    """Riccati certificate of an ``lqr`` artifact."""
-    art = rb.art
-    d = art["design"]
-    n, m = rb.model.n, rb.model.m
-    cont = QuadraticCost.from_weights(d["Q"], d["R"], d["N"], n=n, m=m, check=False)
-    rows = discretization_checks(rb, [cont])
-    cost = rb.sampled_costs[0] if rb.period is not None else cont
-    P = as_matrix(art["controller"]["lyapunov"][0], "controller.lyapunov[0]", shape=(n, n))
-    K = rb.controller.K
-    res = riccati_residual(rb.design_model, cost, P)
-    rows.append(Check("Riccati residual", res, f"<= {_fmt(tolerances.RICCATI_RESIDUAL)}",
-                      res <= tolerances.RICCATI_RESIDUAL,
-                      "discrete ARE" if rb.period is not None else "continuous ARE (C.4)"))
-    lam = np.linalg.eigvalsh(0.5 * (P + P.T))
-    rows.append(Check("P > 0 (min eigenvalue)", float(lam.min()), "> 0", lam.min() > 0))
-    Kopt = lqr_gain(rb.design_model, cost, P)
-    rel = np.linalg.norm(K - Kopt) / max(np.linalg.norm(Kopt), 1e-300)
-    rows.append(Check("K = optimal gain of P", rel, "<= 1e-08", rel <= 1e-8,
-                      "K = (R + B'PB)^-1 (B'PA + N')" if rb.period is not None else "K = R^-1 (B'P + N')"))
-    return rows
-
-
-def place_checks(rb: Rebuilt) -> list[Check]:
-    """The closed-loop eigenvalues are the requested poles."""
-    req = np.array([complex(a, b) for a, b in rb.art["design"]["poles"]])
-    target = np.exp(req * rb.period) if rb.period is not None else req
-    cl = np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ rb.controller.K)
-    cost = np.abs(target[:, None] - cl[None, :])
-    r, c = linear_sum_assignment(cost)
-    dist = float(np.max(cost[r, c] / np.maximum(1.0, np.abs(target[r]))))
-    rows = discretization_checks(rb, None)
-    rows.append(Check("closed-loop poles = requested", dist, f"<= {_fmt(tolerances.POLE_MATCH)}",
-                      dist <= tolerances.POLE_MATCH,
-                      "z = exp(sT)" if rb.period is not None else "s-plane"))
-    return rows
-
-
 def stability_check(rb: Rebuilt) -> Check:
     """Every closed-loop eigenvalue of a single-gain design is inside the stability region."""
     cl = np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ rb.controller.K)
@@ -107,18 +69,29 @@ def horizon(rb: Rebuilt) -> float:
     return default_horizon(ev, rb.period)
 
 
-def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost_index: int | None = 0,
-                      exact_cost: bool = True) -> list[Check]:
-    """Simulate from ``x0`` on the linear model and, for built-in plants, the nonlinear one."""
+def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticCost | None = None,
+                      sampled_cost: QuadraticCost | None = None, exact_cost: bool = True) -> list[Check]:
+    """Simulate from ``x0`` on the linear model and, for built-in plants, the nonlinear one.
+
+    Parameters
+    ----------
+    guaranteed : float or None
+        The cost the design promises from the simulation's ``x0`` (compared with the
+        simulated cost when ``cost`` is given).
+    cost, sampled_cost : QuadraticCost, optional
+        The continuous running cost integrated along the run, and its exact sampled
+        counterpart summed over the samples (Theorem 2).
+    exact_cost : bool
+        The simulated cost must equal ``guaranteed`` (an unsaturated, noiseless LQR loop)
+        rather than stay below it.
+    """
     art = rb.art
     sim = art.get("simulation") or {}
     sat = sim.get("saturation")
     noise = sim.get("noise_std")
     seed = int(sim.get("seed") or 0)
     t_final = horizon(rb)
-    cont_costs = _continuous_costs(rb)
-    W = cont_costs[cost_index] if (cont_costs and cost_index is not None) else None
-    Wd = rb.sampled_costs[cost_index] if (rb.sampled_costs and cost_index is not None) else None
+    W, Wd = cost, sampled_cost
     rows: list[Check] = []
     x0 = rb.x0
     lin = simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.period, cost=W, sampled_cost=Wd,
@@ -151,13 +124,3 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost_index: int 
         rows.append(Check(f"nonlinear {art['plant']['model']}: comes to rest upright", nl.final_deviation,
                           "converged or settled", nl.status in (CONVERGED, SETTLED), detail))
     return rows
-
-
-def _continuous_costs(rb: Rebuilt) -> list[QuadraticCost]:
-    d = rb.art.get("design") or {}
-    n, m = rb.model.n, rb.model.m
-    if d.get("method") == "lqr":
-        return [QuadraticCost.from_weights(d["Q"], d["R"], d["N"], n=n, m=m, check=False)]
-    if d.get("method") == "lm-h2":
-        return [QuadraticCost.from_output(o["E"], o["F"]) for o in d["outputs"]]
-    return []

@@ -6,8 +6,8 @@ Two estimates, for SIDA-PBC (seed 000 chapter 5) and the LQR of appendix C side 
   (:class:`synth.plants.furuta.Furuta`) in closed loop with the controller, simulated with
   :func:`synth.simulate.simulate` (input saturated at +-12 V, the rig's cut-off
   ``|theta_u| > pi/4`` ends a run as ``"fell"``) from a grid of initial conditions, in parallel
-  with joblib (chunks of initial conditions per task, worker :func:`_run_chunk` at module
-  level).
+  through :mod:`synth.parallel` (chunks of initial conditions per task, worker
+  :func:`_run_chunk` at module level).
 
   **Convergence criterion** (:data:`CRITERION`): a run *converges* when it was not cut off and
   did not diverge, and over the last second of the horizon ``|theta_u| < 0.01`` rad and
@@ -28,14 +28,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from joblib import Parallel, delayed
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
+from synth import parallel
 from synth.controllers.furuta import (
     SidaGains,
     collocated_voltage,
@@ -82,16 +81,16 @@ def _run_chunk(plant: Furuta, controller: Any, x0s: np.ndarray, t_final: float, 
 
 
 def _sweep(plant: Furuta, controller: Any, X0: np.ndarray, *, t_final: float, saturation: float | None,
-           cutoff: float | None, jobs: int | None, chunk: int | None, rtol: float, atol: float) -> list[str]:
-    n_jobs = (os.cpu_count() or 1) if jobs is None else int(jobs)
-    n_jobs = max(1, min(n_jobs, len(X0)))
-    size = chunk or max(1, math.ceil(len(X0) / (4 * n_jobs)))
-    chunks = [X0[i:i + size] for i in range(0, len(X0), size)]
-    if n_jobs == 1:
-        parts = [_run_chunk(plant, controller, c, t_final, saturation, cutoff, rtol, atol) for c in chunks]
+           cutoff: float | None, jobs: int | None, chunk: int | None, rtol: float, atol: float,
+           progress: parallel.Progress | None = None) -> list[str]:
+    n_jobs = parallel.resolve_jobs(jobs, tasks=len(X0))
+    if chunk:
+        chunks = [np.arange(i, min(i + chunk, len(X0))) for i in range(0, len(X0), chunk)]
     else:
-        parts = Parallel(n_jobs=n_jobs)(
-            delayed(_run_chunk)(plant, controller, c, t_final, saturation, cutoff, rtol, atol) for c in chunks)
+        chunks = parallel.split(len(X0), n_jobs)
+    tasks = [(plant, controller, X0[idx], t_final, saturation, cutoff, rtol, atol) for idx in chunks]
+    report = None if progress is None else (lambda k, r: progress.advance(len(r)))
+    parts = parallel.run_tasks(_run_chunk, tasks, jobs=n_jobs, on_result=report)
     return [o for p in parts for o in p]
 
 
@@ -219,6 +218,7 @@ def sweep_theta_u(
     chunk: int | None = None,
     rtol: float = 1e-7,
     atol: float = 1e-9,
+    progress: bool | None = None,
 ) -> RegionOfAttraction:
     """1-D region of attraction: runs from ``[0, 0, theta_u(0), 0]`` on a symmetric grid.
 
@@ -226,7 +226,7 @@ def sweep_theta_u(
     ----------
     plant : Furuta
     controller : any controller object of :func:`synth.simulate.simulate`
-        (picklable: the Furuta laws and :class:`synth.controller.StateFeedback` are).
+        (picklable: the Furuta laws and :class:`synth.controllers.state_feedback.StateFeedback` are).
     theta_u_max_deg, step_deg : float
         Grid ``-max, ..., -step, 0, step, ..., max`` [deg].
     t_final : float
@@ -236,16 +236,23 @@ def sweep_theta_u(
     cutoff : float or None
         Safety cut-off on ``|theta_u|`` [rad] (pi/4 on the rig, appendix B).
     jobs : int, optional
-        Parallel workers (default: all cores).
+        Parallel workers (:mod:`synth.parallel`; default: all cores).
     chunk : int, optional
         Initial conditions per task (default: about four tasks per worker).
+    progress : bool, optional
+        Progress on stderr (default: on; a sweep takes seconds to minutes).
     """
     n = int(round(theta_u_max_deg / step_deg))
     grid = step_deg * np.arange(-n, n + 1, dtype=float)
     X0 = np.zeros((grid.size, 4))
     X0[:, 2] = np.radians(grid)
-    out = _sweep(plant, controller, X0, t_final=t_final, saturation=saturation, cutoff=cutoff, jobs=jobs,
-                 chunk=chunk, rtol=rtol, atol=atol)
+    bar = parallel.Progress(len(X0), parallel.want_progress(progress, long=True),
+                            label=f"{label or 'furuta'}: region of attraction", unit="runs")
+    try:
+        out = _sweep(plant, controller, X0, t_final=t_final, saturation=saturation, cutoff=cutoff, jobs=jobs,
+                     chunk=chunk, rtol=rtol, atol=atol, progress=bar)
+    finally:
+        bar.close()
     ok = np.array([o == CONVERGED for o in out])
     pos, neg = _contiguous(grid, ok)
     inside = (grid <= pos) & (grid >= -neg)
@@ -269,6 +276,7 @@ def sweep_slice(
     chunk: int | None = None,
     rtol: float = 1e-7,
     atol: float = 1e-9,
+    progress: bool | None = None,
 ) -> BasinSlice:
     """2-D slice of the basin: runs from ``[0, 0, theta_u(0), theta_u'(0)]`` on a grid.
 
@@ -281,64 +289,15 @@ def sweep_slice(
     X0 = np.zeros((TH.size, 4))
     X0[:, 2] = np.radians(TH.ravel())
     X0[:, 3] = OM.ravel()
-    out = _sweep(plant, controller, X0, t_final=t_final, saturation=saturation, cutoff=cutoff, jobs=jobs,
-                 chunk=chunk, rtol=rtol, atol=atol)
+    bar = parallel.Progress(len(X0), parallel.want_progress(progress, long=True),
+                            label=f"{label or 'furuta'}: basin slice", unit="runs")
+    try:
+        out = _sweep(plant, controller, X0, t_final=t_final, saturation=saturation, cutoff=cutoff, jobs=jobs,
+                     chunk=chunk, rtol=rtol, atol=atol, progress=bar)
+    finally:
+        bar.close()
     settings = {"t_final": t_final, "saturation": saturation, "cutoff": cutoff, "criterion": dict(CRITERION)}
     return BasinSlice(label, th, om, np.array(out, dtype=object).reshape(TH.shape).astype(str), settings)
-
-
-def plot_basins(
-    sweeps: Sequence[RegionOfAttraction],
-    slices: Sequence[BasinSlice] = (),
-    *,
-    path: str | os.PathLike[str] | None = None,
-    reference_deg: float | None = 30.0,
-):
-    """Plot the 1-D sweeps (top) and the 2-D slices side by side (bottom).
-
-    Parameters
-    ----------
-    sweeps : sequence of RegionOfAttraction
-    slices : sequence of BasinSlice
-    path : path, optional
-        Save the figure there (PNG/PDF by extension).
-    reference_deg : float or None
-        Draw the seed's reported region (30 degrees, section 5.2.1) for comparison.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    import matplotlib
-
-    if path is not None:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    ncol = max(1, len(slices))
-    fig = plt.figure(figsize=(5.0 * ncol, 7.0 if slices else 3.0))
-    ax = fig.add_subplot(2 if slices else 1, 1, 1)
-    for k, r in enumerate(sweeps):
-        ok = np.array([o == CONVERGED for o in r.outcomes])
-        ax.scatter(r.grid_deg[ok], np.full(ok.sum(), k), marker="o", color="tab:green")
-        ax.scatter(r.grid_deg[~ok], np.full((~ok).sum(), k), marker="x", color="tab:red")
-        ax.plot([-r.theta_u_deg, r.theta_u_deg], [k + 0.2] * 2, color="k")
-    if reference_deg is not None:
-        for s in (-1, 1):
-            ax.axvline(s * reference_deg, ls="--", color="gray")
-    ax.set_yticks(range(len(sweeps)), [f"{r.label} ({r.theta_u_deg:g} deg)" for r in sweeps])
-    ax.set_xlabel("theta_u(0) [deg] (from rest; o converged, x not)")
-    for k, s in enumerate(slices):
-        a2 = fig.add_subplot(2, ncol, ncol + k + 1)
-        a2.pcolormesh(s.theta_u_deg, s.dtheta_u, s.converged.astype(float), cmap="RdYlGn", vmin=0, vmax=1,
-                      shading="nearest")
-        a2.set_title(f"{s.label}: {100 * s.fraction:.0f}% converge")
-        a2.set_xlabel("theta_u(0) [deg]")
-        a2.set_ylabel("theta_u'(0) [rad/s]")
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path)
-    return fig
 
 
 # -- certificates -------------------------------------------------------------------------------
@@ -403,22 +362,36 @@ def _sphere(n_dir: int, seed: int) -> np.ndarray:
     return d / np.linalg.norm(d, axis=0)
 
 
-def lqr_certificate(
+def gain_lyapunov(A: np.ndarray, B: np.ndarray, K: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                  N: np.ndarray | None = None) -> np.ndarray:
+    """``P`` of ``A_cl' P + P A_cl = -(Q - N K - K' N' + K' R K)``, ``A_cl = A - B K``: the cost
+    ``integral x'Qx + u'Ru + 2 x'N u`` of ``u = -K x`` from ``x0`` is ``x0' P x0``."""
+    K = np.atleast_2d(np.asarray(K, float))
+    N = np.zeros((A.shape[0], K.shape[0])) if N is None else np.asarray(N, float)
+    W = Q - N @ K - K.T @ N.T + K.T @ R @ K
+    P = solve_continuous_lyapunov((A - B @ K).T, -(0.5 * (W + W.T)))
+    return 0.5 * (P + P.T)
+
+
+def quadratic_certificate(
     plant: Furuta,
+    K: np.ndarray,
+    P: np.ndarray,
     *,
-    on: str = "printed",
+    label: str,
     saturation: float | None = 12.0,
     n_directions: int = 4000,
     n_radii: int = 400,
     seed: int = 0,
+    details: dict[str, Any] | None = None,
 ) -> Certificate:
-    """Sublevel-set certificate of ``V = x' P x`` for ``u = -K x`` (appendix C) on the nonlinear model.
+    """Sublevel-set certificate of ``V = x' P x`` for ``u = sat(-K x)`` on the nonlinear model.
 
     Samples rays ``x = r P^{-1/2} d`` (``V = r^2``) with ``r`` log-spaced in ``[1e-3, 3]``;
     ``dV/dt = 2 x' P f(x, sat(-K x))``.  ``c`` is the smallest ``V`` at a sample with
     ``dV/dt >= 0``; the extent in ``theta_u`` of ``{x' P x < c}`` is ``sqrt(c (P^{-1})_{33})``.
     """
-    P, K = appendix_c_lyapunov(plant, on=on)
+    K = np.atleast_2d(np.asarray(K, float))
     w, U = np.linalg.eigh(P)
     Pmh = U @ np.diag(w**-0.5) @ U.T
     D = Pmh @ _sphere(n_directions, seed)
@@ -438,10 +411,25 @@ def lqr_certificate(
     level = float(c_star) if np.isfinite(c_star) else float(radii[-1] ** 2)
     ext = math.degrees(math.sqrt(level * np.linalg.inv(P)[2, 2]))
     limiting = "dV/dt >= 0 at a sample" if np.isfinite(c_star) else "sample range"
-    return Certificate(f"lqr-appendix-c (P on {on} model)", level, ext, n_directions * n_radii, limiting,
+    return Certificate(label, level, ext, n_directions * n_radii, limiting,
                        {"P": P.tolist(), "K": K.ravel().tolist(), "saturation": saturation,
                         "lyapunov_of_linearization_negative": bool(np.all(np.linalg.eigvalsh(
-                            _lin_lyap(plant, P, K)) < 0))})
+                            _lin_lyap(plant, P, K)) < 0)), **(details or {})})
+
+
+def lqr_certificate(
+    plant: Furuta,
+    *,
+    on: str = "printed",
+    saturation: float | None = 12.0,
+    n_directions: int = 4000,
+    n_radii: int = 400,
+    seed: int = 0,
+) -> Certificate:
+    """:func:`quadratic_certificate` of the appendix-C LQR, ``P`` from :func:`appendix_c_lyapunov`."""
+    P, K = appendix_c_lyapunov(plant, on=on)
+    return quadratic_certificate(plant, K, P, label=f"lqr-appendix-c (P on {on} model)", saturation=saturation,
+                                 n_directions=n_directions, n_radii=n_radii, seed=seed)
 
 
 def _lin_lyap(plant: Furuta, P: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -568,38 +556,6 @@ def hamiltonian_rate_hessian(plant: Furuta, gains: SidaGains, *, model: str = "f
     return 0.5 * (Hs + Hs.T)
 
 
-def analysis_from_spec(plant: Furuta, controller: Any, analysis: Mapping[str, Any], *, label: str = "",
-                       saturation: float | None = 12.0, cutoff: float | None = math.pi / 4,
-                       jobs: int | None = None) -> RegionOfAttraction:
-    """Run the 1-D sweep of an ``[analysis]`` table (``theta_u_max_deg``, ``theta_u_step_deg``, ``t_final``)."""
-    return sweep_theta_u(plant, controller, label=label,
-                         theta_u_max_deg=float(analysis.get("theta_u_max_deg", 44.0)),
-                         step_deg=float(analysis.get("theta_u_step_deg", 1.0)),
-                         t_final=float(analysis.get("t_final", 10.0)), saturation=saturation, cutoff=cutoff,
-                         jobs=jobs)
-
-
-def slice_from_spec(plant: Furuta, controller: Any, analysis: Mapping[str, Any], *, label: str = "",
-                    saturation: float | None = 12.0, cutoff: float | None = math.pi / 4,
-                    jobs: int | None = None) -> BasinSlice | None:
-    """The 2-D slice of an ``[analysis]`` table, if it asks for one (``slice_dtheta_u_max``).
-
-    Keys: ``slice_theta_u_max_deg`` (default ``theta_u_max_deg``), ``slice_theta_u_step_deg``
-    (default 2 x ``theta_u_step_deg``), ``slice_dtheta_u_max`` [rad/s], ``slice_dtheta_u_step``
-    (default a tenth of the maximum).
-    """
-    if "slice_dtheta_u_max" not in analysis:
-        return None
-    th_max = float(analysis.get("slice_theta_u_max_deg", analysis.get("theta_u_max_deg", 44.0)))
-    th_step = float(analysis.get("slice_theta_u_step_deg", 2 * analysis.get("theta_u_step_deg", 1.0)))
-    om_max = float(analysis["slice_dtheta_u_max"])
-    om_step = float(analysis.get("slice_dtheta_u_step", om_max / 10))
-    nt, no = int(round(th_max / th_step)), int(round(om_max / om_step))
-    return sweep_slice(plant, controller, label=label, theta_u_deg=th_step * np.arange(-nt, nt + 1),
-                       dtheta_u=om_step * np.arange(-no, no + 1), t_final=float(analysis.get("t_final", 10.0)),
-                       saturation=saturation, cutoff=cutoff, jobs=jobs)
-
-
 __all__ = [
     "APPENDIX_C_K",
     "APPENDIX_C_Q",
@@ -608,12 +564,12 @@ __all__ = [
     "BasinSlice",
     "Certificate",
     "RegionOfAttraction",
-    "analysis_from_spec",
     "appendix_c_lyapunov",
+    "gain_lyapunov",
     "hamiltonian_rate",
     "hamiltonian_rate_hessian",
     "lqr_certificate",
-    "plot_basins",
+    "quadratic_certificate",
     "sida_certificate",
     "sweep_slice",
     "sweep_theta_u",

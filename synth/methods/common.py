@@ -1,0 +1,68 @@
+"""Pieces the method modules share: JSON forms of matrices and complex numbers, the initial
+state of a design, the sampled outputs of the artifact, and the summary lines of gains."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from synth import spec_fields as sf
+from synth.errors import SpecError
+
+
+def mat(M) -> list:
+    """A matrix (or vector) as nested lists of floats."""
+    return np.asarray(M, float).tolist()
+
+
+def cplx(values) -> list[list[float]]:
+    """Complex numbers as ``[re, im]`` pairs."""
+    return [[float(np.real(z)), float(np.imag(z))] for z in np.asarray(values, complex).ravel()]
+
+
+def design_x0(x0: np.ndarray | None, n: int, *, required: bool = False, nonzero: bool = False) -> np.ndarray | None:
+    """``[design] x0`` checked against the plant's ``n`` states."""
+    if x0 is None:
+        if required:
+            raise SpecError("missing key: the initial state x0 of the cost", key="design.x0")
+        return None
+    x = sf.vector(x0, "design.x0", length=n)
+    if nonzero and not np.any(x):
+        raise SpecError("x0 must not be all zero: the H2 cost from the origin is zero for every design",
+                        key="design.x0")
+    return x
+
+
+def sampled_outputs(costs: Sequence[Any]) -> list[dict[str, list]]:
+    """``discretization.outputs``: the rank-trimmed factor ``{Ed, Fd}`` of each sampled cost."""
+    out = []
+    for c in costs:
+        Ed, Fd = c.factor()
+        out.append({"Ed": mat(Ed), "Fd": mat(Fd)})
+    return out
+
+
+def matrix_str(M) -> str:
+    """A matrix on one line, rows in brackets: ``[[1, 0.5], [0, 2]]``."""
+    M = np.atleast_2d(np.asarray(M, float))
+    return "[" + ", ".join("[" + ", ".join(f"{v:.6g}" for v in row) + "]" for row in M) + "]"
+
+
+def complex_str(z) -> str:
+    """``[re, im]`` as ``-0.5`` or ``-0.5+2j``."""
+    re, im = z
+    return f"{re:.4g}" if abs(im) < 1e-12 else f"{re:.4g}{im:+.4g}j"
+
+
+def gain_lines(controller: dict[str, Any]) -> list[str]:
+    """``K = [[...]]   (u = -K x)``, one line per gain."""
+    gains = controller["gains"]
+    return [f"K{'' if len(gains) == 1 else f'_{i + 1}'} = {matrix_str(K)}   (u = -K x)" for i, K in enumerate(gains)]
+
+
+def eigenvalue_line(certificates: dict[str, Any]) -> list[str]:
+    """``closed-loop eigenvalues: ...`` when the certificates hold them."""
+    ev = certificates.get("closed_loop_eigenvalues")
+    return [f"closed-loop eigenvalues: {', '.join(complex_str(z) for z in ev)}"] if ev else []

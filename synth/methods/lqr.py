@@ -1,0 +1,127 @@
+"""``method = "lqr"``: the linear-quadratic regulator, continuous or sampled (exact cost)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from synth import spec_fields as sf
+from synth.errors import SpecError
+from synth.methods.base import Entries, Method, SpecContext
+from synth.methods.common import design_x0, eigenvalue_line, gain_lines, mat, sampled_outputs
+
+#: Library arguments of the LQR call, by the spec key they come from.
+_KEYS = {"Q": "design.Q", "R": "design.R", "N": "design.N", "cost.Q": "design.Q", "cost.R": "design.R",
+         "cost": "design", "model": "plant", "period": "sampling.period"}
+
+
+@dataclass(frozen=True)
+class LQRSpec:
+    """``[design]`` of ``method = "lqr"``: cost ``x'Qx + u'Ru + 2x'Nu``."""
+
+    method: str
+    Q: np.ndarray
+    R: np.ndarray
+    N: np.ndarray | None = None
+    x0: np.ndarray | None = None
+
+
+class LQR(Method):
+    name = "lqr"
+    summary = "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"
+    keys = frozenset({"method", "Q", "R", "N", "x0"})
+
+    def parse(self, table: dict[str, Any], ctx: SpecContext) -> LQRSpec:
+        why = 'method "lqr" needs the weights Q and R (N is optional)'
+        return LQRSpec(
+            method=self.name,
+            Q=sf.matrix(sf.required(table, "Q", "design", why), "design.Q"),
+            R=sf.matrix(sf.required(table, "R", "design", why), "design.R"),
+            N=sf.matrix(table["N"], "design.N") if "N" in table else None,
+            x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None,
+        )
+
+    def solve(self, section: LQRSpec, plant, *, period, jobs, progress):
+        from synth.sampling import QuadraticCost, discretize, discretize_cost
+        from synth.synthesis.lqr import lqr
+
+        model = plant.model
+        n, m = model.n, model.m
+        for name, M, shape in (("Q", section.Q, (n, n)), ("R", section.R, (m, m)), ("N", section.N, (n, m))):
+            if M is not None and M.shape != shape:
+                raise SpecError(f"expected shape {shape} but found {M.shape}", key=f"design.{name}")
+        x0 = design_x0(section.x0, n)
+        with sf.spec_keys(_KEYS, default="design"):
+            cost = QuadraticCost.from_weights(section.Q, section.R, section.N, n=n, m=m)
+            if period is None or model.is_discrete:
+                return lqr(model, cost, x0=x0)
+            return lqr(discretize(model, period), discretize_cost(model, cost, period), x0=x0,
+                       continuous_model=model, continuous_cost=cost)
+
+    def entries(self, section: LQRSpec, design) -> Entries:
+        c = design.continuous_cost
+        g = design.guaranteed
+        return Entries(
+            controller={"gains": [mat(design.controller.K)], "lyapunov": [mat(design.P)],
+                        "law": "u = u_eq - K (x - x_eq)"},
+            costs={"guaranteed": g, **({"per_mode": [g]} if g is not None else {})},
+            design={"Q": mat(c.Q), "R": mat(c.R), "N": mat(c.N)},
+            certificates={"riccati_residual": design.riccati_residual,
+                          "closed_loop_eigenvalues": design.closed_loop_eigenvalues},
+            outputs=sampled_outputs([design.cost]) if design.sampled else None,
+        )
+
+    def verify(self, rb, *, jobs):
+        from synth import tolerances
+        from synth.checks.rows import Check
+        from synth.checks.simulation import (
+            discretization_checks,
+            simulation_checks,
+            stability_check,
+        )
+        from synth.linear import as_matrix
+        from synth.sampling import QuadraticCost
+        from synth.synthesis.lqr import lqr_gain, riccati_residual
+
+        art = rb.art
+        d = art["design"]
+        n, m = rb.model.n, rb.model.m
+        cont = QuadraticCost.from_weights(d["Q"], d["R"], d["N"], n=n, m=m, check=False)
+        rows = discretization_checks(rb, [cont])
+        cost = rb.sampled_costs[0] if rb.period is not None else cont
+        P = as_matrix(art["controller"]["lyapunov"][0], "controller.lyapunov[0]", shape=(n, n))
+        K = rb.controller.K
+        res = riccati_residual(rb.design_model, cost, P)
+        rows.append(Check("Riccati residual", res, f"<= {tolerances.RICCATI_RESIDUAL:.3g}",
+                          res <= tolerances.RICCATI_RESIDUAL,
+                          "discrete ARE" if rb.period is not None else "continuous ARE (C.4)"))
+        lam = np.linalg.eigvalsh(0.5 * (P + P.T))
+        rows.append(Check("P > 0 (min eigenvalue)", float(lam.min()), "> 0", lam.min() > 0))
+        Kopt = lqr_gain(rb.design_model, cost, P)
+        rel = np.linalg.norm(K - Kopt) / max(np.linalg.norm(Kopt), 1e-300)
+        rows.append(Check("K = optimal gain of P", rel, "<= 1e-08", rel <= 1e-8,
+                          "K = (R + B'PB)^-1 (B'PA + N')" if rb.period is not None else "K = R^-1 (B'P + N')"))
+        rows.append(stability_check(rb))
+        dx = rb.x0 - rb.x_eq
+        rows += simulation_checks(rb, guaranteed=float(dx @ P @ dx), cost=cont,
+                                  sampled_cost=rb.sampled_costs[0] if rb.sampled_costs else None)
+        return rows
+
+    def sweep_controller(self, design, *, filter_time: float | None):
+        if not filter_time:
+            return design.controller
+        from synth.controllers.furuta import filtered
+
+        return filtered(design.controller, filter_time)
+
+    def summary_lines(self, art: dict[str, Any]) -> list[str]:
+        lines = gain_lines(art["controller"]) if art.get("controller") else []
+        g = (art.get("costs") or {}).get("guaranteed")
+        if g is not None:
+            lines.append(f"guaranteed cost = {g:.6g}")
+        return lines + eigenvalue_line(art.get("certificates") or {})
+
+
+METHOD = LQR()

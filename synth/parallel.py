@@ -1,0 +1,248 @@
+"""Parallel execution shared by every batch computation of synth: the Metzler grid and search,
+and the region-of-attraction sweeps.
+
+One meaning of ``jobs`` everywhere (the ``--jobs`` of every command and the ``jobs=``
+argument of every function):
+
+* ``None``: automatic, up to every available core (:func:`available_cores`); a caller
+  that knows its work is small may stay in this process (``small=True``);
+* ``-1``: every available core;
+* ``n >= 1``: ``n`` workers (never more than there are tasks).
+
+Work is split into chunks (:func:`split`, several per worker, so the load balances and a
+progress line moves), and the chunks run in this process (one worker) or with joblib
+(``"loky"``, ``"multiprocessing"``, ``"threading"``) or on a ``dask.distributed`` cluster
+(``"dask"``; imported lazily, ``pip install 'synth[distributed]'``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager, nullcontext
+from typing import Any, TextIO
+
+import numpy as np
+
+from synth.errors import ArgumentError
+
+#: Joblib backends accepted besides ``"dask"``.
+BACKENDS = ("loky", "multiprocessing", "threading", "dask")
+#: Chunks per worker: more than one balances the load and feeds the progress line.
+CHUNKS_PER_JOB = 4
+#: Seconds between two updates of a progress line on a terminal.
+PROGRESS_INTERVAL = 0.2
+#: Seconds between two progress lines when stderr is not a terminal (a log, a pipe).
+LOG_INTERVAL = 5.0
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the platform tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - platforms without affinity
+        return max(1, os.cpu_count() or 1)
+
+
+def check_jobs(jobs: Any) -> int | None:
+    """Validate a ``jobs`` value (module docstring) without resolving it.
+
+    Raises
+    ------
+    ArgumentError
+        Unless ``jobs`` is ``None``, ``-1`` or an integer ``>= 1``.
+    """
+    if jobs is None:
+        return None
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or (jobs < 1 and jobs != -1):
+        raise ArgumentError(f"expected a number of workers >= 1, -1 for every core or None for "
+                            f"automatic, found {jobs!r}", argument="jobs")
+    return int(jobs)
+
+
+def resolve_jobs(jobs: int | None, *, tasks: int | None = None, small: bool = False) -> int:
+    """The number of workers to start for ``jobs`` (module docstring).
+
+    Parameters
+    ----------
+    jobs : int or None
+    tasks : int, optional
+        Independent pieces of work: never more workers than that.
+    small : bool
+        The caller estimates that starting workers would cost more than it saves: with
+        ``jobs=None`` the work stays in this process.
+    """
+    jobs = check_jobs(jobs)
+    if jobs is None:
+        n = 1 if small else available_cores()
+    elif jobs == -1:
+        n = available_cores()
+    else:
+        n = jobs
+    if tasks is not None:
+        n = min(n, max(1, int(tasks)))
+    return max(1, n)
+
+
+def check_backend(backend: str, scheduler: str | None = None) -> str:
+    """Validate a backend name and the scheduler address that goes with ``"dask"``."""
+    if backend not in BACKENDS:
+        raise ArgumentError(f"expected one of {', '.join(BACKENDS)}, found {backend!r}", argument="backend")
+    if scheduler is not None and backend != "dask":
+        raise ArgumentError("a scheduler address is only used with backend='dask'", argument="scheduler")
+    return backend
+
+
+def split(count: int, jobs: int, *, chunks_per_job: int = CHUNKS_PER_JOB) -> list[np.ndarray]:
+    """Indices ``0..count-1`` in contiguous chunks: one chunk for one worker, else about
+    ``chunks_per_job`` per worker."""
+    n = 1 if jobs <= 1 else min(count, jobs * chunks_per_job)
+    return [c for c in np.array_split(np.arange(count), max(n, 1)) if c.size]
+
+
+class Progress:
+    """A progress report on stderr for a batch of ``total`` items.
+
+    On a terminal, one line redrawn with a carriage return; elsewhere (a log file, a
+    pipe) a new line every ``interval`` seconds once the run has lasted that long, so a
+    long run is never silent and a short one leaves no trace.
+
+    Parameters
+    ----------
+    total : int
+    enabled : bool
+    label : str
+        What is counted, e.g. ``"lm-h2 grid"``.
+    unit : str
+        The items' name in the line (``"points"``, ``"runs"``).
+    stream : text stream, optional
+        Default ``sys.stderr``.
+    interval : float, optional
+        Seconds between two lines; default :data:`PROGRESS_INTERVAL` on a terminal,
+        :data:`LOG_INTERVAL` elsewhere.
+    """
+
+    def __init__(self, total: int, enabled: bool, *, label: str = "", unit: str = "points",
+                 stream: TextIO | None = None, interval: float | None = None):
+        self.total = total
+        self.enabled = enabled
+        self.label = label
+        self.unit = unit
+        self.stream = stream or sys.stderr
+        isatty = getattr(self.stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
+        self.interval = interval if interval is not None else (PROGRESS_INTERVAL if self.tty else LOG_INTERVAL)
+        self.done = 0
+        self.t0 = time.perf_counter()
+        self._last = self.t0
+        self._drawn = False
+
+    def advance(self, k: int = 1) -> None:
+        """Count ``k`` more items done; redraw when the interval has passed."""
+        self.done += k
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        finished = self.done >= self.total
+        if now - self._last < self.interval and not (finished and (self.tty or self._drawn)):
+            return
+        self._last = now
+        self._write(now)
+
+    def _write(self, now: float) -> None:
+        pct = 100.0 * self.done / max(self.total, 1)
+        elapsed = now - self.t0
+        eta = ""
+        if 0 < self.done < self.total:
+            eta = f", about {elapsed * (self.total - self.done) / self.done:.0f} s left"
+        text = f"{self.label}: {self.done}/{self.total} {self.unit} ({pct:3.0f}%) {elapsed:6.1f} s{eta}"
+        self.stream.write(f"\r{text}   " if self.tty else text + "\n")
+        self._drawn = True
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the line on a terminal."""
+        if self.enabled and self.tty and self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def want_progress(progress: bool | None, *, long: bool) -> bool:
+    """``progress`` if given, else: on when the work is expected to be long."""
+    if progress is not None:
+        return bool(progress)
+    return bool(long)
+
+
+@contextmanager
+def dask_client(scheduler: str | None, jobs: int) -> Iterator[Any]:
+    """A ``dask.distributed`` client: at ``scheduler``, or a temporary local cluster of
+    ``jobs`` single-threaded worker processes.
+
+    joblib's dask backend needs a ``Client`` to exist before
+    ``parallel_config(backend="dask")``.
+    """
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise ArgumentError("backend 'dask' needs the optional dependency dask[distributed] "
+                            "(pip install 'synth[distributed]')", argument="backend") from None
+    if scheduler is not None:
+        client = Client(scheduler)
+        cluster = None
+    else:
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_tasks(func: Callable[..., Any], tasks: Sequence[tuple], *, jobs: int, backend: str = "loky",
+              scheduler: str | None = None, on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
+    """Run ``func(*tasks[k])`` for every ``k`` and return the results in task order.
+
+    Parameters
+    ----------
+    func : callable
+        Importable at module level (it is pickled by reference for worker processes).
+    tasks : sequence of tuple
+        Positional arguments of each call.
+    jobs : int
+        Workers (already resolved, :func:`resolve_jobs`); ``1`` runs in this process
+        without joblib.
+    backend, scheduler : see :func:`check_backend`.
+    on_result : callable, optional
+        Called with ``(k, result)`` as each task finishes (in completion order).
+    """
+    check_backend(backend, scheduler)
+    results: list[Any] = [None] * len(tasks)
+    if jobs <= 1 and backend != "dask":
+        for k, args in enumerate(tasks):
+            results[k] = func(*args)
+            if on_result is not None:
+                on_result(k, results[k])
+        return results
+    import joblib
+
+    ctx = dask_client(scheduler, jobs) if backend == "dask" else nullcontext()
+    calls = (joblib.delayed(_indexed)(func, k, args) for k, args in enumerate(tasks))
+    with ctx, joblib.parallel_config(backend=backend, n_jobs=jobs):
+        for k, r in joblib.Parallel(return_as="generator_unordered")(calls):
+            results[k] = r
+            if on_result is not None:
+                on_result(k, r)
+    return results
+
+
+def _indexed(func: Callable[..., Any], k: int, args: tuple) -> tuple[int, Any]:
+    return k, func(*args)
+
+
+__all__ = ["BACKENDS", "CHUNKS_PER_JOB", "Progress", "available_cores", "check_backend", "check_jobs",
+           "dask_client", "resolve_jobs", "run_tasks", "split", "want_progress"]

@@ -1,0 +1,235 @@
+"""The layers of synth point down only (docs/architecture.md).
+
+Every ``import`` of every module under ``synth/`` is read from its source (function-local
+imports included; imports under ``if TYPE_CHECKING:`` are types only and not counted), each
+module is reduced to its unit (a top-level module, or a subpackage), and the edges between
+units must go down the layer table below and form no cycle.  Also: no module imports a
+private name (``_x``) of another module, and the library below the spec layer never names a
+spec key or raises SpecError.
+
+Run as a script to print the layers and the edges::
+
+    python tests/test_architecture.py
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PKG = ROOT / "synth"
+
+#: The layers, bottom first.  A unit may import units of its own layer or of lower ones.
+LAYERS: list[tuple[str, ...]] = [
+    ("errors", "tolerances"),
+    ("linear", "parallel", "jsonfile"),
+    ("sampling",),
+    ("plants",),
+    ("controllers",),
+    ("problems",),
+    ("simulate",),
+    ("synthesis",),
+    ("analysis",),
+    ("checks",),
+    ("plot", "schema"),
+    ("spec_fields",),
+    ("methods",),
+    ("spec",),
+    ("pipeline", "artifact", "verify"),
+    ("identification",),
+    ("cli", "__main__"),
+]
+LEVEL = {unit: k for k, units in enumerate(LAYERS) for unit in units}
+#: The library: layers below the spec layer speak Python (arguments), not spec keys.
+LIBRARY = {unit for unit, k in LEVEL.items() if k < LEVEL["spec_fields"]}
+
+
+def unit_of(module: str) -> str | None:
+    """``synth.synthesis.grid`` -> ``synthesis``; ``synth.pipeline`` -> ``pipeline``; ``synth`` -> None."""
+    parts = module.split(".")
+    if parts[0] != "synth" or len(parts) == 1:
+        return None
+    return parts[1]
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _type_checking_lines(tree: ast.AST) -> set[int]:
+    lines: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            for sub in node.body:
+                for n in ast.walk(sub):
+                    if hasattr(n, "lineno"):
+                        lines.add(n.lineno)
+    return lines
+
+
+def imports(path: Path) -> list[tuple[str, list[str], int]]:
+    """``(module imported, names imported from it, line)`` for every import of the file."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    skip = _type_checking_lines(tree)
+    here = module_name(path)
+    package = here if path.name == "__init__.py" else here.rsplit(".", 1)[0]
+    out = []
+    for node in ast.walk(tree):
+        if getattr(node, "lineno", None) in skip:
+            continue
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                out.append((a.name, [], node.lineno))
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")
+                anchor = anchor[: len(anchor) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            names = [a.name for a in node.names]
+            if base == "synth":  # from synth import parallel: the submodules themselves
+                for n in names:
+                    sub = n if ((PKG / f"{n}.py").exists() or (PKG / n).is_dir()) else None
+                    out.append((f"synth.{sub}" if sub else "synth", [], node.lineno))
+            else:
+                out.append((base, names, node.lineno))
+    return out
+
+
+def edges() -> dict[tuple[str, str], list[str]]:
+    """Unit-to-unit edges with the places (``file:line``) that make them."""
+    found: dict[tuple[str, str], list[str]] = defaultdict(list)
+    for path in sorted(PKG.rglob("*.py")):
+        src = unit_of(module_name(path))
+        if src is None:
+            continue
+        for mod, _, line in imports(path):
+            dst = unit_of(mod)
+            if dst is not None and dst != src:
+                found[(src, dst)].append(f"{path.relative_to(ROOT)}:{line}")
+    return found
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one unit (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_every_unit_has_a_layer():
+    units = {unit_of(module_name(p)) for p in PKG.rglob("*.py")} - {None}
+    assert units <= set(LEVEL), f"units without a layer: {sorted(units - set(LEVEL))}"
+
+
+def test_imports_point_down_and_form_no_cycle():
+    found = edges()
+    upward = {e: where for e, where in found.items() if LEVEL[e[0]] < LEVEL[e[1]]}
+    assert not upward, "imports pointing up a layer:\n" + "\n".join(
+        f"  {a} -> {b}: {', '.join(w)}" for (a, b), w in sorted(upward.items()))
+    graph: dict[str, set[str]] = defaultdict(set)
+    for a, b in found:
+        graph[a].add(b)
+    assert not cycles(graph), f"import cycles between units: {cycles(graph)}"
+
+
+def test_no_cycle_between_modules():
+    """Module level too (function-local imports counted): no two modules import each other."""
+    graph: dict[str, set[str]] = defaultdict(set)
+    for path in sorted(PKG.rglob("*.py")):
+        me = module_name(path)
+        for mod, names, _ in imports(path):
+            if not mod.startswith("synth"):
+                continue
+            targets = [mod]
+            for n in names:  # from synth.methods import lqr: the submodule when it is one
+                sub = f"{mod}.{n}"
+                if (ROOT / Path(*sub.split("."))).with_suffix(".py").exists():
+                    targets.append(sub)
+            for t in targets:
+                if t != me and t != "synth":
+                    graph[me].add(t)
+    # a package's __init__ importing its own submodules is not a cycle with them
+    for a in list(graph):
+        graph[a] = {b for b in graph[a] if not (b.startswith(a + ".") and (PKG / Path(*a.split(".")[1:])).is_dir())}
+    assert not cycles(graph), f"import cycles between modules: {cycles(graph)}"
+
+
+def test_no_private_name_crosses_a_module():
+    bad = []
+    for path in sorted(PKG.rglob("*.py")):
+        for mod, names, line in imports(path):
+            if mod.startswith("synth"):
+                for n in names:
+                    if n.startswith("_") and not n.startswith("__"):
+                        bad.append(f"{path.relative_to(ROOT)}:{line} imports {mod}.{n}")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_library_speaks_python():
+    """Below the spec layer: no SpecError, no spec key (``design.``, ``plant.``), no CLI flag."""
+    pattern = re.compile(r"SpecError|key=\"(design|plant|sampling|simulation|analysis)\.|\"--[a-z]")
+    bad = []
+    for path in sorted(PKG.rglob("*.py")):
+        unit = unit_of(module_name(path))
+        if unit not in LIBRARY or unit == "errors":
+            continue
+        for k, line in enumerate(path.read_text().splitlines(), 1):
+            code = line.split("#", 1)[0]
+            if pattern.search(code):
+                bad.append(f"{path.relative_to(ROOT)}:{k}: {line.strip()}")
+    assert not bad, "\n".join(bad)
+
+
+if __name__ == "__main__":
+    found = edges()
+    print("layers, bottom first (a unit imports only its own layer and those below):")
+    for k, units in enumerate(LAYERS):
+        print(f"  {k:2d}  {', '.join(units)}")
+    print("\nedges:")
+    for (a, b), where in sorted(found.items(), key=lambda e: (LEVEL[e[0][0]], e[0])):
+        print(f"  {a:15s} -> {b:15s} ({len(where)} imports)")
+    graph: dict[str, set[str]] = defaultdict(set)
+    for a, b in found:
+        graph[a].add(b)
+    up = [e for e in found if LEVEL[e[0]] < LEVEL[e[1]]]
+    print(f"\n{len(found)} edges, {len(up)} upward, cycles: {cycles(graph) or 'none'}")
+    sys.exit(1 if up or cycles(graph) else 0)
