@@ -1,0 +1,1315 @@
+"""The Lyapunov-Metzler conditions at a fixed Metzler matrix as coupled Riccati equations.
+
+Pure numpy/scipy: no cvxpy, no spec.  At a fixed ``Pi`` (``pi_ji`` in row
+``j``, column ``i``) the conditions of seed 002 are those of a Markov-jump
+linear system with transition probabilities ``pi_ji`` (discrete time) or
+rates (continuous time), and the smallest Lyapunov matrices are the
+stabilizing solution of coupled Riccati equations.  One fixed-point problem
+gives the infimum of ``x0' P_k x0`` for *every* objective mode ``k`` at once
+(the ``N`` SDPs of a grid point of :mod:`synth.problems.lyapunov_metzler`).
+
+Discrete time (seed 002 Theorem 3 in P-form, :mod:`synth.verify.lm_h2_lmi`)
+----------------------------------------------------------------------------
+With ``X_i = sum_j pi_ji P_j``, ``Acl_i = A_i - B_i K_i``, ``Ecl_i = E_i - F_i K_i``
+and the margin ``delta`` imposed as the SDP imposes it (``M_i >= delta P_i``)::
+
+    (1 - delta) P_i >= Acl_i' X_i Acl_i + Ecl_i' Ecl_i.
+
+Dividing ``A_i, B_i, E_i, F_i`` by ``sqrt(1 - delta)`` turns this into the
+margin-free inequality ``P_i >= R_i(X_i)`` at the gain minimizing its right
+side, with the Riccati operator::
+
+    R_i(X) = A_i'X A_i + E_i'E_i - H_i' G_i^+ H_i,
+    G_i = B_i'X B_i + F_i'F_i,   H_i = B_i'X A_i + F_i'E_i,   K_i = G_i^+ H_i.
+
+Continuous time (seed 002 Theorem 1, eq. (56))
+----------------------------------------------
+``-(He{P_i (Acl_i + pi_ii/2 I)} + sum_{j != i} pi_ji P_j + Ecl_i'Ecl_i) >= delta P_i``,
+i.e. with ``A_i`` shifted by ``(pi_ii + delta)/2 I`` the coupled CAREs::
+
+    P_i Ah_i + Ah_i' P_i - (P_i B_i + E_i'F_i)(F_i'F_i)^{-1}(B_i'P_i + F_i'E_i)
+        + E_i'E_i + sum_{j != i} pi_ji P_j = 0,     Ah_i = A_i + (pi_ii + delta)/2 I.
+
+What is computed, and why it is the SDP's optimum
+-------------------------------------------------
+For gains ``K`` let ``L_K`` be the closed-loop coupled Lyapunov operator of the
+scaled data, ``L_K(P)_i = Acl_i' X_i Acl_i`` (discrete; spectral radius
+``rho``) or ``Lambda_K(P)_i = He{P_i Acl_i} + sum_j pi_ji P_j + delta P_i``
+(continuous; spectral abscissa ``alpha``).  Both are positive (resolvent
+positive) operators on the cone of symmetric positive semidefinite ``N``-tuples.
+
+* *Strict* feasibility of the inequalities at ``Pi`` (the theorems' ``> 0``,
+  with the margin ``delta``) is equivalent to the existence of gains with
+  ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``): given such ``K``,
+  ``P = (I - L_K)^{-1}(Q_K + I)`` is strictly feasible; conversely a strictly
+  feasible ``P > 0`` has ``P - L_K(P) > 0``.
+* Every feasible ``P`` dominates the *stabilizing* solution ``P+`` of the
+  coupled equations (the one whose gains give ``rho < 1``): with ``K_P`` the
+  gain of ``P``, ``P - P+ >= L_{K_P}(P - P+)`` and ``rho(L_{K_P}) < 1``, so
+  ``P - P+ = sum_t L^t(...) >= 0``.  ``P+`` itself satisfies the margin
+  inequalities with equality, so the infimum of ``x0' P_k x0`` over the SDP's
+  feasible set is ``x0' P+_k x0`` for every ``k``.  The stabilizing solution
+  is unique, hence it is reported only after ``rho(L_K) < 1`` was verified at
+  the returned gains (a solution that is merely minimal is not enough: an
+  unstable mode that the cost does not see makes the minimal solution
+  non-stabilizing, and the SDP's infimum is then larger).
+
+Algorithm: Newton's method (Hewer 1971 discrete, Kleinman 1968 continuous, for
+the coupled equations Damm & Hinrichsen, "Newton's method for a rational
+matrix equation occurring in stochastic control", Linear Algebra Appl. 332-334
+(2001) 81-109): from stabilizing gains, solve the coupled Stein / Lyapunov
+equations ``P = L_K(P) + Q_K`` (``Lambda_K(P) + Q_K = 0``) exactly (a dense
+Kronecker system on the symmetric parts, ``N n(n+1)/2`` unknowns) and update
+the gains; the iterates decrease monotonically and converge quadratically to
+``P+``.  Stabilizing gains come from ``start`` (e.g. a neighbouring grid
+point's), else from the monotone value iteration ``P <- R(X(P))`` from
+``P = 0`` (discrete; Gauss-Seidel over single-mode CAREs with the coupling in
+the state weight in continuous time), whose gains are tested for stability
+along the way.  If the value iteration converges to a solution that is not
+stabilizing, it is run once more with the state weights raised by ``eps I``
+(:data:`REGULARIZATION`): that changes ``Q_K`` only, not ``L_K``, and with
+``Q_K >= eps I`` a fixed point is stabilizing, so its gains are a valid start
+for Newton on the original equations.
+
+A gain ``K_i = G_i^+ H_i`` with a pseudo-inverse (eigenvalues of ``G_i`` below
+:data:`GAIN_RCOND` times the largest dropped) is the minimum-norm minimizer
+when ``G_i`` is singular (``range H_i`` lies in ``range G_i`` because
+``[A B]'X[A B] + [E F]'[E F] >= 0``).  Its value ``A'XA + E'E - H'G^+H`` is
+the cost of that very gain, so a truncation can only overstate the cost,
+never produce an unachievable one.  A mode without input (``B_i`` with no
+columns) has no gain: its recursion is a Stein / Lyapunov one.
+
+Infeasibility certificates (what is proven)
+-------------------------------------------
+``"infeasible"`` is returned only with a certificate that no gains give
+``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``), i.e. that the strict inequalities
+have no solution with the margin ``delta``:
+
+1. *Uncontrollable eigenvalues* (exact, closed form).  If ``w`` is a left
+   eigenvector of ``A_i`` (eigenvalue ``lambda``) with ``w* B_i = 0`` then
+   ``w* Acl_i = lambda w*`` for every ``K_i``.  For a set ``G`` of modes sharing
+   the same ``(A, B)``, ``Z_i = c_i Re(w w*)`` (``i`` in ``G``, 0 elsewhere)
+   gives ``L_K(Z) >= M c`` componentwise with the nonnegative matrix
+   ``M = |lambda|^2 / (1 - delta) Pi_GG'`` for every ``K``; its Perron root
+   ``r >= 1`` with Perron vector ``c >= 0`` proves ``rho(L_K) >= 1`` for all
+   ``K``.  A single mode gives the necessary condition
+   ``pi_ii |lambda|^2 < 1 - delta``; continuous time likewise with the Metzler
+   matrix ``(2 Re lambda + delta) I + Pi_GG'`` and its spectral abscissa
+   (``Re lambda + (pi_ii + delta)/2 < 0`` for one mode).
+2. *A cone eigenvector of the cost-free Riccati map* (discrete time).
+   ``R0_i(X) = min_K Acl_i' X Acl_i`` is monotone and positively homogeneous;
+   if ``Z >= 0``, ``Z != 0`` has ``R0(Z) >= c Z`` with ``c > 1`` then
+   ``L_K(Z) >= R0(Z) >= c Z`` for every ``K``, so ``rho(L_K) >= c > 1``.  ``Z``
+   is found by the power iteration ``Z <- R0(Z) / ||R0(Z)||``, started from the
+   diverging value iterate.  ``R0`` is evaluated from below without any
+   inverse: with ``X = L L'``, ``R0(X) >= C1' (I - U U') C1`` for
+   ``C1 = L'A``, ``C2 = L'B = U T`` (thin QR; ``range U`` contains
+   ``range C2`` whatever the rank), so a certificate never rests on a
+   pseudo-inverse truncation.
+3. *Continuous time, by duality.*  The strict LMI in ``(W, Y = K W)`` of
+   ``alpha(Lambda_K^*) < 0`` is infeasible iff (theorem of alternatives)
+   some ``Z >= 0``, ``Z != 0`` has ``B_i' Z_i = 0`` and
+   ``He{Z_i A_i} + sum_j pi_ji Z_j + delta Z_i >= 0``.  The diverging
+   Gauss-Seidel iterate, projected on ``ker B_i'``, is tested as such a ``Z``
+   (with ``>= c Z``, ``c > 0``).
+
+Positive semidefiniteness in 2 and 3 is tested in floating point: an
+eigenvalue above ``-CERTIFICATE_RTOL`` times the scale counts as nonnegative,
+and the controllability rank in 1 is decided with :data:`RANK_RTOL`; in that
+sense the certificates are numerical, like every a-posteriori check.
+
+Everything else is ``"unresolved"``: the value iteration hit ``max_iter``,
+diverged without a certificate, or converged too slowly (the contraction
+factor predicts more iterations than are left: the point is near the
+feasibility boundary, where ``rho(L_K+) -> 1`` and the Newton systems become
+singular).  The caller then falls back to the SDP at that point.
+
+Gradients
+---------
+:func:`coupled_riccati_gradient` differentiates ``x0' P_k x0`` with respect to
+every ``pi_ji`` by the adjoint (coupled Lyapunov) equation of the same fixed
+point.  The gains are stationary at the optimum (envelope theorem), so only
+the explicit dependence on ``Pi`` counts: discrete
+``d/dpi_ab = lambda_b' vech(Acl_b' P_a Acl_b) / (1 - delta)``, continuous
+``d/dpi_ab = tr(W_b P_a)``, with ``lambda`` / ``W`` the adjoint solutions
+(one linear solve for all ``N^2`` partials).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from synth.errors import ArgumentError, SolverError
+
+#: Result statuses.
+FEASIBLE = "feasible"
+INFEASIBLE = "infeasible"
+UNRESOLVED = "unresolved"
+#: Tolerance on the structure of a Metzler matrix (signs, column sums), as in the SDP path.
+METZLER_TOL = 1e-9
+#: Relative rank tolerance of the controllability decomposition (singular values of Krylov blocks).
+RANK_RTOL = 1e-10
+#: Eigenvalues of ``G_i = B_i'X B_i + F_i'F_i`` below this times the largest are dropped from its inverse.
+GAIN_RCOND = 1e-12
+#: Relative floor under which a computed eigenvalue of a certificate counts as zero (rounding).
+CERTIFICATE_RTOL = 1e-12
+#: Largest relative residual of the fixed-point equations accepted for ``"feasible"``.
+RESIDUAL_TOL = 1e-8
+#: ``eps`` of the regularized restart, relative to the largest state weight.
+REGULARIZATION = 1e-6
+#: Continuous time: relative floor on ``F_i'F_i`` for a mode with input (cheap control below it).
+CHEAP_CONTROL_RTOL = 1e-10
+#: Value-iteration norm growth above which the iteration is treated as diverging.
+DIVERGENCE_NORM = 1e12
+#: Power iterations of the certificate search.
+CERTIFICATE_ITER = 100
+
+
+@dataclass(frozen=True, eq=False)
+class CoupledRiccatiProblem:
+    """Validated data of the coupled Riccati equations (build with :func:`coupled_riccati_problem`).
+
+    The working matrices are stacked over modes and padded to a common input
+    count ``m = max_i m_i`` with zero columns (a padded column gets a zero
+    gain: ``G_i`` is singular there and ``H_i`` vanishes).  In discrete time
+    they are already divided by ``sqrt(1 - margin)``.
+
+    Attributes
+    ----------
+    A, B, E, F : tuple of ndarray
+        The data as given, one per mode (``B_i`` and ``F_i`` with ``m_i``
+        columns, possibly 0).
+    discrete : bool
+        Theorem 3 (discrete time) or Theorem 1 (continuous time).
+    margin : float
+        ``delta`` of ``M_i >= delta P_i``.
+    n, modes : int
+        States and modes ``N``.
+    inputs : tuple of int
+        ``m_i`` per mode.
+    """
+
+    A: tuple[np.ndarray, ...]
+    B: tuple[np.ndarray, ...]
+    E: tuple[np.ndarray, ...]
+    F: tuple[np.ndarray, ...]
+    discrete: bool
+    margin: float
+    n: int
+    modes: int
+    inputs: tuple[int, ...]
+    # Working data, stacked (N, ...): scaled in discrete time, unshifted in continuous time.
+    _A: np.ndarray = field(repr=False)
+    _B: np.ndarray = field(repr=False)
+    _Q: np.ndarray = field(repr=False)
+    _S: np.ndarray = field(repr=False)
+    _R: np.ndarray = field(repr=False)
+    # Per mode: (eigenvalue, left eigenvector w with w* B_i = 0), of the working (A_i, B_i).
+    _uncontrollable: tuple[tuple[tuple[complex, np.ndarray], ...], ...] = field(repr=False)
+    # Modes with identical working (A_i, B_i), as index tuples.
+    _groups: tuple[tuple[int, ...], ...] = field(repr=False)
+    _vech: _Vech = field(repr=False)
+
+    def solve(
+        self,
+        Pi: np.ndarray,
+        *,
+        x0: np.ndarray | None = None,
+        start: Sequence[np.ndarray] | None = None,
+        tol: float = 1e-12,
+        max_iter: int = 500,
+        max_newton: int = 50,
+    ) -> CoupledRiccati:
+        """Solve at one Metzler matrix; see :func:`coupled_riccati` for the parameters."""
+        return _solve(self, Pi, x0=x0, start=start, tol=tol, max_iter=max_iter, max_newton=max_newton)
+
+    def sweep(
+        self,
+        points: Sequence[np.ndarray] | np.ndarray,
+        *,
+        x0: np.ndarray | None = None,
+        warm_start: bool = True,
+        tol: float = 1e-12,
+        max_iter: int = 500,
+        max_newton: int = 50,
+    ) -> tuple[CoupledRiccati, ...]:
+        """Solve at every Metzler matrix of ``points``, in order.
+
+        With ``warm_start`` the gains of the last feasible point are the
+        ``start`` of the next (Newton converges in a few steps from a
+        neighbour's gains; a start that does not stabilize is ignored).
+        """
+        out = []
+        gains: tuple[np.ndarray, ...] | None = None
+        for Pi in points:
+            res = self.solve(Pi, x0=x0, start=gains if warm_start else None, tol=tol,
+                             max_iter=max_iter, max_newton=max_newton)
+            if res.status == FEASIBLE:
+                gains = res.K
+            out.append(res)
+        return tuple(out)
+
+
+@dataclass(frozen=True, eq=False)
+class CoupledRiccati:
+    """Outcome of :func:`coupled_riccati` at one Metzler matrix.
+
+    Attributes
+    ----------
+    status : {"feasible", "infeasible", "unresolved"}
+        ``"feasible"``: ``P`` is the stabilizing solution (verified
+        ``rho(L_K) < 1 - margin`` / ``alpha < -margin`` at ``K``), the infimum
+        of the SDP.  ``"infeasible"``: a certificate proves that no gains
+        satisfy the strict inequalities (``reason`` says which).
+        ``"unresolved"``: neither; fall back to the SDP.
+    P : tuple of ndarray
+        ``P_i`` (``n x n``), when feasible (else empty).
+    K : tuple of ndarray
+        ``K_i`` (``m_i x n``, ``u = -K_i x``), when feasible (else empty).
+    costs : tuple of float or None
+        ``x0' P_i x0`` per mode when feasible and ``x0`` was given.
+    guaranteed : float or None
+        ``min_i x0' P_i x0``.
+    objective_mode : int or None
+        The mode attaining ``guaranteed``.
+    iterations : int
+        Value iterations plus Newton steps.
+    newton_iterations : int
+        Newton steps.
+    residual : float
+        Relative residual of the fixed-point equations at ``P`` (``nan`` when
+        not feasible).
+    spectral_radius : float or None
+        Discrete: ``rho`` of ``L(P)_i = Acl_i'(sum_j pi_ji P_j) Acl_i`` (the
+        data as given, no margin) at ``K``; continuous: the spectral abscissa
+        of ``Lambda(P)_i = He{P_i Acl_i} + sum_j pi_ji P_j``.  ``None`` when
+        not feasible.
+    reason : str
+        Plain words: ``"converged"``, the certificate, or why unresolved.
+    seconds : float
+        Wall time of the solve.
+    discrete : bool
+    margin : float
+    Pi : ndarray
+        The Metzler matrix solved at.
+    certificate : tuple of ndarray
+        For a cone certificate (2, 3 of the module docstring): the ``Z_i``.
+    problem : CoupledRiccatiProblem
+        The data (for :func:`coupled_riccati_gradient`).
+    """
+
+    status: str
+    P: tuple[np.ndarray, ...]
+    K: tuple[np.ndarray, ...]
+    costs: tuple[float, ...] | None
+    guaranteed: float | None
+    objective_mode: int | None
+    iterations: int
+    newton_iterations: int
+    residual: float
+    spectral_radius: float | None
+    reason: str
+    seconds: float
+    discrete: bool
+    margin: float
+    Pi: np.ndarray = field(repr=False)
+    certificate: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    problem: CoupledRiccatiProblem | None = field(default=None, repr=False)
+
+    @property
+    def feasible(self) -> bool:
+        return self.status == FEASIBLE
+
+    def gradient(self, x0: np.ndarray, *, mode: int | None = None) -> CostGradient:
+        """:func:`coupled_riccati_gradient` of this result."""
+        return coupled_riccati_gradient(self, x0, mode=mode)
+
+
+@dataclass(frozen=True, eq=False)
+class CostGradient:
+    """Outcome of :func:`coupled_riccati_gradient`.
+
+    Attributes
+    ----------
+    gradient : ndarray, shape (N, N)
+        ``gradient[j, i] = d(x0' P_k x0) / d pi_ji`` (the layout of ``Pi``),
+        each entry varied alone (a direction inside the Metzler class is
+        ``sum_ji gradient[j, i] dPi[j, i]`` with ``dPi`` keeping the column
+        sums).
+    cost : float
+        ``x0' P_k x0``.
+    mode : int
+        ``k``.
+    """
+
+    gradient: np.ndarray
+    cost: float
+    mode: int
+
+    def directional(self, direction: np.ndarray) -> float:
+        """``sum_ji gradient[j, i] direction[j, i]``."""
+        return float(np.sum(self.gradient * np.asarray(direction, float)))
+
+
+# --- building the problem ---------------------------------------------------------------------
+
+
+def coupled_riccati_problem(
+    A: np.ndarray | Sequence[np.ndarray],
+    B: np.ndarray | Sequence[np.ndarray | None] | None,
+    E: np.ndarray | Sequence[np.ndarray],
+    F: np.ndarray | Sequence[np.ndarray | None] | None,
+    *,
+    modes: int | None = None,
+    discrete: bool,
+    margin: float = 0.0,
+) -> CoupledRiccatiProblem:
+    """Validate the data of the coupled Riccati equations once, for many Metzler matrices.
+
+    Parameters
+    ----------
+    A : array_like or sequence of array_like
+        One ``n x n`` matrix common to all modes, or ``N`` of them.
+    B : array_like, sequence, or None
+        Common or per mode, ``n x m_i``; ``None`` or 0 columns: a mode without
+        input.
+    E : array_like or sequence of array_like
+        Outputs ``z_i = E_i x + F_i u``: common or per mode, ``p_i x n``.  In
+        discrete time the factors of the sampled costs.
+    F : array_like, sequence, or None
+        Common or per mode, ``p_i x m_i`` (``None``: zero).
+    modes : int, optional
+        ``N``; needed only when every matrix is common.
+    discrete : bool
+        Theorem 3 (discrete) or Theorem 1 (continuous).
+    margin : float
+        ``delta >= 0`` of ``M_i >= delta P_i`` (discrete: ``delta < 1``).  The
+        SDP path uses :data:`synth.problems.lyapunov_metzler.MARGIN` in
+        discrete time and ``MARGIN * max(1, max_i ||A_i||_2)`` in continuous
+        time.
+
+    Raises
+    ------
+    ArgumentError
+        On sizes that do not fit, non-finite entries, a margin out of range,
+        or (continuous time) a singular ``F_i'F_i`` for a mode with input.
+    """
+    N = _count_modes(modes, A=A, B=B, E=E, F=F)
+    As = _per_mode(A, N, "A")
+    n = As[0].shape[0]
+    for i, Ai in enumerate(As):
+        if Ai.shape != (n, n):
+            raise ArgumentError(f"expected a square {n} x {n} matrix for mode {i + 1} but found shape "
+                                f"{Ai.shape}", argument="A")
+    Bs = _per_mode(B, N, "B", rows=n, allow_none=True)
+    for i, Bi in enumerate(Bs):
+        if Bi.shape[0] != n:
+            raise ArgumentError(f"expected {n} rows for mode {i + 1} but found shape {Bi.shape}",
+                                argument="B")
+    Es = _per_mode(E, N, "E")
+    for i, Ei in enumerate(Es):
+        if Ei.shape[1] != n:
+            raise ArgumentError(f"expected {n} columns for mode {i + 1} but found shape {Ei.shape}",
+                                argument="E")
+    Fs = []
+    Fraw = _per_mode(F, N, "F", rows=None, allow_none=True) if F is not None else [None] * N
+    for i in range(N):
+        Fi = Fraw[i]
+        m_i = Bs[i].shape[1]
+        if Fi is None or Fi.size == 0 and Fi.shape[1] == 0:
+            Fi = np.zeros((Es[i].shape[0], m_i))
+        if Fi.shape != (Es[i].shape[0], m_i):
+            raise ArgumentError(f"expected shape {(Es[i].shape[0], m_i)} for mode {i + 1} (rows of E, "
+                                f"columns of B) but found {Fi.shape}", argument="F")
+        Fs.append(Fi)
+    try:
+        delta = float(margin)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"expected a number but found {margin!r}", argument="margin") from None
+    if not math.isfinite(delta) or delta < 0 or (discrete and delta >= 1):
+        raise ArgumentError(f"expected a margin in [0, {'1)' if discrete else 'inf)'} but found {margin!r}",
+                            argument="margin")
+    inputs = tuple(Bi.shape[1] for Bi in Bs)
+    m = max(inputs)
+    if not discrete:
+        for i in range(N):
+            if inputs[i] == 0:
+                continue
+            lam = np.linalg.eigvalsh(Fs[i].T @ Fs[i]) if Fs[i].size else np.zeros(inputs[i])
+            if lam.min() <= CHEAP_CONTROL_RTOL * max(1.0, float(np.abs(lam).max())):
+                raise ArgumentError(f"expected F_{i + 1}'F_{i + 1} positive definite for a mode with input "
+                                    f"in continuous time (cheap control has no attained optimum) but found "
+                                    f"smallest eigenvalue {lam.min():.3g}", argument="F")
+    s = 1.0 / math.sqrt(1.0 - delta) if discrete else 1.0
+    Aw = np.stack([s * Ai for Ai in As])
+    Bw = np.zeros((N, n, m))
+    Qw = np.zeros((N, n, n))
+    Sw = np.zeros((N, n, m))
+    Rw = np.zeros((N, m, m))
+    for i in range(N):
+        mi = inputs[i]
+        Bw[i, :, :mi] = s * Bs[i]
+        Ei, Fi = s * Es[i], s * Fs[i]
+        Qw[i] = _sym(Ei.T @ Ei)
+        Sw[i, :, :mi] = Ei.T @ Fi
+        Rw[i, :mi, :mi] = _sym(Fi.T @ Fi)
+    unc = []
+    for i in range(N):
+        unc.append(_uncontrollable(Aw[i], Bw[i, :, :inputs[i]]))
+    groups: list[list[int]] = []
+    for i in range(N):
+        for g in groups:
+            j = g[0]
+            if inputs[j] == inputs[i] and np.array_equal(Aw[j], Aw[i]) and np.array_equal(Bw[j], Bw[i]):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    for arr in (Aw, Bw, Qw, Sw, Rw):
+        arr.setflags(write=False)
+    return CoupledRiccatiProblem(
+        A=tuple(_frozen(a) for a in As), B=tuple(_frozen(b) for b in Bs), E=tuple(_frozen(e) for e in Es),
+        F=tuple(_frozen(f) for f in Fs), discrete=bool(discrete), margin=delta, n=n, modes=N, inputs=inputs,
+        _A=Aw, _B=Bw, _Q=Qw, _S=Sw, _R=Rw, _uncontrollable=tuple(unc),
+        _groups=tuple(tuple(g) for g in groups), _vech=_Vech.of(n),
+    )
+
+
+def coupled_riccati(
+    A: np.ndarray | Sequence[np.ndarray],
+    B: np.ndarray | Sequence[np.ndarray | None] | None,
+    E: np.ndarray | Sequence[np.ndarray],
+    F: np.ndarray | Sequence[np.ndarray | None] | None,
+    Pi: np.ndarray,
+    *,
+    discrete: bool,
+    margin: float = 0.0,
+    x0: np.ndarray | None = None,
+    start: Sequence[np.ndarray] | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 500,
+    max_newton: int = 50,
+) -> CoupledRiccati:
+    """Smallest Lyapunov matrices of the Lyapunov-Metzler conditions at a fixed ``Pi``.
+
+    Implements seed 002 Theorem 3 (discrete) / Theorem 1 (continuous) at a
+    fixed Metzler matrix as coupled Riccati equations (module docstring):
+    the stabilizing solution ``P+``, whose ``x0' P+_k x0`` is the optimal
+    value of the SDP minimizing ``q_k`` for every ``k``, with the margin
+    ``delta`` imposed exactly as the SDP imposes it.
+
+    Parameters
+    ----------
+    A, B, E, F
+        See :func:`coupled_riccati_problem` (validate once with it and call
+        :meth:`CoupledRiccatiProblem.solve` when solving many ``Pi``).
+    Pi : array_like, shape (N, N)
+        ``pi_ji`` in row ``j``, column ``i``: discrete time entries ``>= 0``
+        and columns summing to 1; continuous time off-diagonal ``>= 0`` and
+        columns summing to 0 (to :data:`METZLER_TOL`).
+    discrete : bool
+    margin : float
+        ``delta`` of ``M_i >= delta P_i``; a plain argument (the SDP's
+        convention is in :mod:`synth.problems.lyapunov_metzler`).
+    x0 : array_like, shape (n,), optional
+        Initial state: then ``costs`` and ``guaranteed`` are reported.
+    start : sequence of array_like, optional
+        Gains ``K_i`` (``m_i x n``) to start Newton from; used only if they
+        stabilize the coupled closed loop (else the cold start runs).
+    tol : float
+        Newton stops when the relative change of ``P`` is below ``tol``.
+    max_iter : int
+        Budget of value iterations (Gauss-Seidel sweeps in continuous time).
+    max_newton : int
+        Budget of Newton steps.
+
+    Returns
+    -------
+    CoupledRiccati
+
+    Raises
+    ------
+    ArgumentError
+        Bad sizes, a matrix ``Pi`` outside the Metzler class, bad ``x0`` or
+        ``start``, bad options.
+    """
+    N = Pi.shape[0] if isinstance(Pi, np.ndarray) and Pi.ndim == 2 else None
+    prob = coupled_riccati_problem(A, B, E, F, modes=N, discrete=discrete, margin=margin)
+    return prob.solve(Pi, x0=x0, start=start, tol=tol, max_iter=max_iter, max_newton=max_newton)
+
+
+def coupled_riccati_gradient(result: CoupledRiccati, x0: np.ndarray, *, mode: int | None = None) -> CostGradient:
+    """Gradient of ``x0' P_k x0`` with respect to the entries ``pi_ji`` of the Metzler matrix.
+
+    Implements the adjoint sensitivity of the coupled Riccati fixed point
+    (module docstring, "Gradients"): the gains are stationary at the optimum
+    (envelope theorem), so ``dP`` solves the closed-loop coupled Stein
+    (discrete) / Lyapunov (continuous) equation with the explicit derivative
+    of the coupling as right side, and one adjoint solve gives every partial.
+
+    Parameters
+    ----------
+    result : CoupledRiccati
+        A feasible result.
+    x0 : array_like, shape (n,)
+    mode : int, optional
+        ``k`` (0-based); default the result's objective mode for this ``x0``.
+
+    Raises
+    ------
+    ArgumentError
+        ``result`` not feasible, ``x0`` or ``mode`` out of range.
+    """
+    if not isinstance(result, CoupledRiccati) or result.problem is None:
+        raise ArgumentError(f"expected a CoupledRiccati result but found {type(result).__name__}",
+                            argument="result")
+    if result.status != FEASIBLE:
+        raise ArgumentError(f"expected a feasible result but found status {result.status!r}", argument="result")
+    prob = result.problem
+    x = _vector(x0, prob.n, "x0")
+    N, n = prob.modes, prob.n
+    costs = [float(x @ P @ x) for P in result.P]
+    if mode is None:
+        k = int(np.argmin(costs))
+    else:
+        if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < N:
+            raise ArgumentError(f"expected a mode in 0..{N - 1} but found {mode!r}", argument="mode")
+        k = int(mode)
+    Pi = result.Pi
+    K = np.zeros((N, prob._B.shape[2], n))
+    for i in range(N):
+        K[i, :prob.inputs[i]] = result.K[i]
+    Pst = np.stack(result.P)
+    vh = prob._vech
+    Acl = prob._A - prob._B @ K
+    # J = (Omega c)' vech(P), c = x0 x0' in block k.
+    c = np.zeros((N, vh.s))
+    c[k] = vh.weights * vh.vech(np.outer(x, x))
+    with np.errstate(all="ignore"):
+        if prob.discrete:
+            M = _stein_matrix(Acl, Pi, vh)
+            lam = np.linalg.solve(M.T, c.ravel()).reshape(N, vh.s)
+            grad = np.empty((N, N))
+            for b in range(N):
+                T = np.swapaxes(Acl[b], 0, 1) @ Pst @ Acl[b]  # (N, n, n): Acl_b' P_a Acl_b over a
+                grad[:, b] = vh.vech(T) @ lam[b]
+        else:
+            M = _lyapunov_matrix(Acl, Pi, prob.margin, vh)
+            lam = -np.linalg.solve(M.T, c.ravel()).reshape(N, vh.s)
+            grad = np.empty((N, N))
+            for b in range(N):
+                grad[:, b] = vh.vech(Pst) @ lam[b]
+    if not np.all(np.isfinite(grad)):
+        raise SolverError("the adjoint equation of the coupled Riccati fixed point is singular")
+    return CostGradient(grad, costs[k], k)
+
+
+# --- the solve ------------------------------------------------------------------------------
+
+
+@dataclass
+class _State:
+    """Mutable bookkeeping of one solve."""
+
+    value_steps: int = 0
+    newton_steps: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol: float, max_iter: int,
+           max_newton: int) -> CoupledRiccati:
+    t0 = time.perf_counter()
+    Pi = _check_metzler(Pi_in, prob.modes, discrete=prob.discrete)
+    x = None if x0 is None else _vector(x0, prob.n, "x0")
+    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
+        raise ArgumentError(f"expected a tolerance in (0, 1) but found {tol!r}", argument="tol")
+    for name, v in (("max_iter", max_iter), ("max_newton", max_newton)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ArgumentError(f"expected an integer >= 1 but found {v!r}", argument=name)
+    K0 = None if start is None else _check_start(prob, start)
+    st = _State()
+
+    def done(status: str, reason: str, P=None, K=None, residual=math.nan, radius=None, cert=()) -> CoupledRiccati:
+        costs = guaranteed = mode = None
+        Pt: tuple[np.ndarray, ...] = ()
+        Kt: tuple[np.ndarray, ...] = ()
+        if status == FEASIBLE:
+            Pt = tuple(_frozen(Pk) for Pk in P)
+            Kt = tuple(_frozen(K[i, :prob.inputs[i]]) for i in range(prob.modes))
+            if x is not None:
+                costs = tuple(float(x @ Pk @ x) for Pk in Pt)
+                mode = int(np.argmin(costs))
+                guaranteed = costs[mode]
+        return CoupledRiccati(status, Pt, Kt, costs, guaranteed, mode, st.value_steps + st.newton_steps,
+                              st.newton_steps, float(residual), radius, reason, time.perf_counter() - t0,
+                              prob.discrete, prob.margin, _frozen(Pi), tuple(cert), prob)
+
+    with np.errstate(all="ignore"):
+        cert = _eigen_certificate(prob, Pi)
+        if cert is not None:
+            return done(INFEASIBLE, cert)
+        out = _run(prob, Pi, K0, st, tol=tol, max_iter=max_iter, max_newton=max_newton)
+        if out[0] == FEASIBLE:
+            _, P, K = out
+            residual = _residual(prob, Pi, P)
+            radius = _radius(prob, Pi, K)
+            ok = (np.all(np.isfinite(P)) and np.isfinite(residual) and residual <= RESIDUAL_TOL
+                  and radius is not None and np.isfinite(radius)
+                  and (radius < 1.0 - prob.margin if prob.discrete else radius < -prob.margin)
+                  and all(np.linalg.eigvalsh(Pk).min() >= -1e-9 * max(1.0, np.abs(Pk).max()) for Pk in P))
+            if ok:
+                reason = "converged" + (f" ({'; '.join(st.notes)})" if st.notes else "")
+                return done(FEASIBLE, reason, P, K, residual, radius)
+            return done(UNRESOLVED, f"not certified at the end: residual {residual:.3g}, "
+                        f"{'spectral radius' if prob.discrete else 'spectral abscissa'} {radius}")
+        status, reason, cert_Z = out
+        return done(status, reason, cert=cert_Z)
+
+
+def _run(prob: CoupledRiccatiProblem, Pi: np.ndarray, K0: np.ndarray | None, st: _State, *, tol: float,
+         max_iter: int, max_newton: int):
+    """Newton from a stabilizing start, else value iteration then Newton; see the module docstring."""
+    if K0 is not None:
+        sol = _stabilizing_solve(prob, Pi, K0)
+        if sol is not None:
+            out = _newton(prob, Pi, K0, sol, st, tol=tol, max_newton=max_newton)
+            if out is not None:
+                return (FEASIBLE, *out)
+            st.notes.append("Newton from start failed")
+        else:
+            st.notes.append("start not stabilizing, cold start")
+    for eps in (0.0, REGULARIZATION):
+        vi = _value_iteration(prob, Pi, st, eps=eps, max_iter=max_iter - st.value_steps)
+        if vi[0] == "stabilizing":
+            _, K, sol = vi
+            if eps:
+                st.notes.append("regularized start")
+            out = _newton(prob, Pi, K, sol, st, tol=tol, max_newton=max_newton)
+            if out is not None:
+                return (FEASIBLE, *out)
+            return (UNRESOLVED, "Newton from stabilizing gains did not converge (ill-conditioned near the "
+                    "feasibility boundary)", ())
+        if vi[0] == "converged-unstable":
+            continue  # minimal solution not stabilizing: the regularized pass decides
+        if vi[0] == "diverged":
+            _, Z, growth = vi
+            cert = _cone_certificate(prob, Pi, Z)
+            if cert is not None:
+                return (INFEASIBLE, *cert)
+            return (UNRESOLVED, f"diverged: the value iteration grows (factor {growth:.6g} per step) but no "
+                    "certificate of infeasibility was found", ())
+        return (UNRESOLVED, vi[1], ())
+    # The regularized pass converged to a fixed point whose gains do not stabilize: cannot happen in
+    # exact arithmetic (Q_K >= eps I); treat as numerical trouble.
+    return (UNRESOLVED, "value iteration converged to a non-stabilizing solution", ())
+
+
+# --- value iteration --------------------------------------------------------------------------
+
+
+def _value_iteration(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *, eps: float, max_iter: int):
+    """Monotone value iteration from ``P = 0`` (discrete) / Gauss-Seidel CARE sweeps (continuous).
+
+    Returns one of ``("stabilizing", K, stein_solution)``, ``("converged-unstable",)``,
+    ``("diverged", Z, growth)``, ``("stalled", reason)``.
+    """
+    N, n = prob.modes, prob.n
+    Q = prob._Q
+    if eps:
+        scale = max(float(np.abs(Q).max()), float(np.abs(prob._R).max()), 1e-300)
+        Q = Q + eps * scale * np.eye(n)
+    qscale = max(float(np.abs(Q).max()), 1e-300)
+    P = np.zeros((N, n, n))
+    prev_inc = math.inf
+    contraction = math.nan
+    next_check = 1
+    next_certificate = 20
+    growth: list[float] = []
+    inc_ratio: list[float] = []
+    norm = 0.0
+    for t in range(max(max_iter, 0)):
+        st.value_steps += 1
+        if prob.discrete:
+            Pn, K = _riccati_step(prob, Pi, P, Q)
+        else:
+            step = _care_sweep(prob, Pi, P, Q)
+            if step is None:
+                if norm > 0 and inc_ratio and inc_ratio[-1] > 1.0:
+                    return ("diverged", P / norm, growth[-1])
+                return ("stalled", "a single-mode CARE of the Gauss-Seidel sweep has no stabilizing solution")
+            Pn, K = step
+        if not np.all(np.isfinite(Pn)):
+            return ("stalled", "value iteration produced non-finite values")
+        new_norm = float(np.abs(Pn).max())
+        inc = float(np.abs(Pn - P).max())
+        if norm > 0:
+            growth.append(new_norm / norm)
+        if prev_inc > 0 and math.isfinite(prev_inc):
+            contraction = inc / prev_inc
+            inc_ratio.append(contraction)
+        P, norm, prev_inc = Pn, new_norm, inc
+        rel = inc / max(norm, 1e-300)
+        # Stability of the current gains (one Stein solve): at steps 1, 2, 3, 4, 6, 8, 11, 15, 20,
+        # then every 5th, and at every step once the iteration has nearly converged.  The gains
+        # usually stabilize long before the iterates converge.
+        if t + 1 >= next_check or rel < 1e-6:
+            next_check = t + 1 + min(5, max(1, (t + 1) // 3))
+            sol = _stabilizing_solve(prob, Pi, K)
+            if sol is not None:
+                return ("stabilizing", K, sol)
+        if rel <= 1e-14:
+            return ("converged-unstable",)
+        if norm > DIVERGENCE_NORM * qscale:
+            return ("diverged", P / norm, growth[-1] if growth else math.inf)
+        # Increments growing geometrically (not a convergence from below, whose increments
+        # shrink): look for a certificate now and then (each attempt is a power iteration).
+        diverging = len(inc_ratio) >= 10 and min(inc_ratio[-10:]) > 1.0 + 1e-4
+        if diverging and t + 1 >= next_certificate:
+            next_certificate = 2 * (t + 1)
+            if _cone_certificate(prob, Pi, P / norm) is not None:
+                return ("diverged", P / norm, growth[-1])
+        if t >= 100 and math.isfinite(contraction) and not diverging:
+            left = max_iter - t - 1
+            if contraction >= 1.0 - 1e-9:
+                return ("stalled", f"no convergence: the increments do not shrink after {t + 1} steps "
+                        "(at the feasibility boundary)")
+            if contraction > 0.0 and inc > 0:
+                need = math.log(1e-8 * norm / inc) / math.log(contraction)
+                if need > 10 * left:
+                    return ("stalled", f"slow convergence near the feasibility boundary (contraction factor "
+                            f"{contraction:.6f} per step after {t + 1} steps)")
+    return ("stalled", f"no stabilizing gains within {st.value_steps} value iterations"
+            + (f" (contraction factor {contraction:.6f})" if math.isfinite(contraction) else ""))
+
+
+def _riccati_step(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q: np.ndarray):
+    """``R_i(sum_j pi_ji P_j)`` for all modes, and the minimizing gains (module docstring)."""
+    A, B = prob._A, prob._B
+    X = np.einsum("ji,jab->iab", Pi, P)
+    XB = X @ B
+    G = np.swapaxes(B, 1, 2) @ XB + prob._R
+    H = np.swapaxes(XB, 1, 2) @ A + np.swapaxes(prob._S, 1, 2)
+    K = _gains(G, H)
+    Pn = np.swapaxes(A, 1, 2) @ X @ A + Q - np.swapaxes(H, 1, 2) @ K
+    return 0.5 * (Pn + np.swapaxes(Pn, 1, 2)), K
+
+
+def _gains(G: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """``K_i = G_i^+ H_i``, eigenvalues of ``G_i`` below ``GAIN_RCOND * max`` dropped."""
+    N, m, n = H.shape
+    if m == 0:
+        return np.zeros((N, 0, n))
+    if m == 1:
+        g = G[:, 0, 0]
+        keep = g > GAIN_RCOND * np.maximum(np.abs(g), 1e-300)
+        keep &= g > 0
+        K = np.where(keep[:, None, None], H / np.where(keep, g, 1.0)[:, None, None], 0.0)
+        return K
+    lam, V = np.linalg.eigh(G)
+    top = lam.max(axis=1, keepdims=True)
+    keep = lam > GAIN_RCOND * np.maximum(top, 1e-300)
+    inv = np.where(keep, 1.0 / np.where(keep, lam, 1.0), 0.0)
+    return V @ (inv[:, :, None] * (np.swapaxes(V, 1, 2) @ H))
+
+
+def _care_sweep(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q: np.ndarray):
+    """One Gauss-Seidel sweep of single-mode CAREs with the coupling in the state weight."""
+    N, n = prob.modes, prob.n
+    P = P.copy()
+    m = prob._B.shape[2]
+    K = np.zeros((N, m, n))
+    I = np.eye(n)
+    for i in range(N):
+        Ah = prob._A[i] + 0.5 * (Pi[i, i] + prob.margin) * I
+        W = Q[i] + sum(Pi[j, i] * P[j] for j in range(N) if j != i)
+        mi = prob.inputs[i]
+        try:
+            if mi == 0:
+                Pi_new = scipy.linalg.solve_continuous_lyapunov(Ah.T, -W)
+            else:
+                Bi, Ri, Si = prob._B[i, :, :mi], prob._R[i, :mi, :mi], prob._S[i, :, :mi]
+                Pi_new = _care(Ah, Bi, W, Ri, Si)
+                if Pi_new is None:
+                    return None
+                K[i, :mi] = np.linalg.solve(Ri, Bi.T @ Pi_new + Si.T)
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+        P[i] = _sym(Pi_new)
+    return P, K
+
+
+def _care(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, S: np.ndarray) -> np.ndarray | None:
+    """Stabilizing solution of ``A'P + PA - (PB + S) R^{-1} (B'P + S') + Q = 0``, or ``None``.
+
+    Laub's Schur method (A. J. Laub, "A Schur method for solving algebraic
+    Riccati equations", IEEE Trans. Autom. Control 24(6), 1979): the stable
+    invariant subspace ``[U1; U2]`` of the Hamiltonian gives ``P = U2 U1^{-1}``.
+    ``scipy.linalg.solve_continuous_are`` computes the same with balancing and
+    a generalized eigenproblem, about fifty times slower on these sizes.
+    """
+    n = A.shape[0]
+    RiS = np.linalg.solve(R, S.T)
+    RiB = np.linalg.solve(R, B.T)
+    Ah = A - B @ RiS
+    H = np.block([[Ah, -B @ RiB], [-(Q - S @ RiS), -Ah.T]])
+    T, U, k = scipy.linalg.schur(H, sort="lhp")
+    if k != n or np.abs(np.diag(T)[:n].real).min() <= 1e-12 * max(1.0, float(np.abs(T).max())):
+        return None
+    try:
+        P = np.linalg.solve(U[:n, :n].T, U[n:, :n].T).T
+    except np.linalg.LinAlgError:
+        return None
+    return _sym(P) if np.all(np.isfinite(P)) else None
+
+
+# --- Newton ---------------------------------------------------------------------------------
+
+
+def _closed_loop(prob: CoupledRiccatiProblem, K: np.ndarray):
+    Acl = prob._A - prob._B @ K
+    KT = np.swapaxes(K, 1, 2)
+    SK = prob._S @ K
+    QK = prob._Q - SK - np.swapaxes(SK, 1, 2) + KT @ prob._R @ K
+    return Acl, _sym_stack(QK)
+
+
+def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray):
+    """Solve the closed-loop coupled Stein / Lyapunov equation at ``K`` if ``K`` stabilizes.
+
+    Also solves it with right side ``I``: a solution ``Y > 0`` of ``Y - L_K(Y) = I``
+    (``Lambda_K(Y) = -I``) proves ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``).
+    Returns ``P`` (stacked) or ``None``.
+    """
+    vh = prob._vech
+    N = prob.modes
+    Acl, QK = _closed_loop(prob, K)
+    if prob.discrete:
+        M = _stein_matrix(Acl, Pi, vh)
+        rhs = np.stack([vh.vech(QK).ravel(), np.tile(vh.eye, N)], axis=1)
+    else:
+        M = _lyapunov_matrix(Acl, Pi, prob.margin, vh)
+        rhs = -np.stack([vh.vech(QK).ravel(), np.tile(vh.eye, N)], axis=1)
+    try:
+        sol = np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(sol)):
+        return None
+    Y = vh.unvech(sol[:, 1].reshape(N, vh.s))
+    try:
+        np.linalg.cholesky(Y)
+    except np.linalg.LinAlgError:
+        return None
+    return vh.unvech(sol[:, 0].reshape(N, vh.s))
+
+
+def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.ndarray, st: _State, *,
+            tol: float, max_newton: int):
+    """Newton (Hewer / Kleinman) steps from stabilizing ``K`` with its closed-loop solution ``P``."""
+    for _ in range(max_newton):
+        Kn = _gain_of(prob, Pi, P)
+        st.newton_steps += 1
+        Pn = _stabilizing_solve(prob, Pi, Kn)
+        if Pn is None:
+            return None
+        change = float(np.abs(Pn - P).max()) / max(float(np.abs(Pn).max()), 1e-300)
+        P, K = Pn, Kn
+        if change <= tol:
+            return P, K
+    # Quadratic convergence stalls at rounding level: accept if the residual says so.
+    if _residual(prob, Pi, P) <= RESIDUAL_TOL:
+        return P, K
+    return None
+
+
+def _gain_of(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray) -> np.ndarray:
+    if prob.discrete:
+        return _riccati_step(prob, Pi, P, prob._Q)[1]
+    # K_i = R_i^+ (B_i'P_i + S_i'); padded columns have zero B and S, hence zero gain.
+    H = np.swapaxes(prob._B, 1, 2) @ P + np.swapaxes(prob._S, 1, 2)
+    return _gains(prob._R, H)
+
+
+def _residual(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray) -> float:
+    """Relative residual of the fixed-point equations at ``P`` (max over modes)."""
+    if prob.discrete:
+        Rn, _ = _riccati_step(prob, Pi, P, prob._Q)
+        res = Rn - P
+        scale = max(float(np.abs(P).max()), float(np.abs(prob._Q).max()), 1e-300)
+    else:
+        K = _gain_of(prob, Pi, P)
+        Acl, QK = _closed_loop(prob, K)
+        X = np.einsum("ji,jab->iab", Pi, P) + prob.margin * P
+        PA = P @ Acl
+        res = PA + np.swapaxes(PA, 1, 2) + X + QK
+        scale = max(float(np.abs(PA).max()), float(np.abs(prob._Q).max()), float(np.abs(X).max()), 1e-300)
+    return float(np.abs(res).max()) / scale
+
+
+def _radius(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray) -> float | None:
+    """Spectral radius (discrete) / abscissa (continuous) of the closed loop, data as given (no margin)."""
+    vh = prob._vech
+    Acl = prob._A - prob._B @ K
+    if prob.discrete:
+        ev = np.linalg.eigvals(_stein_matrix(Acl, Pi, vh, identity=False))
+        if not np.all(np.isfinite(ev)):
+            return None
+        # The working data are scaled by 1/sqrt(1 - delta): undo it.
+        return float(np.abs(ev).max()) * (1.0 - prob.margin)
+    ev = np.linalg.eigvals(_lyapunov_matrix(Acl, Pi, 0.0, vh))
+    if not np.all(np.isfinite(ev)):
+        return None
+    return float(ev.real.max())
+
+
+# --- Kronecker forms on the symmetric parts -------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Vech:
+    """Half-vectorization of symmetric ``n x n`` matrices (upper triangle, row-major)."""
+
+    n: int
+    s: int
+    iu: tuple[np.ndarray, np.ndarray]
+    rows: np.ndarray
+    dup: np.ndarray
+    eye: np.ndarray
+    weights: np.ndarray
+
+    @classmethod
+    def of(cls, n: int) -> _Vech:
+        iu = np.triu_indices(n)
+        rows = iu[0] * n + iu[1]
+        s = len(rows)
+        dup = np.zeros((n * n, s))
+        dup[iu[0] * n + iu[1], np.arange(s)] = 1.0
+        dup[iu[1] * n + iu[0], np.arange(s)] = 1.0
+        eye = (iu[0] == iu[1]).astype(float)
+        weights = np.where(iu[0] == iu[1], 1.0, 2.0)
+        return cls(n, s, iu, rows, dup, eye, weights)
+
+    def vech(self, M: np.ndarray) -> np.ndarray:
+        return M[..., self.iu[0], self.iu[1]]
+
+    def unvech(self, v: np.ndarray) -> np.ndarray:
+        out = np.zeros((*v.shape[:-1], self.n, self.n))
+        out[..., self.iu[0], self.iu[1]] = v
+        out[..., self.iu[1], self.iu[0]] = v
+        return out
+
+    def reduce(self, Kf: np.ndarray) -> np.ndarray:
+        """The ``vec -> vec`` matrices ``Kf`` (``(..., n^2, n^2)``) as ``vech -> vech`` maps."""
+        return Kf[..., self.rows, :] @ self.dup
+
+
+def _stein_matrix(Acl: np.ndarray, Pi: np.ndarray, vh: _Vech, *, identity: bool = True) -> np.ndarray:
+    """``I - L_K`` (or ``L_K``) on ``[vech P_1; ...; vech P_N]``, block ``(i, j) = pi_ji vech(Acl_i' . Acl_i)``."""
+    N, n, _ = Acl.shape
+    AT = np.swapaxes(Acl, 1, 2)
+    kr = np.einsum("iab,icd->iacbd", AT, AT).reshape(N, n * n, n * n)
+    Mi = vh.reduce(kr)  # (N, s, s)
+    L = (Pi.T[:, :, None, None] * Mi[:, None, :, :]).transpose(0, 2, 1, 3).reshape(N * vh.s, N * vh.s)
+    return np.eye(N * vh.s) - L if identity else L
+
+
+def _lyapunov_matrix(Acl: np.ndarray, Pi: np.ndarray, delta: float, vh: _Vech) -> np.ndarray:
+    """``Lambda_K`` on ``[vech P_1; ...]``: ``He{P_i Acl_i} + sum_j pi_ji P_j + delta P_i``."""
+    N, n, _ = Acl.shape
+    I = np.eye(n)
+    AT = np.swapaxes(Acl, 1, 2)
+    kr = (np.einsum("iab,cd->iacbd", AT, I) + np.einsum("ab,icd->iacbd", I, AT)).reshape(N, n * n, n * n)
+    Mi = vh.reduce(kr)
+    L = np.kron(Pi.T, np.eye(vh.s))
+    for i in range(N):
+        sl = slice(i * vh.s, (i + 1) * vh.s)
+        L[sl, sl] += Mi[i] + delta * np.eye(vh.s)
+    return L
+
+
+# --- certificates -----------------------------------------------------------------------------
+
+
+def _uncontrollable(A: np.ndarray, B: np.ndarray) -> tuple[tuple[complex, np.ndarray], ...]:
+    """Eigenvalues of ``A`` on the uncontrollable part of ``(A, B)`` with left eigenvectors ``w``.
+
+    The controllable subspace is the span of the orthonormalized Krylov blocks
+    ``B, AB, ...`` (rank by singular values, :data:`RANK_RTOL`); its
+    orthogonal complement ``U2`` is ``A'``-invariant, and ``w = U2 v`` for a
+    left eigenvector ``v`` of ``U2' A U2`` has ``w* A = lambda w*``, ``w* B = 0``.
+    """
+    n = A.shape[0]
+    scale = max(float(np.linalg.norm(A, 2)), float(np.linalg.norm(B, 2)) if B.size else 0.0, 1e-300)
+    basis = np.zeros((n, 0))
+    block = _orth(B, RANK_RTOL * scale) if B.size else np.zeros((n, 0))
+    while block.shape[1]:
+        basis = np.hstack([basis, block])
+        if basis.shape[1] >= n:
+            break
+        W = A @ block
+        for _ in range(2):
+            W = W - basis @ (basis.T @ W)
+        block = _orth(W, RANK_RTOL * scale)
+    if basis.shape[1] >= n:
+        return ()
+    U2 = scipy.linalg.null_space(basis.T) if basis.shape[1] else np.eye(n)
+    A22 = U2.T @ A @ U2
+    lam, V = np.linalg.eig(A22.T)
+    out = []
+    for k in range(len(lam)):
+        w = U2 @ V[:, k]
+        out.append((complex(lam[k]), w / np.linalg.norm(w)))
+    return tuple(out)
+
+
+def _orth(M: np.ndarray, atol: float) -> np.ndarray:
+    if M.size == 0:
+        return np.zeros((M.shape[0], 0))
+    U, s, _ = np.linalg.svd(M, full_matrices=False)
+    return U[:, s > atol]
+
+
+def _eigen_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray) -> str | None:
+    """Certificate 1 of the module docstring: uncontrollable eigenvalues, per group of equal modes."""
+    delta = prob.margin
+    for group in prob._groups:
+        i0 = group[0]
+        for lam, _w in prob._uncontrollable[i0]:
+            # All modes of the group share lam and w; the Perron root / spectral abscissa of the
+            # group's matrix is at least that of any single mode, so try single modes first
+            # (their wording is the plain necessary condition).
+            for i in group:
+                if prob.discrete:
+                    value = Pi[i, i] * abs(lam) ** 2  # working data: |lam|^2 already / (1 - delta)
+                    if value >= 1.0:
+                        return (f"necessary condition fails: mode {i + 1} has an uncontrollable eigenvalue "
+                                f"lambda = {_fmt(lam * math.sqrt(1 - delta))} with pi_{i + 1}{i + 1} |lambda|^2 = "
+                                f"{value * (1 - delta):.6g} >= 1 - margin = {1 - delta:.6g}")
+                else:
+                    value = lam.real + 0.5 * (Pi[i, i] + delta)
+                    if value >= 0.0:
+                        return (f"necessary condition fails: mode {i + 1} has an uncontrollable eigenvalue "
+                                f"lambda = {_fmt(lam)} with Re(lambda) + (pi_{i + 1}{i + 1} + margin)/2 = "
+                                f"{value:.6g} >= 0")
+            if len(group) > 1:
+                sub = Pi[np.ix_(group, group)].T
+                if prob.discrete:
+                    r = float(np.abs(np.linalg.eigvals(abs(lam) ** 2 * sub)).max())
+                    if r >= 1.0:
+                        return (f"infeasible: modes {_modes(group)} share the uncontrollable eigenvalue "
+                                f"lambda = {_fmt(lam * math.sqrt(1 - delta))}; the Perron root of "
+                                f"|lambda|^2 Pi_GG' / (1 - margin) is {r:.6g} >= 1")
+                else:
+                    a = float(np.linalg.eigvals((2 * lam.real + delta) * np.eye(len(group)) + sub).real.max())
+                    if a >= 0.0:
+                        return (f"infeasible: modes {_modes(group)} share the uncontrollable eigenvalue "
+                                f"lambda = {_fmt(lam)}; the spectral abscissa of (2 Re lambda + margin) I + "
+                                f"Pi_GG' is {a:.6g} >= 0")
+    return None
+
+
+def _r0_lower(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """A lower bound of ``R0_i(X_i) = min_K Acl_i' X_i Acl_i`` without inverses (module docstring, 2)."""
+    X = np.einsum("ji,jab->iab", Pi, Z)
+    lam, V = np.linalg.eigh(_sym_stack(X))
+    L = V * np.sqrt(np.clip(lam, 0.0, None))[:, None, :]
+    out = np.empty_like(X)
+    for i in range(prob.modes):
+        C1 = L[i].T @ prob._A[i]
+        mi = prob.inputs[i]
+        if mi:
+            U, _ = np.linalg.qr(L[i].T @ prob._B[i, :, :mi])
+            C1 = C1 - U @ (U.T @ C1)
+        out[i] = _sym(C1.T @ C1)
+    return out
+
+
+def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarray):
+    """Certificates 2 (discrete) and 3 (continuous) of the module docstring, from a start ``Z0``.
+
+    Returns ``(reason, Z)`` or ``None``.
+    """
+    if prob.discrete:
+        Z = _sym_stack(Z0)
+        for t in range(CERTIFICATE_ITER):
+            RZ = _r0_lower(prob, Pi, Z)
+            top = float(np.abs(RZ).max())
+            if not np.isfinite(top) or top <= 0:
+                return None
+            zt = float(np.abs(Z).max())
+            growth = top / zt
+            if t % 10 == 9 or t == 0:
+                c = 0.5 * (1.0 + growth)
+                if growth > 1.0 + 1e-6 and _psd_stack(RZ - c * Z, CERTIFICATE_RTOL * top):
+                    return (f"infeasible: a cone certificate Z >= 0 has min_K L_K(Z) >= {c:.6g} Z, so the "
+                            f"closed-loop spectral radius is >= {c * (1 - prob.margin):.6g} (> 1 - margin) "
+                            "for every gain", tuple(_frozen(z) for z in Z))
+            Z = RZ / top
+        return None
+    # Continuous time: project on ker B_i' and test the dual inequality with a positive rate.
+    Z = _sym_stack(Z0).copy()
+    for i in range(prob.modes):
+        mi = prob.inputs[i]
+        if mi:
+            U = _orth(prob._B[i, :, :mi], RANK_RTOL * max(float(np.abs(prob._B[i]).max()), 1e-300))
+            Pr = np.eye(prob.n) - U @ U.T
+            Z[i] = _sym(Pr @ Z[i] @ Pr)
+    top = float(np.abs(Z).max())
+    if not np.isfinite(top) or top <= 0 or not _psd_stack(Z, CERTIFICATE_RTOL * top):
+        return None
+    Z = Z / top
+    ZA = Z @ prob._A
+    LZ = ZA + np.swapaxes(ZA, 1, 2) + np.einsum("ji,jab->iab", Pi, Z) + prob.margin * Z
+    scale = max(float(np.abs(LZ).max()), float(np.abs(prob._A).max()), 1e-300)
+    # Lambda_0(Z) >= 0 with Z >= 0, Z != 0 gives alpha(Lambda_K) >= 0 for every K; a clearly
+    # positive trace keeps an exact boundary case (Lambda_0(Z) = 0 up to rounding) out.
+    if _psd_stack(LZ, CERTIFICATE_RTOL * scale) and np.trace(LZ, axis1=1, axis2=2).sum() > 1e-8 * scale:
+        return ("infeasible: a cone certificate Z >= 0 with B_i'Z_i = 0 has Lambda(Z) >= 0 (the dual "
+                "inequality of Theorem 1), so the closed-loop spectral abscissa is >= 0 for every gain",
+                tuple(_frozen(z) for z in Z))
+    return None
+
+
+def _psd_stack(M: np.ndarray, atol: float) -> bool:
+    lam = np.linalg.eigvalsh(_sym_stack(M))
+    return bool(np.all(np.isfinite(lam)) and lam.min() >= -atol)
+
+
+# --- validation helpers -----------------------------------------------------------------------
+
+
+def _count_modes(modes: int | None, **mats: Any) -> int:
+    counts = set()
+    for name, M in mats.items():
+        if M is None:
+            continue
+        if isinstance(M, np.ndarray):
+            if M.ndim == 3:
+                counts.add(M.shape[0])
+        elif isinstance(M, (list, tuple)):
+            if len(M) and (M[0] is None or np.ndim(M[0]) == 2):
+                counts.add(len(M))
+    if modes is not None:
+        counts.add(int(modes))
+    if len(counts) > 1:
+        raise ArgumentError(f"expected one number of modes but found {sorted(counts)} among A, B, E, F, Pi",
+                            argument="E")
+    if not counts:
+        raise ArgumentError("expected per-mode matrices (a sequence) or the number of modes but found only "
+                            "common matrices", argument="modes")
+    N = counts.pop()
+    if N < 1:
+        raise ArgumentError(f"expected at least 1 mode but found {N}", argument="E")
+    return N
+
+
+def _per_mode(M: Any, N: int, name: str, *, rows: int | None = None, allow_none: bool = False) -> list:
+    def one(v: Any, label: str) -> np.ndarray:
+        if v is None:
+            if not allow_none:
+                raise ArgumentError("expected a matrix but found None", argument=label)
+            return np.zeros((rows if rows is not None else 0, 0))
+        try:
+            a = np.array(v, dtype=float)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"expected a matrix of numbers but found {v!r:.60}", argument=label) from None
+        if a.ndim != 2:
+            raise ArgumentError(f"expected a 2-D matrix but found {a.ndim} dimensions", argument=label)
+        if a.size and not np.all(np.isfinite(a)):
+            raise ArgumentError("expected finite entries but found inf or nan", argument=label)
+        return a
+
+    if M is None:
+        return [one(None, name) for _ in range(N)]
+    if isinstance(M, np.ndarray) and M.ndim == 3 or isinstance(M, (list, tuple)) and len(M) and (
+            M[0] is None or np.ndim(M[0]) == 2):
+        if len(M) != N:
+            raise ArgumentError(f"expected {N} matrices (one per mode) but found {len(M)}", argument=name)
+        return [one(v, f"{name}[{i}]") for i, v in enumerate(M)]
+    a = one(M, name)
+    return [a] * N
+
+
+def _check_metzler(Pi: Any, N: int, *, discrete: bool) -> np.ndarray:
+    try:
+        P = np.array(Pi, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"expected a {N} x {N} matrix of numbers but found {Pi!r:.60}", argument="Pi") from None
+    if P.shape != (N, N):
+        raise ArgumentError(f"expected a {N} x {N} Metzler matrix but found shape {P.shape}", argument="Pi")
+    if not np.all(np.isfinite(P)):
+        raise ArgumentError("expected finite entries but found inf or nan", argument="Pi")
+    off = P[~np.eye(N, dtype=bool)]
+    low = float(P.min()) if discrete else (float(off.min()) if off.size else 0.0)
+    if low < -METZLER_TOL:
+        raise ArgumentError(f"expected nonnegative {'entries' if discrete else 'off-diagonal entries'} but "
+                            f"found {low:.6g}", argument="Pi")
+    target = 1.0 if discrete else 0.0
+    dev = float(np.abs(P.sum(axis=0) - target).max())
+    if dev > METZLER_TOL:
+        raise ArgumentError(f"expected columns summing to {target:g} but found a deviation of {dev:.3g}",
+                            argument="Pi")
+    if discrete:
+        P = np.clip(P, 0.0, None)
+    else:
+        P = np.where(np.eye(N, dtype=bool), P, np.clip(P, 0.0, None))
+    return P + 0.0
+
+
+def _check_start(prob: CoupledRiccatiProblem, start: Any) -> np.ndarray:
+    if not isinstance(start, (list, tuple)) or len(start) != prob.modes:
+        raise ArgumentError(f"expected {prob.modes} gains (one per mode) but found {start!r:.60}",
+                            argument="start")
+    K = np.zeros((prob.modes, prob._B.shape[2], prob.n))
+    for i, Ki in enumerate(start):
+        mi = prob.inputs[i]
+        a = np.zeros((0, prob.n)) if Ki is None else np.array(Ki, dtype=float)
+        if a.size == 0 and mi == 0:
+            continue
+        if a.shape != (mi, prob.n) or not np.all(np.isfinite(a)):
+            raise ArgumentError(f"expected a finite {mi} x {prob.n} gain for mode {i + 1} but found shape "
+                                f"{a.shape}", argument="start")
+        K[i, :mi] = a
+    return K
+
+
+def _vector(x: Any, n: int, name: str) -> np.ndarray:
+    try:
+        v = np.array(x, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ArgumentError(f"expected {n} numbers but found {x!r:.60}", argument=name) from None
+    if v.size != n or not np.all(np.isfinite(v)):
+        raise ArgumentError(f"expected {n} finite numbers but found {v.size}", argument=name)
+    return v
+
+
+def _sym(M: np.ndarray) -> np.ndarray:
+    return 0.5 * (M + M.T)
+
+
+def _sym_stack(M: np.ndarray) -> np.ndarray:
+    return 0.5 * (M + np.swapaxes(M, -1, -2))
+
+
+def _frozen(M: np.ndarray) -> np.ndarray:
+    a = np.array(M, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _fmt(z: complex) -> str:
+    z = complex(z)
+    if abs(z.imag) <= 1e-12 * max(1.0, abs(z)):
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g}{z.imag:+.6g}j"
+
+
+def _modes(group: Sequence[int]) -> str:
+    return ", ".join(str(i + 1) for i in group)
