@@ -540,12 +540,17 @@ def coupled_riccati(
         Bad sizes, a matrix ``Pi`` outside the Metzler class, bad ``x0`` or
         ``start``, bad options.
     """
-    N = Pi.shape[0] if isinstance(Pi, np.ndarray) and Pi.ndim == 2 else None
+    # The number of modes comes from the per-mode data; Pi decides it only when every matrix is
+    # common (a Pi of the wrong size is then reported against Pi, not against the data).
+    given = _mode_counts(A=A, B=B, E=E, F=F)
+    N = None if given or np.ndim(Pi) != 2 else int(np.shape(Pi)[0])
     prob = coupled_riccati_problem(A, B, E, F, modes=N, discrete=discrete, margin=margin)
     return prob.solve(Pi, x0=x0, start=start, tol=tol, max_iter=max_iter, max_newton=max_newton)
 
 
-def coupled_riccati_gradient(result: CoupledRiccati, x0: np.ndarray, *, mode: int | None = None) -> CostGradient:
+def coupled_riccati_gradient(
+    result: CoupledRiccati, x0: np.ndarray, *, mode: int | None = None
+) -> CostGradient:
     """Gradient of ``x0' P_k x0`` with respect to the entries ``pi_ji`` of the Metzler matrix.
 
     Implements the adjoint sensitivity of the coupled Riccati fixed point
@@ -571,7 +576,8 @@ def coupled_riccati_gradient(result: CoupledRiccati, x0: np.ndarray, *, mode: in
         raise ArgumentError(f"expected a CoupledRiccati result but found {type(result).__name__}",
                             argument="result")
     if result.status != FEASIBLE:
-        raise ArgumentError(f"expected a feasible result but found status {result.status!r}", argument="result")
+        raise ArgumentError(f"expected a feasible result but found status {result.status!r}",
+                            argument="result")
     prob = result.problem
     x = _vector(x0, prob.n, "x0")
     N, n = prob.modes, prob.n
@@ -636,7 +642,8 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
     K0 = None if start is None else _check_start(prob, start)
     st = _State()
 
-    def done(status: str, reason: str, P=None, K=None, residual=math.nan, radius=None, cert=()) -> CoupledRiccati:
+    def done(status: str, reason: str, P=None, K=None, residual=math.nan, radius=None,
+             cert=()) -> CoupledRiccati:
         costs = guaranteed = mode = None
         Pt: tuple[np.ndarray, ...] = ()
         Kt: tuple[np.ndarray, ...] = ()
@@ -694,17 +701,19 @@ def _run(prob: CoupledRiccatiProblem, Pi: np.ndarray, K0: np.ndarray | None, st:
             out = _newton(prob, Pi, K, sol, st, tol=tol, max_newton=max_newton)
             if out is not None:
                 return (FEASIBLE, *out)
-            return (UNRESOLVED, "Newton from stabilizing gains did not converge (ill-conditioned near the "
-                    "feasibility boundary)", ())
+            return (UNRESOLVED, ("Newton from stabilizing gains did not converge (ill-conditioned near "
+                                 "the feasibility boundary)"), ())
         if vi[0] == "converged-unstable":
             continue  # minimal solution not stabilizing: the regularized pass decides
         if vi[0] == "diverged":
             _, Z, growth = vi
             cert = _cone_certificate(prob, Pi, Z)
             if cert is not None:
-                return (INFEASIBLE, *cert)
-            return (UNRESOLVED, f"diverged: the value iteration grows (factor {growth:.6g} per step) but no "
-                    "certificate of infeasibility was found", ())
+                what = "value iteration" if prob.discrete else "Gauss-Seidel CARE iteration"
+                reason = f"diverged: the {what} grows by a factor {growth:.6g} per step; {cert[0]}"
+                return (INFEASIBLE, reason, cert[1])
+            return (UNRESOLVED, (f"diverged: the value iteration grows (factor {growth:.6g} per step) "
+                                 "but no certificate of infeasibility was found"), ())
         return (UNRESOLVED, vi[1], ())
     # The regularized pass converged to a fixed point whose gains do not stabilize: cannot happen in
     # exact arithmetic (Q_K >= eps I); treat as numerical trouble.
@@ -743,7 +752,8 @@ def _value_iteration(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *,
             if step is None:
                 if norm > 0 and inc_ratio and inc_ratio[-1] > 1.0:
                     return ("diverged", P / norm, growth[-1])
-                return ("stalled", "a single-mode CARE of the Gauss-Seidel sweep has no stabilizing solution")
+                return ("stalled", ("a single-mode CARE of the Gauss-Seidel sweep has no stabilizing "
+                                    "solution"))
             Pn, K = step
         if not np.all(np.isfinite(Pn)):
             return ("stalled", "value iteration produced non-finite values")
@@ -778,13 +788,13 @@ def _value_iteration(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *,
         if t >= 100 and math.isfinite(contraction) and not diverging:
             left = max_iter - t - 1
             if contraction >= 1.0 - 1e-9:
-                return ("stalled", f"no convergence: the increments do not shrink after {t + 1} steps "
-                        "(at the feasibility boundary)")
+                return ("stalled", (f"no convergence: the increments do not shrink after {t + 1} steps "
+                                    "(at the feasibility boundary)"))
             if contraction > 0.0 and inc > 0:
                 need = math.log(1e-8 * norm / inc) / math.log(contraction)
                 if need > 10 * left:
-                    return ("stalled", f"slow convergence near the feasibility boundary (contraction factor "
-                            f"{contraction:.6f} per step after {t + 1} steps)")
+                    return ("stalled", (f"slow convergence near the feasibility boundary (contraction "
+                                        f"factor {contraction:.6f} per step after {t + 1} steps)"))
     return ("stalled", f"no stabilizing gains within {st.value_steps} value iterations"
             + (f" (contraction factor {contraction:.6f})" if math.isfinite(contraction) else ""))
 
@@ -1011,7 +1021,10 @@ class _Vech:
 
 
 def _stein_matrix(Acl: np.ndarray, Pi: np.ndarray, vh: _Vech, *, identity: bool = True) -> np.ndarray:
-    """``I - L_K`` (or ``L_K``) on ``[vech P_1; ...; vech P_N]``, block ``(i, j) = pi_ji vech(Acl_i' . Acl_i)``."""
+    """``I - L_K`` (or ``L_K``) on ``[vech P_1; ...; vech P_N]``.
+
+    Block ``(i, j)`` is ``pi_ji`` times the matrix of ``X -> Acl_i' X Acl_i`` on the symmetric parts.
+    """
     N, n, _ = Acl.shape
     AT = np.swapaxes(Acl, 1, 2)
     kr = np.einsum("iab,icd->iacbd", AT, AT).reshape(N, n * n, n * n)
@@ -1090,8 +1103,8 @@ def _eigen_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray) -> str | Non
                     value = Pi[i, i] * abs(lam) ** 2  # working data: |lam|^2 already / (1 - delta)
                     if value >= 1.0:
                         return (f"necessary condition fails: mode {i + 1} has an uncontrollable eigenvalue "
-                                f"lambda = {_fmt(lam * math.sqrt(1 - delta))} with pi_{i + 1}{i + 1} |lambda|^2 = "
-                                f"{value * (1 - delta):.6g} >= 1 - margin = {1 - delta:.6g}")
+                                f"lambda = {_fmt(lam * math.sqrt(1 - delta))} with pi_{i + 1}{i + 1} "
+                                f"|lambda|^2 = {value * (1 - delta):.6g} >= 1 - margin = {1 - delta:.6g}")
                 else:
                     value = lam.real + 0.5 * (Pi[i, i] + delta)
                     if value >= 0.0:
@@ -1107,11 +1120,12 @@ def _eigen_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray) -> str | Non
                                 f"lambda = {_fmt(lam * math.sqrt(1 - delta))}; the Perron root of "
                                 f"|lambda|^2 Pi_GG' / (1 - margin) is {r:.6g} >= 1")
                 else:
-                    a = float(np.linalg.eigvals((2 * lam.real + delta) * np.eye(len(group)) + sub).real.max())
+                    M = (2 * lam.real + delta) * np.eye(len(group)) + sub
+                    a = float(np.linalg.eigvals(M).real.max())
                     if a >= 0.0:
                         return (f"infeasible: modes {_modes(group)} share the uncontrollable eigenvalue "
-                                f"lambda = {_fmt(lam)}; the spectral abscissa of (2 Re lambda + margin) I + "
-                                f"Pi_GG' is {a:.6g} >= 0")
+                                f"lambda = {_fmt(lam)}; the spectral abscissa of (2 Re lambda + margin) "
+                                f"I + Pi_GG' is {a:.6g} >= 0")
     return None
 
 
@@ -1148,9 +1162,10 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
             if t % 10 == 9 or t == 0:
                 c = 0.5 * (1.0 + growth)
                 if growth > 1.0 + 1e-6 and _psd_stack(RZ - c * Z, CERTIFICATE_RTOL * top):
-                    return (f"infeasible: a cone certificate Z >= 0 has min_K L_K(Z) >= {c:.6g} Z, so the "
-                            f"closed-loop spectral radius is >= {c * (1 - prob.margin):.6g} (> 1 - margin) "
-                            "for every gain", tuple(_frozen(z) for z in Z))
+                    reason = (f"infeasible: a cone certificate Z >= 0 has min_K L_K(Z) >= {c:.6g} Z, so "
+                              f"the closed-loop spectral radius is >= {c * (1 - prob.margin):.6g} "
+                              "(> 1 - margin) for every gain")
+                    return reason, tuple(_frozen(z) for z in Z)
             Z = RZ / top
         return None
     # Continuous time: project on ker B_i' and test the dual inequality with a positive rate.
@@ -1171,8 +1186,8 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
     # Lambda_0(Z) >= 0 with Z >= 0, Z != 0 gives alpha(Lambda_K) >= 0 for every K; a clearly
     # positive trace keeps an exact boundary case (Lambda_0(Z) = 0 up to rounding) out.
     if _psd_stack(LZ, CERTIFICATE_RTOL * scale) and np.trace(LZ, axis1=1, axis2=2).sum() > 1e-8 * scale:
-        return ("infeasible: a cone certificate Z >= 0 with B_i'Z_i = 0 has Lambda(Z) >= 0 (the dual "
-                "inequality of Theorem 1), so the closed-loop spectral abscissa is >= 0 for every gain",
+        return (("infeasible: a cone certificate Z >= 0 with B_i'Z_i = 0 has Lambda(Z) >= 0 (the dual "
+                 "inequality of Theorem 1), so the closed-loop spectral abscissa is >= 0 for every gain"),
                 tuple(_frozen(z) for z in Z))
     return None
 
@@ -1185,22 +1200,27 @@ def _psd_stack(M: np.ndarray, atol: float) -> bool:
 # --- validation helpers -----------------------------------------------------------------------
 
 
-def _count_modes(modes: int | None, **mats: Any) -> int:
+def _mode_counts(**mats: Any) -> set[int]:
+    """Lengths of the arguments given per mode (a sequence of matrices or a 3-D array)."""
     counts = set()
-    for name, M in mats.items():
+    for M in mats.values():
         if M is None:
             continue
         if isinstance(M, np.ndarray):
             if M.ndim == 3:
                 counts.add(M.shape[0])
-        elif isinstance(M, (list, tuple)):
-            if len(M) and (M[0] is None or np.ndim(M[0]) == 2):
-                counts.add(len(M))
+        elif isinstance(M, (list, tuple)) and len(M) and (M[0] is None or np.ndim(M[0]) == 2):
+            counts.add(len(M))
+    return counts
+
+
+def _count_modes(modes: int | None, **mats: Any) -> int:
+    counts = _mode_counts(**mats)
     if modes is not None:
         counts.add(int(modes))
     if len(counts) > 1:
-        raise ArgumentError(f"expected one number of modes but found {sorted(counts)} among A, B, E, F, Pi",
-                            argument="E")
+        raise ArgumentError(f"expected one number of modes but found {sorted(counts)} among A, B, E, F "
+                            "and modes", argument="E")
     if not counts:
         raise ArgumentError("expected per-mode matrices (a sequence) or the number of modes but found only "
                             "common matrices", argument="modes")
@@ -1219,7 +1239,8 @@ def _per_mode(M: Any, N: int, name: str, *, rows: int | None = None, allow_none:
         try:
             a = np.array(v, dtype=float)
         except (TypeError, ValueError):
-            raise ArgumentError(f"expected a matrix of numbers but found {v!r:.60}", argument=label) from None
+            raise ArgumentError(f"expected a matrix of numbers but found {v!r:.60}",
+                                argument=label) from None
         if a.ndim != 2:
             raise ArgumentError(f"expected a 2-D matrix but found {a.ndim} dimensions", argument=label)
         if a.size and not np.all(np.isfinite(a)):
@@ -1241,7 +1262,8 @@ def _check_metzler(Pi: Any, N: int, *, discrete: bool) -> np.ndarray:
     try:
         P = np.array(Pi, dtype=float)
     except (TypeError, ValueError):
-        raise ArgumentError(f"expected a {N} x {N} matrix of numbers but found {Pi!r:.60}", argument="Pi") from None
+        raise ArgumentError(f"expected a {N} x {N} matrix of numbers but found {Pi!r:.60}",
+                            argument="Pi") from None
     if P.shape != (N, N):
         raise ArgumentError(f"expected a {N} x {N} Metzler matrix but found shape {P.shape}", argument="Pi")
     if not np.all(np.isfinite(P)):
