@@ -72,7 +72,8 @@ stabilizing, it is run once more with the state weights raised by ``eps I``
 for Newton on the original equations.
 
 A gain ``K_i = G_i^+ H_i`` with a pseudo-inverse (eigenvalues of ``G_i`` below
-:data:`GAIN_RCOND` times the largest dropped) is the minimum-norm minimizer
+:data:`GAIN_RCOND` times its scale ``||B_i||^2 ||X_i|| + ||F_i'F_i||`` dropped:
+they are rounding noise of the sum) is the minimum-norm minimizer
 when ``G_i`` is singular (``range H_i`` lies in ``range G_i`` because
 ``[A B]'X[A B] + [E F]'[E F] >= 0``).  Its value ``A'XA + E'E - H'G^+H`` is
 the cost of that very gain, so a truncation can only overstate the cost,
@@ -111,7 +112,10 @@ have no solution with the margin ``delta``:
    some ``Z >= 0``, ``Z != 0`` has ``B_i' Z_i = 0`` and
    ``He{Z_i A_i} + sum_j pi_ji Z_j + delta Z_i >= 0``.  The diverging
    Gauss-Seidel iterate, projected on ``ker B_i'``, is tested as such a ``Z``
-   (with ``>= c Z``, ``c > 0``).
+   (then ``Lambda_K(Z) = Lambda_0(Z) >= 0`` for every ``K``, so
+   ``alpha(Lambda_K) >= 0``; a trace clearly above rounding keeps an exact
+   boundary case out).  This test is sufficient only: a ``Z`` that exists but
+   is not near the iterate is missed, and the point is then "unresolved".
 
 Positive semidefiniteness in 2 and 3 is tested in floating point: an
 eigenvalue above ``-CERTIFICATE_RTOL`` times the scale counts as nonnegative,
@@ -211,6 +215,8 @@ class CoupledRiccatiProblem:
     _Q: np.ndarray = field(repr=False)
     _S: np.ndarray = field(repr=False)
     _R: np.ndarray = field(repr=False)
+    # ||B_i||_2^2 per mode (the scale of B_i'X B_i), for the pseudo-inverse floor.
+    _bnorm: np.ndarray = field(repr=False)
     # Per mode: (eigenvalue, left eigenvector w with w* B_i = 0), of the working (A_i, B_i).
     _uncontrollable: tuple[tuple[tuple[complex, np.ndarray], ...], ...] = field(repr=False)
     # Modes with identical working (A_i, B_i), as index tuples.
@@ -472,12 +478,13 @@ def coupled_riccati_problem(
                 break
         else:
             groups.append([i])
-    for arr in (Aw, Bw, Qw, Sw, Rw):
+    bnorm = np.array([float(np.linalg.norm(Bw[i], 2)) ** 2 if inputs[i] else 0.0 for i in range(N)])
+    for arr in (Aw, Bw, Qw, Sw, Rw, bnorm):
         arr.setflags(write=False)
     return CoupledRiccatiProblem(
         A=tuple(_frozen(a) for a in As), B=tuple(_frozen(b) for b in Bs), E=tuple(_frozen(e) for e in Es),
         F=tuple(_frozen(f) for f in Fs), discrete=bool(discrete), margin=delta, n=n, modes=N, inputs=inputs,
-        _A=Aw, _B=Bw, _Q=Qw, _S=Sw, _R=Rw, _uncontrollable=tuple(unc),
+        _A=Aw, _B=Bw, _Q=Qw, _S=Sw, _R=Rw, _bnorm=bnorm, _uncontrollable=tuple(unc),
         _groups=tuple(tuple(g) for g in groups), _vech=_Vech.of(n),
     )
 
@@ -806,25 +813,24 @@ def _riccati_step(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q:
     XB = X @ B
     G = np.swapaxes(B, 1, 2) @ XB + prob._R
     H = np.swapaxes(XB, 1, 2) @ A + np.swapaxes(prob._S, 1, 2)
-    K = _gains(G, H)
+    scale = prob._bnorm * np.abs(X).max(axis=(1, 2)) + np.abs(prob._R).max(axis=(1, 2), initial=0.0)
+    K = _gains(G, H, scale)
     Pn = np.swapaxes(A, 1, 2) @ X @ A + Q - np.swapaxes(H, 1, 2) @ K
     return 0.5 * (Pn + np.swapaxes(Pn, 1, 2)), K
 
 
-def _gains(G: np.ndarray, H: np.ndarray) -> np.ndarray:
-    """``K_i = G_i^+ H_i``, eigenvalues of ``G_i`` below ``GAIN_RCOND * max`` dropped."""
+def _gains(G: np.ndarray, H: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``K_i = G_i^+ H_i``, eigenvalues of ``G_i`` below ``GAIN_RCOND * scale_i`` dropped."""
     N, m, n = H.shape
     if m == 0:
         return np.zeros((N, 0, n))
+    floor = GAIN_RCOND * np.maximum(scale, 1e-300)
     if m == 1:
         g = G[:, 0, 0]
-        keep = g > GAIN_RCOND * np.maximum(np.abs(g), 1e-300)
-        keep &= g > 0
-        K = np.where(keep[:, None, None], H / np.where(keep, g, 1.0)[:, None, None], 0.0)
-        return K
+        keep = g > floor
+        return np.where(keep[:, None, None], H / np.where(keep, g, 1.0)[:, None, None], 0.0)
     lam, V = np.linalg.eigh(G)
-    top = lam.max(axis=1, keepdims=True)
-    keep = lam > GAIN_RCOND * np.maximum(top, 1e-300)
+    keep = lam > floor[:, None]
     inv = np.where(keep, 1.0 / np.where(keep, lam, 1.0), 0.0)
     return V @ (inv[:, :, None] * (np.swapaxes(V, 1, 2) @ H))
 
@@ -923,6 +929,7 @@ def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarra
 def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.ndarray, st: _State, *,
             tol: float, max_newton: int):
     """Newton (Hewer / Kleinman) steps from stabilizing ``K`` with its closed-loop solution ``P``."""
+    prev = math.inf
     for _ in range(max_newton):
         Kn = _gain_of(prob, Pi, P)
         st.newton_steps += 1
@@ -931,8 +938,11 @@ def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.nd
             return None
         change = float(np.abs(Pn - P).max()) / max(float(np.abs(Pn).max()), 1e-300)
         P, K = Pn, Kn
-        if change <= tol:
+        # Quadratic convergence ends at the rounding level of the Kronecker solve, which can sit
+        # above ``tol`` for ill-conditioned P: a small change that no longer shrinks is converged.
+        if change <= tol or (change <= 1e-9 and change > 0.25 * prev):
             return P, K
+        prev = change
     # Quadratic convergence stalls at rounding level: accept if the residual says so.
     if _residual(prob, Pi, P) <= RESIDUAL_TOL:
         return P, K
@@ -944,7 +954,7 @@ def _gain_of(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray) -> np.n
         return _riccati_step(prob, Pi, P, prob._Q)[1]
     # K_i = R_i^+ (B_i'P_i + S_i'); padded columns have zero B and S, hence zero gain.
     H = np.swapaxes(prob._B, 1, 2) @ P + np.swapaxes(prob._S, 1, 2)
-    return _gains(prob._R, H)
+    return _gains(prob._R, H, np.abs(prob._R).max(axis=(1, 2), initial=0.0))
 
 
 def _residual(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray) -> float:
