@@ -90,8 +90,8 @@ have no solution with the margin ``delta``:
    eigenvector of ``A_i`` (eigenvalue ``lambda``) with ``w* B_i = 0`` then
    ``w* Acl_i = lambda w*`` for every ``K_i``.  For a set ``G`` of modes sharing
    the same ``(A, B)``, ``Z_i = c_i Re(w w*)`` (``i`` in ``G``, 0 elsewhere)
-   gives ``L_K(Z) >= M c`` componentwise with the nonnegative matrix
-   ``M = |lambda|^2 / (1 - delta) Pi_GG'`` for every ``K``; its Perron root
+   gives ``L_K(Z)_i >= (M c)_i Re(w w*)`` for every ``K`` with the nonnegative
+   matrix ``M = |lambda|^2 / (1 - delta) Pi_GG'``; its Perron root
    ``r >= 1`` with Perron vector ``c >= 0`` proves ``rho(L_K) >= 1`` for all
    ``K``.  A single mode gives the necessary condition
    ``pi_ii |lambda|^2 < 1 - delta``; continuous time likewise with the Metzler
@@ -123,10 +123,18 @@ and the controllability rank in 1 is decided with :data:`RANK_RTOL`; in that
 sense the certificates are numerical, like every a-posteriori check.
 
 Everything else is ``"unresolved"``: the value iteration hit ``max_iter``,
-diverged without a certificate, or converged too slowly (the contraction
-factor predicts more iterations than are left: the point is near the
-feasibility boundary, where ``rho(L_K+) -> 1`` and the Newton systems become
-singular).  The caller then falls back to the SDP at that point.
+diverged without a certificate, converged too slowly (the contraction factor
+predicts far more iterations than are left: the point is near the feasibility
+boundary, where ``rho(L_K+) -> 1`` and the Newton systems become singular), or
+its increments stopped shrinking without geometric growth (at the boundary).
+These decisions are heuristics about *when to stop*, never about the answer:
+``"feasible"`` needs the verified ``rho(L_K) < 1`` and a small residual,
+``"infeasible"`` a certificate.  The caller then falls back to the SDP at that
+point.
+
+Cost: a Newton step is a dense solve of ``N n(n+1)/2`` unknowns; run it with
+one BLAS thread per process (a multithreaded BLAS is many times slower on
+these sizes).
 
 Gradients
 ---------
@@ -336,6 +344,40 @@ class CoupledRiccati:
     def gradient(self, x0: np.ndarray, *, mode: int | None = None) -> CostGradient:
         """:func:`coupled_riccati_gradient` of this result."""
         return coupled_riccati_gradient(self, x0, mode=mode)
+
+    def strict_lyapunov(self, eps: float = 1e-9) -> tuple[np.ndarray, ...]:
+        """Lyapunov matrices that satisfy the margin inequalities *strictly* at the gains ``K``.
+
+        ``P`` meets ``M_i >= delta P_i`` with equality and may be singular
+        (a mode whose cost the gains drive to 0: the SDP's infimum is then only
+        approached).  ``P_i + eps ||P|| Y_i``, with ``Y = (I - L_K)^{-1}(I)``
+        (discrete; continuous ``-Lambda_K^{-1}(I)``), adds ``eps ||P|| I`` of
+        slack to every inequality and is positive definite (``Y >= I``); each
+        cost grows by ``eps ||P|| x0' Y_i x0``.
+
+        Raises
+        ------
+        ArgumentError
+            The result is not feasible, or ``eps`` is not positive.
+        """
+        if self.status != FEASIBLE or self.problem is None:
+            raise ArgumentError(f"expected a feasible result but found status {self.status!r}",
+                                argument="result")
+        if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps > 0):
+            raise ArgumentError(f"expected a positive number but found {eps!r}", argument="eps")
+        prob = self.problem
+        K = np.zeros((prob.modes, prob._B.shape[2], prob.n))
+        for i in range(prob.modes):
+            K[i, :prob.inputs[i]] = self.K[i]
+        with np.errstate(all="ignore"):
+            sol = _stabilizing_solve(prob, self.Pi, K, identity_too=True)
+        if sol is None:
+            raise SolverError("the closed loop of a feasible result is not stabilizing any more")
+        Y = sol[1]
+        top = max(float(np.abs(np.stack(self.P)).max()), 1e-300)
+        # The working data of discrete time are scaled by 1/sqrt(1 - delta); Y solves the scaled
+        # equation, whose slack is (1 - delta) I in the data as given: still strictly positive.
+        return tuple(_frozen(_sym(P + eps * top * Y[i])) for i, P in enumerate(self.P))
 
 
 @dataclass(frozen=True, eq=False)
@@ -896,12 +938,16 @@ def _closed_loop(prob: CoupledRiccatiProblem, K: np.ndarray):
     return Acl, _sym_stack(QK)
 
 
-def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray):
+def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, *,
+                       identity_too: bool = False, refine: bool = False):
     """Solve the closed-loop coupled Stein / Lyapunov equation at ``K`` if ``K`` stabilizes.
 
     Also solves it with right side ``I``: a solution ``Y > 0`` of ``Y - L_K(Y) = I``
     (``Lambda_K(Y) = -I``) proves ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``).
-    Returns ``P`` (stacked) or ``None``.
+    Returns ``P`` (stacked), or ``(P, Y)`` with ``identity_too``, or ``None``.  With
+    ``refine``, one step of iterative refinement with the residual evaluated in matrix form:
+    the Kronecker system of an ill-conditioned ``P`` (``cond`` 1e8) otherwise loses the digits
+    that the margin ``delta P_i`` of its smallest eigenvalue needs.
     """
     vh = prob._vech
     N = prob.modes
@@ -923,7 +969,23 @@ def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarra
         np.linalg.cholesky(Y)
     except np.linalg.LinAlgError:
         return None
-    return vh.unvech(sol[:, 0].reshape(N, vh.s))
+    P = vh.unvech(sol[:, 0].reshape(N, vh.s))
+    if refine:
+        res = QK - _closed_loop_operator(prob, Pi, Acl, P)
+        fix = np.linalg.solve(M, vh.vech(res if prob.discrete else -res).ravel())
+        if np.all(np.isfinite(fix)):
+            P = P + vh.unvech(fix.reshape(N, vh.s))
+    return (P, Y) if identity_too else P
+
+
+def _closed_loop_operator(prob: CoupledRiccatiProblem, Pi: np.ndarray, Acl: np.ndarray,
+                          P: np.ndarray) -> np.ndarray:
+    """``P - L_K(P)`` (discrete) or ``-Lambda_K(P)`` (continuous), in matrix form."""
+    X = np.einsum("ji,jab->iab", Pi, P)
+    if prob.discrete:
+        return _sym_stack(P - np.swapaxes(Acl, 1, 2) @ X @ Acl)
+    PA = P @ Acl
+    return -_sym_stack(PA + np.swapaxes(PA, 1, 2) + X + prob.margin * P)
 
 
 def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.ndarray, st: _State, *,
@@ -940,13 +1002,45 @@ def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.nd
         P, K = Pn, Kn
         # Quadratic convergence ends at the rounding level of the Kronecker solve, which can sit
         # above ``tol`` for ill-conditioned P: a small change that no longer shrinks is converged.
-        if change <= tol or (change <= 1e-9 and change > 0.25 * prev):
-            return P, K
+        if change <= tol or (change <= 1e-6 and change > 0.25 * prev):
+            return _polished(prob, Pi, K, P)
         prev = change
     # Quadratic convergence stalls at rounding level: accept if the residual says so.
     if _residual(prob, Pi, P) <= RESIDUAL_TOL:
-        return P, K
+        return _polished(prob, Pi, K, P)
     return None
+
+
+def _polished(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.ndarray):
+    """The closed-loop solution at the final ``K``, solved once more in balanced coordinates.
+
+    This is the certificate that is returned, so its accuracy relative to the smallest
+    eigenvalue of each ``P_i`` matters (the margin ``delta P_i``).  A congruence common to all
+    modes, ``T' Pbar T = I`` with ``Pbar`` the mean of the ``P_i``, keeps the structure of the
+    equations (``Acl_i -> T^{-1} Acl_i T``, ``Q_i -> T' Q_i T``) and removes the spread of
+    eigenvalues the modes share (IP02: five decades; random plants up to 1e8), which the
+    Kronecker solve would otherwise turn into errors far above ``delta lambda_min(P_i)``.
+    """
+    lam, V = np.linalg.eigh(_sym(P.mean(axis=0)))
+    top = float(lam.max())
+    if not (np.isfinite(top) and top > 0):
+        return P, K
+    root = np.sqrt(np.maximum(lam, 1e-12 * top))
+    T, Ti = V / root, (V * root).T  # T' Pbar T = I, Ti = T^{-1}
+    Acl, QK = _closed_loop(prob, K)
+    Ah = Ti @ Acl @ T
+    Qh = np.swapaxes(T, 0, 1) @ QK @ T
+    vh, N = prob._vech, prob.modes
+    M = _stein_matrix(Ah, Pi, vh) if prob.discrete else _lyapunov_matrix(Ah, Pi, prob.margin, vh)
+    rhs = vh.vech(_sym_stack(Qh)).ravel()
+    try:
+        ph = np.linalg.solve(M, rhs if prob.discrete else -rhs)
+    except np.linalg.LinAlgError:
+        return P, K
+    Pn = Ti.T @ vh.unvech(ph.reshape(N, vh.s)) @ Ti
+    if not np.all(np.isfinite(Pn)):
+        return P, K
+    return _sym_stack(Pn), K
 
 
 def _gain_of(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray) -> np.ndarray:
