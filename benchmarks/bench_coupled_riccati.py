@@ -15,13 +15,15 @@ For each case, every Metzler matrix is solved both ways:
 Both use the SDP's margin (``MARGIN``, or ``MARGIN * max(1, ||A||)`` in continuous
 time).  Cases: IP02 sampled at T = 0.1 s on the 11 x 11 grid of seed 002 (step
 0.1); IP02 in continuous time (``plants/ip02-continuous-h2.toml``: max 10, step 1);
-seeded random plants (n = 3, 6, 10; N = 2, 3; discrete and continuous) at a few
-random Metzler matrices.  One process with one BLAS thread (set before numpy is
+two constructed grids with infeasible points; seeded random plants (n = 3, 6, 10;
+N = 2, 3; discrete and continuous) at a few random Metzler matrices.  One process with one BLAS thread (set before numpy is
 imported, unless the environment says otherwise); the machine may be shared, so
 compare rows of one run only.
 
 "agree" is the largest relative difference of the per-mode costs where both
-certify the point; the last columns count the points certified by only one side.
+certify the point (relative to at least 1e-3 of the point's largest cost: a mode
+that can drive its cost to 0 has an infimum the SDP only approaches); the last
+columns count the points certified by only one side.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_coupled_riccati.py [--quick] [--points 4]``.
 """
@@ -81,22 +83,27 @@ class Row:
 def _single_mode(A, B, E, F, discrete):
     Q, R, S = E.T @ E, F.T @ F, E.T @ F
     try:
-        P = (scipy.linalg.solve_discrete_are if discrete else scipy.linalg.solve_continuous_are)(A, B, Q, R, s=S)
+        solve = scipy.linalg.solve_discrete_are if discrete else scipy.linalg.solve_continuous_are
+        P = solve(A, B, Q, R, s=S)
     except (np.linalg.LinAlgError, ValueError):
         return None
     return P if np.linalg.eigvalsh(P).min() > 1e-9 * np.abs(P).max() else None
 
 
 def run_case(name: str, A, B, outputs, x0, points, *, discrete: bool) -> Row:
-    bal = [_single_mode(A, B, E, F, discrete) for E, F in outputs]
+    As = A if isinstance(A, list) else [A] * len(outputs)
+    Bs = B if isinstance(B, list) else [B] * len(outputs)
+    bal = [_single_mode(a, b, E, F, discrete) for a, b, (E, F) in zip(As, Bs, outputs)]
+    bal = bal if any(b is not None for b in bal) else None
+    A, B = np.array(As), np.array(Bs)
     data = lmp.lm_data(A, B, outputs, x0, discrete=discrete,
-                       balance=bal if any(b is not None for b in bal) else None)
+                       balance=bal)
     t0 = time.perf_counter()
     probs, _ = gridmod.compiled_problems(data, "compact")
     compile_s = time.perf_counter() - t0
     N = len(outputs)
-    prob = cr.coupled_riccati_problem(A, B, [o[0] for o in outputs], [o[1] for o in outputs], modes=N,
-                                      discrete=discrete, margin=data.margin)
+    prob = cr.coupled_riccati_problem(list(A), list(B), [o[0] for o in outputs], [o[1] for o in outputs],
+                                      modes=N, discrete=discrete, margin=data.margin)
     prob.solve(points[0], x0=x0)  # first-call overheads (imports, LAPACK setup) out of the timings
 
     cold, t_cold = [], []
@@ -127,12 +134,18 @@ def run_case(name: str, A, B, outputs, x0, points, *, discrete: bool) -> Row:
     agree = 0.0
     for a in np.flatnonzero(both):
         ok = np.isfinite(sdp[a])
-        agree = max(agree, float(np.max(np.abs(ric[a, ok] - sdp[a, ok]) / sdp[a, ok])))
+        # A mode that can drive its cost to 0 has an infimum the SDP only approaches (P_i -> 0):
+        # relative to 1e-3 of the point's largest cost there.
+        denom = np.maximum(sdp[a, ok], 1e-3 * sdp[a, ok].max())
+        agree = max(agree, float(np.max(np.abs(ric[a, ok] - sdp[a, ok]) / denom)))
     warm_costs = np.array([r.costs if r.feasible else [np.nan] * N for r in warm])
-    if np.any(np.isfinite(ric)):
-        diff = np.nanmax(np.abs(warm_costs - ric) / ric)
+    both_sweeps = np.isfinite(ric) & np.isfinite(warm_costs)
+    if both_sweeps.any():
+        diff = float(np.max(np.abs(warm_costs - ric)[both_sweeps] / ric[both_sweeps]))
         if diff > 1e-8:
             print(f"  note: {name}: warm and cold sweeps differ by {diff:.2e}")
+    if (np.isfinite(ric) != np.isfinite(warm_costs)).any():
+        print(f"  note: {name}: warm and cold sweeps certify different points")
     status = {s: sum(r.status == s for r in cold) for s in ("feasible", "infeasible", "unresolved")}
     return Row(name, len(points), 1e3 * float(np.mean(t_cold)), 1e3 * t_warm / len(points),
                1e3 * float(np.mean(t_sdp)), compile_s, agree, int(both.sum()), int((ric_ok & ~sdp_ok).sum()),
@@ -184,6 +197,20 @@ def main() -> None:
     grid = gridmod.metzler_grid(2, discrete=False, step=1.0, max=10.0)
     rows.append(run_case("IP02 continuous 11x11 (max 10)", A47, B47, OUTPUTS_C, X0, list(grid.points),
                          discrete=False))
+    # Constructed grids with infeasible points: mode 1 cannot reach the unstable eigenvalue 1.5
+    # (infeasible where pi_11 |1.5|^2 >= 1); two stable modes without input (B = 0) whose fast
+    # switching is unstable.
+    A = np.diag([1.5, 0.5])
+    Bs = [np.array([[0.0], [1.0]]), np.array([[1.0], [0.0]])]
+    outs = [(np.eye(2), np.zeros((2, 1))), (np.array([[1.0, 1.0]]), np.array([[1.0]]))]
+    grid = gridmod.metzler_grid(2, discrete=True, step=0.1)
+    rows.append(run_case("uncontrollable mode 1, discrete 11x11", [A, A], Bs, outs, np.ones(2),
+                         list(grid.points), discrete=True))
+    As = [np.array([[-1.0, 4.0], [0.0, -1.0]]), np.array([[-1.0, 0.0], [4.0, -1.0]])]
+    outs = [(np.vstack([np.eye(2), np.zeros((1, 2))]), np.array([[0.0], [0.0], [1.0]]))] * 2
+    grid = gridmod.metzler_grid(2, discrete=False, step=0.5, max=4.0)
+    rows.append(run_case("switching only (B = 0), continuous 9x9", As, [np.zeros((2, 1))] * 2, outs,
+                         np.ones(2), list(grid.points), discrete=False))
     count = 2 if args.quick else args.points
     sizes = [3, 6] if args.quick else [3, 6, 10]
     seed = 100
