@@ -141,7 +141,11 @@ def run_case(name: str, A, B, outputs, x0, points, *, discrete: bool) -> Row:
     warm_costs = np.array([r.costs if r.feasible else [np.nan] * N for r in warm])
     both_sweeps = np.isfinite(ric) & np.isfinite(warm_costs)
     if both_sweeps.any():
-        diff = float(np.max(np.abs(warm_costs - ric)[both_sweeps] / ric[both_sweeps]))
+        diff = 0.0
+        for a in np.flatnonzero(both_sweeps.any(axis=1)):
+            ok = both_sweeps[a]
+            denom = np.maximum(ric[a, ok], 1e-3 * ric[a, ok].max())
+            diff = max(diff, float(np.max(np.abs(warm_costs[a, ok] - ric[a, ok]) / denom)))
         if diff > 1e-8:
             print(f"  note: {name}: warm and cold sweeps differ by {diff:.2e}")
     if (np.isfinite(ric) != np.isfinite(warm_costs)).any():

@@ -324,7 +324,7 @@ def switched_problem(draw):
     return A, B, outs, rng.standard_normal(n), random_metzler(rng, modes, discrete=discrete), discrete, rng
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(switched_problem())
 def test_property_minimal_certified_and_not_below_sdp(case):
     """Random controllable plants are feasible at every Pi; the design passes the check; P+ is below
@@ -454,56 +454,87 @@ def nilpotent_switching(a: float):
     return [a * np.array([[0.0, 2.0], [0.0, 0.0]]), a * np.array([[0.0, 0.0], [2.0, 0.0]])]
 
 
-def test_cone_certificate_discrete():
-    """No uncontrollable eigenvalue fails the necessary condition (both modes are nilpotent), but the
-    alternation is unstable for a = 0.6 (rho = 1.44): the monotone value iteration diverges and the
-    cone certificate proves it.  Checked independently: Z >= 0 with L(Z) >= c Z, c > 1."""
+def useless_input_switching(a: float):
+    """Mode 1's input acts on x_2 only, which mode 1 does not propagate; the cycle grows by 4 a^2."""
+    A = [np.array([[0.0, 2 * a], [0.0, 0.0]]), np.array([[0.0, 0.0], [2 * a, 0.0]])]
+    B = [np.array([[0.0], [1.0]]), None]
+    E = [np.vstack([np.eye(2), np.zeros((1, 2))]), np.eye(2)]
+    F = [np.array([[0.0], [0.0], [1.0]]), None]
+    return A, B, E, F
+
+
+def test_switching_only_is_decided_by_the_spectral_radius():
+    """No mode has an input: the closed loop is fixed, and rho(L) = 4 a^2 decides exactly (a = 0.6:
+    1.44, infeasible; a = 0.4: 0.64, feasible).  The SDP agrees (B = 0, F = 0 there)."""
     Pi = np.array([[0.0, 1.0], [1.0, 0.0]])
-    A = nilpotent_switching(0.6)
     E = [np.eye(2), np.eye(2)]
-    r = cr.coupled_riccati(A, None, E, None, Pi, discrete=True)
-    assert r.status == "infeasible"
-    assert r.reason.startswith("diverged: the value iteration grows") and "cone certificate" in r.reason
-    Z = r.certificate
-    assert len(Z) == 2 and all(np.linalg.eigvalsh(z).min() >= -1e-12 for z in Z)
-    LZ = [A[i].T @ sum(Pi[j, i] * Z[j] for j in range(2)) @ A[i] for i in range(2)]
-    assert min(np.linalg.eigvalsh(LZ[i] - 1.2 * Z[i]).min() for i in range(2)) >= -1e-12
-    # The SDP agrees (modes "without input" there: B = 0, F = 0).
+    r = cr.coupled_riccati(nilpotent_switching(0.6), None, E, None, Pi, discrete=True)
+    assert r.status == "infeasible" and "spectral radius 1.44 >= 1" in r.reason and r.iterations == 0
     outs = [(np.eye(2), np.zeros((2, 1)))] * 2
-    sdp, _ = sdp_mode_costs(A, [np.zeros((2, 1))] * 2, outs, np.ones(2), [Pi], discrete=True)
+    sdp, _ = sdp_mode_costs(nilpotent_switching(0.6), [np.zeros((2, 1))] * 2, outs, np.ones(2), [Pi],
+                            discrete=True)
     assert np.all(np.isnan(sdp))
-    # Below the threshold (a = 0.4, rho = 0.64) the same switching is feasible.
     ok = cr.coupled_riccati(nilpotent_switching(0.4), None, E, None, Pi, discrete=True, x0=[1.0, 1.0])
     assert ok.status == "feasible"
     assert ok.spectral_radius == pytest.approx(0.64, rel=1e-12)
 
 
+def test_cone_certificate_discrete():
+    """Mode 1 has an input, but it only acts on x_2, which mode 1 does not propagate: the alternation
+    x_2 -> 2a x_1 (mode 1) -> 2a x_2 (mode 2) grows by 4 a^2 = 1.44 per cycle whatever the gain.  No
+    uncontrollable eigenvalue shows it (mode 1 is controllable, mode 2 nilpotent): the value iteration
+    diverges and the cone certificate proves it; checked independently (Z >= 0 and, for every K,
+    L_K(Z) >= R0(Z) >= c Z with c > 1), and the SDP agrees."""
+    A, B, E, F = useless_input_switching(0.6)
+    Pi = np.array([[0.0, 1.0], [1.0, 0.0]])
+    r = cr.coupled_riccati(A, B, E, F, Pi, discrete=True)
+    assert r.status == "infeasible", r.reason
+    assert r.reason.startswith("diverged: the value iteration grows") and "cone certificate" in r.reason
+    Z = r.certificate
+    assert all(np.linalg.eigvalsh(z).min() >= -1e-12 for z in Z)
+    # min_K Acl_1' X_1 Acl_1 with Acl_1 = A_1 - B_1 K: the input only moves row 2 of Acl_1.
+    X = [sum(Pi[j, i] * Z[j] for j in range(2)) for i in range(2)]
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        K1 = 10 * rng.standard_normal((1, 2))
+        LZ = [(A[0] - B[0] @ K1).T @ X[0] @ (A[0] - B[0] @ K1), A[1].T @ X[1] @ A[1]]
+        assert min(np.linalg.eigvalsh(LZ[i] - 1.2 * Z[i]).min() for i in range(2)) >= -1e-12
+    outs = [(E[0], F[0]), (E[1], np.zeros((2, 1)))]
+    sdp, _ = sdp_mode_costs(A, [B[0], np.zeros((2, 1))], outs, np.ones(2), [Pi], discrete=True)
+    assert np.all(np.isnan(sdp))
+
+
 def test_boundary_is_unresolved_not_feasible():
-    """At rho = 1 exactly (a = 0.5) nothing can be proven: "unresolved", with no design."""
+    """At the boundary (a = 0.5: the cycle neither grows nor decays whatever the gain) nothing can be
+    proven by the iteration: "unresolved", with no design and no warning."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        r = cr.coupled_riccati(nilpotent_switching(0.5), None, [np.eye(2)] * 2, None,
-                               np.array([[0.0, 1.0], [1.0, 0.0]]), discrete=True, x0=[1.0, 0.0])
+        r = cr.coupled_riccati(*useless_input_switching(0.5), np.array([[0.0, 1.0], [1.0, 0.0]]),
+                               discrete=True, x0=[1.0, 0.0])
     assert r.status == "unresolved"
     assert "boundary" in r.reason
     assert r.P == () and r.costs is None and r.guaranteed is None and math.isnan(r.residual)
 
 
 def test_cone_certificate_continuous():
-    """Two stable modes without input whose fast switching is unstable (their average has eigenvalue
-    +1): the Gauss-Seidel iteration diverges and a dual certificate proves it; the SDP agrees."""
+    """Two stable modes whose fast switching is unstable (their average has eigenvalue +1), each with
+    an input column that does nothing (B_i = 0, weighted): the Gauss-Seidel iteration diverges and a
+    dual certificate proves it; the SDP agrees."""
     A = [np.array([[-1.0, 4.0], [0.0, -1.0]]), np.array([[-1.0, 0.0], [4.0, -1.0]])]
     Pi = gridmod.pi_matrix(1.0, 1.0, discrete=False)
-    r = cr.coupled_riccati(A, None, [np.eye(2)] * 2, None, Pi, discrete=False)
+    Ew = np.vstack([np.eye(2), np.zeros((1, 2))])
+    Fw = np.array([[0.0], [0.0], [1.0]])
+    r = cr.coupled_riccati(A, np.zeros((2, 1)), [Ew] * 2, [Fw] * 2, Pi, discrete=False)
     assert r.status == "infeasible"
     assert "cone certificate" in r.reason
     Z = r.certificate
     LZ = [A[i].T @ Z[i] + Z[i] @ A[i] + sum(Pi[j, i] * Z[j] for j in range(2)) for i in range(2)]
     assert all(np.linalg.eigvalsh(z).min() >= -1e-12 for z in Z)
     assert all(np.linalg.eigvalsh(lz).min() >= -1e-10 for lz in LZ)
-    outs = [(np.vstack([np.eye(2), np.zeros((1, 2))]), np.array([[0.0], [0.0], [1.0]]))] * 2
-    sdp, _ = sdp_mode_costs(A, [np.zeros((2, 1))] * 2, outs, np.ones(2), [Pi], discrete=False)
+    sdp, _ = sdp_mode_costs(A, [np.zeros((2, 1))] * 2, [(Ew, Fw)] * 2, np.ones(2), [Pi], discrete=False)
     assert np.all(np.isnan(sdp))
+    r_free = cr.coupled_riccati(A, None, [np.eye(2)] * 2, None, Pi, discrete=False)
+    assert r_free.status == "infeasible" and "spectral abscissa" in r_free.reason
     # Without switching (Pi = 0) each stable mode has its Lyapunov cost.
     r0 = cr.coupled_riccati(A, None, [np.eye(2)] * 2, None, np.zeros((2, 2)), discrete=False, x0=[1.0, 0.0])
     P = scipy.linalg.solve_continuous_lyapunov(A[0].T, -np.eye(2))

@@ -69,7 +69,10 @@ along the way.  If the value iteration converges to a solution that is not
 stabilizing, it is run once more with the state weights raised by ``eps I``
 (:data:`REGULARIZATION`): that changes ``Q_K`` only, not ``L_K``, and with
 ``Q_K >= eps I`` a fixed point is stabilizing, so its gains are a valid start
-for Newton on the original equations.
+for Newton on the original equations.  The returned ``P`` is the closed-loop
+solution at the final gains, solved once more in coordinates common to the
+modes where their mean is ``I`` (the certificate must be accurate relative to
+each ``delta lambda_min(P_i)``, and the ``P_i`` of IP02 span five decades).
 
 A gain ``K_i = G_i^+ H_i`` with a pseudo-inverse (eigenvalues of ``G_i`` below
 :data:`GAIN_RCOND` times its scale ``||B_i||^2 ||X_i|| + ||F_i'F_i||`` dropped:
@@ -84,7 +87,8 @@ Infeasibility certificates (what is proven)
 -------------------------------------------
 ``"infeasible"`` is returned only with a certificate that no gains give
 ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``), i.e. that the strict inequalities
-have no solution with the margin ``delta``:
+have no solution with the margin ``delta``.  When no mode has an input the
+operator is fixed and its spectral radius (abscissa) decides exactly; else:
 
 1. *Uncontrollable eigenvalues* (exact, closed form).  If ``w`` is a left
    eigenvector of ``A_i`` (eigenvalue ``lambda``) with ``w* B_i = 0`` then
@@ -104,9 +108,9 @@ have no solution with the margin ``delta``:
    is found by the power iteration ``Z <- R0(Z) / ||R0(Z)||``, started from the
    diverging value iterate.  ``R0`` is evaluated from below without any
    inverse: with ``X = L L'``, ``R0(X) >= C1' (I - U U') C1`` for
-   ``C1 = L'A``, ``C2 = L'B = U T`` (thin QR; ``range U`` contains
-   ``range C2`` whatever the rank), so a certificate never rests on a
-   pseudo-inverse truncation.
+   ``C1 = L'A`` and ``U`` the left singular vectors of ``C2 = L'B`` with a
+   nonzero singular value (``range U`` contains ``range C2``), so a
+   certificate never rests on a pseudo-inverse truncation.
 3. *Continuous time, by duality.*  The strict LMI in ``(W, Y = K W)`` of
    ``alpha(Lambda_K^*) < 0`` is infeasible iff (theorem of alternatives)
    some ``Z >= 0``, ``Z != 0`` has ``B_i' Z_i = 0`` and
@@ -168,7 +172,8 @@ UNRESOLVED = "unresolved"
 METZLER_TOL = 1e-9
 #: Relative rank tolerance of the controllability decomposition (singular values of Krylov blocks).
 RANK_RTOL = 1e-10
-#: Eigenvalues of ``G_i = B_i'X B_i + F_i'F_i`` below this times the largest are dropped from its inverse.
+#: Eigenvalues of ``G_i = B_i'X B_i + F_i'F_i`` below this times ``||B_i||^2 ||X|| + ||F_i'F_i||``
+#: are dropped from its inverse (rounding noise of the sum).
 GAIN_RCOND = 1e-12
 #: Relative floor under which a computed eigenvalue of a certificate counts as zero (rounding).
 CERTIFICATE_RTOL = 1e-12
@@ -178,7 +183,7 @@ RESIDUAL_TOL = 1e-8
 REGULARIZATION = 1e-6
 #: Continuous time: relative floor on ``F_i'F_i`` for a mode with input (cheap control below it).
 CHEAP_CONTROL_RTOL = 1e-10
-#: Value-iteration norm growth above which the iteration is treated as diverging.
+#: Size of the value iterate (relative to the state weights) beyond which it is treated as diverging.
 DIVERGENCE_NORM = 1e12
 #: Power iterations of the certificate search.
 CERTIFICATE_ITER = 100
@@ -711,6 +716,16 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
         cert = _eigen_certificate(prob, Pi)
         if cert is not None:
             return done(INFEASIBLE, cert)
+        if max(prob.inputs) == 0:
+            # No gain anywhere: the closed loop is the open loop, and its spectral radius
+            # (abscissa) decides feasibility exactly.
+            K0 = np.zeros((prob.modes, prob._B.shape[2], prob.n))
+            radius = _radius(prob, Pi, K0)
+            limit = 1.0 - prob.margin if prob.discrete else -prob.margin
+            if radius is not None and radius >= limit:
+                what = "spectral radius" if prob.discrete else "spectral abscissa"
+                return done(INFEASIBLE, f"infeasible: no mode has an input and the coupled Lyapunov "
+                            f"operator has {what} {radius:.6g} >= {limit:.6g}")
         out = _run(prob, Pi, K0, st, tol=tol, max_iter=max_iter, max_newton=max_newton)
         if out[0] == FEASIBLE:
             _, P, K = out
@@ -939,15 +954,12 @@ def _closed_loop(prob: CoupledRiccatiProblem, K: np.ndarray):
 
 
 def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, *,
-                       identity_too: bool = False, refine: bool = False):
+                       identity_too: bool = False):
     """Solve the closed-loop coupled Stein / Lyapunov equation at ``K`` if ``K`` stabilizes.
 
     Also solves it with right side ``I``: a solution ``Y > 0`` of ``Y - L_K(Y) = I``
     (``Lambda_K(Y) = -I``) proves ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``).
-    Returns ``P`` (stacked), or ``(P, Y)`` with ``identity_too``, or ``None``.  With
-    ``refine``, one step of iterative refinement with the residual evaluated in matrix form:
-    the Kronecker system of an ill-conditioned ``P`` (``cond`` 1e8) otherwise loses the digits
-    that the margin ``delta P_i`` of its smallest eigenvalue needs.
+    Returns ``P`` (stacked), or ``(P, Y)`` with ``identity_too``, or ``None``.
     """
     vh = prob._vech
     N = prob.modes
@@ -970,22 +982,7 @@ def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarra
     except np.linalg.LinAlgError:
         return None
     P = vh.unvech(sol[:, 0].reshape(N, vh.s))
-    if refine:
-        res = QK - _closed_loop_operator(prob, Pi, Acl, P)
-        fix = np.linalg.solve(M, vh.vech(res if prob.discrete else -res).ravel())
-        if np.all(np.isfinite(fix)):
-            P = P + vh.unvech(fix.reshape(N, vh.s))
     return (P, Y) if identity_too else P
-
-
-def _closed_loop_operator(prob: CoupledRiccatiProblem, Pi: np.ndarray, Acl: np.ndarray,
-                          P: np.ndarray) -> np.ndarray:
-    """``P - L_K(P)`` (discrete) or ``-Lambda_K(P)`` (continuous), in matrix form."""
-    X = np.einsum("ji,jab->iab", Pi, P)
-    if prob.discrete:
-        return _sym_stack(P - np.swapaxes(Acl, 1, 2) @ X @ Acl)
-    PA = P @ Acl
-    return -_sym_stack(PA + np.swapaxes(PA, 1, 2) + X + prob.margin * P)
 
 
 def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.ndarray, st: _State, *,
@@ -1243,7 +1240,9 @@ def _r0_lower(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z: np.ndarray) -> np.
         C1 = L[i].T @ prob._A[i]
         mi = prob.inputs[i]
         if mi:
-            U, _ = np.linalg.qr(L[i].T @ prob._B[i, :, :mi])
+            # Every direction with a nonzero singular value is kept: range(U) contains range(C2).
+            U, sv, _ = np.linalg.svd(L[i].T @ prob._B[i, :, :mi], full_matrices=False)
+            U = U[:, sv > 0]
             C1 = C1 - U @ (U.T @ C1)
         out[i] = _sym(C1.T @ C1)
     return out
