@@ -2,7 +2,8 @@
 
 Exactness is checked against an independent simulation of the continuous
 members (``scipy.integrate.solve_ivp`` with the cost integral as an extra
-state) under an arbitrary channel schedule and arbitrary fresh inputs.
+state) under an arbitrary channel schedule and arbitrary fresh inputs; the
+lifted certificate against ``synth.verify.lm_h2_lmi.check_lm_h2_lmi``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from scipy.integrate import solve_ivp
 from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.network import Member, network_model
+from synth.synthesis import schedules as sc
+from synth.verify.lm_h2_lmi import check_lm_h2_lmi
 
 T = 0.1
 DEG = np.pi / 180
@@ -159,3 +162,66 @@ def test_errors_name_the_argument():
     with pytest.raises(ArgumentError, match="sampling period > 0") as e:
         network_model([ip02([0, 0, 0, 0]), ip02([0, 0, 0, 0])], 0.0)
     assert e.value.argument == "period"
+
+
+# --- the singular Lyapunov matrices and the lifted certificate ---------------------------------------
+
+@pytest.fixture(scope="module")
+def round_robin_certificate(pair):
+    """The round robin (1, 2) as two virtual modes with Pi the cyclic permutation, margin 1e-6, unlifted."""
+    rr = sc.periodic_riccati(pair.A, pair.B, pair.costs, (0, 1), x0=pair.x0)
+    Pi = np.array([[0.0, 1.0], [1.0, 0.0]])
+    cert = sc.certify_switching(pair.A, pair.B, pair.costs, (0, 1), rr.K, Pi, x0=pair.x0)
+    return rr, cert, Pi
+
+
+def test_tight_lyapunov_matrices_are_singular_on_the_overwritten_input(pair, round_robin_certificate):
+    rr, cert, Pi = round_robin_certificate
+    for l in range(2):
+        a, b = pair.inputs[l]
+        np.testing.assert_array_equal(rr.P[l][a:b, :], 0.0)
+        np.testing.assert_array_equal(rr.K[l][:, a:b], 0.0)
+        np.testing.assert_array_equal(cert.unlifted[l][a:b, :], 0.0)
+    # The literal certificate fails the check on P_i > 0, though every inequality holds.
+    chk = check_lm_h2_lmi(np.array(cert.A), np.array(cert.B), cert.outputs, cert.gains, cert.unlifted, Pi,
+                          discrete=True, x0=pair.x0)
+    assert not chk.passed
+    assert max(chk.lyapunov_min_eig) == 0.0
+
+
+def test_lifted_certificate_passes_the_check(pair, round_robin_certificate):
+    rr, cert, Pi = round_robin_certificate
+    assert cert.status == "optimal" and cert.lift.method == "lyapunov"
+    chk = check_lm_h2_lmi(np.array(cert.A), np.array(cert.B), cert.outputs, cert.gains, cert.lyapunov, Pi,
+                          discrete=True, x0=pair.x0)
+    assert chk.passed
+    assert min(chk.lmi_margin) >= 1e-7
+    assert min(cert.lift.min_eig) >= 2.9e-10
+    # d = 1e-6 and the lift cost a few 1e-6 on the round-robin cost (measured by this module: 0.2553107).
+    assert rr.cost < cert.bound < rr.cost * (1 + 5e-5)
+    assert chk.guaranteed == pytest.approx(cert.bound, rel=1e-12)
+
+
+def test_projector_lift_is_free_at_x0_but_too_small_for_the_check(pair, round_robin_certificate):
+    _, cert, Pi = round_robin_certificate
+    lift = sc.lift_certificate(np.array(cert.A), np.array(cert.B), cert.outputs, cert.gains, cert.unlifted, Pi,
+                               method="projector", kernels=[pair.overwritten(0), pair.overwritten(1)], x0=pair.x0)
+    # The proof sketch: margin delta' = delta / 2 after the lift, guarantee unchanged at x0 (zero held inputs).
+    assert lift.margin_before == pytest.approx(1e-6 / (1 + 1e-6), rel=1e-4)
+    assert min(lift.margins) >= 0.5 * lift.margin_before * (1 - 1e-6)
+    assert lift.bound_increase == pytest.approx(0.0, abs=1e-15)
+    # ... but eps = 2.5e-10 (measured by this module) is below the check's floor 1e-10 * ||P||.
+    assert 1e-10 < lift.eps < 1e-9
+    assert max(lift.min_eig) < 1e-10 and not lift.passed
+
+
+def test_lift_rejects_inequalities_without_margin(pair):
+    rr = sc.periodic_riccati(pair.A, pair.B, pair.costs, (0, 1))
+    Pi = np.array([[0.0, 1.0], [1.0, 0.0]])
+    factors = [pair.factors[0], pair.factors[1]]
+    # The exact periodic Riccati solution satisfies the inequalities with equality (margin 0).
+    with pytest.raises(ArgumentError, match="margin above 2e-07") as e:
+        sc.lift_certificate(np.array(pair.A), np.array(pair.B), factors, rr.K, rr.P, Pi)
+    assert e.value.argument == "lyapunov"
+    with pytest.raises(ArgumentError, match="method"):
+        sc.lift_certificate(np.array(pair.A), np.array(pair.B), factors, rr.K, rr.P, Pi, method="eps")

@@ -1,0 +1,1527 @@
+"""Reference costs of a discrete-time switched linear system by Riccati recursions, no LMI.
+
+The system is ``x_{k+1} = A_i x_k + B_i u_k`` with ``N`` modes ``i`` and the
+stage cost ``[x; u]' W_i [x; u]`` of the mode used (a
+:class:`~synth.sampling.QuadraticCost` per mode, its factor ``(E_i, F_i)``
+with ``[E_i F_i]'[E_i F_i] = W_i``); gains follow ``u = -K x``.  Everything
+works on these per-mode data, so it applies to any switched system; the
+networked model of :mod:`synth.network` is the case at hand (``net.A``,
+``net.B``, ``net.costs``, ``net.x0``).
+
+* :func:`periodic_riccati`: the optimal gains and cost of a fixed periodic
+  schedule (periodic Riccati equation);
+* :func:`schedule_cost`: a finite prefix followed by a periodic schedule;
+* :func:`best_round_robin`, :func:`best_periodic`: searches over schedules;
+* :func:`dedicated_channels`: every member on its own channel, a lower bound;
+* :func:`relaxed_dp`: the value function of the optimal switching sequence as a
+  minimum of quadratic forms (relaxed dynamic programming), its state-feedback
+  coordinator and a Lyapunov-Metzler certificate of its cost;
+* :func:`certify_switching`, :func:`lift_certificate`: the certificate itself.
+
+The Riccati step of mode ``i`` (cost-to-go ``P`` after the step)::
+
+    rho_i(P) = Q_i + A_i'PA_i - (A_i'PB_i + N_i)(R_i + B_i'PB_i)^{-1}(B_i'PA_i + N_i'),
+    K_i(P)   = (R_i + B_i'PB_i)^{-1}(B_i'PA_i + N_i'),
+    rho_i(P) = (A_i - B_i K)' P (A_i - B_i K) + (E_i - F_i K)'(E_i - F_i K)  at K = K_i(P).
+
+Every function needs ``R_i + B_i'PB_i > 0``, guaranteed by ``R_i > 0``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from synth.errors import ArgumentError
+from synth.linear import LinearModel
+from synth.sampling import QuadraticCost
+
+__all__ = [
+    "Certificate",
+    "DedicatedChannels",
+    "LiftedCertificate",
+    "PeriodicSolution",
+    "RelaxedDP",
+    "ScheduleCost",
+    "ScheduleSearch",
+    "SimulatedCoordinator",
+    "best_periodic",
+    "best_round_robin",
+    "certify_switching",
+    "dedicated_channels",
+    "lift_certificate",
+    "lyndon_words",
+    "periodic_riccati",
+    "relaxed_dp",
+    "required_members",
+    "riccati_step",
+    "schedule_cost",
+    "simulate_coordinator",
+]
+
+#: Statuses, after :mod:`synth.synthesis.result`.
+OPTIMAL = "optimal"
+INFEASIBLE = "infeasible"
+#: Relative change of the cost-to-go per cycle at which the periodic value iteration stops.
+PERIODIC_TOL = 1e-13
+#: A cost-to-go this many times larger than after the first cycle: the schedule does not stabilize.
+DIVERGENCE = 1e12
+#: Margin required of a certificate after lifting (the tolerance of ``check_lm_h2_lmi``, twice).
+LIFT_TARGET = 2e-7
+#: Smallest eigenvalue sought of a lifted P, relative to ||P|| (three times CHECK_PSD_RANK).
+LIFT_FLOOR = 3e-10
+#: The P > 0 floor of synth.verify.lm_h2_lmi (synth.tolerances.PSD_RANK), relative to ||P||.
+CHECK_PSD_RANK = 1e-10
+#: Relative definiteness floor of the dominance tests of :func:`relaxed_dp`.
+PRUNE_TOL = 1e-12
+
+
+# --------------------------------------------------------------------------------------------
+# Data and the Riccati step
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class _Modes:
+    A: tuple[np.ndarray, ...]
+    B: tuple[np.ndarray, ...]
+    W: tuple[QuadraticCost, ...]
+
+    @property
+    def N(self) -> int:
+        return len(self.A)
+
+    @property
+    def n(self) -> int:
+        return self.A[0].shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.B[0].shape[1]
+
+
+def _modes(A: Sequence[np.ndarray], B: Sequence[np.ndarray], costs: Sequence[QuadraticCost]) -> _Modes:
+    A, B, costs = list(A), list(B), list(costs)
+    if not A:
+        raise ArgumentError("expected at least one mode but found none", argument="A")
+    if not len(A) == len(B) == len(costs):
+        raise ArgumentError(f"expected one A, B and cost per mode but found {len(A)}, {len(B)} and "
+                            f"{len(costs)}", argument="costs")
+    As, Bs = [], []
+    for i, (a, b, c) in enumerate(zip(A, B, costs)):
+        a = np.asarray(a, float)
+        b = np.asarray(b, float)
+        if a.ndim != 2 or a.shape[0] != a.shape[1]:
+            raise ArgumentError(f"expected a square matrix but found shape {a.shape}", argument=f"A[{i}]")
+        if a.shape != np.shape(As[0] if As else a):
+            raise ArgumentError(f"expected shape {As[0].shape} (as A[0]) but found {a.shape}",
+                                argument=f"A[{i}]")
+        if b.ndim != 2 or b.shape[0] != a.shape[0] or (Bs and b.shape != Bs[0].shape):
+            want = (a.shape[0], Bs[0].shape[1] if Bs else "m")
+            raise ArgumentError(f"expected shape {want} but found {b.shape}", argument=f"B[{i}]")
+        if not isinstance(c, QuadraticCost):
+            raise ArgumentError(f"expected a QuadraticCost but found {type(c).__name__}",
+                                argument=f"costs[{i}]")
+        if c.n != a.shape[0] or c.m != b.shape[1]:
+            raise ArgumentError(f"expected a cost on n={a.shape[0]}, m={b.shape[1]} but found "
+                                f"n={c.n}, m={c.m}", argument=f"costs[{i}]")
+        ev = np.linalg.eigvalsh(c.R)
+        if ev.min() <= 1e-12 * max(1.0, float(np.abs(ev).max())):
+            raise ArgumentError(f"expected an input weight R_{i} > 0 but found smallest eigenvalue "
+                                f"{ev.min():.3g}", argument=f"costs[{i}]")
+        As.append(a)
+        Bs.append(b)
+    return _Modes(tuple(As), tuple(Bs), tuple(costs))
+
+
+def _sym(M: np.ndarray) -> np.ndarray:
+    return 0.5 * (M + M.T)
+
+
+def riccati_step(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the discrete Riccati recursion, ``(rho(P), K(P))`` (module docstring).
+
+    The cost-to-go of one step of ``(A, B)`` with stage cost ``cost`` followed
+    by ``x'Px``, minimized over the input, and its minimizing gain
+    (``u = -K x``); the dynamic-programming step of LQR.
+    """
+    PB = P @ B
+    G = cost.R + B.T @ PB
+    H = A.T @ PB + cost.N
+    K = np.linalg.solve(G, H.T)
+    return _sym(cost.Q + A.T @ P @ A - H @ K), K
+
+
+def _closed(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
+    return A - B @ K
+
+
+def _stage(cost: QuadraticCost, K: np.ndarray) -> np.ndarray:
+    """``[I; -K]' W [I; -K]``: the stage cost of ``u = -K x`` as a form in ``x``."""
+    T = np.vstack([np.eye(cost.n), -K])
+    return _sym(T.T @ cost.W @ T)
+
+
+# --------------------------------------------------------------------------------------------
+# Periodic schedules
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class PeriodicSolution:
+    """Optimal control of the periodic schedule ``s`` repeated forever (:func:`periodic_riccati`).
+
+    Attributes
+    ----------
+    schedule : tuple of int
+        ``(s_0, ..., s_{L-1})``: mode ``s_{k mod L}`` at step ``k``.
+    status : {"optimal", "infeasible"}
+        ``"infeasible"``: no stabilizing periodic solution (the schedule cannot
+        stabilize the system, or the cost does not detect an unstable mode).
+    P : tuple of ndarray
+        Cost-to-go ``P_l`` at phase ``l`` (before the step in mode ``s_l``).
+    K : tuple of ndarray
+        Optimal gain ``K_l`` of phase ``l``.
+    cost : float or None
+        ``x0' P_0 x0`` when ``x0`` was given and the schedule is stabilizing.
+    monodromy_radius : float
+        Spectral radius of ``Acl_{L-1} ... Acl_0`` (``< 1``: stabilizing).
+    residual : float
+        ``max_l ||P_l - rho_{s_l}(P_{l+1})|| / max(1, ||P||)``.
+    cycles : int
+        Value-iteration cycles plus policy-iteration steps spent.
+    detail : str
+    """
+
+    schedule: tuple[int, ...]
+    status: str
+    P: tuple[np.ndarray, ...]
+    K: tuple[np.ndarray, ...]
+    cost: float | None
+    monodromy_radius: float
+    residual: float
+    cycles: int
+    detail: str = ""
+
+    def cost_from(self, x0: np.ndarray, phase: int = 0) -> float:
+        """``x0' P_phase x0``: the cost of the schedule started at ``phase`` (``inf`` if infeasible)."""
+        if self.status != OPTIMAL:
+            return math.inf
+        x = np.asarray(x0, float).ravel()
+        return float(x @ self.P[phase % len(self.P)] @ x)
+
+
+def _check_schedule(schedule: Sequence[int], N: int, argument: str = "schedule") -> tuple[int, ...]:
+    s = tuple(schedule)
+    if not s:
+        raise ArgumentError("expected at least one mode but found an empty schedule", argument=argument)
+    for k, i in enumerate(s):
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < N:
+            raise ArgumentError(f"expected mode indices in 0..{N - 1} but found {i!r} at position {k}",
+                                argument=argument)
+    return tuple(int(i) for i in s)
+
+
+def _periodic_lyapunov(Acl: list[np.ndarray], S: list[np.ndarray]) -> list[np.ndarray] | None:
+    """``P_l = Acl_l' P_{l+1} Acl_l + S_l`` around the cycle (``P_L = P_0``), or ``None`` if unstable."""
+    L = len(Acl)
+    n = Acl[0].shape[0]
+    Phi = np.eye(n)
+    Sig = np.zeros((n, n))
+    for l in range(L):
+        Sig = Sig + Phi.T @ S[l] @ Phi
+        Phi = Acl[l] @ Phi
+    if np.abs(np.linalg.eigvals(Phi)).max() >= 1.0:
+        return None
+    P0 = _sym(scipy.linalg.solve_discrete_lyapunov(Phi.T, Sig))
+    P = [P0] * (L + 1)
+    for l in range(L - 1, 0, -1):
+        P[l] = _sym(Acl[l].T @ P[l + 1] @ Acl[l] + S[l])
+    return P[:L]
+
+
+def _radius(Acl: list[np.ndarray]) -> float:
+    Phi = np.eye(Acl[0].shape[0])
+    for A in Acl:
+        Phi = A @ Phi
+    return float(np.abs(np.linalg.eigvals(Phi)).max())
+
+
+def periodic_riccati(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    schedule: Sequence[int],
+    *,
+    x0: np.ndarray | None = None,
+    max_cycles: int = 20000,
+    tol: float = PERIODIC_TOL,
+    policy_steps: int = 8,
+) -> PeriodicSolution:
+    """Optimal gains and cost of a periodic schedule by the periodic Riccati equation.
+
+    Implements the discrete periodic Riccati equation (S. Bittanti, P. Colaneri,
+    G. De Nicolao, "The periodic Riccati equation", in *The Riccati Equation*,
+    Springer 1991): ``P_l = rho_{s_l}(P_{l+1 mod L})``.  Value iteration from
+    ``P = 0`` backwards around the cycle until the cost-to-go stops changing
+    (relative ``tol`` per cycle), then policy iteration (Hewer's algorithm,
+    periodic version: evaluate the gains by the periodic Lyapunov equation of
+    the monodromy, improve them by one Riccati step) to polish the solution to
+    rounding.  The value iteration increases monotonically to the minimal
+    solution, which is the stabilizing one when the schedule is stabilizable
+    and detectable.
+
+    Parameters
+    ----------
+    A, B, costs : sequences, one per mode
+    schedule : sequence of int
+        ``(s_0, ..., s_{L-1})``, mode indices.
+    x0 : array_like, optional
+        Initial state at phase 0; then ``cost = x0' P_0 x0``.
+    max_cycles : int
+        Cycles of value iteration before giving up.
+    tol : float
+    policy_steps : int
+        Most policy-iteration steps after the value iteration.
+
+    Returns
+    -------
+    PeriodicSolution
+        ``status="infeasible"`` when the value iteration diverges or does not
+        converge in ``max_cycles`` cycles, or its gains do not stabilize the
+        monodromy.
+    """
+    d = _modes(A, B, costs)
+    s = _check_schedule(schedule, d.N)
+    L = len(s)
+    x = None if x0 is None else _x0(x0, d.n)
+    P0 = np.zeros((d.n, d.n))
+    scale0 = None
+    Ps: list[np.ndarray] = []
+    Ks: list[np.ndarray] = []
+    converged = False
+    cycles = 0
+    for cycles in range(1, max_cycles + 1):
+        X = P0
+        Ps, Ks = [None] * L, [None] * L  # type: ignore[list-item]
+        for l in range(L - 1, -1, -1):
+            X, K = riccati_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
+            Ps[l], Ks[l] = X, K
+        nrm = float(np.linalg.norm(X, 2))
+        if scale0 is None:
+            scale0 = max(nrm, 1e-300)
+        if not np.isfinite(nrm) or nrm > DIVERGENCE * scale0:
+            return _infeasible(s, cycles, f"the cost-to-go diverges (grew {nrm / scale0:.3g} times in "
+                                             f"{cycles} cycles): the schedule does not stabilize")
+        change = float(np.linalg.norm(X - P0, 2)) / max(nrm, 1e-300)
+        P0 = X
+        if change <= tol:
+            converged = True
+            break
+    Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
+    rad = _radius(Acl)
+    if rad >= 1.0:
+        what = "does not converge" if not converged else "converges to a non-stabilizing solution"
+        return _infeasible(s, cycles, f"the value iteration {what} (monodromy radius {rad:.6g})")
+    steps = 0
+    for steps in range(1, policy_steps + 1):
+        S = [_stage(d.W[s[l]], Ks[l]) for l in range(L)]
+        Pe = _periodic_lyapunov(Acl, S)
+        if Pe is None:
+            break
+        newK = [riccati_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], Pe[(l + 1) % L])[1] for l in range(L)]
+        dK = max(float(np.abs(k1 - k0).max()) / max(1.0, float(np.abs(k0).max())) for k0, k1 in zip(Ks, newK))
+        Ps, Ks = Pe, newK
+        Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
+        if dK <= 1e-15:
+            break
+    # The reported P_l are one Riccati sweep of the polished P: exact Riccati images, K their gains.
+    X = Ps[0]
+    for l in range(L - 1, -1, -1):
+        X, K = riccati_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
+        Ps[l], Ks[l] = X, K
+    Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
+    rad = _radius(Acl)
+    big = max(1.0, max(float(np.linalg.norm(P, 2)) for P in Ps))
+    res = max(float(np.linalg.norm(Ps[l] - riccati_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], Ps[(l + 1) % L])[0], 2))
+              for l in range(L)) / big
+    if rad >= 1.0:
+        return _infeasible(s, cycles + steps, f"the periodic solution does not stabilize (monodromy radius "
+                                                 f"{rad:.6g})")
+    cost = None if x is None else float(x @ Ps[0] @ x)
+    return PeriodicSolution(s, OPTIMAL, tuple(Ps), tuple(Ks), cost, rad, res, cycles + steps,
+                            "converged" if converged else "polished after the cycle limit")
+
+
+def _infeasible(s: tuple[int, ...], cycles: int, detail: str) -> PeriodicSolution:
+    return PeriodicSolution(s, INFEASIBLE, (), (), None, math.inf, math.inf, cycles, detail)
+
+
+@dataclass(frozen=True, eq=False)
+class ScheduleCost:
+    """Cost of a finite prefix followed by a periodic schedule (:func:`schedule_cost`).
+
+    Attributes
+    ----------
+    prefix, cycle : tuple of int
+    status : {"optimal", "infeasible"}
+    cost : float
+        ``x0' P x0`` (``inf`` when the cycle does not stabilize).
+    P : ndarray or None
+        Cost-to-go at step 0.
+    gains : tuple of ndarray
+        Optimal gains of the prefix steps.
+    periodic : PeriodicSolution
+    """
+
+    prefix: tuple[int, ...]
+    cycle: tuple[int, ...]
+    status: str
+    cost: float
+    P: np.ndarray | None
+    gains: tuple[np.ndarray, ...]
+    periodic: PeriodicSolution
+
+
+def schedule_cost(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    prefix: Sequence[int],
+    cycle: Sequence[int],
+    x0: np.ndarray,
+    *,
+    phase: int = 0,
+) -> ScheduleCost:
+    """Optimal cost of the schedule ``prefix`` then ``cycle`` repeated from ``phase``.
+
+    Backward Riccati steps through ``prefix`` from the periodic solution
+    ``P_phase`` of ``cycle`` (:func:`periodic_riccati`).
+    """
+    d = _modes(A, B, costs)
+    pre = () if len(prefix) == 0 else _check_schedule(prefix, d.N, "prefix")
+    per = periodic_riccati(A, B, costs, cycle)
+    x = np.asarray(x0, float).ravel()
+    if per.status != OPTIMAL:
+        return ScheduleCost(pre, per.schedule, INFEASIBLE, math.inf, None, (), per)
+    X = per.P[phase % len(per.P)]
+    gains: list[np.ndarray] = []
+    for i in reversed(pre):
+        X, K = riccati_step(d.A[i], d.B[i], d.W[i], X)
+        gains.append(K)
+    return ScheduleCost(pre, per.schedule, OPTIMAL, float(x @ X @ x), X, tuple(reversed(gains)), per)
+
+
+@dataclass(frozen=True, eq=False)
+class ScheduleSearch:
+    """Outcome of a search over periodic schedules.
+
+    Attributes
+    ----------
+    schedule : tuple of int or None
+        The best schedule, rotated so that it starts at the best phase
+        (``None`` if none is stabilizing).
+    cost : float
+        Its cost from ``x0`` (``inf`` if none).
+    solution : PeriodicSolution or None
+        Periodic solution of ``schedule`` (phase 0 = the best start).
+    evaluated : tuple of (tuple of int, float)
+        Each schedule tried (canonical rotation) and its best cost over the start phases.
+    pruned : int
+        Schedules skipped without a Riccati solve (they leave an unstable mode unserved).
+    infeasible : int
+        Schedules tried and found non-stabilizing.
+    """
+
+    schedule: tuple[int, ...] | None
+    cost: float
+    solution: PeriodicSolution | None
+    evaluated: tuple[tuple[tuple[int, ...], float], ...]
+    pruned: int
+    infeasible: int
+
+
+def _search(A: Sequence[np.ndarray], B: Sequence[np.ndarray], costs: Sequence[QuadraticCost], x0: np.ndarray,
+            candidates: list[tuple[int, ...]], required: set[int], **kw) -> ScheduleSearch:
+    best: tuple[float, tuple[int, ...] | None, PeriodicSolution | None] = (math.inf, None, None)
+    evaluated = []
+    pruned = infeasible = 0
+    for s in candidates:
+        if not required <= set(s):
+            pruned += 1
+            continue
+        sol = periodic_riccati(A, B, costs, s, **kw)
+        if sol.status != OPTIMAL:
+            infeasible += 1
+            evaluated.append((s, math.inf))
+            continue
+        vals = [float(x0 @ P @ x0) for P in sol.P]
+        l = int(np.argmin(vals))
+        evaluated.append((s, vals[l]))
+        if vals[l] < best[0]:
+            rot = s[l:] + s[:l]
+            rsol = PeriodicSolution(rot, OPTIMAL, sol.P[l:] + sol.P[:l], sol.K[l:] + sol.K[:l], vals[l],
+                                    sol.monodromy_radius, sol.residual, sol.cycles, sol.detail)
+            best = (vals[l], rot, rsol)
+    return ScheduleSearch(best[1], best[0], best[2], tuple(evaluated), pruned, infeasible)
+
+
+def lyndon_words(length: int, alphabet: int) -> list[tuple[int, ...]]:
+    """Aperiodic necklaces (Lyndon words) of exactly ``length`` symbols of ``0..alphabet-1``.
+
+    Each periodic schedule of least period ``length`` is a rotation of exactly
+    one of them (Duval's algorithm, J.-P. Duval, "Génération d'une section des
+    classes de conjugaison et arbre des mots de Lyndon de longueur bornée",
+    Theoret. Comput. Sci. 60, 1988).
+    """
+    out: list[tuple[int, ...]] = []
+    w = [-1]
+    while w:
+        w[-1] += 1
+        if len(w) == length:
+            out.append(tuple(w))
+        m = len(w)
+        while len(w) < length:
+            w.append(w[len(w) - m])
+        while w and w[-1] == alphabet - 1:
+            w.pop()
+    return out
+
+
+def best_round_robin(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    x0: np.ndarray,
+    **options,
+) -> ScheduleSearch:
+    """The best round robin: every mode once per cycle, over cyclic orders and start phases.
+
+    ``(N - 1)!`` cyclic orders (the orders starting with mode 0), each solved
+    once by :func:`periodic_riccati` and evaluated from each of its ``N``
+    phases (the start member).  ``options`` go to :func:`periodic_riccati`.
+    """
+    d = _modes(A, B, costs)
+    x = _x0(x0, d.n)
+    cands = [(0,) + p for p in itertools.permutations(range(1, d.N))]
+    return _search(A, B, costs, x, cands, set(), **options)
+
+
+def best_periodic(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    x0: np.ndarray,
+    *,
+    max_length: int | None = None,
+    required: Sequence[int] = (),
+    **options,
+) -> ScheduleSearch:
+    """The best periodic schedule of least period ``<= max_length`` (default ``2 N``).
+
+    Enumerates the schedules up to rotation (Lyndon words, :func:`lyndon_words`),
+    solves each once by :func:`periodic_riccati` and evaluates every start
+    phase (the ``L`` phase matrices of one solution).  A schedule that omits a
+    mode of ``required`` is skipped unsolved (``pruned``); for a network,
+    :func:`required_members` gives the members that cannot be left unserved.
+    """
+    d = _modes(A, B, costs)
+    x = _x0(x0, d.n)
+    L = 2 * d.N if max_length is None else int(max_length)
+    if L < 1:
+        raise ArgumentError(f"expected a length >= 1 but found {max_length}", argument="max_length")
+    req = set(_check_schedule(required, d.N, "required")) if len(required) else set()
+    cands = [w for length in range(1, L + 1) for w in lyndon_words(length, d.N)]
+    return _search(A, B, costs, x, cands, req, **options)
+
+
+def _x0(x0: np.ndarray, n: int) -> np.ndarray:
+    x = np.asarray(x0, float).ravel()
+    if x.size != n or not np.all(np.isfinite(x)):
+        raise ArgumentError(f"expected {n} finite entries but found {x.size}", argument="x0")
+    return x
+
+
+def required_members(sampled: Sequence[LinearModel], costs: Sequence[QuadraticCost]) -> tuple[int, ...]:
+    """Members that every stabilizing schedule of a network must serve.
+
+    Between its slots a member's input is held, and a member never served
+    keeps ``v_m`` forever: an eigenvalue 1 of the augmented system that no
+    input reaches.  The schedule then has no stabilizing periodic solution as
+    soon as that eigenvalue is seen by the cost (the member's sampled cost
+    ``Wd_m`` depends on ``v_m``: always, unless ``F_m = 0`` and ``v_m`` does not
+    reach the penalized states) or the member's plant ``Ad_m`` is itself not
+    Schur.  Those members are returned (the argument ``required`` of
+    :func:`best_periodic`).
+
+    Parameters
+    ----------
+    sampled : sequence of LinearModel
+        ``(Ad_m, Bd_m)`` (``NetworkModel.sampled``).
+    costs : sequence of QuadraticCost
+        ``Wd_m`` (``NetworkModel.member_costs``).
+    """
+    if len(sampled) != len(costs):
+        raise ArgumentError(f"expected one cost per member but found {len(costs)} for {len(sampled)}",
+                            argument="costs")
+    out = []
+    for m, (mod, c) in enumerate(zip(sampled, costs)):
+        unstable = np.abs(np.linalg.eigvals(mod.A)).max() >= 1.0
+        if unstable or np.abs(c.R).max() > 0.0 or np.abs(c.N).max() > 0.0:
+            out.append(m)
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------------------------
+# Dedicated channels
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class DedicatedChannels:
+    """Every member on its own channel (:func:`dedicated_channels`).
+
+    Attributes
+    ----------
+    P, K : tuple of ndarray
+        Sampled LQR solution and gain per member.
+    costs : tuple of float
+        ``x0_m' P_m x0_m``.
+    total : float
+        Their sum: a lower bound of the cost of any shared-channel policy.
+    """
+
+    P: tuple[np.ndarray, ...]
+    K: tuple[np.ndarray, ...]
+    costs: tuple[float, ...]
+    total: float
+
+
+def dedicated_channels(
+    sampled: Sequence[LinearModel],
+    costs: Sequence[QuadraticCost],
+    x0: Sequence[np.ndarray],
+) -> DedicatedChannels:
+    """Sum of the members' sampled LQR costs: the cost with one channel per member.
+
+    Member ``m`` alone, its input held over each period: the discrete LQR of
+    ``(Ad_m, Bd_m)`` with the exact sampled cost ``Wd_m`` (seed 002 Theorem 2),
+    ``scipy.linalg.solve_discrete_are`` with the cross term.
+
+    Why it is a lower bound: on the shared channel, member ``m`` still applies a
+    piecewise-constant input ``v_m(k)`` on the sampling grid (refreshed only in
+    its slots, held otherwise), and its cost ``sum_k [x_m; v_m]' Wd_m [x_m; v_m]``
+    depends on its own input sequence only.  Whatever the coordinator and the
+    inputs, this sequence is one of the sequences the dedicated LQR minimizes
+    over (all sequences on the grid, the held ones included), so member ``m``'s
+    cost is at least ``x0_m' P_m x0_m``; the network cost is the sum over the
+    members.  Equality needs every member to receive its LQR input at every
+    step, which one channel cannot do unless ``M = 1``.
+
+    Parameters
+    ----------
+    sampled : sequence of LinearModel
+        ``(Ad_m, Bd_m)`` (``NetworkModel.sampled``).
+    costs : sequence of QuadraticCost
+        ``Wd_m`` (``NetworkModel.member_costs``).
+    x0 : sequence of array_like
+        ``x0_m``.
+
+    Raises
+    ------
+    ArgumentError
+        Mismatched lengths or sizes, or a member without a stabilizing solution.
+    """
+    if not len(sampled) == len(costs) == len(x0):
+        raise ArgumentError(f"expected one model, cost and x0 per member but found {len(sampled)}, "
+                            f"{len(costs)} and {len(x0)}", argument="x0")
+    Ps, Ks, cs = [], [], []
+    for m, (mod, c, x) in enumerate(zip(sampled, costs, x0)):
+        if c.n != mod.n or c.m != mod.m:
+            raise ArgumentError(f"expected a cost on n={mod.n}, m={mod.m} but found n={c.n}, m={c.m}",
+                                argument=f"costs[{m}]")
+        xv = np.asarray(x, float).ravel()
+        if xv.size != mod.n:
+            raise ArgumentError(f"expected {mod.n} entries but found {xv.size}", argument=f"x0[{m}]")
+        try:
+            P = scipy.linalg.solve_discrete_are(mod.A, mod.B, c.Q, c.R, s=c.N)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise ArgumentError(f"expected a stabilizable, detectable member but the Riccati equation has "
+                                f"no stabilizing solution ({exc})", argument=f"sampled[{m}]") from None
+        P = _sym(P)
+        K = np.linalg.solve(c.R + mod.B.T @ P @ mod.B, mod.B.T @ P @ mod.A + c.N.T)
+        Ps.append(P)
+        Ks.append(K)
+        cs.append(float(xv @ P @ xv))
+    return DedicatedChannels(tuple(Ps), tuple(Ks), tuple(cs), float(sum(cs)))
+
+
+
+
+# --------------------------------------------------------------------------------------------
+# Lyapunov-Metzler certificates over virtual modes
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class LiftedCertificate:
+    """Outcome of :func:`lift_certificate`.
+
+    Attributes
+    ----------
+    lyapunov : tuple of ndarray
+        The lifted ``P_h(eps)``, positive definite.
+    eps : float
+        The lift.
+    method : {"projector", "lyapunov"}
+        Which lift was used.
+    kernels : tuple of ndarray
+        ``V_h``, orthonormal bases of the directions the modes ignore.
+    margin_before : float
+        ``delta``: the smallest ``lambda_min(M_h, P_h)`` on the complement of the kernels.
+    margins : tuple of float
+        ``lambda_min(M_h(eps), P_h(eps))`` after the lift (the figure ``check_lm_h2_lmi`` tests).
+    min_eig : tuple of float
+        ``lambda_min(P_h(eps)) / lambda_max(P_h(eps))`` (the check wants ``> 1e-10``).
+    bound_increase : float or None
+        ``min_h x0' P_h(eps) x0 - min_h x0' P_h x0`` when ``x0`` was given.
+    passed : bool
+        Every margin ``>= target`` and every ``P_h(eps)`` above the check's definiteness floor.
+    """
+
+    lyapunov: tuple[np.ndarray, ...]
+    eps: float
+    method: str
+    kernels: tuple[np.ndarray, ...]
+    margin_before: float
+    margins: tuple[float, ...]
+    min_eig: tuple[float, ...]
+    bound_increase: float | None
+    passed: bool
+
+
+def _per(X, H: int) -> list[np.ndarray]:
+    arr = np.asarray(X, float)
+    if arr.ndim == 3:
+        return list(arr)
+    return [arr] * H
+
+
+def _lm_residual(Acl: np.ndarray, Ecl: np.ndarray, P: list[np.ndarray], Pi: np.ndarray, h: int) -> np.ndarray:
+    Pbar = sum(Pi[g, h] * P[g] for g in range(len(P)) if Pi[g, h] != 0.0)
+    return _sym(P[h] - Acl.T @ Pbar @ Acl - Ecl.T @ Ecl)
+
+
+def _relative_margin(M: np.ndarray, P: np.ndarray) -> float:
+    """``lambda_min(M, P)`` as :mod:`synth.verify.lm_h2_lmi` computes it (``-inf`` unless ``P > 0``)."""
+    try:
+        L = np.linalg.cholesky(_sym(P))
+    except np.linalg.LinAlgError:
+        return -math.inf
+    Li = np.linalg.inv(L)
+    return float(np.linalg.eigvalsh(_sym(Li @ M @ Li.T)).min())
+
+
+def _null_basis(M: np.ndarray, rtol: float = 1e-12) -> np.ndarray:
+    _, s, Vt = np.linalg.svd(M)
+    top = s[0] if s.size else 0.0
+    rank = int((s > rtol * max(top, 1e-300)).sum())
+    return Vt[rank:].T.copy()
+
+
+def _chain_lyapunov(Acl: np.ndarray, S: np.ndarray, succ: Sequence[int], s: float) -> np.ndarray | None:
+    """``X_h = s (Acl_h' X_{succ(h)} Acl_h + S_h)`` exactly, for a 0/1 ``Pi`` (``succ(h)``: its one 1).
+
+    Every chain ``h -> succ(h) -> ...`` ends in a cycle ``g_0 -> ... -> g_{L-1} -> g_0``; on
+    it ``X_{g_0} = s^L Phi' X_{g_0} Phi + Sigma`` with ``Phi = Acl_{g_{L-1}} ... Acl_{g_0}``
+    (a Stein equation, ``scipy.linalg.solve_discrete_lyapunov``), then one backward
+    step per element.  ``None`` if a cycle has ``s^L rho(Phi)^2 >= 1``.
+    """
+    H = S.shape[0]
+    X: list[np.ndarray | None] = [None] * H
+    for h0 in range(H):
+        path, h = [], h0
+        while X[h] is None and h not in path:
+            path.append(h)
+            h = succ[h]
+        if X[h] is None:
+            cyc = path[path.index(h):]
+            n = S.shape[1]
+            Phi, Sig, w = np.eye(n), np.zeros((n, n)), 1.0
+            for g in cyc:
+                w *= s
+                Sig = Sig + w * (Phi.T @ S[g] @ Phi)
+                Phi = Acl[g] @ Phi
+            F = math.sqrt(w) * Phi
+            if np.abs(np.linalg.eigvals(F)).max() ** 2 >= 1.0:
+                return None
+            X[cyc[0]] = _sym(scipy.linalg.solve_discrete_lyapunov(F.T, Sig))
+            for g in reversed(cyc[1:]):
+                X[g] = _sym(s * (Acl[g].T @ X[succ[g]] @ Acl[g] + S[g]))
+            path = path[:path.index(h)]
+        for g in reversed(path):
+            X[g] = _sym(s * (Acl[g].T @ X[succ[g]] @ Acl[g] + S[g]))
+    return np.array(X)
+
+
+def _coupled_lyapunov(Acl: np.ndarray, S: np.ndarray, Pi: np.ndarray, s: float, *,
+                      start: np.ndarray | None = None, tol: float = 1e-14,
+                      max_iterations: int = 200000) -> tuple[np.ndarray | None, int]:
+    """``X_h = s (Acl_h' (sum_g pi_gh X_g) Acl_h + S_h)``.
+
+    Exactly by :func:`_chain_lyapunov` when ``Pi`` has 0/1 columns, by
+    fixed-point iteration otherwise (it converges iff the operator
+    ``X -> s Acl_h' (sum_g pi_gh X_g) Acl_h`` has spectral radius < 1).  Returns
+    the solution (``None`` if there is none, or the iteration stalls) and the
+    iterations spent (0 for the exact path).
+    """
+    if np.all((Pi == 0.0) | (Pi == 1.0)):
+        return _chain_lyapunov(Acl, S, [int(np.argmax(Pi[:, h])) for h in range(Pi.shape[1])], s), 0
+    X = np.zeros_like(S) if start is None else np.array(start, float)
+    AclT = np.transpose(Acl, (0, 2, 1))
+    first = None
+    for it in range(1, max_iterations + 1):
+        Y = np.einsum("gh,gab->hab", Pi, X)
+        Xn = s * (AclT @ Y @ Acl + S)
+        Xn = 0.5 * (Xn + np.transpose(Xn, (0, 2, 1)))
+        nrm = float(np.abs(Xn).max())
+        if first is None:
+            first = max(nrm, 1e-300)
+        if not np.isfinite(nrm) or nrm > DIVERGENCE * first:
+            return None, it
+        change = float(np.abs(Xn - X).max()) / max(nrm, 1e-300)
+        X = Xn
+        if change <= tol:
+            return X, it
+    return None, max_iterations
+
+
+def lift_certificate(
+    A: np.ndarray | Sequence[np.ndarray],
+    B: np.ndarray | Sequence[np.ndarray],
+    outputs: Sequence[tuple[np.ndarray, np.ndarray]],
+    gains: Sequence[np.ndarray],
+    lyapunov: Sequence[np.ndarray],
+    metzler: np.ndarray,
+    *,
+    kernels: Sequence[np.ndarray] | None = None,
+    method: str = "auto",
+    target: float = LIFT_TARGET,
+    floor: float = LIFT_FLOOR,
+    x0: np.ndarray | None = None,
+) -> LiftedCertificate:
+    """Positive definite Lyapunov matrices from a certificate that is singular where modes forget.
+
+    In a mode ``h`` whose dynamics and cost ignore a subspace ``V_h``
+    (``A_h V_h = 0``, ``E_h V_h = 0``: for a network, the held input that
+    mode ``h`` overwrites), a tight cost-to-go ``P_h`` vanishes on ``V_h``, and
+    the check ``P_h > 0`` of a Lyapunov-Metzler certificate fails although every
+    inequality holds.  This returns ``P_h(eps) > 0`` satisfying the discrete
+    Lyapunov-Metzler inequalities of seed 002 Theorem 3 in P-form, as
+    :func:`synth.verify.lm_h2_lmi.check_lm_h2_lmi` tests them::
+
+        M_h = P_h - Acl_h' (sum_g pi_gh P_g) Acl_h - Ecl_h'Ecl_h >= delta' P_h,  P_h > 0,
+
+    given ``P_h`` with ``M_h >= delta P_h``, ``delta > target``, and ``P_h > 0``
+    on ``V_h^perp``.  Here ``delta' = max(delta / 2, target)``, ``Pi_h = V_h V_h'``.
+
+    ``method="projector"``: ``P_h(eps) = P_h + eps Pi_h``.  Then
+    ``M_h(eps) - delta' P_h(eps) = X_h + eps Y_h`` with
+    ``X_h = M_h - delta' P_h >= (delta - delta') P_h`` and
+    ``Y_h = (1 - delta') Pi_h - Acl_h' (sum_g pi_gh Pi_g) Acl_h``.  When
+    ``P_h V_h = 0``, ``Acl_h V_h = 0``, ``Ecl_h V_h = 0`` (true for every Riccati
+    cost-to-go and gain of such a mode: ``K V = G^{-1}(B'P A + N')V = 0``), both
+    are block diagonal in ``(V_h^perp, V_h)``: ``X_h = diag(X_C, 0)`` with
+    ``X_C > 0`` and ``Y_h = diag(Y_C, (1 - delta') I)``.  So ``X_h + eps Y_h >= 0``
+    iff ``eps <= eps_h = 1 / lambda_max(-Y_C, X_C)``, and ``eps = min_h eps_h / 2``
+    gives ``M_h(eps) >= delta' P_h(eps)`` and ``P_h(eps) > 0``, with
+    ``x0' P_h(eps) x0`` unchanged for ``x0`` orthogonal to every ``V_h`` (zero
+    held inputs).  But ``eps`` is small: a held input survives the modes that
+    do not overwrite it, so ``eps Pi_g`` reappears in their inequalities, where
+    only ``(delta - delta') P`` absorbs it (IP02 pair, round robin at
+    ``delta = 1e-6``: ``eps = 2.5e-10``, below the check's ``P > 0`` floor
+    ``1e-10 ||P|| = 1.1e-8``).
+
+    ``method="lyapunov"``: ``P_h(eps) = P_h + eps Z_h`` with ``Z`` the solution of
+    the coupled Lyapunov equation
+    ``(1 - delta') Z_h = Acl_h' (sum_g pi_gh Z_g) Acl_h + w_h D_h D_h'``, with
+    ``w_h = ||P_h||`` and ``D_h`` the orthonormal eigenvectors of ``P_h`` whose
+    eigenvalues are at most ``tau ||P_h||``, ``tau = 10 floor`` (``V_h`` among
+    them, and any direction where ``P_h`` is merely tiny: the check's floor is
+    relative, ``lambda_min(P) > 1e-10 lambda_max(P)``, and an unpenalized,
+    weakly coupled state such as a reaction wheel's speed spreads ``P_h`` over
+    ``1e14``).  Then ``Z_h - Acl_h' Zbar_h Acl_h - delta' Z_h = w_h D_h D_h' >= 0``,
+    so ``M_h(eps) - delta' P_h(eps) = X_h + eps w_h D_h D_h' >= 0`` for *every*
+    ``eps > 0`` (``X_h >= 0`` needs no structure of the gains), and
+    ``P_h(eps) >= tau w_h (I - D_h D_h') + eps w_h D_h D_h' / (1 - delta')
+    >= min(tau, eps) ||P_h|| I``.  The price is ``eps x0' Z_h x0`` on the
+    guarantee (``Z`` is the discounted energy of the closed-loop state in the
+    deficient directions), so ``eps = floor``.
+
+    ``method="auto"`` (default): the projector lift when its ``eps`` clears
+    ``floor``, the Lyapunov lift otherwise.  (A reduced coordinate set, mode
+    ``h`` written without ``V_h``, is the other way out; the lifts keep
+    matrices of one size, which the existing check needs.)
+
+    Parameters
+    ----------
+    A, B : array_like or sequence of array_like
+        The plant of each (virtual) mode, as for ``check_lm_h2_lmi``.
+    outputs : sequence of (E_h, F_h)
+    gains : sequence of ndarray
+        ``K_h`` (``u = -K_h x``).
+    lyapunov : sequence of ndarray
+        ``P_h`` (possibly singular on ``V_h``).
+    metzler : ndarray, shape (H, H)
+        Column-stochastic ``Pi``.
+    kernels : sequence of ndarray, optional
+        ``V_h`` (``(n, r_h)``, ``r_h`` may be 0); default the null space of
+        ``[A_h; E_h]`` (the directions mode ``h`` ignores).
+    method : {"auto", "projector", "lyapunov"}
+    target : float
+        Margin required after the lift (default twice ``synth.tolerances.LMI_CHECK``).
+    floor : float
+        Smallest eigenvalue of ``P_h(eps)`` sought, relative to ``||P_h||``
+        (default three times the check's ``synth.tolerances.PSD_RANK``).
+    x0 : array_like, optional
+        Then ``bound_increase`` is reported.
+
+    Raises
+    ------
+    ArgumentError
+        Mismatched sizes, an unknown method, inequalities whose margin is not
+        above ``target`` (nothing to lift then), or a Lyapunov lift whose
+        equation has no solution.
+    """
+    if method not in ("auto", "projector", "lyapunov"):
+        raise ArgumentError(f"expected 'auto', 'projector' or 'lyapunov' but found {method!r}", argument="method")
+    H = len(outputs)
+    As, Bs = _per(A, H), _per(B, H)
+    Ps = [_sym(np.asarray(P, float)) for P in lyapunov]
+    Ks = [np.asarray(K, float) for K in gains]
+    Pi = np.asarray(metzler, float)
+    if not (len(Ps) == len(Ks) == len(As) == H) or Pi.shape != (H, H):
+        raise ArgumentError(f"expected {H} plants, gains and Lyapunov matrices and an {H} x {H} Pi but found "
+                            f"{len(As)}, {len(Ks)}, {len(Ps)} and {Pi.shape}", argument="metzler")
+    n = Ps[0].shape[0]
+    Es = [np.asarray(E, float) for E, _ in outputs]
+    Fs = [np.asarray(F, float) for _, F in outputs]
+    if kernels is None:
+        Vs = [_null_basis(np.vstack([As[h], Es[h]])) for h in range(H)]
+    else:
+        if len(kernels) != H:
+            raise ArgumentError(f"expected {H} kernel bases but found {len(kernels)}", argument="kernels")
+        Vs = []
+        for V in kernels:
+            V = np.asarray(V, float).reshape(n, -1)
+            Vs.append(np.linalg.qr(V)[0] if V.shape[1] else V)
+    Acl = [As[h] - Bs[h] @ Ks[h] for h in range(H)]
+    Ecl = [Es[h] - Fs[h] @ Ks[h] for h in range(H)]
+    Cs = [scipy.linalg.null_space(V.T) if V.shape[1] else np.eye(n) for V in Vs]
+    Ms = [_lm_residual(Acl[h], Ecl[h], Ps, Pi, h) for h in range(H)]
+    delta = min(_relative_margin(_sym(Cs[h].T @ Ms[h] @ Cs[h]), _sym(Cs[h].T @ Ps[h] @ Cs[h]))
+                for h in range(H))
+    if not delta > target:
+        raise ArgumentError(f"expected Lyapunov-Metzler inequalities with a margin above {target:g} on the "
+                            f"complement of the kernels but found {delta:.3g}", argument="lyapunov")
+    dp = max(0.5 * delta, target)
+    Proj = [V @ V.T for V in Vs]
+    norms = [max(float(np.linalg.norm(P, 2)), 1e-300) for P in Ps]
+    x = None if x0 is None else _x0(x0, n)
+
+    def finish(lifted: list[np.ndarray], eps: float, used: str) -> LiftedCertificate:
+        margins = tuple(_relative_margin(_lm_residual(Acl[h], Ecl[h], lifted, Pi, h), lifted[h])
+                        for h in range(H))
+        pmin = tuple(float(lam[0]) / max(float(lam[-1]), 1e-300)
+                     for lam in (np.linalg.eigvalsh(P) for P in lifted))
+        inc = None if x is None else float(min(x @ P @ x for P in lifted) - min(x @ P @ x for P in Ps))
+        ok = min(margins) >= target and min(pmin) > CHECK_PSD_RANK
+        return LiftedCertificate(tuple(lifted), float(eps), used, tuple(Vs), float(delta), margins, pmin,
+                                 inc, bool(ok))
+
+    if method in ("auto", "projector"):
+        eps_h = []
+        for h in range(H):
+            C = Cs[h]
+            X = _sym(C.T @ (Ms[h] - dp * Ps[h]) @ C)
+            Pibar = sum(Pi[g, h] * Proj[g] for g in range(H) if Pi[g, h] != 0.0)
+            Y = _sym(C.T @ ((1.0 - dp) * Proj[h] - Acl[h].T @ Pibar @ Acl[h]) @ C)
+            Li = np.linalg.inv(np.linalg.cholesky(X))
+            top = float(np.linalg.eigvalsh(_sym(Li @ (-Y) @ Li.T)).max())
+            eps_h.append(math.inf if top <= 0 else 1.0 / top)
+        eps = min(0.5 * min(eps_h), max(norms))
+        out = finish([_sym(Ps[h] + eps * Proj[h]) for h in range(H)], eps, "projector")
+        if method == "projector" or min(out.min_eig) >= floor:
+            return out
+    # Stage ||P_h|| D_h D_h' on the deficient eigenvectors D_h of P_h (lambda <= 10 floor ||P_h||, V_h among
+    # them): then P_h(eps) >= min(10 floor, eps) ||P_h|| I, and one eps = floor fits every mode.
+    stages = []
+    for P, w in zip(Ps, norms):
+        lam, U = np.linalg.eigh(P)
+        D = U[:, lam <= 10.0 * floor * w]
+        stages.append(w * (D @ D.T))
+    if not any(np.any(S) for S in stages):
+        return finish(list(Ps), 0.0, "lyapunov")
+    Z, _ = _coupled_lyapunov(np.array(Acl), np.array(stages), Pi, 1.0 / (1.0 - dp))
+    if Z is None:
+        raise ArgumentError("expected gains under which the coupled Lyapunov equation of the lift has a "
+                            "solution but found the iteration diverging", argument="gains")
+    eps = floor
+    return finish([_sym(Ps[h] + eps * Z[h]) for h in range(H)], eps, "lyapunov")
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate:
+    """A Lyapunov-Metzler certificate over virtual modes (:func:`certify_switching`).
+
+    Virtual mode ``h`` applies plant mode ``modes[h]`` with the gain
+    ``gains[h]``.  ``check_lm_h2_lmi(np.array(c.A), np.array(c.B), c.outputs,
+    c.gains, c.lyapunov, c.metzler, discrete=True)`` re-checks it.
+
+    Attributes
+    ----------
+    status : {"optimal", "infeasible"}
+    modes : tuple of int
+    A, B : tuple of ndarray
+        ``A_{i_h}``, ``B_{i_h}``.
+    outputs : tuple of (ndarray, ndarray)
+        ``(E_{i_h}, F_{i_h})``, the factors of the mode costs.
+    gains : tuple of ndarray
+    lyapunov : tuple of ndarray
+        Lifted ``P_h > 0``: the coordinator is ``h(x) = argmin_h x' P_h x``.
+    unlifted : tuple of ndarray
+        The solution of the scaled coupled Lyapunov equation, before the lift.
+    metzler : ndarray
+    scale : float
+        ``d``: ``P_h = (1 + d)(Acl_h' (sum_g pi_gh P_g) Acl_h + Ecl_h'Ecl_h)``, a
+        relative margin ``d / (1 + d)``.
+    lift : LiftedCertificate or None
+    bound : float or None
+        ``min_h x0' P_h x0`` (lifted ``P_h``): re-checkable by ``check_lm_h2_lmi``.
+    unlifted_bound : float or None
+        ``min_h x0' P_h x0`` of the unlifted ``P_h``: the guaranteed cost of the rule
+        that switches on them, by the direct argument ``V(x_k) >= (1 + d)(stage_k + V(x_{k+1}))``
+        with ``V = min_h x'P_h x >= 0`` (so the stage costs sum to at most ``V(x0)``), but
+        not re-checkable by ``check_lm_h2_lmi`` (``P_h`` is singular).
+    iterations : int
+        Fixed-point iterations of the coupled Lyapunov equation (0: solved exactly).
+    detail : str
+    """
+
+    status: str
+    modes: tuple[int, ...]
+    A: tuple[np.ndarray, ...]
+    B: tuple[np.ndarray, ...]
+    outputs: tuple[tuple[np.ndarray, np.ndarray], ...]
+    gains: tuple[np.ndarray, ...]
+    lyapunov: tuple[np.ndarray, ...]
+    unlifted: tuple[np.ndarray, ...]
+    metzler: np.ndarray
+    scale: float
+    lift: LiftedCertificate | None
+    bound: float | None
+    unlifted_bound: float | None
+    iterations: int
+    detail: str = ""
+
+
+def certify_switching(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    modes: Sequence[int],
+    gains: Sequence[np.ndarray],
+    metzler: np.ndarray,
+    *,
+    x0: np.ndarray | None = None,
+    scale: float = 1e-6,
+    start: Sequence[np.ndarray] | None = None,
+    lift: str = "auto",
+) -> Certificate:
+    """Certify min-switching among virtual modes with given gains and a given ``Pi``.
+
+    Solves the scaled coupled Lyapunov equation (a Lyapunov-Metzler equality)::
+
+        P_h = (1 + d) (Acl_h' (sum_g pi_gh P_g) Acl_h + Ecl_h'Ecl_h),
+        Acl_h = A_{i_h} - B_{i_h} K_h,  Ecl_h = E_{i_h} - F_{i_h} K_h,
+
+    exactly for a 0/1 ``Pi`` (each chain of virtual modes ends in a cycle:
+    a Stein equation on its monodromy, then backward steps), by fixed-point
+    iteration otherwise (it converges iff
+    ``X -> (1 + d) Acl_h' (sum_g pi_gh X_g) Acl_h`` has spectral radius < 1).
+    Then ``M_h = P_h - Acl_h'(sum_g pi_gh P_g)Acl_h - Ecl_h'Ecl_h = d/(1 + d) P_h``:
+    the inequalities of seed 002 Theorem 3 (P-form) hold with the relative
+    margin ``d/(1 + d)``, except that ``P_h`` may be singular where mode
+    ``i_h`` forgets, which :func:`lift_certificate` fixes.  By Theorem 3 with
+    the virtual modes as modes, the rule ``h(x) = argmin_h x' P_h x``,
+    ``u = -K_h x`` on plant mode ``i_h``, is stabilizing and its cost from
+    ``x0`` is at most ``min_h x0' P_h x0``.
+
+    Parameters
+    ----------
+    A, B, costs : per plant mode
+    modes : sequence of int
+        ``i_h`` of each virtual mode.
+    gains : sequence of ndarray
+        ``K_h``.
+    metzler : ndarray, shape (H, H)
+        Column-stochastic ``Pi`` (``pi_gh``: row ``g``, column ``h``).
+    x0 : array_like, optional
+    scale : float
+        ``d > 0``.
+    start : sequence of ndarray, optional
+        Initial guess of the iteration (default zero).
+    lift : {"auto", "projector", "lyapunov"}
+        See :func:`lift_certificate`.
+    """
+    d = _modes(A, B, costs)
+    ms = _check_schedule(modes, d.N, "modes")
+    H = len(ms)
+    Ks = [np.asarray(K, float) for K in gains]
+    if len(Ks) != H:
+        raise ArgumentError(f"expected {H} gains but found {len(Ks)}", argument="gains")
+    for h, K in enumerate(Ks):
+        if K.shape != (d.m, d.n):
+            raise ArgumentError(f"expected shape {(d.m, d.n)} but found {K.shape}", argument=f"gains[{h}]")
+    Pi = np.asarray(metzler, float)
+    if Pi.shape != (H, H):
+        raise ArgumentError(f"expected shape {(H, H)} but found {Pi.shape}", argument="metzler")
+    dev = float(np.abs(Pi.sum(axis=0) - 1.0).max())
+    if Pi.min() < -1e-12 or dev > 1e-9:
+        raise ArgumentError(f"expected nonnegative entries and columns summing to 1 but found smallest entry "
+                            f"{Pi.min():.3g} and column sums off by {dev:.3g}", argument="metzler")
+    if not scale > 0:
+        raise ArgumentError(f"expected a scale d > 0 but found {scale}", argument="scale")
+    x = None if x0 is None else _x0(x0, d.n)
+    factors = [c.factor() for c in d.W]
+    Acl = np.array([d.A[ms[h]] - d.B[ms[h]] @ Ks[h] for h in range(H)])
+    S = np.array([_stage(d.W[ms[h]], Ks[h]) for h in range(H)])
+    X0 = None if start is None else np.array([_sym(np.asarray(P, float)) for P in start])
+    X, it = _coupled_lyapunov(Acl, S, Pi, 1.0 + scale, start=X0)
+    base = {"modes": ms, "A": tuple(d.A[i] for i in ms), "B": tuple(d.B[i] for i in ms),
+            "outputs": tuple(factors[i] for i in ms), "gains": tuple(Ks), "metzler": Pi.copy(),
+            "scale": float(scale), "iterations": it}
+    if X is None:
+        return Certificate(INFEASIBLE, lyapunov=(), unlifted=(), lift=None, bound=None, unlifted_bound=None,
+                           detail="the scaled coupled Lyapunov equation has no solution (the iteration "
+                                  "diverges or stalls): these gains with this Pi are not certified", **base)
+    unlifted = tuple(X[h] for h in range(H))
+    ub = None if x is None else float(min(x @ P @ x for P in unlifted))
+    try:
+        lifted = lift_certificate(np.array(base["A"]), np.array(base["B"]), base["outputs"], Ks, unlifted, Pi,
+                                  method=lift, x0=x)
+    except ArgumentError as exc:
+        return Certificate(INFEASIBLE, lyapunov=(), unlifted=unlifted, lift=None, bound=None, unlifted_bound=ub,
+                           detail=f"lift failed: {exc}", **base)
+    bound = None if x is None else float(min(x @ P @ x for P in lifted.lyapunov))
+    status = OPTIMAL if lifted.passed else INFEASIBLE
+    return Certificate(status, lyapunov=lifted.lyapunov, unlifted=unlifted, lift=lifted, bound=bound,
+                       unlifted_bound=ub, detail="certified" if lifted.passed else "margins below target after the lift", **base)
+
+
+# --------------------------------------------------------------------------------------------
+# Relaxed dynamic programming
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class RelaxedDP:
+    """The relaxed-DP value function, its coordinator and its certificate (:func:`relaxed_dp`).
+
+    Attributes
+    ----------
+    status : {"optimal", "infeasible"}
+        ``"optimal"``: the set converged and its coordinator is certified.
+    value_P : tuple of ndarray
+        The final set ``H`` of the value iteration: ``V(x) ~ min_h x' value_P[h] x``.
+    modes : tuple of int
+        ``i_h``: the plant mode of the Riccati step that produced ``P_h``.
+    gains : tuple of ndarray
+        ``K_h``, its gain.
+    parents : tuple of int
+        Index in ``H`` of the element standing for ``P_h``'s parent (the
+        matrix the Riccati step was applied to).
+    metzler : ndarray
+        ``Pi`` of the certificate (column-stochastic, ``H x H``).
+    certificate : Certificate
+        Lyapunov-Metzler certificate over the virtual modes ``h``; its
+        ``lyapunov`` matrices define the coordinator.
+    bound : float or None
+        Guaranteed cost of the coordinator from ``x0`` (``certificate.bound``).
+    value : float
+        ``min_h x0' value_P[h] x0``: the DP estimate of the optimal cost over all
+        switching sequences (not itself a guarantee).
+    iterations : int
+    converged : bool
+    set_sizes : tuple of int
+        ``|H|`` after each iteration.
+    pruned_dominated, pruned_irrelevant : int
+        Candidates dropped by the dominance test and by the relevance test, in total.
+    detail : str
+    """
+
+    status: str
+    value_P: tuple[np.ndarray, ...]
+    modes: tuple[int, ...]
+    gains: tuple[np.ndarray, ...]
+    parents: tuple[int, ...]
+    metzler: np.ndarray
+    certificate: Certificate | None
+    bound: float | None
+    value: float
+    iterations: int
+    converged: bool
+    set_sizes: tuple[int, ...]
+    pruned_dominated: int
+    pruned_irrelevant: int
+    detail: str = ""
+
+    @property
+    def size(self) -> int:
+        """``|H|``."""
+        return len(self.value_P)
+
+    def coordinator(self, x: np.ndarray) -> tuple[int, int, np.ndarray]:
+        """``(h, i_h, u)``: the virtual mode ``argmin_h x' P_h x``, its plant mode and ``u = -K_h x``."""
+        if self.certificate is None or not self.certificate.lyapunov:
+            raise ArgumentError("expected a certified result but found none (status "
+                                f"{self.status!r})", argument="self")
+        xv = np.asarray(x, float).ravel()
+        h = int(np.argmin([xv @ P @ xv for P in self.certificate.lyapunov]))
+        return h, self.modes[h], -(self.gains[h] @ xv)
+
+
+def _riccati_batch(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`riccati_step` on a stack of matrices ``P`` (shape ``(H, n, n)``)."""
+    PB = P @ B
+    G = cost.R[None] + B.T[None] @ PB
+    Hm = A.T[None] @ PB + cost.N[None]
+    K = np.linalg.solve(G, np.transpose(Hm, (0, 2, 1)))
+    Pn = cost.Q[None] + A.T[None] @ P @ A[None] - Hm @ K
+    return 0.5 * (Pn + np.transpose(Pn, (0, 2, 1))), K
+
+
+def _undominated(Ps: np.ndarray, relax: float) -> np.ndarray:
+    """Indices of a subset ``U`` of ``Ps`` such that every dropped ``c`` has a ``P`` in ``U``, ``P <= (1 + relax) c``.
+
+    Candidates in order of increasing trace (a dominating matrix has the
+    smaller trace, up to ``relax``); the necessary diagonal test
+    ``diag P <= (1 + relax) diag c`` screens before the eigenvalue test.
+    """
+    order = np.argsort(np.einsum("hii->h", Ps))
+    kept: list[int] = []
+    diag = np.einsum("hii->hi", Ps)
+    for a in order:
+        c = Ps[a]
+        if kept:
+            k = np.array(kept)
+            scale = max(float(np.abs(c).max()), 1e-300)
+            near = k[(diag[k] <= (1.0 + relax) * diag[a][None] + PRUNE_TOL * scale).all(axis=1)]
+            if near.size:
+                lam = np.linalg.eigvalsh((1.0 + relax) * c[None] - Ps[near])[:, 0]
+                if (lam >= -PRUNE_TOL * scale).any():
+                    continue
+        kept.append(int(a))
+    return np.array(sorted(kept), dtype=int)
+
+
+def _relevant_states(Ps: np.ndarray, modes: Sequence[int], gains: Sequence[np.ndarray], d: _Modes,
+                     x0: np.ndarray, horizon: int) -> np.ndarray:
+    """Unit states along the min-switching closed loop of ``Ps`` from ``x0``, and their one-step branches.
+
+    At each state ``x_t`` of the trajectory, also the successor of every mode
+    under that mode's best element at ``x_t`` (the alternatives the coordinator
+    weighs there).  Quadratic forms are homogeneous, so the states are normalized.
+    """
+    out = []
+    x = x0 / np.linalg.norm(x0)
+    by_mode = [np.flatnonzero(np.asarray(modes) == i) for i in range(d.N)]
+    for _ in range(horizon):
+        vals = np.einsum("a,hab,b->h", x, Ps, x)
+        out.append(x)
+        for i, idx in enumerate(by_mode):
+            if idx.size:
+                h = idx[int(np.argmin(vals[idx]))]
+                y = (d.A[i] - d.B[i] @ gains[h]) @ x
+                ny = np.linalg.norm(y)
+                if ny > 0:
+                    out.append(y / ny)
+        h = int(np.argmin(vals))
+        i = modes[h]
+        x = (d.A[i] - d.B[i] @ gains[h]) @ x
+        nx = np.linalg.norm(x)
+        if not np.isfinite(nx) or nx == 0:
+            break
+        x = x / nx
+    return np.array(out)
+
+
+def relaxed_dp(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    x0: np.ndarray,
+    *,
+    relax: float = 1e-6,
+    relevance: float = 1e-6,
+    states: np.ndarray | None = None,
+    guides: Sequence[Sequence[int]] = (),
+    horizon: int = 50,
+    tol: float = 1e-12,
+    patience: int = 5,
+    max_iterations: int = 3000,
+    max_set: int = 2000,
+    scale: float = 1e-6,
+) -> RelaxedDP:
+    """Value function of the optimal switching sequence by relaxed dynamic programming.
+
+    Implements the switched-LQR value iteration of B. Zhang, J. Hu, A. Abate,
+    "On the value functions of the discrete-time switched LQR problem", IEEE
+    TAC 54(11), 2009 (also D. Görges, M. Izák, S. Liu, "Optimal control and
+    scheduling of switched systems", IEEE TAC 56(1), 2011): the optimal
+    ``k``-step cost is ``V_k(x) = min_{P in H_k} x'Px`` with ``H_0 = {0}`` and
+    ``H_{k+1} = {rho_i(P): P in H_k, i = modes}`` (Riccati steps), pruned in two
+    stages:
+
+    * dominance (exact, sufficient): a candidate ``c`` is dropped when a kept
+      ``P <= (1 + relax) c`` on the whole space (then
+      ``min_{kept} x'Px <= (1 + relax) x'cx`` for every ``x``);
+    * relevance (heuristic): ``c`` is kept only if it is within ``(1 + relevance)``
+      of the minimum at some state of the relevant cone: the rays through the
+      states of the current coordinator's closed loop from ``x0`` (``horizon``
+      steps), their one-step alternatives under every mode, and ``states``.
+
+    Dominance alone does not keep the set finite here: on the networked
+    models of :mod:`synth.network` no candidate of the first iterations
+    dominates another (the set doubles at every step, 512 matrices after 9
+    steps for the IP02 pair), because every held-input direction favours a
+    different sequence.  Relevance keeps what the coordinator started at
+    ``x0`` can use.  The iteration stops when the value at ``x0`` has changed by
+    at most ``tol`` (relative) for ``patience`` iterations in a row.  The set itself need not be fixed: near ties on the
+    relevant cone swap members from one iteration to the next.
+
+    The coordinator is ``sigma(x) = i_h``, ``u = -K_h x`` with
+    ``h = argmin_h x' P_h x``.  Its guarantee does not rest on the pruning: each
+    ``P_h = rho_{i_h}(P_parent) = Acl_h' P_parent Acl_h + Ecl_h'Ecl_h``, so with
+    ``Pi`` the parent selection (``pi_gh = 1`` for ``g`` the element of the
+    final set nearest the parent of ``h``) the set satisfies the
+    Lyapunov-Metzler inequalities over the virtual modes ``h`` up to the
+    convergence residual.  :func:`certify_switching` solves them exactly, with
+    the margin ``scale``, for these ``(i_h, K_h, Pi)`` and lifts the singular
+    directions; ``bound = min_h x0' P_h x0`` of the certified ``P_h`` is a
+    guaranteed cost of the coordinator built on them (seed 002 Theorem 3 with
+    the virtual modes as modes), re-checkable by
+    ``synth.verify.lm_h2_lmi.check_lm_h2_lmi``.  With a 0/1 ``Pi`` each
+    certified ``P_h`` is the cost of following the chain ``h, g(h), ...`` (an
+    eventually periodic schedule with fixed gains), so the bound is at least
+    the best such schedule's cost; the coordinator re-chooses at every step
+    and its actual cost can only be lower.
+
+    Parameters
+    ----------
+    A, B, costs : per plant mode
+    x0 : array_like
+        Initial state: of the relevant cone, of ``bound`` and of ``value``.
+    relax : float
+        Relative relaxation of the dominance test (``>= 0``).
+    relevance : float
+        Relative band of the relevance test (``>= 0``).
+    states : ndarray, shape (S, n), optional
+        More states where the value function should be accurate.
+    guides : sequence of schedules
+        Stabilizing periodic schedules whose chains are never pruned: the
+        ``k``-step cost of each of them from each phase stays in the set, so
+        ``value`` cannot end above their costs (the relevance test alone can
+        settle on a worse sequence: IP02 next to a first-order lag, 7.92112
+        against 7.92055 for the best periodic schedule of length 6).
+    horizon : int
+        Steps of the closed loop whose states make the relevant cone.
+    tol : float
+        Relative change of the value at ``x0`` per iteration counted as converged.
+    patience : int
+        Iterations in a row below ``tol``.
+    max_iterations : int
+    max_set : int
+        Stop (status ``"infeasible"``, ``detail`` says why) if the pruned set grows past this.
+    scale : float
+        Margin ``d`` of the certificate (:func:`certify_switching`).
+    """
+    d = _modes(A, B, costs)
+    x = _x0(x0, d.n)
+    if not np.any(x):
+        raise ArgumentError("expected a nonzero initial state but found all zeros", argument="x0")
+    if relax < 0 or relevance < 0:
+        raise ArgumentError(f"expected relax, relevance >= 0 but found {relax}, {relevance}", argument="relax")
+    extra = None
+    if states is not None:
+        extra = np.atleast_2d(np.asarray(states, float))
+        if extra.shape[1] != d.n:
+            raise ArgumentError(f"expected states of {d.n} entries but found {extra.shape[1]}", argument="states")
+        extra = extra / np.maximum(np.linalg.norm(extra, axis=1, keepdims=True), 1e-300)
+    gs = [_check_schedule(g, d.N, f"guides[{k}]") for k, g in enumerate(guides)]
+    for k, g in enumerate(gs):
+        if periodic_riccati(A, B, costs, g).status != OPTIMAL:
+            raise ArgumentError(f"expected stabilizing periodic schedules but found {g} does not stabilize",
+                                argument=f"guides[{k}]")
+    Hs = np.zeros((1, d.n, d.n))
+    info: list[tuple[int, np.ndarray | None, int]] = [(-1, None, -1)]
+    tags: list[frozenset[tuple[int, int]]] = [frozenset((k, l) for k, g in enumerate(gs) for l in range(len(g)))]
+    prevH = Hs
+    sizes: list[int] = []
+    n_dom = n_irr = calm = 0
+    v_prev = math.inf
+    converged = False
+    detail = ""
+    it = 0
+    for it in range(1, max_iterations + 1):
+        cP, cK, cmode, cpar = [], [], [], []
+        for i in range(d.N):
+            P, K = _riccati_batch(d.A[i], d.B[i], d.W[i], Hs)
+            cP.append(P)
+            cK.append(K)
+            cmode += [i] * Hs.shape[0]
+            cpar += list(range(Hs.shape[0]))
+        allP, allK = np.concatenate(cP), np.concatenate(cK)
+        S = _relevant_states(allP, cmode, allK, d, x, horizon)
+        if extra is not None:
+            S = np.vstack([S, extra])
+        vals = np.einsum("sa,hab,sb->sh", S, allP, S)
+        best = vals.min(axis=1, keepdims=True)
+        relevant = np.flatnonzero((vals <= (1.0 + relevance) * best + PRUNE_TOL * np.abs(best)).any(axis=0))
+        n_irr += allP.shape[0] - relevant.size
+        keep = _undominated(allP[relevant], relax)
+        n_dom += relevant.size - keep.size
+        keep = relevant[keep]
+        # Candidate a continues guide k at phase l if its parent was at phase l + 1 and a used mode g_k[l].
+        ctags = [frozenset((k, l) for k, l1 in tags[cpar[a]] for l in [(l1 - 1) % len(gs[k])]
+                           if gs[k][l] == cmode[a]) for a in range(allP.shape[0])]
+        guided = [a for a in range(allP.shape[0]) if ctags[a]]
+        keep = np.union1d(keep, np.array(guided, dtype=int)).astype(int)
+        prevH = Hs
+        Hs = allP[keep]
+        info = [(cmode[a], allK[a], cpar[a]) for a in keep]
+        tags = [ctags[a] for a in keep]
+        sizes.append(Hs.shape[0])
+        if Hs.shape[0] > max_set:
+            detail = f"the pruned set grew past max_set={max_set} ({Hs.shape[0]} matrices) at iteration {it}"
+            break
+        if not np.isfinite(Hs).all():
+            detail = "the value iteration diverges"
+            break
+        v = float(np.einsum("a,hab,b->h", x, Hs, x).min())
+        calm = calm + 1 if it > 1 and abs(v - v_prev) <= tol * abs(v) else 0
+        v_prev = v
+        if calm >= patience:
+            converged = True
+            break
+    value = float(min(x @ P @ x for P in Hs))
+    modes = tuple(int(i) for i, _, _ in info)
+    gains = tuple(K for _, K, _ in info)
+    Hn = Hs.shape[0]
+    if not converged:
+        return RelaxedDP(INFEASIBLE, tuple(Hs), modes, gains, (), np.zeros((Hn, Hn)), None, None, value, it,
+                         False, tuple(sizes), n_dom, n_irr,
+                         detail or f"the set did not converge in {max_iterations} iterations")
+    # The parent of h lives in the previous set; the nearest element of the final set stands for it.
+    parents = []
+    for _, _, p in info:
+        diff = np.linalg.norm((Hs - prevH[p][None]).reshape(Hn, -1), axis=1)
+        parents.append(int(np.argmin(diff)))
+    alive = _stable_chains(d, modes, gains, parents, 1.0 + scale)
+    dropped = Hn - len(alive)
+    if not alive:
+        return RelaxedDP(INFEASIBLE, tuple(Hs), modes, gains, tuple(parents), np.zeros((Hn, Hn)), None, None,
+                         value, it, True, tuple(sizes), n_dom, n_irr,
+                         "every parent chain of the set ends in a cycle that does not stabilize")
+    index = {h: a for a, h in enumerate(alive)}
+    Hs = Hs[alive]
+    modes = tuple(modes[h] for h in alive)
+    gains = tuple(gains[h] for h in alive)
+    parents = [index[parents[h]] for h in alive]
+    Hn = len(alive)
+    Pi = np.zeros((Hn, Hn))
+    for h, g in enumerate(parents):
+        Pi[g, h] = 1.0
+    cert = certify_switching(A, B, costs, modes, gains, Pi, x0=x, scale=scale, start=Hs)
+    status = OPTIMAL if cert.status == OPTIMAL else INFEASIBLE
+    detail = cert.detail + (f"; {dropped} element(s) whose parent chain ends in a non-stabilizing cycle "
+                            "left out of the coordinator" if dropped else "")
+    return RelaxedDP(status, tuple(Hs), modes, gains, tuple(parents), Pi, cert, cert.bound, value, it, True,
+                     tuple(sizes), n_dom, n_irr, detail)
+
+
+def _stable_chains(d: _Modes, modes: Sequence[int], gains: Sequence[np.ndarray], parents: Sequence[int],
+                   s: float) -> list[int]:
+    """Elements whose chain ``h -> parents[h] -> ...`` ends in a cycle with ``s^L rho(monodromy)^2 < 1``."""
+    H = len(parents)
+    verdict: dict[int, bool] = {}
+    for h0 in range(H):
+        path, h = [], h0
+        while h not in verdict and h not in path:
+            path.append(h)
+            h = parents[h]
+        if h in verdict:
+            ok = verdict[h]
+        else:
+            cyc = path[path.index(h):]
+            # Along the chain the state moves h -> parents[h]: the cycle's monodromy multiplies in that order.
+            rad = _radius([d.A[modes[g]] - d.B[modes[g]] @ gains[g] for g in cyc])
+            ok = s ** len(cyc) * rad ** 2 < 1.0
+            for g in cyc:
+                verdict[g] = ok
+        for g in path:
+            verdict.setdefault(g, ok)
+    return [h for h in range(H) if verdict[h]]
+
+
+@dataclass(frozen=True, eq=False)
+class SimulatedCoordinator:
+    """A closed-loop run of a min-switching coordinator (:func:`simulate_coordinator`).
+
+    Attributes
+    ----------
+    cost : float
+        ``sum_k [x_k; u_k]' W_{sigma_k} [x_k; u_k]``.
+    modes : tuple of int
+        ``sigma_k`` (plant modes).
+    virtual : tuple of int
+        ``h_k``.
+    states : ndarray, shape (steps + 1, n)
+    """
+
+    cost: float
+    modes: tuple[int, ...]
+    virtual: tuple[int, ...]
+    states: np.ndarray
+
+
+def simulate_coordinator(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    lyapunov: Sequence[np.ndarray],
+    modes: Sequence[int],
+    gains: Sequence[np.ndarray],
+    x0: np.ndarray,
+    *,
+    steps: int = 1000,
+) -> SimulatedCoordinator:
+    """Run ``h_k = argmin_h x_k' P_h x_k``, ``u_k = -K_h x_k`` on plant mode ``i_h`` for ``steps`` steps."""
+    d = _modes(A, B, costs)
+    x = _x0(x0, d.n)
+    ms = _check_schedule(modes, d.N, "modes")
+    Ps = np.array([np.asarray(P, float) for P in lyapunov])
+    Ks = [np.asarray(K, float) for K in gains]
+    xs = [x.copy()]
+    J = 0.0
+    sig, hs = [], []
+    for _ in range(steps):
+        h = int(np.argmin(np.einsum("a,hab,b->h", x, Ps, x)))
+        i = ms[h]
+        u = -(Ks[h] @ x)
+        J += d.W[i].stage(x, u)
+        x = d.A[i] @ x + d.B[i] @ u
+        xs.append(x.copy())
+        sig.append(i)
+        hs.append(h)
+    return SimulatedCoordinator(float(J), tuple(sig), tuple(hs), np.array(xs))
