@@ -82,7 +82,7 @@ def test_periodic_cost_is_the_simulated_cost(rng):
     assert sol.cost == pytest.approx(J, rel=1e-10)
     assert sol.cost_from(x0, 0) == sol.cost
     for l in range(len(s)):
-        nxt = sc.riccati_step(A[s[l]], B[s[l]], W[s[l]], sol.P[(l + 1) % len(s)])[0]
+        nxt = sc.riccati_step(A[s[l]], B[s[l]], W[s[l]], sol.P[(l + 1) % len(s)]).P
         assert np.abs(nxt - sol.P[l]).max() <= 1e-10 * np.abs(sol.P[l]).max()
 
 
@@ -175,8 +175,8 @@ def test_relaxed_dp_certificate_passes_the_check(pair, pair_costs):
     sim = sc.simulate_coordinator(pair.A, pair.B, pair.costs, c.lyapunov, c.modes, c.gains, pair.x0, steps=600)
     assert sim.cost <= dp.bound
     assert sim.cost == pytest.approx(dp.value, rel=1e-8)
-    h, i, u = dp.coordinator(pair.x0)
-    assert i == dp.modes[h] and u.shape == (1,)
+    first = dp.coordinator(pair.x0)
+    assert first.mode == dp.modes[first.virtual] == sim.modes[0] and first.input.shape == (1,)
 
 
 def test_lm_sdp_at_the_cyclic_permutation_is_the_round_robin(pair, pair_costs):

@@ -43,10 +43,12 @@ from synth.sampling import QuadraticCost
 
 __all__ = [
     "Certificate",
+    "Decision",
     "DedicatedChannels",
     "LiftedCertificate",
     "PeriodicSolution",
     "RelaxedDP",
+    "RiccatiStep",
     "ScheduleCost",
     "ScheduleSearch",
     "SimulatedCoordinator",
@@ -142,13 +144,26 @@ def _sym(M: np.ndarray) -> np.ndarray:
     return 0.5 * (M + M.T)
 
 
-def riccati_step(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One step of the discrete Riccati recursion, ``(rho(P), K(P))`` (module docstring).
+@dataclass(frozen=True, eq=False)
+class RiccatiStep:
+    """``rho(P)`` and its gain ``K(P)`` (:func:`riccati_step`)."""
+
+    P: np.ndarray
+    K: np.ndarray
+
+
+def riccati_step(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndarray) -> RiccatiStep:
+    """One step of the discrete Riccati recursion, ``rho(P)`` and ``K(P)`` (module docstring).
 
     The cost-to-go of one step of ``(A, B)`` with stage cost ``cost`` followed
     by ``x'Px``, minimized over the input, and its minimizing gain
-    (``u = -K x``); the dynamic-programming step of LQR.
+    (``u = -K x``): the dynamic-programming step of LQR.
     """
+    Pn, K = _step(np.asarray(A, float), np.asarray(B, float), cost, np.asarray(P, float))
+    return RiccatiStep(Pn, K)
+
+
+def _step(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     PB = P @ B
     G = cost.R + B.T @ PB
     H = A.T @ PB + cost.N
@@ -308,7 +323,7 @@ def periodic_riccati(
         X = P0
         Ps, Ks = [None] * L, [None] * L  # type: ignore[list-item]
         for l in range(L - 1, -1, -1):
-            X, K = riccati_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
+            X, K = _step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
             Ps[l], Ks[l] = X, K
         nrm = float(np.linalg.norm(X, 2))
         if scale0 is None:
@@ -332,7 +347,7 @@ def periodic_riccati(
         Pe = _periodic_lyapunov(Acl, S)
         if Pe is None:
             break
-        newK = [riccati_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], Pe[(l + 1) % L])[1] for l in range(L)]
+        newK = [_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], Pe[(l + 1) % L])[1] for l in range(L)]
         dK = max(float(np.abs(k1 - k0).max()) / max(1.0, float(np.abs(k0).max())) for k0, k1 in zip(Ks, newK))
         Ps, Ks = Pe, newK
         Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
@@ -341,12 +356,12 @@ def periodic_riccati(
     # The reported P_l are one Riccati sweep of the polished P: exact Riccati images, K their gains.
     X = Ps[0]
     for l in range(L - 1, -1, -1):
-        X, K = riccati_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
+        X, K = _step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
         Ps[l], Ks[l] = X, K
     Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
     rad = _radius(Acl)
     big = max(1.0, max(float(np.linalg.norm(P, 2)) for P in Ps))
-    res = max(float(np.linalg.norm(Ps[l] - riccati_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], Ps[(l + 1) % L])[0], 2))
+    res = max(float(np.linalg.norm(Ps[l] - _step(d.A[s[l]], d.B[s[l]], d.W[s[l]], Ps[(l + 1) % L])[0], 2))
               for l in range(L)) / big
     if rad >= 1.0:
         return _infeasible(s, cycles + steps, f"the periodic solution does not stabilize (monodromy radius "
@@ -410,7 +425,7 @@ def schedule_cost(
     X = per.P[phase % len(per.P)]
     gains: list[np.ndarray] = []
     for i in reversed(pre):
-        X, K = riccati_step(d.A[i], d.B[i], d.W[i], X)
+        X, K = _step(d.A[i], d.B[i], d.W[i], X)
         gains.append(K)
     return ScheduleCost(pre, per.schedule, OPTIMAL, float(x @ X @ x), X, tuple(reversed(gains)), per)
 
@@ -1181,14 +1196,23 @@ class RelaxedDP:
         """``|H|``."""
         return len(self.value_P)
 
-    def coordinator(self, x: np.ndarray) -> tuple[int, int, np.ndarray]:
-        """``(h, i_h, u)``: the virtual mode ``argmin_h x' P_h x``, its plant mode and ``u = -K_h x``."""
+    def coordinator(self, x: np.ndarray) -> Decision:
+        """The coordinator at ``x``: virtual mode ``h = argmin_h x' P_h x``, plant mode ``i_h``, ``u = -K_h x``."""
         if self.certificate is None or not self.certificate.lyapunov:
             raise ArgumentError("expected a certified result but found none (status "
                                 f"{self.status!r})", argument="self")
-        xv = np.asarray(x, float).ravel()
+        xv = _x0(x, self.certificate.A[0].shape[0])
         h = int(np.argmin([xv @ P @ xv for P in self.certificate.lyapunov]))
-        return h, self.modes[h], -(self.gains[h] @ xv)
+        return Decision(h, self.modes[h], -(self.gains[h] @ xv))
+
+
+@dataclass(frozen=True, eq=False)
+class Decision:
+    """One decision of the coordinator (:meth:`RelaxedDP.coordinator`)."""
+
+    virtual: int
+    mode: int
+    input: np.ndarray
 
 
 def _riccati_batch(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
