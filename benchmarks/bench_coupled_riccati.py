@@ -50,6 +50,7 @@ from synth.problems import coupled_riccati as cr
 from synth.problems import lyapunov_metzler as lmp
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
+from synth.synthesis import metzler
 
 A47 = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, 1.2139, -5.4713, -0.0015], [0, 25.5963, -12.7038, -0.0311]])
 B47 = np.array([[0], [0], [0.9794], [2.2759]])
@@ -195,10 +196,10 @@ def main() -> None:
     model = LinearModel(A47, B47)
     dm = discretize(model, 0.1)
     factors = [discretize_cost(model, QuadraticCost.from_output(E, F), 0.1).factor() for E, F in OUTPUTS_D]
-    grid = gridmod.metzler_grid(2, discrete=True, step=0.1)
+    grid = metzler.metzler_grid(2, discrete=True, step=0.1)
     rows.append(run_case("IP02 discrete 11x11 (T = 0.1 s)", dm.A, dm.B, factors, X0, list(grid.points),
                          discrete=True))
-    grid = gridmod.metzler_grid(2, discrete=False, step=1.0, max=10.0)
+    grid = metzler.metzler_grid(2, discrete=False, step=1.0, max=10.0)
     rows.append(run_case("IP02 continuous 11x11 (max 10)", A47, B47, OUTPUTS_C, X0, list(grid.points),
                          discrete=False))
     # Constructed grids with infeasible points: mode 1 cannot reach the unstable eigenvalue 1.5
@@ -207,12 +208,12 @@ def main() -> None:
     A = np.diag([1.5, 0.5])
     Bs = [np.array([[0.0], [1.0]]), np.array([[1.0], [0.0]])]
     outs = [(np.eye(2), np.zeros((2, 1))), (np.array([[1.0, 1.0]]), np.array([[1.0]]))]
-    grid = gridmod.metzler_grid(2, discrete=True, step=0.1)
+    grid = metzler.metzler_grid(2, discrete=True, step=0.1)
     rows.append(run_case("uncontrollable mode 1, discrete 11x11", [A, A], Bs, outs, np.ones(2),
                          list(grid.points), discrete=True))
     As = [np.array([[-1.0, 4.0], [0.0, -1.0]]), np.array([[-1.0, 0.0], [4.0, -1.0]])]
     outs = [(np.vstack([np.eye(2), np.zeros((1, 2))]), np.array([[0.0], [0.0], [1.0]]))] * 2
-    grid = gridmod.metzler_grid(2, discrete=False, step=0.5, max=4.0)
+    grid = metzler.metzler_grid(2, discrete=False, step=0.5, max=4.0)
     rows.append(run_case("switching only (B = 0), continuous 9x9", As, [np.zeros((2, 1))] * 2, outs,
                          np.ones(2), list(grid.points), discrete=False))
     count = 2 if args.quick else args.points

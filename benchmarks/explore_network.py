@@ -31,9 +31,10 @@ from synth.linear import LinearModel
 from synth.network import Member, NetworkModel, network_model
 from synth.plants import build_plant
 from synth.problems import lyapunov_metzler as lmp
+from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.synthesis import grid as gridmod
+from synth.synthesis import metzler
 from synth.synthesis import schedules as sc
-from synth.verify.lm_h2_lmi import check_lm_h2_lmi
 
 #: Seed 002 eq. (47) and the mode-1 output of section 3.3 (as in tests/conftest.py).
 IP02_A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, 1.2139, -5.4713, -0.0015], [0, 25.5963, -12.7038, -0.0311]])
@@ -141,7 +142,7 @@ def coupled_riccati(net: NetworkModel, Pi: np.ndarray, *, iterations: int = 5000
 def sdp_grid(net: NetworkModel, rr: sc.PeriodicSolution, jobs: int) -> None:
     lam_u = max(np.linalg.eigvals(IP02_A).real)
     thr = math.exp(-2 * lam_u * T)
-    grid = gridmod.metzler_grid(2, discrete=True, step=0.1)
+    grid = metzler.metzler_grid(2, discrete=True, step=0.1)
     print(f"\n== pair: Lyapunov-Metzler SDP (Theorem 3) over the (p, q) grid, step 0.1 "
           f"(121 points); exp(-2 lambda_u T) = {thr:.4f}")
     for label, balance in (("literal (unbalanced)", None), ("balanced with the round-robin P_l", list(rr.P))):
@@ -180,7 +181,7 @@ def sdp_grid(net: NetworkModel, rr: sc.PeriodicSolution, jobs: int) -> None:
                   f"{', '.join(f'{m:.3g}' for m in chk.lmi_margin)} (needs >= 1e-07)")
     print("  coupled Riccati at the same points (no SDP), rows p:")
     for p in (0.0, 0.1, 0.2, 0.3, 0.37, 0.38):
-        row = [coupled_riccati(net, gridmod.pi_matrix(p, q, discrete=True)) for q in (0.0, 0.1, 0.2, 0.3, 0.37, 0.38)]
+        row = [coupled_riccati(net, metzler.pi_matrix(p, q, discrete=True)) for q in (0.0, 0.1, 0.2, 0.3, 0.37, 0.38)]
         print(f"    p = {p:4.2f}: " + "  ".join(f"{v:10.5f}" if np.isfinite(v) else "   diverges" for v in row)
               + "   (q = 0, 0.1, 0.2, 0.3, 0.37, 0.38)")
 

@@ -27,9 +27,10 @@ from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.problems import coupled_riccati as cr
 from synth.problems import lyapunov_metzler as lmp
+from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
-from synth.verify.lm_h2_lmi import check_lm_h2_lmi
+from synth.synthesis import metzler
 
 #: Riccati against the SDP of the same conditions (same margin): interior-point accuracy.
 SDP_RTOL = 1e-4
@@ -111,7 +112,7 @@ def sdp_mode_costs(A, B, outputs, x0, points, *, discrete: bool):
 def test_ip02_discrete_best_point(ip02d):
     """(p, q) = (0, 0): guaranteed cost 0.061913 (the SDP grid: 0.0619132; printed 0.0619)."""
     _, _, _, prob = ip02d
-    r = prob.solve(gridmod.pi_matrix(0.0, 0.0, discrete=True), x0=IP02_X0)
+    r = prob.solve(metzler.pi_matrix(0.0, 0.0, discrete=True), x0=IP02_X0)
     assert r.status == "feasible" and r.reason == "converged"
     assert r.guaranteed == pytest.approx(0.061913, rel=REF_RTOL)
     assert r.objective_mode == 1
@@ -124,7 +125,7 @@ def test_ip02_discrete_best_point(ip02d):
 def test_ip02_discrete_grid(ip02d):
     """All 121 points of the 11 x 11 grid are feasible (as on the SDP grid); the best is (0, 0)."""
     _, _, _, prob = ip02d
-    grid = gridmod.metzler_grid(2, discrete=True, step=0.1)
+    grid = metzler.metzler_grid(2, discrete=True, step=0.1)
     cold = prob.sweep(grid.points, x0=IP02_X0, warm_start=False)
     warm = prob.sweep(grid.points, x0=IP02_X0)
     assert all(r.status == "feasible" for r in cold + warm)
@@ -139,7 +140,7 @@ def test_ip02_discrete_agrees_with_sdp(ip02d):
     """Both objective modes at a handful of grid points: the SDP's optimum to 1e-4 (same margin)."""
     dm, _, factors, prob = ip02d
     pq = [(0.0, 0.0), (0.3, 0.6), (0.6, 0.0), (1.0, 1.0), (0.9, 0.2)]
-    points = [gridmod.pi_matrix(p, q, discrete=True) for p, q in pq]
+    points = [metzler.pi_matrix(p, q, discrete=True) for p, q in pq]
     sdp, margin = sdp_mode_costs(dm.A, dm.B, factors, IP02_X0, points, discrete=True)
     assert margin == prob.margin
     ric = np.array([prob.solve(Pi, x0=IP02_X0).costs for Pi in points])
@@ -153,7 +154,7 @@ def test_ip02_discrete_certificate_passes_the_check(ip02d):
     """With delta = MARGIN the returned (K_i, P_i) pass the P-form check, with margin ~ delta."""
     dm, _, factors, prob = ip02d
     for p, q in ((0.0, 0.0), (0.5, 0.5), (1.0, 0.0)):
-        Pi = gridmod.pi_matrix(p, q, discrete=True)
+        Pi = metzler.pi_matrix(p, q, discrete=True)
         r = prob.solve(Pi, x0=IP02_X0)
         chk = check_lm_h2_lmi(dm.A, dm.B, factors, r.K, r.P, Pi, discrete=True, x0=IP02_X0)
         assert chk.passed, chk.checks
@@ -186,12 +187,12 @@ def test_ip02_continuous_reference_values(ip02c):
     """(3, 0): mode 2 decoupled, its single-mode CARE cost 0.071788; (10, 10): coupled 0.068340."""
     outputs, _ = ip02c
     E, F = [o[0] for o in outputs], [o[1] for o in outputs]
-    r30 = cr.coupled_riccati(IP02_A, IP02_B, E, F, gridmod.pi_matrix(3, 0, discrete=False), discrete=False,
+    r30 = cr.coupled_riccati(IP02_A, IP02_B, E, F, metzler.pi_matrix(3, 0, discrete=False), discrete=False,
                              x0=IP02_X0)
     P2 = single_mode_are(IP02_A, IP02_B, E[1], F[1], discrete=False)
     assert r30.costs[1] == pytest.approx(float(IP02_X0 @ P2 @ IP02_X0), rel=CLOSED_FORM_RTOL)
     assert r30.costs[1] == pytest.approx(0.071788, rel=REF_RTOL)
-    r10 = cr.coupled_riccati(IP02_A, IP02_B, E, F, gridmod.pi_matrix(10, 10, discrete=False),
+    r10 = cr.coupled_riccati(IP02_A, IP02_B, E, F, metzler.pi_matrix(10, 10, discrete=False),
                              discrete=False, x0=IP02_X0)
     assert r10.status == "feasible"
     assert r10.guaranteed == pytest.approx(0.068340, rel=REF_RTOL)
@@ -201,7 +202,7 @@ def test_ip02_continuous_reference_values(ip02c):
 def test_ip02_continuous_agrees_with_sdp_and_check(ip02c):
     """Same margin as the SDP (MARGIN * max(1, ||A||)): equal optima, and the design passes the check."""
     outputs, prob = ip02c
-    points = [gridmod.pi_matrix(p, q, discrete=False) for p, q in ((3, 0), (10, 10), (0, 0), (4, 7))]
+    points = [metzler.pi_matrix(p, q, discrete=False) for p, q in ((3, 0), (10, 10), (0, 0), (4, 7))]
     sdp, margin = sdp_mode_costs(IP02_A, IP02_B, outputs, IP02_X0, points, discrete=False)
     assert margin == pytest.approx(prob.margin, rel=1e-15)
     for Pi, row in zip(points, sdp):
@@ -216,7 +217,7 @@ def test_ip02_continuous_agrees_with_sdp_and_check(ip02c):
 def test_ip02_continuous_grid(ip02c):
     """The continuous grid (max 10, step 1): every point feasible, warm and cold starts agree."""
     _, prob = ip02c
-    grid = gridmod.metzler_grid(2, discrete=False, step=1.0, max=10.0)
+    grid = metzler.metzler_grid(2, discrete=False, step=1.0, max=10.0)
     warm = prob.sweep(grid.points, x0=IP02_X0)
     cold = prob.sweep(grid.points[::7], x0=IP02_X0, warm_start=False)
     assert all(r.status == "feasible" for r in warm + cold)
@@ -388,7 +389,7 @@ def test_zero_cost_mode_and_strict_certificate():
     A = np.diag([1.5, 0.5])
     B = [np.array([[0.0], [1.0]]), np.array([[1.0], [0.0]])]
     outs = [(np.eye(2), np.zeros((2, 1))), (np.array([[1.0, 1.0]]), np.array([[1.0]]))]
-    Pi = gridmod.pi_matrix(0.2, 1.0, discrete=True)
+    Pi = metzler.pi_matrix(0.2, 1.0, discrete=True)
     x0 = np.ones(2)
     sdp, margin = sdp_mode_costs(A, B, outs, x0, [Pi], discrete=True)
     r = cr.coupled_riccati(A, B, [o[0] for o in outs], [o[1] for o in outs], Pi, discrete=True,
@@ -414,7 +415,7 @@ def test_necessary_condition_certificate():
     B = [np.array([[0.0], [1.0]]), np.array([[1.0], [0.0]])]
     outs = [(np.eye(2), np.zeros((2, 1))), (np.array([[1.0, 1.0]]), np.array([[1.0]]))]
     x0 = np.array([1.0, 1.0])
-    points = [gridmod.pi_matrix(p, 0.5, discrete=True) for p in (0.5, 0.4)]
+    points = [metzler.pi_matrix(p, 0.5, discrete=True) for p in (0.5, 0.4)]
     sdp, margin = sdp_mode_costs(A, B, outs, x0, points, discrete=True)
     prob = cr.coupled_riccati_problem(A, B, [o[0] for o in outs], [o[1] for o in outs], discrete=True,
                                       margin=margin)
@@ -439,8 +440,8 @@ def test_shared_uncontrollable_eigenvalue(discrete):
     B = np.array([[0.0], [1.0]])
     outs = [(np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])),
             (np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]))]
-    Pi = gridmod.pi_matrix(0.5, 0.5, discrete=True) if discrete else \
-        gridmod.pi_matrix(1.0, 1.0, discrete=False)
+    Pi = metzler.pi_matrix(0.5, 0.5, discrete=True) if discrete else \
+        metzler.pi_matrix(1.0, 1.0, discrete=False)
     r = cr.coupled_riccati(A, B, [o[0] for o in outs], [o[1] for o in outs], Pi, discrete=discrete,
                            margin=lmp.MARGIN if discrete else continuous_margin(A))
     assert r.status == "infeasible"
@@ -521,7 +522,7 @@ def test_cone_certificate_continuous():
     an input column that does nothing (B_i = 0, weighted): the Gauss-Seidel iteration diverges and a
     dual certificate proves it; the SDP agrees."""
     A = [np.array([[-1.0, 4.0], [0.0, -1.0]]), np.array([[-1.0, 0.0], [4.0, -1.0]])]
-    Pi = gridmod.pi_matrix(1.0, 1.0, discrete=False)
+    Pi = metzler.pi_matrix(1.0, 1.0, discrete=False)
     Ew = np.vstack([np.eye(2), np.zeros((1, 2))])
     Fw = np.array([[0.0], [0.0], [1.0]])
     r = cr.coupled_riccati(A, np.zeros((2, 1)), [Ew] * 2, [Fw] * 2, Pi, discrete=False)
@@ -553,7 +554,7 @@ def test_gradient_discrete_matches_finite_differences(ip02d):
     """d(x0' P_k x0)/dPi along the two grid directions of eq. (77), both objective modes."""
     _, _, _, prob = ip02d
     for p, q in ((0.3, 0.6), (0.7, 0.2)):
-        Pi = gridmod.pi_matrix(p, q, discrete=True)
+        Pi = metzler.pi_matrix(p, q, discrete=True)
         r = prob.solve(Pi, x0=IP02_X0)
         for k in (0, 1):
             g = r.gradient(IP02_X0, mode=k)
@@ -585,7 +586,7 @@ def test_gradient_three_modes_discrete():
 def test_gradient_continuous_matches_finite_differences(ip02c):
     _, prob = ip02c
     rng = np.random.default_rng(3)
-    Pi = gridmod.pi_matrix(3.0, 2.0, discrete=False)
+    Pi = metzler.pi_matrix(3.0, 2.0, discrete=False)
     r = prob.solve(Pi, x0=IP02_X0)
     for k in (0, 1):
         g = r.gradient(IP02_X0, mode=k)
@@ -595,7 +596,7 @@ def test_gradient_continuous_matches_finite_differences(ip02c):
             fd = central(prob, Pi, D, k, IP02_X0, 1e-4)
             assert g.directional(D) == pytest.approx(fd, rel=1e-5)
     # At (3, 0) mode 2 is decoupled: its cost does not depend on mode 1's rate p.
-    r30 = prob.solve(gridmod.pi_matrix(3.0, 0.0, discrete=False), x0=IP02_X0)
+    r30 = prob.solve(metzler.pi_matrix(3.0, 0.0, discrete=False), x0=IP02_X0)
     assert abs(r30.gradient(IP02_X0, mode=1).directional(np.array([[-1.0, 0.0], [1.0, 0.0]]))) < 1e-12
 
 
@@ -623,8 +624,8 @@ def test_mode_without_input(discrete):
         A2 = A2 - (max(np.linalg.eigvals(A2).real) + 0.5) * np.eye(n)
     (E1, F1), (E2, _) = random_outputs(rng, n, 1, 2)
     x0 = rng.standard_normal(n)
-    Pi = gridmod.pi_matrix(0.6, 0.3, discrete=True) if discrete else \
-        gridmod.pi_matrix(1.0, 2.0, discrete=False)
+    Pi = metzler.pi_matrix(0.6, 0.3, discrete=True) if discrete else \
+        metzler.pi_matrix(1.0, 2.0, discrete=False)
     margin = lmp.MARGIN if discrete else continuous_margin([A1, A2])
     r = cr.coupled_riccati([A1, A2], [B1, None], [E1, E2], [F1, None], Pi, discrete=discrete, margin=margin,
                            x0=x0)
@@ -650,7 +651,7 @@ def test_singular_input_weight_discrete():
     A, b = random_plant(rng, 3, 1, discrete=True)
     outs = random_outputs(rng, 3, 1, 2)
     x0 = rng.standard_normal(3)
-    Pi = gridmod.pi_matrix(0.2, 0.7, discrete=True)
+    Pi = metzler.pi_matrix(0.2, 0.7, discrete=True)
     one = cr.coupled_riccati(A, b, [o[0] for o in outs], [o[1] for o in outs], Pi, discrete=True, x0=x0)
     two = cr.coupled_riccati(A, np.hstack([b, b]), [o[0] for o in outs],
                              [np.hstack([o[1], o[1]]) for o in outs], Pi, discrete=True, x0=x0)
@@ -675,9 +676,9 @@ def test_sampled_mode_with_zero_continuous_F(ip02d):
 def test_start_from_a_neighbour(ip02d):
     """Gains of a neighbouring point start Newton: same solution, fewer steps; bad starts are ignored."""
     _, _, _, prob = ip02d
-    Pi = gridmod.pi_matrix(0.3, 0.4, discrete=True)
+    Pi = metzler.pi_matrix(0.3, 0.4, discrete=True)
     cold = prob.solve(Pi, x0=IP02_X0)
-    near = prob.solve(gridmod.pi_matrix(0.3, 0.3, discrete=True), x0=IP02_X0)
+    near = prob.solve(metzler.pi_matrix(0.3, 0.3, discrete=True), x0=IP02_X0)
     warm = prob.solve(Pi, x0=IP02_X0, start=near.K)
     assert warm.iterations < cold.iterations
     np.testing.assert_allclose(warm.costs, cold.costs, rtol=1e-10)
@@ -729,7 +730,7 @@ def test_no_warnings_and_no_nan_on_hard_points():
     cases = [
         (nilpotent_switching(0.9), swap, True),
         (nilpotent_switching(0.5), swap, True),
-        (fast, gridmod.pi_matrix(50.0, 50.0, discrete=False), False),
+        (fast, metzler.pi_matrix(50.0, 50.0, discrete=False), False),
         ([np.diag([3.0, 0.5])] * 2, np.eye(2), True),
     ]
     with warnings.catch_warnings():

@@ -16,8 +16,8 @@ from scipy.integrate import solve_ivp
 from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.network import Member, network_model
+from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.synthesis import schedules as sc
-from synth.verify.lm_h2_lmi import check_lm_h2_lmi
 
 T = 0.1
 DEG = np.pi / 180

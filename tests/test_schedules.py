@@ -18,10 +18,11 @@ from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.network import Member, network_model
 from synth.problems import lyapunov_metzler as lmp
+from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
 from synth.synthesis import grid as gridmod
+from synth.synthesis import metzler
 from synth.synthesis import schedules as sc
-from synth.verify.lm_h2_lmi import check_lm_h2_lmi
 
 T = 0.1
 DEG = np.pi / 180

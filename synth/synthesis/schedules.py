@@ -77,7 +77,7 @@ DIVERGENCE = 1e12
 LIFT_TARGET = 2e-7
 #: Smallest eigenvalue sought of a lifted P, relative to ||P|| (three times CHECK_PSD_RANK).
 LIFT_FLOOR = 3e-10
-#: The P > 0 floor of synth.verify.lm_h2_lmi (synth.tolerances.PSD_RANK), relative to ||P||.
+#: The P > 0 floor of synth.problems.lmi_check (synth.tolerances.PSD_RANK), relative to ||P||.
 CHECK_PSD_RANK = 1e-10
 #: Relative definiteness floor of the dominance tests of :func:`relaxed_dp`.
 PRUNE_TOL = 1e-12
@@ -729,7 +729,7 @@ def _lm_residual(Acl: np.ndarray, Ecl: np.ndarray, P: list[np.ndarray], Pi: np.n
 
 
 def _relative_margin(M: np.ndarray, P: np.ndarray) -> float:
-    """``lambda_min(M, P)`` as :mod:`synth.verify.lm_h2_lmi` computes it (``-inf`` unless ``P > 0``)."""
+    """``lambda_min(M, P)`` as :mod:`synth.problems.lmi_check` computes it (``-inf`` unless ``P > 0``)."""
     try:
         L = np.linalg.cholesky(_sym(P))
     except np.linalg.LinAlgError:
@@ -834,7 +834,7 @@ def lift_certificate(
     the check ``P_h > 0`` of a Lyapunov-Metzler certificate fails although every
     inequality holds.  This returns ``P_h(eps) > 0`` satisfying the discrete
     Lyapunov-Metzler inequalities of seed 002 Theorem 3 in P-form, as
-    :func:`synth.verify.lm_h2_lmi.check_lm_h2_lmi` tests them::
+    :func:`synth.problems.lmi_check.check_lm_h2_lmi` tests them::
 
         M_h = P_h - Acl_h' (sum_g pi_gh P_g) Acl_h - Ecl_h'Ecl_h >= delta' P_h,  P_h > 0,
 
@@ -1335,7 +1335,7 @@ def relaxed_dp(
     directions; ``bound = min_h x0' P_h x0`` of the certified ``P_h`` is a
     guaranteed cost of the coordinator built on them (seed 002 Theorem 3 with
     the virtual modes as modes), re-checkable by
-    ``synth.verify.lm_h2_lmi.check_lm_h2_lmi``.  With a 0/1 ``Pi`` each
+    ``synth.problems.lmi_check.check_lm_h2_lmi``.  With a 0/1 ``Pi`` each
     certified ``P_h`` is the cost of following the chain ``h, g(h), ...`` (an
     eventually periodic schedule with fixed gains), so the bound is at least
     the best such schedule's cost; the coordinator re-chooses at every step
