@@ -28,7 +28,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("errors", "tolerances"),
     ("linear", "parallel", "jsonfile"),
     ("sampling",),
-    ("plants",),
+    ("plants", "network"),
     ("controllers",),
     ("problems",),
     ("simulate",),
