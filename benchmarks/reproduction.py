@@ -9,12 +9,12 @@ and the shipped identification records (:func:`benchmarks.common.identified`).
 Each row has an explicit tolerance.  Where the paper prints a number, the status is computed
 from the difference: ``"reproduced"`` when the synth value is within the tolerance, otherwise
 the status given for that row (``"differs, explained"`` or ``"not reproducible, explained"``)
-with its explanation, which cites ``shared/REFERENCE.md`` or ``docs/``.  A difference that has
+with its explanation, which cites ``docs/references.md`` or ``docs/``.  A difference that has
 no explanation recorded gets the status ``"unexplained difference"``, which the test rejects.
 
-Seeds: 000 = Furuta thesis (``000_f6b114646790d1ab.txt``), 002 = IP02 networked switched H2
-report (``002_2abd03f5dd54eb88.txt``), 003 = reaction-wheel pendulum paper
-(``003_2d8e6acd278dc42f.txt``).
+Seeds: 000 = Furuta thesis ([000] of docs/references.md), 002 = IP02 networked switched H2
+report ([002] of docs/references.md), 003 = reaction-wheel pendulum paper
+([003] of docs/references.md).
 """
 
 from __future__ import annotations
@@ -38,15 +38,15 @@ UNEXPLAINED = "unexplained difference"
 STATUSES = (REPRODUCED, DIFFERS, NOT_REPRODUCIBLE)
 
 SEEDS = {
-    "002": "Seed 002: Quanser IP02 cart-pole, identification and networked switched H2 (002_2abd03f5dd54eb88.txt)",
-    "000": "Seed 000: Furuta (rotary) pendulum, LQR, PFL and SIDA-PBC (000_f6b114646790d1ab.txt)",
-    "003": "Seed 003: reaction-wheel pendulum, PID and pole placement (003_2d8e6acd278dc42f.txt)",
+    "002": "Seed 002: Quanser IP02 cart-pole, identification and networked switched H2 ([002] of docs/references.md)",
+    "000": "Seed 000: Furuta (rotary) pendulum, LQR, PFL and SIDA-PBC ([000] of docs/references.md)",
+    "003": "Seed 003: reaction-wheel pendulum, PID and pole placement ([003] of docs/references.md)",
 }
 
 #: Half a unit of the fourth decimal: a value printed to 4 decimals.
 DEC4 = 0.5e-4
 #: Identification from the shipped records (simulated from Table 4, quantized, noisy) recovers
-#: Table 4 to under 1 % (REFERENCE.md; docs/identification.md section 5: worst 1.0-1.1 % over
+#: Table 4 to under 1 % (docs/references.md; docs/identification.md section 5: worst 1.0-1.1 % over
 #: 20 regenerated data sets).
 IDENT_RTOL = 0.01
 
@@ -56,7 +56,7 @@ IDENT_RTOL = 0.01
 #: Eq. (47), the identified linear IP02 model (state [x_c, theta, dx_c, dtheta], input V_m).
 P47_A = [[0, 0, 1, 0], [0, 0, 0, 1], [0, 1.2139, -5.4713, -0.0015], [0, 25.5963, -12.7038, -0.0311]]
 P47_B = [[0], [0], [0.9794], [2.2759]]
-#: Eq. (67), T = 0.1 s; the printed first row lost its leading 1 (REFERENCE.md), restored here.
+#: Eq. (67), T = 0.1 s; the printed first row lost its leading 1 (docs/references.md), restored here.
 P67_AD = [[1, 0.0052, 0.0770, 0.0002], [0, 1.1283, -0.0545, 0.1041],
           [0, 0.0979, 0.5767, 0.0051], [0, 2.5985, -1.0242, 1.1251]]
 P67_BD = [[0.0041], [0.0098], [0.0758], [0.1835]]
@@ -126,7 +126,7 @@ P_CONDITIONS_DEG = 90.0
 # ---------------------------------------------------------------------------------------------
 # Paper values, seed 003
 # ---------------------------------------------------------------------------------------------
-#: Open-loop poles of (28)'s A on Table 2 (the A of (28) is right; REFERENCE.md).
+#: Open-loop poles of (28)'s A on Table 2 (the A of (28) is right; docs/references.md).
 P28_POLES = [4.64, -4.71, 0.0, -9.78]
 #: (26), x_4 row as printed, on Table 2: A_44 = -(eta^2 k_t k_e - R_a B_eq)/(J_eq R_a).
 P26_A44 = 8.355
@@ -335,7 +335,7 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
     why47 = ("Building (19)-(20) from Table 4 (plants/cartpole-lqr.toml, linearization = \"derived\") gives "
              "(47) only to about 1.3 % (1.04 % entrywise in A_42, A_43, 3.2 % = 1e-3 absolute in A_44): the "
              "report rounded its parameters, and a least-squares fit of the five parameters to (47) still leaves "
-             "0.5 %. The reproduction uses (47) as printed (REFERENCE.md; docs/models.md section 1).")
+             "0.5 %. The reproduction uses (47) as printed (docs/references.md; docs/models.md section 1).")
     rep.matrix("A of eq. (47) vs (19)-(20) on Table 4", "002 eq. (47), (19)-(20), Table 4", P47_A, derived["A"],
                atol=DEC4, tolerance="printed 4 decimals (|diff| <= 5e-5)", explanation=why47)
     rep.matrix("B of eq. (47) vs (19)-(20) on Table 4", "002 eq. (47), (19)-(20), Table 4", P47_B, derived["B"],
@@ -345,12 +345,12 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
     rep.matrix("A_d, exact ZOH of (47), T = 0.1 s", "002 eq. (67)", P67_AD, disc["Ad"], atol=DEC4,
                tolerance="printed 4 decimals (|diff| <= 5e-5)",
                explanation="The printed A_d lost the leading 1 of its first row (PDF conversion); it is restored "
-                           "in the paper value (REFERENCE.md).")
+                           "in the paper value (docs/references.md).")
     rep.matrix("B_d, exact ZOH of (47), T = 0.1 s", "002 eq. (67)", P67_BD, disc["Bd"], atol=DEC4,
                tolerance="printed 4 decimals (|diff| <= 5e-5)")
     note_ef = ("The factor of the sampled cost (62) is unique up to the sign of each row (distinct eigenvalues) "
                "and the PDF lost some signs, so the synth rows are aligned in sign with the printed ones and the magnitudes compared, as in tests/test_sampling.py. The outputs (65)-(66) and H are "
-               "missing from the text; they were recovered by inverting Theorem 2 on (68)-(69) (REFERENCE.md).")
+               "missing from the text; they were recovered by inverting Theorem 2 on (68)-(69) (docs/references.md).")
     for k, (eq, printed) in enumerate((("(68)", P68_EF), ("(69)", P69_EF))):
         o = disc["outputs"][k]
         P = np.asarray(printed, float)
@@ -372,10 +372,10 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
                explanation=conv + " Ours is the stabilizing Riccati solution of the sampled problem and agrees "
                                   f"with (79) to {_max_rel(P79_K2, -single[1].controller.K):.2%} (entrywise) while "
                                   "its cost agrees to all printed digits; a gain from an SDP solver carries its "
-                                  "tolerances (REFERENCE.md: 'mode 2 gives eq. (79) to 0.03 %').")
+                                  "tolerances (docs/references.md: 'mode 2 gives eq. (79) to 0.03 %').")
     per_mode = art["costs"]["per_mode"]
     swap = ("The report's text attaches 0.0802 to (78) and 0.1074 to (79); the two labels are swapped: mode 1 "
-            "costs 0.1074, mode 2 costs 0.0802, and the minimum 0.0802 (Figure 8's plane) is right (REFERENCE.md).")
+            "costs 0.1074, mode 2 costs 0.0802, and the minimum 0.0802 (Figure 8's plane) is right (docs/references.md).")
     rep.scalar("single-mode H2 cost x0'P x0, mode 1", "002 section 3.3, (78)", P_COST_MODE1, per_mode[0],
                atol=DEC4, tolerance="printed 4 decimals", explanation=swap)
     rep.scalar("single-mode H2 cost x0'P x0, mode 2", "002 section 3.3, (79), Figure 8", P_COST_MODE2, per_mode[1],
@@ -400,12 +400,12 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
     nonunique = ("Only the Lyapunov matrix of the mode attaining min_i x0'P_i x0 (mode 2) and, through it, the "
                  "cost are pinned by Theorem 3; the other mode's S_1 and both gains are any feasible completion "
                  "(the interior-point solver returns a central one), so (80), (82), (83) match only roughly "
-                 "(REFERENCE.md; docstring of synth.synthesis.lm_h2). ")
+                 "(docs/references.md; docstring of synth.synthesis.lm_h2). ")
     rep.matrix("S_1^-1 = P_1 (mode not attaining the minimum)", "002 eq. (80)", P80_S1INV, P1, rtol=1e-3,
                tolerance="3 digits: max |diff| <= 1e-3 max |paper|", explanation=nonunique)
     rep.matrix("S_2^-1 = P_2 (mode attaining the minimum)", "002 eq. (81)", P81_S2INV, P2, rtol=1e-3,
                tolerance="3 digits: max |diff| <= 1e-3 max |paper|",
-               explanation="Pinned by the cost: equal to 3-4 digits (REFERENCE.md).")
+               explanation="Pinned by the cost: equal to 3-4 digits (docs/references.md).")
     rep.matrix("K_1 of the switched design", "002 eq. (82)", P82_K1, -np.asarray(K1), atol=DEC4,
                tolerance="printed 4 decimals", explanation=nonunique + conv)
     rep.matrix("K_2 of the switched design", "002 eq. (83)", P83_K2, -np.asarray(K2), atol=DEC4,
@@ -437,7 +437,7 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
                 "the bound 0.0619, as the report says, but none is near 0.0394. The Simulink set-up behind 0.0394 "
                 "(horizon, initial state, cost sampling) is not given. The switching rule chatters "
                 f"({pr_lin.switches} switches in {t_final:g} s for the printed design; synth's: {switches}) "
-                "(REFERENCE.md).")
+                "(docs/references.md).")
     rep.scalar("'true' simulated cost J_2(sigma), sampled linear model (synth design)", "002 section 3.3",
                P_TRUE_COST, lin_cost, atol=DEC4, tolerance="printed 4 decimals", otherwise=NOT_REPRODUCIBLE,
                explanation=why_true)
@@ -471,7 +471,7 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
                "002 Theorem 3, eq. (73)", P_GUARANTEED, text_best, atol=DEC4, tolerance="printed 4 decimals",
                explanation="As printed the second LMI has S_i where the proof needs S_j ([T_ij, J_i'; J_i, S_j] > 0 "
                            "so that T_ij >= J_i' S_j^-1 J_i); as printed the whole grid gives the best single-mode "
-                           "cost 0.0802, no gain. With S_j the grid gives 0.0619 (row above) (REFERENCE.md).")
+                           "cost 0.0802, no gain. With S_j the grid gives 0.0619 (row above) (docs/references.md).")
 
 
 def _seed002_identification(rep: Report) -> None:
@@ -500,7 +500,7 @@ def _seed002_identification(rep: Report) -> None:
     A37, B37, M37 = cart_parameters((P_TAU, P_KAPPA0), (P_TAU_M, P_KAPPA0_M), P_MK)
     why37 = ("Eq. (37) on the printed Table 2 gives B_eq 7.225, M_eq 1.275, A_eq 1.294: tau and tau' were "
              "rounded; their difference 0.0346 s keeps 3 significant digits, and B_eq = M_k / (tau' - tau) "
-             "inherits up to 0.3 % from that rounding (REFERENCE.md; docs/identification.md section 8).")
+             "inherits up to 0.3 % from that rounding (docs/references.md; docs/identification.md section 8).")
     for key, val in (("A_eq", A37), ("B_eq", B37), ("M_eq", M37)):
         rep.scalar(f"{key} from eq. (37) on Table 2", "002 eq. (37), Table 2 vs text of section 2.5.2",
                    P37_TEXT[key], val, atol=DEC4, tolerance="printed 4 decimals", explanation=why37)
@@ -510,11 +510,11 @@ def _seed002_identification(rep: Report) -> None:
                explanation="Eq. (39) on Table 3 gives J_p = 0.00693, 5 % above the printed 0.0066: not a rounding "
                            "effect (J_p is the small difference of M_p l_p g / omega_n^2 and M_p l_p^2). The "
                            "uncorrected large-amplitude period moves omega_n toward the printed 4.7726 "
-                           "(a hypothesis, docs/identification.md section 2) (REFERENCE.md).")
+                           "(a hypothesis, docs/identification.md section 2) (docs/references.md).")
     rep.scalar("B_p from eq. (39) on Table 3 (xi, omega_n)", "002 eq. (39), Table 3", P39_TABLE3["B_p"], B39,
                atol=0.5e-5, tolerance="printed digits (|diff| <= 5e-6)",
                explanation="xi is printed with 2 digits (0.0029, +-1.7 %): (39) gives 0.00082 against 0.00084 "
-                           "(REFERENCE.md).")
+                           "(docs/references.md).")
     cart = res["cart"]
     for q, paper, val in (("tau [s]", P_TAU, cart["tau"]), ("tau' with M_k [s]", P_TAU_M, cart["tau_prime"]),
                           ("kappa_0 [m/(V s)]", P_KAPPA0, cart["kappa0"])):
@@ -570,7 +570,7 @@ def _seed000(rep: Report, *, jobs: int) -> None:
     rep.matrix("LQR gain on (C.5)-(C.6), Q = diag(3.6, 0, 14.6, 0.25), R = 5", "000 (C.9)-(C.11)", PC11_K,
                appc["controller"]["gains"][0], atol=0.01 * (1 + 1e-6),
                tolerance="one unit of the last printed digit (|diff| <= 0.01)",
-               explanation="synth gives [-0.8485, -1.4512, 17.3252, 2.2973] (REFERENCE.md). The printed "
+               explanation="synth gives [-0.8485, -1.4512, 17.3252, 2.2973] (docs/references.md). The printed "
                            "2.29 is 2.2973 truncated, -0.85 is -0.8485 rounded, hence the tolerance of one unit.")
     derived = solved("furuta-lqr", jobs).artifact["model"]
     A_p, B_p = np.asarray(PC5_A, float), np.asarray(PC6_B, float).ravel()
@@ -587,7 +587,7 @@ def _seed000(rep: Report, *, jobs: int) -> None:
                            f"{plant.l_1 / plant.g:.5f} s^2 (Table 3.1); the printed matrices give 0.0191 s^2, "
                            "which would need l_1 = 0.187 m: (C.5)-(C.6) follow from no reading of Tables 3.1-3.2. "
                            "The LQR of appendix C is reproduced on the printed matrices as their own case "
-                           "(REFERENCE.md; docs/models.md section 2).")
+                           "(docs/references.md; docs/models.md section 2).")
     rep.scalar("damping ratio A_22 / B_2 = -(k_d + f_1) / k_v", "000 (C.5)-(C.6), (3.56)-(3.62)",
                A_p[1, 1] / B_p[1], A_d[1, 1] / B_d[1], atol=5e-4, tolerance="|diff| <= 5e-4 (2-decimal entries)",
                explanation="(C.5) puts the back-EMF damping on the arm only, unlike (3.61) (docs/models.md).")
@@ -643,12 +643,12 @@ def _seed000(rep: Report, *, jobs: int) -> None:
                P_CONDITIONS_DEG, cond["sign_change_deg"], atol=0.5, tolerance="|diff| <= 0.5 deg",
                explanation="K(theta_u) = k_e + k_a K_k + k_u K_k a^2 cos^2(theta_u) / J_u changes sign at 9.17 deg, "
                            "where (5.31) is singular; det M_d = k_e k_a k_u m_uu K, so M_d > 0 exactly where K < 0. "
-                           "At +-pi/2 the curvature of (5.36) also vanishes (REFERENCE.md; docs/furuta-control.md).")
+                           "At +-pi/2 the curvature of (5.36) also vanishes (docs/references.md; docs/furuta-control.md).")
     roa = sida["analysis"]["region_of_attraction"]
     why_roa = ("Simulated on the nonlinear model from rest, +-12 V, cut-off pi/4, dirty-derivative velocities, "
                "1 deg grid. The region is bounded by the sign change of K(theta_u) at 9.17 deg, where (5.31) is "
                "singular, not by the saturation (exact velocities give the same 9 deg); no consistent reading of "
-               "the thesis gives 30 deg (REFERENCE.md; docs/furuta-control.md section 3).")
+               "the thesis gives 30 deg (docs/references.md; docs/furuta-control.md section 3).")
     rep.scalar("SIDA-PBC region of attraction |theta_u(0)| from rest [deg]", "000 section 5.2.1, Figures 5.2-5.5",
                P_ROA_DEG, roa["theta_u_deg"], atol=0.5 + float(roa["settings"]["step_deg"]),
                tolerance="grid step + 0.5 deg", explanation=why_roa)
@@ -703,15 +703,15 @@ def _seed003(rep: Report, *, jobs: int) -> None:
               P28_POLES, _sorted_poles(ol), _pole_distance([complex(p) for p in P28_POLES], ol) <= 0.005,
               tolerance="2 decimals (|diff| <= 0.005)",
               explanation="Derived from (9)-(10), (14)-(24) with static friction neglected, as in section 3; "
-                          "(26) and (28) are inconsistent in signs (rows below) (REFERENCE.md; docs/models.md).")
+                          "(26) and (28) are inconsistent in signs (rows below) (docs/references.md; docs/models.md).")
     rep.scalar("wheel pole A_44 of (26) as printed vs derived [1/s]", "003 (26), x_4 row", P26_A44, A[3, 3],
                atol=0.005, tolerance="2 decimals",
                explanation="(26) reads -(eta^2 k_t k_e - R_a B_eq)/(J_eq R_a); the correct term has + R_a B_eq "
-                           "(as in (28)), so the printed wheel pole +8.36 is unstable (REFERENCE.md).")
+                           "(as in (28)), so the printed wheel pole +8.36 is unstable (docs/references.md).")
     rep.scalar("B_2 of (28) as printed vs derived [rad/(V s^2)]", "003 (28)", P28_B2, B[1, 0], atol=0.5e-4,
                tolerance="printed 4 decimals",
                explanation="(28) prints -eta k_t; the correct entry is -eta k_t / (J R_a) (as in (26)) "
-                           "(REFERENCE.md; docs/models.md section 3).")
+                           "(docs/references.md; docs/models.md section 3).")
     K3 = np.array([TABLE3_PLACEMENT_K])
     ev3 = np.linalg.eigvals(A - B @ K3)
     dom3 = max(ev3, key=lambda z: z.imag)
@@ -720,7 +720,7 @@ def _seed003(rep: Report, *, jobs: int) -> None:
               tolerance="2 decimals", otherwise=NOT_REPRODUCIBLE,
               explanation=f"K = {list(TABLE3_PLACEMENT_K)} gives eig(A - B K) = "
                           f"{render(_sorted_poles(ev3))}: unstable and nowhere near -6.72 +- 12.9j, on this model "
-                          "and on every sign variant tried (REFERENCE.md; docs/pid.md section 2).")
+                          "and on every sign variant tried (docs/references.md; docs/pid.md section 2).")
     K4 = np.array([TABLE4_PLACEMENT_K])
     ev4 = np.linalg.eigvals(A - B @ K4)
     rep.claim("Table 4 placement gains stabilize the linear model (max Re s)", "003 Table 4, section 5.1",
@@ -750,7 +750,7 @@ def _seed003(rep: Report, *, jobs: int) -> None:
               otherwise=NOT_REPRODUCIBLE,
               explanation=f"The pair z = {_num(complex(outer.real, abs(outer.imag)))} (conjugate) lies outside "
                           "the unit circle (s = 2.88 +- 2.46j), in the only stable reading of the two loops "
-                          "(V = C1 + C2, errors measured minus reference) (REFERENCE.md; docs/pid.md).")
+                          "(V = C1 + C2, errors measured minus reference) (docs/references.md; docs/pid.md).")
     a4, pid4 = pid_specs["rwp-pid-implemented"]
     z4 = linear_closed_loop(plant.linearize(), pid4, include_wheel_angle=False)
     rep.claim("Table 4 PID: largest |z| of the sampled linear closed loop", "003 section 5.1, Table 4",
@@ -804,7 +804,7 @@ def _seed003(rep: Report, *, jobs: int) -> None:
               explanation=f"No controller can bring this start back with less than {vmin:.1f} V: the wheel torque "
                           "J_eq dTheta_r' is bounded by the wheel speed the motor can reach (offset_voltage_bound); "
                           "at 12 V the stall torque barely equals the gravity torque at 0.086 rad. The seed states "
-                          "no saturation level (REFERENCE.md; docs/pid.md section 3).")
+                          "no saturation level (docs/references.md; docs/pid.md section 3).")
     hi = 60.0
     r4h = offset_test(plant, pid4.with_saturation(hi), theta0=P_OFFSET0, saturation=hi, t_final=10.0)
     rph = offset_test(plant, ctrl_place, theta0=P_OFFSET0, saturation=hi, t_final=10.0)
@@ -822,7 +822,7 @@ def _seed003(rep: Report, *, jobs: int) -> None:
                tolerance="printed 4 decimals",
                explanation="Eq. (12) as printed gives f_p(0) = (alpha1 - alpha2)/2 = -0.02 N m at rest, which moves "
                            "the rest point to arcsin(f_p(0)/(m g l)) = -1.5 mrad; the seed's 0.0009 rad is a "
-                           "difference read between plotted responses (REFERENCE.md; docs/models.md section 3).")
+                           "difference read between plotted responses (docs/references.md; docs/models.md section 3).")
 
     thr = identified()["theil"]["thresholds"]
     rep.matrix("Theil's H thresholds (acceptable / reasonably acceptable)", "003 section 3.4, eq. (29)",
@@ -884,7 +884,7 @@ def render_markdown(rows: list[Row], *, quick: bool, seconds: float) -> str:
         "values are constants of `benchmarks/reproduction.py`, each with its equation or table; synth values are "
         "computed at run time. Each row names its tolerance; where the paper prints a number the status is "
         "computed from the difference: **reproduced** within the tolerance, otherwise **differs, explained** or "
-        "**not reproducible, explained**, with the explanation (see `shared/REFERENCE.md` and the `docs/` pages). "
+        "**not reproducible, explained**, with the explanation (see `docs/references.md` and the `docs/` pages). "
         "Relative difference: (synth - paper) / |paper| for a number, max |diff| / max |paper| for a matrix. "
         "Matrices are written row by row, rows separated by `;`. The gains of seed 002 are compared in its "
         "convention u = K x (synth's u = -K x, negated). The same rows are in `reproduction.csv` and "

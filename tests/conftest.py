@@ -21,7 +21,7 @@ PLANTS_DIR = ROOT / "plants"
 #: Seed 002 eq. (47): the identified IP02 linear model (state [x_c, theta, dx_c, dtheta], input V_m).
 IP02_A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [0, 1.2139, -5.4713, -0.0015], [0, 25.5963, -12.7038, -0.0311]])
 IP02_B = np.array([[0], [0], [0.9794], [2.2759]])
-#: Outputs of seed 002 section 3.3, recovered by inverting Theorem 2 on (68)-(69) (REFERENCE.md).
+#: Outputs of seed 002 section 3.3, recovered by inverting Theorem 2 on (68)-(69) (docs/references.md).
 IP02_E1 = np.array([[10.0, -6, 0, 0], [0, 0, 0, 0]])
 IP02_F1 = np.array([[0.0], [0.1]])
 IP02_E2 = np.array([[10.0, -6, 0, 0], [0, 0, 1, 0]])

@@ -17,7 +17,7 @@ from benchmarks.common import ROOT
 
 #: Every caption number is printed to this many decimals (or significant digits) of the run.
 CAPTION_DECIMALS = 4
-#: Identified parameters against seed 002 Table 4 (simulated records, REFERENCE.md: "under 1 %").
+#: Identified parameters against seed 002 Table 4 (simulated records, docs/references.md: "under 1 %").
 TABLE4_MATCH = 0.01
 #: Smallest sensible picture [pixels] and file [bytes]; a blank or clipped figure is smaller.
 MIN_SHAPE = (300, 500)

@@ -1,6 +1,6 @@
 """Seed 000 chapters 4-5 and appendix C: PFL, SIDA-PBC and the LQR on the nonlinear Furuta model.
 
-Targets from /work/shared/REFERENCE.md (seed 000 section) and docs/furuta-control.md.
+Targets from docs/references.md (seed 000 section) and docs/furuta-control.md.
 """
 
 from __future__ import annotations

@@ -45,7 +45,7 @@ def result() -> dict:
 # -- the seed's printed figures ---------------------------------------------------------------
 
 def test_eq37_on_table2_reproduces_reference():
-    """Eq. (37) on Table 2 (tau 0.1765/0.2111, kappa0 0.1791): 7.225, 1.275, 1.294 (REFERENCE.md)."""
+    """Eq. (37) on Table 2 (tau 0.1765/0.2111, kappa0 0.1791): 7.225, 1.275, 1.294 (docs/references.md)."""
     A_eq, B_eq, M_eq = cart_parameters((0.1765, 0.1791), (0.2111, 0.1748), 0.25)
     assert B_eq == pytest.approx(7.225, abs=5e-4)
     assert M_eq == pytest.approx(1.275, abs=5e-4)

@@ -1,7 +1,7 @@
 """Lyapunov-Metzler switched H2 state feedback (seed 002, section 3).
 
-Reference values are those of seed 002 (``002_2abd03f5dd54eb88.txt``),
-section 3.3, as checked in ``/work/shared/REFERENCE.md``: the IP02 model of
+Reference values are those of seed 002 ([002] of docs/references.md),
+section 3.3, as checked in ``docs/references.md``: the IP02 model of
 eq. (47), sampled with T = 0.1 s (eq. (67)), the outputs (65)-(66) recovered
 from (68)-(69), H = x0 = [0, 4 pi/180, 0, 0], the grid step 0.1 of Figure 8.
 """
@@ -23,9 +23,9 @@ from synth.synthesis.metzler import MetzlerGrid, grid_size, metzler_grid
 
 #: Printed figures have 4 decimals: accept half a unit of the last one.
 COST_ATOL = 5e-5
-#: Eq. (81) against our S_2^{-1}: "to 3 digits" (REFERENCE.md), relative to its largest entry.
+#: Eq. (81) against our S_2^{-1}: "to 3 digits" (docs/references.md), relative to its largest entry.
 P81_RTOL = 1e-3
-#: Eq. (83): gains are not pinned by the cost (REFERENCE.md); ours agree to about 0.1 %.
+#: Eq. (83): gains are not pinned by the cost (docs/references.md); ours agree to about 0.1 %.
 K83_RTOL = 1e-2
 #: Two SDP formulations of one feasible set, solved by an interior-point method.
 FORMULATION_RTOL = 1e-4
@@ -88,7 +88,7 @@ def simulate_discrete(design, steps: int = 400) -> float:
 def test_ip02_single_mode_costs(ip02_compact):
     """Seed 002 (78)-(79): single-mode H2 costs 0.1074 (mode 1) and 0.0802 (mode 2).
 
-    The text swaps the two figures; REFERENCE.md: mode 1 is 0.1074, mode 2 0.0802.
+    The text swaps the two figures; docs/references.md: mode 1 is 0.1074, mode 2 0.0802.
     """
     assert ip02_compact.per_mode == pytest.approx((0.1074, 0.0802), abs=COST_ATOL)
 
@@ -108,7 +108,7 @@ def test_ip02_guaranteed_cost(ip02_compact):
 
 
 def test_ip02_lyapunov_matches_eq81(ip02_compact):
-    """Seed 002 eq. (81): S_2^{-1} of the minimizing mode, to 3 digits (REFERENCE.md)."""
+    """Seed 002 eq. (81): S_2^{-1} of the minimizing mode, to 3 digits (docs/references.md)."""
     d = ip02_compact
     k = d.objective_mode
     assert k == 1
@@ -133,7 +133,7 @@ def test_ip02_a_posteriori_certificates(ip02_compact):
     assert chk.guaranteed == pytest.approx(d.guaranteed)
     assert d.check.passed
     assert d.guaranteed <= min(d.per_mode)
-    # The switched loop's cost is bounded by the guarantee (REFERENCE.md: 0.0563 for the
+    # The switched loop's cost is bounded by the guarantee (docs/references.md: 0.0563 for the
     # printed design).
     assert simulate_discrete(d) <= d.guaranteed * (1 + 1e-9)
 
@@ -148,7 +148,7 @@ def test_ip02_printed_and_compact_agree(ip02_compact, ip02_printed):
 
 
 def test_ip02_text_variant_gives_no_gain():
-    """REFERENCE.md: with S_i in the second LMI, as printed, the grid gives 0.0802 (no gain)."""
+    """docs/references.md: with S_i in the second LMI, as printed, the grid gives 0.0802 (no gain)."""
     d = ip02(formulation="text", step=0.5)
     costs = np.array(d.grid.cost_table(), dtype=float)
     assert np.nanmin(costs) == pytest.approx(0.0802, abs=COST_ATOL)

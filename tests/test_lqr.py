@@ -23,7 +23,7 @@ FURUTA_C6 = np.array([[0], [33.71], [0], [28.03]])
 
 def test_furuta_appendix_c_gain():
     """Seed 000 eqs. (C.5)-(C.11): Q = diag(3.6, 0, 14.6, 0.25), R = 5 gives
-    K = [-0.8485, -1.4512, 17.3252, 2.2973] (REFERENCE.md; (C.11) prints 2 decimals)."""
+    K = [-0.8485, -1.4512, 17.3252, 2.2973] (docs/references.md; (C.11) prints 2 decimals)."""
     d = lqr(LinearModel(FURUTA_C5, FURUTA_C6), QuadraticCost.from_weights(np.diag([3.6, 0, 14.6, 0.25]), [[5.0]],
                                                                            n=4, m=1))
     np.testing.assert_allclose(d.controller.K, [[-0.8485, -1.4512, 17.3252, 2.2973]], atol=PRINTED)
@@ -37,7 +37,7 @@ def test_furuta_appendix_c_gain():
     [
         # eq. (78), to all printed digits; cost 0.1074 (the report's text swaps the two costs)
         (IP02_E1, IP02_F1, [45.8496, -81.0764, 25.1025, -15.7083], 0.1074, 2e-6),
-        # eq. (79), to 0.03 % (REFERENCE.md); cost 0.0802
+        # eq. (79), to 0.03 % (docs/references.md); cost 0.0802
         (IP02_E2, IP02_F2, [82.1883, -124.9026, 38.9166, -23.7426], 0.0802, 3e-4),
     ],
 )

@@ -276,7 +276,7 @@ def test_placement_holds_the_pulse(plant):
 
 
 def test_offset_start_needs_more_than_12_volts(plant):
-    """At +-12 V the 0.086 rad start falls for every controller (REFERENCE.md): returning needs
+    """At +-12 V the 0.086 rad start falls for every controller (docs/references.md): returning needs
     int e^(-lambda t) tau dt = -J mu theta0 = 0.247 N m s, and the wheel torque gives at most
     J_eq w_max with w_max = (eta k_t / R_a) V / (B_eq + eta^2 k_t k_e / R_a) (eq. (24)), so
     V >= 25.0 V (20.2 V counting the Coulomb friction of (12) as help).  The placement design

@@ -2,7 +2,7 @@
 
 Seeds: 002 (IP02 cart-pole, eqs. (10)-(20), (47), Tables 1 and 4), 000 (Furuta
 pendulum, eqs. (3.30)-(3.62), (C.5)-(C.6), Tables 3.1-3.2), 003 (reaction
-wheel, eqs. (9)-(28), Table 2).  ``/work/shared/REFERENCE.md`` records the
+wheel, eqs. (9)-(28), Table 2).  ``docs/references.md`` records the
 seeds' typos these tests take as given.
 """
 
@@ -23,11 +23,11 @@ from synth.plants.cartpole import motor_equivalents
 
 #: Analytic vs central-difference Jacobians (h = 1e-6: truncation ~1e-12, round-off ~1e-10).
 JACOBIAN_RTOL = 1e-6
-#: Eqs. (19)-(20) with Table 4 vs eq. (47) of seed 002 (REFERENCE.md: "about 1.3 %").
+#: Eqs. (19)-(20) with Table 4 vs eq. (47) of seed 002 (docs/references.md: "about 1.3 %").
 PRINTED_47_RTOL = 0.013
 #: Absolute slack for the smallest entry of (47), A_44 = -0.0311 (derived -0.0321).
 PRINTED_47_ATOL = 1.1e-3
-#: Open-loop poles of the reaction wheel as stated in REFERENCE.md (two decimals).
+#: Open-loop poles of the reaction wheel as stated in docs/references.md (two decimals).
 RW_POLE_ATOL = 0.01
 
 ALL_SETS = [(cls, name) for cls in (CartPole, Furuta, ReactionWheel) for name in cls.PARAM_SETS]
@@ -66,7 +66,7 @@ def _assert_jacobians(plant: Plant, x: np.ndarray, u: np.ndarray) -> None:
 
 
 def test_registry_names() -> None:
-    """The registry of ``synth.plants`` uses the spec names of CONTRACT.md."""
+    """The registry of ``synth.plants`` uses the spec names of docs/spec.md (the fixed part of the spec format)."""
     assert set(PLANTS) == {"cartpole", "furuta", "reaction_wheel"}
     assert isinstance(build_plant("furuta"), Furuta)
 
@@ -338,7 +338,7 @@ def test_furuta_dynamics_is_euler_lagrange() -> None:
 def test_furuta_energy_balance(name: str) -> None:
     """Seed 000: dH/dt = -dq' (F_v + diag(K_m K_b K_r^2 / R_a, 0)) dq + dtheta_a (K_m K_r / R_a) v.
 
-    The back-EMF damping acts on the actuated joint only (REFERENCE.md on (3.61)).
+    The back-EMF damping acts on the actuated joint only (docs/references.md on (3.61)).
     """
     plant = Furuta.from_params(name)
     D = np.diag([plant.f_1 + plant.back_emf_damping, plant.f_2])
@@ -380,7 +380,7 @@ def test_furuta_unforced_energy_decreases_in_solve_ivp() -> None:
 
 
 def _invariant(lm: LinearModel) -> float:
-    """B_4 / (B_2 A_43 - B_4 A_23), equal to l_1 / g in the structure of (3.55) (REFERENCE.md)."""
+    """B_4 / (B_2 A_43 - B_4 A_23), equal to l_1 / g in the structure of (3.55) (docs/references.md)."""
     A, B = lm.A, lm.B[:, 0]
     return B[3] / (B[1] * A[3, 2] - B[3] * A[1, 2])
 

@@ -3,8 +3,8 @@
 Reads what the session's one ``python -m benchmarks --quick`` run wrote (fixture ``bench_out``):
 the three files agree, every row has a verdict from the allowed set and an explanation when it is
 not reproduced, and the key claims of the seeds are reproduced within their printed digits.
-Paper values are quoted from seed 002 (``002_2abd03f5dd54eb88.txt``) and seed 000
-(``000_f6b114646790d1ab.txt``), as checked in ``shared/REFERENCE.md``.
+Paper values are quoted from seed 002 ([002] of docs/references.md) and seed 000
+([000] of docs/references.md), as checked in ``docs/references.md``.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def test_ip02_exact_discretization_reproduced(report):
     assert row(rows, "B_d, exact ZOH")["status"] == "reproduced"
     for q in ("[E_d1 F_d1]", "[E_d2 F_d2]"):
         assert row(rows, q)["status"] == "reproduced"
-    assert row(rows, "A of eq. (47)")["status"] == "differs, explained"      # ~1.3 %, REFERENCE.md
+    assert row(rows, "A of eq. (47)")["status"] == "differs, explained"      # ~1.3 %, docs/references.md
 
 
 def test_true_cost_is_not_reproducible(report):
@@ -128,7 +128,7 @@ def test_true_cost_is_not_reproducible(report):
 
 def test_identification_within_one_percent(report):
     """Seed 002 Table 4: A_eq 1.2923, B_eq 7.22, M_eq 1.2739, B_p 0.00084, J_p 0.0066, recovered
-    from the shipped (simulated) records to under 1 % (REFERENCE.md)."""
+    from the shipped (simulated) records to under 1 % (docs/references.md)."""
     _, _, rows = report
     for key, paper in {"A_eq": 1.2923, "B_eq": 7.22, "M_eq": 1.2739, "B_p": 0.00084, "J_p": 0.0066}.items():
         r = row(rows, f"identified {key} ")
@@ -137,7 +137,7 @@ def test_identification_within_one_percent(report):
 
 
 def test_furuta_rows(report):
-    """Seed 000 (C.11): K = [-0.8485, -1.4512, 17.3252, 2.2973] to 4 decimals (REFERENCE.md),
+    """Seed 000 (C.11): K = [-0.8485, -1.4512, 17.3252, 2.2973] to 4 decimals (docs/references.md),
     printed as [-0.85, -1.45, 17.33, 2.29]; SIDA-PBC region 9 deg against the seed's 30 deg."""
     _, _, rows = report
     k = row(rows, "LQR gain on (C.5)-(C.6)")

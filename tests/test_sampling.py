@@ -18,7 +18,7 @@ from synth.sampling import QuadraticCost, discretize, discretize_cost
 #: The seed prints 4 decimals.
 PRINTED = 0.6e-4
 
-#: Seed 002 eq. (67), with the leading 1 of the first row restored (REFERENCE.md).
+#: Seed 002 eq. (67), with the leading 1 of the first row restored (docs/references.md).
 AD_67 = np.array([[1, 0.0052, 0.0770, 0.0002], [0, 1.1283, -0.0545, 0.1041],
                   [0, 0.0979, 0.5767, 0.0051], [0, 2.5985, -1.0242, 1.1251]])
 BD_67 = np.array([[0.0041], [0.0098], [0.0758], [0.1835]])

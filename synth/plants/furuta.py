@@ -26,7 +26,7 @@ from synth.linear import LinearModel
 from synth.plants.base import Plant, check_fields, scalar_input
 
 #: Tables 3.1, 3.2 and eq. (3.62) of seed 000; the rotor inertia 1.9e-3 of
-#: Table 3.2 is read as already reflected to the arm (REFERENCE.md).
+#: Table 3.2 is read as already reflected to the arm (docs/references.md).
 _QUANSER: dict[str, float] = {
     "l_1": 0.216,
     "r_1": 0.108,

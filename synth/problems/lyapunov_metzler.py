@@ -15,7 +15,7 @@ Two formulations of the same feasible set in ``(S_i, Y_i)``:
         [[T_ij, J_i'], [J_i, S_j]] > 0                                         (74)
 
     with ``S_j`` (not the ``S_i`` of the text) in (74): the proof needs
-    ``T_ij >= J_i' S_j^{-1} J_i`` (see ``shared/REFERENCE.md``).
+    ``T_ij >= J_i' S_j^{-1} J_i`` (see ``docs/references.md``).
     Continuous time, Theorem 1, eqs. (52), (53), (55)::
 
         [[He{A_i S_i + B_i Y_i} + sum_{j != i} pi_ji T_ij, *], [E_i S_i + F_i Y_i, -I]] < 0,   (52)
