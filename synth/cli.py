@@ -45,26 +45,26 @@ _IDENTIFY_DESCRIPTION = (
     "step responses and free decays (seed 002 section 2.5), validate them by Theil's coefficient "
     "(seed 003 eq. (29)) and write the result as JSON. Exit 0 on success, 2 on bad input.")
 
-#: The methods and their one-line summaries, for ``synth solve --help`` (kept in step with
-#: :mod:`synth.methods` by a test; listed here so that ``--help`` imports no numerics).
-_METHODS_HELP = (
-    ("lqr", "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"),
-    ("place", "pole placement u = -K x (s-plane poles; sampled: z = exp(s T))"),
-    ("lm-h2", "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"),
-    ("pid", "the two-loop discrete PID of seed 003 (reaction-wheel pendulum)"),
-    ("pfl", "partial feedback linearization of the Furuta pendulum (seed 000, ch. 4)"),
-    ("sida-pbc", "SIDA-PBC, passivity-based control of the Furuta pendulum (seed 000, ch. 5)"),
-)
+#: Placeholder of a help text, replaced by the registered methods when that help is shown (so
+#: that building the parser, and ``synth --help``, import no numerics).
+_METHODS = "{methods}"
 
 
 def _methods_help() -> str:
-    return "\n".join(f"  {name:9s} {text}" for name, text in _METHODS_HELP)
+    from synth import methods
+
+    return "\n".join(f"  {name:9s} {m.summary}" for name, m in methods.METHODS.items())
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's usage errors are bad input too: exit 2
         self.print_usage(sys.stderr)
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
+
+    def format_help(self) -> str:
+        if self.description and _METHODS in self.description:
+            self.description = self.description.replace(_METHODS, _methods_help())
+        return super().format_help()
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -84,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("solve", help="build the plant, discretize, synthesize, write the artifact",
                        description="Read SPEC (TOML), design the controller it asks for and write the JSON "
                        "artifact. A summary goes to stdout, progress to stderr.\n\nmethods ([design] method):\n"
-                       + _methods_help(),
+                       + _METHODS,
                        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("spec", metavar="SPEC.toml", help="spec file (see docs/spec.md)")
     s.add_argument("--out", "-o", required=True, metavar="ARTIFACT.json", help="where to write the artifact")

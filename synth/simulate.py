@@ -28,6 +28,8 @@ CONVERGED, SETTLED, RUNNING, DIVERGED, FELL = "converged", "settled", "running",
 STATIC, SAMPLED_MEMORY, DYNAMIC = "static", "sampled-memory", "dynamic"
 #: Largest ODE step when a disturbance acts, so that short pulses are not stepped over.
 DISTURBANCE_MAX_STEP = 1e-3
+#: A run stops as "diverged" when ``|x - x_eq|`` exceeds this many times ``max(1, |x0 - x_eq|)``.
+DIVERGENCE_BOUND = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,7 +200,7 @@ def simulate(
             raise ValueError("measurement noise needs a sampled controller (give a period)")
         noise = np.broadcast_to(np.asarray(noise_std, float), (n,))
     rng = np.random.default_rng(seed)
-    blowup = 1e6 * max(1.0, np.linalg.norm(x0 - x_eq))
+    blowup = DIVERGENCE_BOUND * max(1.0, np.linalg.norm(x0 - x_eq))
 
     clipped = [False]
 
@@ -451,34 +453,43 @@ def simulate_fast_hold(
             Ms.append(L.T @ W @ L)
         Ms = np.stack(Ms)
     steps = max(int(round(t_final / hold)), 1)
-    X = np.empty((steps + 1, b, n))
+    X = np.zeros((steps + 1, b, n))
     modes = np.zeros((steps + 1, b), int)
     totals = np.zeros(b)
     x = X0.copy()
-    cols = np.arange(b)
+    # a run stops where its state leaves this bound (as simulate's "diverged"); the others go on
+    bound = DIVERGENCE_BOUND * np.maximum(1.0, np.linalg.norm(X0, axis=1))
+    last = np.full(b, steps)
+    alive = np.ones(b, bool)
     for k in range(steps + 1):
         md = (np.argmin(np.einsum("bi,kij,bj->bk", x, Ps, x), axis=1) if Ps is not None
               else np.zeros(b, int))
         X[k], modes[k] = x, md
         if k == steps:
             break
-        if Ms is not None:
-            totals += np.einsum("bi,bij,bj->b", x, Ms[md], x)
-        x = np.einsum("bij,bj->bi", Phi[md], x)
-        if not np.isfinite(x).all():
+        with np.errstate(over="ignore", invalid="ignore"):
+            if Ms is not None:
+                totals += np.where(alive, np.einsum("bi,bij,bj->b", x, Ms[md], x), 0.0)
+            nxt = np.einsum("bij,bj->bi", Phi[md], x)
+            blown = alive & ~(np.isfinite(nxt).all(axis=1) & (np.linalg.norm(nxt, axis=1) <= bound))
+        last[blown] = k
+        alive &= ~blown
+        x = np.where(alive[:, None], nxt, x)
+        if not alive.any():
             break
     U = -np.einsum("tbij,tbj->tbi", Ks[modes], X)
     t = hold * np.arange(steps + 1)
     out = []
-    for j in cols:
-        dev = np.linalg.norm(X[:, j], axis=1)
-        if not np.isfinite(dev).all() or dev.max() > 1e6 * max(1.0, dev[0]):
+    for j in range(b):
+        e = last[j] + 1
+        dev = np.linalg.norm(X[:e, j], axis=1)
+        if not alive[j]:
             status = DIVERGED
         elif dev.max() == 0 or dev[-1] <= converge_tol * dev.max():
             status = CONVERGED
         else:
             status = RUNNING
-        out.append(Trajectory(t=t, x=X[:, j], u=U[:, j], mode=modes[:, j], cost=float(totals[j]),
-                              sampled_cost=None, switches=int(np.count_nonzero(np.diff(modes[:, j]))),
-                              status=status, t_end=float(t[-1]), x_eq=np.zeros(n)))
+        out.append(Trajectory(t=t[:e], x=X[:e, j], u=U[:e, j], mode=modes[:e, j], cost=float(totals[j]),
+                              sampled_cost=None, switches=int(np.count_nonzero(np.diff(modes[:e, j]))),
+                              status=status, t_end=float(t[e - 1]), x_eq=np.zeros(n)))
     return out if np.ndim(x0) == 2 else out[0]

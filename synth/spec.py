@@ -23,8 +23,6 @@ from synth.errors import SpecError
 
 BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
 MODELS = ("linear", *BUILTIN_MODELS)
-#: Every method's name, from the registry (:mod:`synth.methods`).
-METHODS = tuple(methods.METHODS)
 
 # Allowed keys of each table.
 _TOP_KEYS = {"name", "description", "plant", "sampling", "design", "simulation", "analysis"}
@@ -198,9 +196,10 @@ def _parse_plant(t: dict) -> PlantSpec:
 
 
 def _parse_design(t: dict, ctx: methods.SpecContext) -> Any:
+    names = tuple(methods.METHODS)
     if "method" not in t:
-        raise SpecError(f"missing key; expected one of: {', '.join(METHODS)}", key="design.method")
-    method = methods.get(sf.string(t["method"], "design.method", METHODS))
+        raise SpecError(f"missing key; expected one of: {', '.join(names)}", key="design.method")
+    method = methods.get(sf.string(t["method"], "design.method", names))
     sf.check_keys(t, method.keys, "design")
     method.check_context(ctx)
     return method.parse(t, ctx)

@@ -16,6 +16,29 @@ if os.environ.get("CI"):
     settings.load_profile("ci")
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def pytest_addoption(parser):
+    parser.addoption("--slow", action="store_true", default=False,
+                     help="also run the slow tier (docs commands, the benchmarks smoke run, nonlinear sweeps)")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The default run is the fast tier: tests marked ``slow`` are deselected unless ``--slow`` (or a
+    ``-m`` expression that names them) asks for them."""
+    if config.getoption("--slow") or "slow" in (config.getoption("-m") or ""):
+        return
+    slow = [it for it in items if it.get_closest_marker("slow")]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [it for it in items if not it.get_closest_marker("slow")]
+        config._synth_slow_deselected = len(slow)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    n = getattr(config, "_synth_slow_deselected", 0)
+    if n:
+        terminalreporter.write_line(f"fast tier: {n} slow tests not run (run them with --slow)")
 PLANTS_DIR = ROOT / "plants"
 
 #: Seed 002 eq. (47): the identified IP02 linear model (state [x_c, theta, dx_c, dtheta], input V_m).

@@ -233,3 +233,28 @@ if __name__ == "__main__":
     up = [e for e in found if LEVEL[e[0]] < LEVEL[e[1]]]
     print(f"\n{len(found)} edges, {len(up)} upward, cycles: {cycles(graph) or 'none'}")
     sys.exit(1 if up or cycles(graph) else 0)
+
+
+def test_a_new_method_is_one_module(tmp_path):
+    """The worked example of docs/architecture.md: one class and its registration, nothing else
+    edited, and the method goes from a spec through the artifact to synth verify."""
+    from synth import methods
+
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    block = re.findall(r"```python\n(.*?)```", text.split("### How to add a method")[1], re.S)[0]
+    namespace: dict = {}
+    try:
+        exec(compile(block, "docs/architecture.md", "exec"), namespace)
+        method = block[:block.index("# It then works")].rstrip()
+        counts = re.search(r"The method is (\d+) lines: its section and its class \((\d+) with", text)
+        assert len(method[method.index("@dataclass"):method.index("methods.register")].rstrip().splitlines()) \
+            == int(counts.group(1))
+        assert len(method.splitlines()) == int(counts.group(2))
+        assert namespace["art"]["status"] == "optimal" and namespace["art"]["method"] == "given-gain"
+        assert namespace["checks"] and all(c.passed for c in namespace["checks"])
+        from synth.artifact import load_artifact, write_artifact
+
+        path = write_artifact(namespace["art"], tmp_path / "g.json")   # the schema accepts it
+        assert load_artifact(path)["design"]["K"] == [[6.0, 4.0]]
+    finally:
+        methods.METHODS.pop("given-gain", None)

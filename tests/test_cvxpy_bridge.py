@@ -113,13 +113,17 @@ def test_direct_path_matches_cvxpy_on_lyapunov_metzler(discrete, formulation):
 
 
 def test_options_go_through_cvxpys_own_parser_and_status_map():
-    """Clarabel settings, cvxpy's accept_unknown (which the old copied path refused) and a solver
-    that stops early: the same outcome as problem.solve, as a status, not an exception."""
+    """Clarabel settings, cvxpy's accept_unknown (which the old copied path refused, on the cvxpy
+    versions that have it) and a solver that stops early: the same outcome as problem.solve, as a
+    status, not an exception."""
+    from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
+
     prob, par, X = _tiny_sdp()
     cpb = bridge.CompiledProblem(prob, par, [X])
     values = {"a": np.array([[2.0, 1.0], [1.0, 2.0]]), "c": 1.0}
-    a = cpb.solve(values, options={"accept_unknown": True, "tol_gap_rel": 1e-9})
-    b = cpb.solve(values, options={"accept_unknown": True, "tol_gap_rel": 1e-9}, path="cvxpy")
+    opts = {"tol_gap_rel": 1e-9, **({"accept_unknown": True} if hasattr(CLARABEL, "ACCEPT_UNKNOWN") else {})}
+    a = cpb.solve(values, options=opts)
+    b = cpb.solve(values, options=opts, path="cvxpy")
     assert a.status == b.status == cp.OPTIMAL and a.value == pytest.approx(b.value, rel=1e-9)
     stopped = cpb.solve(values, options={"max_iter": 1})
     assert stopped.status == cp.USER_LIMIT and stopped.value is None and stopped.detail == "MaxIterations"

@@ -15,6 +15,9 @@ import pytest
 
 from benchmarks.common import ROOT
 
+#: The whole file reads one `python -m benchmarks --quick` run (about two minutes): slow tier.
+pytestmark = pytest.mark.slow
+
 #: Every caption number is printed to this many decimals (or significant digits) of the run.
 CAPTION_DECIMALS = 4
 #: Identified parameters against seed 002 Table 4 (simulated records, docs/references.md: "under 1 %").

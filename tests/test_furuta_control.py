@@ -199,6 +199,7 @@ def sweeps(plant, gains):
     return sida, lqr
 
 
+@pytest.mark.slow
 def test_roa_sida_is_bounded_by_the_K_sign_change_not_30_deg(sweeps):
     """Measured 9 deg (1 deg grid) from rest: every start beyond theta_K = 9.17 deg falls."""
     sida, _ = sweeps
@@ -212,6 +213,7 @@ def test_roa_sida_is_bounded_by_the_K_sign_change_not_30_deg(sweeps):
     json.dumps(sida.as_dict())
 
 
+@pytest.mark.slow
 def test_roa_lqr_exceeds_30_deg_bounded_by_the_cutoff(sweeps):
     """Appendix-C LQR with filtered velocities: 38-40 deg from rest (2 deg grid), up to the pi/4 cut-off."""
     _, lqr = sweeps
@@ -220,6 +222,7 @@ def test_roa_lqr_exceeds_30_deg_bounded_by_the_cutoff(sweeps):
     assert lqr.outcomes[-1] == "fell"
 
 
+@pytest.mark.slow
 def test_basin_slice_and_plot(plant, gains, sweeps, tmp_path):
     sl = sweep_slice(plant, sida_pbc_controller(plant, gains), label="sida-pbc",
                      theta_u_deg=[-12.0, -6.0, 0.0, 6.0, 12.0], dtheta_u=[-1.0, 0.0, 1.0], jobs=2)
@@ -306,3 +309,21 @@ def test_shipped_furuta_control_specs(plant, name, cls):
         assert tr.status == "converged"
     else:                                      # collocated PFL: the arm goes to 0 (Figure 4.4)
         assert abs(tr.x[-1, 0]) < 0.1 * abs(spec["design"]["x0"][0])
+
+
+def test_sublevel_certificate_follows_the_designed_gain(plant):
+    """Regression: the x'Px certificate was issued only when the designed gain equalled the seed's
+    printed (C.11) gain.  Any continuous LQR gain on the Furuta pendulum gets its own: P from the
+    Lyapunov equation of that gain and the design's weights on the derived linearization."""
+    from synth.artifact import build_artifact
+    from synth.pipeline import solve_spec
+    from synth.spec import parse_spec
+
+    text = (PLANTS_DIR / "furuta-lqr.toml").read_text().replace("R = [[5.0]]", "R = [[2.0]]")
+    text += "\n[analysis]\ntheta_u_max_deg = 10.0\ntheta_u_step_deg = 10.0\nt_final = 3.0\n"
+    solved = solve_spec(parse_spec(text), jobs=1, progress=False)
+    cert = build_artifact(solved)["analysis"]["sublevel_certificate"]
+    K = solved.design.controller.K
+    assert cert["details"]["K"] == pytest.approx(K.ravel().tolist(), rel=1e-12)
+    assert not np.allclose(K, APPENDIX_C_K, atol=1e-2)   # another design than the seed's
+    assert cert["details"]["lyapunov_of_linearization_negative"] and cert["theta_u_deg"] > 0

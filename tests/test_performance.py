@@ -14,6 +14,9 @@ import pytest
 
 from synth.synthesis.metzler import grid_size
 
+#: The whole file reads one `python -m benchmarks --quick` run (about two minutes): slow tier.
+pytestmark = pytest.mark.slow
+
 #: Seed 002 section 3.3 prints the guaranteed cost with four digits.
 SEED_COST = 0.0619
 COST_DIGITS = 4

@@ -245,6 +245,7 @@ def test_placement_design_places_the_poles(plant):
 
 
 # -- the seed's tests on the nonlinear model -----------------------------------------------------
+@pytest.mark.slow
 def test_table4_pulse_test_matches_the_seed_then_drifts(plant, table4):
     """10 V, 0.1 s pulse at upright, +-12 V.  Seed 003 section 5.1: excursion -0.0069 rad, error
     within 0.0003 rad from 2.2 s.  Model: first excursion -0.0060 rad (13 % smaller; tolerance 20 %
@@ -375,6 +376,7 @@ def test_bad_gains_raise_spec_error_naming_the_key(extra, pendulum, key):
     assert err.value.argument == "Ki"
 
 
+@pytest.mark.slow
 def test_comparison_table_rows(plant):
     """Four controllers x (pulse at 12 V, 0.086 rad start at 12 V and at 60 V); short horizon."""
     rows = comparison_table(plant, t_final=2.0)

@@ -15,6 +15,9 @@ import json
 import numpy as np
 import pytest
 
+#: The whole file reads one `python -m benchmarks --quick` run (about two minutes): slow tier.
+pytestmark = pytest.mark.slow
+
 ALLOWED = {"reproduced", "differs, explained", "not reproducible, explained"}
 #: A value printed with 4 decimals: half a unit of the last one.
 PRINTED4 = 0.5e-4

@@ -30,7 +30,13 @@ ROA_DEG = {"furuta-sida-pbc.toml": 9.0, "furuta-lqr-appendix-c.toml": 39.0}
 CERTIFIED_DEG = {"furuta-sida-pbc.toml": 8.9, "furuta-lqr-appendix-c.toml": 26.5}
 
 
-@pytest.mark.parametrize("name", SPECS)
+#: The specs with a region-of-attraction sweep take 20-40 s each, the PID specs run the seed's
+#: nonlinear pulse tests, the continuous grid runs a fast-hold simulation: slow tier.
+_SLOW = set(ROA_DEG) | {"rwp-pid-wheel-integral.toml", "rwp-pid-implemented.toml", "ip02-continuous-h2.toml"}
+_SWEPT = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n for n in SPECS]
+
+
+@pytest.mark.parametrize("name", _SWEPT)
 def test_shipped_spec_solves_and_verifies(name, tmp_path, capsys):
     out = tmp_path / "a.json"
     expected = 1 if name in UNSTABLE_BY_DESIGN else 0
@@ -53,9 +59,13 @@ def test_shipped_spec_solves_and_verifies(name, tmp_path, capsys):
 
 
 def test_furuta_appendix_c_artifact(tmp_path, capsys):
-    """Seed 000 (C.11) through the command line: K = [-0.8485, -1.4512, 17.3252, 2.2973]."""
+    """Seed 000 (C.11) through the command line: K = [-0.8485, -1.4512, 17.3252, 2.2973] (the spec's
+    region-of-attraction sweep is left out here; the slow tier runs the whole spec)."""
     out = tmp_path / "f.json"
-    assert main(["solve", str(PLANTS_DIR / "furuta-lqr-appendix-c.toml"), "--out", str(out)]) == 0
+    text = (PLANTS_DIR / "furuta-lqr-appendix-c.toml").read_text()
+    spec = tmp_path / "furuta-lqr-appendix-c.toml"
+    spec.write_text(text[:text.index("[analysis]")])
+    assert main(["solve", str(spec), "--out", str(out)]) == 0
     assert "17.3252" in capsys.readouterr().out
     art = json.loads(out.read_text())
     np.testing.assert_allclose(art["controller"]["gains"][0], [[-0.8485, -1.4512, 17.3252, 2.2973]], atol=0.6e-4)

@@ -32,6 +32,7 @@ def test_continuous_lqr_cost_equals_riccati():
     assert tr.cost == pytest.approx(x0 @ d.P @ x0, rel=1e-7)
 
 
+@pytest.mark.slow
 def test_fast_hold_approaches_continuous_loop():
     d = _lqr(DOUBLE_INT)
     c = QuadraticCost.from_weights(np.eye(2), np.eye(1), n=2, m=1)
@@ -75,7 +76,7 @@ def test_pendulum_falls_without_control():
 
 def test_simulate_command_plots(tmp_path, capsys):
     art = tmp_path / "a.json"
-    assert main(["solve", str(PLANTS_DIR / "furuta-lqr-appendix-c.toml"), "--out", str(art), "-q"]) == 0
+    assert main(["solve", str(PLANTS_DIR / "furuta-lqr.toml"), "--out", str(art), "-q"]) == 0
     png = tmp_path / "a.png"
     csv = tmp_path / "a.csv"
     assert main(["simulate", str(art), "--plot", str(png), "--csv", str(csv), "--t-final", "3"]) == 0
@@ -144,3 +145,22 @@ def test_disturbance_pulse_moves_the_state():
     tr = simulate(DOUBLE_INT, StateFeedback([[0.0, 0.0]]), np.zeros(2), t_final=0.5, period=0.01,
                   disturbance=pulse)
     assert tr.x[-1, 1] == pytest.approx(1.0, rel=1e-6)
+
+
+def test_fast_hold_stops_a_diverging_run_where_it_leaves_the_bound():
+    """Regression: after the state overflowed, the batch returned uninitialized memory with t_end at
+    the horizon.  Now each run stops at the divergence bound with finite states, the others go on."""
+    from synth.simulate import DIVERGENCE_BOUND, simulate_fast_hold
+
+    model = LinearModel(np.diag([-1.0, 5.0]), np.array([[1.0], [1.0]]))
+    zero = StateFeedback(np.zeros((1, 2)))
+    stable, unstable = simulate_fast_hold(model, zero, np.array([[1.0, 0.0], [0.0, 1.0]]), t_final=100.0,
+                                          hold=0.1)
+    assert stable.status == "converged" and stable.t_end == pytest.approx(100.0)
+    assert unstable.status == "diverged" and unstable.t_end < 5.0
+    assert unstable.t.size == unstable.x.shape[0] == unstable.u.shape[0] == unstable.mode.size
+    assert np.isfinite(unstable.x).all() and np.isfinite(unstable.cost)
+    assert np.linalg.norm(unstable.x[-1]) <= DIVERGENCE_BOUND
+    huge = simulate_fast_hold(model, StateFeedback(np.array([[1e300, 1e300]])), np.array([1.0, 1.0]),
+                              t_final=100.0, hold=0.1)
+    assert huge.status == "diverged" and huge.t_end == 0.0 and np.isfinite(huge.x).all()

@@ -13,18 +13,33 @@
 
 Each is a :class:`~synth.methods.base.Method`; the spec, pipeline, artifact, verify and
 command-line layers find it here by name and know no method otherwise.  A new method is one
-module and one line in :data:`METHODS` (``docs/architecture.md``).
+module and its :func:`register` call (``docs/architecture.md``).
 """
 
 from __future__ import annotations
 
-from synth.errors import SpecError
+from synth.errors import ArgumentError, SpecError
 from synth.methods import furuta, lm_h2, lqr, pid, place
 from synth.methods.base import Entries, Method, SpecContext
 
 #: Every method by its ``[design] method`` name, in the order the docs list them.
 METHODS: dict[str, Method] = {m.name: m for m in (lqr.METHOD, place.METHOD, lm_h2.METHOD, pid.METHOD,
                                                   furuta.PFL, furuta.SIDA_PBC)}
+
+
+def register(method: Method) -> Method:
+    """Add a method to the registry (``docs/architecture.md``, "How to add a method").
+
+    Raises
+    ------
+    ArgumentError
+        If the name is empty or already taken.
+    """
+    if not method.name or method.name in METHODS:
+        raise ArgumentError(f"expected a new method name, found {method.name!r} (taken: "
+                            f"{', '.join(METHODS)})", argument="method.name")
+    METHODS[method.name] = method
+    return method
 
 
 def get(name: str) -> Method:
@@ -42,4 +57,4 @@ def get(name: str) -> Method:
                         key="design.method") from None
 
 
-__all__ = ["METHODS", "Entries", "Method", "SpecContext", "get"]
+__all__ = ["METHODS", "Entries", "Method", "SpecContext", "get", "register"]

@@ -1,0 +1,64 @@
+"""One meaning of ``jobs`` everywhere (synth/parallel.py): None automatic, -1 every core, N >= 1."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import PLANTS_DIR
+
+from synth import parallel
+from synth.cli import main
+from synth.errors import ArgumentError
+
+
+@pytest.mark.parametrize("jobs, tasks, small, expected", [
+    (None, 100, False, parallel.available_cores()),
+    (None, 100, True, 1),
+    (-1, 100, True, parallel.available_cores()),
+    (-1, 1, False, 1),
+    (3, 100, False, 3),
+    (3, 2, False, 2),
+    (1, 100, False, 1),
+])
+def test_resolve_jobs(jobs, tasks, small, expected):
+    assert parallel.resolve_jobs(jobs, tasks=tasks, small=small) == expected
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, True, "2"])
+def test_bad_jobs_name_the_argument(bad):
+    with pytest.raises(ArgumentError) as err:
+        parallel.resolve_jobs(bad)
+    assert err.value.argument == "jobs"
+
+
+def test_split_covers_every_index_once():
+    for count, jobs in ((10, 1), (10, 2), (3, 4), (121, 2)):
+        chunks = parallel.split(count, jobs)
+        assert np.array_equal(np.concatenate(chunks), np.arange(count))
+        assert len(chunks) == (1 if jobs == 1 else min(count, jobs * parallel.CHUNKS_PER_JOB))
+
+
+def _square(x):
+    return x * x
+
+
+def test_run_tasks_in_process_and_with_workers_agree():
+    tasks = [(k,) for k in range(7)]
+    seen = []
+    one = parallel.run_tasks(_square, tasks, jobs=1, on_result=lambda k, r: seen.append(k))
+    two = parallel.run_tasks(_square, tasks, jobs=2)
+    assert one == two == [k * k for k in range(7)] and sorted(seen) == list(range(7))
+
+
+def test_jobs_minus_one_in_every_command(tmp_path, capsys):
+    """--jobs -1 (every core) is accepted by solve (a Metzler grid) and verify alike; 0 is refused."""
+    spec = tmp_path / "s.toml"
+    text = (PLANTS_DIR / "ip02-networked-h2.toml").read_text().replace("step = 0.1", "step = 0.5")
+    spec.write_text(text)
+    out = tmp_path / "a.json"
+    assert main(["solve", str(spec), "--out", str(out), "--jobs", "-1", "-q"]) == 0
+    assert main(["verify", str(out), "--jobs", "-1"]) == 0
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        main(["solve", str(spec), "--out", str(out), "--jobs", "0"])
+    assert exc.value.code == 2 and "expected N >= 1 (or -1 for every core)" in capsys.readouterr().err
