@@ -21,7 +21,6 @@ from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
 from synth.synthesis import grid as gridmod
-from synth.synthesis import metzler
 from synth.synthesis import schedules as sc
 
 T = 0.1
