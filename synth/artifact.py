@@ -23,7 +23,7 @@ import numpy as np
 
 from synth import methods
 from synth.errors import ArtifactError
-from synth.jsonfile import jsonable, write_json
+from synth.jsonfile import jsonable, read_json, write_json
 from synth.schema import SCHEMA_FILE, validate_artifact
 
 SCHEMA = "synth-artifact/1"
@@ -148,18 +148,19 @@ def load_artifact(path: str | Path) -> dict[str, Any]:
         the JSON Schema (``key`` is the offending key's JSON path).
     """
     path = Path(path)
+    if path.is_dir():
+        raise ArtifactError("expected an artifact file, found a folder", source=str(path))
     try:
-        text = path.read_text(encoding="utf-8")
+        art = read_json(path)
     except OSError as exc:
         raise ArtifactError(f"cannot read the artifact: {exc.strerror}", source=str(path)) from None
     except UnicodeDecodeError:
         raise ArtifactError("the artifact is not UTF-8 text", source=str(path)) from None
-    try:
-        art = json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as exc:
         raise ArtifactError(f"not valid JSON: {exc}", source=str(path)) from None
     except ValueError as exc:
-        raise ArtifactError(str(exc), source=str(path)) from None
+        raise ArtifactError(f"the artifact holds {exc}" if "allowed" in str(exc) else str(exc),
+                            source=str(path)) from None
     if not isinstance(art, dict):
         raise ArtifactError("expected a JSON object at the top level", source=str(path))
     schema = art.get("schema")
@@ -169,11 +170,9 @@ def load_artifact(path: str | Path) -> dict[str, Any]:
         validate_artifact(art)
     except ArtifactError as exc:
         raise exc.located(str(path)) from None
+    except RecursionError:
+        raise ArtifactError("the artifact nests too deeply to be checked", source=str(path)) from None
     return art
-
-
-def _reject_constant(name: str):
-    raise ValueError(f"the artifact holds {name}, which the format forbids (use null)")
 
 
 __all__ = ["SCHEMA", "build_artifact", "jsonable", "load_artifact", "write_artifact"]

@@ -182,6 +182,20 @@ def _flag(exc, flag: str) -> str:
     return f"{flag}: {exc.detail}"
 
 
+def _target(path: str | None, flag: str, *inputs: str) -> str | None:
+    """``None`` if ``path`` can be written (checked before any work), else the error line."""
+    from synth.errors import ArgumentError
+    from synth.jsonfile import check_target
+
+    if path is None:
+        return None
+    try:
+        check_target(path, inputs=inputs)
+    except ArgumentError as exc:
+        return _flag(exc, flag)
+    return None
+
+
 def cmd_solve(args) -> int:
     from synth import methods
     from synth.artifact import build_artifact, write_artifact
@@ -190,11 +204,12 @@ def cmd_solve(args) -> int:
     from synth.spec import load_spec
 
     out = Path(args.out)
+    bad = _target(args.out, "--out", args.spec)
+    if bad:
+        return _err(bad)
     try:
         spec = load_spec(args.spec)
-        if str(out.parent) and not out.parent.is_dir():
-            return _err(f"--out: folder {str(out.parent)!r} does not exist")
-        solved = solve_spec(spec, jobs=args.jobs)
+        solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet else None)
         art = build_artifact(solved)
     except _user_errors() as exc:
         return _err(_located(exc, args.spec))
@@ -231,8 +246,9 @@ def cmd_verify(args) -> int:
     from synth.jsonfile import write_json
     from synth.verify import verify_artifact
 
-    if args.json and str(Path(args.json).parent) and not Path(args.json).parent.is_dir():
-        return _err(f"--json: folder {str(Path(args.json).parent)!r} does not exist")
+    bad = _target(args.json, "--json", args.artifact)
+    if bad:
+        return _err(bad)
     try:
         art = load_artifact(args.artifact)
         checks = verify_artifact(art, jobs=args.jobs)
@@ -273,6 +289,9 @@ def cmd_simulate(args) -> int:
     from synth.errors import ArtifactError
     from synth.simulate import simulate
 
+    bad = (_target(args.plot, "--plot", args.artifact) or _target(args.csv, "--csv", args.artifact))
+    if bad:
+        return _err(bad)
     try:
         art = load_artifact(args.artifact)
         rb = rebuild(art)
@@ -336,9 +355,9 @@ def cmd_plot(args) -> int:
     path = args.artifact[0]
     try:
         art = load_artifact(path)
-        if art.get("method") != "lm-h2":
-            raise ArtifactError(f"expected an lm-h2 artifact, found method {art.get('method')!r} "
-                                "(use synth simulate --plot)", key="method")
+        if "switching" not in (art.get("controller") or {"switching": None}):
+            raise ArtifactError(f"expected a switched design (a controller with a switching rule), found method "
+                                f"{art.get('method')!r} (use synth simulate --plot)", key="controller")
         if art.get("controller") is None:
             raise ArtifactError(f"the artifact has no controller (status {art['status']})", key="controller")
         rb = rebuild(art)
@@ -394,13 +413,9 @@ def cmd_identify(args) -> int:
     from synth.jsonfile import write_json
 
     out = Path(args.out)
-    folder = out.parent if str(out.parent) else Path(".")
-    if not folder.is_dir():
-        return _err(f"--out: folder {str(folder)!r} does not exist")
-    if args.plot:
-        pfolder = Path(args.plot).parent
-        if str(pfolder) and not pfolder.is_dir():
-            return _err(f"--plot: folder {str(pfolder)!r} does not exist")
+    bad = _target(args.out, "--out", args.spec) or _target(args.plot, "--plot", args.spec, args.out)
+    if bad:
+        return _err(bad)
     try:
         result = run_identification(args.spec)
         if args.plot:
@@ -429,8 +444,23 @@ def cmd_models(args) -> int:
     return EXIT_OK
 
 
+#: Exit codes of an interrupted run (the shell's convention: 128 + the signal's number).
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that workers are stopped and files cleaned up."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``synth`` console script."""
+    import signal
+    import warnings
+
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -438,7 +468,27 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INPUT
     handler = {"solve": cmd_solve, "verify": cmd_verify, "simulate": cmd_simulate, "plot": cmd_plot,
                "identify": cmd_identify, "models": cmd_models}
-    return handler[args.command](args)
+    # numpy's and scipy's floating-point warnings are the library's business: every result is
+    # checked, and a failure is reported in one line naming its cause
+    warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"(numpy|scipy)(\.|$)")
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
+    try:
+        return handler[args.command](args)
+    except KeyboardInterrupt:
+        print("synth: interrupted; nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except _Terminated:
+        print("synth: terminated; nothing was written", file=sys.stderr)
+        return EXIT_TERMINATED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":  # pragma: no cover

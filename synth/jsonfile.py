@@ -38,24 +38,59 @@ def jsonable(value: Any) -> Any:
     return value
 
 
+def check_target(path: str | Path, *, inputs: tuple[str | Path, ...] = ()) -> Path:
+    """Check, before any work, that ``path`` can receive a file.
+
+    Raises
+    ------
+    ArgumentError
+        (argument ``path``) if the name is empty, is a folder, lies in a folder that does not
+        exist or cannot be written, or is one of ``inputs`` (the file would replace its own
+        input).
+    """
+    if not str(path).strip():
+        raise ArgumentError("expected a file name, found an empty one", argument="path")
+    path = Path(path)
+    if path.is_dir():
+        raise ArgumentError(f"{str(path)!r} is a folder, expected a file name", argument="path")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ArgumentError(f"cannot write {path.name}: folder {str(folder)!r} does not exist", argument="path")
+    for other in inputs:
+        if Path(other).exists() and path.exists() and os.path.samefile(path, other):
+            raise ArgumentError(f"{str(path)!r} is the input file {str(other)!r}: writing there would destroy it",
+                                argument="path")
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ArgumentError(f"cannot write {path.name} in {str(folder)!r}: permission denied", argument="path")
+    return path
+
+
+def _new_file_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def write_json(obj: Any, path: str | Path) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically (temporary file, then rename).
 
     Used for every JSON file synth writes (artifacts, identification results,
     check tables): a reader never sees a half-written file.
 
+    A replaced file keeps its permissions; a new one gets the umask's.
+
     Raises
     ------
     ArgumentError
-        If the target folder does not exist or is not writable (argument ``path``).
+        If the target cannot be written (:func:`check_target`), or the write fails (a full
+        disk: argument ``path``, the previous file intact).
     ValueError
         If ``obj`` holds NaN or infinity (JSON forbids them).
     """
-    path = Path(path)
+    path = check_target(path)
     folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise ArgumentError(f"cannot write {path.name}: folder {str(folder)!r} does not exist", argument="path")
     text = json.dumps(obj, indent=1, allow_nan=False)
+    mode = (os.stat(path).st_mode & 0o7777) if path.exists() else _new_file_mode()
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:
@@ -66,12 +101,37 @@ def write_json(obj: Any, path: str | Path) -> Path:
             fh.write("\n")
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(exc, OSError):
+            raise ArgumentError(f"cannot write {path.name}: {exc.strerror or exc} (nothing was replaced)",
+                                argument="path") from None
         raise
     return path
+
+
+def read_json(path: str | Path) -> Any:
+    """Parse a JSON file, refusing NaN and infinities.
+
+    Raises
+    ------
+    OSError, UnicodeDecodeError
+        If the file cannot be read as UTF-8 text.
+    ValueError
+        If it is not JSON, holds NaN or infinity, or nests more deeply than Python can parse.
+    """
+    text = Path(path).read_text(encoding="utf-8")
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:
+        raise ValueError("not valid JSON for synth: nested too deeply") from None
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not allowed (JSON has no NaN or infinity; use null)")
 

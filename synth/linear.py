@@ -177,17 +177,31 @@ class LinearModel:
         unstable_only : bool
             Only report eigenvalues outside the open stability region: the
             plant is stabilizable exactly when this list is empty.
+        rtol : float
+            A singular value of ``[A - lam I, B]`` below ``rtol`` times the scale of the
+            (balanced) pair counts as zero.
+
+        Notes
+        -----
+        The test runs on the pair balanced by a diagonal similarity (LAPACK's ``gebal``,
+        :func:`scipy.linalg.matrix_balance`), which leaves the controllability of every
+        eigenvalue unchanged: a plant with entries over many decades (say ``1e10`` next to
+        ``2``) is then judged on the scale of its dynamics, not of its largest entry.
         """
+        from scipy.linalg import matrix_balance
+
+        _, (scaling, _) = matrix_balance(np.asarray(self.A), permute=False, separate=True)
+        A = self.A / scaling[:, None] * scaling[None, :]
+        B = self.B / scaling[:, None]
+        scale = max(np.linalg.norm(A, 2), np.linalg.norm(B, 2)) or 1.0
         out = []
-        scale = max(np.linalg.norm(self.A, 2), np.linalg.norm(self.B, 2), 1.0)
-        for lam in np.linalg.eigvals(self.A):
+        for lam in np.linalg.eigvals(A):
             if unstable_only and self.is_stable_eigenvalue(lam, margin=0.0):
                 continue
-            M = np.hstack([self.A - lam * np.eye(self.n), self.B])
+            M = np.hstack([A - lam * np.eye(self.n), B])
             s = np.linalg.svd(M, compute_uv=False)
-            if s[-1] <= rtol * scale:
-                if not any(abs(lam - o) <= 1e-8 * scale for o in out):
-                    out.append(complex(lam))
+            if s[-1] <= rtol * scale and not any(abs(lam - o) <= 1e-8 * scale for o in out):
+                out.append(complex(lam))
         return out
 
     def to_control(self):

@@ -231,8 +231,12 @@ def run_tasks(func: Callable[..., Any], tasks: Sequence[tuple], *, jobs: int, ba
     import joblib
 
     ctx = dask_client(scheduler, jobs) if backend == "dask" else nullcontext()
-    calls = (joblib.delayed(_indexed)(func, k, args) for k, args in enumerate(tasks))
-    with ctx, joblib.parallel_config(backend=backend, n_jobs=jobs):
+    # dask workers belong to their cluster (possibly on other machines), not to this process;
+    # process workers watch this one from their start (and from their first task, as a fallback)
+    parent = None if backend in ("dask", "threading") else os.getpid()
+    extra = {"initializer": _watch_parent, "initargs": (parent,)} if backend == "loky" and _pool_options() else {}
+    calls = (joblib.delayed(_indexed)(func, k, args, parent) for k, args in enumerate(tasks))
+    with ctx, joblib.parallel_config(backend=backend, n_jobs=jobs, **extra):
         for k, r in joblib.Parallel(return_as="generator_unordered")(calls):
             results[k] = r
             if on_result is not None:
@@ -240,9 +244,69 @@ def run_tasks(func: Callable[..., Any], tasks: Sequence[tuple], *, jobs: int, ba
     return results
 
 
-def _indexed(func: Callable[..., Any], k: int, args: tuple) -> tuple[int, Any]:
+def _pool_options() -> bool:
+    """Whether this joblib passes pool options (an initializer) through ``parallel_config``:
+    joblib >= 1.5 does; with older ones the watch starts from the first task only."""
+    import joblib
+
+    major, minor = (int(x) for x in joblib.__version__.split(".")[:2])
+    return (major, minor) >= (1, 5)
+
+
+def _indexed(func: Callable[..., Any], k: int, args: tuple, parent: int | None) -> tuple[int, Any]:
+    if parent is not None:
+        _watch_parent(parent)
     return k, func(*args)
 
 
-__all__ = ["BACKENDS", "CHUNKS_PER_JOB", "Progress", "available_cores", "check_backend", "check_jobs",
-           "dask_client", "resolve_jobs", "run_tasks", "split", "want_progress"]
+#: Seconds between two checks of a worker that its parent is alive.
+WATCH_INTERVAL = 1.0
+_WATCHED: list[int] = []
+
+
+def _watch_parent(parent: int) -> None:
+    """In a worker process: exit as soon as the process that started the work is gone.
+
+    A parent killed by SIGKILL cannot stop its workers; without this they would compute on,
+    re-parented, for the rest of their tasks.  A daemon thread polls (every
+    :data:`WATCH_INTERVAL` s) whether ``parent`` is still alive (not a zombie) and, when it
+    started this worker itself, still this process's parent, and ends the worker with
+    ``os._exit`` otherwise; a worker that starts after its parent died exits at once.  Started
+    once per process (from the pool's initializer, and again harmlessly from each task); a no-op
+    in the parent itself.
+    """
+    if _WATCHED or os.getpid() == parent:
+        return
+    import threading
+
+    _WATCHED.append(parent)
+    direct = os.getppid() == parent
+
+    def gone() -> bool:
+        return not _alive(parent) or (direct and os.getppid() != parent)
+
+    if gone():
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(WATCH_INTERVAL)
+            if gone():
+                os._exit(1)
+
+    threading.Thread(target=watch, name="synth-parent-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    """``pid`` exists and is not a zombie (a killed parent not yet reaped)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # a reused pid of another user's process: not our parent
+        return False
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True

@@ -143,6 +143,8 @@ def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: met
                                    step_deg=float(a.get("theta_u_step_deg", 1.0)), t_final=t_final,
                                    saturation=sat, cutoff=cutoff, jobs=jobs, progress=progress)
     out: dict[str, Any] = {"region_of_attraction": roa.as_dict()}
+    # what a re-check needs to rebuild the swept controller
+    out["region_of_attraction"]["settings"]["filter_time"] = a.get("filter_time")
     if "slice_dtheta_u_max" in a:
         th_max = float(a.get("slice_theta_u_max_deg", a.get("theta_u_max_deg", 44.0)))
         th_step = float(a.get("slice_theta_u_step_deg", 2 * a.get("theta_u_step_deg", 1.0)))
@@ -153,30 +155,7 @@ def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: met
                                        dtheta_u=om_step * np.arange(-no, no + 1), t_final=t_final,
                                        saturation=sat, cutoff=cutoff, jobs=jobs, progress=progress)
         out["basin_slice"] = basin.as_dict()
-    cert = _sublevel_certificate(pm, design, sat)
+    cert = method.region_certificate(design, pm.plant, saturation=sat)
     if cert is not None:
         out["sublevel_certificate"] = cert.as_dict()
     return out
-
-
-def _sublevel_certificate(pm: PlantModel, design: Design, saturation: float | None):
-    """The largest sublevel set of the design's Lyapunov function on whose fine sample the
-    derivative along the nonlinear closed loop (exact velocities) is negative: ``H_d`` of (5.26)
-    on the reduced dynamics (5.15) for SIDA-PBC; ``x'Px`` for a state-feedback gain with a
-    quadratic cost, ``P`` from the Lyapunov equation of the gain and the cost on the plant's own
-    (derived) linearization (a Riccati ``P`` on another model, such as the seed's printed one,
-    is no Lyapunov function of the derived one)."""
-    from synth.analysis import furuta_roa
-
-    if design.method == "sida-pbc":
-        return furuta_roa.sida_certificate(pm.plant, design.gains, model="reduced", saturation=saturation)
-    cost = getattr(design, "continuous_cost", None)
-    K = getattr(design.controller, "K", None)
-    if cost is None or K is None:
-        return None
-    A, B = pm.plant.jacobians(np.zeros(pm.model.n), np.zeros(pm.model.m))
-    P = furuta_roa.gain_lyapunov(np.asarray(A), np.asarray(B), K, cost.Q, cost.R, cost.N)
-    if np.linalg.eigvalsh(P).min() <= 0:
-        return None
-    return furuta_roa.quadratic_certificate(pm.plant, K, P, label="lqr (P on the derived model)",
-                                            saturation=saturation)

@@ -89,11 +89,9 @@ class QuadraticCost:
             _require_symmetric(Q, "Q")
             _require_symmetric(R, "R")
             _require_psd(Q, "Q")
-            ev = np.linalg.eigvalsh(R)
-            if ev.min() <= tolerances.DEFINITENESS * max(1.0, abs(ev).max()):
-                raise ArgumentError(f"R must be positive definite, found smallest eigenvalue {ev.min():.4g}",
-                                argument="R")
             W = np.block([[Q, N], [N.T, R]])
+            peak = {name: float(np.abs(M).max()) if M.size else 0.0 for name, M in (("Q", Q), ("N", N), ("R", R))}
+            require_input_weight(R, W, "R", largest=max(peak, key=peak.get))
             _require_psd(W, "[[Q, N], [N', R]]", hint="the cross term N is too large for Q and R")
         return cls(np.block([[Q, N], [N.T, R]]), n)
 
@@ -128,6 +126,40 @@ class QuadraticCost:
         return float(xu @ self.W @ xu)
 
 
+def scaled_eigvalsh(M: np.ndarray) -> tuple[np.ndarray, float]:
+    """Eigenvalues of the symmetric part of ``M`` divided by ``s = max |M_ij|``, and ``s``.
+
+    The scaling keeps the decomposition finite for entries near the floating-point range
+    (``1e308``); the signs of the eigenvalues, and their ratios, are those of ``M``.
+    """
+    M = np.asarray(M, float)
+    s = float(np.abs(M).max()) if M.size else 0.0
+    if s == 0.0 or not np.isfinite(s):
+        return np.zeros(M.shape[0]), s
+    S = M / s
+    return np.linalg.eigvalsh(0.5 * (S + S.T)), s
+
+
+def require_input_weight(R: np.ndarray, W: np.ndarray, name: str, *, largest: str = "the cost") -> None:
+    """``R`` positive definite relative to the whole cost ``W`` (not to an absolute floor).
+
+    Raises
+    ------
+    ArgumentError
+        If the smallest eigenvalue of ``R`` is below :data:`synth.tolerances.DEFINITENESS` times
+        the largest weight: the LQR gain would grow like its inverse (cheap control).
+    """
+    ev, s = scaled_eigvalsh(R)
+    scale = float(np.abs(np.asarray(W, float)).max())
+    low = ev.min() * s
+    if not low > tolerances.DEFINITENESS * scale:
+        what = "must be positive definite" if low <= 0 else (
+            f"is numerically singular next to the largest weight ({largest}, {scale:.4g}): ratio "
+            f"{low / scale:.2g}, below {tolerances.DEFINITENESS:g}; the gains would grow like its inverse "
+            "(cheap control): rescale the weights")
+        raise ArgumentError(f"{what}, found smallest eigenvalue {low:.4g}", argument=name)
+
+
 def _require_symmetric(M: np.ndarray, name: str) -> None:
     scale = max(1.0, np.abs(M).max())
     asym = np.abs(M - M.T).max()
@@ -136,11 +168,11 @@ def _require_symmetric(M: np.ndarray, name: str) -> None:
 
 
 def _require_psd(M: np.ndarray, name: str, hint: str = "") -> None:
-    ev = np.linalg.eigvalsh(0.5 * (M + M.T))
-    if ev.min() < -tolerances.PSD_RANK * max(1.0, abs(ev).max()) - tolerances.DEFINITENESS:
+    ev, s = scaled_eigvalsh(M)
+    if ev.size and ev.min() < -tolerances.PSD_RANK * abs(ev).max() - tolerances.DEFINITENESS / max(s, 1e-300):
         extra = f" ({hint})" if hint else ""
         raise ArgumentError(
-            f"must be positive semidefinite, found eigenvalue {ev.min():.4g}{extra}", argument=name
+            f"must be positive semidefinite, found eigenvalue {ev.min() * s:.4g}{extra}", argument=name
         )
 
 
@@ -162,8 +194,21 @@ def discretize(model: LinearModel, period: float) -> LinearModel:
     calA = np.zeros((n + m, n + m))
     calA[:n, :n] = model.A
     calA[:n, n:] = model.B
-    Phi = expm(calA * T)
+    with np.errstate(all="ignore"):
+        Phi = expm(calA * T)
+    if not np.all(np.isfinite(Phi)):
+        raise ArgumentError(_overflow(model, T), argument="period")
     return LinearModel(Phi[:n, :n], Phi[:n, n:], T, model.state_names, model.input_names)
+
+
+def _overflow(model: LinearModel, T: float) -> str:
+    """Why ``exp(A T)`` leaves the floating-point range: the plant's fastest growth over one period."""
+    with np.errstate(all="ignore"):
+        ev = np.linalg.eigvals(model.A) if np.all(np.isfinite(model.A)) else np.array([np.inf])
+    rate = float(np.max(np.abs(ev))) if np.all(np.isfinite(ev)) else float("inf")
+    return (f"exp(A T) overflows at T = {T:g} s: the plant's fastest mode (|lambda| = {rate:.3g} 1/s) changes by "
+            f"a factor up to e^{rate * T:.3g} over one period, beyond floating point (e^709); use a shorter "
+            "period, or check the plant's A")
 
 
 def discretize_cost(model: LinearModel, cost: QuadraticCost, period: float) -> QuadraticCost:
@@ -190,9 +235,16 @@ def discretize_cost(model: LinearModel, cost: QuadraticCost, period: float) -> Q
     M[:k, :k] = -calA.T
     M[:k, k:] = cost.W
     M[k:, k:] = calA
-    E = expm(M * T)
-    Phi = E[k:, k:]
-    Wd = Phi.T @ E[:k, k:]
+    with np.errstate(all="ignore"):
+        E = expm(M * T)
+        Phi = E[k:, k:]
+        Wd = Phi.T @ E[:k, k:]
+    if not np.all(np.isfinite(Wd)):
+        if not np.all(np.isfinite(Phi)):
+            raise ArgumentError(_overflow(model, T), argument="period")
+        raise ArgumentError(f"the sampled cost overflows at T = {T:g} s: the weights (largest "
+                            f"{np.abs(cost.W).max():.3g}) times the plant's growth over one period leave the "
+                            "floating-point range; use a shorter period or smaller weights", argument="period")
     return QuadraticCost(0.5 * (Wd + Wd.T), n)
 
 

@@ -11,6 +11,7 @@ module knows nothing of how the controller was designed.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -18,16 +19,19 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from synth import tolerances
+from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost
 
 #: Simulation outcomes. "settled": at rest (x' ~ 0) at an equilibrium other than x_eq, as a
-#: nonlinear plant with a static friction bias does.
-CONVERGED, SETTLED, RUNNING, DIVERGED, FELL = "converged", "settled", "running", "diverged", "fell"
+#: nonlinear plant with a static friction bias does; "timeout": stopped by the time budget.
+CONVERGED, SETTLED, RUNNING, DIVERGED, FELL, TIMEOUT = "converged", "settled", "running", "diverged", "fell", "timeout"
 #: Controller kinds (:func:`controller_kind`).
 STATIC, SAMPLED_MEMORY, DYNAMIC = "static", "sampled-memory", "dynamic"
 #: Largest ODE step when a disturbance acts, so that short pulses are not stepped over.
 DISTURBANCE_MAX_STEP = 1e-3
+#: Largest run :func:`simulate_fast_hold` stores (steps x batch x states, about 400 MB).
+FAST_HOLD_MAX_VALUES = 50_000_000
 #: A run stops as "diverged" when ``|x - x_eq|`` exceeds this many times ``max(1, |x0 - x_eq|)``.
 DIVERGENCE_BOUND = 1e6
 
@@ -113,6 +117,7 @@ def simulate(
     points_per_period: int = 4,
     n_points: int = 600,
     method: str = "DOP853",
+    time_budget: float | None = None,
 ) -> Trajectory:
     """Simulate ``x' = f(x, u)`` under ``u = u_eq + controller(x - x_eq)``.
 
@@ -164,6 +169,9 @@ def simulate(
         ``"converged"`` when ``||x - x_eq||`` at the end is at most
         ``converge_tol`` times its peak over the run; ``"settled"`` when the
         same holds of ``||f(x, u)||`` instead.
+    time_budget : float, optional
+        Seconds of computation after which the run stops with status ``"timeout"`` (a loop
+        too stiff for the integrator, say absurd gains); ``None``: no limit.
     """
     f0 = linear_dynamics(plant) if isinstance(plant, LinearModel) else plant
     if disturbance is None:
@@ -192,6 +200,12 @@ def simulate(
     u_eq = np.zeros(m) if u_eq is None else np.atleast_1d(np.asarray(u_eq, float))
     W = _per_mode_weights(cost)
     Wd = _per_mode_weights(sampled_cost)
+    # the running cost is integrated on a unit scale (weights of 1e300 would defeat the ODE
+    # tolerances) and scaled back at the end
+    w_scale = max((float(np.abs(M).max()) for M in W), default=1.0) if W is not None else 1.0
+    w_scale = w_scale if w_scale > 0 and np.isfinite(w_scale) else 1.0
+    if W is not None:
+        W = [M / w_scale for M in W]
     mode_of = getattr(controller, "mode", None)
     limits = angle_limits or {}
     noise = None
@@ -233,8 +247,14 @@ def simulate(
             return blowup - np.linalg.norm(y[:n] - x_eq)
         big.terminal = True
         evs.append(big)
+        if time_budget is not None:
+            def late(t, y):
+                return time_budget - (time.perf_counter() - started)
+            late.terminal = True
+            evs.append(late)
         return evs
 
+    started = time.perf_counter()
     ts, xs, us, modes = [], [], [], []
     total = 0.0
     dsum = 0.0 if Wd is not None else None
@@ -266,7 +286,7 @@ def simulate(
         sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([x0, xc0, [0.0]]), method=method, rtol=rtol,
                         atol=atol, t_eval=t_eval, events=events(), max_step=max_step)
         if sol.status == -1:
-            raise RuntimeError(f"ODE integration failed: {sol.message}")
+            raise SolverError(f"ODE integration failed: {sol.message}")
         for k, tk in enumerate(sol.t):
             u, md = control(tk, sol.y[:n, k], sol.y[n:n + nc, k])
             ts.append(tk)
@@ -285,7 +305,7 @@ def simulate(
             xs.append(y_ev[:n])
             us.append(u)
             modes.append(md)
-            status = FELL if which < len(limits) else DIVERGED
+            status = FELL if which < len(limits) else (DIVERGED if which == len(limits) else TIMEOUT)
     else:
         steps = int(round(t_final / period))
         steps = max(steps, 1)
@@ -296,6 +316,9 @@ def simulate(
         max_step = np.inf if disturbance is None else DISTURBANCE_MAX_STEP
         for k in range(steps):
             tk = k * period
+            if time_budget is not None and time.perf_counter() - started > time_budget:
+                status, t_end = TIMEOUT, tk
+                break
             meas = x if noise is None else x + noise * rng.standard_normal(n)
             u, md = u_of(meas)
             if Wd is not None:
@@ -326,10 +349,10 @@ def simulate(
                 modes.append(md)
                 total += float(y_ev[n])
                 t_end = float(sol.t_events[which][0])
-                status = FELL if which < len(limits) else DIVERGED
+                status = FELL if which < len(limits) else (DIVERGED if which == len(limits) else TIMEOUT)
                 break
             if sol.status != 0:
-                raise RuntimeError(f"ODE integration failed at t = {tk:g} s: {sol.message}")
+                raise SolverError(f"ODE integration failed at t = {tk:g} s: {sol.message}")
             for j, tj in enumerate(sol.t[:-1]):
                 ts.append(tj)
                 xs.append(sol.y[:n, j])
@@ -361,7 +384,7 @@ def simulate(
     sample_modes = mode_arr if period is None else mode_arr[:: points_per_period]
     switches = int(np.count_nonzero(np.diff(sample_modes))) if sample_modes.size > 1 else 0
     return Trajectory(
-        t=np.array(ts), x=X, u=U, mode=mode_arr, cost=total,
+        t=np.array(ts), x=X, u=U, mode=mode_arr, cost=total * w_scale,
         sampled_cost=dsum, switches=switches, status=status, t_end=t_end, x_eq=x_eq, saturated=clipped[0],
     )
 
@@ -453,6 +476,9 @@ def simulate_fast_hold(
             Ms.append(L.T @ W @ L)
         Ms = np.stack(Ms)
     steps = max(int(round(t_final / hold)), 1)
+    if steps * b * n > FAST_HOLD_MAX_VALUES:
+        raise ArgumentError(f"expected a hold that keeps the run below {FAST_HOLD_MAX_VALUES:.0e} values, found "
+                            f"{steps} steps of {hold:.3g} s for t_final = {t_final:g} s", argument="hold")
     X = np.zeros((steps + 1, b, n))
     modes = np.zeros((steps + 1, b), int)
     totals = np.zeros(b)

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from synth import methods
 from synth.checks.rebuild import Rebuilt, rebuild
 from synth.checks.rows import Check
-from synth.errors import ArgumentError, ArtifactError, SpecError
+from synth.errors import ArgumentError, ArtifactError, SolverError, SpecError
 
 
 def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Check]:
@@ -33,9 +35,61 @@ def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Che
     if art["status"] == "infeasible" or (rb.controller is None and "gains" in (art.get("controller") or {})):
         return [Check("design status", art["status"], "optimal", False, "nothing to verify")]
     try:
-        return method.verify(rb, jobs=jobs)
-    except ArgumentError as exc:
-        raise ArtifactError(exc.detail, key=exc.argument) from None
+        return method.verify(rb, jobs=jobs) + not_rechecked(art, method.rechecked)
+    except (ArgumentError, SolverError, ArithmeticError, np.linalg.LinAlgError, MemoryError) as exc:
+        # numbers the checks cannot even compute with (gains scaled by 1e300, say): a failing
+        # row, at once, rather than a traceback or a run of minutes
+        return [Check("verification could run", type(exc).__name__, "no numerical failure", False,
+                      f"stopped: {exc}; the artifact's numbers are out of any usable range")]
 
 
 __all__ = ["Check", "Rebuilt", "rebuild", "verify_artifact"]
+
+
+#: The artifact's entries of results (as opposed to inputs, which verify rebuilds from).
+RESULT_ENTRIES = ("costs", "certificates", "grid", "search", "analysis", "extra")
+
+
+def not_rechecked(art: dict[str, Any], rechecked: frozenset[str]) -> list[Check]:
+    """A row listing the stored numbers of the result entries that the method's checks do not
+    re-derive (timings, counts, a sweep's outcomes): said, not silently trusted."""
+    left: dict[str, int] = {}
+
+    def walk(value: Any, path: str) -> None:
+        if any(path == r or path.startswith(r + ".") for r in rechecked):
+            return
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(v, f"{path}.{k}")
+        elif isinstance(value, list):
+            n = sum(1 for _ in _numbers(value))
+            if n:
+                left[path] = left.get(path, 0) + n
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            left[path] = left.get(path, 0) + 1
+
+    for key in RESULT_ENTRIES:
+        if key in art:
+            walk(art[key], key)
+    if not left:
+        return []
+    groups: dict[str, dict[str, int]] = {}
+    for path, n in left.items():
+        head, _, rest = path.partition(".")
+        sub = rest.split(".")[0] or head
+        groups.setdefault(head, {})[sub] = groups.get(head, {}).get(sub, 0) + n
+    listed = "; ".join(f"{head}: {', '.join(sorted(subs))} ({sum(subs.values())} numbers)"
+                       for head, subs in sorted(groups.items()))
+    total = sum(sum(subs.values()) for subs in groups.values())
+    return [Check("not re-checked (stored as computed)", total, "listed", True, listed)]
+
+
+def _numbers(value: Any):
+    if isinstance(value, list):
+        for v in value:
+            yield from _numbers(v)
+    elif isinstance(value, dict):
+        for v in value.values():
+            yield from _numbers(v)
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        yield value

@@ -149,7 +149,7 @@ MUTATIONS = {
                                  "sampling_period: expected a number > 0 but found -0.1"),
     "discretization without sampling": ("lqr-without-x0", _set(["discretization"], {"Ad": [[1.0]], "Bd": [[1.0]]}),
                                         "discretization: unexpected key"),
-    "unknown method": ("lqr-without-x0", _set(["method"], "hinf"), "method: expected one of 'lqr'"),
+    "unknown method": ("lqr-without-x0", _set(["method"], "hinf"), "method: no verifier for method 'hinf'"),
     "status not in the enum": ("lqr-without-x0", _set(["status"], "solved"), "status: expected one of 'optimal'"),
     "optimal without controller": ("lqr-without-x0", _set(["controller"], None),
                                    "controller: expected an object but found null"),

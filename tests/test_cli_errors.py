@@ -52,7 +52,7 @@ CASES = {
     "asymmetric Q": (GOOD_PLANT + "[design]\nmethod = 'lqr'\nQ = [[1.0, 0.5], [0.0, 1.0]]\nR = [[1.0]]\n",
                      "design.Q: must be symmetric"),
     "R not positive definite": (GOOD_PLANT + "[design]\nmethod = 'lqr'\nQ = [[1.0, 0.0], [0.0, 1.0]]\nR = [[0.0]]\n",
-                                "design.R: R must be positive definite, found smallest eigenvalue 0"),
+                                "design.R: must be positive definite, found smallest eigenvalue 0"),
     "poles not conjugate": (GOOD_PLANT + "[design]\nmethod = 'place'\npoles = [[-1.0, 1.0], [-1.0, 2.0]]\n",
                             "design.poles: pole -1+1j has no conjugate -1-1j in the list"),
     "pole count": (GOOD_PLANT + "[design]\nmethod = 'place'\npoles = [[-1.0, 0.0]]\n",

@@ -149,4 +149,4 @@ def test_plot_command_draws_grid_and_trajectories(write_spec, tmp_path, capsys):
                           "l.toml")
     assert main(["solve", str(lqr_spec), "--out", str(lqr_art), "-q"]) == 0
     assert main(["plot", str(lqr_art), "--grid", str(grid)]) == 2
-    assert "expected an lm-h2 artifact" in capsys.readouterr().err
+    assert "expected a switched design" in capsys.readouterr().err

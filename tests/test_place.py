@@ -55,8 +55,10 @@ def test_pole_list_errors():
         place(model, [-1, -2, -3])
     with pytest.raises(ArgumentError, match="has no conjugate"):
         place(model, [complex(-1, 1), complex(-1, 2)])
-    with pytest.raises(ArgumentError, match="repeated 2 times but the plant has rank B = 1"):
-        place(model, [-1.0, -1.0])
+    # one input: a repeated pole is placed (Ackermann: the gain is unique), several inputs keep the
+    # rank rule (tests/test_reliability.py)
+    d = place(model, [-1.0, -1.0])
+    np.testing.assert_allclose(np.poly(model.A - model.B @ d.controller.K), [1.0, 2.0, 1.0], atol=1e-12)
 
 
 def test_uncontrollable_plant_names_the_eigenvalue():

@@ -125,7 +125,7 @@ def test_bad_cost_sizes():
         QuadraticCost.from_weights(np.eye(3), [[1.0]], n=2, m=1)
     with pytest.raises(ArgumentError, match="positive semidefinite"):
         QuadraticCost.from_weights(np.diag([1.0, -1.0]), [[1.0]], n=2, m=1)
-    with pytest.raises(ArgumentError, match="R must be positive definite"):
+    with pytest.raises(ArgumentError, match="R: must be positive definite"):
         QuadraticCost.from_weights(np.eye(2), [[0.0]], n=2, m=1)
     with pytest.raises(ArgumentError, match="cross term"):
         QuadraticCost.from_weights(np.eye(2), [[1.0]], [[5.0], [0.0]], n=2, m=1)

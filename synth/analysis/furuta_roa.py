@@ -44,7 +44,7 @@ from synth.controllers.furuta import (
     sign_change_angle,
 )
 from synth.plants.furuta import Furuta
-from synth.simulate import CONVERGED, DIVERGED, FELL, RUNNING, simulate
+from synth.simulate import CONVERGED, DIVERGED, FELL, RUNNING, TIMEOUT, simulate
 
 #: The convergence criterion of the sweeps (documented in the module docstring).
 CRITERION: dict[str, float] = {
@@ -60,13 +60,15 @@ APPENDIX_C_K = np.array([[-0.8485, -1.4512, 17.3252, 2.2973]])
 
 
 # -- simulation sweeps ---------------------------------------------------------------------------
-def _outcome(plant: Furuta, controller: Any, x0: np.ndarray, t_final: float, saturation: float | None,
-             cutoff: float | None, rtol: float, atol: float) -> str:
+def outcome(plant: Furuta, controller: Any, x0: np.ndarray, t_final: float, saturation: float | None,
+            cutoff: float | None, rtol: float = 1e-7, atol: float = 1e-9, time_budget: float | None = None) -> str:
+    """The outcome of one run of a sweep (:data:`CRITERION`): ``"converged"``, ``"fell"``,
+    ``"diverged"`` or ``"running"`` (``"timeout"`` past ``time_budget`` seconds)."""
     n_points = int(round(200 * t_final)) + 1
     tr = simulate(plant.dynamics, controller, x0, t_final=t_final, saturation=saturation,
                   angle_limits=None if cutoff is None else {2: cutoff}, rtol=rtol, atol=atol,
-                  n_points=n_points)
-    if tr.status in (FELL, DIVERGED):
+                  n_points=n_points, time_budget=time_budget)
+    if tr.status in (FELL, DIVERGED, TIMEOUT):
         return tr.status
     last = tr.t >= t_final - CRITERION["window_s"] - 1e-12
     ok = (np.all(np.abs(tr.x[last, 2]) < CRITERION["theta_u_tol_rad"])
@@ -77,7 +79,7 @@ def _outcome(plant: Furuta, controller: Any, x0: np.ndarray, t_final: float, sat
 def _run_chunk(plant: Furuta, controller: Any, x0s: np.ndarray, t_final: float, saturation: float | None,
                cutoff: float | None, rtol: float, atol: float) -> list[str]:
     """Worker: outcomes of the runs from the rows of ``x0s`` (module level, so joblib can pickle it)."""
-    return [_outcome(plant, controller, x0, t_final, saturation, cutoff, rtol, atol) for x0 in x0s]
+    return [outcome(plant, controller, x0, t_final, saturation, cutoff, rtol, atol) for x0 in x0s]
 
 
 def _sweep(plant: Furuta, controller: Any, X0: np.ndarray, *, t_final: float, saturation: float | None,
@@ -417,6 +419,17 @@ def quadratic_certificate(
                             _lin_lyap(plant, P, K)) < 0)), **(details or {})})
 
 
+def gain_certificate(plant: Furuta, K: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np.ndarray | None = None, *,
+                     saturation: float | None = 12.0, **options: Any) -> Certificate | None:
+    """:func:`quadratic_certificate` of a state-feedback gain with a quadratic cost: ``P`` from
+    :func:`gain_lyapunov` on the plant's own (derived) linearization (``None`` unless ``P > 0``)."""
+    A, B = plant.jacobians(np.zeros(4), np.zeros(1))
+    P = gain_lyapunov(np.asarray(A), np.asarray(B), K, Q, R, N)
+    if np.linalg.eigvalsh(P).min() <= 0:
+        return None
+    return quadratic_certificate(plant, K, P, label="lqr (P on the derived model)", saturation=saturation, **options)
+
+
 def lqr_certificate(
     plant: Furuta,
     *,
@@ -565,10 +578,12 @@ __all__ = [
     "Certificate",
     "RegionOfAttraction",
     "appendix_c_lyapunov",
+    "gain_certificate",
     "gain_lyapunov",
     "hamiltonian_rate",
     "hamiltonian_rate_hessian",
     "lqr_certificate",
+    "outcome",
     "quadratic_certificate",
     "sida_certificate",
     "sweep_slice",

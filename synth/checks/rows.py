@@ -42,3 +42,38 @@ class Check:
         if self.data:
             out["data"] = dict(self.data)
         return out
+
+
+def stored_matches(name: str, stored, recomputed, *, rtol: float, detail: str = "") -> Check:
+    """A row comparing a number (or array) the artifact stores with its value re-derived now.
+
+    Complex arrays (eigenvalues) are compared as sorted sets; a missing stored value fails.
+    """
+    import numpy as np
+
+    if stored is None:
+        return Check(name, "missing", f"rel. diff <= {rtol:g}", False, "the artifact stores no value")
+    a = np.asarray(stored)
+    b = np.asarray(recomputed)
+    if a.ndim == 2 and a.shape[1] == 2 and b.ndim == 1 and b.size == a.shape[0]:  # [re, im] pairs
+        a = np.sort_complex(a[:, 0] + 1j * a[:, 1])
+        b = np.sort_complex(b.astype(complex))
+    a, b = a.astype(complex).ravel(), b.astype(complex).ravel()
+    if a.size != b.size:
+        return Check(name, f"{a.size} vs {b.size} values", f"rel. diff <= {rtol:g}", False, detail)
+    with np.errstate(all="ignore"):
+        scale = max(float(np.max(np.abs(b))) if b.size else 0.0, 1e-300)
+        diff = float(np.max(np.abs(a - b)) / scale) if a.size else 0.0
+    ok = bool(np.isfinite(diff) and diff <= rtol)
+    shown = f"stored {_short(a)}, recomputed {_short(b)}"
+    return Check(name, diff, f"<= {rtol:g} (relative)", ok, f"{shown}{'; ' + detail if detail else ''}")
+
+
+def _short(v) -> str:
+    import numpy as np
+
+    v = np.asarray(v)
+    if v.size == 1:
+        z = complex(v.ravel()[0])
+        return f"{z.real:.6g}" if z.imag == 0 else f"{z.real:.4g}{z.imag:+.4g}j"
+    return f"{v.size} values"

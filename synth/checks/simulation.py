@@ -17,6 +17,29 @@ from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate
 SIM_COST_MATCH = 1e-6
 #: Integral of z'z along the continuous plant versus the discrete sum (ODE accuracy bound).
 SAMPLED_COST_MATCH = 1e-7
+#: Seconds of computation a verification simulation may take before it stops as "timeout".
+SIMULATION_BUDGET = 60.0
+#: A sampled loop with more samples than this over the horizon is not simulated (the
+#: certificates stand; the row says so).
+MAX_SIMULATED_SAMPLES = 200_000
+#: A continuous closed loop whose fastest mode times the horizon exceeds this is not simulated:
+#: an explicit integrator would need about that many steps.
+STIFFNESS_LIMIT = 1e8
+
+
+def stiffness_check(rb: Rebuilt, t_final: float) -> Check | None:
+    """A failing row when the continuous closed loop is too stiff to simulate over ``t_final``
+    (absurd gains), ``None`` otherwise; sampled loops are stepped exactly and never stiff."""
+    if rb.period is not None or rb.controller is None:
+        return None
+    with np.errstate(all="ignore"):
+        fastest = max(float(np.max(np.abs(np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ K))))
+                      if np.all(np.isfinite(K)) else np.inf for K in rb.controller.gains)
+    if fastest * t_final <= STIFFNESS_LIMIT:
+        return None
+    return Check("closed loop can be simulated", fastest, f"|lambda| t_final <= {STIFFNESS_LIMIT:g}", False,
+                 f"the fastest closed-loop mode ({fastest:.3g} 1/s) would take about {fastest * t_final:.2g} "
+                 f"integration steps over {t_final:g} s: the gains are absurd for this plant")
 
 
 def _fmt(v: float) -> str:
@@ -46,7 +69,9 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
 
 def stability_check(rb: Rebuilt) -> Check:
     """Every closed-loop eigenvalue of a single-gain design is inside the stability region."""
-    cl = np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ rb.controller.K)
+    with np.errstate(all="ignore"):
+        M = rb.design_model.A - rb.design_model.B @ rb.controller.K
+        cl = np.linalg.eigvals(M) if np.all(np.isfinite(M)) else np.array([np.inf])
     if rb.period is not None:
         v = float(np.max(np.abs(cl)))
         return Check("closed loop stable: max |z|", v, "< 1", v < 1.0)
@@ -60,8 +85,10 @@ def horizon(rb: Rebuilt) -> float:
     if sim.get("t_final"):
         return float(sim["t_final"])
     ev = []
-    for K in rb.controller.gains:
-        ev.extend(np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ K))
+    with np.errstate(all="ignore"):
+        for K in rb.controller.gains:
+            M = rb.design_model.A - rb.design_model.B @ K
+            ev.extend(np.linalg.eigvals(M) if np.all(np.isfinite(M)) else [np.inf])
     ev = np.array(ev)
     if rb.controller.n_modes > 1:
         stable = [e for e in ev if (abs(e) < 1 if rb.period else e.real < 0)]
@@ -92,10 +119,17 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
     seed = int(sim.get("seed") or 0)
     t_final = horizon(rb)
     W, Wd = cost, sampled_cost
+    stiff = stiffness_check(rb, t_final)
+    if stiff is not None:
+        return [stiff]
+    if rb.period is not None and t_final / rb.period > MAX_SIMULATED_SAMPLES:
+        return [Check("closed loop simulated", "skipped", f"<= {MAX_SIMULATED_SAMPLES} samples", True,
+                      f"{t_final / rb.period:.3g} samples of {rb.period:g} s over {t_final:g} s are too many to "
+                      "simulate; the certificates above stand on their own")]
     rows: list[Check] = []
     x0 = rb.x0
     lin = simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.period, cost=W, sampled_cost=Wd,
-                   saturation=sat, noise_std=noise, seed=seed)
+                   saturation=sat, noise_std=noise, seed=seed, time_budget=SIMULATION_BUDGET)
     where = f"x0 = {np.array2string(x0, precision=4, separator=', ')}, {t_final:g} s"
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
                       lin.status == CONVERGED, f"{lin.status}; {where}"))
@@ -116,7 +150,8 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
         limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
         nl = simulate(rb.plant.dynamics, rb.controller, rb.x_eq + (x0 - rb.x_eq), t_final=t_final,
                       period=rb.period, x_eq=rb.x_eq, u_eq=rb.u_eq, cost=W, saturation=sat,
-                      noise_std=noise, seed=seed, angle_limits=limits, converge_tol=1e-2)
+                      noise_std=noise, seed=seed, angle_limits=limits, converge_tol=1e-2,
+                      time_budget=SIMULATION_BUDGET)
         ang = type(rb.plant).ANGLE_STATES[0]
         detail = (f"{nl.status}; final {rb.model.state_names[ang]} = {nl.x[-1, ang] - rb.x_eq[ang]:.3g}"
                   + (f", cost {nl.cost:.6g}" if W is not None else "")

@@ -103,6 +103,10 @@ class Method:
     sampling: ClassVar[str] = "either"
     plants: ClassVar[tuple[str, ...] | None] = None
     sampling_hint: ClassVar[str] = ""
+    #: The artifact's result entries (``costs``, ``certificates``, ``grid``, ``analysis``,
+    #: ``extra``, ``search``, or dotted keys below them) that :meth:`verify` re-derives and
+    #: compares; ``synth verify`` lists every other stored number as not re-checked.
+    rechecked: ClassVar[frozenset[str]] = frozenset()
 
     def check_context(self, ctx: SpecContext) -> None:
         """Refuse a spec whose plant or time base the method is not for (exit 2)."""
@@ -143,6 +147,11 @@ class Method:
     def summary_lines(self, art: dict[str, Any]) -> list[str]:
         """Lines ``synth solve`` prints about the designed law (gains, Pi, costs)."""
         return []
+
+    def region_certificate(self, design: Design, plant: Any, *, saturation: float | None) -> Any:
+        """The sublevel-set certificate of the design's Lyapunov function on a Furuta plant
+        (:mod:`synth.analysis.furuta_roa`), or ``None`` when the method has none."""
+        return None
 
     def sweep_controller(self, design: Design, *, filter_time: float | None) -> Any:
         """The controller a region-of-attraction sweep runs (``[analysis]``); ``filter_time``

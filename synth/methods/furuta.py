@@ -41,6 +41,8 @@ class FurutaLaw(Method):
     sampling = "forbidden"
     sampling_hint = "seed 000"
     plants = ("furuta",)
+    rechecked = frozenset({"costs", "certificates", "analysis.region_of_attraction.theta_u_deg",
+                           "analysis.sublevel_certificate.theta_u_deg"})
 
     def __init__(self, name: str, summary: str, gains: tuple[str, ...]):
         self.name = name
@@ -91,6 +93,13 @@ class FurutaLaw(Method):
         law["cutoff"] = design.cutoff
         return Entries(controller=law, costs={"guaranteed": None}, design={"method": self.name, **section.params},
                        certificates=certificates)
+
+    def region_certificate(self, design, plant, *, saturation):
+        if self.name != "sida-pbc":
+            return None
+        from synth.analysis.furuta_roa import sida_certificate
+
+        return sida_certificate(plant, design.gains, model="reduced", saturation=saturation)
 
     def sweep_controller(self, design, *, filter_time: float | None):
         if filter_time is None or filter_time == design.filter_time:
@@ -158,6 +167,17 @@ class FurutaLaw(Method):
             rows.append(Check("region of attraction contains the start", roa["theta_u_deg"], f">= {start:.3g} deg",
                               roa["theta_u_deg"] >= start - 1e-9,
                               f"swept |theta_u(0)| <= {max(abs(v) for v in roa['grid_deg']):g} deg from rest"))
+        from synth.analysis.furuta_roa import sida_certificate
+        from synth.checks.furuta import analysis_rows
+
+        def controller_for(filter_time):
+            T = float(params.get("filter_time", 0.05)) if filter_time is None else float(filter_time)
+            return furuta_law(rb.plant, rb.model, self.name, g, filter_time=T, cutoff=cutoff).controller
+
+        sat_cert = ((art.get("analysis") or {}).get("sublevel_certificate") or {}).get("details", {})
+        rows += analysis_rows(rb, controller_for,
+                              (lambda: sida_certificate(rb.plant, g, model="reduced", saturation=sat))
+                              if self.name == "sida-pbc" and sat_cert is not None else None)
         return rows
 
     def summary_lines(self, art: dict[str, Any]) -> list[str]:

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from synth import spec_fields as sf
-from synth.errors import SpecError
+from synth.errors import ArgumentError, SpecError
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import design_x0, eigenvalue_line, gain_lines, mat, sampled_outputs
 
@@ -32,6 +32,8 @@ class LQR(Method):
     name = "lqr"
     summary = "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"
     keys = frozenset({"method", "Q", "R", "N", "x0"})
+    rechecked = frozenset({"costs", "certificates", "analysis.region_of_attraction.theta_u_deg",
+                           "analysis.sublevel_certificate.theta_u_deg"})
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> LQRSpec:
         why = 'method "lqr" needs the weights Q and R (N is optional)'
@@ -57,8 +59,16 @@ class LQR(Method):
             cost = QuadraticCost.from_weights(section.Q, section.R, section.N, n=n, m=m)
             if period is None or model.is_discrete:
                 return lqr(model, cost, x0=x0)
-            return lqr(discretize(model, period), discretize_cost(model, cost, period), x0=x0,
-                       continuous_model=model, continuous_cost=cost)
+            dm, dcost = discretize(model, period), discretize_cost(model, cost, period)
+        try:
+            return lqr(dm, dcost, x0=x0, continuous_model=model, continuous_cost=cost)
+        except ArgumentError as exc:
+            # well posed in continuous time but not at this period: the period is the cause
+            with sf.spec_keys(_KEYS, default="design"):
+                lqr(model, cost)
+            raise SpecError(f"the design is well posed in continuous time but not sampled at T = {period:g} s: "
+                            f"{exc.detail} (on the sampled plant; the period is far from the plant's time "
+                            "scales)", key="sampling.period") from None
 
     def entries(self, section: LQRSpec, design) -> Entries:
         c = design.continuous_cost
@@ -75,14 +85,14 @@ class LQR(Method):
 
     def verify(self, rb, *, jobs):
         from synth import tolerances
-        from synth.checks.rows import Check
+        from synth.checks.rows import Check, stored_matches
         from synth.checks.simulation import (
             discretization_checks,
             simulation_checks,
             stability_check,
         )
         from synth.linear import as_matrix
-        from synth.sampling import QuadraticCost
+        from synth.sampling import QuadraticCost, scaled_eigvalsh
         from synth.synthesis.lqr import lqr_gain, riccati_residual
 
         art = rb.art
@@ -97,17 +107,49 @@ class LQR(Method):
         rows.append(Check("Riccati residual", res, f"<= {tolerances.RICCATI_RESIDUAL:.3g}",
                           res <= tolerances.RICCATI_RESIDUAL,
                           "discrete ARE" if rb.period is not None else "continuous ARE (C.4)"))
-        lam = np.linalg.eigvalsh(0.5 * (P + P.T))
-        rows.append(Check("P > 0 (min eigenvalue)", float(lam.min()), "> 0", lam.min() > 0))
+        # the stabilizing Riccati solution is positive semidefinite (definite when the cost observes
+        # every mode); stability itself is checked on the closed-loop eigenvalues below
+        lam, s = scaled_eigvalsh(P)
+        rows.append(Check("P >= 0 (min eigenvalue)", float(lam.min() * s),
+                          f">= -{tolerances.PSD_RANK:g} * max eigenvalue", lam.min() >= -tolerances.PSD_RANK * abs(lam).max(),
+                          f"largest eigenvalue {lam.max() * s:.4g}"))
         Kopt = lqr_gain(rb.design_model, cost, P)
         rel = np.linalg.norm(K - Kopt) / max(np.linalg.norm(Kopt), 1e-300)
         rows.append(Check("K = optimal gain of P", rel, "<= 1e-08", rel <= 1e-8,
                           "K = (R + B'PB)^-1 (B'PA + N')" if rb.period is not None else "K = R^-1 (B'P + N')"))
         rows.append(stability_check(rb))
+        rows.append(stored_matches("stored closed-loop eigenvalues = recomputed",
+                                   art["certificates"].get("closed_loop_eigenvalues"),
+                                   np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ K), rtol=1e-8))
+        costs = art.get("costs") or {}
+        if art.get("x0") is not None:
+            x0 = np.asarray(art["x0"], float) - rb.x_eq
+            g = float(x0 @ P @ x0)
+            rows.append(stored_matches("guaranteed cost = x0'P x0 (design x0)", costs.get("guaranteed"), g,
+                                       rtol=1e-9, detail=f"x0 = {np.array2string(x0, precision=4, separator=', ')}"))
+            rows.append(stored_matches("single-mode cost = guaranteed cost", (costs.get("per_mode") or [None])[0],
+                                       g, rtol=1e-9))
+        elif costs.get("guaranteed") is not None:
+            rows.append(Check("guaranteed cost without an x0", costs["guaranteed"], "null", False,
+                              "the artifact states a guaranteed cost but no x0 it holds from"))
         dx = rb.x0 - rb.x_eq
         rows += simulation_checks(rb, guaranteed=float(dx @ P @ dx), cost=cont,
                                   sampled_cost=rb.sampled_costs[0] if rb.sampled_costs else None)
+        if art.get("analysis"):
+            from synth.analysis.furuta_roa import gain_certificate
+            from synth.checks.furuta import analysis_rows
+            from synth.controllers.furuta import filtered
+
+            sat = (art.get("analysis", {}).get("sublevel_certificate") or {}).get("details", {}).get("saturation")
+            rows += analysis_rows(rb, lambda T: filtered(rb.controller, T) if T else rb.controller,
+                                  lambda: gain_certificate(rb.plant, K, cont.Q, cont.R, cont.N, saturation=sat))
         return rows
+
+    def region_certificate(self, design, plant, *, saturation):
+        from synth.analysis.furuta_roa import gain_certificate
+
+        c = design.continuous_cost
+        return gain_certificate(plant, design.controller.K, c.Q, c.R, c.N, saturation=saturation)
 
     def sweep_controller(self, design, *, filter_time: float | None):
         if not filter_time:

@@ -38,6 +38,7 @@ class PID(Method):
     sampling = "required"
     sampling_hint = "T_s = 0.01 s in seed 003"
     plants = ("reaction_wheel",)
+    rechecked = frozenset({"costs", "certificates"})
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> PIDSpec:
         loops = {}
@@ -84,7 +85,7 @@ class PID(Method):
 
     def verify(self, rb, *, jobs):
         from synth.analysis.reaction_wheel import offset_test, pulse_test
-        from synth.checks.rows import Check
+        from synth.checks.rows import Check, stored_matches
         from synth.controllers.reaction_wheel_pid import ReactionWheelPID
         from synth.synthesis.pid import linear_closed_loop
         from synth.tolerances import STABILITY_MARGIN
@@ -105,6 +106,8 @@ class PID(Method):
         diff = (float(np.max(np.abs(np.sort_complex(stored) - np.sort_complex(ev)))) if stored.size == ev.size
                 else np.inf)
         rows.append(Check("stored eigenvalues = recomputed", diff, "<= 1e-9", diff <= 1e-9))
+        rows.append(stored_matches("stored max |z| = recomputed", art["certificates"].get("max_abs_eigenvalue"), zmax,
+                                   rtol=1e-12))
         if rb.plant is None:
             return rows
         sat = ctrl.saturation

@@ -11,6 +11,9 @@ from synth import spec_fields as sf
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import cplx, design_x0, eigenvalue_line, gain_lines, mat
 
+#: Above this condition number of the controllability matrix the summary warns (Ackermann).
+ILL_CONDITIONED = 1e8
+
 
 @dataclass(frozen=True)
 class PlaceSpec:
@@ -25,6 +28,8 @@ class Place(Method):
     name = "place"
     summary = "pole placement u = -K x (s-plane poles; sampled: z = exp(s T))"
     keys = frozenset({"method", "poles", "x0"})
+    rechecked = frozenset({"costs", "certificates.requested_poles", "certificates.requested_s_poles",
+                           "certificates.closed_loop_eigenvalues", "certificates.controllability_condition"})
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> PlaceSpec:
         poles = sf.required(table, "poles", "design", 'method "place" needs poles = [[re, im], ...]')
@@ -50,14 +55,16 @@ class Place(Method):
             certificates={"requested_poles": cplx(design.requested_poles),
                           "requested_s_poles": cplx(design.requested_s_poles),
                           "closed_loop_eigenvalues": cplx(design.closed_loop_eigenvalues),
-                          "robustness_iteration_converged": bool(design.robustness_converged)},
+                          "robustness_iteration_converged": bool(design.robustness_converged),
+                          **({} if design.controllability_condition is None else
+                             {"controllability_condition": design.controllability_condition})},
         )
 
     def verify(self, rb, *, jobs):
         from scipy.optimize import linear_sum_assignment
 
         from synth import tolerances
-        from synth.checks.rows import Check
+        from synth.checks.rows import Check, stored_matches
         from synth.checks.simulation import (
             discretization_checks,
             simulation_checks,
@@ -66,19 +73,44 @@ class Place(Method):
 
         req = np.array([complex(a, b) for a, b in rb.art["design"]["poles"]])
         target = np.exp(req * rb.period) if rb.period is not None else req
-        cl = np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ rb.controller.K)
-        dist_m = np.abs(target[:, None] - cl[None, :])
-        r, c = linear_sum_assignment(dist_m)
-        dist = float(np.max(dist_m[r, c] / np.maximum(1.0, np.abs(target[r]))))
+        Acl = rb.design_model.A - rb.design_model.B @ rb.controller.K
+        cl = np.linalg.eigvals(Acl)
         rows = discretization_checks(rb, None)
-        rows.append(Check("closed-loop poles = requested", dist, f"<= {tolerances.POLE_MATCH:.3g}",
-                          dist <= tolerances.POLE_MATCH, "z = exp(sT)" if rb.period is not None else "s-plane"))
+        where = "z = exp(sT)" if rb.period is not None else "s-plane"
+        repeated = any(np.sum(np.abs(target - p) <= 1e-9 * max(1.0, abs(p))) > 1 for p in target)
+        if repeated:
+            # a repeated pole moves like eps^(1/k): compare the characteristic polynomials instead
+            want, got = np.real(np.poly(target)), np.real(np.poly(Acl))
+            dist = float(np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want))))
+            rows.append(Check("closed-loop characteristic polynomial = requested", dist,
+                              f"<= {tolerances.POLE_MATCH:.3g}", dist <= tolerances.POLE_MATCH,
+                              f"{where}; repeated poles, coefficients compared"))
+        else:
+            dist_m = np.abs(target[:, None] - cl[None, :])
+            r, c = linear_sum_assignment(dist_m)
+            dist = float(np.max(dist_m[r, c] / np.maximum(1.0, np.abs(target[r]))))
+            rows.append(Check("closed-loop poles = requested", dist, f"<= {tolerances.POLE_MATCH:.3g}",
+                              dist <= tolerances.POLE_MATCH, where))
         rows.append(stability_check(rb))
+        cert = rb.art.get("certificates") or {}
+        rows.append(stored_matches("stored requested poles = design poles", cert.get("requested_poles"), target,
+                                   rtol=1e-12, detail="z = exp(sT)" if rb.period is not None else "s-plane"))
+        rows.append(stored_matches("stored closed-loop eigenvalues = recomputed", cert.get("closed_loop_eigenvalues"),
+                                   cl, rtol=1e-6 if repeated else 1e-8))
+        if cert.get("controllability_condition") is not None:
+            A, B = rb.design_model.A, rb.design_model.B
+            C = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(rb.model.n)])
+            rows.append(stored_matches("stored cond([B, AB, ...]) = recomputed", cert["controllability_condition"],
+                                       np.linalg.cond(C), rtol=1e-6))
         rows += simulation_checks(rb, guaranteed=None)
         return rows
 
     def summary_lines(self, art: dict[str, Any]) -> list[str]:
         lines = gain_lines(art["controller"]) if art.get("controller") else []
+        cond = (art.get("certificates") or {}).get("controllability_condition")
+        if cond is not None and cond > ILL_CONDITIONED:
+            lines.append(f"warning: Ackermann's formula with cond([B, AB, ...]) = {cond:.3g}: the gain is "
+                         "sensitive to the plant's data")
         return lines + eigenvalue_line(art.get("certificates") or {})
 
 

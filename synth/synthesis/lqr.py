@@ -9,17 +9,20 @@ discrete optimum equals the continuous integral under a held input.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
-from synth import tolerances
 from synth.controllers.state_feedback import StateFeedback
-from synth.errors import ArgumentError, DimensionError, SolverError
+from synth.errors import ArgumentError, DimensionError
 from synth.linear import LinearModel
-from synth.sampling import QuadraticCost
+from synth.sampling import QuadraticCost, require_input_weight
 from synth.synthesis.result import OPTIMAL, Design
+
+#: Costs whose largest weight lies outside this range are solved scaled to a unit weight.
+RICCATI_SCALE_RANGE = (1e-50, 1e50)
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -75,19 +78,27 @@ def riccati_residual(model: LinearModel, cost: QuadraticCost, P: np.ndarray) -> 
 
     Continuous: ``A'P + PA - (PB + N) R^{-1} (B'P + N') + Q`` (seed 000 eq. (C.4)).
     Discrete: ``A'PA - P - (A'PB + N)(R + B'PB)^{-1}(B'PA + N') + Q``.
-    Divided by ``max(1, ||Q||, ||P||)``.
+    Divided by the sum of the norms of the equation's terms, so that the figure measures the
+    cancellation, whatever the scale of the plant or of the weights (a plant with entries of
+    ``1e10`` has terms of ``1e10 ||P||`` that cancel to rounding).
     """
     A, B = model.A, model.B
     Q, R, N = cost.Q, cost.R, cost.N
-    if model.is_discrete:
-        G = R + B.T @ P @ B
-        H = A.T @ P @ B + N
-        res = A.T @ P @ A - P - H @ np.linalg.solve(G, H.T) + Q
-    else:
-        H = P @ B + N
-        res = A.T @ P + P @ A - H @ np.linalg.solve(R, H.T) + Q
-    scale = max(1.0, np.linalg.norm(Q, 2), np.linalg.norm(P, 2))
-    return float(np.linalg.norm(res, 2) / scale)
+    with np.errstate(all="ignore"):
+        if model.is_discrete:
+            G = R + B.T @ P @ B
+            H = A.T @ P @ B + N
+            quad = H @ np.linalg.solve(G, H.T)
+            terms = (A.T @ P @ A, P, quad, Q)
+            res = terms[0] - P - quad + Q
+        else:
+            H = P @ B + N
+            quad = H @ np.linalg.solve(R, H.T)
+            terms = (A.T @ P, P @ A, quad, Q)
+            res = terms[0] + terms[1] - quad + Q
+        scale = sum(float(np.linalg.norm(t, 2)) for t in terms)
+        value = float(np.linalg.norm(res, 2) / max(scale, np.finfo(float).tiny))
+    return value if np.isfinite(value) else float("inf")
 
 
 def lqr_gain(model: LinearModel, cost: QuadraticCost, P: np.ndarray) -> np.ndarray:
@@ -114,16 +125,19 @@ def solve_riccati(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, 
         raise DimensionError(
             f"expected a cost for n={model.n}, m={model.m} but found n={cost.n}, m={cost.m}", argument="cost"
         )
-    ev = np.linalg.eigvalsh(cost.R)
-    if ev.min() <= tolerances.DEFINITENESS * max(1.0, abs(ev).max()):
-        raise ArgumentError(
-            f"the input weight R must be positive definite, found smallest eigenvalue {ev.min():.4g}",
-            argument="cost.R",
-        )
+    require_input_weight(cost.R, cost.W, "cost.R")
     require_stabilizable(model)
+    # The gain does not change when the whole cost is scaled; solving with the cost scaled to a
+    # unit largest weight keeps weights near the floating-point range (or a sampled cost that
+    # shrinks with the period) inside it.  P is scaled back.
+    scale = float(np.abs(cost.W).max())
+    unit = scale if not (RICCATI_SCALE_RANGE[0] <= scale <= RICCATI_SCALE_RANGE[1]) else 1.0
+    Q, R, N = cost.Q / unit, cost.R / unit, cost.N / unit
     solver = scipy.linalg.solve_discrete_are if model.is_discrete else scipy.linalg.solve_continuous_are
     try:
-        P = solver(model.A, model.B, cost.Q, cost.R, s=cost.N)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            P = solver(model.A, model.B, Q, R, s=N)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ArgumentError(
             "no stabilizing Riccati solution: an unstable mode of the plant is not penalized by Q "
@@ -131,16 +145,20 @@ def solve_riccati(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, 
             argument="cost.Q",
         ) from None
     P = 0.5 * (P + P.T)
-    K = lqr_gain(model, cost, P)
-    cl = np.linalg.eigvals(model.A - model.B @ K)
+    with np.errstate(all="ignore"):
+        K = lqr_gain(model, QuadraticCost(cost.W / unit, cost.n), P)
+        cl = np.linalg.eigvals(model.A - model.B @ K) if np.all(np.isfinite(K)) else np.array([np.inf])
+        P = P * unit
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(K))):
+        raise ArgumentError(f"the Riccati solution leaves the floating-point range (largest weight {scale:.3g}, "
+                            f"plant norm {np.linalg.norm(model.A, 2):.3g}); rescale the weights or the plant's "
+                            "units", argument="cost")
     if not all(model.is_stable_eigenvalue(lam, margin=0.0) for lam in cl):
         raise ArgumentError(
             "the Riccati solution does not stabilize the plant: an unstable mode is not penalized by Q "
             "(detectability fails)",
             argument="cost.Q",
         )
-    if not np.all(np.isfinite(P)):
-        raise SolverError("the Riccati solver returned non-finite values")
     return P, K
 
 

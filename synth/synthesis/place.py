@@ -37,12 +37,16 @@ class PlaceDesign(Design):
         What ``A - B K`` has.
     robustness_converged : bool
         Whether scipy's robustness iteration converged (the poles are placed either way).
+    controllability_condition : float or None
+        ``cond([B, AB, ...])`` when the gain came from Ackermann's formula (one input,
+        repeated poles): a large value means a gain sensitive to the plant's data.
     """
 
     requested_s_poles: np.ndarray
     requested_poles: np.ndarray
     closed_loop_eigenvalues: np.ndarray
     robustness_converged: bool
+    controllability_condition: float | None = None
 
 
 def check_poles(poles: np.ndarray, n: int) -> np.ndarray:
@@ -101,14 +105,21 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         )
     target = np.exp(s_poles * model.period) if model.is_discrete else s_poles
     rank_b = np.linalg.matrix_rank(model.B)
+    repeated = False
     for p in target:
         mult = int(np.sum(np.abs(target - p) <= 1e-9 * max(1.0, abs(p))))
-        if mult > rank_b:
+        repeated |= mult > 1
+        if mult > rank_b and model.m > 1:
             raise ArgumentError(
                 f"pole {format_complex(p)} is repeated {mult} times but the plant has rank B = {rank_b} "
-                "inputs; a pole cannot be placed more often than rank B",
+                "inputs; with several inputs a pole cannot be placed more often than rank B (a single "
+                "input places any multiplicity: its gain is unique)",
                 argument="poles",
             )
+    if model.m == 1 and repeated:
+        K, cond = ackermann(model, target)
+        return _design(model, K, "Ackermann's formula (one input, repeated poles)", s_poles, target, True,
+                       continuous_model, x0, cond)
     best = None
     for method in ("YT", "KNV0"):
         try:
@@ -130,6 +141,31 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         if err <= tolerances.POLE_MATCH * 1e-3:
             break
     K, _, method, robust_converged = best
+    return _design(model, K, f"scipy.signal.place_poles ({method})", s_poles, target, robust_converged,
+                   continuous_model, x0, None)
+
+
+def ackermann(model: LinearModel, poles: np.ndarray) -> tuple[np.ndarray, float]:
+    """The gain of a single-input plant placing ``poles`` (any multiplicity), by Ackermann's
+    formula ``K = e_n' C^{-1} phi(A)``, ``C = [B, AB, ..., A^{n-1} B]``, ``phi`` the desired
+    characteristic polynomial; and the condition number of ``C``.
+
+    For one input the gain that places a set of poles is unique (K. Ogata, *Modern Control
+    Engineering*, section 10-2); the formula solves with ``C``, so its accuracy follows
+    ``cond(C)``.
+    """
+    n = model.n
+    A, b = np.asarray(model.A), np.asarray(model.B)[:, :1]
+    C = np.hstack([np.linalg.matrix_power(A, k) @ b for k in range(n)])
+    coeffs = np.real(np.poly(poles))
+    phi = sum(c * np.linalg.matrix_power(A, n - k) for k, c in enumerate(coeffs))
+    e = np.zeros((1, n))
+    e[0, -1] = 1.0
+    K = e @ np.linalg.solve(C, phi)
+    return np.asarray(K, float), float(np.linalg.cond(C))
+
+
+def _design(model, K, solver, s_poles, target, robust_converged, continuous_model, x0, cond) -> PlaceDesign:
     cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
     return PlaceDesign(
         method="place",
@@ -137,10 +173,11 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         model=continuous_model or model,
         design_model=model,
         controller=StateFeedback(K),
-        solver=f"scipy.signal.place_poles ({method})",
+        solver=solver,
         x0=x0,
         requested_s_poles=s_poles,
         requested_poles=np.asarray(target, complex),
         closed_loop_eigenvalues=cl,
         robustness_converged=robust_converged,
+        controllability_condition=cond,
     )
