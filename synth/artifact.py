@@ -53,7 +53,8 @@ def build_artifact(solved) -> dict[str, Any]:
         "name": spec.name,
         "method": design.method,
         "status": design.status,
-        "sampling_period": design.period,
+        # a plant given in discrete time is not sampled: it has no period (model.discrete)
+        "sampling_period": None if model.is_discrete else design.period,
         "model": {
             "A": _mat(model.A),
             "B": _mat(model.B),
@@ -61,6 +62,8 @@ def build_artifact(solved) -> dict[str, Any]:
             "input_names": list(model.input_names),
         },
     }
+    if model.is_discrete:
+        art["model"]["discrete"] = True
     if design.sampled:
         art["discretization"] = {"Ad": _mat(design.design_model.A), "Bd": _mat(design.design_model.B)}
         if parts.outputs is not None:

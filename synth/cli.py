@@ -224,7 +224,10 @@ def cmd_solve(args) -> int:
 
 def _print_summary(art: dict, out: Path, method) -> None:
     per = art["sampling_period"]
-    tb = "continuous time" if per is None else f"sampled, T = {per:g} s"
+    if (art.get("model") or {}).get("discrete"):
+        tb = "discrete-time plant"
+    else:
+        tb = "continuous time" if per is None else f"sampled, T = {per:g} s"
     print(f"{art['name']}: {art['method']} ({tb}), status {art['status']}")
     if art.get("controller"):
         for line in method.summary_lines(art):

@@ -227,3 +227,123 @@ class LinearModel:
     def __repr__(self) -> str:
         base = "continuous" if self.period is None else f"period={self.period:g}"
         return f"LinearModel(n={self.n}, m={self.m}, {base})"
+
+
+#: The time step of a plant given in discrete time without a period: one step is one time unit.
+DISCRETE_STEP = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class SwitchedModel:
+    """A switched linear plant: ``x' = A_i x + B_i u`` in mode ``i`` (or
+    ``x[k+1] = A_i x[k] + B_i u[k]``), the mode chosen by a switching rule.
+
+    Parameters
+    ----------
+    A : sequence of array_like, each (n, n)
+        One state matrix per mode, at least two.
+    B : sequence of array_like or None
+        One input matrix per mode, all ``(n, m)``; ``None`` (or an empty
+        sequence) for a plant without input, switched by the rule alone
+        (``m = 0``).
+    period : float or None
+        As :class:`LinearModel`: ``None`` continuous time, else the step of a
+        discrete-time model.
+    state_names, input_names : tuple of str, optional
+
+    Raises
+    ------
+    DimensionError
+        Fewer than two modes, modes of different sizes, ``B`` for some modes only.
+    ArgumentError
+        A non-finite entry or a bad period.
+    """
+
+    A: tuple[np.ndarray, ...]
+    B: tuple[np.ndarray, ...] | None = None
+    period: float | None = None
+    state_names: tuple[str, ...] = field(default=())
+    input_names: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        As = list(self.A)
+        if len(As) < 2:
+            raise DimensionError(f"expected at least 2 modes but found {len(As)}", argument="A")
+        A = []
+        for i, Ai in enumerate(As):
+            M = as_matrix(Ai, f"A[{i}]")
+            if M.shape[0] != M.shape[1]:
+                raise DimensionError(f"expected a square matrix but found shape {M.shape}", argument=f"A[{i}]")
+            if A and M.shape != A[0].shape:
+                raise DimensionError(f"expected shape {A[0].shape} (as mode 1) but found {M.shape}",
+                                     argument=f"A[{i}]")
+            A.append(M)
+        n = A[0].shape[0]
+        if n == 0:
+            raise DimensionError("the plant has no states", argument="A")
+        Bs = [] if self.B is None else list(self.B)
+        if Bs and len(Bs) != len(A):
+            raise DimensionError(f"expected an input matrix for each of the {len(A)} modes (or for none: "
+                                 f"switching only) but found {len(Bs)}", argument="B")
+        B = []
+        for i, Bi in enumerate(Bs):
+            M = as_matrix(Bi, f"B[{i}]", shape=(n, None))
+            if B and M.shape != B[0].shape:
+                raise DimensionError(f"expected shape {B[0].shape} (as mode 1) but found {M.shape}",
+                                     argument=f"B[{i}]")
+            B.append(M)
+        m = B[0].shape[1] if B else 0
+        if not B:
+            B = [np.zeros((n, 0)) for _ in A]
+        if self.period is not None:
+            p = float(self.period)
+            if not np.isfinite(p) or p <= 0:
+                raise ArgumentError(f"expected a sampling period > 0 seconds, found {self.period}", argument="period")
+            object.__setattr__(self, "period", p)
+        object.__setattr__(self, "A", tuple(frozen_array(M) for M in A))
+        object.__setattr__(self, "B", tuple(frozen_array(M) for M in B))
+        sn = tuple(self.state_names) or tuple(f"x{i + 1}" for i in range(n))
+        un = tuple(self.input_names) or tuple(f"u{i + 1}" for i in range(m))
+        if len(sn) != n:
+            raise DimensionError(f"expected {n} state names but found {len(sn)}", argument="state_names")
+        if len(un) != m:
+            raise DimensionError(f"expected {m} input names but found {len(un)}", argument="input_names")
+        object.__setattr__(self, "state_names", sn)
+        object.__setattr__(self, "input_names", un)
+
+    @property
+    def modes(self) -> int:
+        """Number of modes ``N``."""
+        return len(self.A)
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.A[0].shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of inputs (0: switched by the rule alone)."""
+        return self.B[0].shape[1]
+
+    @property
+    def is_discrete(self) -> bool:
+        """True for a discrete-time model."""
+        return self.period is not None
+
+    def mode(self, i: int) -> LinearModel:
+        """Mode ``i`` as a :class:`LinearModel` (a plant with inputs only)."""
+        if self.m == 0:
+            raise ArgumentError("a plant switched by the rule alone has no input: its modes are not "
+                                "LinearModels", argument="mode")
+        return LinearModel(self.A[i], self.B[i], self.period, self.state_names, self.input_names)
+
+    def is_stable_eigenvalue(self, lam: complex, margin: float = tolerances.STABILITY_MARGIN) -> bool:
+        """Whether ``lam`` lies strictly inside this time base's stability region."""
+        if self.is_discrete:
+            return abs(lam) < 1.0 - margin
+        return lam.real < -margin
+
+    def __repr__(self) -> str:
+        base = "continuous" if self.period is None else f"period={self.period:g}"
+        return f"SwitchedModel(N={self.modes}, n={self.n}, m={self.m}, {base})"

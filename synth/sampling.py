@@ -40,7 +40,8 @@ class QuadraticCost:
     W : array_like, shape (n + m, n + m)
         Symmetric positive semidefinite.
     n : int
-        Number of states (the split between the x and u blocks).
+        Number of states (the split between the x and u blocks); ``m = 0`` (``W = Q``) is
+        the cost of a plant without input, switched by its rule alone.
     """
 
     W: np.ndarray
@@ -48,9 +49,9 @@ class QuadraticCost:
 
     def __post_init__(self) -> None:
         W = as_matrix(self.W, "W")
-        if W.shape[0] != W.shape[1] or W.shape[0] <= self.n:
-            raise DimensionError(f"expected a square cost matrix larger than n={self.n}, found {W.shape}",
-                                 argument="W")
+        if W.shape[0] != W.shape[1] or W.shape[0] < self.n:
+            raise DimensionError(f"expected a square cost matrix of size at least n={self.n} (n + m: "
+                                 f"m = 0 for a plant without input), found {W.shape}", argument="W")
         object.__setattr__(self, "W", frozen_array(0.5 * (W + W.T)))
 
     @property

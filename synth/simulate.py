@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 
 from synth import tolerances
 from synth.errors import ArgumentError, SolverError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, SwitchedModel
 from synth.sampling import QuadraticCost
 
 #: Simulation outcomes. "settled": at rest (x' ~ 0) at an equilibrium other than x_eq, as a
@@ -94,6 +94,14 @@ def linear_dynamics(model: LinearModel) -> Callable[[np.ndarray, np.ndarray], np
     return lambda x, u: A @ x + B @ u
 
 
+def switched_dynamics(model: SwitchedModel) -> Callable[[np.ndarray, np.ndarray, int], np.ndarray]:
+    """``f(x, u, i) = A_i x + B_i u`` of a continuous-time switched model."""
+    if model.is_discrete:
+        raise ValueError("a discrete-time model is stepped by simulate_discrete")
+    A, B = np.stack(model.A), np.stack(model.B)
+    return lambda x, u, i: A[i] @ x + B[i] @ u
+
+
 def simulate(
     plant: LinearModel | Callable[[np.ndarray, np.ndarray], np.ndarray],
     controller,
@@ -123,8 +131,9 @@ def simulate(
 
     Parameters
     ----------
-    plant : LinearModel or callable
-        Continuous-time linear model or nonlinear vector field ``f(x, u)``.
+    plant : LinearModel, SwitchedModel or callable
+        Continuous-time linear model, switched model (mode ``i`` follows the
+        controller's ``mode``) or nonlinear vector field ``f(x, u)``.
     controller : callable or controller object
         One of three kinds, recognized by their methods:
 
@@ -173,12 +182,23 @@ def simulate(
         Seconds of computation after which the run stops with status ``"timeout"`` (a loop
         too stiff for the integrator, say absurd gains); ``None``: no limit.
     """
-    f0 = linear_dynamics(plant) if isinstance(plant, LinearModel) else plant
-    if disturbance is None:
-        f = f0
+    if isinstance(plant, SwitchedModel):
+        fs = switched_dynamics(plant)
     else:
-        def f(x, u, t=0.0):
-            return f0(x, u + np.asarray(disturbance(t), float).ravel())
+        f1 = linear_dynamics(plant) if isinstance(plant, LinearModel) else plant
+
+        def fs(x, u, i):
+            return f1(x, u)
+
+    def f0(x, u, i=0):
+        return fs(x, u, i)
+
+    if disturbance is None:
+        def f(x, u, i=0, t=0.0):
+            return fs(x, u, i)
+    else:
+        def f(x, u, i=0, t=0.0):
+            return fs(x, u + np.asarray(disturbance(t), float).ravel(), i)
     x0 = np.asarray(x0, float)
     n = x0.size
     x_eq = np.zeros(n) if x_eq is None else np.asarray(x_eq, float)
@@ -189,7 +209,7 @@ def simulate(
         raise ValueError("a continuous dynamic controller cannot be sampled here: give period=None")
     if n_inputs is not None:
         m = int(n_inputs)
-    elif isinstance(plant, LinearModel):
+    elif isinstance(plant, (LinearModel, SwitchedModel)):
         m = plant.m
     elif u_eq is not None:
         m = np.atleast_1d(u_eq).size
@@ -275,7 +295,7 @@ def simulate(
             x, xc = y[:n], y[n:n + nc]
             u, md = control(t, x, xc)
             dy = np.empty(n + nc + 1)
-            dy[:n] = f(x, u, t) if disturbance is not None else f(x, u)
+            dy[:n] = f(x, u, md, t)
             if nc:
                 dy[n:n + nc] = controller.derivative(xc, x - x_eq, t)
             dy[-1] = 0.0 if W is None else stage(x, u, W[md if len(W) > 1 else 0])
@@ -325,10 +345,10 @@ def simulate(
                 dsum += stage(x, u, Wd[md if len(Wd) > 1 else 0])
             Wk = None if W is None else W[md if len(W) > 1 else 0]
 
-            def rhs(t, y, u=u, Wk=Wk):
+            def rhs(t, y, u=u, Wk=Wk, md=md):
                 xx = y[:n]
                 dy = np.empty(n + 1)
-                dy[:n] = f(xx, u, t) if disturbance is not None else f(xx, u)
+                dy[:n] = f(xx, u, md, t)
                 dy[n] = 0.0 if Wk is None else stage(xx, u, Wk)
                 return dy
 
@@ -378,7 +398,7 @@ def simulate(
         if dev.max() == 0 or dev[-1] <= converge_tol * dev.max():
             status = CONVERGED
         else:
-            rate = np.array([np.linalg.norm(f0(X[k], U[k])) for k in range(len(X))])
+            rate = np.array([np.linalg.norm(f0(X[k], U[k], mode_arr[k])) for k in range(len(X))])
             if rate[-1] <= converge_tol * rate.max():
                 status = SETTLED
     sample_modes = mode_arr if period is None else mode_arr[:: points_per_period]
@@ -387,6 +407,96 @@ def simulate(
         t=np.array(ts), x=X, u=U, mode=mode_arr, cost=total * w_scale,
         sampled_cost=dsum, switches=switches, status=status, t_end=t_end, x_eq=x_eq, saturated=clipped[0],
     )
+
+
+def simulate_discrete(
+    model: LinearModel | SwitchedModel,
+    controller,
+    x0: np.ndarray,
+    *,
+    steps: int,
+    cost: QuadraticCost | Sequence[QuadraticCost] | None = None,
+    saturation: float | None = None,
+    noise_std: np.ndarray | float | None = None,
+    seed: int = 0,
+    converge_tol: float = 1e-3,
+    time_budget: float | None = None,
+) -> Trajectory:
+    """Step a discrete-time plant ``x[k+1] = A_i x[k] + B_i u[k]`` under state feedback.
+
+    For a plant given in discrete time (no continuous model behind it).  The mode ``i`` of
+    a switched model is the controller's ``mode(x[k])`` (0 for one plant); ``cost`` (one per
+    mode, or one) is summed over the steps, so ``Trajectory.cost`` and
+    ``Trajectory.sampled_cost`` are that sum.  Times are ``k`` times the model's step.
+
+    Parameters
+    ----------
+    model : LinearModel or SwitchedModel
+        Discrete-time.
+    controller : controller object
+        ``controller(x) -> u`` (and ``mode(x)`` when switched).
+    steps : int
+        Number of steps.
+    saturation, noise_std, seed, converge_tol, time_budget
+        As :func:`simulate`.
+    """
+    if not model.is_discrete:
+        raise ArgumentError("expected a discrete-time model (simulate a continuous one with simulate)",
+                            argument="model")
+    if isinstance(model, SwitchedModel):
+        As, Bs = np.stack(model.A), np.stack(model.B)
+    else:
+        As, Bs = np.asarray(model.A)[None], np.asarray(model.B)[None]
+    n, m = As.shape[1], Bs.shape[2]
+    x = np.asarray(x0, float).copy()
+    Wd = _per_mode_weights(cost)
+    mode_of = getattr(controller, "mode", None)
+    rng = np.random.default_rng(seed)
+    noise = None
+    if noise_std is not None and np.any(np.asarray(noise_std) > 0):
+        noise = np.broadcast_to(np.asarray(noise_std, float), (n,))
+    blowup = DIVERGENCE_BOUND * max(1.0, np.linalg.norm(x))
+    started = time.perf_counter()
+    xs, us, modes = [], [], []
+    total = 0.0
+    clipped = False
+    status = RUNNING
+    k = 0
+    for k in range(int(steps)):
+        if time_budget is not None and time.perf_counter() - started > time_budget:
+            status = TIMEOUT
+            break
+        meas = x if noise is None else x + noise * rng.standard_normal(n)
+        u = np.asarray(controller(meas), float).ravel()
+        if saturation is not None and np.any(np.abs(u) > saturation):
+            clipped = True
+            u = np.clip(u, -saturation, saturation)
+        i = 0 if mode_of is None else int(mode_of(meas))
+        if Wd is not None:
+            xu = np.concatenate([x, u])
+            total += float(xu @ Wd[i if len(Wd) > 1 else 0] @ xu)
+        xs.append(x)
+        us.append(u)
+        modes.append(i)
+        x = As[i if len(As) > 1 else 0] @ x + Bs[i if len(Bs) > 1 else 0] @ u
+        if not np.all(np.isfinite(x)) or np.linalg.norm(x) > blowup:
+            status = DIVERGED
+            break
+    else:
+        k = int(steps)
+    xs.append(x if np.all(np.isfinite(x)) else xs[-1])
+    us.append(us[-1] if us else np.zeros(m))
+    modes.append(modes[-1] if modes else 0)
+    X = np.array(xs)
+    dt = model.period
+    if status == RUNNING:
+        dev = np.linalg.norm(X, axis=1)
+        status = CONVERGED if dev.max() == 0 or dev[-1] <= converge_tol * dev.max() else RUNNING
+    mode_arr = np.array(modes, int)
+    return Trajectory(t=dt * np.arange(len(X)), x=X, u=np.array(us).reshape(len(us), m), mode=mode_arr,
+                      cost=total, sampled_cost=total if Wd is not None else None,
+                      switches=int(np.count_nonzero(np.diff(mode_arr[:-1]))) if len(mode_arr) > 2 else 0,
+                      status=status, t_end=dt * (len(X) - 1), x_eq=np.zeros(n), saturated=clipped)
 
 
 def controller_kind(controller) -> str:

@@ -22,11 +22,17 @@ from synth import spec_fields as sf
 from synth.errors import SpecError
 
 BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
-MODELS = ("linear", *BUILTIN_MODELS)
+#: ``[plant] model`` values: one plant, a switched plant, several plants on one channel.
+MODELS = ("linear", *BUILTIN_MODELS, "switched", "network")
 
 # Allowed keys of each table.
 _TOP_KEYS = {"name", "description", "plant", "sampling", "design", "simulation", "analysis"}
-_PLANT_KEYS = {"model", "A", "B", "param_set", "params", "linearization", "state_names", "input_names"}
+_PLANT_KEYS = {"model", "A", "B", "param_set", "params", "linearization", "state_names", "input_names",
+               "discrete", "modes", "members"}
+_MODE_KEYS = {"A", "B"}
+#: A network member: a plant's keys, its cost output and initial state, a label.
+_MEMBER_KEYS = {"name", "model", "A", "B", "param_set", "params", "linearization", "state_names", "input_names",
+                "E", "F", "x0"}
 _SAMPLING_KEYS = {"period"}
 _ANALYSIS_KEYS = {"theta_u_max_deg", "theta_u_step_deg", "t_final", "filter_time", "slice_theta_u_max_deg",
                   "slice_theta_u_step_deg", "slice_dtheta_u_max", "slice_dtheta_u_step"}
@@ -34,8 +40,16 @@ _SIM_KEYS = {"t_final", "x0", "saturation", "noise_std", "seed", "nonlinear", "r
 
 
 @dataclass(frozen=True)
+class ModeSpec:
+    """One ``[[plant.modes]]`` table of a switched plant (``B`` ``None``: no input)."""
+
+    A: np.ndarray
+    B: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
 class PlantSpec:
-    """The ``[plant]`` table."""
+    """The ``[plant]`` table (or one ``[[plant.members]]`` table of a network)."""
 
     model: str
     A: np.ndarray | None = None
@@ -45,6 +59,24 @@ class PlantSpec:
     linearization: str = "derived"
     state_names: tuple[str, ...] = ()
     input_names: tuple[str, ...] = ()
+    #: ``A``, ``B`` (and the design's outputs) are a discrete-time model.
+    discrete: bool = False
+    #: ``model = "switched"``: the modes.
+    modes: tuple[ModeSpec, ...] = ()
+    #: ``model = "network"``: the plants sharing the channel.
+    members: tuple[MemberSpec, ...] = ()
+
+
+@dataclass(frozen=True)
+class MemberSpec:
+    """One ``[[plant.members]]`` table: a plant, its cost output ``z = E x + F u`` (continuous
+    time) and its initial state."""
+
+    name: str
+    plant: PlantSpec
+    E: np.ndarray
+    F: np.ndarray
+    x0: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -152,8 +184,15 @@ def _parse(raw: dict) -> Spec:
             raise SpecError(f"expected a sampling period > 0 seconds, found {samp['period']}",
                             key="sampling.period")
     simulation = _parse_simulation(sf.table(raw.get("simulation", {}), "simulation"))
-    design = _parse_design(sf.table(raw["design"], "design"),
-                           methods.SpecContext(period=period, plant_model=plant.model, cutoff=simulation.cutoff))
+    if plant.discrete and period is not None:
+        raise SpecError("a plant given in discrete time (discrete = true) is not sampled: remove [sampling]",
+                        key="sampling")
+    if plant.model == "network" and period is None:
+        raise SpecError("a network shares its channel at sampling instants: [sampling] period is required",
+                        key="sampling")
+    ctx = methods.SpecContext(period=period, plant_model=plant.model, discrete_plant=plant.discrete,
+                              cutoff=simulation.cutoff, modes=len(plant.modes) or len(plant.members) or None)
+    design = _parse_design(sf.table(raw["design"], "design"), ctx)
     analysis = None
     if "analysis" in raw:
         a = sf.table(raw["analysis"], "analysis")
@@ -165,34 +204,122 @@ def _parse(raw: dict) -> Spec:
                 description=description, analysis=analysis)
 
 
-def _parse_plant(t: dict) -> PlantSpec:
-    sf.check_keys(t, _PLANT_KEYS, "plant")
+def parse_plant(table: dict) -> PlantSpec:
+    """Validate a ``[plant]`` table alone (as parsed TOML)."""
+    return _parse_plant(sf.table(table, "plant"))
+
+
+def _parse_plant(t: dict, where: str = "plant", keys: set[str] = _PLANT_KEYS) -> PlantSpec:
+    sf.check_keys(t, keys, where)
+    models = MODELS if where == "plant" else MODELS[:-2]
     if "model" not in t:
-        raise SpecError(f"missing key; expected one of: {', '.join(MODELS)}", key="plant.model")
-    model = sf.string(t["model"], "plant.model", MODELS)
-    names = {k: sf.names(t[k], f"plant.{k}") for k in ("state_names", "input_names") if k in t}
+        raise SpecError(f"missing key; expected one of: {', '.join(models)}", key=f"{where}.model")
+    if where != "plant" and t["model"] in ("switched", "network"):
+        raise SpecError("a network member is one plant: \"linear\" or a built-in model", key=f"{where}.model")
+    model = sf.string(t["model"], f"{where}.model", models)
+    names = {k: sf.names(t[k], f"{where}.{k}") for k in ("state_names", "input_names") if k in t}
+    discrete = sf.boolean(t["discrete"], f"{where}.discrete") if "discrete" in t else False
+    if discrete and model not in ("linear", "switched"):
+        raise SpecError(f"only a linear or switched plant is given in discrete time; model {model!r} is "
+                        "continuous (sample it with [sampling])", key=f"{where}.discrete")
+    structural = {"linear": (), "switched": ("modes",), "network": ("members",)}.get(model, ())
+    for k in ("modes", "members"):
+        if k in t and k not in structural:
+            need = "switched" if k == "modes" else "network"
+            raise SpecError(f"only model = \"{need}\" takes [[{where}.{k}]]", key=f"{where}.{k}")
+    if model in ("switched", "network"):
+        for bad in ("A", "B", "param_set", "params", "linearization"):
+            if bad in t:
+                inner = "[[plant.modes]]" if model == "switched" else "[[plant.members]]"
+                raise SpecError(f"a {model} plant gives this key in each {inner} table", key=f"{where}.{bad}")
+    if model == "switched":
+        return PlantSpec(model=model, discrete=discrete, modes=_parse_modes(t), **names)
+    if model == "network":
+        if "discrete" in t:
+            raise SpecError("a network samples its continuous-time members itself", key=f"{where}.discrete")
+        for k in names:
+            raise SpecError("a network's state and input names come from its members", key=f"{where}.{k}")
+        return PlantSpec(model=model, members=_parse_members(t))
     if model == "linear":
         for bad in ("param_set", "params", "linearization"):
             if bad in t:
                 raise SpecError("only built-in models take this key; a linear plant is given by A and B",
-                                key=f"plant.{bad}")
+                                key=f"{where}.{bad}")
         for req in ("A", "B"):
             if req not in t:
-                raise SpecError("missing key: model = \"linear\" needs the matrices A and B", key=f"plant.{req}")
-        A = sf.matrix(t["A"], "plant.A")
-        B = sf.matrix(t["B"], "plant.B", shape=(A.shape[0], None) if A.shape[0] == A.shape[1] else None)
-        return PlantSpec(model=model, A=A, B=B, **names)
+                raise SpecError("missing key: model = \"linear\" needs the matrices A and B", key=f"{where}.{req}")
+        A = sf.matrix(t["A"], f"{where}.A")
+        B = sf.matrix(t["B"], f"{where}.B", shape=(A.shape[0], None) if A.shape[0] == A.shape[1] else None)
+        return PlantSpec(model=model, A=A, B=B, discrete=discrete, **names)
     for bad in ("A", "B"):
         if bad in t:
             raise SpecError(f"a built-in model builds its own {bad}; use model = \"linear\" to give matrices",
-                            key=f"plant.{bad}")
-    param_set = sf.string(t["param_set"], "plant.param_set") if "param_set" in t else None
+                            key=f"{where}.{bad}")
+    param_set = sf.string(t["param_set"], f"{where}.param_set") if "param_set" in t else None
     params = {}
     if "params" in t:
-        for k, v in sf.table(t["params"], "plant.params").items():
-            params[k] = sf.number(v, f"plant.params.{k}")
-    lin = sf.string(t.get("linearization", "derived"), "plant.linearization", ("derived", "printed"))
+        for k, v in sf.table(t["params"], f"{where}.params").items():
+            params[k] = sf.number(v, f"{where}.params.{k}")
+    lin = sf.string(t.get("linearization", "derived"), f"{where}.linearization", ("derived", "printed"))
     return PlantSpec(model=model, param_set=param_set, params=params, linearization=lin, **names)
+
+
+def _parse_modes(t: dict) -> tuple[ModeSpec, ...]:
+    """``[[plant.modes]]``: at least two, square ``A`` of one size, ``B`` in every mode or in none."""
+    modes = sf.tables(sf.required(t, "modes", "plant", 'model = "switched" needs one [[plant.modes]] table per '
+                                  "mode, each with A (and B unless the rule alone switches)"), "plant.modes")
+    if len(modes) < 2:
+        raise SpecError(f"expected at least 2 modes but found {len(modes)}", key="plant.modes")
+    out: list[ModeSpec] = []
+    for i, mt in enumerate(modes):
+        where = f"plant.modes[{i}]"
+        sf.check_keys(mt, _MODE_KEYS, where)
+        A = sf.matrix(sf.required(mt, "A", where, "each mode needs its state matrix A"), f"{where}.A")
+        if A.shape[0] != A.shape[1]:
+            raise SpecError(f"expected a square matrix but found shape {A.shape}", key=f"{where}.A")
+        if out and A.shape != out[0].A.shape:
+            raise SpecError(f"expected shape {out[0].A.shape} (as mode 1: every mode has the same state) but "
+                            f"found {A.shape}", key=f"{where}.A")
+        B = None
+        if "B" in mt:
+            B = sf.matrix(mt["B"], f"{where}.B", shape=(A.shape[0], None))
+            if out and out[0].B is not None and B.shape != out[0].B.shape:
+                raise SpecError(f"expected shape {out[0].B.shape} (as mode 1: every mode has the same inputs) "
+                                f"but found {B.shape}", key=f"{where}.B")
+        if out and (B is None) != (out[0].B is None):
+            raise SpecError("expected B in every mode or in none (none: the switching rule alone controls "
+                            f"the plant); mode 1 {'has' if out[0].B is not None else 'has no'} B",
+                            key=f"{where}.B" if B is not None or out[0].B is None else where)
+        out.append(ModeSpec(A, B))
+    return tuple(out)
+
+
+def _parse_members(t: dict) -> tuple[MemberSpec, ...]:
+    """``[[plant.members]]``: at least two plants, each with ``E``, ``F`` and ``x0``."""
+    tabs = sf.tables(sf.required(t, "members", "plant", 'model = "network" needs one [[plant.members]] table per '
+                                 "plant on the channel"), "plant.members")
+    if len(tabs) < 2:
+        raise SpecError(f"expected at least 2 members sharing the channel but found {len(tabs)}",
+                        key="plant.members")
+    out = []
+    for i, mt in enumerate(tabs):
+        where = f"plant.members[{i}]"
+        sub = {k: v for k, v in mt.items() if k not in ("name", "E", "F", "x0")}
+        sf.check_keys(mt, _MEMBER_KEYS, where)
+        plant = _parse_plant(sub, where, _MEMBER_KEYS)
+        name = sf.string(mt.get("name", f"member {i + 1}"), f"{where}.name")
+        why = "each member needs its cost output z = E x + F u (continuous time) and its initial state x0"
+        E = sf.matrix(sf.required(mt, "E", where, why), f"{where}.E")
+        F = sf.matrix(sf.required(mt, "F", where, why), f"{where}.F")
+        if F.shape[0] != E.shape[0]:
+            raise SpecError(f"expected {E.shape[0]} rows (as E) but found {F.shape[0]}", key=f"{where}.F")
+        x0 = sf.vector(sf.required(mt, "x0", where, why), f"{where}.x0")
+        out.append(MemberSpec(name, plant, E, F, x0))
+    names = [m.name for m in out]
+    for i, nm in enumerate(names):
+        if nm in names[:i]:
+            raise SpecError(f"member name {nm!r} is used twice", key=f"plant.members[{i}].name")
+    return tuple(out)
 
 
 def _parse_design(t: dict, ctx: methods.SpecContext) -> Any:

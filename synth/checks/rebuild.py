@@ -14,7 +14,7 @@ import numpy as np
 
 from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
 from synth.errors import ArgumentError, ArtifactError
-from synth.linear import LinearModel, as_matrix, as_vector
+from synth.linear import DISCRETE_STEP, LinearModel, as_matrix, as_vector
 from synth.plants import PLANTS, Plant, build_plant
 from synth.sampling import QuadraticCost, discretize
 
@@ -35,7 +35,14 @@ class Rebuilt:
 
     @property
     def period(self) -> float | None:
+        """The design model's step (``None``: continuous time; a plant given in discrete time
+        has :data:`~synth.linear.DISCRETE_STEP`)."""
         return self.design_model.period
+
+    @property
+    def discrete_plant(self) -> bool:
+        """The plant itself is given in discrete time (``model.discrete``): nothing was sampled."""
+        return self.model.is_discrete
 
 
 def _get(d: dict, key: str, where: str):
@@ -73,16 +80,20 @@ def _rebuild(art: dict[str, Any]) -> Rebuilt:
         names["state_names"] = tuple(mdl["state_names"])
     if isinstance(mdl.get("input_names"), list) and len(mdl["input_names"]) == B.shape[1]:
         names["input_names"] = tuple(mdl["input_names"])
-    model = LinearModel(A, B, None, **names)
+    discrete = mdl.get("discrete", False) is True
+    model = LinearModel(A, B, DISCRETE_STEP if discrete else None, **names)
     T = art["sampling_period"]
     if T is not None:
         if isinstance(T, bool) or not isinstance(T, (int, float)) or T <= 0:
             raise ArtifactError(f"expected a period > 0 or null, found {T!r}", key="sampling_period")
+        if discrete:
+            raise ArtifactError("a plant given in discrete time (model.discrete) has no sampling period",
+                                key="sampling_period")
         dmodel = discretize(model, T)
     else:
         dmodel = model
     sampled: tuple[QuadraticCost, ...] = ()
-    if T is not None and "outputs" in (art.get("discretization") or {"outputs": None}):
+    if (T is not None or discrete) and "outputs" in (art.get("discretization") or {"outputs": None}):
         disc = _get(art, "discretization", "")
         outs = _get(disc, "outputs", "discretization")
         costs = []

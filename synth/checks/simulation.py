@@ -11,7 +11,7 @@ from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.linear import as_matrix
 from synth.sampling import QuadraticCost, discretize_cost
-from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate
+from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate, simulate_discrete
 
 #: Simulated cost of an unsaturated linear LQR loop must equal x0' P x0 to this relative error.
 SIM_COST_MATCH = 1e-6
@@ -51,6 +51,14 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
     art = rb.art
     if rb.period is None:
         return []
+    if rb.discrete_plant:
+        # nothing was sampled: the stored outputs must be the given discrete-time costs
+        rows = []
+        for i, (c, s) in enumerate(zip(continuous_costs or [], rb.sampled_costs)):
+            rel = np.linalg.norm(s.W - c.W) / max(np.linalg.norm(c.W), 1e-300)
+            rows.append(Check(f"[Ed Fd]'[Ed Fd] = the given cost, output {i}", rel, "<= 1e-09", rel <= 1e-9,
+                              "plant given in discrete time: nothing sampled"))
+        return rows
     disc = art["discretization"]
     Ad = as_matrix(disc["Ad"], "discretization.Ad", shape=(rb.model.n, rb.model.n))
     Bd = as_matrix(disc["Bd"], "discretization.Bd", shape=(rb.model.n, rb.model.m))
@@ -128,9 +136,17 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
                       "simulate; the certificates above stand on their own")]
     rows: list[Check] = []
     x0 = rb.x0
-    lin = simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.period, cost=W, sampled_cost=Wd,
-                   saturation=sat, noise_std=noise, seed=seed, time_budget=SIMULATION_BUDGET)
-    where = f"x0 = {np.array2string(x0, precision=4, separator=', ')}, {t_final:g} s"
+    if rb.discrete_plant:
+        # the plant is the discrete model: step it (its cost is the given discrete one)
+        W = W if W is not None else Wd
+        Wd = None
+        lin = simulate_discrete(rb.model, rb.controller, x0, steps=max(1, round(t_final / rb.period)), cost=W,
+                                saturation=sat, noise_std=noise, seed=seed, time_budget=SIMULATION_BUDGET)
+    else:
+        lin = simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.period, cost=W, sampled_cost=Wd,
+                       saturation=sat, noise_std=noise, seed=seed, time_budget=SIMULATION_BUDGET)
+    span = f"{round(t_final / rb.period)} steps" if rb.discrete_plant else f"{t_final:g} s"
+    where = f"x0 = {np.array2string(x0, precision=4, separator=', ')}, {span}"
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
                       lin.status == CONVERGED, f"{lin.status}; {where}"))
     if W is not None and guaranteed is not None:

@@ -34,12 +34,21 @@ class SpecContext:
         The plant is given in discrete time (``discrete = true``).
     cutoff : float or None
         ``[simulation] cutoff``: the safety cut-off ``|theta_u|`` [rad] of the runs.
+    modes : int or None
+        The number of ``[[plant.modes]]`` of a switched plant, of ``[[plant.members]]`` of a
+        network (``None`` otherwise).
     """
 
     period: float | None
     plant_model: str
     discrete_plant: bool = False
     cutoff: float | None = None
+    modes: int | None = None
+
+    @property
+    def kind(self) -> str:
+        """``"single"`` (one plant), ``"switched"`` or ``"network"``."""
+        return self.plant_model if self.plant_model in ("switched", "network") else "single"
 
     @property
     def sampled(self) -> bool:
@@ -94,7 +103,10 @@ class Method:
         Whether the design needs ``[sampling]`` (a discrete-time law), refuses it (a
         continuous-time law), or takes either.
     plants : tuple of str or None
-        The plant models the method is for (``None``: any).
+        The plant models the method is for (``None``: any single plant).
+    kinds : tuple of str
+        The plant structures it designs for: ``"single"``, ``"switched"`` (``[[plant.modes]]``),
+        ``"network"`` (``[[plant.members]]``).
     """
 
     name: ClassVar[str] = ""
@@ -102,6 +114,7 @@ class Method:
     keys: ClassVar[frozenset[str]] = frozenset({"method"})
     sampling: ClassVar[str] = "either"
     plants: ClassVar[tuple[str, ...] | None] = None
+    kinds: ClassVar[tuple[str, ...]] = ("single",)
     sampling_hint: ClassVar[str] = ""
     #: The artifact's result entries (``costs``, ``certificates``, ``grid``, ``analysis``,
     #: ``extra``, ``search``, or dotted keys below them) that :meth:`verify` re-derives and
@@ -110,6 +123,14 @@ class Method:
 
     def check_context(self, ctx: SpecContext) -> None:
         """Refuse a spec whose plant or time base the method is not for (exit 2)."""
+        if ctx.kind not in self.kinds:
+            what = {"switched": "a switched plant ([[plant.modes]])",
+                    "network": "a network of plants on one channel ([[plant.members]])"}[ctx.kind]
+            from synth.methods import METHODS
+
+            able = [m.name for m in METHODS.values() if ctx.kind in m.kinds]
+            hint = f"; use method = {' or '.join(repr(a) for a in able)}" if able else ""
+            raise SpecError(f"method {self.name!r} designs for one plant, not for {what}{hint}", key="plant.model")
         if self.plants is not None and ctx.plant_model not in self.plants:
             raise SpecError(f"method {self.name!r} is for the {' or '.join(self.plants)} plant"
                             f"{'s' if len(self.plants) > 1 else ''}, found plant model {ctx.plant_model!r}",

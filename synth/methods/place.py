@@ -17,11 +17,13 @@ ILL_CONDITIONED = 1e8
 
 @dataclass(frozen=True)
 class PlaceSpec:
-    """``[design]`` of ``method = "place"``: the closed-loop poles, s-plane."""
+    """``[design]`` of ``method = "place"``: the closed-loop poles, s-plane (z-plane for a plant
+    given in discrete time)."""
 
     method: str
     poles: np.ndarray
     x0: np.ndarray | None = None
+    plane: str = "s"
 
 
 class Place(Method):
@@ -34,7 +36,8 @@ class Place(Method):
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> PlaceSpec:
         poles = sf.required(table, "poles", "design", 'method "place" needs poles = [[re, im], ...]')
         return PlaceSpec(method=self.name, poles=sf.poles(poles, "design.poles"),
-                         x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None)
+                         x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None,
+                         plane="z" if ctx.discrete_plant else "s")
 
     def solve(self, section: PlaceSpec, plant, *, period, jobs, progress):
         from synth.sampling import discretize
@@ -45,15 +48,16 @@ class Place(Method):
         with sf.spec_keys({"poles": "design.poles", "model": "plant", "period": "sampling.period"},
                           default="design"):
             dm = model if period is None or model.is_discrete else discretize(model, period)
-            return place(dm, section.poles, continuous_model=model, x0=x0)
+            return place(dm, section.poles, continuous_model=model, x0=x0, plane=section.plane)
 
     def entries(self, section: PlaceSpec, design) -> Entries:
         return Entries(
             controller={"gains": [mat(design.controller.K)], "law": "u = u_eq - K (x - x_eq)"},
             costs={"guaranteed": None},
-            design={"poles": cplx(section.poles)},
+            design={"poles": cplx(section.poles), "plane": section.plane},
             certificates={"requested_poles": cplx(design.requested_poles),
-                          "requested_s_poles": cplx(design.requested_s_poles),
+                          **({} if design.requested_s_poles is None else
+                             {"requested_s_poles": cplx(design.requested_s_poles)}),
                           "closed_loop_eigenvalues": cplx(design.closed_loop_eigenvalues),
                           "robustness_iteration_converged": bool(design.robustness_converged),
                           **({} if design.controllability_condition is None else
@@ -72,11 +76,12 @@ class Place(Method):
         )
 
         req = np.array([complex(a, b) for a, b in rb.art["design"]["poles"]])
-        target = np.exp(req * rb.period) if rb.period is not None else req
+        z_plane = rb.art["design"].get("plane") == "z"
+        target = np.exp(req * rb.period) if rb.period is not None and not z_plane else req
         Acl = rb.design_model.A - rb.design_model.B @ rb.controller.K
         cl = np.linalg.eigvals(Acl)
         rows = discretization_checks(rb, None)
-        where = "z = exp(sT)" if rb.period is not None else "s-plane"
+        where = "z-plane" if z_plane else "z = exp(sT)" if rb.period is not None else "s-plane"
         repeated = any(np.sum(np.abs(target - p) <= 1e-9 * max(1.0, abs(p))) > 1 for p in target)
         if repeated:
             # a repeated pole moves like eps^(1/k): compare the characteristic polynomials instead
@@ -94,7 +99,7 @@ class Place(Method):
         rows.append(stability_check(rb))
         cert = rb.art.get("certificates") or {}
         rows.append(stored_matches("stored requested poles = design poles", cert.get("requested_poles"), target,
-                                   rtol=1e-12, detail="z = exp(sT)" if rb.period is not None else "s-plane"))
+                                   rtol=1e-12, detail=where))
         rows.append(stored_matches("stored closed-loop eigenvalues = recomputed", cert.get("closed_loop_eigenvalues"),
                                    cl, rtol=1e-6 if repeated else 1e-8))
         if cert.get("controllability_condition") is not None:

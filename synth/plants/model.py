@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth.linear import LinearModel
+from synth.linear import LinearModel, SwitchedModel
 from synth.plants.base import Plant
 
 
@@ -17,15 +17,32 @@ class PlantModel:
     Attributes
     ----------
     plant : Plant or None
-        Built-in nonlinear plant, ``None`` for a linear plant given by its matrices.
-    model : LinearModel
+        Built-in nonlinear plant, ``None`` for a plant given by its matrices (and for a
+        network: its members hold their own).
+    model : LinearModel or SwitchedModel
         The linear model the design uses (the linearization, the seed's printed model,
-        or the given ``(A, B)``).
+        the given ``(A, B)``, one ``(A_i, B_i)`` per mode of a switched plant; for a
+        network, the members' continuous models side by side, block-diagonal).
     x_eq, u_eq : ndarray
         Operating point (zeros for a linear plant).
+    members : tuple of MemberModel
+        A network's plants, in order (empty otherwise).
     """
 
     plant: Plant | None
-    model: LinearModel
+    model: LinearModel | SwitchedModel
     x_eq: np.ndarray
     u_eq: np.ndarray
+    members: tuple[MemberModel, ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
+class MemberModel:
+    """One plant of a network: its own :class:`PlantModel`, its continuous cost output
+    ``z = E x + F u`` and its initial state (absolute, as the plant's state)."""
+
+    name: str
+    plant: PlantModel
+    E: np.ndarray
+    F: np.ndarray
+    x0: np.ndarray

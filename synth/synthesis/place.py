@@ -28,8 +28,9 @@ class PlaceDesign(Design):
 
     Attributes
     ----------
-    requested_s_poles : ndarray of complex
-        The poles asked for, in the s-plane.
+    requested_s_poles : ndarray of complex or None
+        The poles asked for, in the s-plane (``None``: asked for in the z-plane, for a
+        plant given in discrete time).
     requested_poles : ndarray of complex
         The eigenvalues ``A - B K`` must have on the design time base (``exp(s T)`` when
         sampled).
@@ -42,7 +43,7 @@ class PlaceDesign(Design):
         repeated poles): a large value means a gain sensitive to the plant's data.
     """
 
-    requested_s_poles: np.ndarray
+    requested_s_poles: np.ndarray | None
     requested_poles: np.ndarray
     closed_loop_eigenvalues: np.ndarray
     robustness_converged: bool
@@ -77,7 +78,7 @@ def _pole_distance(target: np.ndarray, got: np.ndarray) -> float:
 
 
 def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = None,
-          x0: np.ndarray | None = None) -> PlaceDesign:
+          x0: np.ndarray | None = None, plane: str = "s") -> PlaceDesign:
     """Place the closed-loop eigenvalues of ``A - B K`` at ``poles``.
 
     Parameters
@@ -86,7 +87,11 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         Design model; for a discrete one the s-plane ``poles`` are mapped
         by ``z = exp(s T)``.
     poles : array_like of complex
-        ``n`` s-plane poles, complex ones in conjugate pairs.
+        ``n`` poles, complex ones in conjugate pairs.
+    plane : {"s", "z"}
+        ``"s"``: s-plane poles (mapped for a discrete model); ``"z"``: the
+        eigenvalues of a discrete-time model themselves (a plant given in
+        discrete time).
 
     Raises
     ------
@@ -95,6 +100,10 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         uncontrollable mode (named; argument ``model``), or a pole's multiplicity exceeds
         ``rank B``.
     """
+    if plane not in ("s", "z"):
+        raise ArgumentError(f"expected 's' or 'z', found {plane!r}", argument="plane")
+    if plane == "z" and not model.is_discrete:
+        raise ArgumentError("z-plane poles need a discrete-time model", argument="plane")
     s_poles = check_poles(poles, model.n)
     bad = model.uncontrollable_eigenvalues()
     if bad:
@@ -103,7 +112,9 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
             f"{', '.join(format_complex(z) for z in bad)} is uncontrollable (rank [A - lambda I, B] < n)",
             argument="model",
         )
-    target = np.exp(s_poles * model.period) if model.is_discrete else s_poles
+    target = np.exp(s_poles * model.period) if model.is_discrete and plane == "s" else s_poles
+    if plane == "z":
+        s_poles = None
     rank_b = np.linalg.matrix_rank(model.B)
     repeated = False
     for p in target:
