@@ -475,6 +475,8 @@ def main(argv: list[str] | None = None) -> int:
     # checked, and a failure is reported in one line naming its cause
     warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"(numpy|scipy)(\.|$)")
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
+    shown = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         return handler[args.command](args)
     except KeyboardInterrupt:
@@ -484,8 +486,14 @@ def main(argv: list[str] | None = None) -> int:
         print("synth: terminated; nothing was written", file=sys.stderr)
         return EXIT_TERMINATED
     finally:
+        warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line on stderr, ``synth: warning: ...`` (no source line)."""
+    print(f"synth: warning: {message}", file=sys.stderr)
 
 
 def _main_thread() -> bool:

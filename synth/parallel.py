@@ -7,7 +7,10 @@ argument of every function):
 * ``None``: automatic, up to every available core (:func:`available_cores`); a caller
   that knows its work is small may stay in this process (``small=True``);
 * ``-1``: every available core;
-* ``n >= 1``: ``n`` workers (never more than there are tasks).
+* ``n >= 1``: ``n`` workers (never more than there are tasks, nor than the available
+  cores: more processes than cores only share them, and each one starts, imports and
+  compiles on its own; an :class:`OversubscriptionWarning` says so.  ``oversubscribe=True``
+  starts them anyway, with the warning; a dask cluster's size is its own).
 
 Work is split into chunks (:func:`split`, several per worker, so the load balances and a
 progress line moves), and the chunks run in this process (one worker) or with joblib
@@ -62,7 +65,12 @@ def check_jobs(jobs: Any) -> int | None:
     return int(jobs)
 
 
-def resolve_jobs(jobs: int | None, *, tasks: int | None = None, small: bool = False) -> int:
+class OversubscriptionWarning(UserWarning):
+    """More workers were asked for than there are cores (:func:`resolve_jobs`)."""
+
+
+def resolve_jobs(jobs: int | None, *, tasks: int | None = None, small: bool = False,
+                 oversubscribe: bool = False, backend: str | None = None) -> int:
     """The number of workers to start for ``jobs`` (module docstring).
 
     Parameters
@@ -73,14 +81,30 @@ def resolve_jobs(jobs: int | None, *, tasks: int | None = None, small: bool = Fa
     small : bool
         The caller estimates that starting workers would cost more than it saves: with
         ``jobs=None`` the work stays in this process.
+    oversubscribe : bool
+        Start ``jobs`` workers even beyond the available cores (with a warning).
+    backend : str, optional
+        ``"dask"``: the workers are a cluster's, whose cores this machine does not know (no cap).
     """
     jobs = check_jobs(jobs)
+    cores = available_cores()
     if jobs is None:
-        n = 1 if small else available_cores()
+        n = 1 if small else cores
     elif jobs == -1:
-        n = available_cores()
+        n = cores
     else:
         n = jobs
+        if n > cores and backend != "dask" and (tasks is None or tasks > cores):
+            import warnings
+
+            if oversubscribe:
+                warnings.warn(f"{n} workers on {cores} available core{'s' * (cores != 1)}: they share the cores, and each "
+                              "starts, imports and compiles on its own", OversubscriptionWarning, stacklevel=2)
+            else:
+                warnings.warn(f"{n} workers asked for, {cores} core{'s' * (cores != 1)} available: using {cores} (more would "
+                              "only share the cores, each starting, importing and compiling on its own)",
+                              OversubscriptionWarning, stacklevel=2)
+                n = cores
     if tasks is not None:
         n = min(n, max(1, int(tasks)))
     return max(1, n)

@@ -12,16 +12,36 @@ from synth.errors import ArgumentError
 
 
 @pytest.mark.parametrize("jobs, tasks, small, expected", [
-    (None, 100, False, parallel.available_cores()),
+    (None, 100, False, 8),
     (None, 100, True, 1),
-    (-1, 100, True, parallel.available_cores()),
+    (-1, 100, True, 8),
     (-1, 1, False, 1),
     (3, 100, False, 3),
     (3, 2, False, 2),
     (1, 100, False, 1),
 ])
-def test_resolve_jobs(jobs, tasks, small, expected):
+def test_resolve_jobs(monkeypatch, jobs, tasks, small, expected):
+    monkeypatch.setattr(parallel, "available_cores", lambda: 8)
     assert parallel.resolve_jobs(jobs, tasks=tasks, small=small) == expected
+
+
+def test_more_workers_than_cores_are_capped_with_a_warning(monkeypatch):
+    monkeypatch.setattr(parallel, "available_cores", lambda: 2)
+    with pytest.warns(parallel.OversubscriptionWarning, match="using 2"):
+        assert parallel.resolve_jobs(100, tasks=121) == 2
+    with pytest.warns(parallel.OversubscriptionWarning, match="share the cores"):
+        assert parallel.resolve_jobs(100, tasks=121, oversubscribe=True) == 100
+    assert parallel.resolve_jobs(100, tasks=121, backend="dask") == 100  # a cluster's size is its own
+
+
+def test_the_cli_shows_the_cap_as_one_warning_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(parallel, "available_cores", lambda: 1)
+    out = tmp_path / "a.json"
+    assert main(["solve", str(PLANTS_DIR / "ip02-networked-h2.toml"), "--out", str(out), "--jobs", "4",
+                 "--quiet"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["synth: warning: 4 workers asked for, 1 core available: using 1 (more would only share the "
+                   "cores, each starting, importing and compiling on its own)"]
 
 
 @pytest.mark.parametrize("bad", [0, -2, 1.5, True, "2"])
