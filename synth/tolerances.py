@@ -18,6 +18,14 @@ STABILITY_MARGIN = 1e-9
 POLE_MATCH = 1e-6
 #: Margin (relative to the matrix norm) required of an LMI re-checked a posteriori.
 LMI_CHECK = 1e-7
+#: Relative margin of the strict Lyapunov-Metzler inequalities (``M_i >= delta P_i`` with
+#: ``delta = LM_MARGIN * rate``, :func:`synth.problems.lmi_check.strict_margin`); the a-posteriori
+#: check asks for ``LMI_CHECK / LM_MARGIN`` of it.
+LM_MARGIN = 1e-6
+#: Floor of the closed-loop rate the Lyapunov-Metzler margin is relative to, as a fraction of the
+#: plant's scale (1 per step in discrete time, ``max(1, ||A||)`` in continuous time): keeps the
+#: required margin above the rounding level of the check on plants with very slow modes.
+LM_RATE_FLOOR = 1e-4
 #: Relative slack allowed between a simulated cost and a guaranteed bound.
 COST_BOUND = 1e-6
 #: ODE integration tolerances of the simulator.

@@ -371,10 +371,19 @@ def test_unobserved_unstable_mode_gives_the_stabilizing_solution():
             (np.array([[0.0, 2.0], [0.0, 0.0]]), np.array([[0.0], [0.5]]))]
     x0 = np.array([1.0, 0.0])
     E, F = [o[0] for o in outs], [o[1] for o in outs]
+    # A common plant: Newton starts from a common stabilizing gain (no value iteration at all).
     r = cr.coupled_riccati(A, B, E, F, np.eye(2), discrete=True, x0=x0)
-    assert r.status == "feasible" and "regularized start" in r.reason
+    assert r.status == "feasible" and r.iterations == r.newton_iterations
     for i in range(2):
         P = single_mode_are(A, B, E[i], F[i], discrete=True)
+        np.testing.assert_allclose(r.P[i], P, rtol=CLOSED_FORM_RTOL)
+    # Per-mode inputs (no common gain): the value iteration's minimal solution is not stabilizing,
+    # the regularized restart reaches the stabilizing one.
+    Bs = [B, np.array([[1.0], [2.0]])]
+    r = cr.coupled_riccati(A, Bs, E, F, np.eye(2), discrete=True, x0=x0)
+    assert r.status == "feasible" and "regularized start" in r.reason
+    for i in range(2):
+        P = single_mode_are(A, Bs[i], E[i], F[i], discrete=True)
         np.testing.assert_allclose(r.P[i], P, rtol=CLOSED_FORM_RTOL)
     Pi = np.array([[0.3, 0.6], [0.7, 0.4]])
     sdp, margin = sdp_mode_costs(A, B, outs, x0, [Pi], discrete=True)

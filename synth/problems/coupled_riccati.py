@@ -235,6 +235,14 @@ class CoupledRiccatiProblem:
     # Modes with identical working (A_i, B_i), as index tuples.
     _groups: tuple[tuple[int, ...], ...] = field(repr=False)
     _vech: _Vech = field(repr=False)
+    # Common plant: gains (stacked (N, m, n), one gain for every mode) that stabilize the coupled
+    # loop at every Pi of the class (module docstring, "Cold start"); empty otherwise.
+    _common: tuple[np.ndarray, ...] = field(default=(), repr=False)
+
+    @property
+    def common_plant(self) -> bool:
+        """Every mode has the same ``(A_i, B_i)`` (the Lyapunov-Metzler design of one plant)."""
+        return len(self._groups) == 1
 
     def solve(
         self,
@@ -242,12 +250,14 @@ class CoupledRiccatiProblem:
         *,
         x0: np.ndarray | None = None,
         start: Sequence[np.ndarray] | None = None,
+        starts: Sequence[Sequence[np.ndarray]] = (),
         tol: float = 1e-12,
         max_iter: int = 500,
         max_newton: int = 50,
     ) -> CoupledRiccati:
         """Solve at one Metzler matrix; see :func:`coupled_riccati` for the parameters."""
-        return _solve(self, Pi, x0=x0, start=start, tol=tol, max_iter=max_iter, max_newton=max_newton)
+        return _solve(self, Pi, x0=x0, start=start, starts=starts, tol=tol, max_iter=max_iter,
+                      max_newton=max_newton)
 
     def sweep(
         self,
@@ -526,14 +536,62 @@ def coupled_riccati_problem(
         else:
             groups.append([i])
     bnorm = np.array([float(np.linalg.norm(Bw[i], 2)) ** 2 if inputs[i] else 0.0 for i in range(N)])
-    for arr in (Aw, Bw, Qw, Sw, Rw, bnorm):
+    common = _common_gains(Aw, Bw, Qw, Sw, Rw, inputs, delta, bool(discrete)) if len(groups) == 1 else ()
+    for arr in (Aw, Bw, Qw, Sw, Rw, bnorm, *common):
         arr.setflags(write=False)
     return CoupledRiccatiProblem(
         A=tuple(_frozen(a) for a in As), B=tuple(_frozen(b) for b in Bs), E=tuple(_frozen(e) for e in Es),
         F=tuple(_frozen(f) for f in Fs), discrete=bool(discrete), margin=delta, n=n, modes=N, inputs=inputs,
         _A=Aw, _B=Bw, _Q=Qw, _S=Sw, _R=Rw, _bnorm=bnorm, _uncontrollable=tuple(unc),
-        _groups=tuple(tuple(g) for g in groups), _vech=_Vech.of(n),
+        _groups=tuple(tuple(g) for g in groups), _vech=_Vech.of(n), _common=common,
     )
+
+
+def _common_gains(A: np.ndarray, B: np.ndarray, Q: np.ndarray, S: np.ndarray, R: np.ndarray,
+                  inputs: tuple[int, ...], delta: float, discrete: bool) -> tuple[np.ndarray, ...]:
+    """Cold starts of a common plant: for each mode ``k``, its single-mode Riccati gain for every mode.
+
+    One gain ``K`` for all modes gives ``Acl_i = Acl`` and the coupled operator
+    ``Pi' (x) (Acl' (x) Acl')`` (discrete; ``rho = rho(Pi) rho(Acl)^2 = rho(Acl)^2``) or
+    ``I (x) (Acl (+) Acl)' + Pi' (x) I`` (continuous; abscissa ``2 alpha(Acl) + alpha(Pi)``
+    with ``alpha(Pi) = 0``): a gain that stabilizes the (scaled, shifted) plant stabilizes
+    the coupled loop at every Metzler matrix of the class.  The weights are regularized
+    (``REGULARIZATION`` relative) so that each Riccati equation has a stabilizing
+    solution whenever the plant is stabilizable; a start needs only to stabilize.
+    """
+    N, n = A.shape[0], A.shape[1]
+    m = inputs[0]
+    if m == 0:
+        return ()
+    out = []
+    A0, B0 = A[0], B[0, :, :m]
+    shift = A0 if discrete else A0 + 0.5 * delta * np.eye(n)
+    for k in range(N):
+        Qk, Sk, Rk = Q[k], S[k, :, :m], R[k, :m, :m]
+        scale = max(float(np.abs(Qk).max()), float(np.abs(Rk).max(initial=0.0)), 1e-300)
+        eps = REGULARIZATION * scale
+        try:
+            with np.errstate(all="ignore"):
+                if discrete:
+                    X = scipy.linalg.solve_discrete_are(shift, B0, Qk + eps * np.eye(n), Rk + eps * np.eye(m),
+                                                        s=Sk)
+                    G = B0.T @ X @ B0 + Rk + eps * np.eye(m)
+                    K = np.linalg.solve(G, B0.T @ X @ shift + Sk.T)
+                else:
+                    X = _care(shift, B0, Qk + eps * np.eye(n), Rk + eps * np.eye(m), Sk)
+                    if X is None:
+                        continue
+                    K = np.linalg.solve(Rk + eps * np.eye(m), B0.T @ X + Sk.T)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if not np.all(np.isfinite(K)):
+            continue
+        stack = np.zeros((N, B.shape[2], n))
+        stack[:, :m] = K
+        if any(np.array_equal(stack, c) for c in out):
+            continue
+        out.append(stack)
+    return tuple(out)
 
 
 def coupled_riccati(
@@ -684,7 +742,7 @@ class _State:
 
 
 def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol: float, max_iter: int,
-           max_newton: int) -> CoupledRiccati:
+           max_newton: int, starts: Any = ()) -> CoupledRiccati:
     t0 = time.perf_counter()
     Pi = _check_metzler(Pi_in, prob.modes, discrete=prob.discrete)
     x = None if x0 is None else _vector(x0, prob.n, "x0")
@@ -693,7 +751,11 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
     for name, v in (("max_iter", max_iter), ("max_newton", max_newton)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ArgumentError(f"expected an integer >= 1 but found {v!r}", argument=name)
-    K0 = None if start is None else _check_start(prob, start)
+    K0 = [] if start is None else [_check_start(prob, start)]
+    if not isinstance(starts, (list, tuple)):
+        raise ArgumentError(f"expected a sequence of gain sequences but found {starts!r:.60}", argument="starts")
+    K0 += [_check_start(prob, s) for s in starts if s is not None]
+    K0 += list(prob._common)
     st = _State()
 
     def done(status: str, reason: str, P=None, K=None, residual=math.nan, radius=None,
@@ -719,8 +781,9 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
         if max(prob.inputs) == 0:
             # No gain anywhere: the closed loop is the open loop, and its spectral radius
             # (abscissa) decides feasibility exactly.
-            K0 = np.zeros((prob.modes, prob._B.shape[2], prob.n))
-            radius = _radius(prob, Pi, K0)
+            Kz = np.zeros((prob.modes, prob._B.shape[2], prob.n))
+            K0 = [Kz]
+            radius = _radius(prob, Pi, Kz)
             limit = 1.0 - prob.margin if prob.discrete else -prob.margin
             if radius is not None and radius >= limit:
                 what = "spectral radius" if prob.discrete else "spectral abscissa"
@@ -744,18 +807,22 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
         return done(status, reason, cert=cert_Z)
 
 
-def _run(prob: CoupledRiccatiProblem, Pi: np.ndarray, K0: np.ndarray | None, st: _State, *, tol: float,
+def _run(prob: CoupledRiccatiProblem, Pi: np.ndarray, K0: list[np.ndarray], st: _State, *, tol: float,
          max_iter: int, max_newton: int):
-    """Newton from a stabilizing start, else value iteration then Newton; see the module docstring."""
-    if K0 is not None:
-        sol = _stabilizing_solve(prob, Pi, K0)
+    """Newton from the first stabilizing start, else value iteration then Newton (module docstring)."""
+    given = len(K0) - len(prob._common)
+    for a, Ka in enumerate(K0):
+        what = "start" if a < given else "common-gain start"
+        sol = _stabilizing_solve(prob, Pi, Ka)
         if sol is not None:
-            out = _newton(prob, Pi, K0, sol, st, tol=tol, max_newton=max_newton)
+            out = _newton(prob, Pi, Ka, sol, st, tol=tol, max_newton=max_newton)
             if out is not None:
+                if a:
+                    st.notes.append(f"from {what} {a + 1 - (0 if a < given else given)}")
                 return (FEASIBLE, *out)
-            st.notes.append("Newton from start failed")
-        else:
-            st.notes.append("start not stabilizing, cold start")
+            st.notes.append(f"Newton from {what} failed")
+        elif a < given:
+            st.notes.append("start not stabilizing")
     for eps in (0.0, REGULARIZATION):
         vi = _value_iteration(prob, Pi, st, eps=eps, max_iter=max_iter - st.value_steps)
         if vi[0] == "stabilizing":

@@ -17,12 +17,27 @@ produced them:
 For each mode the check reports the smallest eigenvalue of ``M_i`` and the
 congruence-invariant margin ``lambda_min(M_i, P_i)``, the smallest eigenvalue
 of ``L_i^{-1} M_i L_i^{-T}`` with ``P_i = L_i L_i'`` (so ``M_i >= margin P_i``).
+The normalized matrix is formed directly, never through ``M_i``:
+``I - sum_j pi_ji Z_j'Z_j - V'V`` with ``W = Acl_i L_i^{-T}``, ``Z_j = C_j' W``
+(``P_j = C_j C_j'``) and ``V = Ecl_i L_i^{-T}`` in discrete time (a sum of
+Gram matrices, no cancellation), and
+``-(He{L_i' Acl_i L_i^{-T}} + pi_ii I + sum_{j != i} pi_ji L_i^{-1} P_j L_i^{-T} + V'V)``
+in continuous time, so rounding enters relative to ``1`` and not to
+``||P_i|| / lambda_min(P_i)`` (the ``P_i`` of IP02 span five decades; random
+plants ten).  Non-finite data, or a ``P_i`` that is not positive definite,
+give a margin of ``-inf`` (a failing check), never an exception.
+
 A plain eigenvalue of ``M_i`` has no scale (it shrinks with the smallest
-eigenvalue of ``P_i``, 7e-4 for IP02), so the pass rule uses the margin:
-``margin >= LMI_CHECK`` in discrete time (a fraction of ``x' P_i x`` per step),
-``margin >= LMI_CHECK * max(1, ||A_i||_2)`` in continuous time (a decay rate).
-The synthesis imposes ten times that
-(:data:`synth.problems.lyapunov_metzler.MARGIN`).
+eigenvalue of ``P_i``, 7e-4 for IP02), so the pass rule uses the margin.  With
+the design's margin ``delta`` given (``margin=``), every mode must reach
+``delta * LMI_CHECK / LM_MARGIN`` (a tenth of what the synthesis imposes,
+:data:`synth.tolerances`).  ``delta`` is relative to the closed-loop rate of
+the single-mode designs (:func:`strict_margin`: ``LM_MARGIN`` times the energy
+decay rate of the slowest of them, per step or per second), so that the margin
+costs a relative ``O(LM_MARGIN)`` of the guaranteed cost whatever the plant's
+time scales.  Without ``margin`` (the rule of designs that do not say theirs):
+``LMI_CHECK`` in discrete time, ``LMI_CHECK * max(1, ||A_i||_2)`` in continuous
+time.
 """
 
 from __future__ import annotations
@@ -137,6 +152,7 @@ def check_lm_h2_lmi(
     discrete: bool,
     x0: np.ndarray | None = None,
     rtol: float = tolerances.LMI_CHECK,
+    margin: float | None = None,
 ) -> LMICheck:
     """Re-check the Lyapunov-Metzler inequalities of a switched H2 design.
 
@@ -158,12 +174,17 @@ def check_lm_h2_lmi(
     x0 : array_like, optional
         Initial state; then ``guaranteed = min_i x0' P_i x0`` is reported.
     rtol : float
-        Required margin (module docstring); default
+        Required margin without ``margin`` (module docstring); default
         :data:`synth.tolerances.LMI_CHECK`.
+    margin : float, optional
+        The design's margin ``delta`` (:func:`strict_margin`): every mode must
+        then reach ``delta * rtol / LM_MARGIN``.
 
     Returns
     -------
     LMICheck
+        Non-finite entries or a ``P_i`` that is not positive definite give failing
+        figures (``-inf`` margins, ``nan`` eigenvalues), not an exception.
     """
     N = len(outputs)
     As, Bs = _per_mode(A, N), _per_mode(B, N)
@@ -174,30 +195,150 @@ def check_lm_h2_lmi(
         raise DimensionError(f"expected {N} gains, {N} Lyapunov matrices and a {N} x {N} Metzler matrix, "
                              f"found {len(Ks)}, {len(Ps)} and {Pi.shape}", argument="metzler")
     min_eig, margins, required, pmin, pmax, ppos = [], [], [], [], [], []
-    for i in range(N):
-        lam = np.linalg.eigvalsh(Ps[i])
-        pmin.append(float(lam.min()))
-        pmax.append(float(lam.max()))
-        floor = tolerances.PSD_RANK * max(float(np.abs(lam).max()), np.finfo(float).tiny)
-        ppos.append(bool(lam.min() > floor))
-    for i in range(N):
-        E, F = (np.asarray(M, float) for M in outputs[i])
-        M = lm_inequality(As[i], Bs[i], E, F, Ks[i], Ps, Pi, i, discrete=discrete)
-        ev = float(np.linalg.eigvalsh(M).min())
-        min_eig.append(ev)
-        try:
-            L = np.linalg.cholesky(Ps[i])
-            Li = np.linalg.inv(L)
-            rel = float(np.linalg.eigvalsh(0.5 * (Li @ M @ Li.T + (Li @ M @ Li.T).T)).min())
-        except np.linalg.LinAlgError:
-            rel = -np.inf
-        margins.append(rel)
-        scale = 1.0 if discrete else max(1.0, float(np.linalg.norm(As[i], 2)))
-        required.append(rtol * scale)
-    viol = metzler_violation(Pi, discrete=discrete)
-    guaranteed = None
-    if x0 is not None:
-        x = np.asarray(x0, float).ravel()
-        guaranteed = float(min(x @ P @ x for P in Ps))
+    with np.errstate(all="ignore"):
+        for i in range(N):
+            lam = _eigvalsh(Ps[i])
+            pmin.append(float(lam.min()))
+            pmax.append(float(lam.max()))
+            floor = tolerances.PSD_RANK * max(float(np.abs(lam).max()), np.finfo(float).tiny)
+            ppos.append(bool(np.all(np.isfinite(lam)) and lam.min() > floor))
+        roots = [_psd_root(P) for P in Ps]
+        for i in range(N):
+            E, F = (np.asarray(M, float) for M in outputs[i])
+            M = lm_inequality(As[i], Bs[i], E, F, Ks[i], Ps, Pi, i, discrete=discrete)
+            min_eig.append(float(_eigvalsh(M).min()))
+            margins.append(_normalized_margin(As[i], Bs[i], E, F, Ks[i], Ps, roots, Pi, i, discrete=discrete))
+            if margin is not None:
+                required.append(float(margin) * rtol / tolerances.LM_MARGIN)
+            else:
+                scale = 1.0 if discrete else max(1.0, _norm2(As[i]))
+                required.append(rtol * scale)
+        viol = metzler_violation(Pi, discrete=discrete)
+        if not np.isfinite(viol):
+            viol = float("inf")
+        guaranteed = None
+        if x0 is not None:
+            x = np.asarray(x0, float).ravel()
+            guaranteed = float(min(x @ P @ x for P in Ps))
     return LMICheck(bool(discrete), tuple(min_eig), tuple(margins), tuple(required), tuple(pmin), tuple(pmax),
                     tuple(ppos), viol, guaranteed)
+
+
+def _eigvalsh(M: np.ndarray) -> np.ndarray:
+    """Eigenvalues of a symmetric matrix; ``nan`` (one) when it has non-finite entries or LAPACK fails."""
+    if not np.all(np.isfinite(M)):
+        return np.array([np.nan])
+    try:
+        return np.linalg.eigvalsh(M)
+    except np.linalg.LinAlgError:
+        return np.array([np.nan])
+
+
+def _norm2(M: np.ndarray) -> float:
+    try:
+        v = float(np.linalg.norm(M, 2)) if np.all(np.isfinite(M)) else float("inf")
+    except np.linalg.LinAlgError:
+        v = float("inf")
+    return v
+
+
+def _psd_root(P: np.ndarray) -> np.ndarray | None:
+    """``C`` with ``C C' = P`` for a positive semidefinite ``P`` (eigenvalues clipped at 0), else ``None``."""
+    if not np.all(np.isfinite(P)):
+        return None
+    try:
+        lam, V = np.linalg.eigh(P)
+    except np.linalg.LinAlgError:
+        return None
+    top = float(np.abs(lam).max(initial=0.0))
+    if lam.min() < -1e-12 * max(top, np.finfo(float).tiny):
+        return None
+    return V * np.sqrt(np.clip(lam, 0.0, None))
+
+
+def _normalized_margin(A, B, E, F, K, Ps, roots, Pi, i: int, *, discrete: bool) -> float:
+    """``lambda_min(L^{-1} M_i L^{-T})`` formed without ``M_i`` (module docstring); ``-inf`` if undefined."""
+    P = Ps[i]
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(K)) and np.all(np.isfinite(Pi))):
+        return -np.inf
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return -np.inf
+    n = P.shape[0]
+    try:
+        Li = np.linalg.solve(L, np.eye(n))  # L^{-1}
+    except np.linalg.LinAlgError:
+        return -np.inf
+    Acl = A - B @ K
+    V = (E - F @ K) @ Li.T
+    if discrete:
+        W = Acl @ Li.T
+        Nm = np.eye(n) - V.T @ V
+        for j in range(len(Ps)):
+            if Pi[j, i] == 0:
+                continue
+            C = roots[j]
+            if C is None:  # an indefinite P_j: no Gram form, use the plain product
+                Nm = Nm - Pi[j, i] * (W.T @ Ps[j] @ W)
+            else:
+                Z = C.T @ W
+                Nm = Nm - Pi[j, i] * (Z.T @ Z)
+    else:
+        G = L.T @ Acl @ Li.T
+        Nm = -(G + G.T + Pi[i, i] * np.eye(n) + V.T @ V)
+        for j in range(len(Ps)):
+            if j != i and Pi[j, i] != 0:
+                Nm = Nm - Pi[j, i] * (Li @ Ps[j] @ Li.T)
+    ev = _eigvalsh(0.5 * (Nm + Nm.T))
+    v = float(ev.min())
+    return v if np.isfinite(v) else -np.inf
+
+
+def closed_loop_rate(
+    A: np.ndarray, B: np.ndarray, gains: Sequence[np.ndarray | None], *, discrete: bool
+) -> float | None:
+    """Energy decay rate of the slowest of the closed loops ``A - B K_i`` (``None`` gains skipped).
+
+    Discrete time ``1 - rho(A - B K_i)^2`` (per step), continuous time
+    ``-2 max Re lambda(A - B K_i)`` (per second): ``x' P x`` decays at least
+    that fast along the loop.  ``None`` when no gain is given or none stabilizes.
+    """
+    rates = []
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    for K in gains:
+        if K is None:
+            continue
+        with np.errstate(all="ignore"):
+            Acl = A - B @ np.asarray(K, float)
+            if not np.all(np.isfinite(Acl)):
+                continue
+            try:
+                ev = np.linalg.eigvals(Acl)
+            except np.linalg.LinAlgError:
+                continue
+        r = 1.0 - float(np.abs(ev).max()) ** 2 if discrete else -2.0 * float(ev.real.max())
+        if r > 0:
+            rates.append(r)
+    return min(rates) if rates else None
+
+
+def margin_rate(A: np.ndarray, B: np.ndarray, gains: Sequence[np.ndarray | None], *, discrete: bool) -> float:
+    """The rate the Lyapunov-Metzler margin is relative to (module docstring).
+
+    :func:`closed_loop_rate` of the single-mode designs, clipped to
+    ``[LM_RATE_FLOOR * scale, scale]`` with ``scale = 1`` (discrete) or
+    ``max(1, ||A||_2)`` (continuous, the rule before closed-loop rates); ``scale``
+    when no single-mode design stabilizes.
+    """
+    scale = 1.0 if discrete else max(1.0, _norm2(np.asarray(A, float)))
+    r = closed_loop_rate(A, B, gains, discrete=discrete)
+    if r is None:
+        return scale
+    return float(min(scale, max(r, tolerances.LM_RATE_FLOOR * scale)))
+
+
+def strict_margin(A: np.ndarray, B: np.ndarray, gains: Sequence[np.ndarray | None], *, discrete: bool) -> float:
+    """``delta = LM_MARGIN * margin_rate(...)``: the margin of ``M_i >= delta P_i`` (module docstring)."""
+    return tolerances.LM_MARGIN * margin_rate(A, B, gains, discrete=discrete)

@@ -56,15 +56,22 @@ S-form.  By congruence with ``P_i = S_i^{-1}`` this is ``M_i >= delta P_i`` for
 the P-form inequality ``M_i > 0`` that :mod:`synth.problems.lmi_check` re-checks,
 i.e. the generalized eigenvalue ``lambda_min(M_i, P_i) >= delta``:
 
-* discrete time, ``delta = MARGIN`` (dimensionless: the Lyapunov function
-  decreases by at least that fraction per step beyond the stage cost);
-* continuous time, ``delta = MARGIN * max(1, max_i ||A_i||_2)`` (a decay rate,
-  in units of the plant's fastest rate).
+``delta = MARGIN * rate``, with ``rate`` the energy decay rate of the slowest
+single-mode H2 closed loop (``1 - rho^2`` per step in discrete time,
+``-2 max Re lambda`` per second in continuous time;
+:func:`synth.problems.lmi_check.margin_rate`, given to :func:`lm_data`).  The
+margin then costs a relative ``O(MARGIN)`` of the guaranteed cost whatever the
+plant's time scales: the cost grows by about ``delta`` times the settling time
+of ``x' P x``, i.e. ``delta / rate``.  Without a rate (``rate=None``) the rule of
+the seed's implementation: ``delta = MARGIN`` (discrete, a fraction per step)
+or ``MARGIN * max(1, max_i ||A_i||_2)`` (continuous, in units of the plant's
+fastest rate); on a plant whose slowest closed-loop pole is much slower than
+``||A||`` that margin acts as a decay rate comparable to the pole and the
+switched guarantee at ``Pi = 0`` exceeds the single-mode optimum by ``1e-4`` and
+more (docs/theory.md).
 
 ``MARGIN = 1e-6`` is ten times the a-posteriori tolerance
-:data:`synth.tolerances.LMI_CHECK`, and changes the optimal cost by a relative
-``O(MARGIN)`` times the settling time in steps (about 1e-5 relative for
-IP02).  The remaining blocks (``S_j``, the identity of the output channel) are
+:data:`synth.tolerances.LMI_CHECK`.  The remaining blocks (``S_j``, the identity of the output channel) are
 positive definite at every interior-point iterate and are re-checked a
 posteriori (``P_i > 0``).
 
@@ -94,12 +101,13 @@ from dataclasses import dataclass, replace
 import cvxpy as cp
 import numpy as np
 
+from synth import tolerances
 from synth.errors import ArgumentError, DimensionError
 from synth.linear import as_matrix, as_vector
 from synth.problems.cvxpy_bridge import INFEASIBLE_STATUSES, PATHS, CompiledProblem
 
 #: Relative margin of the strict Lyapunov-Metzler inequalities (see the module docstring).
-MARGIN = 1e-6
+MARGIN = tolerances.LM_MARGIN
 #: The two formulations of the same feasible set, and the text's variant of (74) (see :func:`build`).
 FORMULATIONS = ("compact", "printed", "text")
 #: Point statuses, after cvxpy's vocabulary; "unresolved": the solver failed (a numerical
@@ -159,6 +167,7 @@ class LMData:
     x0: np.ndarray
     discrete: bool
     coordinates: tuple[np.ndarray, ...]
+    rate: float | None = None
 
     @property
     def modes(self) -> int:
@@ -178,6 +187,8 @@ class LMData:
     @property
     def margin(self) -> float:
         """The margin ``delta`` of the strict inequalities (module docstring)."""
+        if self.rate is not None:
+            return MARGIN * self.rate
         if self.discrete:
             return MARGIN
         rate = max(float(np.linalg.norm(A, 2)) for A in self.A)
@@ -209,7 +220,8 @@ class LMData:
 
     def key(self) -> bytes:
         """Bytes identifying the data (used to cache compiled problems)."""
-        parts = [np.array([self.discrete, self.modes, self.n, self.m], float).tobytes()]
+        parts = [np.array([self.discrete, self.modes, self.n, self.m, np.nan if self.rate is None else self.rate],
+                          float).tobytes()]
         for M in (*self.A, *self.B, *self.E, *self.F, self.x0, *self.coordinates):
             parts.append(np.array(M.shape, float).tobytes())
             parts.append(np.ascontiguousarray(M).tobytes())
@@ -224,6 +236,7 @@ def lm_data(
     *,
     discrete: bool,
     balance: np.ndarray | Sequence[np.ndarray | None] | None = None,
+    rate: float | None = None,
 ) -> LMData:
     """Validate the matrices of a Lyapunov-Metzler problem.
 
@@ -249,6 +262,9 @@ def lm_data(
         matrices of IP02 span five decades: in the original coordinates
         Clarabel needs about twice the iterations and loses three digits.
         ``None``: no change of coordinates.
+    rate : float, optional
+        The closed-loop rate the margin is relative to (module docstring,
+        :func:`synth.problems.lmi_check.margin_rate`); ``None``: the plant-scale rule.
 
     Raises
     ------
@@ -300,7 +316,14 @@ def lm_data(
     coords = tuple(np.eye(n) for _ in range(N))
     if balance is not None:
         coords = _coordinates(balance, N, n)
-    return LMData(tuple(As), tuple(Bs), tuple(Es), tuple(Fs), x, bool(discrete), coords)
+    if rate is not None:
+        try:
+            rate = float(rate)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"expected a positive number, found {rate!r}", argument="rate") from None
+        if not (np.isfinite(rate) and rate > 0):
+            raise ArgumentError(f"expected a positive number, found {rate!r}", argument="rate")
+    return LMData(tuple(As), tuple(Bs), tuple(Es), tuple(Fs), x, bool(discrete), coords, rate)
 
 
 def rebalanced(data: LMData, balance: Sequence[np.ndarray]) -> LMData:

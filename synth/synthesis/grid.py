@@ -14,14 +14,36 @@ data) and re-solves them at every point of its chunks
 certified infeasible the other ``N - 1`` solves are skipped: feasibility does
 not depend on the objective.
 
-Every solution is re-checked in P-form (:func:`synth.problems.lmi_check.check_lm_h2_lmi`,
+Evaluators
+----------
+A point is evaluated by one of two routes (``evaluator``):
+
+``"riccati"``
+    the coupled Riccati equations of :mod:`synth.problems.coupled_riccati`
+    (one fixed-point problem gives every objective mode; Newton from the
+    previous point's gains, or from a gain common to all modes, which
+    stabilizes a common plant at every Metzler matrix).  ``"feasible"`` needs
+    the verified stabilizing solution, ``"infeasible"`` a certificate; a point
+    the iteration does not decide (``"unresolved"``) is solved by the SDPs
+    instead (``fallback``), and Newton is tried once more from the SDP's gains,
+    which reaches the exact infimum where the SDP found a feasible point.
+``"sdp"``
+    the ``N`` SDPs of :mod:`synth.problems.lyapunov_metzler`, the seed's
+    formulation (about 10-20 ms a point against about 1 ms).
+
+Each point is reported ``"feasible"`` (certified: the stabilizing solution, or
+an SDP solution that passed the a-posteriori check), ``"infeasible"`` (a
+certificate: the Riccati one, or Clarabel's infeasibility certificate of the
+first objective) or ``"unresolved"`` (neither).
+
+Every SDP solution is re-checked in P-form (:func:`synth.problems.lmi_check.check_lm_h2_lmi`,
 a few small eigenvalue problems) before its cost is accepted: near a plant
 that no switching can stabilize (an unstable mode out of reach of the input)
 the problem is infeasible only in the limit of a singular ``S_i``, and
 Clarabel there reports ``Solved`` or ``AlmostSolved`` for matrices that are
 not positive definite.  A solution that misses the check narrowly is solved
 again in its own coordinates (:func:`solve_point`); one that still fails is an
-infeasible point.  So every finite grid cost is certified, not only the best.
+unresolved point.  So every finite grid cost is certified, not only the best.
 """
 
 from __future__ import annotations
@@ -35,6 +57,7 @@ import numpy as np
 
 from synth import parallel
 from synth.errors import ArgumentError
+from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.cvxpy_bridge import PATHS
 from synth.problems.lmi_check import check_lm_h2_lmi
@@ -44,6 +67,8 @@ from synth.synthesis.metzler import MetzlerGrid
 PROGRESS_MIN_POINTS = 50
 #: With ``jobs=None``, grids smaller than this run in-process (starting workers costs ~1.5 s).
 MIN_PARALLEL_POINTS = 32
+#: The same for the Riccati evaluator (about 1 ms a point).
+MIN_PARALLEL_RICCATI_POINTS = 4000
 #: Clarabel settings of every grid solve (and of the final re-solve, so that it reproduces
 #: the accepted grid solution).  Iterative refinement off: 13-20 % less solver time, the same
 #: costs to 6e-6 on random plants and 4e-7 on IP02; every solution is checked a posteriori.
@@ -61,12 +86,86 @@ _CACHE_SIZE = 4
 REFINE_WINDOW = 1e-2
 
 
+#: How a point is evaluated (module docstring).
+EVALUATORS = ("riccati", "sdp")
+#: Point statuses (module docstring).
+FEASIBLE = "feasible"
+INFEASIBLE = "infeasible"
+UNRESOLVED = "unresolved"
+#: Coupled Riccati problems kept per process (keyed by the data).
+_RICCATI_CACHE_SIZE = 8
+
+
+@dataclass(frozen=True, eq=False)
+class PointEvaluation:
+    """One Metzler matrix evaluated (:func:`evaluate_chunk`).
+
+    Attributes
+    ----------
+    metzler : ndarray, shape (N, N)
+    mode_costs : ndarray, shape (N,)
+        The certified value of each objective mode ``x0' P_k x0`` (NaN where
+        not certified).
+    status : {"feasible", "infeasible", "unresolved"}
+    evaluator : {"riccati", "sdp"}
+        Which route produced ``mode_costs`` (or the verdict).
+    fallback : bool
+        The Riccati iteration did not decide the point and the SDPs were solved.
+    detail : str
+        The Riccati reason or the SDP status, in words.
+    sdp_solves : int
+        SDP solves spent at the point.
+    sdp_time : float
+        Seconds inside Clarabel.
+    seconds : float
+        Wall time of the point.
+    gains : tuple of ndarray
+        ``K_i`` of the certified solution (a warm start for neighbours), or empty.
+    gradients : ndarray or None
+        ``gradients[k, j, i] = d(x0' P_k x0) / d pi_ji`` (Riccati, when asked for).
+    inaccurate, rejected, refined, errors : int
+        SDP bookkeeping: solutions kept with status ``optimal_inaccurate``,
+        rejected by the a-posteriori check, accepted after the re-solve in their own
+        coordinates, and solves where Clarabel failed.
+    """
+
+    metzler: np.ndarray
+    mode_costs: np.ndarray
+    status: str
+    evaluator: str
+    fallback: bool = False
+    detail: str = ""
+    sdp_solves: int = 0
+    sdp_time: float = 0.0
+    seconds: float = 0.0
+    gains: tuple[np.ndarray, ...] = ()
+    gradients: np.ndarray | None = None
+    inaccurate: int = 0
+    rejected: int = 0
+    refined: int = 0
+    errors: int = 0
+
+    @property
+    def cost(self) -> float:
+        """Guaranteed cost ``min_k`` of the certified mode costs (NaN if none)."""
+        finite = self.mode_costs[np.isfinite(self.mode_costs)]
+        return float(finite.min()) if finite.size else float("nan")
+
+    @property
+    def objective_mode(self) -> int | None:
+        """The mode attaining :attr:`cost` (``None`` if none is certified)."""
+        if not np.isfinite(self.mode_costs).any():
+            return None
+        return int(np.nanargmin(np.where(np.isfinite(self.mode_costs), self.mode_costs, np.inf)))
+
+
 @dataclass(frozen=True, eq=False)
 class ChunkResult:
     """What a worker returns for one chunk of points.
 
-    ``costs[k, i]`` is the optimal value of objective mode ``i`` at point
-    ``k`` of the chunk (NaN if infeasible or skipped).
+    ``costs[k, i]`` is the certified value of objective mode ``i`` at point
+    ``k`` of the chunk (NaN if not certified or skipped); ``evaluations`` the
+    points one by one.
     """
 
     index: int
@@ -80,6 +179,7 @@ class ChunkResult:
     wall_time: float
     compile_time: float
     path: str = "direct"
+    evaluations: tuple[PointEvaluation, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,6 +220,14 @@ class GridResult:
     solver_path : str
         How the solves reached Clarabel: ``"direct"``, or ``"cvxpy (reason)"``
         (:mod:`synth.problems.cvxpy_bridge`).
+    evaluator : {"riccati", "sdp"}
+        The route asked for (module docstring).
+    status : ndarray of str, shape (P,)
+        ``"feasible"``, ``"infeasible"`` or ``"unresolved"`` per point.
+    evaluated_by : ndarray of str, shape (P,)
+        ``"riccati"`` or ``"sdp"`` per point: the route that decided it.
+    fallbacks : int
+        Points the Riccati iteration left undecided, solved by the SDPs.
     """
 
     grid: MetzlerGrid
@@ -139,6 +247,10 @@ class GridResult:
     backend: str
     formulation: str = "compact"
     solver_path: str = "direct"
+    evaluator: str = "sdp"
+    status: np.ndarray | None = None
+    evaluated_by: np.ndarray | None = None
+    fallbacks: int = 0
 
     @property
     def feasible(self) -> np.ndarray:
@@ -236,7 +348,7 @@ def _check(data: lmp.LMData, Pi: np.ndarray, sol: lmp.PointSolution):
         return None
     K = [-(Y @ Pk) for Y, Pk in zip(sol.Y, P)]
     return check_lm_h2_lmi(np.array(data.A), np.array(data.B), list(zip(data.E, data.F)), K, P, Pi,
-                           discrete=data.discrete)
+                           discrete=data.discrete, margin=data.margin)
 
 
 def certify(data: lmp.LMData, Pi: np.ndarray, sol: lmp.PointSolution) -> bool:
@@ -281,21 +393,157 @@ def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: 
     return PointOutcome(sol2 if ok else sol, ok, True, 2, sol.solve_time + sol2.solve_time, compile_time)
 
 
-def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarray,
-                solver_options: dict[str, Any] | None = None,
-                report: Any = None, path: str = "direct") -> ChunkResult:
-    """Solve the ``N`` objectives at each Metzler matrix of ``points`` (:func:`solve_point`).
+_RICCATI: OrderedDict[bytes, crmod.CoupledRiccatiProblem] = OrderedDict()
 
-    The joblib / dask worker: importable (not a closure), so it pickles by
-    reference, and it reuses this process's compiled problems.
+
+def riccati_problem(data: lmp.LMData) -> crmod.CoupledRiccatiProblem:
+    """The coupled Riccati equations of ``data`` (same margin as the SDPs), cached per process."""
+    key = data.key()
+    if key in _RICCATI:
+        _RICCATI.move_to_end(key)
+        return _RICCATI[key]
+    prob = crmod.coupled_riccati_problem(list(data.A), list(data.B), list(data.E), list(data.F),
+                                         discrete=data.discrete, margin=data.margin)
+    _RICCATI[key] = prob
+    while len(_RICCATI) > _RICCATI_CACHE_SIZE:
+        _RICCATI.popitem(last=False)
+    return prob
+
+
+def _sdp_point(data: lmp.LMData, formulation: str, probs, Pi: np.ndarray, solver_options, path: str):
+    """The ``N`` SDPs at ``Pi``, certified (:func:`solve_point`); skips the others once the first is infeasible."""
+    N = data.modes
+    costs = np.full(N, np.nan)
+    gains: tuple[np.ndarray, ...] = ()
+    best = np.inf
+    solves = rejected = refined = errors = inaccurate = 0
+    stime = ctime = 0.0
+    certified_infeasible = False
+    for i, pr in enumerate(probs):
+        out = solve_point(data, formulation, pr, Pi, solver_options, path)
+        sol = out.solution
+        solves += out.solves
+        stime += out.solve_time
+        ctime += out.compile_time
+        refined += out.refined and out.accepted
+        if out.accepted:
+            costs[i] = sol.cost
+            inaccurate += sol.status == lmp.OPTIMAL_INACCURATE
+            if sol.cost < best:
+                best = sol.cost
+                gains = tuple(-(Y @ _inverse_spd(S)) for S, Y in zip(sol.S, sol.Y))
+            continue
+        if sol.feasible:
+            rejected += 1
+        elif sol.status == lmp.UNRESOLVED:
+            errors += 1
+        elif i == 0 and sol.status == lmp.INFEASIBLE:
+            certified_infeasible = True
+            break
+    if np.isfinite(costs).any():
+        status, detail = FEASIBLE, "SDP solution certified by the a-posteriori check"
+    elif certified_infeasible:
+        status, detail = INFEASIBLE, "Clarabel certified the SDP infeasible"
+    else:
+        status = UNRESOLVED
+        detail = (f"no SDP solution certified ({errors} solver failures, {rejected} rejected by the "
+                  "a-posteriori check)")
+    return costs, status, detail, gains, dict(sdp_solves=solves, sdp_time=stime, inaccurate=inaccurate,
+                                              rejected=rejected, refined=refined, errors=errors), ctime
+
+
+def _inverse_spd(S: np.ndarray) -> np.ndarray:
+    P = np.linalg.inv(S)
+    return 0.5 * (P + P.T)
+
+
+def evaluate_point(data: lmp.LMData, formulation: str, evaluator: str, Pi: np.ndarray, *,
+                   start: tuple[np.ndarray, ...] | None = None, gradients: bool = False,
+                   solver_options: dict[str, Any] | None = None, path: str = "direct") -> PointEvaluation:
+    """Evaluate one Metzler matrix (module docstring, "Evaluators").
 
     Parameters
     ----------
     data : LMData
     formulation : str
+        Of the SDPs (the fallback, or the evaluator ``"sdp"``).
+    evaluator : {"riccati", "sdp"}
+    Pi : ndarray, shape (N, N)
+    start : tuple of ndarray, optional
+        Gains to start Newton from (a neighbour's).
+    gradients : bool
+        Also the gradient of every mode's cost with respect to ``Pi`` (Riccati only).
+    solver_options, path
+        See :func:`solve_point`.
+    """
+    return _evaluate(data, formulation, evaluator, np.asarray(Pi, float), start, gradients, solver_options,
+                     path)[0]
+
+
+def _evaluate(data, formulation, evaluator, Pi, start, gradients, solver_options, path):
+    t0 = time.perf_counter()
+    N = data.modes
+    ctime = 0.0
+    fallback = False
+    detail = ""
+    if evaluator == "riccati":
+        prob = riccati_problem(data)
+        r = prob.solve(Pi, x0=data.x0, start=start)
+        if r.status == crmod.FEASIBLE:
+            grads = _gradients(r, data.x0) if gradients else None
+            return (PointEvaluation(Pi, np.array(r.costs, float), FEASIBLE, "riccati", detail=r.reason,
+                                    seconds=time.perf_counter() - t0, gains=r.K, gradients=grads), ctime)
+        if r.status == crmod.INFEASIBLE:
+            return (PointEvaluation(Pi, np.full(N, np.nan), INFEASIBLE, "riccati", detail=r.reason,
+                                    seconds=time.perf_counter() - t0), ctime)
+        fallback = True
+        detail = f"Riccati unresolved ({r.reason}); "
+    probs, ctime = compiled_problems(data, formulation)
+    costs, status, sdp_detail, gains, book, c2 = _sdp_point(data, formulation, probs, Pi, solver_options, path)
+    ctime += c2
+    if fallback and status == FEASIBLE:
+        # The SDP found a feasible point: its gains stabilize, so Newton from them reaches the infimum.
+        r = riccati_problem(data).solve(Pi, x0=data.x0, start=gains)
+        if r.status == crmod.FEASIBLE:
+            grads = _gradients(r, data.x0) if gradients else None
+            return (PointEvaluation(Pi, np.array(r.costs, float), FEASIBLE, "riccati", True,
+                                    detail + "Newton from the SDP's gains: " + r.reason,
+                                    seconds=time.perf_counter() - t0, gains=r.K, gradients=grads, **book),
+                    ctime)
+    return (PointEvaluation(Pi, costs, status, "sdp", fallback, detail + sdp_detail,
+                            seconds=time.perf_counter() - t0, gains=gains, **book), ctime)
+
+
+def _gradients(r: crmod.CoupledRiccati, x0: np.ndarray) -> np.ndarray | None:
+    try:
+        return np.stack([crmod.coupled_riccati_gradient(r, x0, mode=k).gradient for k in range(len(r.P))])
+    except Exception:  # a singular adjoint system: no gradient, the point still counts
+        return None
+
+
+def evaluate_chunk(data: lmp.LMData, formulation: str, evaluator: str, index: int, points: np.ndarray,
+                   starts: list | None = None, gradients: bool = False,
+                   solver_options: dict[str, Any] | None = None, report: Any = None,
+                   path: str = "direct") -> ChunkResult:
+    """Evaluate each Metzler matrix of ``points`` (:func:`evaluate_point`); the joblib / dask worker.
+
+    Importable (not a closure), so it pickles by reference; it reuses this
+    process's compiled problems.  With the Riccati evaluator the gains of the
+    last feasible point start Newton at the next one, unless ``starts[k]``
+    gives gains for point ``k``.
+
+    Parameters
+    ----------
+    data : LMData
+    formulation : str
+    evaluator : {"riccati", "sdp"}
     index : int
         Chunk number, returned as is.
     points : ndarray, shape (P, N, N)
+    starts : list, optional
+        Per point, gains to start Newton from, or ``None``.
+    gradients : bool
+        Also the gradients of the mode costs (Riccati).
     solver_options : dict, optional
         Clarabel settings.
     report : callable, optional
@@ -304,34 +552,36 @@ def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarr
         See :func:`solve_point`.
     """
     t0 = time.perf_counter()
-    probs, compile_time = compiled_problems(data, formulation)
-    N = data.modes
-    costs = np.full((len(points), N), np.nan)
-    inaccurate = np.zeros(len(points), bool)
-    errors = solves = rejected = refined = 0
-    stime = 0.0
+    compile_time = 0.0
+    if evaluator == "sdp":
+        _, compile_time = compiled_problems(data, formulation)
+    out = []
+    last = None
     for k, Pi in enumerate(points):
-        for i, pr in enumerate(probs):
-            out = solve_point(data, formulation, pr, Pi, solver_options, path)
-            sol = out.solution
-            solves += out.solves
-            stime += out.solve_time
-            compile_time += out.compile_time
-            refined += out.refined and out.accepted
-            if out.accepted:
-                costs[k, i] = sol.cost
-                inaccurate[k] |= sol.status == lmp.OPTIMAL_INACCURATE
-                continue
-            if sol.feasible:
-                rejected += 1
-            elif sol.status == lmp.UNRESOLVED:
-                errors += 1
-            elif i == 0 and sol.status == lmp.INFEASIBLE:
-                break
+        start = starts[k] if starts is not None and starts[k] is not None else last
+        ev, ctime = _evaluate(data, formulation, evaluator, np.asarray(Pi, float), start, gradients,
+                              solver_options, path)
+        compile_time += ctime
+        if ev.status == FEASIBLE and ev.evaluator == "riccati":
+            last = ev.gains
+        out.append(ev)
         if report is not None:
             report()
-    return ChunkResult(index, costs, inaccurate, errors, rejected, refined, solves, stime,
-                       time.perf_counter() - t0, compile_time, _path_taken(probs[0], path))
+    N = data.modes
+    costs = np.array([e.mode_costs for e in out]).reshape(len(out), N)
+    used_sdp = evaluator == "sdp" or any(e.fallback for e in out)
+    path_taken = _path_taken(compiled_problems(data, formulation)[0][0], path) if used_sdp else "direct"
+    return ChunkResult(index, costs, np.array([e.inaccurate > 0 for e in out], bool),
+                       sum(e.errors for e in out), sum(e.rejected for e in out), sum(e.refined for e in out),
+                       sum(e.sdp_solves for e in out), sum(e.sdp_time for e in out), time.perf_counter() - t0,
+                       compile_time, path_taken, tuple(out))
+
+
+def solve_chunk(data: lmp.LMData, formulation: str, index: int, points: np.ndarray,
+                solver_options: dict[str, Any] | None = None,
+                report: Any = None, path: str = "direct") -> ChunkResult:
+    """:func:`evaluate_chunk` with the SDP evaluator (the ``N`` objectives at each point)."""
+    return evaluate_chunk(data, formulation, "sdp", index, points, None, False, solver_options, report, path)
 
 
 def _path_taken(problem: lmp.LMProblem, path: str) -> str:
@@ -354,8 +604,9 @@ def solve_grid(
     progress: bool | None = None,
     solver_options: dict[str, Any] | None = None,
     path: str = "direct",
+    evaluator: str = "sdp",
 ) -> GridResult:
-    """Solve the Lyapunov-Metzler problems at every point of ``grid``.
+    """Evaluate the Lyapunov-Metzler conditions at every point of ``grid``.
 
     Parameters
     ----------
@@ -383,6 +634,9 @@ def solve_grid(
         How each solve reaches Clarabel (:mod:`synth.problems.cvxpy_bridge`);
         ``"cvxpy"``: through ``problem.solve`` (the same data and results, about 2 ms
         more per solve; kept for comparison).
+    evaluator : {"sdp", "riccati"}
+        How each point is evaluated (module docstring); the design
+        (:func:`synth.synthesis.lm_h2.lm_h2`) defaults to ``"riccati"``.
 
     Returns
     -------
@@ -396,9 +650,13 @@ def solve_grid(
         raise ArgumentError(f"expected one of {lmp.FORMULATIONS}, found {formulation!r}", argument="formulation")
     if path not in PATHS:
         raise ArgumentError(f"expected one of {PATHS}, found {path!r}", argument="path")
+    if evaluator not in EVALUATORS:
+        raise ArgumentError(f"expected one of {EVALUATORS}, found {evaluator!r}", argument="evaluator")
     parallel.check_backend(backend, scheduler)
     P = len(grid)
-    small = P < MIN_PARALLEL_POINTS and backend != "dask"
+    # A Riccati point costs about a millisecond: worker start-up (about 1.5 s) pays only for big grids.
+    threshold = MIN_PARALLEL_POINTS if evaluator == "sdp" else MIN_PARALLEL_RICCATI_POINTS
+    small = P < threshold and backend != "dask"
     jobs = parallel.resolve_jobs(jobs, tasks=P, small=small)
     bar = parallel.Progress(P, parallel.want_progress(progress, long=P >= PROGRESS_MIN_POINTS),
                             label="lm-h2 grid", unit="points")
@@ -407,22 +665,29 @@ def solve_grid(
     results: list[ChunkResult] = []
     try:
         if jobs == 1:
-            results.append(solve_chunk(data, formulation, 0, grid.points, solver_options, bar.advance, path))
+            results.append(evaluate_chunk(data, formulation, evaluator, 0, grid.points, None, False,
+                                          solver_options, bar.advance, path))
             used_backend = "in-process"
         else:
             used_backend = backend
             results = _run_parallel(data, formulation, grid, chunks, solver_options, jobs, backend,
-                                    scheduler, bar, path)
+                                    scheduler, bar, path, evaluator)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
     N = data.modes
     mode_costs = np.full((P, N), np.nan)
     inaccurate = np.zeros(P, bool)
+    status = np.full(P, UNRESOLVED, dtype=object)
+    evaluated_by = np.full(P, evaluator, dtype=object)
+    fallbacks = 0
     for r in results:
         idx = chunks[r.index] if jobs > 1 else np.arange(P)
         mode_costs[idx] = r.costs
         inaccurate[idx] = r.inaccurate
+        status[idx] = [e.status for e in r.evaluations]
+        evaluated_by[idx] = [e.evaluator for e in r.evaluations]
+        fallbacks += sum(e.fallback for e in r.evaluations)
     with np.errstate(invalid="ignore"):
         finite = np.isfinite(mode_costs)
         costs = np.where(finite.any(axis=1), np.nanmin(np.where(finite, mode_costs, np.inf), axis=1), np.nan)
@@ -447,7 +712,11 @@ def solve_grid(
         jobs=jobs,
         backend=used_backend,
         formulation=formulation,
-        solver_path=results[0].path if results else "direct",
+        solver_path=next((r.path for r in results if r.path != "direct"), "direct"),
+        evaluator=evaluator,
+        status=status,
+        evaluated_by=evaluated_by,
+        fallbacks=fallbacks,
     )
 
 
@@ -455,7 +724,8 @@ def solve_grid(
 
 def _run_parallel(data: lmp.LMData, formulation: str, grid: MetzlerGrid, chunks: list[np.ndarray],
                   solver_options: dict[str, Any] | None, jobs: int, backend: str, scheduler: str | None,
-                  bar: parallel.Progress, path: str = "direct") -> list[ChunkResult]:
-    tasks = [(data, formulation, k, grid.points[idx], solver_options, None, path) for k, idx in enumerate(chunks)]
-    return parallel.run_tasks(solve_chunk, tasks, jobs=jobs, backend=backend, scheduler=scheduler,
+                  bar: parallel.Progress, path: str = "direct", evaluator: str = "sdp") -> list[ChunkResult]:
+    tasks = [(data, formulation, evaluator, k, grid.points[idx], None, False, solver_options, None, path)
+             for k, idx in enumerate(chunks)]
+    return parallel.run_tasks(evaluate_chunk, tasks, jobs=jobs, backend=backend, scheduler=scheduler,
                               on_result=lambda k, r: bar.advance(len(chunks[k])))
