@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from synth import parallel
-from synth.errors import ArgumentError
+from synth.errors import ArgumentError, SolverError
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.cvxpy_bridge import PATHS
@@ -448,8 +448,9 @@ def _sdp_point(data: lmp.LMData, formulation: str, probs, Pi: np.ndarray, solver
         status = UNRESOLVED
         detail = (f"no SDP solution certified ({errors} solver failures, {rejected} rejected by the "
                   "a-posteriori check)")
-    return costs, status, detail, gains, dict(sdp_solves=solves, sdp_time=stime, inaccurate=inaccurate,
-                                              rejected=rejected, refined=refined, errors=errors), ctime
+    book = {"sdp_solves": solves, "sdp_time": stime, "inaccurate": inaccurate, "rejected": rejected,
+            "refined": refined, "errors": errors}
+    return costs, status, detail, gains, book, ctime
 
 
 def _inverse_spd(S: np.ndarray) -> np.ndarray:
@@ -517,7 +518,7 @@ def _evaluate(data, formulation, evaluator, Pi, start, gradients, solver_options
 def _gradients(r: crmod.CoupledRiccati, x0: np.ndarray) -> np.ndarray | None:
     try:
         return np.stack([crmod.coupled_riccati_gradient(r, x0, mode=k).gradient for k in range(len(r.P))])
-    except Exception:  # a singular adjoint system: no gradient, the point still counts
+    except (SolverError, ArgumentError):  # a singular adjoint system: no gradient, the point still counts
         return None
 
 
