@@ -69,6 +69,8 @@ def build_artifact(solved) -> dict[str, Any]:
     art["costs"] = parts.costs
     if parts.grid is not None:
         art["grid"] = parts.grid
+    if parts.search is not None:
+        art["search"] = parts.search
     art["x0"] = None if design.x0 is None else _mat(design.x0)
     art["plant"] = _plant_entry(spec, pm)
     art["design"] = {"method": design.method, **parts.design}

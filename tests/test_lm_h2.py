@@ -103,7 +103,7 @@ def test_ip02_guaranteed_cost(ip02_compact):
     assert d.grid.cost_table()[0][0] == pytest.approx(d.guaranteed, rel=1e-6)
     assert len(d.grid.grid.p) == len(d.grid.grid.q) == 11
     assert all(c is not None for row in d.grid.cost_table() for c in row)
-    assert d.method == "lm-h2" and d.solver == "cvxpy/CLARABEL"
+    assert d.method == "lm-h2" and d.evaluator == "riccati" and d.solver.startswith("coupled Riccati")
     assert d.design_model.period == T_SAMPLE
 
 
@@ -149,7 +149,7 @@ def test_ip02_printed_and_compact_agree(ip02_compact, ip02_printed):
 
 def test_ip02_text_variant_gives_no_gain():
     """docs/references.md: with S_i in the second LMI, as printed, the grid gives 0.0802 (no gain)."""
-    d = ip02(formulation="text", step=0.5)
+    d = ip02(formulation="text", step=0.5, evaluator="sdp")  # an SDP formulation
     costs = np.array(d.grid.cost_table(), dtype=float)
     assert np.nanmin(costs) == pytest.approx(0.0802, abs=COST_ATOL)
 

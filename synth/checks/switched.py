@@ -11,8 +11,10 @@ from synth.checks.lmi import lmi_rows
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.checks.simulation import SAMPLED_COST_MATCH, discretization_checks
+from synth.errors import ArgumentError, SolverError
 from synth.linear import as_matrix
-from synth.problems.lmi_check import check_lm_h2_lmi
+from synth.problems import coupled_riccati as crmod
+from synth.problems.lmi_check import check_lm_h2_lmi, strict_margin
 from synth.sampling import QuadraticCost
 from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate, simulate_fast_hold
 
@@ -22,6 +24,25 @@ from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate, simula
 CONTINUOUS_HOLD_PER_TAU = 50
 #: Relative slack of the cost bound for a continuous-time rule simulated with a fast hold.
 CONTINUOUS_BOUND_SLACK = 2e-2
+#: Longest default simulation horizon [s]: long enough for the slowest mode of a plant whose
+#: closed loop decays at about 0.02 1/s (12 time constants), e.g. an aircraft pitch model.
+HORIZON_CAP = 600.0
+#: Stored single-mode costs against the Riccati equations solved again (the stored factor of a
+#: sampled cost is rank-trimmed, so not bit-identical to the cost the design used).
+SINGLE_MODE_MATCH = 1e-6
+#: A stored Riccati-evaluated point cost against the Riccati equations solved again.
+EVALUATION_MATCH = 1e-6
+#: Grid points / search evaluations re-derived: all up to this many, else a seeded sample of it
+#: (plus the best point).
+REDERIVE_ALL = 200
+REDERIVE_SAMPLE = 64
+#: Gains or Lyapunov matrices with entries beyond this are absurd: nothing is simulated.
+ABSURD = 1e150
+#: What an lm-h2 artifact states that verify does not re-check (bookkeeping, not claims about
+#: the design).
+NOT_RECHECKED = ("extra (timings, solve counts, solver path)",
+                 "certificates.cross_check (the SDP's own optimum, a record)",
+                 "certificates.lmi_min_eig (re-derived in the LMI rows)")
 
 
 def switched_checks(rb: Rebuilt) -> list[Check]:
@@ -37,18 +58,27 @@ def switched_checks(rb: Rebuilt) -> list[Check]:
                    for o in art["discretization"]["outputs"]]
     else:
         factors = [(np.asarray(o["E"], float), np.asarray(o["F"], float)) for o in art["design"]["outputs"]]
+    discrete = rb.period is not None
+    design_costs = list(rb.sampled_costs) if discrete else cont
+    singles = _single_modes(rb.design_model, design_costs)
+    margin = strict_margin(rb.design_model.A, rb.design_model.B, [None if s is None else s[1] for s in singles],
+                           discrete=discrete)
     lmi = check_lm_h2_lmi(rb.design_model.A, rb.design_model.B, factors, ctrl.gains, ctrl.lyapunov, Pi,
-                          discrete=rb.period is not None)
+                          discrete=discrete, margin=margin)
     rows += lmi_rows(lmi)
 
     x0 = rb.x0 - rb.x_eq
-    guaranteed = float(np.min(ctrl.values(x0)))
+    with np.errstate(all="ignore"):
+        guaranteed = float(np.min(ctrl.values(x0)))
     stored = (art.get("costs") or {}).get("guaranteed")
     per_mode = (art.get("costs") or {}).get("per_mode") or []
+    design_x0 = None if art.get("x0") is None else np.asarray(art["x0"], float) - rb.x_eq
     if stored is not None and art.get("x0") is not None and np.allclose(art["x0"], rb.x0):
-        rel = abs(stored - guaranteed) / max(abs(guaranteed), 1e-300)
-        rows.append(Check("guaranteed cost = min_i x0'P_i x0", rel, "<= 1e-09", rel <= 1e-9,
+        rel = abs(stored - guaranteed) / max(abs(guaranteed), 1e-300) if np.isfinite(guaranteed) else np.inf
+        rows.append(Check("guaranteed cost = min_i x0'P_i x0", rel, "<= 1e-09", bool(rel <= 1e-9),
                           f"stored {stored:.6g}, recomputed {guaranteed:.6g}"))
+    if design_x0 is not None and per_mode:
+        rows.append(_per_mode_row(per_mode, singles, design_x0))
     finite = [c for c in per_mode if c is not None]
     if finite and stored is not None:
         best = min(finite)
@@ -56,7 +86,18 @@ def switched_checks(rb: Rebuilt) -> list[Check]:
                           f"<= 1 + {tolerances.SDP_COST:g}",
                           stored <= best * (1 + tolerances.SDP_COST),
                           f"guaranteed {stored:.6g}, single-mode costs "
-                          + ", ".join("none" if c is None else f"{c:.6g}" for c in per_mode)))
+                          + ", ".join("none" if c is None else f"{c:.6g}" for c in per_mode)
+                          + f"; margin {margin:.3g}"))
+    if design_x0 is not None:
+        rows += evaluation_rows(rb, factors, margin, design_x0)
+    rows.append(Check("not re-checked", "; ".join(NOT_RECHECKED), "listed", True,
+                      "every other number of the artifact is re-derived by a row above"))
+
+    absurd = _absurd(ctrl)
+    if absurd:
+        rows.append(Check("closed loop simulated", "not simulated", "finite gains and Lyapunov matrices", False,
+                          absurd))
+        return rows
 
     sim = art.get("simulation") or {}
     sat, noise, seed = sim.get("saturation"), sim.get("noise_std"), int(sim.get("seed") or 0)
@@ -122,6 +163,153 @@ def switched_checks(rb: Rebuilt) -> list[Check]:
     return rows
 
 
+def _single_modes(model, costs) -> list:
+    """``(P, K)`` of each mode's single-mode H2 problem, ``None`` without a stabilizing solution."""
+    from synth.synthesis.lm_h2 import single_mode_solution
+
+    return [single_mode_solution(model, c) for c in costs]
+
+
+def _per_mode_row(per_mode: list, singles: list, x0: np.ndarray) -> Check:
+    """``costs.per_mode`` against the single-mode Riccati equations solved again."""
+    worst = 0.0
+    parts = []
+    ok = len(per_mode) == len(singles)
+    for i, (c, s) in enumerate(zip(per_mode, singles)):
+        again = None if s is None else float(x0 @ s[0] @ x0)
+        parts.append(f"mode {i + 1}: stored {'none' if c is None else f'{c:.8g}'}, "
+                     f"recomputed {'none' if again is None else f'{again:.8g}'}")
+        if (c is None) != (again is None):
+            ok = False
+            worst = np.inf
+            continue
+        if c is not None:
+            rel = abs(c - again) / max(abs(again), 1e-300)
+            worst = max(worst, rel)
+    ok = ok and worst <= SINGLE_MODE_MATCH
+    return Check("single-mode costs = Riccati (78)-(79)", worst, f"<= {SINGLE_MODE_MATCH:g}", bool(ok),
+                 "; ".join(parts))
+
+
+def _stored_points(art: dict) -> tuple[str, list[tuple[np.ndarray, float | None, str | None, str | None]]] | None:
+    """``(what, [(Pi, cost, status, evaluator), ...])`` of the grid or the search, or ``None``."""
+    grid = art.get("grid")
+    search = art.get("search")
+    discrete = art.get("sampling_period") is not None
+    out = []
+    if isinstance(search, dict) and isinstance(search.get("evaluations"), list):
+        for e in search["evaluations"]:
+            out.append((np.asarray(e["metzler"], float), e.get("cost"), e.get("status"), e.get("evaluator")))
+        return "search evaluations", out
+    if isinstance(grid, dict) and "cost" in grid:
+        status, by = grid.get("status"), grid.get("evaluator")
+        if "points" in grid:
+            for k, (Pi, c) in enumerate(zip(grid["points"], grid["cost"])):
+                out.append((np.asarray(Pi, float), c, status[k] if status else None, by[k] if by else None))
+        else:
+            for a, p in enumerate(grid["p"]):
+                for b, q in enumerate(grid["q"]):
+                    Pi = (np.array([[p, 1.0 - q], [1.0 - p, q]]) if discrete else np.array([[-p, q], [p, -q]]))
+                    out.append((Pi + 0.0, grid["cost"][a][b], status[a][b] if status else None,
+                                by[a][b] if by else None))
+        return "grid points", out
+    return None
+
+
+def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list[Check]:
+    """The stored costs of the grid points / search evaluations against the coupled Riccati equations.
+
+    All points up to :data:`REDERIVE_ALL`, else a seeded sample of :data:`REDERIVE_SAMPLE` and
+    the stored best.  A point evaluated by the Riccati equations must agree to
+    :data:`EVALUATION_MATCH`; one evaluated by the SDPs is an upper bound of the infimum and
+    may not lie below it; a point stored as certified infeasible may not be feasible.  Also:
+    ``controller.metzler`` is the stored best point and ``costs.guaranteed`` its cost.
+    """
+    art = rb.art
+    found = _stored_points(art)
+    if found is None:
+        return []
+    what, pts = found
+    rows: list[Check] = []
+    discrete = rb.period is not None
+    try:
+        prob = crmod.coupled_riccati_problem(rb.design_model.A, rb.design_model.B, [f[0] for f in factors],
+                                             [f[1] for f in factors], modes=len(factors), discrete=discrete,
+                                             margin=margin)
+    except ArgumentError as exc:
+        return [Check(f"{what} re-derived by coupled Riccati", "not re-derived", "a valid problem", False,
+                      str(exc))]
+    costs = np.array([np.nan if c is None else float(c) for _, c, _, _ in pts])
+    best = int(np.nanargmin(costs)) if np.isfinite(costs).any() else None
+    if len(pts) <= REDERIVE_ALL:
+        idx = list(range(len(pts)))
+    else:
+        idx = sorted(set(np.random.default_rng(0).choice(len(pts), REDERIVE_SAMPLE, replace=False).tolist())
+                     | ({best} if best is not None else set()))
+    worst_match = worst_below = 0.0
+    bad: list[str] = []
+    unresolved = 0
+    gains = None
+    for k in idx:
+        Pi, c, status, by = pts[k]
+        try:
+            with np.errstate(all="ignore"):
+                r = prob.solve(Pi, x0=x0, start=gains)
+        except (ArgumentError, SolverError) as exc:
+            bad.append(f"point {k}: {exc}")
+            continue
+        if r.feasible:
+            gains = r.K
+        if c is None:
+            if status == "infeasible" and r.feasible:
+                bad.append(f"point {k} stored infeasible, Riccati feasible (cost {r.guaranteed:.6g})")
+            continue
+        if not r.feasible:
+            if r.status == crmod.INFEASIBLE:
+                bad.append(f"point {k} stored cost {c:.6g}, Riccati certifies it infeasible")
+            else:
+                unresolved += 1
+            continue
+        rel = c / r.guaranteed - 1.0
+        if by == "sdp":
+            worst_below = min(worst_below, rel)
+            if rel < -EVALUATION_MATCH:
+                bad.append(f"point {k}: SDP cost {c:.8g} below the Riccati infimum {r.guaranteed:.8g}")
+        else:
+            worst_match = max(worst_match, abs(rel))
+            if abs(rel) > EVALUATION_MATCH:
+                bad.append(f"point {k}: stored {c:.8g}, Riccati {r.guaranteed:.8g}")
+    value = max(worst_match, -worst_below)
+    detail = (f"{len(idx)} of {len(pts)} re-derived ({'all' if len(idx) == len(pts) else 'seeded sample and the best'})"
+              f"; {unresolved} left unresolved by the iteration")
+    if bad:
+        detail += "; " + "; ".join(bad[:3]) + (f"; and {len(bad) - 3} more" if len(bad) > 3 else "")
+    rows.append(Check(f"{what} re-derived by coupled Riccati", value, f"<= {EVALUATION_MATCH:g}", not bad, detail))
+    if best is not None:
+        chosen = np.asarray(art["controller"]["metzler"], float)
+        Pi_best, c_best = pts[best][0], costs[best]
+        same = chosen.shape == Pi_best.shape and bool(np.allclose(chosen, Pi_best, atol=1e-12))
+        stored = (art.get("costs") or {}).get("guaranteed")
+        rel = np.inf if stored is None else abs(stored / c_best - 1.0)
+        ok = same and rel <= tolerances.SDP_COST
+        rows.append(Check(f"controller.metzler is the best of the {what}", rel, f"<= {tolerances.SDP_COST:g}", ok,
+                          f"best stored cost {c_best:.6g} at point {best}; guaranteed {stored}"
+                          + ("" if same else "; controller.metzler differs from that point")))
+    return rows
+
+
+def _absurd(ctrl) -> str:
+    """Why the controller's matrices are too absurd to simulate, or ``""``."""
+    for name, mats in (("gain", ctrl.gains), ("Lyapunov matrix", ctrl.lyapunov)):
+        for i, M in enumerate(mats):
+            M = np.asarray(M, float)
+            if not np.all(np.isfinite(M)):
+                return f"{name} {i + 1} has non-finite entries"
+            if M.size and np.abs(M).max() > ABSURD:
+                return f"{name} {i + 1} has entries of magnitude {np.abs(M).max():.3g} (> {ABSURD:g})"
+    return ""
+
+
 def _closed_loop_eigs(rb: Rebuilt) -> np.ndarray:
     ev = []
     for K in rb.controller.gains:
@@ -146,7 +334,7 @@ def _horizon(rb: Rebuilt) -> float:
     # a switched loop can be stable with every mode unstable: fall back to a fixed horizon
     if not stable:
         return 30.0
-    return default_horizon(np.array(stable), rb.period, hi=60.0)
+    return default_horizon(np.array(stable), rb.period, hi=HORIZON_CAP)
 
 
 def artifact_costs(rb: Rebuilt) -> tuple[list[QuadraticCost], list[QuadraticCost]]:

@@ -64,7 +64,9 @@ class Entries:
     outputs : list of dict or None
         ``discretization.outputs`` of a sampled design (``{"Ed", "Fd"}`` per cost).
     grid : dict or None
-        The ``grid`` entry (a Metzler search).
+        The ``grid`` entry (a Metzler grid).
+    search : dict or None
+        The ``search`` entry (a Metzler search instead of a grid).
     extra : dict
         Method-specific figures (timings, counts), documented in ``docs/artifact.md``.
     """
@@ -76,6 +78,7 @@ class Entries:
     outputs: list[dict[str, Any]] | None = None
     grid: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    search: dict[str, Any] | None = None
 
 
 class Method:

@@ -1,5 +1,6 @@
 """``method = "lm-h2"``: Lyapunov-Metzler switched H2 state feedback (seed 002, section 3),
-continuous (Theorem 1) or sampled (Theorems 2-3), with the Metzler matrix searched on a grid."""
+continuous (Theorem 1) or sampled (Theorems 2-3), with the Metzler matrix taken from a grid
+(``[design.grid]``) or a search (``[design.search]``; the default for three modes or more)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,10 @@ from synth.methods.common import design_x0, gain_lines, mat, matrix_str, sampled
 
 #: The formulations of the LMIs (:mod:`synth.problems.lyapunov_metzler`) a spec may ask for.
 FORMULATIONS = ("compact", "printed")
+#: How Metzler matrices are evaluated (:mod:`synth.synthesis.grid`).
+EVALUATORS = ("riccati", "sdp")
+#: Keys of ``[design.search]``.
+SEARCH_KEYS = {"budget", "starts", "seed", "tol", "batch", "max"}
 
 
 @dataclass(frozen=True)
@@ -32,15 +37,18 @@ class LMH2Spec:
     method: str
     x0: np.ndarray
     outputs: tuple[OutputSpec, ...]
-    grid_step: float
+    grid_step: float | None
     grid_max: float | None = None
     formulation: str = "compact"
+    evaluator: str = "riccati"
+    #: ``[design.search]`` as given (``None``: a grid), with defaults filled in by the library.
+    search: dict[str, Any] | None = None
 
 
 class LMH2(Method):
     name = "lm-h2"
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
-    keys = frozenset({"method", "x0", "outputs", "grid", "formulation"})
+    keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator"})
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
         x0 = sf.vector(sf.required(table, "x0", "design",
@@ -62,8 +70,19 @@ class LMH2(Method):
             if F.shape[0] != E.shape[0]:
                 raise SpecError(f"expected {E.shape[0]} rows (as E) but found {F.shape[0]}", key=f"{where}.F")
             outputs.append(OutputSpec(E, F))
+        formulation = sf.string(table.get("formulation", "compact"), "design.formulation", FORMULATIONS)
+        evaluator = sf.string(table.get("evaluator", "riccati"), "design.evaluator", EVALUATORS)
+        if "grid" in table and "search" in table:
+            raise SpecError("expected [design.grid] or [design.search], not both", key="design.search")
+        if "search" in table:
+            return LMH2Spec(method=self.name, x0=x0, outputs=tuple(outputs), grid_step=None,
+                            formulation=formulation, evaluator=evaluator, search=_parse_search(table["search"], ctx))
         if "grid" not in table:
-            raise SpecError("missing table [design.grid] with the Metzler grid step", key="design.grid")
+            if len(outputs) >= 3:  # the search is the default for three modes or more
+                return LMH2Spec(method=self.name, x0=x0, outputs=tuple(outputs), grid_step=None,
+                                formulation=formulation, evaluator=evaluator, search=_parse_search({}, ctx))
+            raise SpecError("missing table [design.grid] with the Metzler grid step (or [design.search])",
+                            key="design.grid")
         g = sf.table(table["grid"], "design.grid")
         sf.check_keys(g, {"step", "max"}, "design.grid")
         step = sf.number(sf.required(g, "step", "design.grid", "the grid step"), "design.grid.step")
@@ -79,12 +98,12 @@ class LMH2(Method):
                                 key="design.grid.max")
             if not (0 < step <= 1):
                 raise SpecError(f"expected a step in (0, 1], found {step}", key="design.grid.step")
-        formulation = sf.string(table.get("formulation", "compact"), "design.formulation", FORMULATIONS)
         return LMH2Spec(method=self.name, x0=x0, outputs=tuple(outputs), grid_step=step, grid_max=gmax,
-                        formulation=formulation)
+                        formulation=formulation, evaluator=evaluator)
 
     def solve(self, section: LMH2Spec, plant, *, period, jobs, progress):
         from synth.synthesis.lm_h2 import lm_h2
+        from synth.synthesis.search import SearchOptions
 
         model = plant.model
         n, m = model.n, model.m
@@ -95,24 +114,40 @@ class LMH2(Method):
             F = sf.matrix(o.F, f"design.outputs[{i}].F", shape=(E.shape[0], m))
             outputs.append((E, F))
         keys = {"outputs": "design.outputs", "x0": "design.x0", "step": "design.grid.step",
-                "max": "design.grid.max", "formulation": "design.formulation", "model": "plant", "A": "plant.A",
-                "B": "plant.B", "period": "sampling.period"}
+                "max": "design.search.max" if section.search is not None else "design.grid.max",
+                "formulation": "design.formulation", "evaluator": "design.evaluator", "search": "design.search",
+                "model": "plant", "A": "plant.A", "B": "plant.B", "period": "sampling.period"}
+        search = None
+        vmax = section.grid_max
+        if section.search is not None:
+            opts = {k: v for k, v in section.search.items() if k != "max"}
+            search = SearchOptions(**opts)
+            vmax = section.search.get("max")
         with sf.spec_keys(keys, default="design"):
             return lm_h2(model, outputs, x0, period=None if model.is_discrete else period, step=section.grid_step,
-                         max=section.grid_max, formulation=section.formulation, jobs=jobs, progress=progress)
+                         max=vmax, search=search, evaluator=section.evaluator, formulation=section.formulation,
+                         jobs=jobs, progress=progress)
 
     def entries(self, section: LMH2Spec, design) -> Entries:
         res = design.grid
+        found = design.search
         ctrl = None
         certificates: dict[str, Any] = {}
-        extra: dict[str, Any] = {
-            "formulation": design.formulation, "grid_time_s": res.wall_time, "solver_time_s": res.solve_time,
-            "compile_time_s": res.compile_time, "grid_points": len(res.grid),
-            "feasible_points": int(res.feasible.sum()), "inaccurate_points": int(res.inaccurate.sum()),
-            "solver_errors": res.solver_errors, "rejected_solutions": res.rejected,
-            "refined_solutions": res.refined, "solves": res.solves, "jobs": res.jobs, "backend": res.backend,
-            "margin": design.margin, "solver_path": design.solver_path,
-        }
+        extra: dict[str, Any] = {"formulation": design.formulation, "evaluator": design.evaluator,
+                                 "margin": design.margin, "margin_rate": design.margin_rate,
+                                 "solver_path": design.solver_path}
+        if res is not None:
+            extra.update({
+                "grid_time_s": res.wall_time, "solver_time_s": res.solve_time,
+                "compile_time_s": res.compile_time, "grid_points": len(res.grid),
+                "feasible_points": int(res.feasible.sum()), "inaccurate_points": int(res.inaccurate.sum()),
+                "unresolved_points": int(np.sum(res.status == "unresolved")) if res.status is not None else None,
+                "sdp_fallbacks": res.fallbacks, "solver_errors": res.solver_errors,
+                "rejected_solutions": res.rejected, "refined_solutions": res.refined, "solves": res.solves,
+                "jobs": res.jobs, "backend": res.backend})
+        else:
+            extra.update({"search_time_s": found.wall_time, "evaluations": len(found.evaluations),
+                          "solves": found.solves, "jobs": found.jobs, "backend": found.backend})
         if design.controller is not None:
             c = design.controller
             ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
@@ -124,20 +159,30 @@ class LMH2(Method):
                 "lyapunov_min_eig": list(chk.lyapunov_min_eig), "passed": bool(chk.passed),
                 "objective_mode": design.objective_mode, "objective_value": design.objective_value,
                 "S": [mat(S) for S in design.S], "Y": [mat(Y) for Y in design.Y],
+                "margin": design.margin, "margin_rate": design.margin_rate, "evaluator": design.best_evaluator,
+                "cross_check": design.cross_check,
             }
             extra.update(objective_mode=design.objective_mode, best_status=design.best_status,
                          best_refined=design.best_refined)
         extra["total_time_s"] = design.total_time
+        dsec: dict[str, Any] = {"outputs": [{"E": mat(o.E), "F": mat(o.F)} for o in section.outputs]}
+        if res is not None:
+            dsec["grid"] = {"step": section.grid_step, "max": section.grid_max}
+        else:
+            o = found.options
+            dsec["search"] = {"budget": found.budget, "starts": o.starts, "seed": o.seed, "tol": o.tol,
+                              "batch": o.batch, "max": found.max}
+        dsec["formulation"] = section.formulation
+        dsec["evaluator"] = section.evaluator
         return Entries(
             controller=ctrl,
             costs={"guaranteed": design.guaranteed, "per_mode": [None if v is None else float(v)
                                                                  for v in design.per_mode]},
-            design={"outputs": [{"E": mat(o.E), "F": mat(o.F)} for o in section.outputs],
-                    "grid": {"step": section.grid_step, "max": section.grid_max},
-                    "formulation": section.formulation},
+            design=dsec,
             certificates=certificates,
             outputs=sampled_outputs(design.costs) if design.sampled and not design.model.is_discrete else None,
-            grid=grid_entry(res),
+            grid=None if res is None else grid_entry(res),
+            search=None if found is None else search_entry(found),
             extra=extra,
         )
 
@@ -157,6 +202,20 @@ class LMH2(Method):
         if costs.get("per_mode"):
             lines.append("single-mode costs = " + ", ".join(
                 "none (no stabilizing solution)" if c is None else f"{c:.6g}" for c in costs["per_mode"]))
+        found = art.get("search")
+        if found:
+            line = (f"search: {len(found['evaluations'])} Metzler matrices evaluated (budget {found['budget']}), "
+                    f"{found['solves']} SDP solves, stopped: {found['stopped']}")
+            if found.get("on_lattice") is False:
+                line += (f"; the chosen Pi is off the step-{found['reference_step']:g} grid (the search is not "
+                         "limited to a lattice)")
+            lines.append(line)
+        grid = art.get("grid")
+        if grid and grid.get("status") is not None:
+            flat = grid["status"] if "points" in grid else [s for row in grid["status"] for s in row]
+            unresolved = sum(s == "unresolved" for s in flat)
+            if unresolved:
+                lines.append(f"grid: {unresolved} of {len(flat)} points unresolved (neither certified nor refuted)")
         return lines
 
 
@@ -176,14 +235,21 @@ def grid_entry(res) -> dict[str, Any]:
         return None if not np.isfinite(c) else float(c)
 
     by_mode = [[num(c) for c in row] for row in res.mode_costs]
-    out: dict[str, Any] = {"step": g.step, "max": g.max}
+    P = len(g)
+    status = [str(v) for v in res.status] if res.status is not None else ["feasible" if np.isfinite(c) else
+                                                                           "unresolved" for c in res.costs]
+    by = [str(v) for v in res.evaluated_by] if res.evaluated_by is not None else [res.evaluator] * P
+    out: dict[str, Any] = {"step": g.step, "max": g.max, "evaluator": by}
     if g.modes == 2:
         nq = len(g.q)
+        rows = range(len(g.p))
         out.update({
             "p": [float(v) for v in g.p],
             "q": [float(v) for v in g.q],
             "cost": res.cost_table(),
-            "cost_by_mode": [by_mode[a * nq:(a + 1) * nq] for a in range(len(g.p))],
+            "cost_by_mode": [by_mode[a * nq:(a + 1) * nq] for a in rows],
+            "status": [status[a * nq:(a + 1) * nq] for a in rows],
+            "evaluator": [by[a * nq:(a + 1) * nq] for a in rows],
             "best": None if res.best is None else dict(zip(("p", "q"), res.best_pq)),
         })
     else:
@@ -192,8 +258,66 @@ def grid_entry(res) -> dict[str, Any]:
             "points": [Pi.tolist() for Pi in g.points],
             "cost": [num(c) for c in res.costs],
             "cost_by_mode": by_mode,
+            "status": status,
             "best": None if res.best is None else {"index": res.best, "metzler": g.points[res.best].tolist()},
         })
+    return out
+
+
+def search_entry(found) -> dict[str, Any]:
+    """The ``search`` entry of a Metzler search (:class:`synth.synthesis.search.SearchResult`)::
+
+        {"evaluations": [{"metzler", "cost", "cost_by_mode", "status", "evaluator", "fallback",
+                          "phase"}, ...],
+         "solves", "stopped", "budget", "descents", "pruned": [{"metzler", "reason"}],
+         "best": {"index", "metzler"} or null, "modes", "max", "on_lattice", "reference_step"}
+
+    ``cost`` is ``None`` where nothing was certified.
+    """
+    from synth.synthesis import search as searchmod
+
+    def num(c):
+        return None if not np.isfinite(c) else float(c)
+
+    evs = []
+    for e, phase in zip(found.evaluations, found.phases):
+        evs.append({"metzler": np.asarray(e.metzler, float).tolist(), "cost": num(e.cost),
+                    "cost_by_mode": [num(c) for c in e.mode_costs], "status": e.status, "evaluator": e.evaluator,
+                    "fallback": bool(e.fallback), "phase": phase})
+    best = None
+    if found.best is not None:
+        best = {"index": found.best, "metzler": np.asarray(found.best_metzler, float).tolist()}
+    step = searchmod.REFERENCE_STEP_TWO if found.modes == 2 else searchmod.REFERENCE_STEP
+    step = step if found.discrete else step * float(found.max)
+    return {"evaluations": evs, "solves": found.solves, "stopped": found.stopped, "budget": found.budget,
+            "descents": found.descents,
+            "pruned": [{"metzler": np.asarray(Pi, float).tolist(), "reason": why} for Pi, why in found.pruned],
+            "best": best, "modes": found.modes, "max": found.max, "on_lattice": found.on_lattice(step),
+            "reference_step": step}
+
+
+def _parse_search(value: Any, ctx: SpecContext) -> dict[str, Any]:
+    """``[design.search]``: its keys checked (the library checks their ranges)."""
+    t = sf.table(value, "design.search")
+    sf.check_keys(t, SEARCH_KEYS, "design.search")
+    out: dict[str, Any] = {}
+    for k in ("budget", "starts", "batch"):
+        if k in t:
+            out[k] = sf.integer(t[k], f"design.search.{k}", minimum=0 if k == "starts" else 1)
+    if "seed" in t:
+        out["seed"] = sf.integer(t["seed"], "design.search.seed", minimum=0)
+    if "tol" in t:
+        tol = sf.number(t["tol"], "design.search.tol", positive=True)
+        if tol >= 1:
+            raise SpecError(f"expected a number in (0, 1), found {tol}", key="design.search.tol")
+        out["tol"] = tol
+    if ctx.sampled:
+        if "max" in t:
+            raise SpecError("a discrete-time search spans the simplices; max applies only to continuous time",
+                            key="design.search.max")
+    else:
+        out["max"] = sf.number(sf.required(t, "max", "design.search", "a continuous-time search needs the "
+                                           "largest rate"), "design.search.max", positive=True)
     return out
 
 

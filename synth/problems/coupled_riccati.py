@@ -259,6 +259,27 @@ class CoupledRiccatiProblem:
         return _solve(self, Pi, x0=x0, start=start, starts=starts, tol=tol, max_iter=max_iter,
                       max_newton=max_newton)
 
+    def necessary_condition(self, Pi: np.ndarray) -> str | None:
+        """The reason ``Pi`` is infeasible by a test that needs no iteration, or ``None``.
+
+        Certificate 1 of the module docstring (an uncontrollable eigenvalue with
+        ``pi_ii |lambda|^2 >= 1 - margin``, or its group form) and, when no mode has
+        an input, the spectral radius (abscissa) of the fixed coupled operator.
+        ``None`` says nothing (the point may still be infeasible).  Cheap: a search
+        screens candidates with it before solving.
+        """
+        P = _check_metzler(Pi, self.modes, discrete=self.discrete)
+        with np.errstate(all="ignore"):
+            why = _eigen_certificate(self, P)
+            if why is None and max(self.inputs) == 0:
+                radius = _radius(self, P, np.zeros((self.modes, self._B.shape[2], self.n)))
+                limit = 1.0 - self.margin if self.discrete else -self.margin
+                if radius is not None and radius >= limit:
+                    what = "spectral radius" if self.discrete else "spectral abscissa"
+                    why = (f"infeasible: no mode has an input and the coupled Lyapunov operator has {what} "
+                           f"{radius:.6g} >= {limit:.6g}")
+        return why
+
     def sweep(
         self,
         points: Sequence[np.ndarray] | np.ndarray,

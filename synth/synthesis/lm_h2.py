@@ -9,7 +9,11 @@ With a sampling period the plant and the costs are discretized exactly
 (Theorem 2, eqs. (59)-(64), :mod:`synth.sampling`) and Theorem 3 is solved on
 the factors ``(E_di, F_di)`` of the sampled costs; without one, Theorem 1 is
 solved in continuous time.  The Metzler matrix is searched on a grid
-(:mod:`synth.synthesis.metzler`, evaluated by :mod:`synth.synthesis.grid`).
+(:mod:`synth.synthesis.metzler`, evaluated by :mod:`synth.synthesis.grid`) or by
+the search of :mod:`synth.synthesis.search`.  Points are evaluated by the
+coupled Riccati equations (default) or the SDPs; the chosen point is certified
+by the a-posteriori P-form check with the design's margin, and cross-checked by
+the SDP of its objective mode.
 """
 
 from __future__ import annotations
@@ -24,16 +28,25 @@ import numpy as np
 from synth.controllers.state_feedback import SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel
+from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
-from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi
+from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, margin_rate
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
+from synth.synthesis import search as searchmod
 from synth.synthesis.lqr import solve_riccati
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
 #: What computed the switched design.
 SOLVER_NAME = "cvxpy/CLARABEL"
+#: What computed it with the Riccati evaluator (the SDP cross-checks the chosen point).
+RICCATI_SOLVER_NAME = "coupled Riccati (numpy/scipy), cross-checked by cvxpy/CLARABEL"
+#: Candidates (least cost first) tried for the final certified design before giving up.
+FINAL_CANDIDATES = 5
+#: ``eps`` of :meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov` when the
+#: Riccati ``P_i`` (which meet the margin with equality) are too close to singular for the check.
+STRICT_EPS = 1e-9
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -54,11 +67,24 @@ class SwitchedH2Design(Design):
         has no stabilizing solution).
     metzler : ndarray or None
         The chosen ``Pi`` (``None`` when infeasible).
-    grid : GridResult
-        The searched grid and its outcome.
+    grid : GridResult or None
+        The evaluated grid and its outcome (``None`` when searched).
     formulation : str
     margin : float
         The margin ``delta`` of the strict inequalities.
+    search : SearchResult or None
+        The search and its evaluations (``None`` when a grid was evaluated).
+    evaluator : {"riccati", "sdp"}
+        How points were evaluated.
+    margin_rate : float or None
+        The closed-loop rate the margin is relative to
+        (:func:`synth.problems.lmi_check.margin_rate`).
+    best_evaluator : {"riccati", "sdp"} or None
+        What produced the chosen design's ``P_i, K_i``.
+    cross_check : dict or None
+        The SDP of the objective mode at the chosen point, when the design came from
+        the Riccati equations: ``{"status", "cost", "relative_difference"}`` (the SDP's
+        optimum over the Riccati infimum, minus 1).
     check : LMICheck or None
         The a-posteriori check of the chosen design.
     objective_mode : int or None
@@ -83,9 +109,14 @@ class SwitchedH2Design(Design):
     factors: tuple[tuple[np.ndarray, np.ndarray], ...]
     per_mode: tuple[float | None, ...]
     metzler: np.ndarray | None
-    grid: gridmod.GridResult
+    grid: gridmod.GridResult | None
     formulation: str
     margin: float
+    search: searchmod.SearchResult | None = None
+    evaluator: str = "riccati"
+    margin_rate: float | None = None
+    best_evaluator: str | None = None
+    cross_check: dict | None = None
     check: LMICheck | None = None
     objective_mode: int | None = None
     objective_value: float | None = None
@@ -103,8 +134,10 @@ def lm_h2(
     x0: np.ndarray,
     *,
     period: float | None,
-    step: float,
+    step: float | None = None,
     max: float | None = None,
+    search: searchmod.SearchOptions | None = None,
+    evaluator: str = "riccati",
     formulation: str = "compact",
     jobs: int | None = None,
     backend: str = "loky",
@@ -116,8 +149,9 @@ def lm_h2(
     Implements seed 002 Theorem 3 (discrete time, eqs. (73), (74) with the
     erratum ``S_j``, (75), (76)) on the exactly sampled plant when ``period``
     is given, and Theorem 1 (continuous time, eqs. (52)-(55)) otherwise.  The
-    Metzler matrix is searched on a grid; at the best point the problem of the
-    mode attaining the minimum is solved once more for ``S_i, Y_i``.
+    Metzler matrix is taken from a grid (``step``) or a search (``search``);
+    at the chosen point the design is certified by the a-posteriori P-form
+    check with the margin.
 
     Parameters
     ----------
@@ -133,16 +167,24 @@ def lm_h2(
     period : float or None
         Sampling period ``T > 0`` (the input is held), or ``None`` for a
         continuous-time design.
-    step : float
+    step : float, optional
         Grid step of the Metzler matrix entries (discrete: in ``(0, 1]``).
     max : float, optional
-        Continuous time only (required there): the largest rate ``pi_ji``.
+        Continuous time only (required there): the largest rate ``pi_ji``, of the
+        grid or of the search.
+    search : SearchOptions, optional
+        Search the Metzler matrix (:mod:`synth.synthesis.search`) instead of a
+        grid.  With neither ``step`` nor ``search``, three modes or more are
+        searched with the default options.
+    evaluator : {"riccati", "sdp"}
+        How each Metzler matrix is evaluated (:mod:`synth.synthesis.grid`):
+        coupled Riccati equations with a per-point SDP fallback, or the SDPs.
     formulation : {"compact", "printed", "text"}
         See :mod:`synth.problems.lyapunov_metzler`.  ``"compact"`` and
         ``"printed"`` give the same optimum; ``"text"`` is the seed's
-        misprinted (74) (conservative).
+        misprinted (74) (conservative; SDP evaluator only).
     jobs : int, optional
-        Parallel workers of the grid (default all cores; 1 in-process).
+        Parallel workers (default: all cores for a big grid; in-process otherwise).
     backend : {"loky", "multiprocessing", "threading", "dask"}
     scheduler : str, optional
         Dask scheduler address, with ``backend="dask"`` (``None``: a local
@@ -154,40 +196,51 @@ def lm_h2(
     -------
     SwitchedH2Design
         ``method="lm-h2"``; ``status`` ``"optimal"`` or ``"infeasible"`` (no
-        feasible grid point).  ``controller`` is a
+        certified point).  ``controller`` is a
         :class:`~synth.controllers.state_feedback.SwitchedStateFeedback` with
-        ``K_i = -Y_i S_i^{-1}`` (so that ``u = -K_i x``) and ``P_i = S_i^{-1}``;
-        ``guaranteed = min_i x0' P_i x0``; ``per_mode[i]`` the single-mode
-        optimal H2 cost from ``x0``; ``metzler`` the best ``Pi``; ``grid`` the
-        searched grid; ``check`` the a-posteriori check
-        (:func:`synth.problems.lmi_check.check_lm_h2_lmi`) of the chosen design.
+        gains ``K_i`` (``u = -K_i x``) and ``P_i``; ``guaranteed = min_i x0' P_i x0``;
+        ``per_mode[i]`` the single-mode optimal H2 cost from ``x0``; ``metzler``
+        the chosen ``Pi``; ``grid`` or ``search``; ``check`` the a-posteriori
+        check (:func:`synth.problems.lmi_check.check_lm_h2_lmi`) of the chosen
+        design, with the design's margin.
 
     Raises
     ------
     ArgumentError
         Fewer than two outputs, sizes that do not match the plant, ``x0``
-        of the wrong length or zero, a bad grid step / ``max``, or, in
-        continuous time, a singular ``F_i'F_i`` (cheap control), naming the argument.
+        of the wrong length or zero, a bad grid step / ``max``, neither or both of
+        ``step`` and ``search`` (two modes), bad search options, or, in continuous
+        time, a singular ``F_i'F_i`` (cheap control), naming the argument.
 
     Notes
     -----
-    Only the Lyapunov matrix ``P_k`` of the mode ``k`` attaining the minimum
-    (and its gain) is pinned by the cost; the other modes' ``S_j, Y_j`` are
-    any feasible completion (the interior-point solver returns a central
-    one), so they are not unique and match the seed's (80), (82), (83) only
-    roughly.  Every grid solution is re-checked a posteriori before its cost
-    counts (:func:`synth.synthesis.grid.solve_point`): narrow misses are
-    re-solved in their own coordinates (``grid.refined``),
-    the others are infeasible points (``grid.rejected``), as are
-    points where Clarabel fails (``grid.solver_errors``).  Points ending
-    ``optimal_inaccurate`` that pass the check are kept and flagged
-    (``grid.inaccurate``).  Each mode is solved in the coordinates of
-    its single-mode Riccati solution (:func:`synth.problems.lyapunov_metzler.lm_data`,
-    ``balance``), which changes only the conditioning.
+    The margin of the strict inequalities is ``MARGIN`` times the energy decay
+    rate of the slowest single-mode H2 closed loop
+    (:func:`synth.problems.lmi_check.margin_rate`), so it costs a relative
+    ``O(MARGIN)`` of the guaranteed cost on any plant.  With the Riccati
+    evaluator the chosen design is the stabilizing solution ``P+`` at the chosen
+    ``Pi`` (the infimum of every mode's cost at once; made strictly feasible
+    with :meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov`
+    if it is too close to singular for the check); if it fails the check the SDP
+    of its objective mode is solved there, and failing that the next best point
+    is tried.  With the SDP evaluator only the Lyapunov matrix ``P_k`` of the
+    mode ``k`` attaining the minimum is pinned by the cost; the other modes'
+    ``S_j, Y_j`` are any feasible completion (the interior-point solver returns
+    a central one).  Every point's cost is certified (module
+    :mod:`synth.synthesis.grid`): narrow SDP misses are re-solved in their own
+    coordinates, the others are unresolved points.  Each mode's SDP is solved in
+    the coordinates of its single-mode Riccati solution
+    (:func:`synth.problems.lyapunov_metzler.lm_data`, ``balance``), which changes
+    only the conditioning.
     """
     t_start = time.perf_counter()
     if not isinstance(model, LinearModel):
         raise ArgumentError(f"expected a LinearModel, found {type(model).__name__}", argument="model")
+    if evaluator not in gridmod.EVALUATORS:
+        raise ArgumentError(f"expected one of {gridmod.EVALUATORS}, found {evaluator!r}", argument="evaluator")
+    if evaluator == "riccati" and formulation == "text":
+        raise ArgumentError("the 'text' variant of (74) is an SDP formulation: use evaluator='sdp'",
+                            argument="formulation")
     outputs = list(outputs)
     if model.is_discrete:
         if period is not None and abs(float(period) - model.period) > 1e-12 * model.period:
@@ -201,6 +254,16 @@ def lm_h2(
     # Sizes, x0 and (continuous time) F_i'F_i > 0, checked on the given outputs.
     checked = lmp.lm_data(continuous.A, continuous.B, outputs, x0, discrete=discrete or model.is_discrete)
     x0v = checked.x0
+    N = len(outputs)
+    if step is not None and search is not None:
+        raise ArgumentError("expected a grid step or search options, not both", argument="search")
+    if step is None and search is None:
+        if N == 2:
+            raise ArgumentError("expected a grid step or search options (two modes have no default)",
+                                argument="step")
+        search = searchmod.SearchOptions()
+    if search is not None:
+        searchmod.check_options(search)
     ccosts = tuple(QuadraticCost.from_output(E, F) for E, F in zip(checked.E, checked.F))
     if discrete and not model.is_discrete:
         costs = tuple(discretize_cost(model, c, design_model.period) for c in ccosts)
@@ -208,43 +271,126 @@ def lm_h2(
     else:
         costs = ccosts
         factors = list(zip(checked.E, checked.F))
-    N = len(factors)
 
-    riccati = [single_mode_riccati(design_model, c) for c in costs]
+    singles = [single_mode_solution(design_model, c) for c in costs]
+    riccati = [None if sm is None else sm[0] for sm in singles]
     per_mode = tuple(None if P is None else float(x0v @ P @ x0v) for P in riccati)
+    rate = margin_rate(design_model.A, design_model.B, [None if sm is None else sm[1] for sm in singles],
+                       discrete=discrete)
     # Each mode is solved in the coordinates of its own Riccati solution (conditioning only).
     balance = riccati if any(P is not None for P in riccati) else None
-    data = lmp.lm_data(design_model.A, design_model.B, factors, x0v, discrete=discrete, balance=balance)
+    data = lmp.lm_data(design_model.A, design_model.B, factors, x0v, discrete=discrete, balance=balance, rate=rate)
 
-    grid = metzler_grid(N, discrete=discrete, step=step, max=max)
-    res = gridmod.solve_grid(data, grid, formulation=formulation, jobs=jobs, backend=backend,
-                             scheduler=scheduler, progress=progress)
+    res = found = None
+    if search is None:
+        grid = metzler_grid(N, discrete=discrete, step=step, max=max)
+        res = gridmod.solve_grid(data, grid, formulation=formulation, jobs=jobs, backend=backend,
+                                 scheduler=scheduler, progress=progress, evaluator=evaluator)
+        candidates = _grid_candidates(res)
+        solver_path = res.solver_path
+    else:
+        found = searchmod.search_metzler(data, max=max, options=search, evaluator=evaluator,
+                                         formulation=formulation, jobs=jobs, backend=backend,
+                                         scheduler=scheduler, progress=progress)
+        candidates = [found.evaluations[k] for k in found.ranked()]
+        solver_path = found.solver_path
     common = {"method": "lm-h2", "model": continuous, "design_model": design_model, "costs": costs,
               "continuous_costs": ccosts, "factors": tuple((np.asarray(E), np.asarray(F)) for E, F in factors),
-              "per_mode": per_mode, "solver": SOLVER_NAME, "grid": res, "x0": x0v, "formulation": formulation,
-              "margin": data.margin}
-    if res.best is None:
+              "per_mode": per_mode, "grid": res, "search": found, "x0": x0v, "formulation": formulation,
+              "margin": data.margin, "margin_rate": rate, "evaluator": evaluator,
+              "solver": RICCATI_SOLVER_NAME if evaluator == "riccati" else SOLVER_NAME}
+    final = None
+    for ev in candidates[:FINAL_CANDIDATES]:
+        final = _certified(data, formulation, ev, design_model, factors, x0v, discrete, cross=evaluator == "riccati")
+        if final is not None:
+            break
+    if final is None:
+        if candidates:
+            raise SolverError(f"no evaluated Metzler matrix could be certified again by the a-posteriori check "
+                              f"(tried the {min(len(candidates), FINAL_CANDIDATES)} best)")
         return SwitchedH2Design(status=INFEASIBLE, controller=None, metzler=None,
-                                solver_path=res.solver_path, total_time=time.perf_counter() - t_start, **common)
+                                solver_path=solver_path, total_time=time.perf_counter() - t_start, **common)
+    return SwitchedH2Design(status=OPTIMAL, solver_path=solver_path, total_time=time.perf_counter() - t_start,
+                            **final, **common)
 
-    Pi = grid.points[res.best]
+
+def _grid_candidates(res: gridmod.GridResult) -> list[gridmod.PointEvaluation]:
+    """The grid's feasible points as evaluations, least cost first."""
+    order = [int(k) for k in np.argsort(np.where(np.isfinite(res.costs), res.costs, np.inf), kind="stable")
+             if np.isfinite(res.costs[k])]
+    out = []
+    for k in order:
+        st = res.status[k] if res.status is not None else gridmod.FEASIBLE
+        by = res.evaluated_by[k] if res.evaluated_by is not None else "sdp"
+        out.append(gridmod.PointEvaluation(res.grid.points[k], res.mode_costs[k], st, by))
+    return out
+
+
+def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation, design_model: LinearModel,
+               factors, x0v: np.ndarray, discrete: bool, *, cross: bool) -> dict | None:
+    """The design at one evaluated point, certified by the P-form check (see :func:`lm_h2`), or ``None``."""
+    Pi = np.asarray(ev.metzler, float)
+    k = ev.objective_mode
+
+    def check(gains, lyap):
+        return check_lm_h2_lmi(design_model.A, design_model.B, factors, gains, lyap, Pi, discrete=discrete,
+                               x0=x0v, margin=data.margin)
+
+    if ev.evaluator == "riccati":
+        r = gridmod.riccati_problem(data).solve(Pi, x0=x0v, start=ev.gains or None)
+        if r.status == crmod.FEASIBLE:
+            lyap = [_sym(P) for P in r.P]
+            gains = [np.asarray(K, float) for K in r.K]
+            chk = check(gains, lyap)
+            if not chk.passed:
+                try:
+                    lyap = [_sym(P) for P in r.strict_lyapunov(STRICT_EPS)]
+                except (ArgumentError, SolverError):
+                    lyap = None
+                chk = check(gains, lyap) if lyap is not None else None
+            if chk is not None and chk.passed:
+                k = int(r.objective_mode)
+                S = tuple(np.linalg.inv(P) for P in lyap)
+                Y = tuple(-(K @ Sk) for K, Sk in zip(gains, S))
+                out = {"controller": SwitchedStateFeedback(tuple(gains), tuple(lyap)),
+                       "guaranteed": builtins.min(float(x0v @ P @ x0v) for P in lyap), "metzler": Pi.copy(),
+                       "check": chk, "objective_mode": k, "objective_value": float(r.costs[k]), "S": S, "Y": Y,
+                       "best_status": "converged", "best_refined": False, "best_evaluator": "riccati"}
+                if cross:
+                    out["cross_check"] = _cross_check(data, formulation, Pi, k, float(r.costs[k]))
+                return out
+    if k is None:
+        return None
     probs, _ = gridmod.compiled_problems(data, formulation)
-    out = gridmod.solve_point(data, formulation, probs[res.best_mode], Pi)
-    sol = out.solution
-    if not out.accepted:
-        # The grid certified this very problem at this point: a different outcome now is a fault.
-        raise SolverError(f"Clarabel failed to re-solve the best grid point (objective mode "
-                          f"{res.best_mode + 1}): {sol.detail}")
+    outc = gridmod.solve_point(data, formulation, probs[k], Pi)
+    if not outc.accepted:
+        return None
+    sol = outc.solution
     lyap = [_inverse_spd(S) for S in sol.S]
     gains = [-(Y @ P) for Y, P in zip(sol.Y, lyap)]
-    check = check_lm_h2_lmi(design_model.A, design_model.B, factors, gains, lyap, Pi, discrete=discrete,
-                            x0=x0v)
-    guaranteed = builtins.min(float(x0v @ P @ x0v) for P in lyap)
-    return SwitchedH2Design(
-        status=OPTIMAL, controller=SwitchedStateFeedback(tuple(gains), tuple(lyap)), guaranteed=guaranteed,
-        metzler=Pi.copy(), check=check, objective_mode=int(res.best_mode), objective_value=float(sol.cost),
-        S=tuple(sol.S), Y=tuple(sol.Y), best_status=sol.status, best_refined=out.refined,
-        solver_path=res.solver_path, total_time=time.perf_counter() - t_start, **common)
+    chk = check(gains, lyap)
+    if not chk.passed:
+        return None
+    return {"controller": SwitchedStateFeedback(tuple(gains), tuple(lyap)),
+            "guaranteed": builtins.min(float(x0v @ P @ x0v) for P in lyap), "metzler": Pi.copy(), "check": chk,
+            "objective_mode": int(k), "objective_value": float(sol.cost), "S": tuple(sol.S), "Y": tuple(sol.Y),
+            "best_status": sol.status, "best_refined": outc.refined, "best_evaluator": "sdp"}
+
+
+def _cross_check(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, riccati_cost: float) -> dict:
+    """The SDP of objective mode ``k`` at ``Pi`` against the Riccati infimum (recorded, not used)."""
+    probs, _ = gridmod.compiled_problems(data, formulation)
+    out = gridmod.solve_point(data, formulation, probs[k], Pi)
+    sol = out.solution
+    cost = float(sol.cost) if out.accepted else None
+    rel = None if cost is None else cost / riccati_cost - 1.0
+    return {"status": sol.status if out.accepted else ("rejected" if sol.feasible else sol.status),
+            "cost": cost, "relative_difference": rel, "solves": out.solves}
+
+
+def _sym(M) -> np.ndarray:
+    M = np.asarray(M, float)
+    return 0.5 * (M + M.T)
 
 
 def _inverse_spd(S: np.ndarray) -> np.ndarray:
@@ -258,7 +404,13 @@ def single_mode_riccati(model: LinearModel, cost: QuadraticCost) -> np.ndarray |
     ``x0' P x0`` is the optimal H2 cost of the mode on its own (the seed's
     (78), (79)); a mode without a stabilizing solution has no single-mode cost.
     """
+    sol = single_mode_solution(model, cost)
+    return None if sol is None else sol[0]
+
+
+def single_mode_solution(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(P, K)`` of the single-mode H2 (LQR) problem, or ``None`` without a stabilizing solution."""
     try:
-        return solve_riccati(model, cost)[0]
-    except ArgumentError:
+        return solve_riccati(model, cost)
+    except (ArgumentError, SolverError):
         return None
