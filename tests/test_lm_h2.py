@@ -12,9 +12,12 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from synth.errors import ArgumentError, DimensionError
 from synth.linear import LinearModel
+from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.synthesis import grid as gridmod
@@ -34,6 +37,7 @@ SINGLE_MODE_RTOL = 1e-3
 #: Same data, same solver, different processes: identical up to rounding.
 PARALLEL_RTOL = 1e-9
 
+from conftest import PLANTS_DIR
 from conftest import IP02_A as A47
 from conftest import IP02_B as B47
 from conftest import IP02_E1 as E1
@@ -65,7 +69,13 @@ def ip02_compact():
 
 @pytest.fixture(scope="module")
 def ip02_printed():
-    return ip02(formulation="printed")
+    return ip02(formulation="printed", evaluator="sdp")
+
+
+@pytest.fixture(scope="module")
+def ip02_sdp():
+    """The seed's route: every grid point by the two SDPs (compact)."""
+    return ip02(evaluator="sdp")
 
 
 def simulate_discrete(design, steps: int = 400) -> float:
@@ -138,9 +148,9 @@ def test_ip02_a_posteriori_certificates(ip02_compact):
     assert simulate_discrete(d) <= d.guaranteed * (1 + 1e-9)
 
 
-def test_ip02_printed_and_compact_agree(ip02_compact, ip02_printed):
+def test_ip02_printed_and_compact_agree(ip02_sdp, ip02_printed):
     """The printed Theorem 3 (slacks J_i, T_ij) and the compact form: same grid, same optimum."""
-    a = np.array(ip02_compact.grid.cost_table(), dtype=float)
+    a = np.array(ip02_sdp.grid.cost_table(), dtype=float)
     b = np.array(ip02_printed.grid.cost_table(), dtype=float)
     assert np.array_equal(np.isnan(a), np.isnan(b))
     np.testing.assert_allclose(a, b, rtol=FORMULATION_RTOL)
@@ -149,7 +159,7 @@ def test_ip02_printed_and_compact_agree(ip02_compact, ip02_printed):
 
 def test_ip02_text_variant_gives_no_gain():
     """docs/references.md: with S_i in the second LMI, as printed, the grid gives 0.0802 (no gain)."""
-    d = ip02(formulation="text", step=0.5, evaluator="sdp")  # an SDP formulation
+    d = ip02(formulation="text", step=0.5)  # an SDP formulation: the SDP evaluator
     costs = np.array(d.grid.cost_table(), dtype=float)
     assert np.nanmin(costs) == pytest.approx(0.0802, abs=COST_ATOL)
 
@@ -217,8 +227,8 @@ def test_random_continuous_formulations_agree():
     """Theorem 1 printed (slacks T_ij) and compact: same costs on a small grid."""
     rng = np.random.default_rng(11)
     model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=False)
-    a = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="compact")
-    b = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="printed")
+    a = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="compact", evaluator="sdp")
+    b = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="printed", evaluator="sdp")
     np.testing.assert_allclose(np.array(a.grid.cost_table(), float), np.array(b.grid.cost_table(), float),
                                rtol=10 * FORMULATION_RTOL)
 
@@ -439,3 +449,151 @@ def test_bad_options():
     _raises("jobs", jobs=0)
     _raises("scheduler", scheduler="tcp://127.0.0.1:8786")
     _raises("backend", backend="spark")
+
+
+# --- the Riccati evaluator against the SDPs; the decoupled point; the margin ----------------------
+
+#: Riccati (the exact infimum) against the SDP optimum of the same conditions: interior-point accuracy.
+EVALUATOR_RTOL = 1e-4
+#: The SDP's optimum is never below the infimum (beyond its own accuracy).
+BELOW_RTOL = 1e-6
+#: Pi = I / Pi = 0 against the best single-mode Riccati cost (issue 11 section 3): the margin costs
+#: about LM_MARGIN relative.
+DECOUPLED_RTOL = 1e-4
+
+
+def test_ip02_riccati_and_sdp_grids_agree(ip02_compact, ip02_sdp):
+    """plants/ip02-networked-h2.toml's grid both ways: the same feasible points, the same costs to
+    interior-point accuracy, the SDP never below the Riccati infimum; both give 0.0619 at (0, 0)."""
+    ric, sdp = ip02_compact.grid, ip02_sdp.grid
+    assert ric.evaluator == "riccati" and sdp.evaluator == "sdp"
+    assert set(ric.status) == {"feasible"} and set(ric.evaluated_by) == {"riccati"} and ric.fallbacks == 0
+    assert np.array_equal(np.isfinite(ric.costs), np.isfinite(sdp.costs))
+    np.testing.assert_allclose(sdp.costs, ric.costs, rtol=EVALUATOR_RTOL)
+    assert np.all(sdp.mode_costs >= ric.mode_costs * (1 - BELOW_RTOL))
+    assert ric.best == sdp.best == 0 and ric.solves == 0
+    assert ip02_sdp.guaranteed == pytest.approx(ip02_compact.guaranteed, rel=EVALUATOR_RTOL)
+    # The chosen design is the Riccati one, cross-checked by the SDP of its objective mode.
+    cc = ip02_compact.cross_check
+    assert ip02_compact.best_evaluator == "riccati" and cc["status"] == "optimal"
+    assert 0 <= cc["relative_difference"] < EVALUATOR_RTOL
+
+
+def test_ip02_continuous_riccati_and_sdp_agree():
+    """plants/ip02-continuous-h2.toml (max 10, step 1): the Riccati grid against the SDP grid."""
+    from synth.pipeline import solve_spec
+    from synth.spec import load_spec
+
+    spec = load_spec(PLANTS_DIR / "ip02-continuous-h2.toml")
+    ric = solve_spec(spec, jobs=1, progress=False).design
+    sdp = lm_h2(ric.model, list(ric.factors), ric.x0, period=None, step=1.0, max=10.0, evaluator="sdp", jobs=1)
+    np.testing.assert_allclose(sdp.grid.costs, ric.grid.costs, rtol=EVALUATOR_RTOL)
+    assert np.all(sdp.grid.mode_costs >= ric.grid.mode_costs * (1 - BELOW_RTOL))
+    assert ric.guaranteed == pytest.approx(0.0670249, rel=1e-6)  # this project's grid value
+
+
+@pytest.mark.parametrize("seed,n,m,modes,discrete,step,vmax", RANDOM_CASES[:4] + RANDOM_CASES[4:6])
+def test_random_plants_riccati_and_sdp_agree(seed, n, m, modes, discrete, step, vmax):
+    """Seeded random plants: where both certify a point their costs agree, and the SDP's are never
+    below the Riccati infimum; the Riccati route certifies at least every point the SDPs certify."""
+    rng = np.random.default_rng(seed)
+    model, outputs, x0 = random_case(rng, n=n, m=m, modes=modes, discrete=discrete)
+    ric = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, jobs=1)
+    sdp = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, jobs=1, evaluator="sdp")
+    a, b = ric.grid.costs, sdp.grid.costs
+    assert np.all(np.isfinite(a) | ~np.isfinite(b))
+    both = np.isfinite(a) & np.isfinite(b)
+    np.testing.assert_allclose(b[both], a[both], rtol=EVALUATOR_RTOL)
+    assert np.all(b[both] >= a[both] * (1 - BELOW_RTOL))
+    assert ric.check.passed and ric.guaranteed <= sdp.guaranteed * (1 + BELOW_RTOL)
+
+
+def family_plant(rng, n: int, *, decades: float):
+    """An unstable plant with two conflicting outputs, in coordinates scaled over ``2 decades``."""
+    A = rng.standard_normal((n, n))
+    A -= (np.linalg.eigvals(A).real.max() - rng.uniform(0.1, 1.0)) * np.eye(n)
+    B = rng.standard_normal((n, 1))
+    d = 10 ** rng.uniform(-decades, decades, n)
+    outs = []
+    for r in (10 ** rng.uniform(0, 1), 10 ** rng.uniform(-1.5, -0.5)):  # expensive / cheap input
+        E = np.vstack([np.diag(10 ** rng.uniform(-1, 1, n)), np.zeros((1, n))]) / d
+        outs.append((E, np.vstack([np.zeros((n, 1)), [[r]]])))
+    return LinearModel(d[:, None] * A / d, d[:, None] * B), outs, d * rng.standard_normal(n)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 6), modes=st.sampled_from([2, 3]),
+       sampled=st.booleans(), decades=st.sampled_from([0.0, 1.0, 2.0, 3.0]))
+def test_decoupled_point_reproduces_the_best_single_mode(seed, n, modes, sampled, decades):
+    """Issue 11 section 3: Pi = I (discrete) / Pi = 0 (continuous) decouples the conditions into the
+    single-mode H2 problems, so it must reproduce the best single-mode Riccati cost within 1e-4, on
+    plants whose coordinates span up to six decades; the point is certified ("feasible")."""
+    from synth.problems.lmi_check import margin_rate
+    from synth.synthesis.lm_h2 import cost_factor, single_mode_solution
+
+    rng = np.random.default_rng(seed)
+    model, outs, x0 = family_plant(rng, n, decades=decades)
+    outs = (outs * 2)[:modes]
+    if sampled:
+        dm = discretize(model, 0.1)
+        costs = [discretize_cost(model, QuadraticCost.from_output(E, F), 0.1) for E, F in outs]
+        factors = [cost_factor(c) for c in costs]
+    else:
+        dm, costs, factors = model, [QuadraticCost.from_output(E, F) for E, F in outs], outs
+    singles = [single_mode_solution(dm, c) for c in costs]
+    assert all(s is not None for s in singles)  # stabilizable, every state weighed
+    best = min(float(x0 @ s[0] @ x0) for s in singles if s is not None)
+    rate = margin_rate(dm.A, dm.B, [s[1] for s in singles if s is not None], discrete=sampled)
+    data = lmp.lm_data(dm.A, dm.B, factors, x0, discrete=sampled, balance=[s[0] for s in singles], rate=rate)
+    Pi = np.eye(modes) if sampled else np.zeros((modes, modes))
+    ev = gridmod.evaluate_point(data, "compact", "riccati", Pi)
+    assert ev.status == "feasible", ev.detail
+    assert best <= ev.cost <= best * (1 + DECOUPLED_RTOL)
+
+
+#: The classic aircraft pitch model (state: angle of attack, pitch rate, pitch angle; input: elevator),
+#: ||A|| = 80 and a slowest single-mode closed-loop pole near -0.12 (issue 10 section 6).
+AIRCRAFT_A = np.array([[-0.313, 56.7, 0.0], [-0.0139, -0.426, 0.0], [0.0, 56.7, 0.0]])
+AIRCRAFT_B = np.array([[0.232], [0.0203], [0.0]])
+AIRCRAFT_OUTPUTS = [(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]), np.array([[0.0], [3.0]])),
+                    (np.array([[0.3, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]), np.array([[0.0], [0.0], [1.0]]))]
+AIRCRAFT_X0 = np.array([0.2, 0.0, 0.0])
+
+
+def test_aircraft_margin_is_scale_free():
+    """Issue 10 section 6: with the margin 1e-6 ||A|| (a decay rate of 8e-5, comparable to the slowest
+    pole) the decoupled point costs 3.5e-4 more than the best single mode, above verify's 1e-4;
+    with the margin relative to the single-mode closed-loop rate it costs about 1e-6."""
+    from synth.problems import coupled_riccati as cr
+
+    model = LinearModel(AIRCRAFT_A, AIRCRAFT_B)
+    d = lm_h2(model, AIRCRAFT_OUTPUTS, AIRCRAFT_X0, period=None, step=1.0, max=4.0, jobs=1)
+    best = min(d.per_mode)
+    assert d.guaranteed <= best * (1 + 1e-5)
+    assert d.check.passed
+    slowest = min(-np.linalg.eigvals(model.A - model.B @ K).real.max() for K in d.controller.gains)
+    assert float(np.linalg.norm(AIRCRAFT_A, 2)) > 50 * slowest
+    E, F = [o[0] for o in AIRCRAFT_OUTPUTS], [o[1] for o in AIRCRAFT_OUTPUTS]
+    old = cr.coupled_riccati(AIRCRAFT_A, AIRCRAFT_B, E, F, np.zeros((2, 2)), discrete=False,
+                             margin=lmp.MARGIN * np.linalg.norm(AIRCRAFT_A, 2), x0=AIRCRAFT_X0)
+    assert old.guaranteed > best * (1 + 3e-4)
+    assert d.margin < 1e-6 * np.linalg.norm(AIRCRAFT_A, 2) / 100
+
+
+def test_badly_scaled_plant_decoupled_point_is_certified():
+    """The IP02 in coordinates scaled by [1e-3, 1e-3, 1, 1] (single-mode Riccati solutions about 3e7,
+    Lyapunov matrices of condition number 1e10): every grid point is certified, Pi = I reproduces
+    the single-mode costs (0.1074 and 0.0802, seed 002 (78)-(79), coordinate-free), and the design
+    is 0.0619 as in the seed (the sampled costs are factored without dropping what they weigh, and
+    P_i > 0 is tested in its Jacobi-scaled form)."""
+    D = np.diag([1e-3, 1e-3, 1.0, 1.0])
+    Di = np.linalg.inv(D)
+    model = LinearModel(D @ A47 @ Di, D @ B47)
+    outs = [(E1 @ Di, F1), (E2 @ Di, F2)]
+    d = lm_h2(model, outs, D @ X0, period=T_SAMPLE, step=0.5, jobs=1)
+    assert max(np.abs(P).max() for P in d.controller.lyapunov) > 1e7
+    assert d.per_mode == pytest.approx((0.1074, 0.0802), abs=COST_ATOL)
+    assert set(d.grid.status) == {"feasible"}
+    decoupled = d.grid.mode_costs[len(d.grid.grid.q) * 2 + 2]  # (p, q) = (1, 1)
+    np.testing.assert_allclose(decoupled, d.per_mode, rtol=DECOUPLED_RTOL)
+    assert d.guaranteed == pytest.approx(0.0619, abs=COST_ATOL) and d.check.passed

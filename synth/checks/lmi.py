@@ -11,9 +11,13 @@ from synth.problems.lmi_check import METZLER_TOL, LMICheck
 def lmi_rows(check: LMICheck) -> list[Check]:
     """One row per ``P_i > 0``, one per mode's inequality (its margin), one for the Metzler class."""
     rows: list[Check] = []
-    for i, (lo, hi, ok) in enumerate(zip(check.lyapunov_min_eig, check.lyapunov_max_eig, check.lyapunov_positive)):
-        rows.append(Check(f"P_{i + 1} > 0", lo, f"> {tolerances.PSD_RANK:g} * ||P_{i + 1}||", ok,
-                          f"largest eigenvalue {hi:.6g}"))
+    scaled = check.lyapunov_scaled_min_eig or (None,) * len(check.lyapunov_positive)
+    for i, (lo, hi, ok, sc) in enumerate(zip(check.lyapunov_min_eig, check.lyapunov_max_eig, check.lyapunov_positive,
+                                             scaled)):
+        value = lo if sc is None else sc
+        rows.append(Check(f"P_{i + 1} > 0", value,
+                          f"> {tolerances.PSD_RANK:g} * lambda_max (Jacobi-scaled, diag = 1)", ok,
+                          f"eigenvalues of P_{i + 1} in [{lo:.6g}, {hi:.6g}]"))
     what = "P-form, Theorem 3" if check.discrete else "P-form, eq. (56)"
     for i, (rel, need, ev, ok) in enumerate(zip(check.lmi_margin, check.lmi_required, check.lmi_min_eig,
                                                  check.lmi_passed)):

@@ -180,7 +180,8 @@ class LMH2(Method):
                                                                  for v in design.per_mode]},
             design=dsec,
             certificates=certificates,
-            outputs=sampled_outputs(design.costs) if design.sampled and not design.model.is_discrete else None,
+            outputs=([{"Ed": mat(E), "Fd": mat(F)} for E, F in design.factors]
+                     if design.sampled and not design.model.is_discrete else None),
             grid=None if res is None else grid_entry(res),
             search=None if found is None else search_entry(found),
             extra=extra,

@@ -71,7 +71,13 @@ class LMICheck:
     lyapunov_min_eig, lyapunov_max_eig : tuple of float
         ``lambda_min(P_i)`` and ``lambda_max(P_i)``.
     lyapunov_positive : tuple of bool
-        ``lambda_min(P_i) > PSD_RANK * |lambda_max(P_i)|``.
+        ``P_i`` positive definite to ``PSD_RANK`` in its Jacobi-scaled form
+        ``D^{-1/2} P_i D^{-1/2}`` (``D = diag P_i``): the smallest eigenvalue there above
+        ``PSD_RANK`` times the largest.  The test is invariant to a diagonal scaling of the
+        states (a badly scaled plant has ``lambda_min(P_i) / lambda_max(P_i)`` of 1e-11 and less
+        with a perfectly definite ``P_i``); a zero or negative diagonal entry fails it.
+    lyapunov_scaled_min_eig : tuple of float
+        ``lambda_min`` of the Jacobi-scaled ``P_i`` (``-inf`` if undefined).
     metzler_violation : float
         Largest violation of the Metzler class (sign or column sum).
     guaranteed : float or None
@@ -87,6 +93,7 @@ class LMICheck:
     lyapunov_positive: tuple[bool, ...]
     metzler_violation: float
     guaranteed: float | None
+    lyapunov_scaled_min_eig: tuple[float, ...] = ()
 
     @property
     def lmi_passed(self) -> tuple[bool, ...]:
@@ -194,14 +201,21 @@ def check_lm_h2_lmi(
     if not (len(Ps) == len(Ks) == N) or Pi.shape != (N, N):
         raise DimensionError(f"expected {N} gains, {N} Lyapunov matrices and a {N} x {N} Metzler matrix, "
                              f"found {len(Ks)}, {len(Ps)} and {Pi.shape}", argument="metzler")
-    min_eig, margins, required, pmin, pmax, ppos = [], [], [], [], [], []
+    min_eig, margins, required, pmin, pmax, ppos, pscaled = [], [], [], [], [], [], []
     with np.errstate(all="ignore"):
         for i in range(N):
             lam = _eigvalsh(Ps[i])
             pmin.append(float(lam.min()))
             pmax.append(float(lam.max()))
-            floor = tolerances.PSD_RANK * max(float(np.abs(lam).max()), np.finfo(float).tiny)
-            ppos.append(bool(np.all(np.isfinite(lam)) and lam.min() > floor))
+            dg = np.diag(Ps[i]) if np.all(np.isfinite(Ps[i])) else np.array([np.nan])
+            if np.all(np.isfinite(dg)) and dg.min() > 0:
+                r = 1.0 / np.sqrt(dg)
+                ls = _eigvalsh(r[:, None] * Ps[i] * r[None, :])
+            else:
+                ls = np.array([-np.inf])
+            pscaled.append(float(ls.min()) if np.all(np.isfinite(ls)) else -np.inf)
+            floor = tolerances.PSD_RANK * max(float(np.abs(ls).max()), np.finfo(float).tiny)
+            ppos.append(bool(np.all(np.isfinite(ls)) and ls.min() > floor))
         roots = [_psd_root(P) for P in Ps]
         for i in range(N):
             E, F = (np.asarray(M, float) for M in outputs[i])
@@ -221,7 +235,7 @@ def check_lm_h2_lmi(
             x = np.asarray(x0, float).ravel()
             guaranteed = float(min(x @ P @ x for P in Ps))
     return LMICheck(bool(discrete), tuple(min_eig), tuple(margins), tuple(required), tuple(pmin), tuple(pmax),
-                    tuple(ppos), viol, guaranteed)
+                    tuple(ppos), viol, guaranteed, tuple(pscaled))
 
 
 def _eigvalsh(M: np.ndarray) -> np.ndarray:

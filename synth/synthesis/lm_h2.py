@@ -24,7 +24,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
+from synth import tolerances
 from synth.controllers.state_feedback import SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel
@@ -44,9 +46,10 @@ SOLVER_NAME = "cvxpy/CLARABEL"
 RICCATI_SOLVER_NAME = "coupled Riccati (numpy/scipy), cross-checked by cvxpy/CLARABEL"
 #: Candidates (least cost first) tried for the final certified design before giving up.
 FINAL_CANDIDATES = 5
-#: ``eps`` of :meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov` when the
-#: Riccati ``P_i`` (which meet the margin with equality) are too close to singular for the check.
-STRICT_EPS = 1e-9
+#: Largest relative cost growth allowed to the strict version of the Riccati ``P_i``
+#: (:meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov`), used when the
+#: ``P_i`` (which meet the margin with equality) fail the check.
+STRICT_EPS = 1e-8
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -137,7 +140,7 @@ def lm_h2(
     step: float | None = None,
     max: float | None = None,
     search: searchmod.SearchOptions | None = None,
-    evaluator: str = "riccati",
+    evaluator: str | None = None,
     formulation: str = "compact",
     jobs: int | None = None,
     backend: str = "loky",
@@ -176,9 +179,10 @@ def lm_h2(
         Search the Metzler matrix (:mod:`synth.synthesis.search`) instead of a
         grid.  With neither ``step`` nor ``search``, three modes or more are
         searched with the default options.
-    evaluator : {"riccati", "sdp"}
+    evaluator : {"riccati", "sdp"}, optional
         How each Metzler matrix is evaluated (:mod:`synth.synthesis.grid`):
-        coupled Riccati equations with a per-point SDP fallback, or the SDPs.
+        coupled Riccati equations with a per-point SDP fallback (the default), or the
+        SDPs (the default for ``formulation="text"``, an SDP-only variant).
     formulation : {"compact", "printed", "text"}
         See :mod:`synth.problems.lyapunov_metzler`.  ``"compact"`` and
         ``"printed"`` give the same optimum; ``"text"`` is the seed's
@@ -236,6 +240,8 @@ def lm_h2(
     t_start = time.perf_counter()
     if not isinstance(model, LinearModel):
         raise ArgumentError(f"expected a LinearModel, found {type(model).__name__}", argument="model")
+    if evaluator is None:
+        evaluator = "sdp" if formulation == "text" else "riccati"
     if evaluator not in gridmod.EVALUATORS:
         raise ArgumentError(f"expected one of {gridmod.EVALUATORS}, found {evaluator!r}", argument="evaluator")
     if evaluator == "riccati" and formulation == "text":
@@ -267,7 +273,7 @@ def lm_h2(
     ccosts = tuple(QuadraticCost.from_output(E, F) for E, F in zip(checked.E, checked.F))
     if discrete and not model.is_discrete:
         costs = tuple(discretize_cost(model, c, design_model.period) for c in ccosts)
-        factors = [c.factor() for c in costs]
+        factors = [cost_factor(c) for c in costs]
     else:
         costs = ccosts
         factors = list(zip(checked.E, checked.F))
@@ -343,10 +349,7 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation, 
             gains = [np.asarray(K, float) for K in r.K]
             chk = check(gains, lyap)
             if not chk.passed:
-                try:
-                    lyap = [_sym(P) for P in r.strict_lyapunov(STRICT_EPS)]
-                except (ArgumentError, SolverError):
-                    lyap = None
+                lyap = _strict(r, x0v)
                 chk = check(gains, lyap) if lyap is not None else None
             if chk is not None and chk.passed:
                 k = int(r.objective_mode)
@@ -377,6 +380,21 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation, 
             "best_status": sol.status, "best_refined": outc.refined, "best_evaluator": "sdp"}
 
 
+def _strict(r: crmod.CoupledRiccati, x0v: np.ndarray) -> list[np.ndarray] | None:
+    """``P + c (strict_lyapunov(1) - P)``: strictly feasible, ``c`` raising no cost by more than
+    :data:`STRICT_EPS` relative (the Riccati ``P`` meet the margin with equality)."""
+    try:
+        one = r.strict_lyapunov(1.0)
+    except (ArgumentError, SolverError):
+        return None
+    add = [_sym(S1) - _sym(P) for S1, P in zip(one, r.P)]
+    grow = max(float(x0v @ A @ x0v) for A in add)
+    if not (np.isfinite(grow) and grow > 0):
+        return None
+    c = STRICT_EPS * float(r.guaranteed) / grow
+    return [_sym(P) + c * A for P, A in zip(r.P, add)]
+
+
 def _cross_check(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, riccati_cost: float) -> dict:
     """The SDP of objective mode ``k`` at ``Pi`` against the Riccati infimum (recorded, not used)."""
     probs, _ = gridmod.compiled_problems(data, formulation)
@@ -398,6 +416,38 @@ def _inverse_spd(S: np.ndarray) -> np.ndarray:
     return 0.5 * (P + P.T)
 
 
+def cost_factor(cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray]:
+    """A factor ``(E_d, F_d)`` of a sampled cost with ``[E_d F_d]'[E_d F_d] = W`` that loses no direction
+    the cost weighs (seed 002 eq. (70)).
+
+    :meth:`~synth.sampling.QuadraticCost.factor` trims the eigenvalues of ``W``
+    below ``PSD_RANK`` times the largest; on a plant in badly scaled coordinates
+    (states of 1e3 next to states of 1e-3) that drops directions the cost does
+    weigh, and the design then bounds a different, smaller cost.  When the plain
+    factor misses ``W`` by more than ``PSD_RANK`` in the Jacobi-scaled metric
+    (``W_ij / sqrt(W_ii W_jj)``), the factor is taken in those coordinates instead
+    (trimming there is invariant to a diagonal scaling of the states).  The IP02 cost
+    keeps its plain factor (seed 002 eqs. (68)-(69)).
+    """
+    E, F = cost.factor()
+    W = cost.W
+    s = np.sqrt(np.clip(np.diag(W), 0.0, None))
+    s = np.where(s > 0, s, 1.0)
+    L = np.hstack([E, F])
+    miss = np.abs((W - L.T @ L) / s[:, None] / s[None, :]).max()
+    if miss <= tolerances.PSD_RANK:
+        return E, F
+    Ws = W / s[:, None] / s[None, :]
+    lam, V = np.linalg.eigh(0.5 * (Ws + Ws.T))
+    order = np.argsort(lam)[::-1]
+    lam, V = lam[order], V[:, order]
+    keep = lam > tolerances.PSD_RANK * max(lam[0], 0.0)
+    if not keep.any():
+        keep[0] = True
+    L = (np.sqrt(np.clip(lam[keep], 0.0, None))[:, None] * V[:, keep].T) * s[None, :]
+    return L[:, :cost.n], L[:, cost.n:]
+
+
 def single_mode_riccati(model: LinearModel, cost: QuadraticCost) -> np.ndarray | None:
     """Stabilizing Riccati solution of the single-mode H2 (LQR) problem, or ``None``.
 
@@ -409,8 +459,30 @@ def single_mode_riccati(model: LinearModel, cost: QuadraticCost) -> np.ndarray |
 
 
 def single_mode_solution(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(P, K)`` of the single-mode H2 (LQR) problem, or ``None`` without a stabilizing solution."""
+    """``(P, K)`` of the single-mode H2 (LQR) problem, or ``None`` without a stabilizing solution.
+
+    :func:`synth.synthesis.lqr.solve_riccati`; when it refuses the plant (its controllability
+    test is a rank decision in the given coordinates, which a plant scaled over several decades
+    fails while being stabilizable), scipy's Riccati solver directly, accepted only if the gain
+    it gives stabilizes the plant.
+    """
     try:
         return solve_riccati(model, cost)
     except (ArgumentError, SolverError):
+        pass
+    solver = scipy.linalg.solve_discrete_are if model.is_discrete else scipy.linalg.solve_continuous_are
+    try:
+        with np.errstate(all="ignore"):
+            P = solver(model.A, model.B, cost.Q, cost.R, s=cost.N)
+            P = 0.5 * (P + P.T)
+            if model.is_discrete:
+                K = np.linalg.solve(cost.R + model.B.T @ P @ model.B, model.B.T @ P @ model.A + cost.N.T)
+            else:
+                K = np.linalg.solve(cost.R, model.B.T @ P + cost.N.T)
+            ev = np.linalg.eigvals(model.A - model.B @ K)
+    except (np.linalg.LinAlgError, ValueError):
         return None
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(K))):
+        return None
+    stable = np.abs(ev).max() < 1.0 if model.is_discrete else ev.real.max() < 0.0
+    return (P, K) if stable else None
