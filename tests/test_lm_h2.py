@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 
 from synth.errors import ArgumentError, DimensionError
 from synth.linear import LinearModel
-from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import check_lm_h2_lmi
+from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
 from synth.synthesis.lm_h2 import lm_h2
 from synth.synthesis.metzler import MetzlerGrid, grid_size, metzler_grid
@@ -37,7 +37,6 @@ SINGLE_MODE_RTOL = 1e-3
 #: Same data, same solver, different processes: identical up to rounding.
 PARALLEL_RTOL = 1e-9
 
-from conftest import PLANTS_DIR
 from conftest import IP02_A as A47
 from conftest import IP02_B as B47
 from conftest import IP02_E1 as E1
@@ -45,6 +44,7 @@ from conftest import IP02_E2 as E2
 from conftest import IP02_F1 as F1
 from conftest import IP02_F2 as F2
 from conftest import IP02_X0 as X0
+from conftest import PLANTS_DIR
 
 T_SAMPLE = 0.1
 P81 = np.array([

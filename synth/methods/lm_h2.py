@@ -12,7 +12,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth.errors import SpecError
 from synth.methods.base import Entries, Method, SpecContext
-from synth.methods.common import design_x0, gain_lines, mat, matrix_str, sampled_outputs
+from synth.methods.common import design_x0, gain_lines, mat, matrix_str
 
 #: The formulations of the LMIs (:mod:`synth.problems.lyapunov_metzler`) a spec may ask for.
 FORMULATIONS = ("compact", "printed")
