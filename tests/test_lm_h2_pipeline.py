@@ -150,3 +150,108 @@ def test_plot_command_draws_grid_and_trajectories(write_spec, tmp_path, capsys):
     assert main(["solve", str(lqr_spec), "--out", str(lqr_art), "-q"]) == 0
     assert main(["plot", str(lqr_art), "--grid", str(grid)]) == 2
     assert "expected an lm-h2 artifact" in capsys.readouterr().err
+
+
+# --- ordinary plants: a fresh artifact passes its own verify; verify re-derives what it claims -----
+
+
+def _family(seed: int, n: int, modes: int, decades: float):
+    """Unstable plants with conflicting outputs (expensive / cheap input) in coordinates scaled over
+    ``2 decades`` (as tests/test_lm_h2.py's family)."""
+    rng = np.random.default_rng([7, seed])
+    A = rng.standard_normal((n, n))
+    A -= (np.linalg.eigvals(A).real.max() - rng.uniform(0.1, 1.0)) * np.eye(n)
+    B = rng.standard_normal((n, 1))
+    d = 10 ** rng.uniform(-decades, decades, n)
+    outs = []
+    for k in range(modes):
+        r = 10 ** rng.uniform(0, 1) if k % 2 == 0 else 10 ** rng.uniform(-1.5, -0.5)
+        E = np.vstack([np.diag(10 ** rng.uniform(-1, 1, n)), np.zeros((1, n))]) / d
+        outs.append((E, np.vstack([np.zeros((n, 1)), [[r]]])))
+    return d[:, None] * A / d, d[:, None] * B, outs, d * rng.standard_normal(n)
+
+
+@pytest.mark.parametrize("seed, n, modes, period, step, vmax, decades", [
+    (11, 3, 2, 0.1, 0.5, None, 1.0), (12, 4, 2, 0.1, 0.5, None, 2.0), (13, 3, 3, 0.1, 1.0, None, 1.5),
+    (14, 3, 2, None, 2.0, 4.0, 1.0), (15, 5, 2, None, 2.0, 4.0, 2.0),
+])
+def test_ordinary_plants_fresh_artifact_verifies(seed, n, modes, period, step, vmax, decades):
+    """Issue 11 section 3: on unstable plants scaled over several decades every grid point is
+    reported (feasible / infeasible / unresolved), the guarantee is at most the best single mode,
+    and every verify row of the fresh artifact passes."""
+    A, B, outs, x0 = _family(seed, n, modes, decades)
+    spec = parse_spec(_spec(A, B, outs, x0, period=period, step=step, vmax=vmax,
+                            sim="[simulation]\nrandom_initial_states = 4\nt_final = 30.0\n"))
+    solved = solve_spec(spec, jobs=1)
+    d = solved.design
+    assert d.status == "optimal"
+    assert set(d.grid.status) <= {"feasible", "infeasible", "unresolved"}
+    assert d.guaranteed <= min(c for c in d.per_mode if c is not None) * (1 + 1e-4)
+    checks = verify_artifact(build_artifact(solved))
+    assert [c for c in checks if not c.passed] == []
+
+
+AIRCRAFT = '''name = "aircraft-pitch-h2"
+[plant]
+model = "linear"
+A = [[-0.313, 56.7, 0.0], [-0.0139, -0.426, 0.0], [0.0, 56.7, 0.0]]
+B = [[0.232], [0.0203], [0.0]]
+[design]
+method = "lm-h2"
+x0 = [0.2, 0.0, 0.0]
+[[design.outputs]]
+E = [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]
+F = [[0.0], [3.0]]
+[[design.outputs]]
+E = [[0.3, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]
+F = [[0.0], [0.0], [1.0]]
+[design.grid]
+step = 1.0
+max = 4.0
+'''
+
+
+def test_aircraft_pitch_fresh_artifact_passes_its_verify(write_spec, tmp_path, capsys):
+    """Issue 10 section 6: the classic aircraft pitch model (slowest single-mode closed-loop pole
+    near -0.12, ||A|| = 80), continuous time: synth verify passes on the fresh artifact, the row
+    "switched guarantee <= best single mode" included (before: 1.000348, above 1 + 1e-4)."""
+    out = tmp_path / "a.json"
+    assert main(["solve", str(write_spec(AIRCRAFT)), "--out", str(out), "--jobs", "1", "-q"]) == 0
+    art = json.loads(out.read_text())
+    assert art["costs"]["guaranteed"] <= min(art["costs"]["per_mode"]) * (1 + 1e-5)
+    assert art["extra"]["margin"] == pytest.approx(1e-6 * art["extra"]["margin_rate"])
+    assert main(["verify", str(out)]) == 0
+    assert "switched guarantee <= best single mode" in capsys.readouterr().out
+
+
+def _solved_artifact(write_spec, tmp_path, name="a.json"):
+    A, B, outs, x0 = _random(1, 2, 2)
+    out = tmp_path / name
+    assert main(["solve", str(write_spec(_spec(A, B, outs, x0, period=0.2, step=0.5))), "--out", str(out),
+                 "--jobs", "1", "-q"]) == 0
+    return out, json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("tamper, row", [
+    (lambda a: a["controller"].__setitem__("gains", (np.array(a["controller"]["gains"]) * 1e298).tolist()),
+     "closed loop simulated"),
+    (lambda a: a["costs"].__setitem__("per_mode", [c * 0.99 for c in a["costs"]["per_mode"]]),
+     "single-mode costs = Riccati (78)-(79)"),
+    (lambda a: a["grid"]["cost"][2].__setitem__(1, a["grid"]["cost"][2][1] * 1.001),
+     "grid points re-derived by coupled Riccati"),
+    (lambda a: a["controller"].__setitem__("metzler", [[1.0, 0.0], [0.0, 1.0]]),
+     "controller.metzler is the best of the grid points"),
+])
+def test_verify_rechecks_every_claim_and_never_raises(write_spec, tmp_path, capsys, tamper, row):
+    """A tampered number fails its own row (exit 1), never a traceback: gains scaled by 1e298 (the
+    LMI check used to raise LinAlgError), single-mode costs, a grid cost, the chosen Pi."""
+    out, art = _solved_artifact(write_spec, tmp_path)
+    assert main(["verify", str(out)]) == 0
+    capsys.readouterr()
+    tamper(art)
+    out.write_text(json.dumps(art))
+    assert main(["verify", str(out), "--json", str(tmp_path / "v.json")]) == 1
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    rows = {r["name"]: r for r in json.loads((tmp_path / "v.json").read_text())}
+    assert rows[row]["passed"] is False

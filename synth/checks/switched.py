@@ -4,6 +4,8 @@ chapter 3)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from synth import tolerances
@@ -46,7 +48,23 @@ NOT_RECHECKED = ("extra (timings, solve counts, solver path)",
 
 
 def switched_checks(rb: Rebuilt) -> list[Check]:
-    """Certificate and simulation checks of a switched H2 design."""
+    """Certificate and simulation checks of a switched H2 design.
+
+    Absurd content (non-finite or huge gains and Lyapunov matrices) gives failing rows, never an
+    exception; a figure that is not finite is reported as text (``"-inf"``), as JSON has no
+    infinities.
+    """
+    return [_finite_figure(c) for c in _switched_checks(rb)]
+
+
+def _finite_figure(c: Check) -> Check:
+    v = c.value
+    if isinstance(v, (float, np.floating)) and not np.isfinite(v):
+        return dataclasses.replace(c, value=str(float(v)))
+    return c
+
+
+def _switched_checks(rb: Rebuilt) -> list[Check]:
     art = rb.art
     n = rb.model.n
     cont = [QuadraticCost.from_output(o["E"], o["F"]) for o in art["design"]["outputs"]]
