@@ -1,6 +1,6 @@
 """Performance tables of ``python -m benchmarks``: ``performance.md`` and ``performance.json``.
 
-Six tables, each measured in this process against a baseline run in the same
+Ten tables, each measured in this process against a baseline run in the same
 process, each figure the median of ``repeat`` runs (the ``runs`` column), on
 the machine named in the header (:func:`benchmarks.common.machine`):
 
@@ -25,6 +25,12 @@ the machine named in the header (:func:`benchmarks.common.machine`):
 
 ``quick``: one run per row and smaller grids and sweeps (the header and each
 table say which); timings of a quick run are a smoke test, not figures.
+
+7-10. **The Metzler evaluators, the search, unresolved points, the margin**
+   (:mod:`benchmarks.search`): coupled Riccati against the SDPs per point; the search against
+   the grid on four families of seeded random plants; unresolved shares of the SDP-only and the
+   Riccati-with-fallback grids; the margin rule on the aircraft pitch model.  One run each
+   (counts and ratios, the timings are indicative).
 
 Run: ``python -m benchmarks --only performance`` (``--quick``, ``--repeat``, ``--jobs``).
 """
@@ -550,9 +556,143 @@ def roa_table(*, jobs: int, repeat: int, quick: bool) -> Table:
     return t
 
 
+# -- 7-10. the Metzler evaluators, the search, unresolved points, the margin ---------------------
+def evaluator_table(*, quick: bool) -> Table:
+    from benchmarks import search as sb
+
+    rows = sb.evaluator_rows(quick=quick)
+    t = Table(
+        "evaluators", "7. Coupled Riccati against the SDPs, per Metzler matrix",
+        "Every point of each grid evaluated both ways by synth.synthesis.grid.solve_grid in this process "
+        f"(BLAS threads: {sb.blas_threads()}): evaluator \"riccati\" (coupled Riccati equations, Newton "
+        "from the previous point's gains or a common stabilizing gain, the SDP at a point the iteration "
+        "leaves undecided) and \"sdp\" (the N SDPs, each certified a posteriori); problems compiled "
+        "before timing. *agree*: largest |SDP / Riccati - 1| over the mode costs both certify; *SDP below*: "
+        "the least SDP / Riccati - 1 (the SDP's optimum may not be below the infimum beyond its accuracy); "
+        "*lost a mode*: points the SDPs certify but where a mode the Riccati equations certify failed "
+        "(Clarabel error or a rejected solution), so the SDP's guaranteed cost there is another mode's, "
+        "higher; random plants: the families of table 8 (benchmarks/search.py)." + (
+            " Quick: one random plant per family." if quick else ""),
+        [Column("case", "case"), Column("points", "points"), Column("ric_ms", "Riccati per point [ms]", "{:.2f}"),
+         Column("sdp_ms", "SDP per point [ms]", "{:.1f}"), Column("speedup", "SDP / Riccati time", "{:.0f}x"),
+         Column("agree", "agree (max rel, per mode)", "{:.1e}"), Column("below", "SDP below", "{:.1e}"),
+         Column("lost", "points where the SDP lost a mode"),
+         Column("only_ric", "only Riccati certifies"), Column("only_sdp", "only SDP certifies"),
+         Column("fallbacks", "SDP fallbacks"), Column("ric_best", "best (Riccati)", "{:.6g}"),
+         Column("sdp_best", "best (SDP)", "{:.6g}"), Column("runs", "runs")],
+        rows)
+    sp = [r["speedup"] for r in rows]
+    t.summary.append(f"Riccati is {min(sp):.0f}x to {max(sp):.0f}x faster per point (median "
+                     f"{float(np.median(sp)):.0f}x); largest disagreement of a mode cost both certify "
+                     f"{max(r['agree'] or 0 for r in rows):.1e}; points only the Riccati route certifies: "
+                     f"{sum(r['only_ric'] for r in rows)}, only the SDPs: {sum(r['only_sdp'] for r in rows)}; "
+                     f"points where the SDPs lost a mode: {sum(r['lost'] for r in rows)}")
+    return t
+
+
+def search_table(*, jobs: int, quick: bool) -> Table:
+    from benchmarks import search as sb
+
+    rows, per_plant = sb.search_rows(jobs=jobs, quick=quick)
+    t = Table(
+        "search", "8. The Metzler search against the grid",
+        f"Seeded random plants (benchmarks/search.py, seed {sb.FAMILY_SEED}; n cycling over 2..6, "
+        f"coordinates over 0, 1, 2 decades), {rows[0]['plants']} per family: the grid (N = 2: step 0.1 "
+        f"sampled, max/10 continuous; N = 3: step 1/4, max/4) by the Riccati evaluator, against "
+        "synth.synthesis.search.search_metzler with its default budget (12 for N = 2, 100 for N = 3), "
+        f"continuous rates up to {sb.VMAX:g}. *evaluations / grid*: Metzler matrices the search evaluated "
+        "over grid points; *cost ratio*: the search's best over the grid's best (below 1: off the grid, "
+        f"lower); *target*: every plant within {sb.TARGET_GAP:g} relative (or below) with at most 10 % "
+        "(N = 2) / 3 % (N = 3) of the grid's points." + (" Quick: 3 plants, N = 3 grids at step 1/2." if quick else ""),
+        [Column("family", "family"), Column("plants", "plants"), Column("grid_points", "grid points"),
+         Column("budget", "budget"), Column("evals_median", "evaluations median", "{:g}"),
+         Column("evals_worst", "evaluations worst"), Column("share_median", "evaluations / grid median", "{:.1%}"),
+         Column("share_worst", "evaluations / grid worst", "{:.1%}"),
+         Column("ratio_median", "cost ratio median", "{:.6f}"), Column("ratio_worst", "cost ratio worst", "{:.6f}"),
+         Column("within", "within 1e-3", "{:.0%}"), Column("below", "below the grid", "{:.0%}"),
+         Column("met", "target met"), Column("search_ms", "search [ms] median", "{:.0f}"),
+         Column("grid_s", "grid [s] median", "{:.2f}"), Column("sdp_solves", "SDP solves (all plants)"),
+         Column("runs", "runs")],
+        rows)
+    for r in rows:
+        txt = (f"{r['family']}: worst cost ratio {r['ratio_worst']:.6f} with at most {r['evals_worst']} "
+               f"evaluations ({r['share_worst']:.1%} of {r['grid_points']}); stopped: "
+               + ", ".join(f"{k} {v}" for k, v in r["stopped"].items()))
+        if not r["met"]:
+            why = []
+            if r["ratio_worst"] > 1 + sb.TARGET_GAP:
+                why.append(f"the worst plant ends {r['ratio_worst'] - 1:.2%} above the grid's best (a narrow "
+                           "valley the cover, the edge models and the descents miss within the budget; "
+                           f"{1 - r['within']:.0%} of the plants are off by more than {sb.TARGET_GAP:g})")
+            if r["share_worst"] > r["target_share"] + 1e-12:
+                why.append(f"up to {r['share_worst']:.1%} of the grid's points evaluated (target "
+                           f"{r['target_share']:.0%}" + ("; the quick run's grid is smaller than the target's)"
+                                                          if quick else ")"))
+            txt += "; target not met: " + "; ".join(why)
+        t.summary.append(txt)
+    t.extra["per_plant"] = per_plant
+    return t
+
+
+def unresolved_table(*, quick: bool) -> Table:
+    from benchmarks import search as sb
+
+    rows = sb.unresolved_rows(quick=quick)
+    t = Table(
+        "unresolved", "9. Unresolved points: SDPs alone against Riccati with the SDP fallback",
+        "Share of grid points neither certified nor refuted (status \"unresolved\"), mean and worst over "
+        "the plants of a family: the SDPs alone with the seed's margin rule (1e-6 per step; 1e-6 ||A|| "
+        "continuous), the SDPs alone with the closed-loop margin, and Riccati with the per-point SDP "
+        "fallback (closed-loop margin). *SolverError share*: SDP solves ending in a Clarabel failure "
+        "(closed-loop margin, worst plant). *decoupled ok*: plants whose Pi = I (Pi = 0) reproduces the "
+        "best single-mode cost to 1e-4." + (" Quick: 2 plants per family." if quick else ""),
+        [Column("family", "family"), Column("plants", "plants"), Column("points", "points"),
+         Column("old_unres_mean", "SDP, seed margin: mean", "{:.1%}"),
+         Column("old_unres_max", "SDP, seed margin: worst", "{:.1%}"),
+         Column("sdp_unres_mean", "SDP: mean", "{:.1%}"), Column("sdp_unres_max", "SDP: worst", "{:.1%}"),
+         Column("sdp_err_max", "SolverError share, worst", "{:.1%}"),
+         Column("ric_unres_mean", "Riccati + fallback: mean", "{:.1%}"),
+         Column("ric_unres_max", "Riccati + fallback: worst", "{:.1%}"),
+         Column("fallback_max", "SDP fallbacks, worst", "{:.1%}"),
+         Column("old_dec", "decoupled ok (SDP, seed margin)"), Column("sdp_dec", "decoupled ok (SDP)"),
+         Column("ric_dec", "decoupled ok (Riccati)"), Column("runs", "runs")],
+        rows)
+    total = sum(r["plants"] for r in rows)
+    t.summary.append(f"unresolved after Riccati + fallback: worst {max(r['ric_unres_max'] for r in rows):.1%}; "
+                     f"SDPs alone: worst {max(r['sdp_unres_max'] for r in rows):.1%} (seed margin "
+                     f"{max(r['old_unres_max'] for r in rows):.1%}); decoupled point reproduces the best single "
+                     f"mode on {sum(r['ric_dec'] for r in rows)}/{total} plants (Riccati), "
+                     f"{sum(r['sdp_dec'] for r in rows)}/{total} (SDP), {sum(r['old_dec'] for r in rows)}/{total} "
+                     "(SDP, seed margin)")
+    return t
+
+
+def margin_table() -> Table:
+    from benchmarks import search as sb
+
+    rows = sb.margin_rows()
+    t = Table(
+        "margin", "10. The margin of the strict inequalities",
+        "The best grid point's guarantee over the best single-mode cost, with the seed's margin rule "
+        "(1e-6 per step; 1e-6 max(1, ||A||) in continuous time; SDP grid, as before) and with the margin "
+        "relative to the slowest single-mode closed loop (1e-6 times 1 - rho^2 per step, or -2 max Re "
+        "lambda per second; the design's default route). synth verify's row \"switched guarantee <= best "
+        "single mode\" allows 1 + 1e-4. *slowest*: -max Re lambda (continuous) or 1 - rho (sampled) of the "
+        "slowest single-mode loop.",
+        [Column("case", "case"), Column("norm_A", "||A||", "{:.3g}"), Column("slowest", "slowest", "{:.3g}"),
+         Column("old_margin", "seed margin", "{:.2e}"), Column("old_ratio", "ratio (seed margin)", "{:.6f}"),
+         Column("old_pass", "verify row (seed margin)"), Column("new_margin", "closed-loop margin", "{:.2e}"),
+         Column("new_ratio", "ratio (closed-loop margin)", "{:.7f}"), Column("new_pass", "verify row"),
+         Column("runs", "runs")],
+        rows)
+    for r in rows:
+        t.summary.append(f"{r['case']}: {r['old_ratio']:.6f} -> {r['new_ratio']:.7f}")
+    return t
+
+
 # -- the part ----------------------------------------------------------------------------------
 def run(out: Path, *, jobs: int, repeat: int, quick: bool) -> list[Path]:
-    """Measure the six tables and write ``out/performance.md`` and ``out/performance.json``.
+    """Measure the tables and write ``out/performance.md`` and ``out/performance.json``.
 
     Parameters
     ----------
@@ -592,6 +732,10 @@ def run(out: Path, *, jobs: int, repeat: int, quick: bool) -> list[Path]:
     timed("state dimension", lambda: dimension_table(repeat=repeat, quick=quick))
     timed("time per SDP", lambda: breakdown_table(repeat=repeat, quick=quick, naive=naive_row))
     timed("region-of-attraction sweeps", lambda: roa_table(jobs=jobs, repeat=repeat, quick=quick))
+    timed("Riccati against SDP", lambda: evaluator_table(quick=quick))
+    timed("search against grid", lambda: search_table(jobs=jobs, quick=quick))
+    timed("unresolved points", lambda: unresolved_table(quick=quick))
+    timed("the margin", margin_table)
     total = time.perf_counter() - t_all
 
     cmd = "python -m benchmarks --only performance" + (" --quick" if quick else f" --repeat {repeat}") \

@@ -19,7 +19,8 @@ SEED_COST = 0.0619
 COST_DIGITS = 4
 #: The N = 3 grid contains the N = 2 one (mode 3 never entered), up to the SDP accuracy.
 MODES_TOL = 1e-6
-TABLES = ("ip02_grid", "modes", "grid_step", "state_dimension", "per_sdp", "roa")
+TABLES = ("ip02_grid", "modes", "grid_step", "state_dimension", "per_sdp", "roa", "evaluators", "search",
+          "unresolved", "margin")
 
 
 @pytest.fixture(scope="module")
@@ -109,3 +110,24 @@ def test_dimension_and_roa_tables(perf):
         # The sweep is deterministic: the same region with 1 and 2 workers.
         assert len({r["theta_u_deg"] for r in rs}) == 1 and len({r["simulations"] for r in rs}) == 1
         assert rs[0]["theta_u_deg"] > 0
+
+
+def test_evaluator_search_unresolved_and_margin_tables(perf):
+    """Tables 7-10 (benchmarks/search.py): Riccati certifies every point the SDPs certify and agrees
+    with them to interior-point accuracy on the shipped specs (seed 002 section 3.3: 0.0619); the
+    search never ends above the grid by more than its evaluations allow it to see; the closed-loop
+    margin keeps every guarantee within verify's 1 + 1e-4 where the seed's rule fails on the
+    aircraft pitch model (issue 10 section 6)."""
+    _, doc = perf
+    ev = doc["tables"]["evaluators"]["rows"]
+    assert all(r["only_sdp"] == 0 for r in ev)
+    ip02 = ev[0]
+    assert round(ip02["ric_best"], COST_DIGITS) == SEED_COST and ip02["agree"] < 1e-4
+    search = doc["tables"]["search"]["rows"]
+    assert [r["plants"] for r in search] == [3] * 4
+    assert all(r["evals_worst"] <= r["budget"] for r in search)
+    unres = doc["tables"]["unresolved"]["rows"]
+    assert all(r["ric_unres_max"] <= r["sdp_unres_max"] for r in unres)
+    assert all(r["new_pass"] for r in doc["tables"]["margin"]["rows"])
+    aircraft = doc["tables"]["margin"]["rows"][0]
+    assert aircraft["case"].startswith("aircraft") and not aircraft["old_pass"]

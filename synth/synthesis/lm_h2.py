@@ -248,21 +248,10 @@ def lm_h2(
         raise ArgumentError("the 'text' variant of (74) is an SDP formulation: use evaluator='sdp'",
                             argument="formulation")
     outputs = list(outputs)
-    if model.is_discrete:
-        if period is not None and abs(float(period) - model.period) > 1e-12 * model.period:
-            raise ArgumentError(f"the model is already sampled with period {model.period:g}; "
-                                f"found period {period}", argument="period")
-        continuous, design_model, discrete = model, model, True
-    else:
-        continuous = model
-        discrete = period is not None
-        design_model = discretize(model, period) if discrete else model
-    # Sizes, x0 and (continuous time) F_i'F_i > 0, checked on the given outputs.
-    checked = lmp.lm_data(continuous.A, continuous.B, outputs, x0, discrete=discrete or model.is_discrete)
-    x0v = checked.x0
     N = len(outputs)
     if step is not None and search is not None:
         raise ArgumentError("expected a grid step or search options, not both", argument="search")
+    pd = problem_data(model, outputs, x0, period=period)
     if step is None and search is None:
         if N == 2:
             raise ArgumentError("expected a grid step or search options (two modes have no default)",
@@ -270,22 +259,10 @@ def lm_h2(
         search = searchmod.SearchOptions()
     if search is not None:
         searchmod.check_options(search)
-    ccosts = tuple(QuadraticCost.from_output(E, F) for E, F in zip(checked.E, checked.F))
-    if discrete and not model.is_discrete:
-        costs = tuple(discretize_cost(model, c, design_model.period) for c in ccosts)
-        factors = [cost_factor(c) for c in costs]
-    else:
-        costs = ccosts
-        factors = list(zip(checked.E, checked.F))
-
-    singles = [single_mode_solution(design_model, c) for c in costs]
-    riccati = [None if sm is None else sm[0] for sm in singles]
-    per_mode = tuple(None if P is None else float(x0v @ P @ x0v) for P in riccati)
-    rate = margin_rate(design_model.A, design_model.B, [None if sm is None else sm[1] for sm in singles],
-                       discrete=discrete)
-    # Each mode is solved in the coordinates of its own Riccati solution (conditioning only).
-    balance = riccati if any(P is not None for P in riccati) else None
-    data = lmp.lm_data(design_model.A, design_model.B, factors, x0v, discrete=discrete, balance=balance, rate=rate)
+    continuous, design_model, discrete = pd.model, pd.design_model, pd.data.discrete
+    costs, ccosts, factors, per_mode, rate, data = pd.costs, pd.continuous_costs, pd.factors, pd.per_mode, \
+        pd.rate, pd.data
+    x0v = data.x0
 
     res = found = None
     if search is None:
@@ -318,6 +295,83 @@ def lm_h2(
                                 solver_path=solver_path, total_time=time.perf_counter() - t_start, **common)
     return SwitchedH2Design(status=OPTIMAL, solver_path=solver_path, total_time=time.perf_counter() - t_start,
                             **final, **common)
+
+
+@dataclass(frozen=True, eq=False)
+class ProblemData:
+    """What :func:`lm_h2` builds before it evaluates any Metzler matrix (:func:`problem_data`).
+
+    Attributes
+    ----------
+    model, design_model : LinearModel
+        The continuous-time plant and the model the design runs on (its exact discretization
+        when sampled).
+    costs, continuous_costs : tuple of QuadraticCost
+        The stage costs on the design time base, and in continuous time.
+    factors : list of (ndarray, ndarray)
+        The ``(E_i, F_i)`` the conditions are written with (:func:`cost_factor` when sampled).
+    singles : list of (P, K) or None
+        The single-mode H2 solutions.
+    per_mode : tuple of float or None
+        ``x0' P_i x0`` of each.
+    rate : float
+        The closed-loop rate of the margin (:func:`synth.problems.lmi_check.margin_rate`).
+    data : LMData
+        The validated problem, balanced per mode, with that margin.
+    """
+
+    model: LinearModel
+    design_model: LinearModel
+    costs: tuple[QuadraticCost, ...]
+    continuous_costs: tuple[QuadraticCost, ...]
+    factors: list
+    singles: list
+    per_mode: tuple[float | None, ...]
+    rate: float
+    data: lmp.LMData
+
+
+def problem_data(model: LinearModel, outputs: Sequence[tuple[np.ndarray, np.ndarray]], x0: np.ndarray, *,
+                 period: float | None) -> ProblemData:
+    """The sampled costs, their factors, the single-mode designs, the margin and the problem data of
+    :func:`lm_h2` (same arguments), for evaluating Metzler matrices outside it (benchmarks, checks).
+
+    Raises
+    ------
+    ArgumentError
+        As :func:`lm_h2` for the plant, the outputs, ``x0`` and ``period``.
+    """
+    if not isinstance(model, LinearModel):
+        raise ArgumentError(f"expected a LinearModel, found {type(model).__name__}", argument="model")
+    outputs = list(outputs)
+    if model.is_discrete:
+        if period is not None and abs(float(period) - model.period) > 1e-12 * model.period:
+            raise ArgumentError(f"the model is already sampled with period {model.period:g}; "
+                                f"found period {period}", argument="period")
+        continuous, design_model, discrete = model, model, True
+    else:
+        continuous = model
+        discrete = period is not None
+        design_model = discretize(model, period) if discrete else model
+    # Sizes, x0 and (continuous time) F_i'F_i > 0, checked on the given outputs.
+    checked = lmp.lm_data(continuous.A, continuous.B, outputs, x0, discrete=discrete or model.is_discrete)
+    x0v = checked.x0
+    ccosts = tuple(QuadraticCost.from_output(E, F) for E, F in zip(checked.E, checked.F))
+    if discrete and not model.is_discrete:
+        costs = tuple(discretize_cost(model, c, design_model.period) for c in ccosts)
+        factors = [cost_factor(c) for c in costs]
+    else:
+        costs = ccosts
+        factors = list(zip(checked.E, checked.F))
+    singles = [single_mode_solution(design_model, c) for c in costs]
+    riccati = [None if sm is None else sm[0] for sm in singles]
+    per_mode = tuple(None if P is None else float(x0v @ P @ x0v) for P in riccati)
+    rate = margin_rate(design_model.A, design_model.B, [None if sm is None else sm[1] for sm in singles],
+                       discrete=discrete)
+    # Each mode is solved in the coordinates of its own Riccati solution (conditioning only).
+    balance = riccati if any(P is not None for P in riccati) else None
+    data = lmp.lm_data(design_model.A, design_model.B, factors, x0v, discrete=discrete, balance=balance, rate=rate)
+    return ProblemData(continuous, design_model, costs, ccosts, factors, singles, per_mode, rate, data)
 
 
 def _grid_candidates(res: gridmod.GridResult) -> list[gridmod.PointEvaluation]:
