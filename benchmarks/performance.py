@@ -597,13 +597,15 @@ def search_table(*, jobs: int, quick: bool) -> Table:
     t = Table(
         "search", "8. The Metzler search against the grid",
         f"Seeded random plants (benchmarks/search.py, seed {sb.FAMILY_SEED}; n cycling over 2..6, "
-        f"coordinates over 0, 1, 2 decades), {rows[0]['plants']} per family: the grid (N = 2: step 0.1 "
+        f"coordinates over 0, 1, 2 decades; the table-4 families: z_1 = [0.1 x; 10 u], z_2 = [x; 0.1 u], "
+        f"A scaled to a spectral radius in [1.5, 6]), {rows[0]['plants']} per family: the grid (N = 2: step 0.1 "
         f"sampled, max/10 continuous; N = 3: step 1/4, max/4) by the Riccati evaluator, against "
         "synth.synthesis.search.search_metzler with its default budget (12 for N = 2, 100 for N = 3), "
         f"continuous rates up to {sb.VMAX:g}. *evaluations / grid*: Metzler matrices the search evaluated "
         "over grid points; *cost ratio*: the search's best over the grid's best (below 1: off the grid, "
         f"lower); *target*: every plant within {sb.TARGET_GAP:g} relative (or below) with at most 10 % "
-        "(N = 2) / 3 % (N = 3) of the grid's points." + (" Quick: 3 plants, N = 3 grids at step 1/2." if quick else ""),
+        "(N = 2) / 3 % (N = 3) of the grid's points." + (" Quick: 3 plants, N = 3 grids at step 1/2, no table-4 "
+                                                  "families." if quick else ""),
         [Column("family", "family"), Column("plants", "plants"), Column("grid_points", "grid points"),
          Column("budget", "budget"), Column("evals_median", "evaluations median", "{:g}"),
          Column("evals_worst", "evaluations worst"), Column("share_median", "evaluations / grid median", "{:.1%}"),

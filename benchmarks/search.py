@@ -6,12 +6,15 @@ against the grid, unresolved points, and the margin.
    routes of :func:`synth.synthesis.grid.solve_grid` in this process (one BLAS thread): per-point
    time, the largest relative difference where both certify, the points only one certifies.
 8. **Search against grid**: four families of seeded random plants (n = 2..6, N = 2 and 3,
-   sampled at 0.1 s and continuous with rates up to 4), at least 20 plants each; the grid
+   sampled at 0.1 s and continuous with rates up to 4), and two N = 2 families with the
+   conflicting outputs of table 4 (:func:`conflicting_plant`), 20 plants each; the grid
    (N = 2: step 0.1, i.e. 121 points; N = 3: step 1/4, 3375 points sampled and 5^6 = 15625
    continuous) evaluated by the Riccati evaluator, the search
    (:func:`synth.synthesis.search.search_metzler`, default budget 12 / 100) on the same data:
    evaluations over grid points and search cost over grid cost, median and worst.
-9. **Unresolved shares**: the same grids by the SDPs alone (``evaluator = "sdp"``) and by Riccati
+9. **Unresolved shares**: grids (step 0.1, 121 points) of three-state unstable plants with the
+   conflicting outputs of table 4 (:func:`conflicting_plant`), of the family above over two
+   decades, and of the IP02 in badly scaled coordinates, by the SDPs alone (``evaluator = "sdp"``) and by Riccati
    with the per-point SDP fallback; with the seed's margin rule (``1e-6``, ``1e-6 ||A||``) and the
    closed-loop one; whether ``Pi = I`` / ``Pi = 0`` reproduces the best single-mode cost to 1e-4.
 10. **The margin**: the aircraft pitch model of issue 10 (continuous, and sampled at 0.05 s) and the
@@ -53,6 +56,8 @@ DECADES = (0.0, 1.0, 2.0)
 #: (label, modes, sampled) of the search families.
 FAMILIES = (("N = 2, sampled 0.1 s", 2, True), ("N = 2, continuous", 2, False),
             ("N = 3, sampled 0.1 s", 3, True), ("N = 3, continuous", 3, False))
+#: Two more N = 2 families: the conflicting outputs of table 4 (:func:`conflicting_plant`).
+CONFLICTING = (("N = 2, table-4 outputs, sampled 0.1 s", 2, True), ("N = 2, table-4 outputs, continuous", 2, False))
 #: The search's targets (issue 11 section 2): evaluations over grid points, and the relative gap.
 TARGET_SHARE = {2: 0.10, 3: 0.03}
 TARGET_GAP = 1e-3
@@ -80,6 +85,23 @@ def family_plant(seed: int, n: int, modes: int, decades: float):
         E = np.vstack([np.diag(10 ** rng.uniform(-1, 1, n)), np.zeros((1, n))]) / d
         outs.append((E, np.vstack([np.zeros((n, 1)), [[r]]])))
     return LinearModel(d[:, None] * A / d, d[:, None] * B), outs, d * rng.standard_normal(n)
+
+
+def conflicting_plant(seed: int, n: int = 3):
+    """The plants of table 4 (``benchmarks.performance.random_data``: ``z_1 = [0.1 x; 10 u]``,
+    ``z_2 = [x; 0.1 u]``) with one input and ``A`` scaled to a spectral radius in ``[1.5, 6]``
+    (unstable): the family on which the SDPs fail (issue 11 section 3)."""
+    m = 1
+    rng = np.random.default_rng([20261213, seed, n, m])
+    A = rng.standard_normal((n, n))
+    A = A / max(1.0, np.abs(np.linalg.eigvals(A)).max()) * rng.uniform(0.5, 2.0) * 3
+    B = rng.standard_normal((n, m))
+    x0 = rng.standard_normal(n)
+    x0 /= np.linalg.norm(x0)
+    Z = np.zeros
+    outs = [(np.vstack([0.1 * np.eye(n), Z((m, n))]), np.vstack([Z((n, m)), 10 * np.eye(m)])),
+            (np.vstack([np.eye(n), Z((m, n))]), np.vstack([Z((n, m)), 0.1 * np.eye(m)]))]
+    return LinearModel(A, B), outs, x0
 
 
 def case(k: int, modes: int, sampled: bool, *, decades: float | None = None):
@@ -149,13 +171,18 @@ def search_rows(*, jobs: int, quick: bool) -> tuple[list[dict[str, Any]], dict[s
     """Search against grid per family (table 8), and the per-plant figures."""
     plants = PLANTS_QUICK if quick else PLANTS
     rows, per_plant = [], {}
-    for label, modes, sampled in FAMILIES:
+    for label, modes, sampled in FAMILIES + (() if quick else CONFLICTING):
         grid = family_grid(modes, sampled, quick=quick)
         budget = sm.default_budget(modes)
         ev_ratio, cost_ratio, evals, t_search, t_grid, solves, stops = [], [], [], [], [], [], []
         names = []
         for k in range(plants):
-            name, pd = case(k, modes, sampled)
+            if "table-4" in label:
+                n = DIMS[k % len(DIMS)]
+                model, outs, x0 = conflicting_plant(k, n)
+                name, pd = f"n={n}", problem_data(model, outs, x0, period=PERIOD if sampled else None)
+            else:
+                name, pd = case(k, modes, sampled)
             data = pd.data
             t0 = time.perf_counter()
             g = gridmod.solve_grid(data, grid, evaluator="riccati", jobs=jobs, progress=False)
@@ -195,10 +222,10 @@ def unresolved_rows(*, quick: bool) -> list[dict[str, Any]]:
     fams: list[tuple[str, list]] = []
     count = 1 if quick else 12
     three = []
-    for k in range(count):
-        model, outs, x0 = family_plant(100 + k, 3, 2, 0.0)
+    for k in (7,) if quick else range(count):
+        model, outs, x0 = conflicting_plant(k)
         three.append(problem_data(model, outs, x0, period=PERIOD))
-    fams.append(("3 states, unstable, sampled 0.1 s, N = 2, step 0.1", three))
+    fams.append(("3 states, unstable, z = [0.1 x; 10 u] / [x; 0.1 u], sampled 0.1 s, step 0.1", three))
     if not quick:  # n = 2, 3, 4 (an SDP point of n = 6 takes 0.3 s)
         ks = (0, 1, 2, 5, 6, 7)
         fams.append(("n = 2..4 over 2 decades, sampled 0.1 s, N = 2, step 0.1",
