@@ -436,6 +436,47 @@ def test_necessary_condition_certificate():
     good = prob.solve(points[1], x0=x0)
     assert good.status == "feasible"
     np.testing.assert_allclose(good.costs, sdp[1], rtol=SDP_RTOL)
+    # The same test without a solve: the screen the Metzler search applies to its candidates.
+    assert prob.necessary_condition(points[0]) == bad.reason
+    assert prob.necessary_condition(points[1]) is None
+    assert not prob.common_plant
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 6), modes=st.sampled_from([2, 3]), discrete=st.booleans(),
+       decades=st.sampled_from([0.0, 1.5, 3.0]))
+def test_common_plant_is_feasible_at_every_pi_by_newton_alone(seed, n, modes, discrete, decades):
+    """One plant shared by the modes (the lm-h2 design): a gain common to the modes stabilizes the
+    coupled loop at every Metzler matrix (rho = rho(Acl)^2, module docstring), so each random Pi is
+    "feasible" from the cold start with Newton steps only (no value iteration), on unstable plants
+    in coordinates scaled over up to six decades; the certificate verifies and the costs are the
+    infimum (no feasible P below: the residual is at the rounding level)."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n))
+    if discrete:
+        A *= rng.uniform(1.05, 2.0) / max(abs(np.linalg.eigvals(A)))
+    else:
+        A -= (np.linalg.eigvals(A).real.max() - rng.uniform(0.1, 1.0)) * np.eye(n)
+    B = rng.standard_normal((n, 1))
+    d = 10 ** rng.uniform(-decades / 2, decades / 2, n)
+    A, B = d[:, None] * A / d, d[:, None] * B
+    outs = random_outputs(rng, n, 1, modes)
+    outs = [(E / d, F) for E, F in outs]
+    prob = cr.coupled_riccati_problem(A, B, [o[0] for o in outs], [o[1] for o in outs], modes=modes,
+                                      discrete=discrete, margin=lmp.MARGIN)
+    assert prob.common_plant and prob._common
+    if discrete:
+        Pi = rng.dirichlet(np.full(modes, 0.5), size=modes).T
+    else:
+        Pi = rng.uniform(0.0, 5.0, (modes, modes))
+        np.fill_diagonal(Pi, 0.0)
+        np.fill_diagonal(Pi, -Pi.sum(axis=0))
+    x0 = d * rng.standard_normal(n)
+    r = prob.solve(Pi, x0=x0)
+    assert r.status == "feasible", r.reason
+    assert r.iterations == r.newton_iterations <= 30
+    assert r.residual <= cr.RESIDUAL_TOL
+    assert r.spectral_radius < (1.0 - prob.margin if discrete else -prob.margin)
 
 
 @pytest.mark.parametrize("discrete", [True, False])

@@ -217,19 +217,19 @@ def _stored_points(art: dict) -> tuple[str, list[tuple[np.ndarray, float | None,
     out = []
     if isinstance(search, dict) and isinstance(search.get("evaluations"), list):
         for e in search["evaluations"]:
-            out.append((np.asarray(e["metzler"], float), e.get("cost"), e.get("status"), e.get("evaluator")))
+            out.append((np.asarray(e["metzler"], float), e.get("cost"), e.get("status"), e.get("evaluator", "sdp")))
         return "search evaluations", out
     if isinstance(grid, dict) and "cost" in grid:
         status, by = grid.get("status"), grid.get("evaluator")
         if "points" in grid:
             for k, (Pi, c) in enumerate(zip(grid["points"], grid["cost"])):
-                out.append((np.asarray(Pi, float), c, status[k] if status else None, by[k] if by else None))
+                out.append((np.asarray(Pi, float), c, status[k] if status else None, by[k] if by else "sdp"))
         else:
             for a, p in enumerate(grid["p"]):
                 for b, q in enumerate(grid["q"]):
                     Pi = (np.array([[p, 1.0 - q], [1.0 - p, q]]) if discrete else np.array([[-p, q], [p, -q]]))
                     out.append((Pi + 0.0, grid["cost"][a][b], status[a][b] if status else None,
-                                by[a][b] if by else None))
+                                by[a][b] if by else "sdp"))  # artifacts before the Riccati route: SDP
         return "grid points", out
     return None
 
@@ -239,9 +239,12 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
 
     All points up to :data:`REDERIVE_ALL`, else a seeded sample of :data:`REDERIVE_SAMPLE` and
     the stored best.  A point evaluated by the Riccati equations must agree to
-    :data:`EVALUATION_MATCH`; one evaluated by the SDPs is an upper bound of the infimum and
-    may not lie below it; a point stored as certified infeasible may not be feasible.  Also:
-    ``controller.metzler`` is the stored best point and ``costs.guaranteed`` its cost.
+    :data:`EVALUATION_MATCH`; one evaluated by the SDPs (or stored without saying, as before the
+    Riccati route) is a certified upper bound: it may not lie below the infimum of the
+    inequalities with the check's margin (``delta / 10``: an SDP solution passes the check with
+    that margin, not necessarily with ``delta``); a point stored as certified infeasible may not
+    be feasible.  Also: ``controller.metzler`` is the stored best point and ``costs.guaranteed``
+    its cost.
     """
     art = rb.art
     found = _stored_points(art)
@@ -257,6 +260,11 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
     except ArgumentError as exc:
         return [Check(f"{what} re-derived by coupled Riccati", "not re-derived", "a valid problem", False,
                       str(exc))]
+    low = None
+    if any(by == "sdp" for _, _, _, by in pts):
+        low = crmod.coupled_riccati_problem(rb.design_model.A, rb.design_model.B, [f[0] for f in factors],
+                                            [f[1] for f in factors], modes=len(factors), discrete=discrete,
+                                            margin=margin * tolerances.LMI_CHECK / tolerances.LM_MARGIN)
     costs = np.array([np.nan if c is None else float(c) for _, c, _, _ in pts])
     best = int(np.nanargmin(costs)) if np.isfinite(costs).any() else None
     if len(pts) <= REDERIVE_ALL:
@@ -290,9 +298,13 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
             continue
         rel = c / r.guaranteed - 1.0
         if by == "sdp":
-            worst_below = min(worst_below, rel)
-            if rel < -EVALUATION_MATCH:
-                bad.append(f"point {k}: SDP cost {c:.8g} below the Riccati infimum {r.guaranteed:.8g}")
+            with np.errstate(all="ignore"):
+                r_low = low.solve(Pi, x0=x0, start=r.K)
+            floor = r_low.guaranteed if r_low.feasible else r.guaranteed
+            below = c / floor - 1.0
+            worst_below = min(worst_below, below)
+            if below < -EVALUATION_MATCH:
+                bad.append(f"point {k}: SDP cost {c:.8g} below the Riccati infimum {floor:.8g} (margin / 10)")
         else:
             worst_match = max(worst_match, abs(rel))
             if abs(rel) > EVALUATION_MATCH:

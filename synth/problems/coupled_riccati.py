@@ -62,7 +62,21 @@ equations ``P = L_K(P) + Q_K`` (``Lambda_K(P) + Q_K = 0``) exactly (a dense
 Kronecker system on the symmetric parts, ``N n(n+1)/2`` unknowns) and update
 the gains; the iterates decrease monotonically and converge quadratically to
 ``P+``.  Stabilizing gains come from ``start`` (e.g. a neighbouring grid
-point's), else from the monotone value iteration ``P <- R(X(P))`` from
+point's) and ``starts`` (any other gains at hand, e.g. an SDP's), tried in
+turn.
+
+*Cold start for a common plant.*  When every mode has the same ``(A, B)``
+(the Lyapunov-Metzler design of one plant), one gain ``K`` for all modes gives
+``Acl_i = Acl`` and the operator ``Pi' (x) (Acl' (x) Acl')`` of spectral radius
+``rho(Pi) rho(Acl)^2 = rho(Acl)^2`` (discrete; columns of ``Pi`` sum to 1) or
+``I (x) (Acl (+) Acl)' + Pi' (x) I`` of abscissa ``2 alpha(Acl)`` (continuous;
+``alpha(Pi) = 0``).  A gain that stabilizes the scaled (shifted) plant therefore
+stabilizes the coupled loop at *every* Metzler matrix of the class: the
+problem builds one such gain per mode (that mode's single-mode Riccati gain,
+weights regularized by :data:`REGULARIZATION`) and Newton starts from it
+after the given starts; so a common stabilizable plant is feasible at every
+``Pi`` and no value iteration is needed.  Otherwise the gains come from the
+monotone value iteration ``P <- R(X(P))`` from
 ``P = 0`` (discrete; Gauss-Seidel over single-mode CAREs with the coupling in
 the state weight in continuous time), whose gains are tested for stability
 along the way.  If the value iteration converges to a solution that is not
@@ -656,6 +670,9 @@ def coupled_riccati(
     start : sequence of array_like, optional
         Gains ``K_i`` (``m_i x n``) to start Newton from; used only if they
         stabilize the coupled closed loop (else the cold start runs).
+    starts : sequence of sequences of array_like, optional
+        Further gains to try in turn (via :meth:`CoupledRiccatiProblem.solve`),
+        before the common-gain starts and the value iteration.
     tol : float
         Newton stops when the relative change of ``P`` is below ``tol``.
     max_iter : int

@@ -405,7 +405,7 @@ class _Search:
         todo: list[tuple[int, np.ndarray, np.ndarray]] = []
         for a, X in enumerate(Xs):
             X = self.sp.project(X)
-            old = self.find(X) or next((self.find(Y) for _, Y, _ in todo if np.abs(Y - X).max() <= 0), None)
+            old = self.find(X)
             if old is not None:
                 out[a] = old
                 continue
