@@ -255,3 +255,18 @@ def test_verify_rechecks_every_claim_and_never_raises(write_spec, tmp_path, caps
     assert "Traceback" not in captured.err
     rows = {r["name"]: r for r in json.loads((tmp_path / "v.json").read_text())}
     assert rows[row]["passed"] is False
+
+
+def test_sdp_evaluator_artifact_verifies(write_spec, tmp_path, capsys):
+    """evaluator = "sdp" (the seed's route at every point): the artifact records it per point, its
+    costs are certified upper bounds never below the Riccati infimum, and it passes its verify."""
+    A, B, outs, x0 = _random(2, 3, 2)
+    text = _spec(A, B, outs, x0, period=0.3, step=0.5).replace('method = "lm-h2"\n',
+                                                               'method = "lm-h2"\nevaluator = "sdp"\n')
+    out = tmp_path / "a.json"
+    assert main(["solve", str(write_spec(text)), "--out", str(out), "--jobs", "1", "-q"]) == 0
+    art = json.loads(out.read_text())
+    assert art["design"]["evaluator"] == "sdp" and art["certificates"]["evaluator"] == "sdp"
+    assert {e for row in art["grid"]["evaluator"] for e in row} == {"sdp"}
+    assert main(["verify", str(out)]) == 0
+    assert "grid points re-derived by coupled Riccati" in capsys.readouterr().out
