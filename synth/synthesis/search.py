@@ -26,9 +26,8 @@ in ``[0, max]`` (the diagonal their negated sum).  Every column has ``N``
 2. **Edges**: along a segment between two evaluated points that differ in one
    column, each ``c_k`` and its directional derivative are known at both ends;
    the cubic Hermite interpolant predicts an interior minimum.  The lowest
-   predictions are evaluated (in batches), each splitting its segment into two
-   that are modelled again.  Up to :data:`EDGE_SHARE` of the budget left after the
-   cover goes here.
+   predictions are evaluated (in batches), each once (:data:`EDGE_REFINE`).  Up
+   to :data:`EDGE_SHARE` of the budget left after the cover goes here.
 3. **Descents**: spectral projected gradient (Birgin, Martinez, Raydan 2000:
    Barzilai-Borwein step, projection on the product of simplices / boxes,
    Armijo backtracking with quadratic interpolation) on ``c_k``, from the best
@@ -79,6 +78,11 @@ DEFAULT_BUDGET = 100
 COVER_CAP = 64
 #: Share of the budget left after the cover that the edge models may use.
 EDGE_SHARE = 0.5
+#: Whether an edge evaluation splits its segment into two new models.  Off: each edge model is
+#: evaluated once and the descents refine (on the scratch families of benchmarks/search.py the
+#: repeated splits crept along one edge by small gains and missed valleys on other edges: 97.9 %
+#: of 140 N = 2 plants within 1e-3 with splitting, 99.3 % without, and fewer evaluations).
+EDGE_REFINE = False
 #: A new descent starts only from a point whose cost is within this relative gap of the best.
 START_GAP = 0.25
 #: A new descent starts only from a point at least this far (max-norm, relative to the scale)
@@ -506,7 +510,7 @@ class _Search:
             pts = self.evaluate(seen, "edge")
             used += len(take)
             for (v, k, pa, pb, t), p in zip(take, pts):
-                if p is None or not np.isfinite(p.ev.mode_costs[k]):
+                if not EDGE_REFINE or p is None or not np.isfinite(p.ev.mode_costs[k]):
                     continue
                 for qa, qb in ((pa, p), (p, pb)):
                     queue += [(v2, k, qa, qb, t2) for v2, t2, _ in self.segment_models(qa, qb, [k])]
