@@ -474,6 +474,8 @@ def main(argv: list[str] | None = None) -> int:
     # numpy's and scipy's floating-point warnings are the library's business: every result is
     # checked, and a failure is reported in one line naming its cause
     warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"(numpy|scipy)(\.|$)")
+    warnings.filterwarnings("ignore", category=RuntimeWarning,
+                            message=r".*(overflow|underflow|invalid value|divide by zero) encountered")
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
     shown = warnings.showwarning
     warnings.showwarning = _show_warning

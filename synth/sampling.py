@@ -102,7 +102,14 @@ class QuadraticCost:
         E = as_matrix(E, "E")
         F = as_matrix(F, "F", shape=(E.shape[0], None))
         EF = np.hstack([E, F])
-        return cls(EF.T @ EF, E.shape[1])
+        with np.errstate(over="ignore", invalid="ignore"):
+            W = EF.T @ EF
+        if not np.all(np.isfinite(W)):
+            peak = float(np.abs(EF).max())
+            which = "E" if np.abs(E).max(initial=0.0) >= np.abs(F).max(initial=0.0) else "F"
+            raise ArgumentError(f"the cost z'z of this output overflows floating point (entries up to {peak:.3g}, "
+                                f"squared beyond 1e308); rescale the output", argument=which)
+        return cls(W, E.shape[1])
 
     def factor(self, *, rtol: float = tolerances.PSD_RANK) -> tuple[np.ndarray, np.ndarray]:
         """A rank-trimmed factor ``(E, F)`` with ``[E F]'[E F] = W``.
