@@ -23,8 +23,9 @@ LMI_CHECK = 1e-7
 #: check asks for ``LMI_CHECK / LM_MARGIN`` of it.
 LM_MARGIN = 1e-6
 #: Floor of the closed-loop rate the Lyapunov-Metzler margin is relative to, as a fraction of the
-#: plant's scale (1 per step in discrete time, ``max(1, ||A||)`` in continuous time): keeps the
-#: required margin above the rounding level of the check on plants with very slow modes.
+#: plant's scale (1 per step in discrete time; in continuous time the largest eigenvalue modulus of
+#: the open and single-mode closed loops, at least 1): keeps the required margin above the rounding
+#: level of the check on plants with very slow modes.
 LM_RATE_FLOOR = 1e-4
 #: Relative slack allowed between a simulated cost and a guaranteed bound.
 COST_BOUND = 1e-6

@@ -252,6 +252,22 @@ class CoupledRiccatiProblem:
     # Common plant: gains (stacked (N, m, n), one gain for every mode) that stabilize the coupled
     # loop at every Pi of the class (module docstring, "Cold start"); empty otherwise.
     _common: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    # A common change of coordinates x = T x~ of the working data (None: none), and T^{-1}.
+    _T: np.ndarray | None = field(default=None, repr=False)
+    _Ti: np.ndarray | None = field(default=None, repr=False)
+
+    def _P_out(self, P: np.ndarray) -> np.ndarray:
+        """Working ``P~`` (stacked or one) to the given coordinates: ``T^{-T} P~ T^{-1}``."""
+        return P if self._Ti is None else np.swapaxes(self._Ti, -1, -2) @ P @ self._Ti
+
+    def _P_in(self, P: np.ndarray) -> np.ndarray:
+        return P if self._T is None else np.swapaxes(self._T, -1, -2) @ P @ self._T
+
+    def _K_out(self, K: np.ndarray) -> np.ndarray:
+        return K if self._Ti is None else K @ self._Ti
+
+    def _K_in(self, K: np.ndarray) -> np.ndarray:
+        return K if self._T is None else K @ self._T
 
     @property
     def common_plant(self) -> bool:
@@ -419,15 +435,17 @@ class CoupledRiccati:
         K = np.zeros((prob.modes, prob._B.shape[2], prob.n))
         for i in range(prob.modes):
             K[i, :prob.inputs[i]] = self.K[i]
+        K = prob._K_in(K)
         with np.errstate(all="ignore"):
             sol = _stabilizing_solve(prob, self.Pi, K, identity_too=True)
         if sol is None:
             raise SolverError("the closed loop of a feasible result is not stabilizing any more")
         Y = sol[1]
-        top = max(float(np.abs(np.stack(self.P)).max()), 1e-300)
+        Pw = prob._P_in(np.stack(self.P))
+        top = max(float(np.abs(Pw).max()), 1e-300)
         # The working data of discrete time are scaled by 1/sqrt(1 - delta); Y solves the scaled
         # equation, whose slack is (1 - delta) I in the data as given: still strictly positive.
-        return tuple(_frozen(_sym(P + eps * top * Y[i])) for i, P in enumerate(self.P))
+        return tuple(_frozen(_sym(prob._P_out(P + eps * top * Y[i]))) for i, P in enumerate(Pw))
 
 
 @dataclass(frozen=True, eq=False)
@@ -468,6 +486,7 @@ def coupled_riccati_problem(
     modes: int | None = None,
     discrete: bool,
     margin: float = 0.0,
+    coordinates: np.ndarray | None = None,
 ) -> CoupledRiccatiProblem:
     """Validate the data of the coupled Riccati equations once, for many Metzler matrices.
 
@@ -492,12 +511,22 @@ def coupled_riccati_problem(
         SDP path uses :data:`synth.problems.lyapunov_metzler.MARGIN` in
         discrete time and ``MARGIN * max(1, max_i ||A_i||_2)`` in continuous
         time.
+    coordinates : array_like, shape (n, n), optional
+        An invertible ``T``: the equations are solved for ``P~ = T' P T`` with the
+        data ``T^{-1} A_i T``, ``T^{-1} B_i``, ``E_i T`` (a congruence common to the
+        modes, which keeps their structure).  Results, starts and certificates are
+        in the given coordinates; only the conditioning of the Newton systems
+        changes.  Choose ``T' Pbar T = I`` for ``Pbar`` of the scale of the expected
+        ``P_i`` (e.g. the mean of the single-mode Riccati solutions): on a plant in
+        coordinates spanning six decades (``P_i`` of condition number 1e14) Newton
+        converges there and not in the given coordinates.
 
     Raises
     ------
     ArgumentError
         On sizes that do not fit, non-finite entries, a margin out of range,
-        or (continuous time) a singular ``F_i'F_i`` for a mode with input.
+        a singular ``coordinates``, or (continuous time) a singular ``F_i'F_i`` for
+        a mode with input.
     """
     N = _count_modes(modes, A=A, B=B, E=E, F=F)
     As = _per_mode(A, N, "A")
@@ -545,16 +574,34 @@ def coupled_riccati_problem(
                 raise ArgumentError(f"expected F_{i + 1}'F_{i + 1} positive definite for a mode with input "
                                     f"in continuous time (cheap control has no attained optimum) but found "
                                     f"smallest eigenvalue {lam.min():.3g}", argument="F")
+    T = Ti = None
+    if coordinates is not None:
+        try:
+            T = np.array(coordinates, dtype=float)
+        except (TypeError, ValueError):
+            raise ArgumentError("expected an n x n matrix of numbers", argument="coordinates") from None
+        if T.shape != (n, n) or not np.all(np.isfinite(T)):
+            raise ArgumentError(f"expected a finite {n} x {n} matrix but found shape {T.shape}",
+                                argument="coordinates")
+        try:
+            Ti = np.linalg.inv(T)
+        except np.linalg.LinAlgError:
+            raise ArgumentError("expected an invertible matrix", argument="coordinates") from None
+        if not np.all(np.isfinite(Ti)) or np.linalg.cond(T) > 1e14:
+            raise ArgumentError("expected a well-conditioned invertible matrix", argument="coordinates")
+    As_w = As if T is None else [Ti @ Ai @ T for Ai in As]
+    Bs_w = Bs if T is None else [Ti @ Bi for Bi in Bs]
+    Es_w = Es if T is None else [Ei @ T for Ei in Es]
     s = 1.0 / math.sqrt(1.0 - delta) if discrete else 1.0
-    Aw = np.stack([s * Ai for Ai in As])
+    Aw = np.stack([s * Ai for Ai in As_w])
     Bw = np.zeros((N, n, m))
     Qw = np.zeros((N, n, n))
     Sw = np.zeros((N, n, m))
     Rw = np.zeros((N, m, m))
     for i in range(N):
         mi = inputs[i]
-        Bw[i, :, :mi] = s * Bs[i]
-        Ei, Fi = s * Es[i], s * Fs[i]
+        Bw[i, :, :mi] = s * Bs_w[i]
+        Ei, Fi = s * Es_w[i], s * Fs[i]
         Qw[i] = _sym(Ei.T @ Ei)
         Sw[i, :, :mi] = Ei.T @ Fi
         Rw[i, :mi, :mi] = _sym(Fi.T @ Fi)
@@ -572,13 +619,13 @@ def coupled_riccati_problem(
             groups.append([i])
     bnorm = np.array([float(np.linalg.norm(Bw[i], 2)) ** 2 if inputs[i] else 0.0 for i in range(N)])
     common = _common_gains(Aw, Bw, Qw, Sw, Rw, inputs, delta, bool(discrete)) if len(groups) == 1 else ()
-    for arr in (Aw, Bw, Qw, Sw, Rw, bnorm, *common):
+    for arr in (Aw, Bw, Qw, Sw, Rw, bnorm, *common, *((T, Ti) if T is not None else ())):
         arr.setflags(write=False)
     return CoupledRiccatiProblem(
         A=tuple(_frozen(a) for a in As), B=tuple(_frozen(b) for b in Bs), E=tuple(_frozen(e) for e in Es),
         F=tuple(_frozen(f) for f in Fs), discrete=bool(discrete), margin=delta, n=n, modes=N, inputs=inputs,
         _A=Aw, _B=Bw, _Q=Qw, _S=Sw, _R=Rw, _bnorm=bnorm, _uncontrollable=tuple(unc),
-        _groups=tuple(tuple(g) for g in groups), _vech=_Vech.of(n), _common=common,
+        _groups=tuple(tuple(g) for g in groups), _vech=_Vech.of(n), _common=common, _T=T, _Ti=Ti,
     )
 
 
@@ -742,7 +789,10 @@ def coupled_riccati_gradient(
     K = np.zeros((N, prob._B.shape[2], n))
     for i in range(N):
         K[i, :prob.inputs[i]] = result.K[i]
-    Pst = np.stack(result.P)
+    K = prob._K_in(K)
+    Pst = prob._P_in(np.stack(result.P))
+    if prob._Ti is not None:
+        x = prob._Ti @ x
     vh = prob._vech
     Acl = prob._A - prob._B @ K
     # J = (Omega c)' vech(P), c = x0 x0' in block k.
@@ -802,15 +852,17 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
         Pt: tuple[np.ndarray, ...] = ()
         Kt: tuple[np.ndarray, ...] = ()
         if status == FEASIBLE:
-            Pt = tuple(_frozen(Pk) for Pk in P)
-            Kt = tuple(_frozen(K[i, :prob.inputs[i]]) for i in range(prob.modes))
+            Pt = tuple(_frozen(_sym(prob._P_out(Pk))) for Pk in P)
+            Ko = prob._K_out(K)
+            Kt = tuple(_frozen(Ko[i, :prob.inputs[i]]) for i in range(prob.modes))
             if x is not None:
                 costs = tuple(float(x @ Pk @ x) for Pk in Pt)
                 mode = int(np.argmin(costs))
                 guaranteed = costs[mode]
+        cert = tuple(_frozen(_sym(prob._P_out(np.asarray(Z)))) for Z in cert)
         return CoupledRiccati(status, Pt, Kt, costs, guaranteed, mode, st.value_steps + st.newton_steps,
                               st.newton_steps, float(residual), radius, reason, time.perf_counter() - t0,
-                              prob.discrete, prob.margin, _frozen(Pi), tuple(cert), prob)
+                              prob.discrete, prob.margin, _frozen(Pi), cert, prob)
 
     with np.errstate(all="ignore"):
         cert = _eigen_certificate(prob, Pi)
@@ -1507,7 +1559,7 @@ def _check_start(prob: CoupledRiccatiProblem, start: Any) -> np.ndarray:
             raise ArgumentError(f"expected a finite {mi} x {prob.n} gain for mode {i + 1} but found shape "
                                 f"{a.shape}", argument="start")
         K[i, :mi] = a
-    return K
+    return prob._K_in(K)
 
 
 def _vector(x: Any, n: int, name: str) -> np.ndarray:

@@ -341,16 +341,29 @@ def closed_loop_rate(
 def margin_rate(A: np.ndarray, B: np.ndarray, gains: Sequence[np.ndarray | None], *, discrete: bool) -> float:
     """The rate the Lyapunov-Metzler margin is relative to (module docstring).
 
-    :func:`closed_loop_rate` of the single-mode designs, clipped to
-    ``[LM_RATE_FLOOR * scale, scale]`` with ``scale = 1`` (discrete) or
-    ``max(1, ||A||_2)`` (continuous, the rule before closed-loop rates); ``scale``
-    when no single-mode design stabilizes.
+    :func:`closed_loop_rate` of the single-mode designs, floored at
+    ``LM_RATE_FLOOR * scale`` with ``scale = 1`` (discrete, per step) or, in
+    continuous time, the largest eigenvalue modulus of ``A`` and of the closed
+    loops ``A - B K_i`` (at least 1; an eigenvalue modulus, not ``||A||``, so that
+    the rate does not depend on the coordinates of the states).  ``scale`` when no
+    single-mode design stabilizes.
     """
-    scale = 1.0 if discrete else max(1.0, _norm2(np.asarray(A, float)))
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    scale = 1.0
+    if not discrete:
+        mats = [A] + [A - B @ np.asarray(K, float) for K in gains if K is not None]
+        for M in mats:
+            with np.errstate(all="ignore"):
+                if np.all(np.isfinite(M)):
+                    try:
+                        scale = max(scale, float(np.abs(np.linalg.eigvals(M)).max()))
+                    except np.linalg.LinAlgError:
+                        pass
     r = closed_loop_rate(A, B, gains, discrete=discrete)
     if r is None:
         return scale
-    return float(min(scale, max(r, tolerances.LM_RATE_FLOOR * scale)))
+    return float(max(r, tolerances.LM_RATE_FLOOR * scale))
 
 
 def strict_margin(A: np.ndarray, B: np.ndarray, gains: Sequence[np.ndarray | None], *, discrete: bool) -> float:

@@ -397,17 +397,42 @@ _RICCATI: OrderedDict[bytes, crmod.CoupledRiccatiProblem] = OrderedDict()
 
 
 def riccati_problem(data: lmp.LMData) -> crmod.CoupledRiccatiProblem:
-    """The coupled Riccati equations of ``data`` (same margin as the SDPs), cached per process."""
+    """The coupled Riccati equations of ``data`` (same margin as the SDPs), cached per process.
+
+    When ``data`` is balanced (per-mode coordinates from the single-mode Riccati solutions), the
+    equations are solved in the coordinates where the mean of those solutions is ``I``
+    (``coordinates`` of :func:`~synth.problems.coupled_riccati.coupled_riccati_problem`: a
+    congruence common to the modes; results in the given coordinates).
+    """
     key = data.key()
     if key in _RICCATI:
         _RICCATI.move_to_end(key)
         return _RICCATI[key]
     prob = crmod.coupled_riccati_problem(list(data.A), list(data.B), list(data.E), list(data.F),
-                                         discrete=data.discrete, margin=data.margin)
+                                         discrete=data.discrete, margin=data.margin,
+                                         coordinates=common_coordinates(data))
     _RICCATI[key] = prob
     while len(_RICCATI) > _RICCATI_CACHE_SIZE:
         _RICCATI.popitem(last=False)
     return prob
+
+
+def common_coordinates(data: lmp.LMData) -> np.ndarray | None:
+    """``T`` with ``T' Pbar T = I`` for the mean ``Pbar`` of the balancing matrices of ``data``.
+
+    ``data.coordinates[i] = L_i^{-T}`` with ``L_i L_i' = P_ref,i`` (plus its floor), so
+    ``P_ref,i = (T_i T_i')^{-1}``.  ``None`` when the data are not balanced.
+    """
+    Ts = data.coordinates
+    n = data.n
+    if all(np.array_equal(T, np.eye(n)) for T in Ts):
+        return None
+    Pbar = sum(np.linalg.inv(T @ T.T) for T in Ts) / len(Ts)
+    lam, V = np.linalg.eigh(0.5 * (Pbar + Pbar.T))
+    top = float(lam.max())
+    if not (np.isfinite(top) and top > 0):
+        return None
+    return V / np.sqrt(np.maximum(lam, 1e-12 * top))
 
 
 def _sdp_point(data: lmp.LMData, formulation: str, probs, Pi: np.ndarray, solver_options, path: str):
