@@ -25,7 +25,7 @@ from scipy.linalg import expm
 
 from synth import tolerances
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import LinearModel, as_matrix, frozen_array
+from synth.linear import LinearModel, SwitchedModel, as_matrix, frozen_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,13 +177,14 @@ def _require_psd(M: np.ndarray, name: str, hint: str = "") -> None:
         )
 
 
-def discretize(model: LinearModel, period: float) -> LinearModel:
+def discretize(model: LinearModel | SwitchedModel, period: float) -> LinearModel | SwitchedModel:
     """Zero-order-hold discretization, seed 002 eq. (61).
 
     Parameters
     ----------
-    model : LinearModel
-        Continuous-time model.
+    model : LinearModel or SwitchedModel
+        Continuous-time model.  A switched model is discretized mode by mode, each with its own
+        ``(A_i, B_i)`` (a plant without input, ``m = 0``: ``Ad_i = expm(A_i T)``).
     period : float
         Sampling period ``T > 0`` in seconds.
     """
@@ -191,37 +192,70 @@ def discretize(model: LinearModel, period: float) -> LinearModel:
         raise ArgumentError("expected a continuous-time model, found a discrete-time one (period "
                             f"{model.period:g} s); discretize its continuous model", argument="model")
     T = _check_period(period)
-    n, m = model.n, model.m
+    if isinstance(model, SwitchedModel):
+        pairs = [_zoh(model, A, B, T) for A, B in zip(model.A, model.B)]
+        return SwitchedModel(tuple(Ad for Ad, _ in pairs), tuple(Bd for _, Bd in pairs) if model.m else None, T,
+                             model.state_names, model.input_names)
+    Ad, Bd = _zoh(model, model.A, model.B, T)
+    return LinearModel(Ad, Bd, T, model.state_names, model.input_names)
+
+
+def _zoh(model, A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ad, Bd)`` of one ``(A, B)`` held over ``T`` (eq. (61))."""
+    n, m = A.shape[0], B.shape[1]
     calA = np.zeros((n + m, n + m))
-    calA[:n, :n] = model.A
-    calA[:n, n:] = model.B
+    calA[:n, :n] = A
+    calA[:n, n:] = B
     with np.errstate(all="ignore"):
         Phi = expm(calA * T)
     if not np.all(np.isfinite(Phi)):
-        raise ArgumentError(_overflow(model, T), argument="period")
-    return LinearModel(Phi[:n, :n], Phi[:n, n:], T, model.state_names, model.input_names)
+        raise ArgumentError(_overflow(model, T, A), argument="period")
+    return Phi[:n, :n], Phi[:n, n:]
 
 
-def _overflow(model: LinearModel, T: float) -> str:
+def _overflow(model, T: float, A: np.ndarray | None = None) -> str:
     """Why ``exp(A T)`` leaves the floating-point range: the plant's fastest growth over one period."""
+    A = model.A if A is None else A
     with np.errstate(all="ignore"):
-        ev = np.linalg.eigvals(model.A) if np.all(np.isfinite(model.A)) else np.array([np.inf])
+        ev = np.linalg.eigvals(A) if np.all(np.isfinite(A)) else np.array([np.inf])
     rate = float(np.max(np.abs(ev))) if np.all(np.isfinite(ev)) else float("inf")
     return (f"exp(A T) overflows at T = {T:g} s: the plant's fastest mode (|lambda| = {rate:.3g} 1/s) changes by "
             f"a factor up to e^{rate * T:.3g} over one period, beyond floating point (e^709); use a shorter "
             "period, or check the plant's A")
 
 
-def discretize_cost(model: LinearModel, cost: QuadraticCost, period: float) -> QuadraticCost:
+def discretize_cost(model: LinearModel | SwitchedModel, cost: QuadraticCost, period: float, *,
+                    mode: int | None = None) -> QuadraticCost:
     """Exact sampled cost ``W_d`` of seed 002 eq. (62), by Van Loan's method.
 
     With ``M = [[-calA', W], [0, calA]] T``, ``expm(M) = [[., G], [0, Phi]]``
     and ``W_d = Phi' G`` (C. F. Van Loan, "Computing integrals involving the
     matrix exponential", IEEE TAC 23(3), 1978).
+
+    Parameters
+    ----------
+    model : LinearModel or SwitchedModel
+        Continuous-time; for a switched model ``mode`` says whose ``(A_i, B_i)`` carries the
+        state between the samples.
+    cost : QuadraticCost
+    period : float
+    mode : int, optional
+        Required for (and only for) a switched model, ``0 <= mode < N``.
     """
     if model.is_discrete:
         raise ArgumentError("expected a continuous-time model: the cost of a discrete-time model cannot be "
                             "sampled again", argument="model")
+    if isinstance(model, SwitchedModel):
+        if mode is None or isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) \
+                or not 0 <= mode < model.modes:
+            raise ArgumentError(f"expected the mode (0..{model.modes - 1}) whose plant the cost is sampled on, "
+                                f"found {mode!r}", argument="mode")
+        A, B = model.A[mode], model.B[mode]
+    else:
+        if mode is not None:
+            raise ArgumentError("a single plant has no modes: give mode only with a SwitchedModel",
+                                argument="mode")
+        A, B = model.A, model.B
     if cost.n != model.n or cost.m != model.m:
         raise DimensionError(
             f"expected a cost for n={model.n}, m={model.m} but found n={cost.n}, m={cost.m}", argument="cost"
@@ -230,8 +264,8 @@ def discretize_cost(model: LinearModel, cost: QuadraticCost, period: float) -> Q
     n, m = model.n, model.m
     k = n + m
     calA = np.zeros((k, k))
-    calA[:n, :n] = model.A
-    calA[:n, n:] = model.B
+    calA[:n, :n] = A
+    calA[:n, n:] = B
     M = np.zeros((2 * k, 2 * k))
     M[:k, :k] = -calA.T
     M[:k, k:] = cost.W
@@ -242,7 +276,7 @@ def discretize_cost(model: LinearModel, cost: QuadraticCost, period: float) -> Q
         Wd = Phi.T @ E[:k, k:]
     if not np.all(np.isfinite(Wd)):
         if not np.all(np.isfinite(Phi)):
-            raise ArgumentError(_overflow(model, T), argument="period")
+            raise ArgumentError(_overflow(model, T, A), argument="period")
         raise ArgumentError(f"the sampled cost overflows at T = {T:g} s: the weights (largest "
                             f"{np.abs(cost.W).max():.3g}) times the plant's growth over one period leave the "
                             "floating-point range; use a shorter period or smaller weights", argument="period")

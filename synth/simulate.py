@@ -541,7 +541,7 @@ def default_horizon(eigenvalues: np.ndarray, period: float | None, *, lo: float 
 
 
 def simulate_fast_hold(
-    model: LinearModel,
+    model: LinearModel | SwitchedModel,
     controller,
     x0: np.ndarray,
     *,
@@ -561,6 +561,9 @@ def simulate_fast_hold(
 
     Parameters
     ----------
+    model : LinearModel or SwitchedModel
+        Continuous-time; a switched plant follows the controller's mode (mode ``i`` of the
+        rule drives the plant with ``(A_i, B_i)`` over the interval).
     controller : StateFeedback or SwitchedStateFeedback
     x0 : ndarray, shape (n,) or (b, n)
         One initial state, or a batch of ``b`` simulated together (then a
@@ -573,7 +576,14 @@ def simulate_fast_hold(
     d = discretize(model, hold)
     Ks = np.stack([np.asarray(K) for K in controller.gains])          # (N, m, n)
     N = Ks.shape[0]
-    Phi = np.asarray(d.A)[None] - np.einsum("ij,kjl->kil", np.asarray(d.B), Ks)  # (N, n, n)
+    switched = isinstance(model, SwitchedModel)
+    if switched:
+        if model.modes != N:
+            raise ArgumentError(f"expected a controller with one gain per mode ({model.modes}), found {N}",
+                                argument="controller")
+        Phi = np.stack(d.A) - np.einsum("kij,kjl->kil", np.stack(d.B), Ks)  # (N, n, n), mode k's own plant
+    else:
+        Phi = np.asarray(d.A)[None] - np.einsum("ij,kjl->kil", np.asarray(d.B), Ks)  # (N, n, n)
     Ps = (np.stack([np.asarray(P) for P in controller.lyapunov])
           if getattr(controller, "lyapunov", None) is not None else None)
     Ms = None
@@ -581,7 +591,8 @@ def simulate_fast_hold(
         costs = [cost] if isinstance(cost, QuadraticCost) else list(cost)
         Ms = []
         for i in range(N):
-            W = np.asarray(discretize_cost(model, costs[i if len(costs) > 1 else 0], hold).W)
+            W = np.asarray(discretize_cost(model, costs[i if len(costs) > 1 else 0], hold,
+                                           mode=i if switched else None).W)
             L = np.vstack([np.eye(n), -Ks[i]])
             Ms.append(L.T @ W @ L)
         Ms = np.stack(Ms)
