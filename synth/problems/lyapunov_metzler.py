@@ -298,7 +298,7 @@ def lm_data(
             raise ArgumentError("expected a pair (E, F)", argument=f"outputs[{i}]") from None
         E = as_matrix(E, f"outputs[{i}].E", shape=(None, n))
         F = as_matrix(F, f"outputs[{i}].F", shape=(E.shape[0], m))
-        if not discrete:
+        if not discrete and m:  # a plant without input (m = 0) has no control weight to check
             FtF = F.T @ F
             lam = np.linalg.eigvalsh(FtF)
             if lam.min() <= _CHEAP_CONTROL_RTOL * max(1.0, float(np.abs(lam).max())):
@@ -529,6 +529,8 @@ class LMProblem:
         """``S_i, Y_i`` in the original coordinates from the working ones."""
         T = self.data.coordinates
         S = tuple(_sym(T[i] @ _sym(v) @ T[i].T) for i, v in enumerate(S_w))
+        if not self.data.m:  # no input: Y_i is the empty (0, n) matrix
+            return S, tuple(np.zeros((0, self.data.n)) for _ in S)
         Y = tuple(np.array(v, dtype=float) @ T[i].T for i, v in enumerate(Y_w))
         return S, Y
 
@@ -582,10 +584,16 @@ def build(data: LMData, *, objective_mode: int, formulation: str = "compact") ->
     return _build_continuous(data, objective_mode, formulation)
 
 
+def _affine(M: np.ndarray, S: cp.Expression, N: np.ndarray, Y: tuple, i: int) -> cp.Expression:
+    """``M S_i + N Y_i``; ``M S_i`` for a plant without input (no ``Y``)."""
+    return M @ S + N @ Y[i] if Y else M @ S
+
+
 def _common(data: LMData, k: int, w: Working):
     n, m, N = data.n, data.m, data.modes
     S = tuple(cp.Variable((n, n), symmetric=True, name=f"S{i + 1}") for i in range(N))
-    Y = tuple(cp.Variable((m, n), name=f"Y{i + 1}") for i in range(N))
+    # a plant switched by the rule alone (m = 0) has no gain: no Y (Geromel and Colaneri 2006)
+    Y = tuple(cp.Variable((m, n), name=f"Y{i + 1}") for i in range(N)) if m else ()
     q = cp.Variable(name=f"q{k + 1}")
     x0 = w.x0[k].reshape(-1, 1)
     cost = cp.bmat([[cp.reshape(q, (1, 1), order="F"), x0.T], [x0, S[k]]])
@@ -601,13 +609,13 @@ def _build_discrete(data: LMData, k: int, formulation: str) -> LMProblem:
 
     def G(j: int, i: int) -> cp.Expression:
         # T_j^{-1} (A_i S_i + B_i Y_i) T_i^{-T}
-        return w.A[j][i] @ S[i] + w.B[j][i] @ Y[i]
+        return _affine(w.A[j][i], S[i], w.B[j][i], Y, i)
 
     if formulation == "compact":
         r = cp.Parameter((N, N), nonneg=True, name="sqrt_pi")
         params["sqrt_pi"] = r
         for i in range(N):
-            H = w.E[i] @ S[i] + w.F[i] @ Y[i]
+            H = _affine(w.E[i], S[i], w.F[i], Y, i)
             p = H.shape[0]
             Gs = [G(j, i) for j in range(N)]
             rows = [[(1.0 - delta) * S[i]] + [r[j, i] * Gs[j].T for j in range(N)] + [H.T]]
@@ -624,7 +632,7 @@ def _build_discrete(data: LMData, k: int, formulation: str) -> LMProblem:
         T = {(i, j): cp.Variable((n, n), symmetric=True, name=f"T{i + 1}{j + 1}")
              for i in range(N) for j in range(N)}
         for i in range(N):
-            H = w.E[i] @ S[i] + w.F[i] @ Y[i]
+            H = _affine(w.E[i], S[i], w.F[i], Y, i)
             p = H.shape[0]
             V = J[i] + J[i].T - sum(pi[j, i] * T[i, j] for j in range(N))
             Gi = G(i, i)
@@ -654,8 +662,8 @@ def _build_continuous(data: LMData, k: int, formulation: str) -> LMProblem:
         params["sqrt_pi"] = r
         params["pi_diag"] = d
         for i in range(N):
-            G = w.A[i][i] @ S[i] + w.B[i][i] @ Y[i]
-            H = w.E[i] @ S[i] + w.F[i] @ Y[i]
+            G = _affine(w.A[i][i], S[i], w.B[i][i], Y, i)
+            H = _affine(w.E[i], S[i], w.F[i], Y, i)
             p = H.shape[0]
             others = [j for j in range(N) if j != i]
             top = -(G + G.T) - d[i] * S[i] - delta * S[i]
@@ -672,8 +680,8 @@ def _build_continuous(data: LMData, k: int, formulation: str) -> LMProblem:
         T = {(i, j): cp.Variable((n, n), symmetric=True, name=f"T{i + 1}{j + 1}")
              for i in range(N) for j in range(N) if i != j}
         for i in range(N):
-            G = w.A[i][i] @ S[i] + w.B[i][i] @ Y[i]
-            H = w.E[i] @ S[i] + w.F[i] @ Y[i]
+            G = _affine(w.A[i][i], S[i], w.B[i][i], Y, i)
+            H = _affine(w.E[i], S[i], w.F[i], Y, i)
             p = H.shape[0]
             L = G + G.T + sum(pi[j, i] * T[i, j] for j in range(N) if j != i) + delta * S[i]
             cons.append(_psd(-cp.bmat([[L, H.T], [H, -np.eye(p)]])))

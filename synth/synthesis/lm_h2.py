@@ -14,6 +14,14 @@ the search of :mod:`synth.synthesis.search`.  Points are evaluated by the
 coupled Riccati equations (default) or the SDPs; the chosen point is certified
 by the a-posteriori P-form check with the design's margin, and cross-checked by
 the SDP of its objective mode.
+
+A switched plant (:class:`~synth.linear.SwitchedModel`: ``x' = A_i x + B_i u`` in
+mode ``i``) is designed the same way with each mode's own ``(A_i, B_i)``: its own
+exact discretization and sampled cost, single-mode solution, balancing and
+closed-loop rate.  A switched plant without input (``m = 0``) is stabilized by
+the switching rule alone (Geromel and Colaneri 2006, ``docs/references.md``): the
+conditions are the Lyapunov-Metzler inequalities without ``Y_i``, at a fixed
+``Pi`` coupled Lyapunov equations, and the gains are empty ``(0, n)`` matrices.
 """
 
 from __future__ import annotations
@@ -29,10 +37,10 @@ import scipy.linalg
 from synth import tolerances
 from synth.controllers.state_feedback import SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, SwitchedModel
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
-from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, margin_rate
+from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, closed_loop_rate, margin_rate
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
 from synth.synthesis import search as searchmod
@@ -105,6 +113,11 @@ class SwitchedH2Design(Design):
         (:mod:`synth.problems.cvxpy_bridge`).
     total_time : float
         Seconds of the whole design.
+    closed_loop : tuple of float
+        Per mode, the closed loop of the chosen gain alone on that mode's plant
+        (:func:`mode_closed_loops`): the spectral radius ``max |eig(Ad_i - Bd_i K_i)|``
+        on a discrete-time design model, the spectral abscissa
+        ``max Re eig(A_i - B_i K_i)`` on a continuous-time one (empty when infeasible).
     """
 
     costs: tuple[QuadraticCost, ...]
@@ -129,10 +142,16 @@ class SwitchedH2Design(Design):
     best_refined: bool = False
     solver_path: str = "direct"
     total_time: float = 0.0
+    closed_loop: tuple[float, ...] = ()
+
+    @property
+    def stable_alone(self) -> tuple[bool, ...]:
+        """Per mode: its gain alone stabilizes its plant (``closed_loop`` inside the stability region)."""
+        return tuple(stable_alone(v, discrete=self.sampled) for v in self.closed_loop)
 
 
 def lm_h2(
-    model: LinearModel,
+    model: LinearModel | SwitchedModel,
     outputs: Sequence[tuple[np.ndarray, np.ndarray]],
     x0: np.ndarray,
     *,
@@ -158,13 +177,17 @@ def lm_h2(
 
     Parameters
     ----------
-    model : LinearModel
-        Continuous-time plant ``(A, B)``.  A discrete-time model is accepted
+    model : LinearModel or SwitchedModel
+        Continuous-time plant ``(A, B)``, or a switched plant with one
+        ``(A_i, B_i)`` per mode (its modes are the design's modes; ``m = 0``: the
+        switching rule alone).  A discrete-time model is accepted
         with ``period=None``: the outputs are then taken as discrete-time
         outputs and the design runs on it directly.
     outputs : sequence of (E, F)
         ``N >= 2`` continuous-time outputs ``z_i = E_i x + F_i u`` (one per
-        mode; ``E_i`` is ``(p_i, n)``, ``F_i`` is ``(p_i, m)``).
+        mode; ``E_i`` is ``(p_i, n)``, ``F_i`` is ``(p_i, m)``; ``N`` equal to the
+        modes of a switched plant).  Without input (``m = 0``) ``F_i`` is ``(p_i, 0)``
+        or ``None``.
     x0 : array_like, shape (n,)
         The initial state ``H`` of the H2 problem, not all zero.
     period : float or None
@@ -211,8 +234,8 @@ def lm_h2(
     Raises
     ------
     ArgumentError
-        Fewer than two outputs, sizes that do not match the plant, ``x0``
-        of the wrong length or zero, a bad grid step / ``max``, neither or both of
+        Fewer than two outputs (or not one per mode of a switched plant), sizes that do
+        not match the plant, ``x0`` of the wrong length or zero, a bad grid step / ``max``, neither or both of
         ``step`` and ``search`` (two modes), bad search options, or, in continuous
         time, a singular ``F_i'F_i`` (cheap control), naming the argument.
 
@@ -238,8 +261,7 @@ def lm_h2(
     only the conditioning.
     """
     t_start = time.perf_counter()
-    if not isinstance(model, LinearModel):
-        raise ArgumentError(f"expected a LinearModel, found {type(model).__name__}", argument="model")
+    _check_model(model)
     if evaluator is None:
         evaluator = "sdp" if formulation == "text" else "riccati"
     if evaluator not in gridmod.EVALUATORS:
@@ -293,8 +315,9 @@ def lm_h2(
                               f"(tried the {min(len(candidates), FINAL_CANDIDATES)} best)")
         return SwitchedH2Design(status=INFEASIBLE, controller=None, metzler=None,
                                 solver_path=solver_path, total_time=time.perf_counter() - t_start, **common)
+    loops = mode_closed_loops(design_model, final["controller"].gains)
     return SwitchedH2Design(status=OPTIMAL, solver_path=solver_path, total_time=time.perf_counter() - t_start,
-                            **final, **common)
+                            closed_loop=loops, **final, **common)
 
 
 @dataclass(frozen=True, eq=False)
@@ -303,9 +326,9 @@ class ProblemData:
 
     Attributes
     ----------
-    model, design_model : LinearModel
+    model, design_model : LinearModel or SwitchedModel
         The continuous-time plant and the model the design runs on (its exact discretization
-        when sampled).
+        when sampled, mode by mode for a switched plant).
     costs, continuous_costs : tuple of QuadraticCost
         The stage costs on the design time base, and in continuous time.
     factors : list of (ndarray, ndarray)
@@ -320,8 +343,8 @@ class ProblemData:
         The validated problem, balanced per mode, with that margin.
     """
 
-    model: LinearModel
-    design_model: LinearModel
+    model: LinearModel | SwitchedModel
+    design_model: LinearModel | SwitchedModel
     costs: tuple[QuadraticCost, ...]
     continuous_costs: tuple[QuadraticCost, ...]
     factors: list
@@ -331,8 +354,8 @@ class ProblemData:
     data: lmp.LMData
 
 
-def problem_data(model: LinearModel, outputs: Sequence[tuple[np.ndarray, np.ndarray]], x0: np.ndarray, *,
-                 period: float | None) -> ProblemData:
+def problem_data(model: LinearModel | SwitchedModel, outputs: Sequence[tuple[np.ndarray, np.ndarray]],
+                 x0: np.ndarray, *, period: float | None) -> ProblemData:
     """The sampled costs, their factors, the single-mode designs, the margin and the problem data of
     :func:`lm_h2` (same arguments), for evaluating Metzler matrices outside it (benchmarks, checks).
 
@@ -341,9 +364,8 @@ def problem_data(model: LinearModel, outputs: Sequence[tuple[np.ndarray, np.ndar
     ArgumentError
         As :func:`lm_h2` for the plant, the outputs, ``x0`` and ``period``.
     """
-    if not isinstance(model, LinearModel):
-        raise ArgumentError(f"expected a LinearModel, found {type(model).__name__}", argument="model")
-    outputs = list(outputs)
+    _check_model(model)
+    outputs = _outputs(model, outputs)
     if model.is_discrete:
         if period is not None and abs(float(period) - model.period) > 1e-12 * model.period:
             raise ArgumentError(f"the model is already sampled with period {model.period:g}; "
@@ -354,24 +376,161 @@ def problem_data(model: LinearModel, outputs: Sequence[tuple[np.ndarray, np.ndar
         discrete = period is not None
         design_model = discretize(model, period) if discrete else model
     # Sizes, x0 and (continuous time) F_i'F_i > 0, checked on the given outputs.
-    checked = lmp.lm_data(continuous.A, continuous.B, outputs, x0, discrete=discrete or model.is_discrete)
+    A, B = plant_matrices(continuous)
+    checked = lmp.lm_data(A, B, outputs, x0, discrete=discrete or model.is_discrete)
     x0v = checked.x0
     ccosts = tuple(QuadraticCost.from_output(E, F) for E, F in zip(checked.E, checked.F))
     if discrete and not model.is_discrete:
-        costs = tuple(discretize_cost(model, c, design_model.period) for c in ccosts)
+        switched = isinstance(model, SwitchedModel)
+        costs = tuple(discretize_cost(model, c, design_model.period, mode=i if switched else None)
+                      for i, c in enumerate(ccosts))
         factors = [cost_factor(c) for c in costs]
     else:
         costs = ccosts
         factors = list(zip(checked.E, checked.F))
-    singles = [single_mode_solution(design_model, c) for c in costs]
+    singles = single_mode_solutions(design_model, costs)
     riccati = [None if sm is None else sm[0] for sm in singles]
     per_mode = tuple(None if P is None else float(x0v @ P @ x0v) for P in riccati)
-    rate = margin_rate(design_model.A, design_model.B, [None if sm is None else sm[1] for sm in singles],
-                       discrete=discrete)
+    rate = design_margin_rate(design_model, singles)
     # Each mode is solved in the coordinates of its own Riccati solution (conditioning only).
     balance = riccati if any(P is not None for P in riccati) else None
-    data = lmp.lm_data(design_model.A, design_model.B, factors, x0v, discrete=discrete, balance=balance, rate=rate)
+    Ad, Bd = plant_matrices(design_model)
+    data = lmp.lm_data(Ad, Bd, factors, x0v, discrete=discrete, balance=balance, rate=rate)
     return ProblemData(continuous, design_model, costs, ccosts, factors, singles, per_mode, rate, data)
+
+
+def _check_model(model) -> None:
+    if not isinstance(model, (LinearModel, SwitchedModel)):
+        raise ArgumentError(f"expected a LinearModel or a SwitchedModel, found {type(model).__name__}",
+                            argument="model")
+
+
+def _outputs(model: LinearModel | SwitchedModel, outputs) -> list:
+    """The outputs as a list; one per mode of a switched plant; ``(E, None)`` without input: ``F`` empty."""
+    outputs = list(outputs)
+    if isinstance(model, SwitchedModel) and len(outputs) != model.modes:
+        raise ArgumentError(f"expected one output per mode of the switched plant ({model.modes}), found "
+                            f"{len(outputs)}", argument="outputs")
+    if model.m == 0:
+        out = []
+        for pair in outputs:
+            try:
+                E, F = pair
+            except (TypeError, ValueError):
+                out.append(pair)  # lm_data names the malformed entry
+                continue
+            if F is None:
+                E = np.asarray(E, float)
+                F = np.zeros((E.shape[0] if E.ndim == 2 else 1, 0))
+            out.append((E, F))
+        outputs = out
+    return outputs
+
+
+def plant_matrices(model: LinearModel | SwitchedModel) -> tuple:
+    """``(A, B)`` as :func:`synth.problems.lyapunov_metzler.lm_data` takes them: one common pair for a
+    :class:`~synth.linear.LinearModel`, the lists ``[A_i]``, ``[B_i]`` for a switched model."""
+    if isinstance(model, SwitchedModel):
+        return list(model.A), list(model.B)
+    return model.A, model.B
+
+
+def single_mode_solutions(model: LinearModel | SwitchedModel, costs: Sequence[QuadraticCost]) -> list:
+    """``(P_i, K_i)`` of each mode's single-mode H2 problem on ``model`` (its design model), or ``None``.
+
+    A common plant: :func:`single_mode_solution` for each cost.  A switched plant: mode ``i``
+    with its own ``(A_i, B_i)``; without input (``m = 0``) a mode alone is its open loop,
+    whose cost is the Lyapunov solution when ``A_i`` is stable (``K_i`` the empty ``(0, n)``
+    gain) and ``None`` otherwise.
+    """
+    if isinstance(model, LinearModel):
+        return [single_mode_solution(model, c) for c in costs]
+    if model.m:
+        return [single_mode_solution(model.mode(i), c) for i, c in enumerate(costs)]
+    return [open_loop_solution(model.A[i], c.Q, discrete=model.is_discrete) for i, c in enumerate(costs)]
+
+
+def open_loop_solution(A: np.ndarray, Q: np.ndarray, *, discrete: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(P, K)`` of a mode without input: ``P = A'PA + Q`` (discrete) or ``A'P + PA + Q = 0``
+    (continuous) when ``A`` is stable, ``K`` the ``(0, n)`` gain; ``None`` when it is not stable
+    (no finite cost from every ``x0``)."""
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    with np.errstate(all="ignore"):
+        try:
+            ev = np.linalg.eigvals(A)
+        except np.linalg.LinAlgError:
+            return None
+        if not stable_alone(float(np.abs(ev).max()) if discrete else float(ev.real.max()), discrete=discrete):
+            return None
+        try:
+            if discrete:
+                P = scipy.linalg.solve_discrete_lyapunov(A.T, np.asarray(Q, float))
+            else:
+                P = scipy.linalg.solve_continuous_lyapunov(A.T, -np.asarray(Q, float))
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+    if not np.all(np.isfinite(P)):
+        return None
+    return 0.5 * (P + P.T), np.zeros((0, n))
+
+
+def design_margin_rate(model: LinearModel | SwitchedModel, singles: Sequence) -> float:
+    """The closed-loop rate of the margin (:func:`synth.problems.lmi_check.margin_rate`) on the design
+    model, from the single-mode solutions ``singles`` (``(P, K)`` or ``None`` per mode).
+
+    A switched plant: each single-mode gain on its own mode's plant
+    (:func:`synth.problems.lmi_check.closed_loop_rate` per mode), the slowest of them, clipped
+    to ``[LM_RATE_FLOOR, 1] * scale`` with ``scale = 1`` (discrete) or ``max(1, max_i ||A_i||_2)``
+    (continuous), as :func:`~synth.problems.lmi_check.margin_rate` does for one plant.  When no
+    mode is stable alone (a plant stabilized by the switching rule alone), ``scale``.
+    """
+    gains = [None if s is None else s[1] for s in singles]
+    discrete = model.is_discrete
+    if isinstance(model, LinearModel):
+        return margin_rate(model.A, model.B, gains, discrete=discrete)
+    with np.errstate(all="ignore"):
+        norms = [float(np.linalg.norm(A, 2)) if np.all(np.isfinite(A)) else float("inf") for A in model.A]
+    scale = 1.0 if discrete else max(1.0, *norms)
+    rates = [closed_loop_rate(A, B, [K], discrete=discrete) for A, B, K in zip(model.A, model.B, gains)
+             if K is not None]
+    rates = [r for r in rates if r is not None]
+    if not rates:
+        return scale
+    return float(min(scale, max(min(rates), tolerances.LM_RATE_FLOOR * scale)))
+
+
+def mode_closed_loops(model: LinearModel | SwitchedModel, gains: Sequence[np.ndarray]) -> tuple[float, ...]:
+    """Per mode, the closed loop of gain ``K_i`` alone on mode ``i``'s plant: the spectral radius
+    ``max |eig(A_i - B_i K_i)|`` on a discrete-time model, the spectral abscissa
+    ``max Re eig(A_i - B_i K_i)`` on a continuous-time one (``inf`` where not computable).
+
+    A switched loop may be stable with every mode unstable alone (the switching rule stabilizes
+    it); :func:`stable_alone` says which are.
+    """
+    A, B = plant_matrices(model)
+    N = len(gains)
+    As = A if isinstance(A, list) else [A] * N
+    Bs = B if isinstance(B, list) else [B] * N
+    out = []
+    for Ai, Bi, K in zip(As, Bs, gains):
+        with np.errstate(all="ignore"):
+            M = np.asarray(Ai, float) - np.asarray(Bi, float) @ np.asarray(K, float)
+            try:
+                ev = np.linalg.eigvals(M) if np.all(np.isfinite(M)) else None
+            except np.linalg.LinAlgError:
+                ev = None
+        if ev is None:
+            out.append(float("inf"))
+        else:
+            out.append(float(np.abs(ev).max()) if model.is_discrete else float(ev.real.max()))
+    return tuple(out)
+
+
+def stable_alone(value: float, *, discrete: bool) -> bool:
+    """Whether a figure of :func:`mode_closed_loops` is inside the stability region
+    (spectral radius ``< 1``, spectral abscissa ``< 0``)."""
+    return bool(np.isfinite(value) and (value < 1.0 if discrete else value < 0.0))
 
 
 def _grid_candidates(res: gridmod.GridResult) -> list[gridmod.PointEvaluation]:
@@ -386,14 +545,15 @@ def _grid_candidates(res: gridmod.GridResult) -> list[gridmod.PointEvaluation]:
     return out
 
 
-def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation, design_model: LinearModel,
+def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation,
+               design_model: LinearModel | SwitchedModel,
                factors, x0v: np.ndarray, discrete: bool, *, cross: bool) -> dict | None:
     """The design at one evaluated point, certified by the P-form check (see :func:`lm_h2`), or ``None``."""
     Pi = np.asarray(ev.metzler, float)
     k = ev.objective_mode
 
     def check(gains, lyap):
-        return check_lm_h2_lmi(design_model.A, design_model.B, factors, gains, lyap, Pi, discrete=discrete,
+        return check_lm_h2_lmi(np.array(data.A), np.array(data.B), factors, gains, lyap, Pi, discrete=discrete,
                                x0=x0v, margin=data.margin)
 
     if ev.evaluator == "riccati":
