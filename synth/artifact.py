@@ -24,6 +24,7 @@ import numpy as np
 from synth import methods
 from synth.errors import ArtifactError
 from synth.jsonfile import jsonable, read_json, write_json
+from synth.linear import SwitchedModel
 from synth.schema import SCHEMA_FILE, validate_artifact
 
 SCHEMA = "synth-artifact/1"
@@ -48,6 +49,10 @@ def build_artifact(solved) -> dict[str, Any]:
     method = methods.get(design.method)
     parts = method.entries(spec.design, design)
     model = design.model
+    dm = design.design_model
+    switched = isinstance(model, SwitchedModel)
+    # a switched plant: mode 1 in A, B (what a reader of one plant expects), every mode in modes
+    A, B = (model.A[0], model.B[0]) if switched else (model.A, model.B)
     art: dict[str, Any] = {
         "schema": SCHEMA,
         "name": spec.name,
@@ -56,16 +61,22 @@ def build_artifact(solved) -> dict[str, Any]:
         # a plant given in discrete time is not sampled: it has no period (model.discrete)
         "sampling_period": None if model.is_discrete else design.period,
         "model": {
-            "A": _mat(model.A),
-            "B": _mat(model.B),
+            "A": _mat(A),
+            "B": _mat(B),
             "state_names": list(model.state_names),
             "input_names": list(model.input_names),
         },
     }
+    if switched:
+        art["model"]["modes"] = [{"A": _mat(Ai), "B": _mat(Bi)} for Ai, Bi in zip(model.A, model.B)]
     if model.is_discrete:
         art["model"]["discrete"] = True
     if design.sampled:
-        art["discretization"] = {"Ad": _mat(design.design_model.A), "Bd": _mat(design.design_model.B)}
+        if switched:
+            art["discretization"] = {"Ad": _mat(dm.A[0]), "Bd": _mat(dm.B[0]),
+                                     "modes": [{"Ad": _mat(Ai), "Bd": _mat(Bi)} for Ai, Bi in zip(dm.A, dm.B)]}
+        else:
+            art["discretization"] = {"Ad": _mat(dm.A), "Bd": _mat(dm.B)}
         if parts.outputs is not None:
             art["discretization"]["outputs"] = parts.outputs
     art["controller"] = parts.controller

@@ -14,7 +14,7 @@ import numpy as np
 
 from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
 from synth.errors import ArgumentError, ArtifactError
-from synth.linear import DISCRETE_STEP, LinearModel, as_matrix, as_vector
+from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel, as_matrix, as_vector
 from synth.plants import PLANTS, Plant, build_plant
 from synth.sampling import QuadraticCost, discretize
 
@@ -24,8 +24,10 @@ class Rebuilt:
     """An artifact turned back into objects."""
 
     art: dict[str, Any]
-    model: LinearModel
-    design_model: LinearModel
+    #: The plant (continuous, or given in discrete time): one model, or a switched one (``model.modes``).
+    model: LinearModel | SwitchedModel
+    #: What the design ran on: ``model``, or its exact discretization (mode by mode when switched).
+    design_model: LinearModel | SwitchedModel
     plant: Plant | None
     x_eq: np.ndarray
     u_eq: np.ndarray
@@ -74,14 +76,18 @@ def _rebuild(art: dict[str, Any]) -> Rebuilt:
         _get(art, key, "")
     mdl = art["model"]
     A = as_matrix(_get(mdl, "A", "model"), "model.A")
-    B = as_matrix(_get(mdl, "B", "model"), "model.B")
+    B = as_matrix(_get(mdl, "B", "model"), "model.B", shape=(A.shape[0], None))
     names = {}
     if isinstance(mdl.get("state_names"), list) and len(mdl["state_names"]) == A.shape[0]:
         names["state_names"] = tuple(mdl["state_names"])
     if isinstance(mdl.get("input_names"), list) and len(mdl["input_names"]) == B.shape[1]:
         names["input_names"] = tuple(mdl["input_names"])
     discrete = mdl.get("discrete", False) is True
-    model = LinearModel(A, B, DISCRETE_STEP if discrete else None, **names)
+    step = DISCRETE_STEP if discrete else None
+    if "modes" in mdl:
+        model = _switched_model(mdl, A, B, step, names)
+    else:
+        model = LinearModel(A, B, step, **names)
     T = art["sampling_period"]
     if T is not None:
         if isinstance(T, bool) or not isinstance(T, (int, float)) or T <= 0:
@@ -118,7 +124,7 @@ def _rebuild(art: dict[str, Any]) -> Rebuilt:
     ctrl = None
     c = art["controller"]
     if c is not None and "gains" in c:
-        gains = [as_matrix(K, f"controller.gains[{i}]", shape=(model.m, model.n))
+        gains = [_gain(K, f"controller.gains[{i}]", model.m, model.n)
                  for i, K in enumerate(_get(c, "gains", "controller"))]
         if not gains:
             raise ArtifactError("expected at least one gain", key="controller.gains")
@@ -130,6 +136,30 @@ def _rebuild(art: dict[str, Any]) -> Rebuilt:
             ctrl = StateFeedback(gains[0])
     x0 = _initial_state(art, model.n, plant)
     return Rebuilt(art, model, dmodel, plant, x_eq, u_eq, ctrl, x0, sampled)
+
+
+def _switched_model(mdl: dict, A: np.ndarray, B: np.ndarray, step: float | None, names: dict) -> SwitchedModel:
+    """``model.modes`` as a :class:`SwitchedModel`; ``model.A``, ``model.B`` must be its mode 1."""
+    modes = mdl["modes"]
+    if not isinstance(modes, list):
+        raise ArtifactError("expected a list of modes {A, B}", key="model.modes")
+    As, Bs = [], []
+    for i, md in enumerate(modes):
+        As.append(as_matrix(_get(md, "A", f"model.modes[{i}]"), f"model.modes[{i}].A", shape=A.shape))
+        Bs.append(as_matrix(_get(md, "B", f"model.modes[{i}]"), f"model.modes[{i}].B", shape=B.shape))
+    if As and not (np.array_equal(As[0], A) and np.array_equal(Bs[0], B)):
+        raise ArtifactError("expected model.A, model.B to be mode 1 of model.modes", key="model.A")
+    try:
+        return SwitchedModel(tuple(As), tuple(Bs) if B.shape[1] else None, step, **names)
+    except ArgumentError as exc:
+        raise ArtifactError(exc.detail, key="model.modes") from None
+
+
+def _gain(K: Any, key: str, m: int, n: int) -> np.ndarray:
+    """A gain ``K`` (m x n); a plant without input has the gain ``[]`` (no rows)."""
+    if m == 0 and isinstance(K, list) and not K:
+        return np.zeros((0, n))
+    return as_matrix(K, key, shape=(m, n))
 
 
 def _initial_state(art: dict, n: int, plant: Plant | None) -> np.ndarray:

@@ -9,7 +9,7 @@ import numpy as np
 from synth import tolerances
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
-from synth.linear import as_matrix
+from synth.linear import SwitchedModel, as_matrix
 from synth.sampling import QuadraticCost, discretize_cost
 from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate, simulate_discrete
 
@@ -60,15 +60,31 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
                               "plant given in discrete time: nothing sampled"))
         return rows
     disc = art["discretization"]
-    Ad = as_matrix(disc["Ad"], "discretization.Ad", shape=(rb.model.n, rb.model.n))
-    Bd = as_matrix(disc["Bd"], "discretization.Bd", shape=(rb.model.n, rb.model.m))
-    err = max(np.abs(Ad - rb.design_model.A).max(), np.abs(Bd - rb.design_model.B).max())
-    scale = max(1.0, np.abs(rb.design_model.A).max())
+    n, m = rb.model.n, rb.model.m
+    switched = isinstance(rb.model, SwitchedModel)
+    if switched:
+        # mode 1 in Ad, Bd, every mode in modes: each against its own fresh discretization
+        stored = [(disc["Ad"], disc["Bd"], "discretization")]
+        stored += [(md["Ad"], md["Bd"], f"discretization.modes[{i}]") for i, md in enumerate(disc.get("modes") or [])]
+        fresh = [(rb.design_model.A[0], rb.design_model.B[0])] + list(zip(rb.design_model.A, rb.design_model.B))
+        if len(stored) != rb.model.modes + 1:
+            return [Check("Ad, Bd = expm of (59)", "missing modes", f"{rb.model.modes} modes", False,
+                          f"discretization.modes holds {len(stored) - 1} modes, the plant {rb.model.modes}")]
+    else:
+        stored = [(disc["Ad"], disc["Bd"], "discretization")]
+        fresh = [(rb.design_model.A, rb.design_model.B)]
+    err = 0.0
+    for (Ad, Bd, key), (Af, Bf) in zip(stored, fresh):
+        Ad = as_matrix(Ad, f"{key}.Ad", shape=(n, n))
+        Bd = as_matrix(Bd, f"{key}.Bd", shape=(n, m))
+        err = max(err, np.abs(Ad - Af).max(), np.abs(Bd - Bf).max() if Bd.size else 0.0)
+    scale = max(1.0, max(np.abs(Af).max() for Af, _ in fresh))
+    what = f"each of the {rb.model.modes} modes" if switched else "model.A, model.B"
     rows = [Check("Ad, Bd = expm of (59)", err, f"<= {_fmt(1e-10 * scale)}", err <= 1e-10 * scale,
-                  f"T = {rb.period:g} s, re-discretized from model.A, model.B")]
+                  f"T = {rb.period:g} s, re-discretized from {what}")]
     if continuous_costs:
         for i, (c, s) in enumerate(zip(continuous_costs, rb.sampled_costs)):
-            Wd = discretize_cost(rb.model, c, rb.period).W
+            Wd = discretize_cost(rb.model, c, rb.period, mode=i if switched else None).W
             rel = np.linalg.norm(s.W - Wd) / max(np.linalg.norm(Wd), 1e-300)
             rows.append(Check(f"[Ed Fd]'[Ed Fd] = sampled cost (62), output {i}", rel, "<= 1e-09",
                               rel <= 1e-9, "Van Loan integral recomputed"))

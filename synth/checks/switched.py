@@ -14,11 +14,18 @@ from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.checks.simulation import SAMPLED_COST_MATCH, discretization_checks
 from synth.errors import ArgumentError, SolverError
-from synth.linear import as_matrix
+from synth.linear import SwitchedModel, as_matrix
 from synth.problems import coupled_riccati as crmod
-from synth.problems.lmi_check import check_lm_h2_lmi, strict_margin
+from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
-from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate, simulate_fast_hold
+from synth.simulate import (
+    CONVERGED,
+    SETTLED,
+    default_horizon,
+    simulate,
+    simulate_discrete,
+    simulate_fast_hold,
+)
 
 #: Continuous-time switching is simulated as a fast sample-and-hold rule with this many
 #: samples per time constant of the fastest closed-loop mode; the bound then holds only up
@@ -40,6 +47,11 @@ REDERIVE_ALL = 200
 REDERIVE_SAMPLE = 64
 #: Gains or Lyapunov matrices with entries beyond this are absurd: nothing is simulated.
 ABSURD = 1e150
+#: Stored closed-loop spectral radius / abscissa of each mode alone against the eigenvalues again.
+CLOSED_LOOP_MATCH = 1e-9
+#: A switched plant's default horizon: the loop from x0 settles below this fraction of its peak
+#: (ten times tighter than the convergence row asks, for the random initial states).
+SETTLE_TOL = 1e-4
 #: What an lm-h2 artifact states that verify does not re-check (bookkeeping, not claims about
 #: the design).
 NOT_RECHECKED = ("extra (timings, solve counts, solver path)",
@@ -79,11 +91,11 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     discrete = rb.period is not None
     design_costs = list(rb.sampled_costs) if discrete else cont
     singles = _single_modes(rb.design_model, design_costs)
-    margin = strict_margin(rb.design_model.A, rb.design_model.B, [None if s is None else s[1] for s in singles],
-                           discrete=discrete)
-    lmi = check_lm_h2_lmi(rb.design_model.A, rb.design_model.B, factors, ctrl.gains, ctrl.lyapunov, Pi,
-                          discrete=discrete, margin=margin)
+    margin = _margin(rb.design_model, singles)
+    A, B = _plant_matrices(rb.design_model)
+    lmi = check_lm_h2_lmi(A, B, factors, ctrl.gains, ctrl.lyapunov, Pi, discrete=discrete, margin=margin)
     rows += lmi_rows(lmi)
+    rows += closed_loop_rows(rb)
 
     x0 = rb.x0 - rb.x_eq
     with np.errstate(all="ignore"):
@@ -121,8 +133,14 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     sat, noise, seed = sim.get("saturation"), sim.get("noise_std"), int(sim.get("seed") or 0)
     period, slack = _hold(rb)
     t_final = _horizon(rb)
-    sampled = list(rb.sampled_costs) if rb.period is not None else None
+    # a plant given in discrete time is stepped; its costs are the given per-step ones
+    sampled = list(rb.sampled_costs) if rb.period is not None and not rb.discrete_plant else None
+    steps = max(1, round(t_final / rb.period)) if rb.discrete_plant else 0
+
     def linear(x_init, with_sampled=False):
+        if rb.discrete_plant:
+            return simulate_discrete(rb.model, ctrl, x_init, steps=steps, cost=cont, saturation=sat,
+                                     noise_std=noise if with_sampled else None, seed=seed)
         if rb.period is None and sat is None and noise is None:
             return simulate_fast_hold(rb.model, ctrl, x_init, t_final=t_final, hold=period, cost=cont)
         return simulate(rb.model, ctrl, x_init, t_final=t_final, period=period, cost=cont,
@@ -131,8 +149,9 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
 
     lin = linear(x0, with_sampled=True)
     hold = "" if rb.period is not None else f"; continuous rule as a {period:.3g} s hold"
+    span = f"{steps} steps" if rb.discrete_plant else f"{t_final:g} s"
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
-                      lin.status == CONVERGED, f"{lin.status}; {lin.switches} switches in {t_final:g} s{hold}",
+                      lin.status == CONVERGED, f"{lin.status}; {lin.switches} switches in {span}{hold}",
                       {"status": lin.status, "switches": int(lin.switches), "t_final": float(t_final)}))
     rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost / guaranteed, "<= 1",
                       lin.cost <= guaranteed * (1 + slack),
@@ -150,7 +169,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
         scale = np.linalg.norm(x0) if np.linalg.norm(x0) > 0 else 1.0
         xs = rng.standard_normal((k, n))
         xs *= scale / np.linalg.norm(xs, axis=1, keepdims=True)
-        if sat is None:
+        if sat is None and not rb.discrete_plant:
             # exact propagation over each hold (for a sampled design: the sampled loop itself;
             # the ODE integral was already compared with the exact sum from x0 above)
             trs = simulate_fast_hold(rb.model, ctrl, xs, t_final=t_final, hold=period, cost=cont)
@@ -182,10 +201,58 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
 
 
 def _single_modes(model, costs) -> list:
-    """``(P, K)`` of each mode's single-mode H2 problem, ``None`` without a stabilizing solution."""
-    from synth.synthesis.lm_h2 import single_mode_solution
+    """``(P, K)`` of each mode's single-mode H2 problem, ``None`` without a stabilizing solution (each
+    mode with its own plant when switched)."""
+    from synth.synthesis.lm_h2 import single_mode_solutions
 
-    return [single_mode_solution(model, c) for c in costs]
+    return single_mode_solutions(model, costs)
+
+
+def _margin(model, singles) -> float:
+    """The design's margin ``delta``, from the single-mode designs of the artifact's own model and costs
+    (:func:`synth.synthesis.lm_h2.design_margin_rate`)."""
+    from synth.synthesis.lm_h2 import design_margin_rate
+
+    return tolerances.LM_MARGIN * design_margin_rate(model, singles)
+
+
+def _plant_matrices(model) -> tuple:
+    from synth.synthesis.lm_h2 import plant_matrices
+
+    return plant_matrices(model)
+
+
+def closed_loop_rows(rb: Rebuilt) -> list[Check]:
+    """Each mode's gain alone on its own plant: the stored spectral radius (discrete) or abscissa
+    (continuous) and ``stable_alone`` against the eigenvalues of ``A_i - B_i K_i`` again.  Artifacts
+    written before these certificates have no row."""
+    from synth.synthesis.lm_h2 import mode_closed_loops, stable_alone
+
+    cert = rb.art.get("certificates") or {}
+    discrete = rb.period is not None
+    key, what = (("closed_loop_spectral_radius", "spectral radius") if discrete else
+                 ("closed_loop_spectral_abscissa", "spectral abscissa"))
+    stored = cert.get(key)
+    if stored is None:
+        return []
+    again = mode_closed_loops(rb.design_model, rb.controller.gains)
+    alone = cert.get("stable_alone") or []
+    eq = "(75)" if discrete else "(54)"
+    rows = []
+    plant = "Ad_{i} - Bd_{i} K_{i}" if discrete else "A_{i} - B_{i} K_{i}"
+    for i, v in enumerate(again):
+        ok_alone = stable_alone(v, discrete=discrete)
+        s_v = stored[i] if i < len(stored) else None
+        s_alone = alone[i] if i < len(alone) else None
+        rel = (abs(s_v - v) / max(1.0, abs(v)) if isinstance(s_v, (int, float)) and np.isfinite(v) else np.inf)
+        ok = rel <= CLOSED_LOOP_MATCH and s_alone is ok_alone and len(stored) == len(again)
+        rows.append(Check(f"mode {i + 1} alone: closed-loop {what} as stored, "
+                          f"{'stable' if ok_alone else 'unstable'} [K_{i + 1} of {eq}]",
+                          float(v) if np.isfinite(v) else str(v), f"= stored {s_v} (to {CLOSED_LOOP_MATCH:g})", ok,
+                          f"{'max |z|' if discrete else 'max Re s'} of the eigenvalues of {plant.format(i=i + 1)}; "
+                          f"stored stable_alone = {s_alone}"
+                          + ("" if ok_alone else "; the switching rule, not the gain, stabilizes it")))
+    return rows
 
 
 def _per_mode_row(per_mode: list, singles: list, x0: np.ndarray) -> Check:
@@ -213,7 +280,8 @@ def _stored_points(art: dict) -> tuple[str, list[tuple[np.ndarray, float | None,
     """``(what, [(Pi, cost, status, evaluator), ...])`` of the grid or the search, or ``None``."""
     grid = art.get("grid")
     search = art.get("search")
-    discrete = art.get("sampling_period") is not None
+    # sampled, or a plant given in discrete time: the discrete class M_d
+    discrete = art.get("sampling_period") is not None or (art.get("model") or {}).get("discrete") is True
     out = []
     if isinstance(search, dict) and isinstance(search.get("evaluations"), list):
         for e in search["evaluations"]:
@@ -253,8 +321,9 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
     what, pts = found
     rows: list[Check] = []
     discrete = rb.period is not None
+    A, B = _plant_matrices(rb.design_model)
     try:
-        prob = crmod.coupled_riccati_problem(rb.design_model.A, rb.design_model.B, [f[0] for f in factors],
+        prob = crmod.coupled_riccati_problem(A, B, [f[0] for f in factors],
                                              [f[1] for f in factors], modes=len(factors), discrete=discrete,
                                              margin=margin)
     except ArgumentError as exc:
@@ -262,7 +331,7 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
                       str(exc))]
     low = None
     if any(by == "sdp" for _, _, _, by in pts):
-        low = crmod.coupled_riccati_problem(rb.design_model.A, rb.design_model.B, [f[0] for f in factors],
+        low = crmod.coupled_riccati_problem(A, B, [f[0] for f in factors],
                                             [f[1] for f in factors], modes=len(factors), discrete=discrete,
                                             margin=margin * tolerances.LMI_CHECK / tolerances.LM_MARGIN)
     costs = np.array([np.nan if c is None else float(c) for _, c, _, _ in pts])
@@ -341,9 +410,14 @@ def _absurd(ctrl) -> str:
 
 
 def _closed_loop_eigs(rb: Rebuilt) -> np.ndarray:
+    """Eigenvalues of every mode's closed loop ``A_i - B_i K_i`` (each on its own plant when switched)."""
+    A, B = _plant_matrices(rb.design_model)
+    N = len(rb.controller.gains)
+    As = A if isinstance(A, list) else [A] * N
+    Bs = B if isinstance(B, list) else [B] * N
     ev = []
-    for K in rb.controller.gains:
-        ev.extend(np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ K))
+    for Ai, Bi, K in zip(As, Bs, rb.controller.gains):
+        ev.extend(np.linalg.eigvals(Ai - Bi @ K))
     return np.array(ev)
 
 
@@ -359,12 +433,37 @@ def _horizon(rb: Rebuilt) -> float:
     sim = rb.art.get("simulation") or {}
     if sim.get("t_final"):
         return float(sim["t_final"])
+    if isinstance(rb.model, SwitchedModel):
+        return _switched_horizon(rb)
     ev = _closed_loop_eigs(rb)
     stable = [e for e in ev if (abs(e) < 1 if rb.period is not None else e.real < 0)]
     # a switched loop can be stable with every mode unstable: fall back to a fixed horizon
     if not stable:
         return 30.0
     return default_horizon(np.array(stable), rb.period, hi=HORIZON_CAP)
+
+
+def _switched_horizon(rb: Rebuilt) -> float:
+    """The default horizon of a switched plant, whose modes may all be unstable alone (so their
+    eigenvalues say nothing about how fast the switched loop settles): the loop itself propagated
+    exactly from ``x0`` (the sampled or discrete loop step by step, a continuous rule through its
+    fast hold) over 2, 4, 8, ... seconds (steps), until the state is below :data:`SETTLE_TOL` of its
+    peak; :data:`HORIZON_CAP` if it never is (the convergence row then fails)."""
+    ctrl = rb.controller
+    x0 = rb.x0 - rb.x_eq
+    hold = _hold(rb)[0]
+    T = 2.0
+    while True:
+        if rb.discrete_plant:
+            tr = simulate_discrete(rb.model, ctrl, x0, steps=max(1, round(T / rb.period)))
+        else:
+            tr = simulate_fast_hold(rb.model, ctrl, x0, t_final=T, hold=hold)
+        dev = np.linalg.norm(tr.x, axis=1)
+        if tr.status != "diverged" and (dev.max() == 0 or dev[-1] <= SETTLE_TOL * dev.max()):
+            return T
+        if T >= HORIZON_CAP or tr.status == "diverged":
+            return HORIZON_CAP if tr.status != "diverged" else T
+        T = min(2.0 * T, HORIZON_CAP)
 
 
 def artifact_costs(rb: Rebuilt) -> tuple[list[QuadraticCost], list[QuadraticCost]]:

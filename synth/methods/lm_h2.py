@@ -1,6 +1,11 @@
 """``method = "lm-h2"``: Lyapunov-Metzler switched H2 state feedback (seed 002, section 3),
 continuous (Theorem 1) or sampled (Theorems 2-3), with the Metzler matrix taken from a grid
-(``[design.grid]``) or a search (``[design.search]``; the default for three modes or more)."""
+(``[design.grid]``) or a search (``[design.search]``; the default for three modes or more).
+
+On one plant (``model = "linear"`` or a built-in) every mode shares ``(A, B)``; on a switched
+plant (``model = "switched"``) mode ``i`` is ``[[plant.modes]]`` number ``i`` with its own
+``(A_i, B_i)`` and output ``[[design.outputs]]`` number ``i``; without ``B`` the switching rule
+alone stabilizes it and the outputs have ``E`` only (Geromel and Colaneri 2006)."""
 
 from __future__ import annotations
 
@@ -11,6 +16,7 @@ import numpy as np
 
 from synth import spec_fields as sf
 from synth.errors import SpecError
+from synth.linear import SwitchedModel
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import design_x0, gain_lines, mat, matrix_str
 
@@ -24,10 +30,11 @@ SEARCH_KEYS = {"budget", "starts", "seed", "tol", "batch", "max"}
 
 @dataclass(frozen=True)
 class OutputSpec:
-    """One ``[[design.outputs]]`` table: ``z_i = E_i x + F_i u``."""
+    """One ``[[design.outputs]]`` table: ``z_i = E_i x + F_i u`` (``F`` ``None``: not given, which
+    only a switched plant without input may do)."""
 
     E: np.ndarray
-    F: np.ndarray
+    F: np.ndarray | None
 
 
 @dataclass(frozen=True)
@@ -49,6 +56,9 @@ class LMH2(Method):
     name = "lm-h2"
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
     keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator"})
+    kinds = ("single", "switched")
+    rechecked = frozenset({"costs", "grid.cost", "certificates.closed_loop_spectral_radius",
+                           "certificates.closed_loop_spectral_abscissa"})
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
         x0 = sf.vector(sf.required(table, "x0", "design",
@@ -60,14 +70,19 @@ class LMH2(Method):
         if len(outs) < 2:
             raise SpecError(f"expected at least 2 outputs (one per mode) but found {len(outs)}",
                             key="design.outputs")
+        switched = ctx.kind == "switched"
+        if switched and len(outs) != ctx.modes:
+            raise SpecError(f"expected one [[design.outputs]] table per mode of the switched plant: {ctx.modes} "
+                            f"(as [[plant.modes]]) but found {len(outs)}", key="design.outputs")
         outputs = []
         for i, o in enumerate(outs):
             where = f"design.outputs[{i}]"
             sf.check_keys(o, {"E", "F"}, where)
             why = "each output needs E and F (z = E x + F u)"
             E = sf.matrix(sf.required(o, "E", where, why), f"{where}.E")
-            F = sf.matrix(sf.required(o, "F", where, why), f"{where}.F")
-            if F.shape[0] != E.shape[0]:
+            # a switched plant without input has outputs z = E x (its solve checks F against B)
+            F = None if switched and "F" not in o else sf.matrix(sf.required(o, "F", where, why), f"{where}.F")
+            if F is not None and F.shape[0] != E.shape[0]:
                 raise SpecError(f"expected {E.shape[0]} rows (as E) but found {F.shape[0]}", key=f"{where}.F")
             outputs.append(OutputSpec(E, F))
         formulation = sf.string(table.get("formulation", "compact"), "design.formulation", FORMULATIONS)
@@ -107,16 +122,24 @@ class LMH2(Method):
 
         model = plant.model
         n, m = model.n, model.m
+        switched = isinstance(model, SwitchedModel)
         x0 = design_x0(section.x0, n, nonzero=True)
         outputs = []
         for i, o in enumerate(section.outputs):
-            E = sf.matrix(o.E, f"design.outputs[{i}].E", shape=(None, n))
-            F = sf.matrix(o.F, f"design.outputs[{i}].F", shape=(E.shape[0], m))
+            where = f"design.outputs[{i}]"
+            E = sf.matrix(o.E, f"{where}.E", shape=(None, n))
+            if m == 0 and o.F is not None:
+                raise SpecError("the plant has no input (no B in [[plant.modes]]: the switching rule alone "
+                                "controls it), so its outputs are z = E x: remove F", key=f"{where}.F")
+            if o.F is None and m:
+                raise SpecError("missing key: each output needs E and F (z = E x + F u)", key=f"{where}.F")
+            F = np.zeros((E.shape[0], 0)) if m == 0 else sf.matrix(o.F, f"{where}.F", shape=(E.shape[0], m))
             outputs.append((E, F))
+        plant_keys = {"A": "plant.modes", "B": "plant.modes"} if switched else {"A": "plant.A", "B": "plant.B"}
         keys = {"outputs": "design.outputs", "x0": "design.x0", "step": "design.grid.step",
                 "max": "design.search.max" if section.search is not None else "design.grid.max",
                 "formulation": "design.formulation", "evaluator": "design.evaluator", "search": "design.search",
-                "model": "plant", "A": "plant.A", "B": "plant.B", "period": "sampling.period"}
+                "model": "plant", "period": "sampling.period", **plant_keys}
         search = None
         vmax = section.grid_max
         if section.search is not None:
@@ -161,11 +184,15 @@ class LMH2(Method):
                 "S": [mat(S) for S in design.S], "Y": [mat(Y) for Y in design.Y],
                 "margin": design.margin, "margin_rate": design.margin_rate, "evaluator": design.best_evaluator,
                 "cross_check": design.cross_check,
+                # each mode's gain alone on its own plant: a switched loop may be stable with none stable alone
+                closed_loop_key(design.sampled): [float(v) for v in design.closed_loop],
+                "stable_alone": [bool(v) for v in design.stable_alone],
             }
             extra.update(objective_mode=design.objective_mode, best_status=design.best_status,
                          best_refined=design.best_refined)
         extra["total_time_s"] = design.total_time
-        dsec: dict[str, Any] = {"outputs": [{"E": mat(o.E), "F": mat(o.F)} for o in section.outputs]}
+        dsec: dict[str, Any] = {"outputs": [{"E": mat(o.E), "F": mat(np.zeros((o.E.shape[0], 0)) if o.F is None
+                                                                  else o.F)} for o in section.outputs]}
         if res is not None:
             dsec["grid"] = {"step": section.grid_step, "max": section.grid_max}
         else:
@@ -180,8 +207,8 @@ class LMH2(Method):
                                                                  for v in design.per_mode]},
             design=dsec,
             certificates=certificates,
-            outputs=([{"Ed": mat(E), "Fd": mat(F)} for E, F in design.factors]
-                     if design.sampled and not design.model.is_discrete else None),
+            # a sampled design's factors of the sampled costs; a plant given in discrete time: its own outputs
+            outputs=[{"Ed": mat(E), "Fd": mat(F)} for E, F in design.factors] if design.sampled else None,
             grid=None if res is None else grid_entry(res),
             search=None if found is None else search_entry(found),
             extra=extra,
@@ -194,7 +221,11 @@ class LMH2(Method):
 
     def summary_lines(self, art: dict[str, Any]) -> list[str]:
         ctrl = art.get("controller")
-        lines = gain_lines(ctrl) if ctrl else []
+        lines = []
+        if ctrl and all(K == [] for K in ctrl["gains"]):
+            lines.append(f"no input: the switching rule alone acts ({len(ctrl['gains'])} modes, no gains)")
+        elif ctrl:
+            lines = gain_lines(ctrl)
         if ctrl:
             lines.append(f"Pi = {matrix_str(ctrl['metzler'])}")
         costs = art.get("costs") or {}
@@ -203,6 +234,7 @@ class LMH2(Method):
         if costs.get("per_mode"):
             lines.append("single-mode costs = " + ", ".join(
                 "none (no stabilizing solution)" if c is None else f"{c:.6g}" for c in costs["per_mode"]))
+        lines += closed_loop_lines(art.get("certificates") or {})
         found = art.get("search")
         if found:
             line = (f"search: {len(found['evaluations'])} Metzler matrices evaluated (budget {found['budget']}), "
@@ -218,6 +250,25 @@ class LMH2(Method):
             if unresolved:
                 lines.append(f"grid: {unresolved} of {len(flat)} points unresolved (neither certified nor refuted)")
         return lines
+
+
+def closed_loop_key(discrete: bool) -> str:
+    """The certificate of each mode's closed loop alone: ``closed_loop_spectral_radius`` (max |z| of
+    ``Ad_i - Bd_i K_i``) on a discrete-time design model, ``closed_loop_spectral_abscissa`` (max Re s of
+    ``A_i - B_i K_i``) on a continuous-time one."""
+    return "closed_loop_spectral_radius" if discrete else "closed_loop_spectral_abscissa"
+
+
+def closed_loop_lines(certificates: dict[str, Any]) -> list[str]:
+    """``mode 2: unstable alone (spectral radius 1.31)``, one line per mode."""
+    for key, what in (("closed_loop_spectral_radius", "spectral radius"),
+                      ("closed_loop_spectral_abscissa", "spectral abscissa")):
+        values = certificates.get(key)
+        if values:
+            alone = certificates.get("stable_alone") or [None] * len(values)
+            return [f"mode {i + 1}: {'stable' if ok else 'unstable'} alone ({what} {v:.3g})"
+                    for i, (v, ok) in enumerate(zip(values, alone))]
+    return []
 
 
 def grid_entry(res) -> dict[str, Any]:
