@@ -132,7 +132,9 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     sim = art.get("simulation") or {}
     sat, noise, seed = sim.get("saturation"), sim.get("noise_std"), int(sim.get("seed") or 0)
     period, slack = _hold(rb)
-    t_final = _horizon(rb)
+    k = int(sim.get("random_initial_states", 20) or 0)
+    xs = _random_states(k, n, x0, seed)
+    t_final = _horizon(rb, xs)
     # a plant given in discrete time is stepped; its costs are the given per-step ones
     sampled = list(rb.sampled_costs) if rb.period is not None and not rb.discrete_plant else None
     steps = max(1, round(t_final / rb.period)) if rb.discrete_plant else 0
@@ -163,12 +165,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                           rel <= SAMPLED_COST_MATCH,
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
 
-    k = int(sim.get("random_initial_states", 20) or 0)
     if k:
-        rng = np.random.default_rng(seed)
-        scale = np.linalg.norm(x0) if np.linalg.norm(x0) > 0 else 1.0
-        xs = rng.standard_normal((k, n))
-        xs *= scale / np.linalg.norm(xs, axis=1, keepdims=True)
         if sat is None and not rb.discrete_plant:
             # exact propagation over each hold (for a sampled design: the sampled loop itself;
             # the ODE integral was already compared with the exact sum from x0 above)
@@ -429,12 +426,22 @@ def _hold(rb: Rebuilt) -> tuple[float, float]:
     return 1.0 / (CONTINUOUS_HOLD_PER_TAU * fastest), CONTINUOUS_BOUND_SLACK
 
 
-def _horizon(rb: Rebuilt) -> float:
+def _random_states(k: int, n: int, x0: np.ndarray, seed: int) -> np.ndarray:
+    """``k`` seeded random initial states of the norm of ``x0`` (the simulations' and the horizon's)."""
+    rng = np.random.default_rng(seed)
+    scale = np.linalg.norm(x0) if np.linalg.norm(x0) > 0 else 1.0
+    xs = rng.standard_normal((k, n))
+    if k:
+        xs *= scale / np.linalg.norm(xs, axis=1, keepdims=True)
+    return xs
+
+
+def _horizon(rb: Rebuilt, starts: np.ndarray | None = None) -> float:
     sim = rb.art.get("simulation") or {}
     if sim.get("t_final"):
         return float(sim["t_final"])
     if isinstance(rb.model, SwitchedModel):
-        return _switched_horizon(rb)
+        return _switched_horizon(rb, starts)
     ev = _closed_loop_eigs(rb)
     stable = [e for e in ev if (abs(e) < 1 if rb.period is not None else e.real < 0)]
     # a switched loop can be stable with every mode unstable: fall back to a fixed horizon
@@ -443,26 +450,32 @@ def _horizon(rb: Rebuilt) -> float:
     return default_horizon(np.array(stable), rb.period, hi=HORIZON_CAP)
 
 
-def _switched_horizon(rb: Rebuilt) -> float:
+def _switched_horizon(rb: Rebuilt, starts: np.ndarray | None = None) -> float:
     """The default horizon of a switched plant, whose modes may all be unstable alone (so their
     eigenvalues say nothing about how fast the switched loop settles): the loop itself propagated
-    exactly from ``x0`` (the sampled or discrete loop step by step, a continuous rule through its
-    fast hold) over 2, 4, 8, ... seconds (steps), until the state is below :data:`SETTLE_TOL` of its
-    peak; :data:`HORIZON_CAP` if it never is (the convergence row then fails)."""
+    exactly from ``x0`` and from ``starts`` (the random initial states; the sampled or discrete loop
+    step by step, a continuous rule through its fast hold) over 2, 4, 8, ... seconds (steps), until
+    every run is below :data:`SETTLE_TOL` of its peak; :data:`HORIZON_CAP` if one never is (its
+    convergence row then fails)."""
     ctrl = rb.controller
     x0 = rb.x0 - rb.x_eq
+    X0 = np.vstack([x0[None], np.zeros((0, x0.size)) if starts is None else np.asarray(starts, float)])
     hold = _hold(rb)[0]
     T = 2.0
     while True:
         if rb.discrete_plant:
-            tr = simulate_discrete(rb.model, ctrl, x0, steps=max(1, round(T / rb.period)))
+            runs = [simulate_discrete(rb.model, ctrl, x, steps=max(1, round(T / rb.period))) for x in X0]
         else:
-            tr = simulate_fast_hold(rb.model, ctrl, x0, t_final=T, hold=hold)
-        dev = np.linalg.norm(tr.x, axis=1)
-        if tr.status != "diverged" and (dev.max() == 0 or dev[-1] <= SETTLE_TOL * dev.max()):
+            runs = simulate_fast_hold(rb.model, ctrl, X0, t_final=T, hold=hold)
+        settled, diverged = True, False
+        for tr in runs:
+            dev = np.linalg.norm(tr.x, axis=1)
+            diverged |= tr.status == "diverged"
+            settled &= bool(dev.max() == 0 or dev[-1] <= SETTLE_TOL * dev.max())
+        if diverged:
             return T
-        if T >= HORIZON_CAP or tr.status == "diverged":
-            return HORIZON_CAP if tr.status != "diverged" else T
+        if settled or T >= HORIZON_CAP:
+            return T
         T = min(2.0 * T, HORIZON_CAP)
 
 
