@@ -160,10 +160,18 @@ def test_switching_only_continuous_hand_case(tmp_path):
 
 
 def _random_switched(seed: int, *, kind: str, m: int):
+    """Two random modes; without input (m = 0) each is ``M +- D`` around a stable ``M`` (a stable
+    average), which the switching rule can often exploit although both may be unstable alone."""
     rng = np.random.default_rng(seed)
     n = 2
     As = []
-    for _ in range(2):
+    if m == 0:
+        M = rng.standard_normal((n, n))
+        M = M / np.abs(np.linalg.eigvals(M)).max() * 0.5
+        M = M if kind == "discrete" else M - 1.0 * np.eye(n)
+        D = rng.standard_normal((n, n)) * (0.6 if kind == "discrete" else 2.0)
+        As = [M + D, M - D]
+    for _ in range(2 if m else 0):
         A = rng.standard_normal((n, n))
         A = A / max(1.0, np.abs(np.linalg.eigvals(A)).max()) * rng.uniform(0.5, 1.5)
         As.append(np.eye(n) + 0.3 * A if kind == "discrete" else A)
