@@ -290,7 +290,8 @@ def cmd_simulate(args) -> int:
     from synth.checks.rebuild import rebuild
     from synth.checks.simulation import horizon
     from synth.errors import ArtifactError
-    from synth.simulate import simulate
+    from synth.linear import SwitchedModel
+    from synth.simulate import simulate, simulate_discrete
 
     bad = (_target(args.plot, "--plot", args.artifact) or _target(args.csv, "--csv", args.artifact))
     if bad:
@@ -311,19 +312,31 @@ def cmd_simulate(args) -> int:
     except _user_errors() as exc:
         return _err(_located(exc, args.artifact))
     sim = art.get("simulation") or {}
-    t_final = args.t_final or horizon(rb)
+    switched_plant = isinstance(rb.model, SwitchedModel)
+    t_final = args.t_final or (None if switched_plant else horizon(rb))
     sat = args.saturation if args.saturation is not None else sim.get("saturation")
     nonlinear = rb.plant is not None and not args.linear
-    if nonlinear:
+    if switched_plant:  # each mode with its own plant, as synth verify runs it
+        from synth.checks.switched import switched_plant_run
+
+        tr, t_final = switched_plant_run(rb, x0 - rb.x_eq, t_final=t_final, saturation=sat)
+        label = "discrete-time switched model" if rb.discrete_plant else "switched linear model"
+    elif nonlinear:
         limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
         tr = simulate(rb.plant.dynamics, rb.controller, x0, t_final=t_final, period=rb.period, x_eq=rb.x_eq,
                       u_eq=rb.u_eq, saturation=sat, angle_limits=limits, converge_tol=1e-2)
         label = f"nonlinear {art['plant']['model']}"
+    elif rb.discrete_plant:  # a plant given in discrete time is stepped as given
+
+        tr = simulate_discrete(rb.model, rb.controller, x0 - rb.x_eq, steps=max(1, round(t_final / rb.period)),
+                               saturation=sat)
+        label = "discrete-time model"
     else:
         tr = simulate(rb.model, rb.controller, x0 - rb.x_eq, t_final=t_final, period=rb.period, saturation=sat)
         label = "linear model"
     print(f"{art['name']}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, "
-          f"final |x - x_eq| / |x0 - x_eq| = {tr.final_deviation:.3g}, max |u| = {np.abs(tr.u).max():.4g}"
+          f"final |x - x_eq| / |x0 - x_eq| = {tr.final_deviation:.3g}"
+          + (f", max |u| = {np.abs(tr.u).max():.4g}" if tr.u.size else ", no input (switching only)")
           + (f", {tr.switches} switches" if rb.controller.n_modes > 1 else ""))
     if args.csv:
         names = list(rb.model.state_names) + list(rb.model.input_names)

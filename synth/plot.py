@@ -79,13 +79,15 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     p = np.asarray(grid["p"], float)
     q = np.asarray(grid["q"], float)
     C = np.array([[np.nan if v is None else v for v in row] for row in grid["cost"]], float)
-    best_single = min(art["costs"]["per_mode"])
+    # a mode without a stabilizing solution (null) has no single-mode cost to compare with
+    finite_single = [c for c in art["costs"]["per_mode"] if c is not None]
+    best_single = min(finite_single) if finite_single else None
     fig = plt.figure(figsize=(11, 4.6))
     ax = fig.add_subplot(1, 2, 1)
     Pm, Qm = np.meshgrid(p, q, indexing="ij")
     mesh = ax.pcolormesh(Qm, Pm, C, shading="nearest", cmap="viridis")
     fig.colorbar(mesh, ax=ax, label="guaranteed H2 cost")
-    if np.isfinite(C).sum() > 3 and np.nanmin(C) < best_single < np.nanmax(C):
+    if best_single is not None and np.isfinite(C).sum() > 3 and np.nanmin(C) < best_single < np.nanmax(C):
         cs = ax.contour(Qm, Pm, np.where(np.isfinite(C), C, np.nanmax(C)), levels=[best_single], colors="w",
                         linewidths=1.5)
         ax.clabel(cs, fmt={best_single: f"best single mode {best_single:.4g}"}, fontsize=8)
@@ -102,7 +104,8 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
                  fontsize=9)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
     ax3.plot_surface(Pm, Qm, np.ma.masked_invalid(C), cmap="viridis", alpha=0.9, linewidth=0)
-    ax3.plot_surface(Pm, Qm, np.full_like(C, best_single), color="gray", alpha=0.35, linewidth=0)
+    if best_single is not None:
+        ax3.plot_surface(Pm, Qm, np.full_like(C, best_single), color="gray", alpha=0.35, linewidth=0)
     ax3.set_xlabel("p")
     ax3.set_ylabel("q")
     ax3.set_zlabel("cost", labelpad=12)
@@ -127,7 +130,8 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
         style = {"lw": 1.6 if k == 0 else 1.0, "ls": "-" if k == 0 else "--"}
         for i in range(n):
             axes[i].plot(tr.t, tr.x[:, i], label=f"{label} (cost {tr.cost:.4g})" if i == 0 else None, **style)
-        axes[n].step(tr.t, tr.u[:, 0], where="post", **style)
+        if tr.u.shape[1]:  # a plant switched by its rule alone has no input
+            axes[n].step(tr.t, tr.u[:, 0], where="post", **style)
     for i in range(n):
         axes[i].set_ylabel(state_names[i] if i < len(state_names) else f"x{i + 1}")
         axes[i].grid(alpha=0.3)

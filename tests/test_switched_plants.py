@@ -10,7 +10,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import matrix_toml
+from conftest import PLANTS_DIR, matrix_toml
 
 from synth.artifact import build_artifact, write_artifact
 from synth.checks.rebuild import rebuild
@@ -290,3 +290,31 @@ def test_bad_switched_input_exits_2_naming_the_key(case, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f": {key}: " in err[0] and fragment in err[0], err
     assert not out.exists()
+
+
+# --- the other commands on a switched artifact ----------------------------------------------------
+
+
+def test_simulate_steps_a_switched_plant(tmp_path, capsys):
+    """``synth simulate`` runs each mode with its own plant (here stepped as given), without input."""
+    rc, out = _solve_cli(tmp_path, HAND)
+    assert rc == 0
+    csv = tmp_path / "run.csv"
+    assert main(["simulate", str(out), "--csv", str(csv)]) == 0
+    text = capsys.readouterr().out
+    assert "discrete-time switched model" in text and "converged" in text and "no input" in text
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert set(data[:6, -1]) == {0.0, 1.0}          # the modes alternate
+
+
+@pytest.mark.slow
+def test_plot_draws_a_switched_artifact(tmp_path, capsys):
+    """``synth plot --grid --trajectories`` on switched plants: without single-mode costs (switching
+    only), and with a mode that has no design alone (not stabilizable)."""
+    for name, text in (("hand", HAND), ("dint", (PLANTS_DIR / "switched-double-integrator.toml").read_text())):
+        rc, out = _solve_cli(tmp_path, text, name)
+        assert rc == 0
+        assert main(["plot", str(out), "--grid", str(tmp_path / f"{name}-g.png"),
+                     "--trajectories", str(tmp_path / f"{name}-t.png")]) == 0
+        assert (tmp_path / f"{name}-g.png").stat().st_size and (tmp_path / f"{name}-t.png").stat().st_size
+    assert "mode 1 alone: cost 2," in capsys.readouterr().out

@@ -7,23 +7,35 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from synth.linear import LinearModel
+from synth.errors import ArgumentError, SolverError
+from synth.linear import LinearModel, SwitchedModel
 from synth.sampling import QuadraticCost
-from synth.simulate import Trajectory, simulate
+from synth.simulate import Trajectory, simulate, simulate_discrete
 from synth.synthesis.lqr import LQRDesign, lqr
 
 
-def single_mode_designs(design_model: LinearModel, costs: Sequence[QuadraticCost]) -> list[LQRDesign]:
+def single_mode_designs(design_model: LinearModel | SwitchedModel,
+                        costs: Sequence[QuadraticCost]) -> list[LQRDesign | None]:
     """The H2-optimal (LQR) state feedback of each mode alone, on ``design_model``'s time base.
 
     Parameters
     ----------
-    design_model : LinearModel
-        The model the switched design ran on (sampled or continuous).
+    design_model : LinearModel or SwitchedModel
+        The model the switched design ran on (sampled or continuous).  A switched plant: mode
+        ``i`` on its own plant, ``None`` for a mode that has no design alone (no input, or not
+        stabilizable).
     costs : sequence of QuadraticCost
         Each mode's stage cost on that time base (the exact sampled costs when sampled).
     """
-    return [lqr(design_model, c) for c in costs]
+    if isinstance(design_model, LinearModel):
+        return [lqr(design_model, c) for c in costs]
+    out: list[LQRDesign | None] = []
+    for i, c in enumerate(costs):
+        try:
+            out.append(lqr(design_model.mode(i), c) if design_model.m else None)
+        except (ArgumentError, SolverError):
+            out.append(None)
+    return out
 
 
 def switched_vs_single(
@@ -48,8 +60,9 @@ def switched_vs_single(
 
     Parameters
     ----------
-    model : LinearModel
-        Continuous-time linear plant.
+    model : LinearModel or SwitchedModel
+        Continuous-time linear plant (or one given in discrete time); a switched plant runs mode
+        ``i``'s design on mode ``i``'s own plant, and leaves out the modes without one.
     controller : SwitchedStateFeedback
     costs : sequence of QuadraticCost
         The continuous-time costs ``z_i'z_i`` of the modes.
@@ -75,11 +88,19 @@ def switched_vs_single(
         def run(ctrl, cost):
             return simulate(dynamics, ctrl, x0, t_final=t_final, period=period, x_eq=x_eq, u_eq=u_eq,
                             cost=cost, angle_limits=limits)
+    elif model.is_discrete:  # a plant given in discrete time: stepped as given
+        def run(ctrl, cost, plant=model):
+            return simulate_discrete(plant, ctrl, x0 - x_eq, steps=max(1, round(t_final / model.period)), cost=cost)
     else:
-        def run(ctrl, cost):
-            return simulate(model, ctrl, x0 - x_eq, t_final=t_final, period=period, cost=cost)
+        def run(ctrl, cost, plant=model):
+            return simulate(plant, ctrl, x0 - x_eq, t_final=t_final, period=period, cost=cost)
 
     out = {"switched": run(controller, list(costs))}
     for i, d in enumerate(single_mode_designs(design_model, design_costs)):
-        out[f"mode {i + 1} alone"] = run(d.controller, costs[i])
+        if d is None:  # a mode of a switched plant without a design of its own
+            continue
+        if isinstance(model, SwitchedModel):
+            out[f"mode {i + 1} alone"] = run(d.controller, costs[i], plant=model.mode(i))
+        else:
+            out[f"mode {i + 1} alone"] = run(d.controller, costs[i])
     return out

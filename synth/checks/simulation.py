@@ -109,9 +109,13 @@ def horizon(rb: Rebuilt) -> float:
     if sim.get("t_final"):
         return float(sim["t_final"])
     ev = []
+    dm = rb.design_model
+    gains = rb.controller.gains
+    # a switched plant: each gain on its own mode's plant
+    pairs = zip(dm.A, dm.B) if isinstance(dm, SwitchedModel) else [(dm.A, dm.B)] * len(gains)
     with np.errstate(all="ignore"):
-        for K in rb.controller.gains:
-            M = rb.design_model.A - rb.design_model.B @ K
+        for (A, B), K in zip(pairs, gains):
+            M = A - B @ K
             ev.extend(np.linalg.eigvals(M) if np.all(np.isfinite(M)) else [np.inf])
     ev = np.array(ev)
     if rb.controller.n_modes > 1:

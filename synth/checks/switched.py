@@ -479,6 +479,24 @@ def _switched_horizon(rb: Rebuilt, starts: np.ndarray | None = None) -> float:
         T = min(2.0 * T, HORIZON_CAP)
 
 
+def switched_plant_run(rb: Rebuilt, x0: np.ndarray, *, t_final: float | None = None,
+                       saturation: float | None = None):
+    """The linear loop of a switched-plant artifact from ``x0`` (deviation), as ``synth verify`` runs
+    it: a plant given in discrete time stepped as given, a continuous rule through its fast hold
+    (the rule chatters on sliding surfaces, which an adaptive solver resolves only with tiny
+    steps; with a saturation, :func:`synth.simulate.simulate` with the switched plant), a sampled
+    design sample by sample; ``t_final`` defaults to where the loop from ``x0`` has settled.
+    Returns the :class:`~synth.simulate.Trajectory` and the horizon."""
+    T = _horizon(rb) if t_final is None else float(t_final)
+    if rb.discrete_plant:
+        return simulate_discrete(rb.model, rb.controller, x0, steps=max(1, round(T / rb.period)),
+                                 saturation=saturation), T
+    if rb.period is None and saturation is None:
+        return simulate_fast_hold(rb.model, rb.controller, x0, t_final=T, hold=_hold(rb)[0]), T
+    return simulate(rb.model, rb.controller, x0, t_final=T, period=rb.period if rb.period is not None
+                    else _hold(rb)[0], saturation=saturation), T
+
+
 def artifact_costs(rb: Rebuilt) -> tuple[list[QuadraticCost], list[QuadraticCost]]:
     """The continuous-time costs ``z_i'z_i`` of a switched artifact's modes, and the costs on its
     design time base (the stored sampled costs when sampled)."""
