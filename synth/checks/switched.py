@@ -464,19 +464,40 @@ def _switched_horizon(rb: Rebuilt, starts: np.ndarray | None = None) -> float:
     T = 2.0
     while True:
         if rb.discrete_plant:
-            runs = [simulate_discrete(rb.model, ctrl, x, steps=max(1, round(T / rb.period))) for x in X0]
+            devs, diverged = _stepped_norms(rb, X0, max(1, round(T / rb.period)))
         else:
             runs = simulate_fast_hold(rb.model, ctrl, X0, t_final=T, hold=hold)
-        settled, diverged = True, False
-        for tr in runs:
-            dev = np.linalg.norm(tr.x, axis=1)
-            diverged |= tr.status == "diverged"
-            settled &= bool(dev.max() == 0 or dev[-1] <= SETTLE_TOL * dev.max())
+            devs = [np.linalg.norm(tr.x, axis=1) for tr in runs]
+            diverged = any(tr.status == "diverged" for tr in runs)
+        settled = all(bool(dev.max() == 0 or dev[-1] <= SETTLE_TOL * dev.max()) for dev in devs)
         if diverged:
             return T
         if settled or T >= HORIZON_CAP:
             return T
         T = min(2.0 * T, HORIZON_CAP)
+
+
+def _stepped_norms(rb: Rebuilt, X0: np.ndarray, steps: int) -> tuple[list[np.ndarray], bool]:
+    """``||x[k]||`` of the discrete switched loop ``x[k+1] = (A_s - B_s K_s) x[k]``, ``s = argmin_i
+    x[k]'P_i x[k]``, from every row of ``X0`` at once, and whether one left the divergence bound."""
+    ctrl = rb.controller
+    A, B = _plant_matrices(rb.design_model)
+    N = ctrl.n_modes
+    As = np.stack(A if isinstance(A, list) else [A] * N)
+    Bs = np.stack(B if isinstance(B, list) else [B] * N)
+    Phi = As - np.einsum("kij,kjl->kil", Bs, np.stack(ctrl.gains))
+    Ps = np.stack(ctrl.lyapunov)
+    x = np.array(X0, float)
+    bound = 1e12 * np.maximum(1.0, np.linalg.norm(x, axis=1))
+    norms = [np.linalg.norm(x, axis=1)]
+    with np.errstate(all="ignore"):
+        for _ in range(steps):
+            md = np.argmin(np.einsum("bi,kij,bj->bk", x, Ps, x), axis=1)
+            x = np.einsum("bij,bj->bi", Phi[md], x)
+            norms.append(np.linalg.norm(x, axis=1))
+            if not (np.all(np.isfinite(norms[-1])) and np.all(norms[-1] <= bound)):
+                return [np.array(norms).T[j] for j in range(len(x))], True
+    return [np.array(norms).T[j] for j in range(len(x))], False
 
 
 def switched_plant_run(rb: Rebuilt, x0: np.ndarray, *, t_final: float | None = None,
