@@ -318,3 +318,32 @@ def test_plot_draws_a_switched_artifact(tmp_path, capsys):
                      "--trajectories", str(tmp_path / f"{name}-t.png")]) == 0
         assert (tmp_path / f"{name}-g.png").stat().st_size and (tmp_path / f"{name}-t.png").stat().st_size
     assert "mode 1 alone: cost 2," in capsys.readouterr().out
+
+
+def _tamper_base() -> dict:
+    solved = solve_spec(parse_spec(_spec((A1, A2), (B1, B2), OUTS, X0, period=0.1, grid="step = 0.5\n",
+                                         sim="[simulation]\nrandom_initial_states = 0\n")), jobs=1)
+    return json.loads(json.dumps(build_artifact(solved)))
+
+
+def test_verify_refuses_a_model_a_that_is_not_mode_1(tmp_path, capsys):
+    bad = json.loads(json.dumps(build_artifact(solve_spec(parse_spec(HAND), jobs=1))))
+    bad["model"]["A"][0][0] += 0.5
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(bad))
+    assert main(["verify", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "model.A: expected model.A, model.B to be mode 1 of model.modes" in err[0]
+
+
+@pytest.mark.slow
+def test_verify_catches_a_tampered_switched_plant():
+    """A changed mode is caught: the stored discretization of that mode (and its LMI) fail."""
+    art = _tamper_base()
+    bad = copy.deepcopy(art)
+    bad["discretization"]["modes"][1]["Ad"][0][0] += 1e-6
+    assert [c.name for c in verify_artifact(bad) if not c.passed] == ["Ad, Bd = expm of (59)"]
+    bad = copy.deepcopy(art)
+    bad["model"]["modes"][1]["A"][0][0] += 0.1
+    failed = {c.name for c in verify_artifact(bad) if not c.passed}
+    assert {"Ad, Bd = expm of (59)", "Lyapunov-Metzler inequality, mode 2"} <= failed
