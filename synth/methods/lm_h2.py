@@ -57,7 +57,9 @@ class LMH2(Method):
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
     keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator"})
     kinds = ("single", "switched")
-    rechecked = frozenset({"costs", "grid.cost", "certificates.closed_loop_spectral_radius",
+    #: re-derived and compared by the rows of :func:`synth.checks.switched.switched_checks` (the grid
+    #: costs only up to a sample on big grids, so they stay listed)
+    rechecked = frozenset({"costs", "certificates.closed_loop_spectral_radius",
                            "certificates.closed_loop_spectral_abscissa"})
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
