@@ -45,6 +45,11 @@ problems is not convex, so :func:`build` makes one problem per objective mode
 ``k`` (minimize ``q_k``) and the guaranteed cost is the smallest of the ``N``
 optimal values.
 
+A plant without input (``m = 0``, every ``B_i`` with no column: a switched plant stabilized
+by the switching rule alone, Geromel and Colaneri 2006) has no ``Y_i``: the same LMIs with
+``A_i S_i`` in place of ``A_i S_i + B_i Y_i`` and ``E_i S_i`` for the output, and the returned
+``Y_i`` are empty ``(0, n)`` matrices.
+
 Strict inequalities
 -------------------
 An SDP solver returns points on the boundary of ``>= 0``, so the strict
