@@ -7,6 +7,8 @@ nonlinear and classical laws of the seeds.
   anti-windup for the reaction-wheel pendulum (seed 003, eqs. (30)-(36)).
 * :mod:`synth.controllers.furuta`: partial feedback linearization and SIDA-PBC for the
   Furuta pendulum (seed 000, chapters 4-5).
+* :mod:`synth.controllers.network`: the coordinator of several plants on one channel
+  (``argmin_i xi' P_i xi`` picks the member served, the others hold their inputs).
 
 Each is a controller object the simulator understands (see :mod:`synth.simulate`):
 a static map ``u = c(dx)``, a sampled controller with ``reset(dx0)`` and ``step(dy)``, or a

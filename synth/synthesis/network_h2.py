@@ -1,0 +1,530 @@
+"""The switching rule as coordinator of several plants on one channel (seed 002 section 4).
+
+``M`` plants share one network channel (:mod:`synth.network`): at each sample the
+coordinator picks the member that receives a fresh input, the others hold the
+input they received last.  The augmented state ``xi = [x_1; ...; x_M; v_1(k-1); ...;
+v_M(k-1)]`` makes this a discrete-time switched linear system with one mode per
+member, ``xi_{k+1} = A_i xi_k + B_i w_k`` with the exact sampled cost of the period
+``[xi; w]' W_i [xi; w]`` (factor ``(E_i, F_i)``), and seed 002 Theorem 3 applies to it
+as it stands (G. S. Deaecto, M. Souza, J. C. Geromel, IEEE TAC 60(3), 2015): gains
+``K_i`` and Lyapunov matrices ``P_i`` with a Metzler matrix ``Pi`` such that
+
+    P_i > Acl_i' (sum_j pi_ji P_j) Acl_i + Ecl_i' Ecl_i,   Acl_i = A_i - B_i K_i,  Ecl_i = E_i - F_i K_i,
+
+make the rule ``sigma(xi) = argmin_i xi' P_i xi``, ``w = -K_sigma xi``, stabilizing with
+the cost from ``xi_0`` below ``min_i xi_0' P_i xi_0``.  :func:`network_h2` runs the
+engine of :func:`synth.synthesis.lm_h2.lm_h2` on these per-mode data (the grid of
+:mod:`synth.synthesis.grid` for two members, the search of
+:mod:`synth.synthesis.search` for three or more, each point by coupled Riccati
+equations with the SDP fallback) with the numerics the network needs:
+
+* **The margin.**  No mode stabilizes alone (a member never served keeps its held
+  input: an eigenvalue 1 no input reaches), so there is no single-mode closed loop
+  to take the rate of the margin from (:func:`synth.problems.lmi_check.margin_rate`).
+  The rate is the energy decay rate per step of the best round robin's closed
+  loop, ``1 - rho(monodromy)^(2 / M)`` (:func:`margin_rate`), clipped like the
+  single-plant rate; the margin ``delta = LM_MARGIN * rate`` then costs about
+  ``1e-6`` relative of the guarantee, as on one plant.
+* **The balancing.**  Each mode's SDP is solved in the coordinates of the round
+  robin's cost-to-go at the phase where that member is served (:func:`balance`),
+  the network's analogue of the single-mode Riccati solutions.
+* **The singular P_i.**  In mode ``i`` the held input ``v_i(k-1)`` is overwritten:
+  ``A_i`` and ``E_i`` vanish on it, so the tight (Riccati) ``P_i`` is singular along
+  it and fails the check ``P_i > 0`` although every inequality holds.  The
+  certificate is lifted (:func:`synth.synthesis.schedules.lift_certificate`, the
+  kernels :meth:`~synth.network.NetworkModel.overwritten`): ``P_i + eps Z_i > 0``
+  with the inequalities kept at half the margin, re-checkable by
+  :func:`synth.problems.lmi_check.check_lm_h2_lmi` with the design's margin; the
+  guarantee grows by ``eps xi_0' Z_i xi_0`` (recorded).
+
+Alongside, the exact references of the same cost (:mod:`synth.synthesis.schedules`):
+every member on its own channel (a lower bound of any shared-channel policy), the
+best round robin and the best periodic schedule up to length ``2 M`` (periodic
+Riccati, best start), and the relaxed-DP coordinator (Zhang, Hu, Abate 2009) with
+its own certified bound.  At ``Pi`` the cyclic permutation of the best round robin
+the coupled Riccati equations are the periodic ones, so the grid and the search
+(whose cover contains every cyclic permutation) never end above the round robin
+(up to the margin); with one mode per member the Metzler matrices at vertices are
+deterministic successor maps, and a schedule in which a member is served twice per
+cycle (as the best periodic one often is) is out of their reach: the guarantee is
+then the round robin's, and the relaxed DP's virtual modes are what reaches below.
+"""
+
+from __future__ import annotations
+
+import builtins
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from synth import tolerances
+from synth.controllers.network import NetworkCoordinator
+from synth.errors import ArgumentError, SolverError
+from synth.linear import LinearModel
+from synth.network import NetworkModel
+from synth.problems import coupled_riccati as crmod
+from synth.problems import lyapunov_metzler as lmp
+from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi
+from synth.sampling import discretize
+from synth.synthesis import grid as gridmod
+from synth.synthesis import schedules as sc
+from synth.synthesis import search as searchmod
+from synth.synthesis.lm_h2 import single_mode_solution
+from synth.synthesis.metzler import metzler_grid
+from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
+
+__all__ = ["NetworkH2Design", "NetworkReferences", "balance", "block_model", "margin_rate", "network_h2",
+           "network_references", "periodic_length", "simulation_steps"]
+
+#: What computed the design (Riccati evaluator / SDP evaluator).
+RICCATI_SOLVER_NAME = ("coupled Riccati (numpy/scipy) on the networked model, lifted certificate, "
+                       "cross-checked by cvxpy/CLARABEL; references by periodic Riccati and relaxed DP")
+SOLVER_NAME = "cvxpy/CLARABEL on the networked model; references by periodic Riccati and relaxed DP"
+#: Candidates (least cost first) tried for the final certified design before giving up.
+FINAL_CANDIDATES = 5
+#: The best periodic schedule is searched up to length ``2 M``, shortened (not below ``M``) while
+#: that would mean solving more than this many schedules (Lyndon words).
+MAX_PERIODIC_SCHEDULES = 2000
+#: The lift keeps the inequalities at this share of the design's margin (the check asks for a tenth).
+LIFT_SHARE = 0.5
+#: Lifts tried in turn (:func:`synth.synthesis.schedules.lift_certificate`); the first whose ``P_i``
+#: pass the check is kept.  The projector lift adds ``eps`` on the overwritten held inputs only, so
+#: it leaves ``xi_0' P_i xi_0`` (no input held at the start) unchanged; the check's ``P_i > 0`` test
+#: is Jacobi-scaled, so its small ``eps`` is enough there.  The Lyapunov lift (``auto``) is the
+#: fallback; it adds ``eps xi_0' Z_i xi_0`` (IP02 next to a reaction wheel: 0.1 %).
+LIFTS = ("projector", "auto")
+#: The SDP cross-check of the chosen point is solved only up to this ``N n`` (modes times the
+#: dimension of ``xi``): the IP02 pair (``2 x 10``) takes 0.5 s in Clarabel, the trio
+#: (``3 x 15``, LMI blocks of order 75) 13 s, against about a second for the whole Riccati search.
+CROSS_CHECK_MAX_SIZE = 24
+#: Steps of the simulated coordinators (:func:`simulation_steps`): at least this many.
+MIN_SIMULATION_STEPS = 200
+#: ... and at most this many.
+MAX_SIMULATION_STEPS = 20000
+
+
+# --------------------------------------------------------------------------------------------
+# References
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class NetworkReferences:
+    """The exact reference costs of a network from ``xi_0`` (:func:`network_references`).
+
+    Attributes
+    ----------
+    dedicated : DedicatedChannels
+        Every member on its own channel: a lower bound of every shared-channel cost.
+    round_robin : ScheduleSearch
+        The best cyclic schedule (every member once per cycle), best start.
+    best_periodic : ScheduleSearch
+        The best periodic schedule of least period ``<= max_length``, best start.
+    max_length : int
+        The longest period searched (:func:`periodic_length`).
+    relaxed_dp : RelaxedDP
+        The relaxed-DP coordinator and its certified bound (``relaxed_dp.bound``).
+    relaxed_dp_simulated : SimulatedCoordinator or None
+        Its closed loop from ``xi_0`` on the sampled model (exact sum of the costs).
+    steps : int
+        Steps of that run.
+    seconds : float
+    """
+
+    dedicated: sc.DedicatedChannels
+    round_robin: sc.ScheduleSearch
+    best_periodic: sc.ScheduleSearch
+    max_length: int
+    relaxed_dp: sc.RelaxedDP
+    relaxed_dp_simulated: sc.SimulatedCoordinator | None
+    steps: int
+    seconds: float
+
+
+def _mobius(n: int) -> int:
+    out, k = 1, 2
+    while k * k <= n:
+        if n % k == 0:
+            n //= k
+            if n % k == 0:
+                return 0
+            out = -out
+        k += 1
+    return -out if n > 1 else out
+
+
+def _lyndon_count(length: int, letters: int) -> int:
+    """Number of Lyndon words of exactly ``length`` over ``letters`` symbols (Moebius inversion)."""
+    return sum(_mobius(d) * letters ** (length // d) for d in range(1, length + 1) if length % d == 0) // length
+
+
+def periodic_length(members: int, max_length: int | None = None) -> int:
+    """The longest period of the best-periodic search: ``max_length``, or ``2 M`` shortened (not
+    below ``M``) while more than :data:`MAX_PERIODIC_SCHEDULES` schedules would be solved."""
+    if max_length is not None:
+        if isinstance(max_length, bool) or not isinstance(max_length, (int, np.integer)) or max_length < 1:
+            raise ArgumentError(f"expected an integer >= 1 but found {max_length!r}", argument="max_length")
+        return int(max_length)
+    L = 2 * members
+    while L > members and sum(_lyndon_count(k, members) for k in range(1, L + 1)) > MAX_PERIODIC_SCHEDULES:
+        L -= 1
+    return L
+
+
+def simulation_steps(round_robin: sc.ScheduleSearch) -> int:
+    """Steps for a simulated coordinator: four times those in which the round robin's closed loop
+    decays by ``1e-10``, within [:data:`MIN_SIMULATION_STEPS`, :data:`MAX_SIMULATION_STEPS`]."""
+    sol = round_robin.solution
+    if sol is None or not 0 < sol.monodromy_radius < 1:
+        return MIN_SIMULATION_STEPS
+    per_cycle = math.log(1e-10) / math.log(sol.monodromy_radius)
+    steps = 4 * math.ceil(per_cycle * len(sol.schedule))
+    return int(min(MAX_SIMULATION_STEPS, max(MIN_SIMULATION_STEPS, steps)))
+
+
+def network_references(net: NetworkModel, *, max_length: int | None = None) -> NetworkReferences:
+    """Dedicated channels, best round robin, best periodic schedule and relaxed DP of ``net`` from ``net.x0``.
+
+    Parameters
+    ----------
+    net : NetworkModel
+    max_length : int, optional
+        Longest period of the best-periodic search (default :func:`periodic_length`).
+
+    Raises
+    ------
+    ArgumentError
+        A member without a stabilizing sampled LQR solution (the dedicated-channel bound),
+        a bad ``max_length``.
+    """
+    t0 = time.perf_counter()
+    if not isinstance(net, NetworkModel):
+        raise ArgumentError(f"expected a NetworkModel but found {type(net).__name__}", argument="network")
+    L = periodic_length(net.modes, max_length)
+    ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.x0 for m in net.members])
+    rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
+    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=L,
+                          required=sc.required_members(net.sampled, net.member_costs))
+    guides = () if bp.schedule is None else (bp.schedule,)
+    dp = sc.relaxed_dp(net.A, net.B, net.costs, net.x0, guides=guides)
+    steps = simulation_steps(rr)
+    sim = None
+    cert = dp.certificate
+    if cert is not None and cert.lyapunov:
+        sim = sc.simulate_coordinator(net.A, net.B, net.costs, cert.lyapunov, cert.modes, cert.gains, net.x0,
+                                      steps=steps)
+    return NetworkReferences(ded, rr, bp, L, dp, sim, steps, time.perf_counter() - t0)
+
+
+def margin_rate(round_robin: sc.ScheduleSearch) -> float:
+    """Energy decay rate per step of the best round robin's closed loop, ``1 - rho^(2/L)`` with
+    ``rho`` its monodromy radius over the ``L`` steps of a cycle, clipped to
+    ``[LM_RATE_FLOOR, 1]`` as :func:`synth.problems.lmi_check.margin_rate` clips the
+    single-mode rate (``1`` when no round robin stabilizes)."""
+    sol = round_robin.solution
+    if sol is None:
+        return 1.0
+    r = 1.0 - float(sol.monodromy_radius) ** (2.0 / len(sol.schedule))
+    return float(min(1.0, max(r, tolerances.LM_RATE_FLOOR)))
+
+
+def balance(net: NetworkModel, round_robin: sc.ScheduleSearch) -> list[np.ndarray] | None:
+    """Per mode ``i``, the best round robin's cost-to-go at the phase that serves member ``i``
+    (the coordinates each mode's SDP is solved in; ``None`` when no round robin stabilizes)."""
+    sol = round_robin.solution
+    if sol is None:
+        return None
+    out: list[np.ndarray] = [np.zeros((net.n, net.n))] * net.modes
+    for l, i in enumerate(sol.schedule):
+        out[i] = sol.P[l]
+    return out
+
+
+def block_model(net: NetworkModel) -> LinearModel:
+    """The members' continuous models side by side (block-diagonal ``A``, ``B``), states and inputs
+    named ``"<member>: <name>"``."""
+    import scipy.linalg
+
+    names, inputs = [], []
+    for m, mem in enumerate(net.members):
+        label = mem.name or f"member {m + 1}"
+        names += [f"{label}: {s}" for s in (mem.model.state_names or [f"x{k + 1}" for k in range(mem.n)])]
+        inputs += [f"{label}: {s}" for s in (mem.model.input_names or [f"u{k + 1}" for k in range(mem.q)])]
+    return LinearModel(scipy.linalg.block_diag(*[m.model.A for m in net.members]),
+                       scipy.linalg.block_diag(*[m.model.B for m in net.members]), None, tuple(names), tuple(inputs))
+
+
+# --------------------------------------------------------------------------------------------
+# The design
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class NetworkH2Design(Design):
+    """A Lyapunov-Metzler coordinator of a network (:func:`network_h2`).
+
+    ``model`` is the members' continuous models side by side (:func:`block_model`),
+    ``design_model`` its exact discretization (every member on its own channel); the
+    design itself runs on ``network`` (one mode per member).  ``x0`` is ``xi_0``.
+
+    Attributes
+    ----------
+    network : NetworkModel
+    references : NetworkReferences
+    per_mode : tuple of (float or None)
+        Single-mode H2 cost of each mode (one member served for ever): ``None`` (no
+        stabilizing solution) unless every other member is stable and unweighted.
+    metzler : ndarray or None
+        The chosen ``Pi``.
+    grid, search
+        The evaluated grid or search (one of them).
+    formulation, evaluator : str
+    margin, margin_rate : float
+        ``delta`` and the round robin's rate it is relative to (:func:`margin_rate`).
+    check : LMICheck or None
+        The a-posteriori check of the chosen (lifted) ``P_i``, ``K_i`` with the margin.
+    lift : LiftedCertificate or None
+        The lift of the Riccati ``P_i`` (``None`` when the SDP produced ``P_i > 0``).
+    unlifted_guaranteed : float or None
+        ``min_i xi_0' P_i xi_0`` before the lift (the coupled Riccati infimum).
+    best_evaluator : {"riccati", "sdp"} or None
+    cross_check : dict or None
+        The SDP of the objective mode at the chosen point (recorded, not used).
+    objective_mode, objective_value
+    mode_radius : tuple of float
+        Spectral radius of each mode's closed loop ``A_i - B_i K_i`` (``>= 1``: no mode
+        stabilizes alone).
+    simulated : SimulatedCoordinator or None
+        The coordinator's closed loop from ``xi_0`` on the sampled model, ``steps`` steps.
+    steps : int
+    solver_path : str
+    total_time : float
+    """
+
+    network: NetworkModel
+    references: NetworkReferences
+    per_mode: tuple[float | None, ...]
+    metzler: np.ndarray | None
+    grid: gridmod.GridResult | None
+    search: searchmod.SearchResult | None
+    formulation: str
+    evaluator: str
+    margin: float
+    margin_rate: float
+    check: LMICheck | None = None
+    lift: sc.LiftedCertificate | None = None
+    unlifted_guaranteed: float | None = None
+    best_evaluator: str | None = None
+    cross_check: dict | None = None
+    objective_mode: int | None = None
+    objective_value: float | None = None
+    mode_radius: tuple[float, ...] = ()
+    simulated: sc.SimulatedCoordinator | None = None
+    steps: int = 0
+    solver_path: str = "direct"
+    total_time: float = 0.0
+
+
+def network_h2(
+    net: NetworkModel,
+    *,
+    step: float | None = None,
+    search: searchmod.SearchOptions | None = None,
+    evaluator: str | None = None,
+    formulation: str = "compact",
+    max_length: int | None = None,
+    jobs: int | None = None,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    progress: bool | None = None,
+) -> NetworkH2Design:
+    """The Lyapunov-Metzler coordinator of a network, with its references (module docstring).
+
+    Implements seed 002 Theorem 3 (eqs. (73)-(76)) on the networked model of
+    :func:`synth.network.network_model` (Deaecto, Souza, Geromel 2015, section V),
+    one mode per member, the Metzler matrix from a grid (``step``; two members) or a
+    search (``search``; the default for three members or more).
+
+    Parameters
+    ----------
+    net : NetworkModel
+        From :func:`synth.network.network_model`; ``net.x0`` is ``xi_0``.
+    step : float, optional
+        Grid step of the Metzler matrix entries, in ``(0, 1]``.
+    search : SearchOptions, optional
+    evaluator : {"riccati", "sdp"}, optional
+        As :func:`synth.synthesis.lm_h2.lm_h2` (default ``"riccati"``).
+    formulation : {"compact", "printed"}
+        Of the SDPs.
+    max_length : int, optional
+        Longest period of the best-periodic reference (:func:`periodic_length`).
+    jobs, backend, scheduler, progress
+        As :func:`synth.synthesis.lm_h2.lm_h2`.
+
+    Returns
+    -------
+    NetworkH2Design
+        ``method="lm-h2"``; ``controller`` a :class:`~synth.controllers.network.NetworkCoordinator`;
+        ``guaranteed = min_i xi_0' P_i xi_0`` of the lifted ``P_i``.
+
+    Raises
+    ------
+    ArgumentError
+        Not a network, both or (two members) neither of ``step`` and ``search``, bad
+        options, a member without a stabilizing sampled LQR solution.
+    SolverError
+        Evaluated points exist but none could be certified again.
+    """
+    t_start = time.perf_counter()
+    if not isinstance(net, NetworkModel):
+        raise ArgumentError(f"expected a NetworkModel but found {type(net).__name__}", argument="network")
+    if evaluator is None:
+        evaluator = "riccati"
+    if evaluator not in gridmod.EVALUATORS:
+        raise ArgumentError(f"expected one of {gridmod.EVALUATORS}, found {evaluator!r}", argument="evaluator")
+    if formulation not in ("compact", "printed"):
+        raise ArgumentError(f"expected 'compact' or 'printed', found {formulation!r}", argument="formulation")
+    N = net.modes
+    if step is not None and search is not None:
+        raise ArgumentError("expected a grid step or search options, not both", argument="search")
+    if step is None and search is None:
+        if N == 2:
+            raise ArgumentError("expected a grid step or search options (two members have no default)",
+                                argument="step")
+        search = searchmod.SearchOptions()
+    if search is not None:
+        searchmod.check_options(search)
+    refs = network_references(net, max_length=max_length)
+    rate = margin_rate(refs.round_robin)
+    data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
+                       balance=balance(net, refs.round_robin), rate=rate)
+    res = found = None
+    if search is None:
+        grid = metzler_grid(N, discrete=True, step=step)
+        res = gridmod.solve_grid(data, grid, formulation=formulation, jobs=jobs, backend=backend,
+                                 scheduler=scheduler, progress=progress, evaluator=evaluator)
+        candidates = _grid_candidates(res)
+        solver_path = res.solver_path
+    else:
+        found = searchmod.search_metzler(data, options=search, evaluator=evaluator, formulation=formulation,
+                                         jobs=jobs, backend=backend, scheduler=scheduler, progress=progress)
+        candidates = [found.evaluations[k] for k in found.ranked()]
+        solver_path = found.solver_path
+    model = block_model(net)
+    per_mode = tuple(_single_mode(net, i) for i in range(N))
+    steps = simulation_steps(refs.round_robin)
+    common = {"method": "lm-h2", "model": model, "design_model": discretize(model, net.period), "x0": net.x0.copy(),
+              "network": net, "references": refs, "per_mode": per_mode, "grid": res, "search": found,
+              "formulation": formulation, "evaluator": evaluator, "margin": data.margin, "margin_rate": rate,
+              "steps": steps, "solver": RICCATI_SOLVER_NAME if evaluator == "riccati" else SOLVER_NAME}
+    final = None
+    for ev in candidates[:FINAL_CANDIDATES]:
+        final = _certified(net, data, formulation, ev, cross=evaluator == "riccati")
+        if final is not None:
+            break
+    if final is None:
+        if candidates:
+            raise SolverError(f"no evaluated Metzler matrix could be certified again by the a-posteriori check "
+                              f"(tried the {min(len(candidates), FINAL_CANDIDATES)} best)")
+        return NetworkH2Design(status=INFEASIBLE, controller=None, metzler=None, solver_path=solver_path,
+                               total_time=time.perf_counter() - t_start, **common)
+    ctrl = final.pop("controller")
+    simulated = sc.simulate_coordinator(net.A, net.B, net.costs, ctrl.lyapunov, list(range(N)), ctrl.gains,
+                                        net.x0, steps=steps)
+    radius = tuple(float(np.abs(np.linalg.eigvals(net.A[i] - net.B[i] @ ctrl.gains[i])).max()) for i in range(N))
+    return NetworkH2Design(status=OPTIMAL, controller=ctrl, mode_radius=radius, simulated=simulated,
+                           solver_path=solver_path, total_time=time.perf_counter() - t_start, **final, **common)
+
+
+def _single_mode(net: NetworkModel, i: int) -> float | None:
+    """``xi_0' P xi_0`` of mode ``i`` alone (member ``i`` served for ever), ``None`` without a
+    stabilizing solution (the usual case: the others' held inputs stay where they are)."""
+    with np.errstate(all="ignore"):
+        sol = single_mode_solution(LinearModel(net.A[i], net.B[i], net.period), net.costs[i])
+    return None if sol is None else float(net.x0 @ sol[0] @ net.x0)
+
+
+def _grid_candidates(res: gridmod.GridResult) -> list[gridmod.PointEvaluation]:
+    """The grid's certified points as evaluations, least cost first."""
+    order = [int(k) for k in np.argsort(np.where(np.isfinite(res.costs), res.costs, np.inf), kind="stable")
+             if np.isfinite(res.costs[k])]
+    return [gridmod.PointEvaluation(res.grid.points[k], res.mode_costs[k],
+                                    res.status[k] if res.status is not None else gridmod.FEASIBLE,
+                                    res.evaluated_by[k] if res.evaluated_by is not None else "sdp")
+            for k in order]
+
+
+def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation, *,
+               cross: bool) -> dict | None:
+    """The design at one evaluated point, lifted where singular and certified by the P-form check with
+    the design's margin, or ``None`` (module docstring)."""
+    Pi = np.asarray(ev.metzler, float)
+    N = net.modes
+    A, B = np.stack(net.A), np.stack(net.B)
+    factors = [(np.asarray(E, float), np.asarray(F, float)) for E, F in net.factors]
+    x0 = data.x0
+
+    def check(gains, lyap) -> LMICheck:
+        return check_lm_h2_lmi(A, B, factors, gains, lyap, Pi, discrete=True, x0=x0, margin=data.margin)
+
+    if ev.evaluator == "riccati":
+        r = gridmod.riccati_problem(data).solve(Pi, x0=x0, start=ev.gains or None)
+        if r.status == crmod.FEASIBLE:
+            P = [_sym(X) for X in r.P]
+            K = [np.asarray(G, float) for G in r.K]
+            kernels = [net.overwritten(i) for i in range(N)]
+            for method in LIFTS:
+                try:
+                    lifted = sc.lift_certificate(A, B, factors, K, P, Pi, kernels=kernels, method=method,
+                                                 target=LIFT_SHARE * data.margin, x0=x0)
+                except ArgumentError:
+                    continue
+                chk = check(K, lifted.lyapunov)
+                if chk.passed:
+                    k = int(r.objective_mode)
+                    out = {"controller": NetworkCoordinator(K, lifted.lyapunov, net.states, net.inputs),
+                           "guaranteed": builtins.min(float(x0 @ X @ x0) for X in lifted.lyapunov),
+                           "metzler": Pi.copy(), "check": chk, "lift": lifted,
+                           "unlifted_guaranteed": float(r.guaranteed), "objective_mode": k,
+                           "objective_value": float(r.costs[k]), "best_evaluator": "riccati"}
+                    if cross:
+                        out["cross_check"] = _cross_check(data, formulation, Pi, k, float(r.costs[k]))
+                    return out
+    k = ev.objective_mode
+    if k is None:
+        return None
+    probs, _ = gridmod.compiled_problems(data, formulation)
+    outc = gridmod.solve_point(data, formulation, probs[k], Pi)
+    if not outc.accepted:
+        return None
+    sol = outc.solution
+    lyap = [_sym(np.linalg.inv(S)) for S in sol.S]
+    gains = [-(Y @ X) for Y, X in zip(sol.Y, lyap)]
+    chk = check(gains, lyap)
+    if not chk.passed:
+        return None
+    g = builtins.min(float(x0 @ X @ x0) for X in lyap)
+    return {"controller": NetworkCoordinator(gains, lyap, net.states, net.inputs), "guaranteed": g,
+            "metzler": Pi.copy(), "check": chk, "lift": None, "unlifted_guaranteed": g, "objective_mode": int(k),
+            "objective_value": float(sol.cost), "best_evaluator": "sdp"}
+
+
+def _cross_check(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, riccati_cost: float) -> dict:
+    """The SDP of objective mode ``k`` at ``Pi`` against the Riccati infimum (recorded, not used);
+    ``{"status": "not run", ...}`` beyond :data:`CROSS_CHECK_MAX_SIZE`."""
+    if data.modes * data.n > CROSS_CHECK_MAX_SIZE:
+        return {"status": "not run", "cost": None, "relative_difference": None, "solves": 0,
+                "reason": f"N n = {data.modes} x {data.n} > {CROSS_CHECK_MAX_SIZE}: the SDP would take many times "
+                          "the whole Riccati design"}
+    probs, _ = gridmod.compiled_problems(data, formulation)
+    out = gridmod.solve_point(data, formulation, probs[k], Pi)
+    sol = out.solution
+    cost = float(sol.cost) if out.accepted else None
+    rel = None if cost is None else cost / riccati_cost - 1.0
+    return {"status": sol.status if out.accepted else ("rejected" if sol.feasible else sol.status),
+            "cost": cost, "relative_difference": rel, "solves": out.solves}
+
+
+def _sym(M) -> np.ndarray:
+    M = np.asarray(M, float)
+    return 0.5 * (M + M.T)
