@@ -68,12 +68,16 @@ def build_artifact(solved) -> dict[str, Any]:
         art["discretization"] = {"Ad": _mat(design.design_model.A), "Bd": _mat(design.design_model.B)}
         if parts.outputs is not None:
             art["discretization"]["outputs"] = parts.outputs
+        if parts.discretization:
+            art["discretization"].update(parts.discretization)
     art["controller"] = parts.controller
     art["costs"] = parts.costs
     if parts.grid is not None:
         art["grid"] = parts.grid
     if parts.search is not None:
         art["search"] = parts.search
+    if parts.network is not None:
+        art["network"] = parts.network
     art["x0"] = None if design.x0 is None else _mat(design.x0)
     art["plant"] = _plant_entry(spec, pm)
     art["design"] = {"method": design.method, **parts.design}
@@ -97,7 +101,20 @@ def build_artifact(solved) -> dict[str, Any]:
 
 
 def _plant_entry(spec, pm) -> dict[str, Any]:
-    p = spec.plant
+    entry = _one_plant(spec.plant, pm)
+    if pm.members:
+        # a network: each member's own description, enough to rebuild its (nonlinear) plant
+        entry["members"] = []
+        for ms, mm in zip(spec.plant.members, pm.members):
+            one = {"name": mm.name, **_one_plant(ms.plant, mm.plant)}
+            if mm.plant.plant is None:
+                one.update(A=_mat(mm.plant.model.A), B=_mat(mm.plant.model.B))
+            one.update(state_names=list(mm.plant.model.state_names), input_names=list(mm.plant.model.input_names))
+            entry["members"].append(one)
+    return entry
+
+
+def _one_plant(p, pm) -> dict[str, Any]:
     entry: dict[str, Any] = {"model": p.model}
     if pm.plant is not None:
         entry["param_set"] = p.param_set or type(pm.plant).DEFAULT_SET

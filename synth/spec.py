@@ -190,6 +190,9 @@ def _parse(raw: dict) -> Spec:
     if plant.model == "network" and period is None:
         raise SpecError("a network shares its channel at sampling instants: [sampling] period is required",
                         key="sampling")
+    if plant.model == "network" and simulation.x0 is not None:
+        raise SpecError("a network's initial states are its members': give x0 in each [[plant.members]] table",
+                        key="simulation.x0")
     ctx = methods.SpecContext(period=period, plant_model=plant.model, discrete_plant=plant.discrete,
                               cutoff=simulation.cutoff, modes=len(plant.modes) or len(plant.members) or None)
     design = _parse_design(sf.table(raw["design"], "design"), ctx)

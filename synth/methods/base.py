@@ -78,6 +78,11 @@ class Entries:
         The ``search`` entry (a Metzler search instead of a grid).
     extra : dict
         Method-specific figures (timings, counts), documented in ``docs/artifact.md``.
+    network : dict or None
+        The ``network`` entry of a design for several plants on one channel (its members,
+        references, modes and simulated coordinator).
+    discretization : dict or None
+        More keys of the ``discretization`` entry (a network's per-mode ``modes``).
     """
 
     controller: dict[str, Any] | None
@@ -88,6 +93,8 @@ class Entries:
     grid: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     search: dict[str, Any] | None = None
+    network: dict[str, Any] | None = None
+    discretization: dict[str, Any] | None = None
 
 
 class Method:

@@ -49,8 +49,13 @@ class LMH2(Method):
     name = "lm-h2"
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
     keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator"})
+    kinds = ("single", "network")
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
+        if ctx.kind == "network":  # several plants on one channel: synth.methods.network
+            from synth.methods import network
+
+            return network.parse(self.name, table, ctx, _parse_search)
         x0 = sf.vector(sf.required(table, "x0", "design",
                                    'method "lm-h2" needs the initial state x0 (the H of the H2 problem)'),
                        "design.x0")
@@ -105,6 +110,10 @@ class LMH2(Method):
         from synth.synthesis.lm_h2 import lm_h2
         from synth.synthesis.search import SearchOptions
 
+        if plant.members:
+            from synth.methods import network
+
+            return network.solve(section, plant, period=period, jobs=jobs, progress=progress)
         model = plant.model
         n, m = model.n, model.m
         x0 = design_x0(section.x0, n, nonzero=True)
@@ -129,6 +138,13 @@ class LMH2(Method):
                          jobs=jobs, progress=progress)
 
     def entries(self, section: LMH2Spec, design) -> Entries:
+        if getattr(design, "network", None) is not None:
+            from synth.methods import network
+
+            parts = network.entries(section, design)
+            parts.grid = None if design.grid is None else grid_entry(design.grid)
+            parts.search = None if design.search is None else search_entry(design.search)
+            return parts
         res = design.grid
         found = design.search
         ctrl = None
@@ -190,9 +206,17 @@ class LMH2(Method):
     def verify(self, rb, *, jobs):
         from synth.checks.switched import switched_checks
 
+        if "network" in rb.art:
+            from synth.methods import network
+
+            return network.verify(rb, jobs=jobs)
         return switched_checks(rb)
 
     def summary_lines(self, art: dict[str, Any]) -> list[str]:
+        if "network" in art:
+            from synth.methods import network
+
+            return network.summary_lines(art)
         ctrl = art.get("controller")
         lines = gain_lines(ctrl) if ctrl else []
         if ctrl:

@@ -1,0 +1,211 @@
+"""``method = "lm-h2"`` on a network (``[plant] model = "network"``): several plants on one
+channel, the switching rule as the coordinator (seed 002 section 4).
+
+The spec side of :mod:`synth.synthesis.network_h2`; :mod:`synth.methods.lm_h2` delegates here
+when the plant is a network.  The members give the costs and the initial state (``E``, ``F``,
+``x0`` in each ``[[plant.members]]`` table), so ``[design]`` has neither ``x0`` nor
+``[[design.outputs]]``; it has the Metzler grid (two members) or search (the default for three
+or more), ``formulation`` and ``evaluator`` as for one plant.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from synth import spec_fields as sf
+from synth.errors import SpecError
+from synth.methods.base import Entries, SpecContext
+from synth.methods.common import mat, matrix_str
+
+#: The formulations and evaluators a network spec may ask for (as for one plant).
+FORMULATIONS = ("compact", "printed")
+EVALUATORS = ("riccati", "sdp")
+#: How many served members of the simulated coordinator the artifact lists (the schedule's head).
+SCHEDULE_HEAD = 60
+
+
+@dataclass(frozen=True)
+class NetworkSection:
+    """``[design]`` of ``method = "lm-h2"`` on a network (``x0``: none, it follows from the members)."""
+
+    method: str
+    grid_step: float | None
+    search: dict[str, Any] | None
+    formulation: str = "compact"
+    evaluator: str = "riccati"
+    x0: None = None
+
+
+def parse(name: str, table: dict[str, Any], ctx: SpecContext,
+          parse_search: Callable[[Any, SpecContext], dict[str, Any]]) -> NetworkSection:
+    """The ``[design]`` table of lm-h2 on a network (``parse_search``: the ``[design.search]`` reader
+    of :mod:`synth.methods.lm_h2`)."""
+    why = {"x0": "the initial state follows from the members (x0 in each [[plant.members]] table)",
+           "outputs": "the costs follow from the members (E and F in each [[plant.members]] table)"}
+    for key, text in why.items():
+        if key in table:
+            raise SpecError(f"a network's [design] takes no {key}: {text}", key=f"design.{key}")
+    formulation = sf.string(table.get("formulation", "compact"), "design.formulation", FORMULATIONS)
+    evaluator = sf.string(table.get("evaluator", "riccati"), "design.evaluator", EVALUATORS)
+    if "grid" in table and "search" in table:
+        raise SpecError("expected [design.grid] or [design.search], not both", key="design.search")
+    if "search" in table or ("grid" not in table and (ctx.modes or 0) >= 3):
+        search = parse_search(table.get("search", {}), ctx)
+        return NetworkSection(name, None, search, formulation, evaluator)
+    if "grid" not in table:
+        raise SpecError("missing table [design.grid] with the Metzler grid step (or [design.search]); two members "
+                        "have no default", key="design.grid")
+    g = sf.table(table["grid"], "design.grid")
+    sf.check_keys(g, {"step", "max"}, "design.grid")
+    if "max" in g:
+        raise SpecError("a network is sampled: its Metzler grid spans [0, 1] and max applies only to continuous "
+                        "time", key="design.grid.max")
+    step = sf.number(sf.required(g, "step", "design.grid", "the grid step"), "design.grid.step")
+    if not 0 < step <= 1:
+        raise SpecError(f"expected a step in (0, 1], found {step}", key="design.grid.step")
+    return NetworkSection(name, step, None, formulation, evaluator)
+
+
+def solve(section: NetworkSection, plant, *, period: float | None, jobs: int | None, progress: bool | None):
+    """The members as :class:`~synth.network.Member` (deviation states), their network, the design."""
+    from synth.network import Member, network_model
+    from synth.synthesis.network_h2 import network_h2
+    from synth.synthesis.search import SearchOptions
+
+    members = []
+    for i, mm in enumerate(plant.members):
+        at = f"plant.members[{i}]"
+        keys = {"E": f"{at}.E", "F": f"{at}.F", "x0": f"{at}.x0", "model": at}
+        with sf.spec_keys(keys, default=at):
+            members.append(Member(mm.plant.model, mm.E, mm.F, np.asarray(mm.x0, float) - mm.plant.x_eq, name=mm.name))
+    with sf.spec_keys({"members": "plant.members", "period": "sampling.period"}, default="plant"):
+        net = network_model(members, period)
+    search = None if section.search is None else SearchOptions(**section.search)
+    keys = {"step": "design.grid.step", "search": "design.search", "evaluator": "design.evaluator",
+            "formulation": "design.formulation", "sampled": "plant.members", "x0": "plant.members",
+            "costs": "plant.members", "network": "plant"}
+    with sf.spec_keys(keys, default="design"):
+        return network_h2(net, step=section.grid_step, search=search, evaluator=section.evaluator,
+                          formulation=section.formulation, jobs=jobs, progress=progress)
+
+
+def _num(v) -> float | None:
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+def entries(section: NetworkSection, design) -> Entries:
+    """The artifact entries of a network design (``grid`` / ``search`` are filled in by the caller)."""
+    net = design.network
+    refs = design.references
+    rr, bp, dp = refs.round_robin, refs.best_periodic, refs.relaxed_dp
+    dp_sim = refs.relaxed_dp_simulated
+    costs = {
+        "guaranteed": design.guaranteed,
+        "per_mode": [_num(v) for v in design.per_mode],
+        "round_robin": _num(rr.cost),
+        "dedicated": float(refs.dedicated.total),
+        "best_periodic": {"cost": _num(bp.cost), "schedule": None if bp.schedule is None else list(bp.schedule),
+                          "max_length": refs.max_length},
+        "relaxed_dp": {"bound": _num(dp.bound), "simulated": None if dp_sim is None else float(dp_sim.cost),
+                       "value": _num(dp.value), "status": dp.status, "virtual_modes": len(dp.modes),
+                       "iterations": dp.iterations, "steps": refs.steps},
+    }
+    members = [{"name": mem.name, "states": list(net.states[m]), "inputs": list(net.inputs[m]),
+                "E": mat(mem.E), "F": mat(mem.F), "x0": mat(mem.x0)} for m, mem in enumerate(net.members)]
+    network: dict[str, Any] = {
+        "members": members,
+        "round_robin": {"schedule": None if rr.schedule is None else list(rr.schedule),
+                        "monodromy_radius": None if rr.solution is None else float(rr.solution.monodromy_radius)},
+        "dedicated": {"per_member": [float(c) for c in refs.dedicated.costs]},
+        "state": "xi = [x_1 - x_eq_1; ...; x_M - x_eq_M; v_1(k-1); ...; v_M(k-1)]",
+    }
+    ctrl = None
+    certificates: dict[str, Any] = {}
+    if design.controller is not None:
+        c = design.controller
+        ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
+                "metzler": mat(design.metzler), "switching": "argmin_i x' P_i x",
+                "law": "member i = argmin_i xi' P_i xi receives u_i = u_eq_i + w, w = -K_i xi; the others hold theirs"}
+        chk = design.check
+        lift = design.lift
+        certificates = {
+            "lmi_min_eig": list(chk.lmi_min_eig), "lmi_margin": list(chk.lmi_margin),
+            "lyapunov_min_eig": list(chk.lyapunov_min_eig), "passed": bool(chk.passed),
+            "objective_mode": design.objective_mode, "objective_value": design.objective_value,
+            "margin": design.margin, "margin_rate": design.margin_rate, "evaluator": design.best_evaluator,
+            "cross_check": design.cross_check,
+            "lift": None if lift is None else {"method": lift.method, "eps": float(lift.eps),
+                                               "margin_before": float(lift.margin_before),
+                                               "bound_increase": _num(lift.bound_increase),
+                                               "unlifted_guaranteed": _num(design.unlifted_guaranteed)},
+        }
+        network["modes"] = [{"member": net.members[i].name, "spectral_radius": float(r),
+                             "stable_alone": "yes" if r < 1 else "no"} for i, r in enumerate(design.mode_radius)]
+        sim = design.simulated
+        served = np.bincount(np.asarray(sim.modes, int), minlength=net.modes)
+        network["simulated"] = {"cost": float(sim.cost), "steps": len(sim.modes), "served": [int(v) for v in served],
+                                "share": [float(v) / max(1, len(sim.modes)) for v in served],
+                                "schedule_head": [int(i) for i in sim.modes[:SCHEDULE_HEAD]]}
+    modes = [{"A": mat(net.A[i]), "B": mat(net.B[i]), "E": mat(net.factors[i][0]), "F": mat(net.factors[i][1])}
+             for i in range(net.modes)]
+    dsec: dict[str, Any] = {}
+    if design.grid is not None:
+        dsec["grid"] = {"step": section.grid_step, "max": None}
+    else:
+        o = design.search.options
+        dsec["search"] = {"budget": design.search.budget, "starts": o.starts, "seed": o.seed, "tol": o.tol,
+                          "batch": o.batch, "max": None}
+    dsec.update(formulation=section.formulation, evaluator=section.evaluator, periodic_max_length=refs.max_length)
+    extra: dict[str, Any] = {"formulation": design.formulation, "evaluator": design.evaluator, "margin": design.margin,
+                             "margin_rate": design.margin_rate, "solver_path": design.solver_path,
+                             "references_time_s": refs.seconds, "total_time_s": design.total_time}
+    if design.grid is not None:
+        res = design.grid
+        extra.update(grid_time_s=res.wall_time, grid_points=len(res.grid), feasible_points=int(res.feasible.sum()),
+                     sdp_fallbacks=res.fallbacks, solves=res.solves, jobs=res.jobs, backend=res.backend)
+    else:
+        found = design.search
+        extra.update(search_time_s=found.wall_time, evaluations=len(found.evaluations), solves=found.solves,
+                     jobs=found.jobs, backend=found.backend)
+    return Entries(controller=ctrl, costs=costs, design=dsec, certificates=certificates, extra=extra,
+                   network=network, discretization={"modes": modes})
+
+
+def verify(rb, *, jobs: int | None) -> list:
+    from synth.checks.network import network_checks
+
+    return network_checks(rb, jobs=jobs)
+
+
+def summary_lines(art: dict[str, Any]) -> list[str]:
+    """Gains, Pi, the guarantee and the references, the coordinator's shares of the channel."""
+    ctrl = art.get("controller") or {}
+    net = art.get("network") or {}
+    names = [m["name"] for m in net.get("members", [])]
+    lines = [f"K_{i + 1} = {matrix_str(K)}   (w = -K_{i + 1} xi: member {names[i]!r} served)"
+             for i, K in enumerate(ctrl.get("gains", []))]
+    if ctrl:
+        lines.append(f"Pi = {matrix_str(ctrl['metzler'])}")
+    c = art.get("costs") or {}
+
+    def f(v):
+        return "none" if v is None else f"{v:.6g}"
+
+    bp = c.get("best_periodic") or {}
+    dp = c.get("relaxed_dp") or {}
+    sched = bp.get("schedule")
+    lines.append(f"guaranteed cost = {f(c.get('guaranteed'))}; round robin {f(c.get('round_robin'))}, best periodic "
+                 f"{f(bp.get('cost'))}" + ("" if sched is None else f" ({', '.join(names[i] for i in sched)})")
+                 + f", relaxed DP {f(dp.get('bound'))}, dedicated channels (lower bound) {f(c.get('dedicated'))}")
+    sim = net.get("simulated")
+    if sim:
+        lines.append(f"coordinator simulated from x0: cost {sim['cost']:.6g}; channel share "
+                     + ", ".join(f"{n} {100 * s:.0f} %" for n, s in zip(names, sim["share"])))
+    return lines
+
+
+__all__ = ["NetworkSection", "entries", "parse", "solve", "summary_lines", "verify"]
