@@ -119,14 +119,16 @@ def _parser() -> argparse.ArgumentParser:
                        description="Pictures of a switched H2 design (seed 002 Figures 8 and 9): the "
                        "guaranteed cost over the (p, q) grid against the best single-mode H2 cost, and "
                        "the trajectories of the switched loop against each single-mode design with the "
-                       "switching signal. For lqr/place artifacts use `synth simulate --plot`.")
+                       "switching signal; for a network of plants on one channel, each member's trajectory "
+                       "and which member held the channel. For lqr/place artifacts use `synth simulate --plot`.")
     g.add_argument("artifact", metavar="ARTIFACT.json", nargs="+",
                    help="one lm-h2 artifact, or (with --basin) artifacts with a region-of-attraction analysis")
     g.add_argument("--basin", metavar="FILE.png",
                    help="regions of attraction of the artifacts side by side (1-D sweep, 2-D slices), "
                    "with the seed's 30 degrees")
     g.add_argument("--grid", metavar="FILE.png", help="heat map and surface of the guaranteed cost")
-    g.add_argument("--trajectories", metavar="FILE.png", help="switched vs single-mode trajectories")
+    g.add_argument("--trajectories", metavar="FILE.png",
+                   help="switched vs single-mode trajectories (a network: each member and the schedule)")
     g.add_argument("--nonlinear", action="store_true", help="simulate the nonlinear plant for the trajectories")
     g.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon of the trajectories")
 
@@ -287,7 +289,7 @@ def cmd_simulate(args) -> int:
     import numpy as np
 
     from synth.artifact import load_artifact
-    from synth.checks.rebuild import rebuild
+    from synth.checks.network import NetworkRebuilt, rebuild_artifact
     from synth.checks.simulation import horizon
     from synth.errors import ArtifactError
     from synth.simulate import simulate
@@ -297,10 +299,12 @@ def cmd_simulate(args) -> int:
         return _err(bad)
     try:
         art = load_artifact(args.artifact)
-        rb = rebuild(art)
+        rb = rebuild_artifact(art)
         if rb.controller is None:
             raise ArtifactError(f"the artifact has no state-feedback controller to simulate (status "
                                 f"{art['status']}, method {art['method']})", key="controller")
+        if isinstance(rb, NetworkRebuilt):
+            return _simulate_network(args, art, rb)
         x0 = rb.x0 if args.x0 is None else args.x0
         if x0.size != rb.model.n:
             return _err(f"--x0: expected {rb.model.n} values but found {x0.size}")
@@ -341,9 +345,47 @@ def cmd_simulate(args) -> int:
     return EXIT_OK
 
 
+def _simulate_network(args, art: dict, rb) -> int:
+    """``synth simulate`` on a network artifact: the members' plants under the coordinator."""
+    import numpy as np
+
+    from synth.checks.network import horizon, simulate_network
+
+    x0 = rb.x0 if args.x0 is None else args.x0
+    if x0.size != rb.model.n:
+        return _err(f"--x0: expected {rb.model.n} values (the members' states side by side) but found {x0.size}")
+    if args.t_final is not None and args.t_final <= 0:
+        return _err(f"--t-final: expected a horizon > 0 seconds, found {args.t_final}")
+    if args.saturation is not None and args.saturation <= 0:
+        return _err(f"--saturation: expected a limit > 0, found {args.saturation}")
+    sim = art.get("simulation") or {}
+    t_final = args.t_final or horizon(rb)
+    sat = args.saturation if args.saturation is not None else sim.get("saturation")
+    nonlinear = any(mb.plant is not None for mb in rb.members) and not args.linear
+    run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=sat, x0=x0)
+    tr = run.trajectory
+    label = "members' nonlinear plants" if nonlinear else "members' linear models"
+    shares = ", ".join(f"{mb.name} {100 * s:.0f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
+    print(f"{art['name']}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, cost {tr.cost:.6g}, "
+          f"max |u| = {np.abs(tr.u).max():.4g}; channel share {shares}")
+    if args.csv:
+        names = list(rb.model.state_names) + list(rb.model.input_names)
+        data = np.column_stack([tr.t, tr.x, tr.u, tr.mode])
+        np.savetxt(args.csv, data, delimiter=",", header=",".join(["t", *names, "served"]), comments="")
+    if args.plot:
+        from synth.plot import plot_network
+
+        try:
+            plot_network(run.trajectory, rb, args.plot, title=f"{art['name']} ({label})")
+        except _user_errors() as exc:
+            return _err(f"--plot: {exc}")
+        print(f"  plot written to {args.plot}")
+    return EXIT_OK
+
+
 def cmd_plot(args) -> int:
     from synth.artifact import load_artifact
-    from synth.checks.rebuild import rebuild
+    from synth.checks.network import NetworkRebuilt, rebuild_artifact
     from synth.errors import ArtifactError
 
     if not (args.grid or args.trajectories or args.basin):
@@ -363,13 +405,27 @@ def cmd_plot(args) -> int:
                                 f"{art.get('method')!r} (use synth simulate --plot)", key="controller")
         if art.get("controller") is None:
             raise ArtifactError(f"the artifact has no controller (status {art['status']})", key="controller")
-        rb = rebuild(art)
+        rb = rebuild_artifact(art)
         if args.grid:
             from synth.plot import plot_cost_grid
 
             plot_cost_grid(art, args.grid)
             print(f"grid plot written to {args.grid}")
-        if args.trajectories:
+        if args.trajectories and isinstance(rb, NetworkRebuilt):
+            from synth.checks.network import horizon, simulate_network
+            from synth.plot import plot_network
+
+            t_final = args.t_final or horizon(rb)
+            nonlinear = args.nonlinear and any(mb.plant is not None for mb in rb.members)
+            run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear,
+                                   saturation=(art.get("simulation") or {}).get("saturation"))
+            where = "nonlinear members" if nonlinear else "linear members"
+            plot_network(run.trajectory, rb, args.trajectories,
+                         title=f"{art['name']}: the coordinator on one channel ({where})")
+            shares = ", ".join(f"{mb.name} {100 * s:.0f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
+            print(f"  coordinator: cost {run.trajectory.cost:.6g}, {run.trajectory.status}; channel share {shares}")
+            print(f"trajectory plot written to {args.trajectories}")
+        elif args.trajectories:
             from synth.checks.switched import switched_vs_single_of
             from synth.plot import plot_switched_vs_single
 

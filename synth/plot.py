@@ -79,7 +79,15 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     p = np.asarray(grid["p"], float)
     q = np.asarray(grid["q"], float)
     C = np.array([[np.nan if v is None else v for v in row] for row in grid["cost"]], float)
-    best_single = min(art["costs"]["per_mode"])
+    singles = [c for c in art["costs"].get("per_mode") or [] if c is not None]
+    # a network has no single-mode cost (no member can be served for ever): its plane is the round robin
+    ref_label = "best single mode"
+    if singles:
+        best_single = min(singles)
+    elif art["costs"].get("round_robin") is not None:
+        best_single, ref_label = art["costs"]["round_robin"], "round robin"
+    else:
+        best_single = float(np.nanmax(C)) if np.isfinite(C).any() else 0.0
     fig = plt.figure(figsize=(11, 4.6))
     ax = fig.add_subplot(1, 2, 1)
     Pm, Qm = np.meshgrid(p, q, indexing="ij")
@@ -88,7 +96,7 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     if np.isfinite(C).sum() > 3 and np.nanmin(C) < best_single < np.nanmax(C):
         cs = ax.contour(Qm, Pm, np.where(np.isfinite(C), C, np.nanmax(C)), levels=[best_single], colors="w",
                         linewidths=1.5)
-        ax.clabel(cs, fmt={best_single: f"best single mode {best_single:.4g}"}, fontsize=8)
+        ax.clabel(cs, fmt={best_single: f"{ref_label} {best_single:.4g}"}, fontsize=8)
     bad = ~np.isfinite(C)
     if bad.any():
         ax.scatter(Qm[bad], Pm[bad], marker="x", color="r", s=20, label="infeasible")
@@ -106,7 +114,7 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     ax3.set_xlabel("p")
     ax3.set_ylabel("q")
     ax3.set_zlabel("cost", labelpad=12)
-    ax3.set_title("switched guarantee vs best single-mode H2 (plane)", fontsize=9)
+    ax3.set_title(f"switched guarantee vs {ref_label} (plane)", fontsize=9)
     return save_figure(fig, path, f"{art['name']}: Lyapunov-Metzler grid")
 
 
@@ -138,6 +146,48 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
     axes[n + 1].set_ylabel("sigma")
     axes[n + 1].set_yticks(np.arange(1, first.mode.max() + 2))
     axes[n + 1].set_title(f"switching signal: {first.switches} switches", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    return save_figure(fig, path, title)
+
+
+def plot_network(tr, rb, path: str | Path, *, title: str = "") -> Path:
+    """Several plants on one channel: each member's states and its (held) input, and the schedule.
+
+    Parameters
+    ----------
+    tr : synth.simulate.Trajectory
+        The members side by side (``synth.checks.network.simulate_network``); ``tr.mode`` is the
+        member served at each sample.
+    rb : synth.checks.network.NetworkRebuilt
+        For the members' names, state names and blocks.
+    """
+    plt = pyplot()
+    members = rb.members
+    net = rb.network
+    rows = 2 * len(members) + 1
+    fig, axes = plt.subplots(rows, 1, figsize=(7.5, 1.35 * rows + 0.8), sharex=True,
+                             gridspec_kw={"height_ratios": [2, 1] * len(members) + [1]})
+    for m, mb in enumerate(members):
+        a, b = net.states[m]
+        ax = axes[2 * m]
+        names = mb.model.state_names or tuple(f"x{k + 1}" for k in range(b - a))
+        for k in range(b - a):
+            ax.plot(tr.t, tr.x[:, a + k] - rb.x_eq[a + k], lw=1.1, label=names[k])
+        ax.set_ylabel(f"{mb.name}\nstate", fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="upper right", ncol=min(4, b - a))
+        ua = m * net.q
+        for j in range(net.q):
+            axes[2 * m + 1].step(tr.t, tr.u[:, ua + j], where="post", lw=1.0, color=f"C{m}")
+        axes[2 * m + 1].set_ylabel(f"{mb.name}\ninput (held)", fontsize=8)
+        axes[2 * m + 1].grid(alpha=0.3)
+    ax = axes[-1]
+    ax.step(tr.t, tr.mode + 1, where="post", color="k", lw=0.8)
+    ax.set_yticks(np.arange(1, len(members) + 1), [mb.name for mb in members], fontsize=7)
+    served = np.bincount(np.asarray(tr.mode[:-1], int), minlength=len(members)) if tr.mode.size > 1 else []
+    ax.set_title("channel: " + ", ".join(f"{mb.name} {100 * c / max(1, sum(served)):.0f} %"
+                                         for mb, c in zip(members, served)), fontsize=8)
+    ax.set_ylabel("served", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     return save_figure(fig, path, title)
 

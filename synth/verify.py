@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from synth import methods
+from synth.checks.network import rebuild_artifact
 from synth.checks.rebuild import Rebuilt, rebuild
 from synth.checks.rows import Check
 from synth.errors import ArgumentError, ArtifactError, SolverError, SpecError
@@ -27,7 +28,7 @@ def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Che
     ArtifactError
         If the artifact is malformed (missing keys, wrong shapes), naming the key.
     """
-    rb = rebuild(art)
+    rb = rebuild_artifact(art)  # a network artifact (gains on the augmented state) has its own rebuild
     try:
         method = methods.get(art["method"])
     except SpecError:

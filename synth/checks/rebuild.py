@@ -72,6 +72,9 @@ def rebuild(art: dict[str, Any]) -> Rebuilt:
 def _rebuild(art: dict[str, Any]) -> Rebuilt:
     for key in ("method", "status", "model", "controller", "sampling_period", "plant"):
         _get(art, key, "")
+    if "network" in art:
+        raise ArtifactError("a network of plants on one channel: its gains act on the augmented state; rebuild it "
+                            "with synth.checks.network.rebuild_network", key="network")
     mdl = art["model"]
     A = as_matrix(_get(mdl, "A", "model"), "model.A")
     B = as_matrix(_get(mdl, "B", "model"), "model.B")

@@ -1,0 +1,627 @@
+"""Verification of a network artifact: several plants on one channel, the switching rule as the
+coordinator (``lm-h2`` on ``[plant] model = "network"``, :mod:`synth.synthesis.network_h2`).
+
+Everything is rebuilt from the artifact alone: each member's plant from ``plant.members``
+(a built-in model from its parameters and linearization, a linear one from its ``A``, ``B``),
+its cost output and initial state from ``network.members``; from them the augmented model of
+:func:`synth.network.network_model` is derived again and compared with the stored
+``discretization.modes``.  The rows then re-check the Lyapunov-Metzler inequalities of the
+stored (lifted) ``P_i``, ``K_i``, ``Pi`` with the margin re-derived from the round robin,
+re-derive the references (dedicated channels, round robin, best periodic, relaxed DP) and the
+grid or search costs, and simulate the members' own plants (nonlinear where built in, with the
+spec's saturation) under the coordinator with held inputs: each member's continuous plant
+between samples, the member served at each sample counted.
+
+:func:`rebuild_network` is this module's counterpart of :func:`synth.checks.rebuild.rebuild`
+(whose gains are ``m x n`` of one plant; here they are ``q x n_xi``): callers dispatch on the
+artifact's ``network`` entry (:func:`rebuild_artifact`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from synth import tolerances
+from synth.checks.lmi import lmi_rows
+from synth.checks.rebuild import Rebuilt, rebuild
+from synth.checks.rows import Check
+from synth.checks.switched import evaluation_rows
+from synth.controllers.network import NetworkCoordinator
+from synth.errors import ArgumentError, ArtifactError
+from synth.linear import LinearModel, as_matrix, as_vector
+from synth.network import Member, NetworkModel, network_model
+from synth.plants import PLANTS, Plant, build_plant
+from synth.problems.lmi_check import check_lm_h2_lmi
+from synth.sampling import QuadraticCost, discretize
+from synth.simulate import CONVERGED, SETTLED, Trajectory, simulate
+from synth.synthesis import network_h2 as nh
+from synth.synthesis import schedules as sc
+
+#: A stored reference cost against its value re-derived now (periodic Riccati, relaxed DP).
+REFERENCE_MATCH = 1e-6
+#: The stored augmented model against the one re-derived from the members.
+MODEL_MATCH = 1e-10
+#: Integral of z'z along the members' continuous plants against the discrete sum (ODE accuracy).
+SAMPLED_COST_MATCH = 1e-7
+#: Seconds of computation a verification simulation may take.
+SIMULATION_BUDGET = 60.0
+#: Simulated horizon: the round robin's closed loop decays by ``e^-HORIZON_DECAY`` (in |xi|).
+HORIZON_DECAY = 20.0
+
+
+@dataclass(frozen=True, eq=False)
+class MemberRebuilt:
+    """One member of a network artifact, rebuilt."""
+
+    name: str
+    model: LinearModel
+    plant: Plant | None
+    x_eq: np.ndarray
+    u_eq: np.ndarray
+    x0: np.ndarray
+    E: np.ndarray
+    F: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class NetworkRebuilt(Rebuilt):
+    """A network artifact turned back into objects.
+
+    ``model`` is the stored ``model`` (the members side by side), ``design_model`` its exact
+    discretization, ``controller`` the coordinator (gains ``q x n_xi``), ``x0`` the members'
+    absolute initial states side by side, ``x_eq``/``u_eq`` their operating points side by side.
+
+    Attributes
+    ----------
+    members : tuple of MemberRebuilt
+    network : NetworkModel
+        Re-derived from the members (not read from ``discretization.modes``).
+    xi0 : ndarray
+        ``[x0 - x_eq; 0]``: the augmented initial state of the guarantee.
+    """
+
+    members: tuple[MemberRebuilt, ...]
+    network: NetworkModel
+    xi0: np.ndarray
+
+
+def rebuild_artifact(art: dict[str, Any]) -> Rebuilt:
+    """:func:`rebuild_network` for a network artifact (one with a ``network`` entry), else
+    :func:`synth.checks.rebuild.rebuild`."""
+    if isinstance(art, dict) and "network" in art:
+        return rebuild_network(art)
+    return rebuild(art)
+
+
+def _get(d: Any, key: str, where: str):
+    if not isinstance(d, dict) or key not in d:
+        raise ArtifactError("missing key in the artifact", key=f"{where}.{key}" if where else key)
+    return d[key]
+
+
+def rebuild_network(art: dict[str, Any]) -> NetworkRebuilt:
+    """Members, network, coordinator and initial state of a network artifact.
+
+    Raises
+    ------
+    ArtifactError
+        Naming the key of malformed content.
+    """
+    try:
+        return _rebuild(art)
+    except ArgumentError as exc:
+        raise ArtifactError(exc.detail, key=exc.argument) from None
+
+
+def _member(desc: Any, nm: Any, i: int) -> MemberRebuilt:
+    where, at = f"plant.members[{i}]", f"network.members[{i}]"
+    kind = _get(desc, "model", where)
+    plant = None
+    if kind in PLANTS:
+        plant = build_plant(kind, desc.get("param_set"), desc.get("params") or {})
+        lin = plant.printed_model() if desc.get("linearization") == "printed" else plant.linearize()
+        if lin is None:
+            raise ArtifactError(f"model {kind!r} has no printed linear model", key=f"{where}.linearization")
+        x_eq, u_eq = (np.asarray(v, float).ravel() for v in plant.equilibrium())
+        op = desc.get("operating_point") or {}
+        if "x" in op:
+            x_eq = as_vector(op["x"], f"{where}.operating_point.x", length=lin.n)
+        if "u" in op:
+            u_eq = as_vector(op["u"], f"{where}.operating_point.u", length=lin.m)
+        A, B = lin.A, lin.B
+    elif kind == "linear":
+        A = as_matrix(_get(desc, "A", where), f"{where}.A")
+        B = as_matrix(_get(desc, "B", where), f"{where}.B", shape=(A.shape[0], None))
+        x_eq, u_eq = np.zeros(A.shape[0]), np.zeros(B.shape[1])
+    else:
+        raise ArtifactError(f"expected \"linear\" or a built-in model but found {kind!r}", key=f"{where}.model")
+    n, m = A.shape[0], B.shape[1]
+    names = {}
+    if isinstance(desc.get("state_names"), list) and len(desc["state_names"]) == n:
+        names["state_names"] = tuple(desc["state_names"])
+    if isinstance(desc.get("input_names"), list) and len(desc["input_names"]) == m:
+        names["input_names"] = tuple(desc["input_names"])
+    model = LinearModel(A, B, None, **names)
+    E = as_matrix(_get(nm, "E", at), f"{at}.E", shape=(None, n))
+    F = as_matrix(_get(nm, "F", at), f"{at}.F", shape=(E.shape[0], m))
+    x0 = as_vector(_get(nm, "x0", at), f"{at}.x0", length=n)
+    name = nm.get("name") if isinstance(nm.get("name"), str) else f"member {i + 1}"
+    return MemberRebuilt(name, model, plant, x_eq, u_eq, x0, E, F)
+
+
+def _rebuild(art: dict[str, Any]) -> NetworkRebuilt:
+    for key in ("method", "status", "model", "controller", "sampling_period", "plant", "network"):
+        _get(art, key, "")
+    T = art["sampling_period"]
+    if isinstance(T, bool) or not isinstance(T, (int, float)) or T <= 0:
+        raise ArtifactError(f"expected a period > 0 (a network is sampled), found {T!r}", key="sampling_period")
+    descs = _get(art["plant"], "members", "plant")
+    nms = _get(art["network"], "members", "network")
+    if not isinstance(descs, list) or not isinstance(nms, list) or len(descs) != len(nms) or len(descs) < 2:
+        raise ArtifactError("expected one description per member (at least two) in plant.members and "
+                            "network.members", key="network.members")
+    members = tuple(_member(d, nm, i) for i, (d, nm) in enumerate(zip(descs, nms)))
+    net = network_model([Member(mb.model, mb.E, mb.F, mb.x0 - mb.x_eq, name=mb.name) for mb in members], T)
+    mdl = art["model"]
+    A = as_matrix(_get(mdl, "A", "model"), "model.A")
+    B = as_matrix(_get(mdl, "B", "model"), "model.B", shape=(A.shape[0], None))
+    names = {}
+    if isinstance(mdl.get("state_names"), list) and len(mdl["state_names"]) == A.shape[0]:
+        names["state_names"] = tuple(mdl["state_names"])
+    if isinstance(mdl.get("input_names"), list) and len(mdl["input_names"]) == B.shape[1]:
+        names["input_names"] = tuple(mdl["input_names"])
+    model = LinearModel(A, B, None, **names)
+    x_eq = np.concatenate([mb.x_eq for mb in members])
+    u_eq = np.concatenate([mb.u_eq for mb in members])
+    ctrl = None
+    c = art["controller"]
+    if c is not None and "gains" in c:
+        gains = [as_matrix(K, f"controller.gains[{i}]", shape=(net.q, net.n))
+                 for i, K in enumerate(_get(c, "gains", "controller"))]
+        Ps = [as_matrix(P, f"controller.lyapunov[{i}]", shape=(net.n, net.n))
+              for i, P in enumerate(_get(c, "lyapunov", "controller"))]
+        if len(gains) != net.modes or len(Ps) != net.modes:
+            raise ArtifactError(f"expected {net.modes} gains and Lyapunov matrices (one per member), found "
+                                f"{len(gains)} and {len(Ps)}", key="controller.gains")
+        sat = (art.get("simulation") or {}).get("saturation")
+        ctrl = NetworkCoordinator(gains, Ps, net.states, net.inputs, saturation=sat, u_eq=u_eq)
+    x0 = np.concatenate([mb.x0 for mb in members])
+    return NetworkRebuilt(art, model, discretize(model, T), None, x_eq, u_eq, ctrl, x0, (), members, net,
+                          net.x0.copy())
+
+
+# --------------------------------------------------------------------------------------------
+# Simulation
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class NetworkRun:
+    """The members' plants under the coordinator (:func:`simulate_network`).
+
+    Attributes
+    ----------
+    trajectory : Trajectory
+        States and inputs of every member side by side (absolute for a nonlinear run).
+    served : tuple of int
+        The member served at each sample.
+    nonlinear : bool
+    """
+
+    trajectory: Trajectory
+    served: tuple[int, ...]
+    nonlinear: bool
+
+    def shares(self, members: int) -> np.ndarray:
+        """Fraction of the samples each member held the channel."""
+        counts = np.bincount(np.asarray(self.served, int), minlength=members)
+        return counts / max(1, len(self.served))
+
+
+def continuous_cost(rb: NetworkRebuilt) -> QuadraticCost:
+    """``sum_m |E_m dx_m + F_m du_m|^2`` on the members' states and inputs side by side."""
+    return QuadraticCost.from_output(scipy.linalg.block_diag(*[mb.E for mb in rb.members]),
+                                     scipy.linalg.block_diag(*[mb.F for mb in rb.members]))
+
+
+def sampled_cost(rb: NetworkRebuilt) -> QuadraticCost:
+    """``sum_m [x_m; v_m]' Wd_m [x_m; v_m]`` on ``(x, v)`` side by side (Theorem 2 per member)."""
+    net = rb.network
+    nx, q = net.states[-1][1], net.q
+    W = np.zeros((nx + net.modes * q, nx + net.modes * q))
+    for m, c in enumerate(net.member_costs):
+        idx = np.concatenate([np.arange(*net.states[m]), nx + np.arange(m * q, (m + 1) * q)])
+        W[np.ix_(idx, idx)] += c.W
+    return QuadraticCost(W, nx)
+
+
+def horizon(rb: NetworkRebuilt, round_robin: sc.ScheduleSearch | None = None) -> float:
+    """The spec's ``t_final``, or the time in which the round robin's closed loop decays by
+    ``e^-HORIZON_DECAY`` (2 to 600 s)."""
+    sim = rb.art.get("simulation") or {}
+    if sim.get("t_final"):
+        return float(sim["t_final"])
+    net = rb.network
+    rr = round_robin if round_robin is not None else sc.best_round_robin(net.A, net.B, net.costs, net.x0)
+    T = net.period
+    sol = rr.solution
+    if sol is None or not 0 < sol.monodromy_radius < 1:
+        return float(np.clip(200 * T, 2.0, 600.0))
+    rate = -np.log(sol.monodromy_radius) / (len(sol.schedule) * T)
+    return float(np.clip(np.ceil(HORIZON_DECAY / rate / T) * T, 2.0, 600.0))
+
+
+def simulate_network(rb: NetworkRebuilt, *, t_final: float, nonlinear: bool = False,
+                     saturation: float | None = None, noise_std=None, seed: int = 0,
+                     x0: np.ndarray | None = None) -> NetworkRun:
+    """The members' continuous plants under the coordinator, inputs held between samples.
+
+    ``nonlinear``: each built-in member's nonlinear model (the others linear), in absolute
+    coordinates, a run stopping when a pendulum angle passes pi/2; else the members' linear
+    models in deviations.  ``x0``: the members' absolute states side by side (default the
+    artifact's).  The cost is the members' continuous cost integrated along the run, and with
+    neither saturation nor noise also summed exactly per sample (Theorem 2).
+    """
+    ctrl = rb.controller
+    coord = NetworkCoordinator(ctrl.gains, ctrl.lyapunov, ctrl.states, ctrl.inputs, saturation=saturation,
+                               u_eq=rb.u_eq)
+    x_abs = rb.x0 if x0 is None else np.asarray(x0, float)
+    W = continuous_cost(rb)
+    Wd = sampled_cost(rb) if noise_std is None else None
+    if nonlinear:
+        net = rb.network
+        blocks = [(slice(*net.states[m]), slice(m * net.q, (m + 1) * net.q), mb) for m, mb in enumerate(rb.members)]
+
+        def f(x, u):
+            out = np.empty_like(x)
+            for xs, us, mb in blocks:
+                out[xs] = (mb.plant.dynamics(x[xs], u[us]) if mb.plant is not None
+                           else mb.model.A @ x[xs] + mb.model.B @ u[us])
+            return out
+
+        limits = {net.states[m][0] + type(mb.plant).ANGLE_STATES[0]: np.pi / 2
+                  for m, mb in enumerate(rb.members) if mb.plant is not None and type(mb.plant).ANGLE_STATES}
+        tr = simulate(f, coord, x_abs, t_final=t_final, period=rb.network.period, x_eq=rb.x_eq, u_eq=rb.u_eq,
+                      n_inputs=rb.u_eq.size, cost=W, sampled_cost=Wd, saturation=saturation, noise_std=noise_std,
+                      seed=seed, angle_limits=limits, converge_tol=1e-2, time_budget=SIMULATION_BUDGET)
+    else:
+        tr = simulate(rb.model, coord, x_abs - rb.x_eq, t_final=t_final, period=rb.network.period, cost=W,
+                      sampled_cost=Wd, saturation=saturation, noise_std=noise_std, seed=seed,
+                      time_budget=SIMULATION_BUDGET)
+    # the simulator records no mode for a controller with memory: the coordinator kept the schedule
+    served = tuple(coord.served)
+    mode = np.zeros(tr.t.size, int)
+    if served:
+        k = np.minimum((tr.t / rb.network.period + 1e-9).astype(int), len(served) - 1)
+        mode = np.asarray(served, int)[k]
+    tr = dataclasses.replace(tr, mode=mode, switches=int(np.count_nonzero(np.diff(served))) if served else 0,
+                             saturated=tr.saturated or coord.saturated)
+    return NetworkRun(tr, served, nonlinear)
+
+
+# --------------------------------------------------------------------------------------------
+# Rows
+# --------------------------------------------------------------------------------------------
+
+def _finite_figure(c: Check) -> Check:
+    v = c.value
+    if isinstance(v, (float, np.floating)) and not np.isfinite(v):
+        return dataclasses.replace(c, value=str(float(v)))
+    return c
+
+
+def _rel(a: float | None, b: float | None) -> float:
+    if a is None or b is None or not (np.isfinite(a) and np.isfinite(b)):
+        return 0.0 if a == b or (a is not None and b is not None and not np.isfinite(a) and not np.isfinite(b)) \
+            else np.inf
+    return abs(a - b) / max(abs(b), 1e-300)
+
+
+def _match(name: str, stored, again, *, rtol: float, detail: str = "") -> Check:
+    rel = _rel(None if stored is None else float(stored), None if again is None else float(again))
+    shown = (f"stored {'none' if stored is None else f'{stored:.8g}'}, re-derived "
+             f"{'none' if again is None or not np.isfinite(again) else f'{again:.8g}'}")
+    return Check(name, rel, f"<= {rtol:g} (relative)", bool(rel <= rtol), shown + (f"; {detail}" if detail else ""))
+
+
+def _cost(v) -> float | None:
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+def network_checks(rb: NetworkRebuilt, *, jobs: int | None = None) -> list[Check]:
+    """Every row of a network artifact (module docstring); absurd content gives failing rows, a figure
+    that is not finite is reported as text."""
+    return [_finite_figure(c) for c in _rows(rb)]
+
+
+def _rows(rb: NetworkRebuilt) -> list[Check]:
+    art, net = rb.art, rb.network
+    N = net.modes
+    rows: list[Check] = []
+    # --- the models ---------------------------------------------------------------------
+    blk_A = scipy.linalg.block_diag(*[mb.model.A for mb in rb.members])
+    blk_B = scipy.linalg.block_diag(*[mb.model.B for mb in rb.members])
+    if rb.model.A.shape == blk_A.shape and rb.model.B.shape == blk_B.shape:
+        err = max(float(np.abs(rb.model.A - blk_A).max()), float(np.abs(rb.model.B - blk_B).max()))
+    else:
+        err = np.inf
+    scale = max(1.0, float(np.abs(blk_A).max()))
+    rows.append(Check("model = the members' plants side by side (block-diagonal A, B)", err,
+                      f"<= {1e-12 * scale:.3g}", err <= 1e-12 * scale,
+                      "each member rebuilt from plant.members (built-in: parameters and linearization)"))
+    disc = art.get("discretization") or {}
+    try:
+        Ad = as_matrix(disc.get("Ad"), "discretization.Ad", shape=rb.design_model.A.shape)
+        Bd = as_matrix(disc.get("Bd"), "discretization.Bd", shape=rb.design_model.B.shape)
+        err = max(float(np.abs(Ad - rb.design_model.A).max()), float(np.abs(Bd - rb.design_model.B).max()))
+    except ArgumentError:
+        err = np.inf
+    rows.append(Check("Ad, Bd = expm of (59), every member on its own channel", err, f"<= {1e-10 * scale:.3g}",
+                      err <= 1e-10 * scale, f"T = {net.period:g} s; the shared channel's modes are checked next"))
+    rows.append(_modes_row(art, net))
+
+    # --- the certificate ---------------------------------------------------------------
+    ctrl = rb.controller
+    rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
+    rate = nh.margin_rate(rr)
+    margin = tolerances.LM_MARGIN * rate
+    Pi = as_matrix(art["controller"]["metzler"], "controller.metzler", shape=(N, N))
+    A, B = np.stack(net.A), np.stack(net.B)
+    factors = list(net.factors)
+    lmi = check_lm_h2_lmi(A, B, factors, ctrl.gains, ctrl.lyapunov, Pi, discrete=True, margin=margin)
+    lift = ((art.get("certificates") or {}).get("lift") or {})
+    for c in lmi_rows(lmi):
+        if c.name.startswith("Lyapunov-Metzler inequality"):
+            c = dataclasses.replace(c, detail=c.detail + f"; margin relative to the round robin's rate {rate:.4g} "
+                                    "per step (no mode stabilizes alone)")
+        elif c.name.startswith("P_") and lift.get("method"):
+            c = dataclasses.replace(c, detail=c.detail + f"; P_i lifted along the overwritten input "
+                                    f"({lift['method']}, eps {lift.get('eps', 0):.3g})")
+        rows.append(c)
+    with np.errstate(all="ignore"):
+        guaranteed = float(np.min(ctrl.values(net.x0)))
+    costs = art.get("costs") or {}
+    stored_g = costs.get("guaranteed")
+    rows.append(_match("guaranteed cost = min_i xi0' P_i xi0 [(76)]", stored_g, guaranteed, rtol=1e-9,
+                       detail="xi0: the members' initial deviations, no input held yet"))
+
+    # --- the references ------------------------------------------------------------------
+    refs_rows, refs = _reference_rows(rb, rr, costs)
+    rows += refs_rows
+    rows.append(Check("guarantee <= round robin [seed 002 section 4]", guaranteed / rr.cost if np.isfinite(rr.cost)
+                      else np.inf, f"<= 1 + {tolerances.SDP_COST:g}",
+                      bool(guaranteed <= rr.cost * (1 + tolerances.SDP_COST)),
+                      f"guaranteed {guaranteed:.6g}, best round robin {rr.cost:.6g} "
+                      f"(schedule {_names(rr.schedule, rb)})"))
+    rows += evaluation_rows(SimpleNamespace(art=art, period=net.period, design_model=SimpleNamespace(A=A, B=B)),
+                            factors, margin, net.x0)
+    rows.append(_modes_radius_row(art, net, ctrl))
+
+    # --- simulations ---------------------------------------------------------------------
+    sim_rows, simulated = _simulation_rows(rb, rr, refs, guaranteed)
+    rows += sim_rows
+    ded = refs["dedicated"].total
+    named = {"guarantee": guaranteed, "round robin": rr.cost, "best periodic": refs["best_periodic"].cost,
+             "relaxed-DP bound": refs["relaxed_dp"].bound, **simulated}
+    finite = {k: v for k, v in named.items() if v is not None and np.isfinite(v)}
+    low = min(finite.values()) if finite else np.inf
+    rows.append(Check("dedicated channels <= every cost (lower bound)", ded / low if low > 0 else np.inf,
+                      "<= 1 + 1e-9", bool(ded <= low * (1 + 1e-9)),
+                      f"dedicated {ded:.6g}; " + ", ".join(f"{k} {v:.6g}" for k, v in finite.items())))
+    return rows
+
+
+def _names(schedule, rb: NetworkRebuilt) -> str:
+    if schedule is None:
+        return "none"
+    return ", ".join(rb.members[i].name for i in schedule)
+
+
+def _modes_row(art: dict, net: NetworkModel) -> Check:
+    """The stored ``discretization.modes`` against the augmented model re-derived from the members."""
+    modes = (art.get("discretization") or {}).get("modes")
+    if not isinstance(modes, list) or len(modes) != net.modes:
+        return Check("augmented model re-derived from the members [network model]", "missing",
+                     f"<= {MODEL_MATCH:g}", False, f"expected {net.modes} entries in discretization.modes")
+    worst = 0.0
+    parts = []
+    for i, md in enumerate(modes):
+        try:
+            Ai = as_matrix(md.get("A"), f"discretization.modes[{i}].A", shape=(net.n, net.n))
+            Bi = as_matrix(md.get("B"), f"discretization.modes[{i}].B", shape=(net.n, net.q))
+            Ei = as_matrix(md.get("E"), f"discretization.modes[{i}].E", shape=(None, net.n))
+            Fi = as_matrix(md.get("F"), f"discretization.modes[{i}].F", shape=(Ei.shape[0], net.q))
+        except (ArgumentError, AttributeError) as exc:
+            return Check("augmented model re-derived from the members [network model]", "malformed",
+                         f"<= {MODEL_MATCH:g}", False, str(exc))
+        scale = max(1.0, float(np.abs(net.A[i]).max()))
+        e_ab = max(float(np.abs(Ai - net.A[i]).max()), float(np.abs(Bi - net.B[i]).max())) / scale
+        L = np.hstack([Ei, Fi])
+        W = net.costs[i].W
+        e_w = float(np.abs(L.T @ L - W).max()) / max(float(np.abs(W).max()), 1e-300)
+        worst = max(worst, e_ab, e_w)
+        parts.append(f"mode {i + 1}: A_i, B_i {e_ab:.2g}, [E_i F_i]'[E_i F_i] {e_w:.2g}")
+    return Check("augmented model re-derived from the members [network model, Theorem 2 per member]", worst,
+                 f"<= {MODEL_MATCH:g} (relative)", bool(worst <= MODEL_MATCH), "; ".join(parts))
+
+
+def _modes_radius_row(art: dict, net: NetworkModel, ctrl: NetworkCoordinator) -> Check:
+    """``network.modes``: each mode's closed-loop spectral radius and "stable alone"."""
+    stored = (art.get("network") or {}).get("modes") or []
+    worst, ok, parts = 0.0, len(stored) == net.modes, []
+    for i in range(net.modes):
+        with np.errstate(all="ignore"):
+            M = net.A[i] - net.B[i] @ ctrl.gains[i]
+            r = float(np.abs(np.linalg.eigvals(M)).max()) if np.all(np.isfinite(M)) else np.inf
+        alone = "yes" if r < 1 else "no"
+        s = stored[i] if i < len(stored) and isinstance(stored[i], dict) else {}
+        rel = _rel(s.get("spectral_radius"), r)
+        worst = max(worst, rel)
+        ok = ok and rel <= 1e-9 and s.get("stable_alone") == alone
+        parts.append(f"member {i + 1} served for ever: radius {r:.6g}, stable alone: {alone}")
+    return Check("closed loop of each mode alone (A_i - B_i K_i)", worst, "<= 1e-09, stable alone as stored",
+                 bool(ok), "; ".join(parts))
+
+
+def _reference_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, costs: dict) -> tuple[list[Check], dict]:
+    net = rb.network
+    rows = []
+    ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.x0 for m in net.members])
+    rows.append(_match("dedicated channels re-derived (sampled LQR per member, a lower bound)", costs.get("dedicated"),
+                       ded.total, rtol=REFERENCE_MATCH,
+                       detail="per member " + ", ".join(f"{c:.6g}" for c in ded.costs)))
+    rows.append(_match("round robin re-derived (periodic Riccati, best start)", costs.get("round_robin"),
+                       _cost(rr.cost), rtol=REFERENCE_MATCH, detail=f"schedule {_names(rr.schedule, rb)}"))
+    bp_stored = costs.get("best_periodic") or {}
+    design = rb.art.get("design") or {}
+    L = design.get("periodic_max_length") or bp_stored.get("max_length")
+    L = nh.periodic_length(net.modes, L if isinstance(L, int) and not isinstance(L, bool) and L >= 1 else None)
+    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=L,
+                          required=sc.required_members(net.sampled, net.member_costs))
+    same = (bp_stored.get("schedule") is None and bp.schedule is None) or (
+        bp.schedule is not None and list(bp.schedule) == bp_stored.get("schedule"))
+    row = _match(f"best periodic schedule re-derived (length <= {L}, periodic Riccati)", bp_stored.get("cost"),
+                 _cost(bp.cost), rtol=REFERENCE_MATCH, detail=f"schedule {_names(bp.schedule, rb)}")
+    if not same:
+        row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored schedule {bp_stored.get('schedule')}")
+    rows.append(row)
+    dp = sc.relaxed_dp(net.A, net.B, net.costs, net.x0, guides=() if bp.schedule is None else (bp.schedule,))
+    dp_stored = costs.get("relaxed_dp") or {}
+    rows.append(_match("relaxed-DP coordinator: certified bound re-derived [Zhang, Hu, Abate 2009]",
+                       dp_stored.get("bound"), _cost(dp.bound), rtol=REFERENCE_MATCH,
+                       detail=f"{len(dp.modes)} virtual modes, {dp.iterations} iterations"))
+    cert = dp.certificate
+    dp_sim = None
+    if cert is not None and cert.lyapunov:
+        chk = check_lm_h2_lmi(np.array(cert.A), np.array(cert.B), cert.outputs, cert.gains, cert.lyapunov,
+                              cert.metzler, discrete=True)
+        rows.append(Check("relaxed-DP certificate: Lyapunov-Metzler inequalities on its virtual modes [Theorem 3]",
+                          float(min(chk.lmi_margin)), f">= {min(chk.lmi_required):.3g}", bool(chk.passed),
+                          f"P_h > 0: {all(chk.lyapunov_positive)}; {len(cert.lyapunov)} virtual modes"))
+        steps = dp_stored.get("steps") if isinstance(dp_stored.get("steps"), int) else nh.simulation_steps(rr)
+        dp_sim = sc.simulate_coordinator(net.A, net.B, net.costs, cert.lyapunov, cert.modes, cert.gains, net.x0,
+                                         steps=steps).cost
+        rows.append(_match("relaxed-DP coordinator: simulated cost re-derived (exact sampled sum)",
+                           dp_stored.get("simulated"), dp_sim, rtol=REFERENCE_MATCH,
+                           detail=f"{steps} steps; bound {dp.bound:.6g}"))
+    return rows, {"dedicated": ded, "best_periodic": bp, "relaxed_dp": dp, "relaxed_dp_simulated": dp_sim}
+
+
+def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guaranteed: float
+                     ) -> tuple[list[Check], dict]:
+    art, net, ctrl = rb.art, rb.network, rb.controller
+    N = net.modes
+    rows: list[Check] = []
+    simulated: dict[str, float] = {}
+    for name, M in (("gain", ctrl.gains), ("Lyapunov matrix", ctrl.lyapunov)):
+        for i, X in enumerate(M):
+            if not np.all(np.isfinite(X)) or (X.size and np.abs(X).max() > 1e150):
+                rows.append(Check("coordinator simulated", "not simulated", "finite gains and Lyapunov matrices",
+                                  False, f"{name} {i + 1} is absurd"))
+                return rows, simulated
+    names = [mb.name for mb in rb.members]
+    # the coordinator on the sampled model, from xi0 (exact), against the stored network.simulated
+    stored = (art.get("network") or {}).get("simulated") or {}
+    steps = stored.get("steps") if isinstance(stored.get("steps"), int) and stored.get("steps") > 0 else \
+        nh.simulation_steps(rr)
+    disc = sc.simulate_coordinator(net.A, net.B, net.costs, ctrl.lyapunov, list(range(N)), ctrl.gains, net.x0,
+                                   steps=steps)
+    served = np.bincount(np.asarray(disc.modes, int), minlength=N)
+    row = _match("coordinator on the sampled model from xi0: cost re-derived", stored.get("cost"), disc.cost,
+                 rtol=REFERENCE_MATCH, detail=f"{steps} steps; served " + ", ".join(
+                     f"{n} {int(c)}" for n, c in zip(names, served)))
+    if stored.get("served") is not None and list(stored["served"]) != [int(v) for v in served]:
+        row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored served {stored['served']}")
+    rows.append(row)
+    simulated["coordinator (sampled)"] = disc.cost
+
+    sim = art.get("simulation") or {}
+    sat, noise, seed = sim.get("saturation"), sim.get("noise_std"), int(sim.get("seed") or 0)
+    t_final = horizon(rb, rr)
+    # the members' linear models as the certificate has them: no saturation, no noise
+    lin = simulate_network(rb, t_final=t_final)
+    tr = lin.trajectory
+    shares = ", ".join(f"{n} {100 * s:.1f} %" for n, s in zip(names, lin.shares(N)))
+    rows.append(Check("members' linear models under the coordinator: state converges", tr.final_deviation,
+                      "<= 1e-3 peak", tr.status == CONVERGED,
+                      f"{tr.status}; {len(lin.served)} samples of {net.period:g} s, each member's input held between "
+                      "its slots", {"status": tr.status, "t_final": float(t_final),
+                                    "served": [int(v) for v in np.bincount(lin.served, minlength=N)]}))
+    slack = tolerances.COST_BOUND
+    rows.append(Check("linear models: simulated cost <= guarantee [Theorem 3]", tr.cost / guaranteed, "<= 1",
+                      bool(tr.cost <= guaranteed * (1 + slack)), f"simulated {tr.cost:.6g}, guaranteed {guaranteed:.6g}",
+                      {"simulated_cost": float(tr.cost), "guaranteed": float(guaranteed)}))
+    rows.append(Check("linear models: simulated cost against the round robin", tr.cost / rr.cost, "reported", True,
+                      f"simulated {tr.cost:.6g}, round robin {rr.cost:.6g}, best periodic "
+                      f"{refs['best_periodic'].cost:.6g}; channel share {shares}"))
+    simulated["coordinator (linear models)"] = tr.cost
+    if tr.sampled_cost is not None and tr.status != "diverged":
+        rel = abs(tr.cost - tr.sampled_cost) / max(abs(tr.sampled_cost), 1e-300)
+        rows.append(Check("integral z'z = discrete sum (Theorem 2, per member)", rel, f"<= {SAMPLED_COST_MATCH:g}",
+                          rel <= SAMPLED_COST_MATCH, f"integral {tr.cost:.8g}, sum {tr.sampled_cost:.8g}"))
+
+    k = int(sim.get("random_initial_states", 20) or 0)
+    if k:
+        rows.append(_random_row(rb, k, seed, refs["best_periodic"], steps))
+
+    # the members' own plants: nonlinear where built in, with the spec's saturation and noise
+    built_in = [mb for mb in rb.members if mb.plant is not None]
+    nonlinear = bool(built_in) and sim.get("nonlinear", True)
+    if nonlinear or sat is not None or noise is not None:
+        own = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=sat, noise_std=noise, seed=seed)
+        tn = own.trajectory
+        nshare = ", ".join(f"{n} {100 * s:.1f} %" for n, s in zip(names, own.shares(N)))
+        kinds = sorted({type(mb.plant).NAME for mb in built_in}) if nonlinear else []
+        what = (f"nonlinear {', '.join(kinds)}" if nonlinear else "linear") + " members"
+        extra = ", ".join(x for x in (f"saturation {sat:g}" if sat is not None else "",
+                                      "measurement noise" if noise is not None else "") if x)
+        what_run = what + (f" ({extra})" if extra else "")
+        rows.append(Check(f"{what_run} under the coordinator: come to rest", tn.final_deviation,
+                          "converged or settled", tn.status in (CONVERGED, SETTLED),
+                          f"{tn.status}; channel share {nshare}" + ("; inputs saturated" if tn.saturated else ""),
+                          {"status": tn.status, "t_final": float(t_final),
+                           "served": [int(v) for v in np.bincount(own.served, minlength=N)]}))
+        # the guarantee is a property of the linear, unsaturated models: here the cost is reported (a static
+        # friction bias, as the reaction wheel's, leaves a rest point off x_eq that costs for ever)
+        rows.append(Check(f"{what}: simulated cost against the guarantee and the round robin",
+                          tn.cost / guaranteed, "reported (the guarantee is for the linear models)", True,
+                          f"simulated {tn.cost:.6g} (linear {tr.cost:.6g}), guaranteed {guaranteed:.6g}, "
+                          f"round robin {rr.cost:.6g}, {tn.cost / rr.cost:.4g} of it",
+                          {"simulated_cost": float(tn.cost), "guaranteed": float(guaranteed),
+                           "round_robin": float(rr.cost)}))
+    return rows, simulated
+
+
+def _random_row(rb: NetworkRebuilt, k: int, seed: int, bp: sc.ScheduleSearch, steps: int) -> Check:
+    """From ``k`` random member states (nothing held, |xi| as xi0): the coordinator's exact sampled cost
+    against its guarantee, and against the best periodic schedule (the one of xi0, best start)."""
+    net, ctrl = rb.network, rb.controller
+    rng = np.random.default_rng(seed)
+    scale = float(np.linalg.norm(net.x0)) or 1.0
+    ratios, vs_bp = [], []
+    for _ in range(k):
+        x = net.augment([rng.standard_normal(mb.model.n) for mb in rb.members])
+        x *= scale / np.linalg.norm(x)
+        g = float(np.min(ctrl.values(x)))
+        run = sc.simulate_coordinator(net.A, net.B, net.costs, ctrl.lyapunov, list(range(net.modes)), ctrl.gains,
+                                      x, steps=steps)
+        ratios.append(run.cost / g)
+        if bp.solution is not None:
+            vs_bp.append(run.cost / min(float(x @ P @ x) for P in bp.solution.P))
+    worst = float(max(ratios))
+    detail = f"worst simulated / guaranteed {worst:.6g}"
+    if vs_bp:
+        v = np.array(vs_bp)
+        detail += (f"; against the best periodic schedule of xi0 (best start): median {np.median(v):.4g}, "
+                   f"{int(np.sum(v < 1 - 1e-9))} of {k} below it, best {v.min():.4g}, worst {v.max():.4g}")
+    return Check(f"{k} random initial states: simulated / guaranteed (sampled model)", worst,
+                 f"<= 1 + {tolerances.COST_BOUND:g}", bool(worst <= 1 + tolerances.COST_BOUND), detail)
+
+
+__all__ = ["MemberRebuilt", "NetworkRebuilt", "NetworkRun", "continuous_cost", "horizon", "network_checks",
+           "rebuild_artifact", "rebuild_network", "sampled_cost", "simulate_network"]
