@@ -31,8 +31,11 @@ CERTIFIED_DEG = {"furuta-sida-pbc.toml": 8.9, "furuta-lqr-appendix-c.toml": 26.5
 
 
 #: The specs with a region-of-attraction sweep take 20-40 s each, the PID specs run the seed's
-#: nonlinear pulse tests, the continuous grid runs a fast-hold simulation: slow tier.
-_SLOW = set(ROA_DEG) | {"rwp-pid-wheel-integral.toml", "rwp-pid-implemented.toml", "ip02-continuous-h2.toml"}
+#: nonlinear pulse tests, the continuous grid runs a fast-hold simulation, the networks re-derive
+#: their reference schedules and simulate every member (tests/test_network_specs.py runs the pair
+#: on a coarse grid in the fast tier): slow tier.
+_NETWORKS = {"ip02-pair-network.toml", "ip02-wheel-network.toml", "ip02-trio-network.toml"}
+_SLOW = set(ROA_DEG) | {"rwp-pid-wheel-integral.toml", "rwp-pid-implemented.toml", "ip02-continuous-h2.toml"} | _NETWORKS
 _SWEPT = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n for n in SPECS]
 
 

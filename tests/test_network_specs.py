@@ -1,0 +1,309 @@
+"""Several plants on one channel, the switching rule as coordinator (seed 002 section 4), end to end:
+the library (synth.synthesis.network_h2), the spec layer, the artifact, synth verify / plot.
+
+The fast tier runs the library on small plants and the IP02 pair spec on a coarse grid (the shipped
+spec, step 0.1, and the trio run in the slow tier, as test_shipped_specs does with every spec)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import IP02_A, IP02_B, PLANTS_DIR
+
+from synth.cli import main
+from synth.controllers.network import NetworkCoordinator
+from synth.errors import ArgumentError
+from synth.linear import LinearModel
+from synth.network import Member, network_model
+from synth.problems.lmi_check import check_lm_h2_lmi
+from synth.synthesis import schedules as sc
+from synth.synthesis.network_h2 import network_h2, periodic_length
+from synth.synthesis.search import SearchOptions
+
+#: The guarantee may exceed the round robin by the margin (about 1e-6 relative; the check allows 1e-4).
+MARGIN_SLACK = 1e-4
+
+
+def scalar(a: float, b: float, x0: float, name: str, r: float = 0.1) -> Member:
+    """``x' = a x + b u`` with ``z = [x; r u]``."""
+    return Member(LinearModel([[a]], [[b]]), [[1.0], [0.0]], [[0.0], [r]], [x0], name=name)
+
+
+@pytest.fixture(scope="module")
+def scalar_pair():
+    net = network_model([scalar(1.0, 1.0, 1.0, "a"), scalar(2.0, 1.5, -0.5, "b")], 0.2)
+    return net, network_h2(net, step=0.25)
+
+
+def test_pair_guarantee_is_certified_and_at_most_the_round_robin(scalar_pair):
+    net, d = scalar_pair
+    refs = d.references
+    assert d.status == "optimal" and d.check.passed
+    assert d.guaranteed <= refs.round_robin.cost * (1 + MARGIN_SLACK)
+    # the design's own certificate, re-checked from scratch with its margin
+    chk = check_lm_h2_lmi(np.stack(net.A), np.stack(net.B), list(net.factors), d.controller.gains,
+                          d.controller.lyapunov, d.metzler, discrete=True, margin=d.margin)
+    assert chk.passed and all(chk.lyapunov_positive)
+    # the lift is along the overwritten input only: no cost at xi0 (nothing held at the start)
+    assert d.lift.method == "projector" and d.lift.bound_increase == pytest.approx(0.0, abs=1e-15)
+    assert d.guaranteed == pytest.approx(d.unlifted_guaranteed, rel=1e-12)
+    # no mode stabilizes alone: the others' held inputs stay put
+    assert all(r >= 1.0 for r in d.mode_radius) and all(c is None for c in d.per_mode)
+    # the simulated coordinator stays under its guarantee; the dedicated channels under everything
+    assert d.simulated.cost <= d.guaranteed * (1 + 1e-9)
+    ded = refs.dedicated.total
+    for c in (d.guaranteed, refs.round_robin.cost, refs.best_periodic.cost, refs.relaxed_dp.bound,
+              refs.relaxed_dp_simulated.cost, d.simulated.cost):
+        assert ded <= c * (1 + 1e-12)
+    # the margin's rate is the round robin's, per step
+    L = len(refs.round_robin.schedule)
+    assert d.margin_rate == pytest.approx(1 - refs.round_robin.solution.monodromy_radius ** (2 / L))
+
+
+def test_the_grid_best_is_the_round_robin_of_the_cyclic_permutation(scalar_pair):
+    """At the cyclic permutation the coupled Riccati equations are the periodic ones (module docstring)."""
+    _, d = scalar_pair
+    assert d.grid.best_pq == (0.0, 0.0)
+    assert d.unlifted_guaranteed == pytest.approx(d.references.round_robin.cost, rel=20 * d.margin / d.margin_rate)
+
+
+def test_three_members_are_searched_by_default():
+    net = network_model([scalar(1.0, 1.0, 1.0, "a"), scalar(0.5, 1.0, 0.5, "b"), scalar(2.0, 1.0, -1.0, "c")], 0.2)
+    d = network_h2(net)
+    assert d.search is not None and d.grid is None and d.status == "optimal"
+    assert all(e.status != "unresolved" for e in d.search.evaluations)
+    assert d.guaranteed <= d.references.round_robin.cost * (1 + MARGIN_SLACK)
+    assert d.references.best_periodic.cost <= d.references.round_robin.cost * (1 + 1e-12)
+    assert d.references.max_length == 6
+
+
+def test_periodic_length_shrinks_with_many_members():
+    assert [periodic_length(m) for m in (2, 3, 4, 5)] == [4, 6, 6, 5]
+    assert periodic_length(4, 3) == 3
+    with pytest.raises(ArgumentError) as e:
+        periodic_length(2, 0)
+    assert e.value.argument == "max_length"
+
+
+def test_library_errors_name_the_argument(scalar_pair):
+    net, _ = scalar_pair
+    for kw, arg in (({}, "step"), ({"step": 0.5, "search": SearchOptions()}, "search"),
+                    ({"step": 0.5, "evaluator": "newton"}, "evaluator")):
+        with pytest.raises(ArgumentError) as e:
+            network_h2(net, **kw)
+        assert e.value.argument == arg
+    with pytest.raises(ArgumentError) as e:
+        network_h2("pair", step=0.5)
+    assert e.value.argument == "network"
+
+
+def test_coordinator_serves_one_member_and_the_others_hold(scalar_pair):
+    net, d = scalar_pair
+    c = d.controller
+    c.reset(np.zeros(2))
+    u1 = c.step(np.array([1.0, -0.5]))
+    i = c.served[0]
+    xi = np.array([1.0, -0.5, 0.0, 0.0])
+    assert i == int(np.argmin([xi @ P @ xi for P in c.lyapunov]))
+    np.testing.assert_allclose(u1[i], -(c.gains[i] @ xi))
+    assert u1[1 - i] == 0.0  # nothing received yet: v(-1) = 0
+    u2 = c.step(np.array([0.3, 0.2]))
+    j = c.served[1]
+    if j != i:
+        assert u2[i] == u1[i]  # held
+    sat = NetworkCoordinator(c.gains, c.lyapunov, net.states, net.inputs, saturation=0.01)
+    sat.reset(np.zeros(2))
+    assert np.abs(sat.step(np.array([1.0, -0.5]))).max() <= 0.01 and sat.saturated
+
+
+# --- the spec, the artifact, synth verify ---------------------------------------------------------
+
+def _pair_spec(tmp_path, step: float = 0.5, extra: str = "") -> str:
+    text = (PLANTS_DIR / "ip02-pair-network.toml").read_text().replace("step = 0.1", f"step = {step}")
+    path = tmp_path / "pair.toml"
+    path.write_text(text + "\n[simulation]\nrandom_initial_states = 4\n" + extra)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def pair_artifact(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("pair")
+    out = tmp / "pair.json"
+    assert main(["solve", _pair_spec(tmp), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
+    return out, json.loads(out.read_text())
+
+
+def test_pair_spec_solves_verifies_and_keeps_its_promises(pair_artifact, capsys):
+    out, art = pair_artifact
+    assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    table = capsys.readouterr().out
+    for row in ("augmented model re-derived from the members", "round robin re-derived",
+                "nonlinear cartpole members under the coordinator: come to rest", "guarantee <= round robin"):
+        assert row in table
+    c = art["costs"]
+    assert art["status"] == "optimal" and art["method"] == "lm-h2"
+    assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)
+    assert c["round_robin"] == pytest.approx(0.2553016, rel=1e-6)
+    assert c["dedicated"] == pytest.approx(0.2014142, rel=1e-6)
+    others = [c["guaranteed"], c["round_robin"], c["best_periodic"]["cost"], c["relaxed_dp"]["bound"],
+              c["relaxed_dp"]["simulated"], art["network"]["simulated"]["cost"]]
+    assert all(c["dedicated"] <= v for v in others)
+    assert c["per_mode"] == [None, None]
+    assert [m["stable_alone"] for m in art["network"]["modes"]] == ["no", "no"]
+    assert art["network"]["members"][1]["states"] == [4, 8] and art["network"]["members"][1]["inputs"] == [9, 10]
+    assert len(art["discretization"]["modes"]) == 2 and np.shape(art["controller"]["gains"]) == (2, 1, 10)
+    assert [m["model"] for m in art["plant"]["members"]] == ["cartpole", "cartpole"]
+    assert art["plant"]["members"][0]["linearization"] == "printed"
+    assert np.shape(art["discretization"]["Ad"]) == (8, 8)  # the members side by side (own channels)
+
+
+def test_stored_references_are_the_library_s(pair_artifact):
+    """The artifact's references, recomputed here from the members' models through the library."""
+    _, art = pair_artifact
+    # the members are the IP02 of eq. (47) as printed (linearization = "printed")
+    members = [Member(LinearModel(IP02_A, IP02_B), m["E"], m["F"], m["x0"]) for m in art["network"]["members"]]
+    net = network_model(members, art["sampling_period"])
+    rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
+    ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.x0 for m in net.members])
+    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=art["costs"]["best_periodic"]["max_length"],
+                          required=sc.required_members(net.sampled, net.member_costs))
+    c = art["costs"]
+    assert c["round_robin"] == pytest.approx(rr.cost, rel=1e-9)
+    assert c["dedicated"] == pytest.approx(ded.total, rel=1e-9)
+    assert c["best_periodic"]["cost"] == pytest.approx(bp.cost, rel=1e-9)
+    assert c["best_periodic"]["schedule"] == list(bp.schedule)
+    for i, md in enumerate(art["discretization"]["modes"]):
+        np.testing.assert_allclose(md["A"], net.A[i], atol=1e-12)
+        L = np.hstack([md["E"], md["F"]])
+        np.testing.assert_allclose(L.T @ L, net.costs[i].W, atol=1e-12)
+
+
+def _tampered(tmp_path, art, edit) -> str:
+    art = json.loads(json.dumps(art))
+    art["simulation"].update(random_initial_states=0, nonlinear=False)  # the tampered rows come first
+    edit(art)
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps(art))
+    return str(path)
+
+
+@pytest.mark.parametrize("what, edit, row", [
+    ("gain", lambda a: a["controller"]["gains"][0][0].__setitem__(1, a["controller"]["gains"][0][0][1] * 1.05),
+     "Lyapunov-Metzler inequality, mode 1"),
+    ("round robin", lambda a: a["costs"].__setitem__("round_robin", a["costs"]["round_robin"] * 1.01),
+     "round robin re-derived"),
+    ("guarantee", lambda a: a["costs"].__setitem__("guaranteed", a["costs"]["guaranteed"] * 0.99),
+     "guaranteed cost = min_i xi0' P_i xi0"),
+    ("relaxed DP", lambda a: a["costs"]["relaxed_dp"].__setitem__("bound", a["costs"]["relaxed_dp"]["bound"] * 0.9),
+     "relaxed-DP coordinator: certified bound re-derived"),
+    ("mode", lambda a: a["discretization"]["modes"][1]["A"][0].__setitem__(0, 1.5), "augmented model re-derived"),
+])
+def test_tampered_artifact_fails_its_row_without_a_traceback(pair_artifact, tmp_path, capsys, what, edit, row):
+    _, art = pair_artifact
+    assert main(["verify", _tampered(tmp_path, art, edit)]) == 1
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err and captured.err == ""
+    line = next(li for li in captured.out.splitlines() if li.startswith(row))
+    assert "FAIL" in line, (what, line)
+
+
+def test_plot_and_simulate_a_network_artifact(pair_artifact, tmp_path, capsys):
+    out, _ = pair_artifact
+    png, csv = tmp_path / "t.png", tmp_path / "t.csv"
+    assert main(["plot", str(out), "--trajectories", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+    assert main(["simulate", str(out), "--linear", "--csv", str(csv)]) == 0
+    text = capsys.readouterr().out
+    assert "channel share cart 1" in text
+    head = csv.read_text().splitlines()[0].split(",")
+    assert head[0] == "t" and head[-1] == "served" and "cart 2: theta" in head
+
+
+BAD_MEMBER = """
+[[plant.members]]
+name = "{name}"
+model = "linear"
+A = [[0.0, 1.0], [2.0, 0.0]]
+B = {B}
+E = [[1.0, 0.0], [0.0, 0.0]]
+F = {F}
+x0 = [0.1, 0.0]
+"""
+ONE = BAD_MEMBER.format(name="a", B="[[0.0], [1.0]]", F="[[0.0], [0.1]]")
+TWO = BAD_MEMBER.format(name="b", B="[[0.0], [1.0]]", F="[[0.0], [0.1]]")
+WIDE = BAD_MEMBER.format(name="b", B="[[0.0, 0.0], [1.0, 0.5]]", F="[[0.0, 0.0], [0.1, 0.1]]")
+HEAD = "[plant]\nmodel = \"network\"\n"
+TAIL = "[sampling]\nperiod = 0.1\n[design]\nmethod = \"lm-h2\"\n[design.grid]\nstep = 0.5\n"
+
+
+@pytest.mark.parametrize("text, key, fragment", [
+    (HEAD + ONE + WIDE + TAIL, "plant.members[1].model", "same number of inputs"),
+    (HEAD + ONE + TWO.replace("x0 = [0.1, 0.0]\n", "") + TAIL, "plant.members[1].x0", "initial state x0"),
+    (HEAD + ONE + TWO.replace("E = [[1.0, 0.0], [0.0, 0.0]]\n", "") + TAIL, "plant.members[1].E", "cost output"),
+    (HEAD + ONE + TWO.replace("F = [[0.0], [0.1]]\n", "") + TAIL, "plant.members[1].F", "cost output"),
+    (HEAD + ONE + TWO + TAIL.replace("[sampling]\nperiod = 0.1\n", ""), "sampling", "period is required"),
+    (HEAD + ONE + TAIL, "plant.members", "at least 2 members"),
+    (HEAD + ONE + TWO + TAIL.replace("[design.grid]", "x0 = [0.1, 0.0, 0.1, 0.0]\n[design.grid]"), "design.x0",
+     "follows from the members"),
+    (HEAD + ONE + TWO + TAIL.replace("[design.grid]", "[[design.outputs]]\nE = [[1.0]]\nF = [[1.0]]\n"
+                                     "[design.grid]"), "design.outputs", "follow from the members"),
+    (HEAD + ONE + TWO + TAIL.replace("step = 0.5", "step = 0.5\nmax = 1.0"), "design.grid.max", "spans [0, 1]"),
+    (HEAD + ONE + TWO + TAIL.replace("[design.grid]\nstep = 0.5\n", ""), "design.grid", "two members"),
+    (HEAD + ONE + TWO + TAIL + "[simulation]\nx0 = [0.1, 0.0, 0.1, 0.0]\n", "simulation.x0", "members'"),
+])
+def test_bad_network_specs_exit_2_on_one_line_writing_nothing(tmp_path, capsys, text, key, fragment):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(text)
+    out = tmp_path / "bad.json"
+    assert main(["solve", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f": {key}: " in err[0], err
+    assert fragment in err[0], err[0]
+    assert not out.exists()
+
+
+# --- the slow tier: the shipped specs themselves ---------------------------------------------------
+
+@pytest.mark.slow
+def test_shipped_pair_grid(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["solve", str(PLANTS_DIR / "ip02-pair-network.toml"), "--out", str(out), "-q"]) == 0
+    assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    art = json.loads(out.read_text())
+    c = art["costs"]
+    assert art["grid"]["best"] == {"p": 0.0, "q": 0.0}
+    assert c["guaranteed"] == pytest.approx(0.2553019, rel=1e-6)
+    assert c["relaxed_dp"]["bound"] == pytest.approx(0.255250, rel=1e-5)
+    assert art["network"]["simulated"]["share"] == [0.5, 0.5]
+
+
+@pytest.mark.slow
+def test_shipped_trio_search(tmp_path, capsys):
+    out = tmp_path / "t.json"
+    assert main(["solve", str(PLANTS_DIR / "ip02-trio-network.toml"), "--out", str(out), "-q"]) == 0
+    assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    art = json.loads(out.read_text())
+    c = art["costs"]
+    assert "search" in art and "grid" not in art
+    assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)
+    assert c["round_robin"] == pytest.approx(0.435883, rel=1e-5)
+    assert c["best_periodic"]["cost"] == pytest.approx(0.402370, rel=1e-5)
+    assert c["best_periodic"]["schedule"] == [0, 2, 0, 2, 1, 1]
+    assert c["relaxed_dp"]["bound"] == pytest.approx(0.401218, rel=1e-5)
+    assert c["dedicated"] == pytest.approx(0.228257, rel=1e-5)
+    assert sum(art["network"]["simulated"]["served"]) == art["network"]["simulated"]["steps"]
+
+
+@pytest.mark.slow
+def test_shipped_mixed_network(tmp_path, capsys):
+    out = tmp_path / "w.json"
+    assert main(["solve", str(PLANTS_DIR / "ip02-wheel-network.toml"), "--out", str(out), "-q"]) == 0
+    assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    table = capsys.readouterr().out
+    assert "nonlinear cartpole, reaction_wheel members (saturation 12)" in table
+    art = json.loads(out.read_text())
+    c = art["costs"]
+    assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)
+    assert c["relaxed_dp"]["bound"] < c["best_periodic"]["cost"]
