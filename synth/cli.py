@@ -515,11 +515,34 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
+#: BLAS thread variables set to 1 when the user has not set them (:func:`_one_blas_thread`).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _one_blas_thread() -> None:
+    """One BLAS thread, unless the environment says otherwise; only before numpy is imported.
+
+    synth's linear algebra is many small dense problems (Riccati steps, coupled Newton systems of
+    ``N n (n + 1) / 2`` unknowns, ODE right-hand sides), for which a multithreaded BLAS is several
+    times slower than one thread, and more so on a shared machine (measured on 2 cores: ``synth
+    solve`` / ``synth verify`` of plants/ip02-pair-network.toml 7.8 s / 9.6 s with OpenBLAS's
+    threads, 2.2 s / 1.9 s with one). Parallel work runs in worker processes (``--jobs``), each
+    with its own thread.
+    """
+    import os
+
+    if "numpy" in sys.modules:  # too late: the BLAS has started its threads
+        return
+    for var in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(var, "1")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``synth`` console script."""
     import signal
     import warnings
 
+    _one_blas_thread()
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -5,6 +5,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+# One BLAS thread, as `synth` sets it on the command line (synth.cli._one_blas_thread): the tests
+# call synth.cli.main in this process, after numpy is imported, so it is set here, before.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import numpy as np
 import pytest
 from hypothesis import settings
