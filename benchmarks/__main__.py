@@ -8,8 +8,8 @@ from ``plants/*.toml`` and ``plants/data``)::
     python -m benchmarks --quick --out /tmp/report   # fewer repetitions and smaller sweeps
 
 Writes ``reproduction.md``, ``reproduction.csv``, ``reproduction.json``,
-``performance.md``, ``performance.json`` and ``figures/*.png`` (with
-``figures.md``) under ``--out``.  Progress goes to stderr, the list of written
+``performance.md``, ``performance.json``, ``figures/*.png`` (with
+``figures.md``) and ``networks.md``, ``networks.json`` under ``--out``.  Progress goes to stderr, the list of written
 files to stdout.  Exit 0 when every part ran, 1 when a part failed (its error
 is printed and the other parts still run), 2 for bad arguments.
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 
 from benchmarks.common import DOCS, progress
 
-PARTS = ("reproduction", "performance", "figures")
+PARTS = ("reproduction", "performance", "figures", "networks")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -36,7 +36,8 @@ def _parser() -> argparse.ArgumentParser:
             "Regenerate docs/reproduction.md (every quantitative claim of the three seeds next to "
             "what synth computes, with CSV and JSON beside it), docs/performance.md (timings as "
             "ratios against baselines run in the same command) and the seeds' figures "
-            "(docs/figures/*.png), from the shipped specs only."
+            "(docs/figures/*.png) and docs/networks.md (the coordinators of the shipped networks "
+            "compared), from the shipped specs only."
         ),
         epilog="Timings are medians of --repeat runs on this machine; the tables name the machine.",
     )
@@ -52,6 +53,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # one BLAS thread, as `synth` runs (synth.cli._one_blas_thread), unless the environment says otherwise
+    if "numpy" not in sys.modules:
+        from synth.cli import BLAS_THREAD_VARIABLES
+
+        for var in BLAS_THREAD_VARIABLES:
+            os.environ.setdefault(var, "1")
     args = _parser().parse_args(argv)
     if args.repeat < 1:
         print("python -m benchmarks: --repeat must be at least 1", file=sys.stderr)

@@ -307,3 +307,20 @@ def test_shipped_mixed_network(tmp_path, capsys):
     c = art["costs"]
     assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)
     assert c["relaxed_dp"]["bound"] < c["best_periodic"]["cost"]
+
+
+@pytest.mark.slow
+def test_the_network_comparison_page(bench_out):
+    """docs/networks.md as `python -m benchmarks` writes it: the three coordinators on every shipped network."""
+    md = (bench_out / "networks.md").read_text()
+    doc = json.loads((bench_out / "networks.json").read_text())
+    assert "--quick" in md and doc["quick"] is True
+    rows = {r["network"]: r for r in doc["tables"]["coordinators"]["rows"]}
+    assert set(rows) == {"ip02-pair-network", "ip02-wheel-network", "ip02-trio-network"}
+    for r in rows.values():
+        assert r["lm"] <= r["rr"] * (1 + MARGIN_SLACK)
+        assert r["dedicated"] <= min(r["lm"], r["dp"], r["bp"], r["dp_sim"], r["lm_sim"])
+    assert rows["ip02-trio-network"]["lm_vs_bp"] > 5  # the round robin, 8 % above (1, 3, 1, 3, 2, 2)
+    assert all(r["dp_vs_bp"] < 0 for r in rows.values())
+    times = doc["tables"]["time"]["rows"]
+    assert all(r["exit"] == "0, 0" for r in times)
