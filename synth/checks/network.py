@@ -398,6 +398,8 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
                       bool(guaranteed <= rr.cost * (1 + tolerances.SDP_COST)),
                       f"guaranteed {guaranteed:.6g}, best round robin {rr.cost:.6g} "
                       f"(schedule {_names(rr.schedule, rb)})"))
+    # the grid / search rows of one plant, on the per-mode data: they read the artifact, the period and
+    # design_model.A / .B, which coupled_riccati_problem takes per mode (stacked) as well as common
     rows += evaluation_rows(SimpleNamespace(art=art, period=net.period, design_model=SimpleNamespace(A=A, B=B)),
                             factors, margin, net.x0)
     rows.append(_modes_radius_row(art, net, ctrl))
