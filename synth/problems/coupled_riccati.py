@@ -270,6 +270,11 @@ class CoupledRiccatiProblem:
         return K if self._T is None else K @ self._T
 
     @property
+    def transformed(self) -> bool:
+        """Whether the equations are solved in other coordinates (``coordinates`` was given)."""
+        return self._T is not None
+
+    @property
     def common_plant(self) -> bool:
         """Every mode has the same ``(A_i, B_i)`` (the Lyapunov-Metzler design of one plant)."""
         return len(self._groups) == 1

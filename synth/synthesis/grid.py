@@ -396,21 +396,22 @@ def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: 
 _RICCATI: OrderedDict[bytes, crmod.CoupledRiccatiProblem] = OrderedDict()
 
 
-def riccati_problem(data: lmp.LMData) -> crmod.CoupledRiccatiProblem:
+def riccati_problem(data: lmp.LMData, *, given: bool = False) -> crmod.CoupledRiccatiProblem:
     """The coupled Riccati equations of ``data`` (same margin as the SDPs), cached per process.
 
     When ``data`` is balanced (per-mode coordinates from the single-mode Riccati solutions), the
     equations are solved in the coordinates where the mean of those solutions is ``I``
     (``coordinates`` of :func:`~synth.problems.coupled_riccati.coupled_riccati_problem`: a
-    congruence common to the modes; results in the given coordinates).
+    congruence common to the modes; results in the given coordinates); ``given=True``: in the
+    coordinates as given (the second try of a point the first leaves unresolved).
     """
-    key = data.key()
+    key = data.key() + (b"given" if given else b"")
     if key in _RICCATI:
         _RICCATI.move_to_end(key)
         return _RICCATI[key]
     prob = crmod.coupled_riccati_problem(list(data.A), list(data.B), list(data.E), list(data.F),
                                          discrete=data.discrete, margin=data.margin,
-                                         coordinates=common_coordinates(data))
+                                         coordinates=None if given else common_coordinates(data))
     _RICCATI[key] = prob
     while len(_RICCATI) > _RICCATI_CACHE_SIZE:
         _RICCATI.popitem(last=False)
@@ -515,6 +516,12 @@ def _evaluate(data, formulation, evaluator, Pi, start, gradients, solver_options
     if evaluator == "riccati":
         prob = riccati_problem(data)
         r = prob.solve(Pi, x0=data.x0, start=start)
+        if r.status == crmod.UNRESOLVED and prob.transformed:
+            # The congruence helps Newton on badly scaled plants but can hide the cone certificate
+            # of infeasibility (a nearly singular balance, as a network's cost-to-go): try as given.
+            r2 = riccati_problem(data, given=True).solve(Pi, x0=data.x0, start=start)
+            if r2.status != crmod.UNRESOLVED:
+                r = r2
         if r.status == crmod.FEASIBLE:
             grads = _gradients(r, data.x0) if gradients else None
             return (PointEvaluation(Pi, np.array(r.costs, float), FEASIBLE, "riccati", detail=r.reason,
