@@ -550,12 +550,28 @@ def _one_blas_thread() -> None:
         os.environ.setdefault(var, "1")
 
 
+#: A ``PYTHONWARNINGS`` entry for the worker processes: after an interrupted parallel run loky's
+#: resource tracker unlinks what the dead workers left and warns about it, on our stderr, after the
+#: one line that says the run stopped.
+TRACKER_WARNINGS = "ignore:resource_tracker:UserWarning"
+
+
+def _quiet_resource_tracker() -> None:
+    """Add :data:`TRACKER_WARNINGS` to ``PYTHONWARNINGS`` (inherited by the processes joblib starts)."""
+    import os
+
+    given = os.environ.get("PYTHONWARNINGS", "")
+    if TRACKER_WARNINGS not in given.split(","):
+        os.environ["PYTHONWARNINGS"] = f"{given},{TRACKER_WARNINGS}" if given else TRACKER_WARNINGS
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``synth`` console script."""
     import signal
     import warnings
 
     _one_blas_thread()
+    _quiet_resource_tracker()
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:

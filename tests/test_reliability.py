@@ -77,7 +77,9 @@ def test_overflow_through_the_console_script_prints_one_line_and_no_warning(tmp_
 
 
 @pytest.mark.parametrize("text, label", [
-    (_lqr(A="[[0.0, 1e10], [2.0, 0.0]]"), "a plant with entries over ten decades (balanced before the PBH test)"),
+    # its verify simulates a 1e5 rad/s closed loop over the default horizon (9 s): slow tier
+    pytest.param(_lqr(A="[[0.0, 1e10], [2.0, 0.0]]"), "a plant with entries over ten decades (balanced before the "
+                 "PBH test)", marks=pytest.mark.slow),
     (_lqr(R="[[1e300]]"), "an expensive-control weight (solved on the scaled cost)"),
     (_lqr(period=1e-8), "a period eight decades below the plant's time constant"),
 ])
