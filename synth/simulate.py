@@ -482,8 +482,6 @@ def simulate_discrete(
         if not np.all(np.isfinite(x)) or np.linalg.norm(x) > blowup:
             status = DIVERGED
             break
-    else:
-        k = int(steps)
     xs.append(x if np.all(np.isfinite(x)) else xs[-1])
     us.append(us[-1] if us else np.zeros(m))
     modes.append(modes[-1] if modes else 0)
