@@ -179,3 +179,10 @@ def test_direct_path_is_taken_and_recorded():
     gridmod._PROBLEMS.clear()
     res = gridmod.solve_grid(data, metzler_grid(2, discrete=True, step=1.0), jobs=1)
     assert res.solver_path == "direct"
+
+
+def test_the_problems_layer_names_the_same_solve_paths_as_the_bridge():
+    """lyapunov_metzler keeps its own copy of PATHS so that importing it does not import cvxpy."""
+    from synth.problems import cvxpy_bridge, lyapunov_metzler
+
+    assert lyapunov_metzler.PATHS == cvxpy_bridge.PATHS

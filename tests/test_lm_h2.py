@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import cvxpy as cp
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -64,7 +65,7 @@ def ip02(**kw):
 
 @pytest.fixture(scope="module")
 def ip02_compact():
-    return ip02(formulation="compact")
+    return ip02(formulation="compact", cross_check=True)
 
 
 @pytest.fixture(scope="module")
@@ -263,7 +264,7 @@ def test_solver_error_is_an_infeasible_point(monkeypatch):
     pr = lmp.build(data, objective_mode=0)
 
     def broken(*args, **kwargs):
-        raise lmp.cp.error.SolverError("Solver 'CLARABEL' failed.")
+        raise cp.error.SolverError("Solver 'CLARABEL' failed.")
 
     monkeypatch.setattr(pr.problem, "solve", broken)
     sol = pr.solve(np.eye(2), path="cvxpy")

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import matrix_toml
+from conftest import PLANTS_DIR, matrix_toml
 
 from synth import tolerances
 from synth.artifact import build_artifact
@@ -270,3 +270,23 @@ def test_sdp_evaluator_artifact_verifies(write_spec, tmp_path, capsys):
     assert {e for row in art["grid"]["evaluator"] for e in row} == {"sdp"}
     assert main(["verify", str(out)]) == 0
     assert "grid points re-derived by coupled Riccati" in capsys.readouterr().out
+
+
+def test_a_riccati_design_imports_no_cvxpy_unless_cross_checked(tmp_path):
+    """The SDP stack (cvxpy, and scipy.stats through it: half a second of a command's start) is
+    imported only by what solves SDPs: a Riccati design of the shipped IP02 spec does without it,
+    and records the cross-check as not run; ``[design] cross_check = true`` runs it."""
+    import subprocess
+    import sys
+
+    code = ("import json, sys; from synth.cli import main; "
+            "rc = main(['solve', sys.argv[1], '--out', sys.argv[2], '-q']); "
+            "print(json.dumps([rc, 'cvxpy' in sys.modules, "
+            "json.load(open(sys.argv[2]))['certificates']['cross_check']['status']]))")
+    spec = tmp_path / "s.toml"
+    text = (PLANTS_DIR / "ip02-networked-h2.toml").read_text().replace("step = 0.1", "step = 0.5")
+    for extra, expected in (("", [0, False, "not run"]), ("cross_check = true\n", [0, True, "optimal"])):
+        spec.write_text(text.replace('method = "lm-h2"\n', 'method = "lm-h2"\n' + extra, 1))
+        out = subprocess.run([sys.executable, "-c", code, str(spec), str(tmp_path / "a.json")],
+                             capture_output=True, text=True, check=True).stdout
+        assert json.loads(out.strip().splitlines()[-1]) == expected

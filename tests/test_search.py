@@ -106,7 +106,7 @@ def test_three_modes_default_to_a_search():
     (mode 3 need not be used: 0.0619 of seed 002 is reachable)."""
     model = LinearModel(IP02_A, IP02_B)
     outs = [(IP02_E1, IP02_F1), (IP02_E2, IP02_F2), MODE3]
-    d = lm_h2(model, outs, IP02_X0, period=T, jobs=1)
+    d = lm_h2(model, outs, IP02_X0, period=T, jobs=1, cross_check=True)
     assert d.search is not None and d.grid is None
     assert d.search.budget == sm.DEFAULT_BUDGET == 100
     assert len(d.search.evaluations) <= 100 and d.search.phases[:3] == ("cover",) * 3

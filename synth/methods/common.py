@@ -66,3 +66,12 @@ def eigenvalue_line(certificates: dict[str, Any]) -> list[str]:
     """``closed-loop eigenvalues: ...`` when the certificates hold them."""
     ev = certificates.get("closed_loop_eigenvalues")
     return [f"closed-loop eigenvalues: {', '.join(complex_str(z) for z in ev)}"] if ev else []
+
+
+def cross_check_entry(record: dict | None) -> dict:
+    """``certificates.cross_check``: the SDP at the chosen point, or why it was not run."""
+    if record is not None:
+        return record
+    return {"status": "not run", "cost": None, "relative_difference": None, "solves": 0,
+            "reason": "not asked for ([design] cross_check = true solves the SDP of the objective mode at the "
+                      "chosen point; the design is certified by the a-posteriori check without it)"}

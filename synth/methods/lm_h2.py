@@ -9,7 +9,7 @@ alone stabilizes it and the outputs have ``E`` only (Geromel and Colaneri 2006).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -18,7 +18,7 @@ from synth import spec_fields as sf
 from synth.errors import SpecError
 from synth.linear import SwitchedModel
 from synth.methods.base import Entries, Method, SpecContext
-from synth.methods.common import design_x0, gain_lines, mat, matrix_str
+from synth.methods.common import cross_check_entry, design_x0, gain_lines, mat, matrix_str
 
 #: The formulations of the LMIs (:mod:`synth.problems.lyapunov_metzler`) a spec may ask for.
 FORMULATIONS = ("compact", "printed")
@@ -50,12 +50,14 @@ class LMH2Spec:
     evaluator: str = "riccati"
     #: ``[design.search]`` as given (``None``: a grid), with defaults filled in by the library.
     search: dict[str, Any] | None = None
+    #: ``cross_check = true``: also solve the SDP of the objective mode at the chosen point.
+    cross_check: bool = False
 
 
 class LMH2(Method):
     name = "lm-h2"
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
-    keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator"})
+    keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator", "cross_check"})
     kinds = ("single", "switched", "network")
     #: re-derived and compared by the rows of :func:`synth.checks.switched.switched_checks` (the grid
     #: costs only up to a sample on big grids, so they stay listed)
@@ -63,6 +65,10 @@ class LMH2(Method):
                            "certificates.closed_loop_spectral_abscissa"})
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
+        cross = sf.boolean(table.get("cross_check", False), "design.cross_check")
+        return replace(self._parse(table, ctx), cross_check=cross)
+
+    def _parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
         if ctx.kind == "network":  # several plants on one channel: synth.methods.network
             from synth.methods import network
 
@@ -159,7 +165,7 @@ class LMH2(Method):
         with sf.spec_keys(keys, default="design"):
             return lm_h2(model, outputs, x0, period=None if model.is_discrete else period, step=section.grid_step,
                          max=vmax, search=search, evaluator=section.evaluator, formulation=section.formulation,
-                         jobs=jobs, progress=progress)
+                         cross_check=section.cross_check, jobs=jobs, progress=progress)
 
     def entries(self, section: LMH2Spec, design) -> Entries:
         if getattr(design, "network", None) is not None:
@@ -200,7 +206,7 @@ class LMH2(Method):
                 "objective_mode": design.objective_mode, "objective_value": design.objective_value,
                 "S": [mat(S) for S in design.S], "Y": [mat(Y) for Y in design.Y],
                 "margin": design.margin, "margin_rate": design.margin_rate, "evaluator": design.best_evaluator,
-                "cross_check": design.cross_check,
+                "cross_check": cross_check_entry(design.cross_check),
                 # each mode's gain alone on its own plant: a switched loop may be stable with none stable alone
                 closed_loop_key(design.sampled): [float(v) for v in design.closed_loop],
                 "stable_alone": [bool(v) for v in design.stable_alone],
@@ -399,3 +405,4 @@ def _parse_search(value: Any, ctx: SpecContext) -> dict[str, Any]:
 
 
 METHOD = LMH2()
+

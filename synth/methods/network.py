@@ -19,7 +19,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth.errors import SpecError
 from synth.methods.base import Entries, SpecContext
-from synth.methods.common import mat, matrix_str
+from synth.methods.common import cross_check_entry, mat, matrix_str
 
 #: The formulations and evaluators a network spec may ask for (as for one plant).
 FORMULATIONS = ("compact", "printed")
@@ -38,6 +38,8 @@ class NetworkSection:
     formulation: str = "compact"
     evaluator: str = "riccati"
     x0: None = None
+    #: ``cross_check = true``: also solve the SDP of the objective mode at the chosen point.
+    cross_check: bool = False
 
 
 def parse(name: str, table: dict[str, Any], ctx: SpecContext,
@@ -90,7 +92,8 @@ def solve(section: NetworkSection, plant, *, period: float | None, jobs: int | N
             "costs": "plant.members", "network": "plant"}
     with sf.spec_keys(keys, default="design"):
         return network_h2(net, step=section.grid_step, search=search, evaluator=section.evaluator,
-                          formulation=section.formulation, jobs=jobs, progress=progress)
+                          formulation=section.formulation, cross_check=section.cross_check, jobs=jobs,
+                          progress=progress)
 
 
 def _num(v) -> float | None:
@@ -137,7 +140,7 @@ def entries(section: NetworkSection, design) -> Entries:
             "lyapunov_min_eig": list(chk.lyapunov_min_eig), "passed": bool(chk.passed),
             "objective_mode": design.objective_mode, "objective_value": design.objective_value,
             "margin": design.margin, "margin_rate": design.margin_rate, "evaluator": design.best_evaluator,
-            "cross_check": design.cross_check,
+            "cross_check": cross_check_entry(design.cross_check),
             "lift": None if lift is None else {"method": lift.method, "eps": float(lift.eps),
                                                "margin_before": float(lift.margin_before),
                                                "bound_increase": _num(lift.bound_increase),

@@ -102,14 +102,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
-import cvxpy as cp
 import numpy as np
 
 from synth import tolerances
 from synth.errors import ArgumentError, DimensionError
 from synth.linear import as_matrix, as_vector
-from synth.problems.cvxpy_bridge import INFEASIBLE_STATUSES, PATHS, CompiledProblem
+
+if TYPE_CHECKING:
+    import cvxpy as cp
+
+# cvxpy (and through it scipy.stats, about 0.5 s) is imported by the functions that build or solve
+# the SDPs, not here: LMData and the coupled Riccati evaluator, which most designs use alone, do
+# not need it.
+#: How solves reach Clarabel, as :data:`synth.problems.cvxpy_bridge.PATHS` (a test pins the two).
+PATHS = ("direct", "cvxpy")
 
 #: Relative margin of the strict Lyapunov-Metzler inequalities (see the module docstring).
 MARGIN = tolerances.LM_MARGIN
@@ -453,6 +461,8 @@ class LMProblem:
     parameters: dict[str, cp.Parameter]
 
     def __post_init__(self) -> None:
+        from synth.problems.cvxpy_bridge import CompiledProblem
+
         self.compiled = CompiledProblem(self.problem, self.parameters, (*self.S, *self.Y))
 
     @property
@@ -513,6 +523,10 @@ class LMProblem:
             Clarabel settings (``tol_gap_rel=...``) and cvxpy's Clarabel options
             (``accept_unknown=True``).
         """
+        import cvxpy as cp
+
+        from synth.problems.cvxpy_bridge import INFEASIBLE_STATUSES
+
         if path not in PATHS:
             raise ArgumentError(f"expected one of {', '.join(PATHS)}, found {path!r}", argument="path")
         values = self.parameter_values(Pi)
@@ -595,6 +609,8 @@ def _affine(M: np.ndarray, S: cp.Expression, N: np.ndarray, Y: tuple, i: int) ->
 
 
 def _common(data: LMData, k: int, w: Working):
+    import cvxpy as cp
+
     n, m, N = data.n, data.m, data.modes
     S = tuple(cp.Variable((n, n), symmetric=True, name=f"S{i + 1}") for i in range(N))
     # a plant switched by the rule alone (m = 0) has no gain: no Y (Geromel and Colaneri 2006)
@@ -606,6 +622,8 @@ def _common(data: LMData, k: int, w: Working):
 
 
 def _build_discrete(data: LMData, k: int, formulation: str) -> LMProblem:
+    import cvxpy as cp
+
     n, N = data.n, data.modes
     w = data.working()
     S, Y, q, cons = _common(data, k, w)
@@ -656,6 +674,8 @@ def _build_discrete(data: LMData, k: int, formulation: str) -> LMProblem:
 
 
 def _build_continuous(data: LMData, k: int, formulation: str) -> LMProblem:
+    import cvxpy as cp
+
     n, N = data.n, data.modes
     w = data.working()
     S, Y, q, cons = _common(data, k, w)

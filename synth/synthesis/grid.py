@@ -59,7 +59,6 @@ from synth import parallel
 from synth.errors import ArgumentError, SolverError
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
-from synth.problems.cvxpy_bridge import PATHS
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.synthesis.metzler import MetzlerGrid
 
@@ -681,8 +680,8 @@ def solve_grid(
                             f"{'discrete' if data.discrete else 'continuous'})", argument="grid")
     if formulation not in lmp.FORMULATIONS:
         raise ArgumentError(f"expected one of {lmp.FORMULATIONS}, found {formulation!r}", argument="formulation")
-    if path not in PATHS:
-        raise ArgumentError(f"expected one of {PATHS}, found {path!r}", argument="path")
+    if path not in lmp.PATHS:
+        raise ArgumentError(f"expected one of {lmp.PATHS}, found {path!r}", argument="path")
     if evaluator not in EVALUATORS:
         raise ArgumentError(f"expected one of {EVALUATORS}, found {evaluator!r}", argument="evaluator")
     parallel.check_backend(backend, scheduler)

@@ -12,8 +12,8 @@ solved in continuous time.  The Metzler matrix is searched on a grid
 (:mod:`synth.synthesis.metzler`, evaluated by :mod:`synth.synthesis.grid`) or by
 the search of :mod:`synth.synthesis.search`.  Points are evaluated by the
 coupled Riccati equations (default) or the SDPs; the chosen point is certified
-by the a-posteriori P-form check with the design's margin, and cross-checked by
-the SDP of its objective mode.
+by the a-posteriori P-form check with the design's margin (and, when asked,
+cross-checked by the SDP of its objective mode: ``cross_check``).
 
 A switched plant (:class:`~synth.linear.SwitchedModel`: ``x' = A_i x + B_i u`` in
 mode ``i``) is designed the same way with each mode's own ``(A_i, B_i)``: its own
@@ -51,7 +51,9 @@ from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 #: What computed the switched design.
 SOLVER_NAME = "cvxpy/CLARABEL"
 #: What computed it with the Riccati evaluator (the SDP cross-checks the chosen point).
-RICCATI_SOLVER_NAME = "coupled Riccati (numpy/scipy), cross-checked by cvxpy/CLARABEL"
+RICCATI_SOLVER_NAME = "coupled Riccati (numpy/scipy)"
+#: ... appended when the chosen point is also solved by the SDP (``cross_check=True``).
+CROSS_CHECK_NAME = ", cross-checked by cvxpy/CLARABEL"
 #: Candidates (least cost first) tried for the final certified design before giving up.
 FINAL_CANDIDATES = 5
 #: Largest relative cost growth allowed to the strict version of the Riccati ``P_i``
@@ -161,6 +163,7 @@ def lm_h2(
     search: searchmod.SearchOptions | None = None,
     evaluator: str | None = None,
     formulation: str = "compact",
+    cross_check: bool = False,
     jobs: int | None = None,
     backend: str = "loky",
     scheduler: str | None = None,
@@ -210,6 +213,11 @@ def lm_h2(
         See :mod:`synth.problems.lyapunov_metzler`.  ``"compact"`` and
         ``"printed"`` give the same optimum; ``"text"`` is the seed's
         misprinted (74) (conservative; SDP evaluator only).
+    cross_check : bool
+        With the Riccati evaluator, also solve the SDP of the objective mode at the
+        chosen point and record it against the Riccati value (``cross_check`` of the
+        result; it imports and compiles cvxpy, which a Riccati design otherwise does
+        not need).  The design is certified by the a-posteriori check either way.
     jobs : int, optional
         Parallel workers (default: all cores for a big grid; in-process otherwise).
     backend : {"loky", "multiprocessing", "threading", "dask"}
@@ -303,10 +311,11 @@ def lm_h2(
               "continuous_costs": ccosts, "factors": tuple((np.asarray(E), np.asarray(F)) for E, F in factors),
               "per_mode": per_mode, "grid": res, "search": found, "x0": x0v, "formulation": formulation,
               "margin": data.margin, "margin_rate": rate, "evaluator": evaluator,
-              "solver": RICCATI_SOLVER_NAME if evaluator == "riccati" else SOLVER_NAME}
+              "solver": (RICCATI_SOLVER_NAME + (CROSS_CHECK_NAME if cross_check else "")
+                         if evaluator == "riccati" else SOLVER_NAME)}
     final = None
     for ev in candidates[:FINAL_CANDIDATES]:
-        final = _certified(data, formulation, ev, design_model, factors, x0v, discrete, cross=evaluator == "riccati")
+        final = _certified(data, formulation, ev, design_model, factors, x0v, discrete, cross=cross_check and evaluator == "riccati")
         if final is not None:
             break
     if final is None:

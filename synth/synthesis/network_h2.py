@@ -79,8 +79,8 @@ __all__ = ["NetworkH2Design", "NetworkReferences", "balance", "block_model", "ma
            "network_references", "periodic_length", "simulation_steps"]
 
 #: What computed the design (Riccati evaluator / SDP evaluator).
-RICCATI_SOLVER_NAME = ("coupled Riccati (numpy/scipy) on the networked model, lifted certificate, "
-                       "cross-checked by cvxpy/CLARABEL; references by periodic Riccati and relaxed DP")
+RICCATI_SOLVER_NAME = ("coupled Riccati (numpy/scipy) on the networked model, lifted certificate{}; "
+                       "references by periodic Riccati and relaxed DP")
 SOLVER_NAME = "cvxpy/CLARABEL on the networked model; references by periodic Riccati and relaxed DP"
 #: Candidates (least cost first) tried for the final certified design before giving up.
 FINAL_CANDIDATES = 5
@@ -95,10 +95,6 @@ LIFT_SHARE = 0.5
 #: is Jacobi-scaled, so its small ``eps`` is enough there.  The Lyapunov lift (``auto``) is the
 #: fallback; it adds ``eps xi_0' Z_i xi_0`` (IP02 next to a reaction wheel: 0.1 %).
 LIFTS = ("projector", "auto")
-#: The SDP cross-check of the chosen point is solved only up to this ``N n`` (modes times the
-#: dimension of ``xi``): the IP02 pair (``2 x 10``) takes 0.5 s in Clarabel, the trio
-#: (``3 x 15``, LMI blocks of order 75) 13 s, against about a second for the whole Riccati search.
-CROSS_CHECK_MAX_SIZE = 24
 #: Steps of the simulated coordinators (:func:`simulation_steps`): at least this many.
 MIN_SIMULATION_STEPS = 200
 #: ... and at most this many.
@@ -333,6 +329,7 @@ def network_h2(
     evaluator: str | None = None,
     formulation: str = "compact",
     max_length: int | None = None,
+    cross_check: bool = False,
     jobs: int | None = None,
     backend: str = "loky",
     scheduler: str | None = None,
@@ -358,7 +355,7 @@ def network_h2(
         Of the SDPs.
     max_length : int, optional
         Longest period of the best-periodic reference (:func:`periodic_length`).
-    jobs, backend, scheduler, progress
+    cross_check, jobs, backend, scheduler, progress
         As :func:`synth.synthesis.lm_h2.lm_h2`.
 
     Returns
@@ -416,10 +413,11 @@ def network_h2(
     common = {"method": "lm-h2", "model": model, "design_model": discretize(model, net.period), "x0": net.x0.copy(),
               "network": net, "references": refs, "per_mode": per_mode, "grid": res, "search": found,
               "formulation": formulation, "evaluator": evaluator, "margin": data.margin, "margin_rate": rate,
-              "steps": steps, "solver": RICCATI_SOLVER_NAME if evaluator == "riccati" else SOLVER_NAME}
+              "steps": steps, "solver": (RICCATI_SOLVER_NAME.format(", cross-checked by cvxpy/CLARABEL" if cross_check else "")
+                         if evaluator == "riccati" else SOLVER_NAME)}
     final = None
     for ev in candidates[:FINAL_CANDIDATES]:
-        final = _certified(net, data, formulation, ev, cross=evaluator == "riccati")
+        final = _certified(net, data, formulation, ev, cross=cross_check and evaluator == "riccati")
         if final is not None:
             break
     if final is None:
@@ -510,12 +508,9 @@ def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmo
 
 
 def _cross_check(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, riccati_cost: float) -> dict:
-    """The SDP of objective mode ``k`` at ``Pi`` against the Riccati infimum (recorded, not used);
-    ``{"status": "not run", ...}`` beyond :data:`CROSS_CHECK_MAX_SIZE`."""
-    if data.modes * data.n > CROSS_CHECK_MAX_SIZE:
-        return {"status": "not run", "cost": None, "relative_difference": None, "solves": 0,
-                "reason": f"N n = {data.modes} x {data.n} > {CROSS_CHECK_MAX_SIZE}: the SDP would take many times "
-                          "the whole Riccati design"}
+    """The SDP of objective mode ``k`` at ``Pi`` against the Riccati infimum (recorded, not used; the
+    IP02 pair's, ``N n = 2 x 10``, takes 0.5 s in Clarabel, the trio's, ``3 x 15``, 13 s, against about
+    a second for the whole Riccati search)."""
     probs, _ = gridmod.compiled_problems(data, formulation)
     out = gridmod.solve_point(data, formulation, probs[k], Pi)
     sol = out.solution
