@@ -8,6 +8,8 @@ Exit codes
 1  the problem is infeasible (the artifact is still written) / a check fails
 2  bad input: nothing is written; one line on stderr names the file, the key
    and what was expected
+3  a numerical solver failed on a well-posed problem: nothing is written; one
+   line on stderr says what failed
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-EXIT_OK, EXIT_FAIL, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
 
 _EPILOG = """\
 exit codes:
@@ -24,6 +26,7 @@ exit codes:
   1  the problem is infeasible, the artifact is still written with its status (solve);
      a check fails (verify)
   2  bad input: malformed or invalid spec/artifact; nothing is written, one line on stderr
+  3  a numerical solver failed on a well-posed problem; nothing is written, one line on stderr
 
 examples:
   synth solve plants/furuta-lqr-appendix-c.toml --out furuta.json
@@ -209,12 +212,17 @@ def cmd_solve(args) -> int:
     bad = _target(args.out, "--out", args.spec)
     if bad:
         return _err(bad)
+    from synth.errors import SolverError
+
     try:
         spec = load_spec(args.spec)
         solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet else None)
         art = build_artifact(solved)
     except _user_errors() as exc:
         return _err(_located(exc, args.spec))
+    except SolverError as exc:
+        print(f"synth: error: {args.spec}: the solver failed: {exc}; nothing was written", file=sys.stderr)
+        return EXIT_SOLVER
     try:
         write_artifact(art, out)
     except ArgumentError as exc:
@@ -254,11 +262,16 @@ def cmd_verify(args) -> int:
     bad = _target(args.json, "--json", args.artifact)
     if bad:
         return _err(bad)
+    from synth.errors import SolverError
+
     try:
         art = load_artifact(args.artifact)
         checks = verify_artifact(art, jobs=args.jobs)
     except _user_errors() as exc:
         return _err(_located(exc, args.artifact))
+    except SolverError as exc:
+        print(f"synth: error: {args.artifact}: the solver failed: {exc}", file=sys.stderr)
+        return EXIT_SOLVER
     print(format_checks(checks, title=f"{art.get('name', '?')} ({art.get('method')})"))
     if args.json:
         try:

@@ -27,6 +27,11 @@ LM_MARGIN = 1e-6
 #: the open and single-mode closed loops, at least 1): keeps the required margin above the rounding
 #: level of the check on plants with very slow modes.
 LM_RATE_FLOOR = 1e-4
+#: Smallest per-period energy decay ``1 - rho(Ad - Bd K)^2`` of the fastest single-mode loop a
+#: sampled Lyapunov-Metzler design accepts (below it the period is refused, naming it): the IP02
+#: cart-pole solves and verifies at T = 1e-7 s (decay 4e-7 per period) and cannot be certified at
+#: 1e-8 s (4e-8).
+LM_STEP_RESOLUTION = 1e-7
 #: Relative slack allowed between a simulated cost and a guaranteed bound.
 COST_BOUND = 1e-6
 #: ODE integration tolerances of the simulator.

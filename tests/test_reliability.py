@@ -45,6 +45,8 @@ def _one_line(p: subprocess.CompletedProcess, code: int, *fragments: str) -> Non
 
 # -- 1. numbers that are finite but overflow, and extreme periods ---------------------------------
 
+_IP02 = (PLANTS_DIR / "ip02-networked-h2.toml").read_text().replace("step = 0.1", "step = 0.5")
+
 OVERFLOW = {
     "Q = 1e308 I": (_lqr(Q="[[1e308, 0.0], [0.0, 1e308]]"), "design.R", "largest weight (Q, 1e+308)"),
     "Q = 1e200 I, sampled": (_lqr(Q="[[1e200, 0.0], [0.0, 1e200]]", period=0.1), "design.R", "cheap control"),
@@ -55,6 +57,11 @@ OVERFLOW = {
     "period = 1e6": (_lqr(period=1e6), "sampling.period", "exp(A T) overflows at T = 1e+06 s"),
     "period = 1e-12": (_lqr(period=1e-12), "sampling.period", "well posed in continuous time"),
     "R = 1e-300": (_lqr(R="[[1e-300]]"), "design.R", "numerically singular"),
+    # lm-h2: a period where no loop decays measurably per step; an output whose z'z overflows
+    "lm-h2, period = 1e-12": (_IP02.replace("period = 0.1", "period = 1e-12"), "sampling.period",
+                              "too short for a sampled switched design"),
+    "lm-h2, E = 1e300": (_IP02.replace("E = [[10.0, -6.0", "E = [[1e300, -6.0"), "design.outputs[0].E",
+                         "overflows floating point"),
 }
 
 
@@ -74,6 +81,22 @@ def test_overflow_through_the_console_script_prints_one_line_and_no_warning(tmp_
     spec = tmp_path / "s.toml"
     spec.write_text(OVERFLOW["A entries 1e308, sampled"][0])
     _one_line(_run(["solve", str(spec), "--out", str(tmp_path / "a.json")]), 2, "sampling.period")
+
+
+def test_a_solver_failure_is_exit_3_in_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    """No evaluated point certified again (here: every candidate refused) is neither bad input nor
+    infeasibility: exit 3, one line naming the file, no artifact."""
+    from synth.synthesis import lm_h2
+
+    monkeypatch.setattr(lm_h2, "_certified", lambda *a, **k: None)
+    spec = tmp_path / "s.toml"
+    spec.write_text(_IP02)
+    out = tmp_path / "a.json"
+    assert main(["solve", str(spec), "--out", str(out), "-q"]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"synth: error: {spec}: the solver failed: ") and \
+        "a-posteriori check" in err[0], err
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("text, label", [

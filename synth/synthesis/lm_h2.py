@@ -388,7 +388,7 @@ def problem_data(model: LinearModel | SwitchedModel, outputs: Sequence[tuple[np.
     A, B = plant_matrices(continuous)
     checked = lmp.lm_data(A, B, outputs, x0, discrete=discrete or model.is_discrete)
     x0v = checked.x0
-    ccosts = tuple(QuadraticCost.from_output(E, F) for E, F in zip(checked.E, checked.F))
+    ccosts = tuple(_output_cost(E, F, i) for i, (E, F) in enumerate(zip(checked.E, checked.F)))
     if discrete and not model.is_discrete:
         switched = isinstance(model, SwitchedModel)
         costs = tuple(discretize_cost(model, c, design_model.period, mode=i if switched else None)
@@ -401,6 +401,8 @@ def problem_data(model: LinearModel | SwitchedModel, outputs: Sequence[tuple[np.
     riccati = [None if sm is None else sm[0] for sm in singles]
     per_mode = tuple(None if P is None else float(x0v @ P @ x0v) for P in riccati)
     rate = design_margin_rate(design_model, singles)
+    if discrete and not model.is_discrete:
+        _check_period_resolves(design_model, singles, design_model.period)
     # Each mode is solved in the coordinates of its own Riccati solution (conditioning only).
     balance = riccati if any(P is not None for P in riccati) else None
     Ad, Bd = plant_matrices(design_model)
@@ -482,6 +484,43 @@ def open_loop_solution(A: np.ndarray, Q: np.ndarray, *, discrete: bool) -> tuple
     if not np.all(np.isfinite(P)):
         return None
     return 0.5 * (P + P.T), np.zeros((0, n))
+
+
+def _output_cost(E: np.ndarray, F: np.ndarray, i: int) -> QuadraticCost:
+    """``QuadraticCost.from_output`` of output ``i``, its errors naming ``outputs[i].E`` / ``.F``."""
+    try:
+        return QuadraticCost.from_output(E, F)
+    except ArgumentError as exc:
+        raise ArgumentError(exc.detail, argument=f"outputs[{i}].{exc.argument or 'E'}") from None
+
+
+def _check_period_resolves(model: LinearModel | SwitchedModel, singles: Sequence, period: float) -> None:
+    """Refuse a sampling period so short that no mode's optimal loop decays measurably in a period.
+
+    The strict inequalities ask ``x' P x`` to decay by the margin in every period; when the fastest
+    single-mode closed loop decays by less than :data:`synth.tolerances.LM_STEP_RESOLUTION` of it per
+    period (a period some seven decades below the closed loop's time constant), that decay is at the
+    rounding level of the check and no point can be certified.  Modes without a stabilizing
+    single-mode solution (a plant stabilized by switching alone) are not judged.
+    """
+    A, B = plant_matrices(model)
+    N = len(singles)
+    As = A if isinstance(A, list) else [A] * N
+    Bs = B if isinstance(B, list) else [B] * N
+    rates = [closed_loop_rate(Ai, Bi, [s[1]], discrete=True) for Ai, Bi, s in zip(As, Bs, singles) if s is not None]
+    rates = [r for r in rates if r is not None]
+    if not rates:
+        return
+    best = max(rates)
+    if best < tolerances.LM_STEP_RESOLUTION:
+        # the decay per period grows linearly with a short period: best / period per second
+        shortest = tolerances.LM_STEP_RESOLUTION * period / best
+        raise ArgumentError(
+            f"the sampling period {period:g} s is too short for a sampled switched design: the fastest "
+            f"single-mode closed loop loses only {best:.2g} of x'Px per period, below the "
+            f"{tolerances.LM_STEP_RESOLUTION:g} the strict LMIs can resolve in double precision; use a "
+            f"period of at least {shortest:.2g} s (this plant's closed loop), or design in continuous time",
+            argument="period")
 
 
 def design_margin_rate(model: LinearModel | SwitchedModel, singles: Sequence) -> float:
