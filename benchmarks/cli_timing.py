@@ -11,8 +11,9 @@ Everything runs as separate processes in one command, interleaved repetition by 
   second (warm: everything imported and compiled);
 * the naive baseline **as its own process**: a fresh cvxpy problem built and solved at every
   point and objective mode (:func:`benchmarks.bench_lm_h2.naive`), interpreter start included;
-* with ``--before DIR`` (a checkout of an earlier synth), ``synth --help`` and ``synth solve``
-  of that checkout, for the before/after comparison.
+* with ``--before DIR`` (a checkout of an earlier synth; ``benchmarks/performance.py`` reads it
+  from the environment variable ``SYNTH_CLI_BEFORE``), ``synth --help`` and ``synth solve`` of
+  that checkout, for the before/after comparison.
 
 Run: ``PYTHONPATH=. python benchmarks/cli_timing.py [--repeat 3] [--before /path/to/old] [--json out.json]``;
 ``benchmarks/performance.py`` includes the table in ``docs/performance.md``.
@@ -99,6 +100,7 @@ def measure(repeat: int = 3, before: Path | None = None, naive: bool = True) -> 
     out = {"spec": f"plants/{SPEC.name}", "repeat": repeat, "median_s": med, "runs_s": runs,
            "in_process_runs": inproc}
     ratios = {"solve_over_in_process_first": med["solve"] / med["in_process_first_s"],
+              "solve_over_import_and_first": med["solve"] / (med["in_process_import_s"] + med["in_process_first_s"]),
               "solve_over_in_process_warm": med["solve"] / med["in_process_warm_s"]}
     if naive:
         ratios["naive_process_over_solve"] = med["naive_process"] / med["solve"]
@@ -125,7 +127,8 @@ def table(r: dict) -> str:
                  f"{m['in_process_first_s']:.2f} | whole process / this = {q['solve_over_in_process_first']:.2f} |")
     lines.append(f"| in process: second `solve_spec` (warm) | {m['in_process_warm_s']:.2f} | whole process / this = "
                  f"{q['solve_over_in_process_warm']:.1f} |")
-    lines.append(f"| in process: `import synth.pipeline, synth.spec` | {m['in_process_import_s']:.2f} | |")
+    lines.append(f"| in process: `import synth.pipeline, synth.spec` | {m['in_process_import_s']:.2f} | whole process "
+                 f"/ (this + first `solve_spec`) = {q['solve_over_import_and_first']:.2f} |")
     if "naive_process" in m:
         lines.append(f"| naive per-point cvxpy loop of the same grid, as its own process | {m['naive_process']:.2f} | "
                      f"{q['naive_process_over_solve']:.1f}x the whole-process `synth solve` |")

@@ -692,6 +692,60 @@ def margin_table() -> Table:
     return t
 
 
+def cli_table(*, repeat: int, quick: bool) -> Table:
+    """Whole-process time of the command line (:mod:`benchmarks.cli_timing`); the before/after rows
+    when ``SYNTH_CLI_BEFORE`` names a checkout of an earlier synth."""
+    import os
+    import subprocess
+
+    from benchmarks import cli_timing
+
+    before = os.environ.get("SYNTH_CLI_BEFORE")
+    before_path = Path(before) if before else None
+    r = cli_timing.measure(1 if quick else repeat, before_path, naive=True)
+    m, q = r["median_s"], r["ratios"]
+    label = ""
+    if before_path is not None:
+        rev = subprocess.run(["git", "-C", str(before_path), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, check=False).stdout.strip()
+        label = f"before = commit {rev}" if rev else f"before = {before_path}"
+    rows = []
+
+    def add(what: str, key: str, ratio: str = "") -> None:
+        rows.append({"what": what, "wall": m[key], "ratio": ratio, "runs": r["repeat"]})
+
+    if "help_before" in m:
+        add("`synth --help`, before", "help_before", f"{q['help_before_over_after']:.1f}x the time after")
+    add("`synth --help`", "help")
+    if "solve_before" in m:
+        add(f"`synth solve {r['spec']}`, whole process, before", "solve_before",
+            f"{q['solve_before_over_after']:.1f}x the time after")
+    add(f"`synth solve {r['spec']}`, whole process", "solve")
+    add("in process: `import synth.pipeline, synth.spec`", "in_process_import_s")
+    add("in process: first `solve_spec` (lazy imports included)", "in_process_first_s",
+        f"whole process / this = {q['solve_over_in_process_first']:.2f}; / (import + this) = "
+        f"{q['solve_over_import_and_first']:.2f}")
+    add("in process: second `solve_spec` (warm)", "in_process_warm_s",
+        f"whole process / this = {q['solve_over_in_process_warm']:.1f}")
+    add("naive per-point cvxpy loop of the same grid, as its own process", "naive_process",
+        f"{q['naive_process_over_solve']:.1f}x the whole-process `synth solve`")
+    t = Table(
+        "cli", "11. Whole-process time of the command line",
+        "Separate processes in one command, interleaved round by round (benchmarks/cli_timing.py): `synth "
+        "--help`, `synth solve` of the shipped IP02 spec (121 Metzler points, interpreter start to artifact "
+        "written), the same solve in a process that times its imports and two `solve_spec` calls, and the "
+        "naive loop (a fresh cvxpy problem built and solved per point and objective mode) as its own process"
+        + (f"; {label}" if label else "") + ".",
+        [Column("what", "what"), Column("wall", "wall [s]", "{:.2f}"), Column("ratio", "ratio"),
+         Column("runs", "runs")],
+        rows, extra={"cli_timing": r})
+    t.summary.append(f"whole-process synth solve {m['solve']:.2f} s = {q['solve_over_import_and_first']:.2f}x "
+                     f"the in-process imports plus first solve ({m['in_process_import_s']:.2f} + "
+                     f"{m['in_process_first_s']:.2f} s), {q['solve_over_in_process_first']:.2f}x the first solve "
+                     f"alone; {q['naive_process_over_solve']:.1f}x faster than the naive loop's process")
+    return t
+
+
 # -- the part ----------------------------------------------------------------------------------
 def run(out: Path, *, jobs: int, repeat: int, quick: bool) -> list[Path]:
     """Measure the tables and write ``out/performance.md`` and ``out/performance.json``.
@@ -738,6 +792,7 @@ def run(out: Path, *, jobs: int, repeat: int, quick: bool) -> list[Path]:
     timed("search against grid", lambda: search_table(jobs=jobs, quick=quick))
     timed("unresolved points", lambda: unresolved_table(quick=quick))
     timed("the margin", margin_table)
+    timed("the command line", lambda: cli_table(repeat=repeat, quick=quick))
     total = time.perf_counter() - t_all
 
     cmd = "python -m benchmarks --only performance" + (" --quick" if quick else f" --repeat {repeat}") \

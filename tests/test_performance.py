@@ -23,7 +23,7 @@ COST_DIGITS = 4
 #: The N = 3 grid contains the N = 2 one (mode 3 never entered), up to the SDP accuracy.
 MODES_TOL = 1e-6
 TABLES = ("ip02_grid", "modes", "grid_step", "state_dimension", "per_sdp", "roa", "evaluators", "search",
-          "unresolved", "margin")
+          "unresolved", "margin", "cli")
 
 
 @pytest.fixture(scope="module")
@@ -134,3 +134,16 @@ def test_evaluator_search_unresolved_and_margin_tables(perf):
     assert all(r["new_pass"] for r in doc["tables"]["margin"]["rows"])
     aircraft = doc["tables"]["margin"]["rows"][0]
     assert aircraft["case"].startswith("aircraft") and not aircraft["old_pass"]
+
+
+def test_cli_table_times_the_shipped_spec_and_the_naive_process(perf):
+    """Table 11 measures the commands it names, in one run (the figures themselves are timings)."""
+    _, doc = perf
+    tab = doc["tables"]["cli"]
+    r = tab["cli_timing"]
+    assert r["spec"] == "plants/ip02-networked-h2.toml"
+    for key in ("help", "solve", "naive_process", "in_process_first_s", "in_process_warm_s", "in_process_import_s"):
+        assert r["median_s"][key] > 0, key
+    whats = [row["what"] for row in tab["rows"]]
+    assert any("whole process" in w for w in whats) and any("naive" in w for w in whats)
+
