@@ -152,11 +152,13 @@ def test_unreachable_eigenvalue_prunes_every_candidate():
     d = lm_h2(model, outs, np.array([1.0, 1.0]), period=None, search=sm.SearchOptions(budget=8), jobs=1)
     assert d.status == "infeasible" and d.controller is None
     assert d.search.evaluations == () and d.search.stopped == sm.STOP_NO_FEASIBLE
+    # the cover of a discrete-time plant: the 2^2 column-state combinations
     assert len(d.search.pruned) == 4 and all("uncontrollable eigenvalue" in why for _, why in d.search.pruned)
 
 
 def test_sdp_evaluator_searches_the_cover(ip02d):
-    """With the SDP evaluator there are no gradients: the cover only, its best the seed's corner."""
+    """With the SDP evaluator there are no gradients: the cover only (discrete time: the 4 combinations),
+    its best the seed's corner."""
     res = sm.search_metzler(ip02d, evaluator="sdp")
     assert res.phases == ("cover",) * 4 and res.solves >= 8
     assert res.best_cost == pytest.approx(0.0619, abs=COST_ATOL)
@@ -266,3 +268,22 @@ def test_search_on_a_local_dask_cluster(ip02d):
     assert [e.metzler.tolist() for e in dask.evaluations] == [e.metzler.tolist() for e in local.evaluations]
     np.testing.assert_allclose(dask.costs, local.costs, rtol=1e-10)
     assert dask.best_cost == pytest.approx(0.0619, abs=COST_ATOL)
+
+
+def test_a_valley_next_to_the_decoupled_point_is_found():
+    """Plant 1 (n = 3) of the table-4 family of benchmarks/search.py, continuous time, rates up to 4:
+    the step-0.4 grid's best is (p, q) = (0, 0.8), guaranteed 8.1608, in a valley beside Pi = 0
+    (13.7223 there, 12.6493 at (0, 4)); from the corners alone the search ended at 8.2733 (1.4 %
+    above), the cover's probes out of Pi = 0 find the valley."""
+    from benchmarks.search import conflicting_plant
+
+    from synth.synthesis.lm_h2 import problem_data
+
+    model, outs, x0 = conflicting_plant(1, 3)
+    data = problem_data(model, outs, x0, period=None).data
+    grid = gridmod.solve_grid(data, metzler_grid(2, discrete=False, step=0.4, max=4.0), evaluator="riccati",
+                              jobs=1, progress=False)
+    best = float(np.nanmin(grid.costs))
+    assert best == pytest.approx(8.1608, abs=1e-4)
+    found = sm.search_metzler(data, max=4.0, jobs=1)
+    assert found.best_cost <= best * (1 + 1e-3) and len(found.evaluations) <= 12

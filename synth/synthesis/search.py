@@ -22,7 +22,12 @@ in ``[0, max]`` (the diagonal their negated sum).  Every column has ``N``
    decoupled point first (``Pi = I`` / ``Pi = 0``: the single-mode designs, so
    the search never ends above the best single mode), then the cyclic
    permutations, then the others in a seeded order; all ``N^N`` of them up to
-   :data:`COVER_CAP` (``N = 2``: 4 points, ``N = 3``: 27).
+   :data:`COVER_CAP` (``N = 2``: 4 points, ``N = 3``: 27); in continuous time then a probe :data:`PROBE`
+   of the way out of the decoupled point along each column towards each other
+   state (``N (N - 1)`` points), where a mode starting to hand over changes its
+   cost fastest: on a plant of the table-4 family a valley at ``(p, q) = (0, 0.8)``
+   of ``[0, 4]^2`` (the grid's best) was missed by the edge models from the
+   corners alone (1.4 % above).
 2. **Edges**: along a segment between two evaluated points that differ in one
    column, each ``c_k`` and its directional derivative are known at both ends;
    the cubic Hermite interpolant predicts an interior minimum.  The lowest
@@ -78,6 +83,8 @@ DEFAULT_BUDGET = 100
 COVER_CAP = 64
 #: Share of the budget left after the cover that the edge models may use.
 EDGE_SHARE = 0.5
+#: How far out of the decoupled point the cover's probes go, as a fraction of a column's range.
+PROBE = 0.2
 #: Whether an edge evaluation splits its segment into two new models.  Off: each edge model is
 #: evaluated once and the descents refine (on the scratch families of benchmarks/search.py the
 #: repeated splits crept along one edge by small gains and missed valleys on other edges: 97.9 %
@@ -310,6 +317,19 @@ class _Space:
         out = []
         for combo in chosen[:cap]:
             out.append(np.column_stack([self.state(i, j) for i, j in enumerate(combo)]))
+        # Continuous time: probes a short way out of the decoupled point Pi = 0 along each column:
+        # there the cost of a mode that starts to hand over changes fastest (not cubic along the
+        # edge), and a valley next to it is missed by the edge models otherwise.  (In discrete time
+        # the probes only took budget from the descents: 2 of 20 table-4 plants ended 0.1 % and
+        # 0.7 % above the grid with them, none without.)
+        base = out[0]
+        for i in range(N if not self.discrete else 0):
+            for j in range(N):
+                if len(out) >= cap or j == i:
+                    continue
+                X = base.copy()
+                X[:, i] = (1 - PROBE) * base[:, i] + PROBE * self.state(i, j)
+                out.append(X)
         return out
 
 
