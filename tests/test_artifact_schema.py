@@ -229,3 +229,78 @@ def test_deleting_required_keys_is_rejected_naming_one_of_them(written, data):
         validate_artifact(art)
     assert exc.value.key in {_dotted(d) for d in deleted}, (exc.value, deleted)
     assert "missing key" in exc.value.detail or exc.value.key == "schema"
+
+
+# -- docs/artifact.md documents every key ------------------------------------------------------
+
+DOC_FILE = ROOT / "docs" / "artifact.md"
+#: Objects whose keys are data, not names of the format: a built-in plant's parameters (named in
+#: docs/models.md), an analysis's settings and a sublevel certificate's details (the spec's
+#: [analysis] keys), SIDA-PBC's conditions (named by equation).
+DATA_KEYED = ("plant.params", "plant.members[].params", "analysis.region_of_attraction.settings",
+              "analysis.basin_slice.settings", "analysis.sublevel_certificate.details",
+              "certificates.sida_conditions")
+
+
+def _schema_properties(node, out: set[str]) -> set[str]:
+    """Every property name the schema names, anywhere (``$defs``, ``if``/``then``/``else``, ...)."""
+    if isinstance(node, dict):
+        for key, sub in node.get("properties", {}).items():
+            out.add(key)
+            _schema_properties(sub, out)
+        for key, sub in node.items():
+            if key != "properties":
+                _schema_properties(sub, out)
+    elif isinstance(node, list):
+        for sub in node:
+            _schema_properties(sub, out)
+    return out
+
+
+def _emitted_paths(value, path: str, out: set[str]) -> set[str]:
+    """Every key path of an artifact, list indices as ``[]`` (``grid.best.p``, ``search.evaluations[].phase``)."""
+    if isinstance(value, dict):
+        for key, sub in value.items():
+            p = f"{path}.{key}" if path else key
+            out.add(p)
+            if p not in DATA_KEYED:
+                _emitted_paths(sub, p, out)
+    elif isinstance(value, list):
+        for sub in value:
+            _emitted_paths(sub, path + "[]", out)
+    return out
+
+
+def _documented() -> set[str]:
+    """Every key a backquoted key or dotted key path of docs/artifact.md names (each segment,
+    indices dropped: `` `grid.best.p` `` documents ``grid``, ``best`` and ``p``)."""
+    names: set[str] = set()
+    for span in re.findall(r"`([^`\n]+)`", DOC_FILE.read_text()):
+        if re.fullmatch(r"[A-Za-z_][\w-]*(\[\w*\])*(\.[A-Za-z_][\w-]*(\[\w*\])*)*", span):
+            names.update(re.sub(r"\[\w*\]", "", seg) for seg in span.split("."))
+    return names
+
+
+def test_docs_artifact_md_names_every_key_the_schema_names():
+    missing = sorted(_schema_properties(artifact_schema(), set()) - _documented())
+    assert not missing, f"docs/artifact.md does not document these schema keys: {missing}"
+
+
+def test_docs_artifact_md_names_every_key_synth_writes(written):
+    paths: set[str] = set()
+    for _, art in written.values():
+        _emitted_paths(art, "", paths)
+    documented = _documented()
+    missing = sorted(p for p in paths if not {re.sub(r"\[\]", "", seg) for seg in p.split(".")} <= documented)
+    assert not missing, f"docs/artifact.md does not document these keys of written artifacts: {missing}"
+
+
+def test_the_completeness_check_sees_an_undocumented_key(written):
+    """The two tests above would fail on a new key nobody documented."""
+    art = copy.deepcopy(written["lqr-without-x0"][1])
+    art["certificates"]["an_undocumented_key"] = 1.0
+    assert "certificates.an_undocumented_key" in _emitted_paths(art, "", set())
+    assert "an_undocumented_key" not in _documented()
+    schema = copy.deepcopy(artifact_schema())
+    schema["properties"]["certificates"]["properties"]["an_undocumented_key"] = {"type": "number"}
+    assert "an_undocumented_key" in _schema_properties(schema, set()) - _documented()
