@@ -304,3 +304,25 @@ def test_the_completeness_check_sees_an_undocumented_key(written):
     schema = copy.deepcopy(artifact_schema())
     schema["properties"]["certificates"]["properties"]["an_undocumented_key"] = {"type": "number"}
     assert "an_undocumented_key" in _schema_properties(schema, set()) - _documented()
+
+
+def _undescribed(node, path: str = "") -> list[str]:
+    """Properties the schema defines (not those an ``if`` tests or the top-level ``allOf``
+    narrows) that have neither a title nor a description."""
+    out = []
+    if isinstance(node, dict):
+        for key, sub in node.get("properties", {}).items():
+            if isinstance(sub, dict) and "title" not in sub and "description" not in sub:
+                out.append(f"{path}/{key}")
+            out += _undescribed(sub, f"{path}/{key}")
+        for key, sub in node.items():
+            if key not in ("properties", "if") and not (key == "allOf" and path == ""):
+                out += _undescribed(sub, f"{path}/{key}")
+    elif isinstance(node, list):
+        for i, sub in enumerate(node):
+            out += _undescribed(sub, f"{path}[{i}]")
+    return out
+
+
+def test_every_property_the_schema_defines_has_a_title_or_description():
+    assert not _undescribed(artifact_schema())
