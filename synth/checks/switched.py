@@ -52,13 +52,6 @@ CLOSED_LOOP_MATCH = 1e-9
 #: A switched plant's default horizon: the loop from x0 settles below this fraction of its peak
 #: (ten times tighter than the convergence row asks, for the random initial states).
 SETTLE_TOL = 1e-4
-#: What an lm-h2 artifact states that verify does not re-check (bookkeeping, not claims about
-#: the design).
-NOT_RECHECKED = ("extra (timings, solve counts, solver path)",
-                 "certificates.cross_check (the SDP's own optimum, a record)",
-                 "certificates.lmi_min_eig (re-derived in the LMI rows)")
-
-
 def switched_checks(rb: Rebuilt) -> list[Check]:
     """Certificate and simulation checks of a switched H2 design.
 
@@ -120,8 +113,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                           + f"; margin {margin:.3g}"))
     if design_x0 is not None:
         rows += evaluation_rows(rb, factors, margin, design_x0)
-    rows.append(Check("not re-checked", "; ".join(NOT_RECHECKED), "listed", True,
-                      "every other number of the artifact is re-derived by a row above"))
+    # what the rows do not compare is listed once, by synth.verify.not_rechecked
 
     absurd = _absurd(ctrl)
     if absurd:
