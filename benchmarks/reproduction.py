@@ -455,7 +455,7 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
                100 * (1 - lin_cost / best_single), atol=0.5, tolerance="printed integer percent",
                otherwise=NOT_REPRODUCIBLE,
                explanation="Follows from the 'true' cost 0.0394, which is not reproducible (rows above).")
-    th2 = checks["integral z'z = discrete sum (Theorem 2)"]
+    th2 = checks["integral of z'z equals the discrete sum [seed 002 Theorem 2]"]
     rep.claim("Theorem 2: integral of z'z along the plant = sampled sum", "002 Theorem 2, eq. (62)",
               "equal (exact)", float(th2.value), float(th2.value) <= 1e-7, rel=float(th2.value),
               tolerance="relative <= 1e-7 (ODE tolerance)")

@@ -236,7 +236,7 @@ def _solved_artifact(write_spec, tmp_path, name="a.json"):
     (lambda a: a["controller"].__setitem__("gains", (np.array(a["controller"]["gains"]) * 1e298).tolist()),
      "closed loop simulated"),
     (lambda a: a["costs"].__setitem__("per_mode", [c * 0.99 for c in a["costs"]["per_mode"]]),
-     "single-mode costs = Riccati (78)-(79)"),
+     "single-mode costs are the Riccati optima [seed 002 eqs. (78)-(79)]"),
     (lambda a: a["grid"]["cost"][2].__setitem__(1, a["grid"]["cost"][2][1] * 1.001),
      "grid points re-derived by coupled Riccati"),
     (lambda a: a["controller"].__setitem__("metzler", [[1.0, 0.0], [0.0, 1.0]]),

@@ -342,8 +342,8 @@ def test_verify_catches_a_tampered_switched_plant():
     art = _tamper_base()
     bad = copy.deepcopy(art)
     bad["discretization"]["modes"][1]["Ad"][0][0] += 1e-6
-    assert [c.name for c in verify_artifact(bad) if not c.passed] == ["Ad, Bd = expm of (59)"]
+    assert [c.name for c in verify_artifact(bad) if not c.passed] == ["sampled model is the exact discretization [seed 002 eq. (59)]"]
     bad = copy.deepcopy(art)
     bad["model"]["modes"][1]["A"][0][0] += 0.1
     failed = {c.name for c in verify_artifact(bad) if not c.passed}
-    assert {"Ad, Bd = expm of (59)", "Lyapunov-Metzler inequality, mode 2"} <= failed
+    assert {"sampled model is the exact discretization [seed 002 eq. (59)]", "Lyapunov-Metzler inequality, mode 2"} <= failed

@@ -361,7 +361,7 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
         err = max(float(np.abs(Ad - rb.design_model.A).max()), float(np.abs(Bd - rb.design_model.B).max()))
     except ArgumentError:
         err = np.inf
-    rows.append(Check("Ad, Bd = expm of (59), every member on its own channel", err, f"<= {1e-10 * scale:.3g}",
+    rows.append(Check("sampled model is the exact discretization, every member on its own channel [seed 002 eq. (59)]", err, f"<= {1e-10 * scale:.3g}",
                       err <= 1e-10 * scale, f"T = {net.period:g} s; the shared channel's modes are checked next"))
     rows.append(_modes_row(art, net))
 
@@ -564,7 +564,7 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
     simulated["coordinator (linear models)"] = tr.cost
     if tr.sampled_cost is not None and tr.status != "diverged":
         rel = abs(tr.cost - tr.sampled_cost) / max(abs(tr.sampled_cost), 1e-300)
-        rows.append(Check("integral z'z = discrete sum (Theorem 2, per member)", rel, f"<= {SAMPLED_COST_MATCH:g}",
+        rows.append(Check("integral of z'z equals the discrete sum, per member [seed 002 Theorem 2]", rel, f"<= {SAMPLED_COST_MATCH:g}",
                           rel <= SAMPLED_COST_MATCH, f"integral {tr.cost:.8g}, sum {tr.sampled_cost:.8g}"))
 
     k = int(sim.get("random_initial_states", 20) or 0)

@@ -56,7 +56,7 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
         rows = []
         for i, (c, s) in enumerate(zip(continuous_costs or [], rb.sampled_costs)):
             rel = np.linalg.norm(s.W - c.W) / max(np.linalg.norm(c.W), 1e-300)
-            rows.append(Check(f"[Ed Fd]'[Ed Fd] = the given cost, output {i}", rel, "<= 1e-09", rel <= 1e-9,
+            rows.append(Check(f"cost factor reproduces the given cost, output {i}", rel, "<= 1e-09", rel <= 1e-9,
                               "plant given in discrete time: nothing sampled"))
         return rows
     disc = art["discretization"]
@@ -68,7 +68,7 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
         stored += [(md["Ad"], md["Bd"], f"discretization.modes[{i}]") for i, md in enumerate(disc.get("modes") or [])]
         fresh = [(rb.design_model.A[0], rb.design_model.B[0])] + list(zip(rb.design_model.A, rb.design_model.B))
         if len(stored) != rb.model.modes + 1:
-            return [Check("Ad, Bd = expm of (59)", "missing modes", f"{rb.model.modes} modes", False,
+            return [Check("sampled model is the exact discretization [seed 002 eq. (59)]", "missing modes", f"{rb.model.modes} modes", False,
                           f"discretization.modes holds {len(stored) - 1} modes, the plant {rb.model.modes}")]
     else:
         stored = [(disc["Ad"], disc["Bd"], "discretization")]
@@ -80,13 +80,13 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
         err = max(err, np.abs(Ad - Af).max(), np.abs(Bd - Bf).max() if Bd.size else 0.0)
     scale = max(1.0, max(np.abs(Af).max() for Af, _ in fresh))
     what = f"each of the {rb.model.modes} modes" if switched else "model.A, model.B"
-    rows = [Check("Ad, Bd = expm of (59)", err, f"<= {_fmt(1e-10 * scale)}", err <= 1e-10 * scale,
+    rows = [Check("sampled model is the exact discretization [seed 002 eq. (59)]", err, f"<= {_fmt(1e-10 * scale)}", err <= 1e-10 * scale,
                   f"T = {rb.period:g} s, re-discretized from {what}")]
     if continuous_costs:
         for i, (c, s) in enumerate(zip(continuous_costs, rb.sampled_costs)):
             Wd = discretize_cost(rb.model, c, rb.period, mode=i if switched else None).W
             rel = np.linalg.norm(s.W - Wd) / max(np.linalg.norm(Wd), 1e-300)
-            rows.append(Check(f"[Ed Fd]'[Ed Fd] = sampled cost (62), output {i}", rel, "<= 1e-09",
+            rows.append(Check(f"sampled cost factor reproduces the exact sampled cost, output {i} [seed 002 eq. (62)]", rel, "<= 1e-09",
                               rel <= 1e-9, "Van Loan integral recomputed"))
     return rows
 
@@ -179,7 +179,7 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
             rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost, f"<= {guaranteed:.6g}", ok))
     if Wd is not None and lin.sampled_cost is not None and noise is None and lin.status != "diverged":
         rel = abs(lin.cost - lin.sampled_cost) / max(abs(lin.sampled_cost), 1e-300)
-        rows.append(Check("integral z'z = discrete sum (Theorem 2)", rel, f"<= {_fmt(SAMPLED_COST_MATCH)}",
+        rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel, f"<= {_fmt(SAMPLED_COST_MATCH)}",
                           rel <= SAMPLED_COST_MATCH,
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
     if rb.plant is not None and sim.get("nonlinear", True):

@@ -98,7 +98,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     design_x0 = None if art.get("x0") is None else np.asarray(art["x0"], float) - rb.x_eq
     if stored is not None and art.get("x0") is not None and np.allclose(art["x0"], rb.x0):
         rel = abs(stored - guaranteed) / max(abs(guaranteed), 1e-300) if np.isfinite(guaranteed) else np.inf
-        rows.append(Check("guaranteed cost = min_i x0'P_i x0", rel, "<= 1e-09", bool(rel <= 1e-9),
+        rows.append(Check("guaranteed cost is min_i x0' P_i x0 at the design's x0", rel, "<= 1e-09", bool(rel <= 1e-9),
                           f"stored {stored:.6g}, recomputed {guaranteed:.6g}"))
     if design_x0 is not None and per_mode:
         rows.append(_per_mode_row(per_mode, singles, design_x0))
@@ -153,7 +153,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                       {"simulated_cost": float(lin.cost), "guaranteed": float(guaranteed)}))
     if sampled is not None and noise is None:
         rel = abs(lin.cost - lin.sampled_cost) / max(lin.sampled_cost, 1e-300)
-        rows.append(Check("integral z'z = discrete sum (Theorem 2)", rel, f"<= {SAMPLED_COST_MATCH:.3g}",
+        rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel, f"<= {SAMPLED_COST_MATCH:.3g}",
                           rel <= SAMPLED_COST_MATCH,
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
 
@@ -261,7 +261,7 @@ def _per_mode_row(per_mode: list, singles: list, x0: np.ndarray) -> Check:
             rel = abs(c - again) / max(abs(again), 1e-300)
             worst = max(worst, rel)
     ok = ok and worst <= SINGLE_MODE_MATCH
-    return Check("single-mode costs = Riccati (78)-(79)", worst, f"<= {SINGLE_MODE_MATCH:g}", bool(ok),
+    return Check("single-mode costs are the Riccati optima [seed 002 eqs. (78)-(79)]", worst, f"<= {SINGLE_MODE_MATCH:g}", bool(ok),
                  "; ".join(parts))
 
 

@@ -125,7 +125,7 @@ class LQR(Method):
         if art.get("x0") is not None:
             x0 = np.asarray(art["x0"], float) - rb.x_eq
             g = float(x0 @ P @ x0)
-            rows.append(stored_matches("guaranteed cost = x0'P x0 (design x0)", costs.get("guaranteed"), g,
+            rows.append(stored_matches("guaranteed cost is x0' P x0 at the design's x0", costs.get("guaranteed"), g,
                                        rtol=1e-9, detail=f"x0 = {np.array2string(x0, precision=4, separator=', ')}"))
             rows.append(stored_matches("single-mode cost = guaranteed cost", (costs.get("per_mode") or [None])[0],
                                        g, rtol=1e-9))
