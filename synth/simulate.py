@@ -21,7 +21,7 @@ from scipy.integrate import solve_ivp
 from synth import tolerances
 from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel, SwitchedModel
-from synth.sampling import QuadraticCost
+from synth.sampling import QuadraticCost, discretize, discretize_cost
 
 #: Simulation outcomes. "settled": at rest (x' ~ 0) at an equilibrium other than x_eq, as a
 #: nonlinear plant with a static friction bias does; "timeout": stopped by the time budget.
@@ -32,6 +32,9 @@ STATIC, SAMPLED_MEMORY, DYNAMIC = "static", "sampled-memory", "dynamic"
 DISTURBANCE_MAX_STEP = 1e-3
 #: Largest run :func:`simulate_fast_hold` stores (steps x batch x states, about 400 MB).
 FAST_HOLD_MAX_VALUES = 50_000_000
+#: Most periods a sample-and-hold run of a nonlinear plant waits before trying fixed RK4 steps
+#: again after their error estimate failed (the wait doubles on each failure, from one period).
+RK4_MAX_SKIP = 64
 #: A run stops as "diverged" when ``|x - x_eq|`` exceeds this many times ``max(1, |x0 - x_eq|)``.
 DIVERGENCE_BOUND = 1e6
 
@@ -276,6 +279,7 @@ def simulate(
 
     started = time.perf_counter()
     ts, xs, us, modes = [], [], [], []
+    blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray, int]] = []  # sampled: (t, x, held u, mode)
     total = 0.0
     dsum = 0.0 if Wd is not None else None
     status = RUNNING
@@ -334,6 +338,24 @@ def simulate(
             meas0 = x if noise is None else x + noise * rng.standard_normal(n)
             controller.reset(meas0 - x_eq)
         max_step = np.inf if disturbance is None else DISTURBANCE_MAX_STEP
+        offsets = np.linspace(0.0, period, points_per_period + 1)
+        # a linear plant is propagated exactly over each held period; a nonlinear one by fixed-step
+        # RK4 where its error estimate meets the ODE tolerances; solve_ivp otherwise, and for a
+        # period in which an event (angle limit, divergence) may occur, to locate it
+        held = None
+        if disturbance is None and isinstance(plant, (LinearModel, SwitchedModel)):
+            held = _HeldLinear(plant, period, points_per_period, W, x_eq, u_eq)
+        fixed = disturbance is None and held is None
+        rk_wait, rk_skip = 0, 0
+
+        def crossed(X: np.ndarray) -> bool:
+            """Whether an event function of :func:`events` reaches zero at a point of ``X`` (or NaN)."""
+            D = X - x_eq
+            if not np.abs(D).max() < blowup / np.sqrt(n):  # then the norm may reach the bound (or NaN)
+                if not np.all(np.isfinite(D)) or np.linalg.norm(D, axis=1).max() >= blowup:
+                    return True
+            return any(np.abs(D[:, i]).max() >= lim for i, lim in limits.items())
+
         for k in range(steps):
             tk = k * period
             if time_budget is not None and time.perf_counter() - started > time_budget:
@@ -343,7 +365,27 @@ def simulate(
             u, md = u_of(meas)
             if Wd is not None:
                 dsum += stage(x, u, Wd[md if len(Wd) > 1 else 0])
-            Wk = None if W is None else W[md if len(W) > 1 else 0]
+            w_index = None if W is None else (md if len(W) > 1 else 0)
+            Wk = None if W is None else W[w_index]
+            step = None
+            if held is not None:
+                step = held.step(x, u, md, w_index)
+            elif fixed and rk_wait == 0:
+                step = _rk4_period(lambda xx, u=u, md=md: np.asarray(fs(xx, u, md), float), x, u, x_eq, u_eq, Wk, period,
+                                   points_per_period, rtol, atol)
+                if step is None:  # the estimate failed: the period is too long for fixed steps here
+                    rk_skip = min(2 * rk_skip + 1, RK4_MAX_SKIP)
+                    rk_wait = rk_skip
+                else:
+                    rk_skip = 0
+            elif fixed:
+                rk_wait -= 1
+            if step is not None and not crossed(step[0][1:]):
+                Xs, c = step
+                blocks.append((tk + offsets[:-1], Xs[:-1], u, md))
+                total += c
+                x = Xs[-1].copy()
+                continue
 
             def rhs(t, y, u=u, Wk=Wk, md=md):
                 xx = y[:n]
@@ -358,26 +400,15 @@ def simulate(
             if sol.status == 1:
                 which = next(i for i, e in enumerate(sol.t_events) if len(e))
                 y_ev = sol.y_events[which][0]
-                for j, tj in enumerate(sol.t):
-                    ts.append(tj)
-                    xs.append(sol.y[:n, j])
-                    us.append(u)
-                    modes.append(md)
-                ts.append(float(sol.t_events[which][0]))
-                xs.append(y_ev[:n])
-                us.append(u)
-                modes.append(md)
+                t_ev = float(sol.t_events[which][0])
+                blocks.append((np.append(sol.t, t_ev), np.vstack([sol.y[:n].T, y_ev[:n]]), u, md))
                 total += float(y_ev[n])
-                t_end = float(sol.t_events[which][0])
+                t_end = t_ev
                 status = FELL if which < len(limits) else (DIVERGED if which == len(limits) else TIMEOUT)
                 break
             if sol.status != 0:
                 raise SolverError(f"ODE integration failed at t = {tk:g} s: {sol.message}")
-            for j, tj in enumerate(sol.t[:-1]):
-                ts.append(tj)
-                xs.append(sol.y[:n, j])
-                us.append(u)
-                modes.append(md)
+            blocks.append((sol.t[:-1], sol.y[:n, :-1].T, u, md))
             total += float(sol.y[n, -1])
             x = sol.y[:n, -1].copy()
         else:
@@ -385,12 +416,16 @@ def simulate(
                 md = 0
             else:
                 u, md = u_of(x)
-            ts.append(steps * period)
-            xs.append(x)
-            us.append(u)
-            modes.append(md)
+            blocks.append((np.array([steps * period]), x[None], u, md))
             t_end = steps * period
-    X = np.array(xs)
+    if blocks:
+        counts = [len(b[0]) for b in blocks]
+        ts = np.concatenate([b[0] for b in blocks])
+        xs = np.concatenate([b[1] for b in blocks])
+        us = np.repeat(np.array([np.asarray(b[2], float).reshape(m) for b in blocks]).reshape(len(blocks), m),
+                       counts, axis=0)
+        modes = np.repeat(np.array([b[3] for b in blocks], int), counts)
+    X = np.array(xs).reshape(len(xs), n)
     mode_arr = np.array(modes, int)
     U = np.array(us).reshape(len(us), m)
     if status == RUNNING:
@@ -398,13 +433,18 @@ def simulate(
         if dev.max() == 0 or dev[-1] <= converge_tol * dev.max():
             status = CONVERGED
         else:
-            rate = np.array([np.linalg.norm(f0(X[k], U[k], mode_arr[k])) for k in range(len(X))])
+            if isinstance(plant, (LinearModel, SwitchedModel)):
+                As, Bs = _mode_matrices(plant)
+                i = mode_arr if len(As) > 1 else np.zeros(len(X), int)
+                rate = np.linalg.norm(np.einsum("kij,kj->ki", As[i], X) + np.einsum("kij,kj->ki", Bs[i], U), axis=1)
+            else:
+                rate = np.array([np.linalg.norm(f0(X[k], U[k], mode_arr[k])) for k in range(len(X))])
             if rate[-1] <= converge_tol * rate.max():
                 status = SETTLED
     sample_modes = mode_arr if period is None else mode_arr[:: points_per_period]
     switches = int(np.count_nonzero(np.diff(sample_modes))) if sample_modes.size > 1 else 0
     return Trajectory(
-        t=np.array(ts), x=X, u=U, mode=mode_arr, cost=total * w_scale,
+        t=np.asarray(ts, float), x=X, u=U, mode=mode_arr, cost=total * w_scale,
         sampled_cost=dsum, switches=switches, status=status, t_end=t_end, x_eq=x_eq, saturated=clipped[0],
     )
 
@@ -495,6 +535,152 @@ def simulate_discrete(
                       cost=total, sampled_cost=total if Wd is not None else None,
                       switches=int(np.count_nonzero(np.diff(mode_arr[:-1]))) if len(mode_arr) > 2 else 0,
                       status=status, t_end=dt * (len(X) - 1), x_eq=np.zeros(n), saturated=clipped)
+
+
+class _HeldLinear:
+    """Exact propagation of a continuous linear plant over one held period.
+
+    With ``dx = x - x_eq`` and ``du = u - u_eq`` the plant is ``dx' = A dx + B du + c``,
+    ``c = A x_eq + B u_eq`` (zero at an equilibrium); the constant is held like an extra input,
+    so ``expm`` of the augmented matrix of :func:`synth.sampling.discretize` with period
+    ``h = T / points_per_period`` gives the recorded points, and the exact sampled cost
+    (:func:`synth.sampling.discretize_cost`) of period ``T`` the integral of ``z'z`` over the
+    period.  The matrices are computed once per plant mode (and cost), on first use.
+
+    Parameters
+    ----------
+    plant : LinearModel or SwitchedModel
+        Continuous-time; the mode of a switched plant is the controller's.
+    period : float
+    points_per_period : int
+    W : list of ndarray or None
+        Running cost weights (one, or one per controller mode), already scaled.
+    x_eq, u_eq : ndarray
+    """
+
+    def __init__(self, plant, period, points_per_period, W, x_eq, u_eq):
+        switched = isinstance(plant, SwitchedModel)
+        self.A = [np.asarray(A) for A in plant.A] if switched else [np.asarray(plant.A)]
+        self.B = [np.asarray(B) for B in plant.B] if switched else [np.asarray(plant.B)]
+        self.switched = switched
+        self.period, self.points = float(period), int(points_per_period)
+        self.W, self.x_eq, self.u_eq = W, x_eq, u_eq
+        self.n = x_eq.size
+        self.maps: dict[int, np.ndarray | None] = {}
+        self.costs: dict[tuple[int, int], np.ndarray | None] = {}
+
+    def _model(self, i: int) -> LinearModel:
+        A, B = self.A[i], self.B[i]
+        c = A @ self.x_eq + (B @ self.u_eq if B.shape[1] else 0.0)
+        return LinearModel(A, np.hstack([B, c[:, None]]))
+
+    def _map(self, i: int) -> np.ndarray | None:
+        """``S`` with ``S[j] @ [dx; du; 1] = dx(j h)``, j = 0..points, or None if ``expm`` overflows."""
+        if i not in self.maps:
+            try:
+                d = discretize(self._model(i), self.period / self.points)
+            except ArgumentError:
+                self.maps[i] = None
+                return None
+            n, k = self.n, d.B.shape[1]
+            Phi = np.eye(n + k)
+            Phi[:n, :n], Phi[:n, n:] = d.A, d.B
+            S = np.empty((self.points + 1, n, n + k))
+            P = np.eye(n + k)
+            for j in range(self.points + 1):
+                S[j] = P[:n]
+                P = Phi @ P
+            self.maps[i] = S.reshape((self.points + 1) * n, n + k)
+        return self.maps[i]
+
+    def _cost(self, i: int, w: int) -> np.ndarray | None:
+        """The exact sampled cost of the period on ``[dx; du; 1]``."""
+        if (i, w) not in self.costs:
+            M = np.asarray(self.W[w])
+            pad = np.zeros((M.shape[0] + 1, M.shape[0] + 1))
+            pad[:-1, :-1] = M
+            try:
+                Wd = discretize_cost(self._model(i), QuadraticCost(pad, self.n), self.period).W
+            except ArgumentError:
+                Wd = None
+            self.costs[(i, w)] = None if Wd is None else np.asarray(Wd)
+        return self.costs[(i, w)]
+
+    def step(self, x: np.ndarray, u: np.ndarray, mode: int, w: int | None):
+        """``(X, cost)``: the points ``x(t_k + j h)``, j = 0..points, and the period's cost; or None."""
+        i = mode if self.switched else 0
+        S = self._map(i)
+        Wd = None if w is None else self._cost(i, w)
+        if S is None or (w is not None and Wd is None):
+            return None
+        v = np.concatenate([x - self.x_eq, u - self.u_eq, [1.0]])
+        X = (S @ v).reshape(self.points + 1, self.n) + self.x_eq
+        return X, (0.0 if w is None else float(v @ Wd @ v))
+
+
+def _rk4_period(F, x, u, x_eq, u_eq, Wk, period, points, rtol, atol):
+    """One held period of ``x' = F(x)`` by classical RK4, with a step-doubling check.
+
+    ``points`` steps of ``h = T / points`` give the recorded points; one step of the whole
+    period ``T`` from the same start is compared with them, and the period is accepted only if
+    the difference (an estimate of the error of the single step, about ``points**4`` times the
+    error of the fine steps) is within ``atol + rtol |x|`` in every component, the cost
+    included.  The running cost ``[dx; du]' Wk [dx; du]`` is integrated with the same stages.
+
+    Returns
+    -------
+    tuple of (ndarray, float) or None
+        The points ``x(t_k + j h)``, j = 0..points, and the cost over the period; ``None`` if
+        the estimate fails (or a value is not finite).
+    """
+    n = x.size
+    du = u - u_eq
+
+    def g(S):
+        if Wk is None:
+            return np.zeros(len(S))
+        Z = np.hstack([S - x_eq, np.broadcast_to(du, (len(S), du.size))])
+        return np.einsum("ki,ij,kj->k", Z, Wk, Z)
+
+    def rk4(x0, H, k1):
+        s2 = x0 + 0.5 * H * k1
+        k2 = F(s2)
+        s3 = x0 + 0.5 * H * k2
+        k3 = F(s3)
+        s4 = x0 + H * k3
+        k4 = F(s4)
+        return x0 + H / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), (x0, s2, s3, s4)
+
+    h = period / points
+    with np.errstate(all="ignore"):
+        k0 = np.asarray(F(x), float)
+        X = np.empty((points + 1, n))
+        X[0] = x
+        stages = []
+        k1 = k0
+        for j in range(points):
+            X[j + 1], st = rk4(X[j], h, k1)
+            stages.extend(st)
+            if j + 1 < points:
+                k1 = np.asarray(F(X[j + 1]), float)
+        coarse, st_c = rk4(x, period, k0)
+        gs, gc = g(np.array(stages)).reshape(points, 4), g(np.array(st_c))
+        wts = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
+        cost = float(h * np.sum(gs @ wts))
+        cost_c = float(period * (gc @ wts))
+        if not (np.all(np.isfinite(X)) and np.isfinite(cost) and np.all(np.isfinite(coarse))):
+            return None
+        scale = atol + rtol * np.maximum(np.abs(x), np.abs(X[-1]))
+        if np.any(np.abs(X[-1] - coarse) > scale) or abs(cost - cost_c) > atol + rtol * abs(cost):
+            return None
+    return X, cost
+
+
+def _mode_matrices(plant: LinearModel | SwitchedModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` stacked by mode, shapes (N, n, n) and (N, n, m); N = 1 for a single plant."""
+    if isinstance(plant, SwitchedModel):
+        return np.stack(plant.A), np.stack(plant.B)
+    return np.asarray(plant.A)[None], np.asarray(plant.B)[None]
 
 
 def controller_kind(controller) -> str:
