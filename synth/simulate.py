@@ -34,7 +34,7 @@ DISTURBANCE_MAX_STEP = 1e-3
 FAST_HOLD_MAX_VALUES = 50_000_000
 #: Most periods a sample-and-hold run of a nonlinear plant waits before trying fixed RK4 steps
 #: again after their error estimate failed (the wait doubles on each failure, from one period).
-RK4_MAX_SKIP = 64
+RK4_MAX_SKIP = 8
 #: A run stops as "diverged" when ``|x - x_eq|`` exceeds this many times ``max(1, |x0 - x_eq|)``.
 DIVERGENCE_BOUND = 1e6
 
@@ -346,6 +346,7 @@ def simulate(
         if disturbance is None and isinstance(plant, (LinearModel, SwitchedModel)):
             held = _HeldLinear(plant, period, points_per_period, W, x_eq, u_eq)
         fixed = disturbance is None and held is None
+        rk4 = _RK4Hold(period, points_per_period, rtol, atol) if fixed else None
         rk_wait, rk_skip = 0, 0
 
         def crossed(X: np.ndarray) -> bool:
@@ -371,8 +372,7 @@ def simulate(
             if held is not None:
                 step = held.step(x, u, md, w_index)
             elif fixed and rk_wait == 0:
-                step = _rk4_period(lambda xx, u=u, md=md: np.asarray(fs(xx, u, md), float), x, u, x_eq, u_eq, Wk, period,
-                                   points_per_period, rtol, atol)
+                step = rk4.step(lambda xx, u=u, md=md: np.asarray(fs(xx, u, md), float), x, u - u_eq, x_eq, Wk)
                 if step is None:  # the estimate failed: the period is too long for fixed steps here
                     rk_skip = min(2 * rk_skip + 1, RK4_MAX_SKIP)
                     rk_wait = rk_skip
@@ -618,62 +618,92 @@ class _HeldLinear:
         return X, (0.0 if w is None else float(v @ Wd @ v))
 
 
-def _rk4_period(F, x, u, x_eq, u_eq, Wk, period, points, rtol, atol):
-    """One held period of ``x' = F(x)`` by classical RK4, with a step-doubling check.
+class _RK4Hold:
+    """One held period of a nonlinear plant ``x' = F(x)`` by classical RK4, or ``None``.
 
-    ``points`` steps of ``h = T / points`` give the recorded points; one step of the whole
-    period ``T`` from the same start is compared with them, and the period is accepted only if
-    the difference (an estimate of the error of the single step, about ``points**4`` times the
-    error of the fine steps) is within ``atol + rtol |x|`` in every component, the cost
-    included.  The running cost ``[dx; du]' Wk [dx; du]`` is integrated with the same stages.
+    Two steps of ``T/2`` give the end point; one step of ``T`` from the same start is compared
+    with them (step doubling), and the period is accepted only if the estimated error of the two
+    half steps, ``|y_half - y_full| / 15``, is within ``atol + rtol |x|`` in every state and in
+    the cost.  The recorded points between the samples come from the
+    quintic Hermite interpolant of the three nodes (states and slopes at ``0, T/2, T``), accepted
+    only if it agrees to the same tolerance with the quartic one that leaves out the slope at
+    ``T/2`` (an estimate of the error of the quartic).  The running
+    cost ``[dx; du]' W [dx; du]`` is integrated with the stages of the same steps.  Twelve
+    evaluations of ``F`` per period; ``solve_ivp`` (DOP853 with dense output) takes about as many
+    and a millisecond of overhead.
 
-    Returns
-    -------
-    tuple of (ndarray, float) or None
-        The points ``x(t_k + j h)``, j = 0..points, and the cost over the period; ``None`` if
-        the estimate fails (or a value is not finite).
+    Parameters
+    ----------
+    period : float
+    points : int
+        Recorded points per period (``x(t_k + j T / points)``, j = 0..points).
+    rtol, atol : float
+        The tolerances of the adaptive path.
     """
-    n = x.size
-    du = u - u_eq
 
-    def g(S):
-        if Wk is None:
-            return np.zeros(len(S))
-        Z = np.hstack([S - x_eq, np.broadcast_to(du, (len(S), du.size))])
-        return np.einsum("ki,ij,kj->k", Z, Wk, Z)
+    WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
 
-    def rk4(x0, H, k1):
+    def __init__(self, period: float, points: int, rtol: float, atol: float):
+        self.T, self.points, self.rtol, self.atol = float(period), int(points), rtol, atol
+        s = np.arange(1, self.points) / self.points         # interior points, in units of T
+        nodes = np.array([0.0, 0.5, 1.0])
+        # value of an interpolant = Wy @ [y0, y1, y2] + Wf @ [f0, f1, f2] (slopes times T)
+        self.Wy5, self.Wf5 = self._hermite(nodes, nodes, s)
+        self.Wy4, self.Wf4 = self._hermite(nodes, nodes[[0, 2]], s)
+        self.Wf4 = np.insert(self.Wf4, 1, 0.0, axis=1)
+        self.Wf5 *= self.T
+        self.Wf4 *= self.T
+
+    @staticmethod
+    def _hermite(values: np.ndarray, slopes: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Weights of the values at ``values`` and the slopes at ``slopes`` in the polynomial
+        interpolant of them all, evaluated at ``s``."""
+        k = values.size + slopes.size
+        p = np.arange(k)
+        V = np.vstack([values[:, None] ** p, p * slopes[:, None] ** np.maximum(p - 1, 0)])
+        Wt = np.linalg.solve(V.T, (s[:, None] ** p).T).T    # (s ** p) @ inv(V)
+        return Wt[:, : values.size], Wt[:, values.size:]
+
+    def step(self, F, x: np.ndarray, du: np.ndarray, x_eq: np.ndarray, W: np.ndarray | None):
+        """``(X, cost)``: the points ``x(t_k + j T / points)``, j = 0..points, and the cost; or None."""
+        T, H = self.T, 0.5 * self.T
+        with np.errstate(all="ignore"):
+            f0 = F(x)
+            y1, st1 = self._rk4(F, x, H, f0)
+            f1 = F(y1)
+            y2, st2 = self._rk4(F, y1, H, f1)
+            f2 = F(y2)
+            yc, stc = self._rk4(F, x, T, f0)
+            Y, Fs = np.array([x, y1, y2]), np.array([f0, f1, f2])
+            X5 = self.Wy5 @ Y + self.Wf5 @ Fs
+            X4 = self.Wy4 @ Y + self.Wf4 @ Fs
+            if W is None:
+                cost = cost_c = 0.0
+            else:
+                Sx = np.array(st1 + st2 + stc) - x_eq
+                Z = np.hstack([Sx, np.broadcast_to(du, (len(Sx), du.size))])
+                g = np.einsum("ki,ij,kj->k", Z, W, Z).reshape(3, 4) @ self.WEIGHTS
+                cost, cost_c = float(H * (g[0] + g[1])), float(T * g[2])
+            X = np.vstack([x, X5, y2])
+            if not (np.all(np.isfinite(X)) and np.all(np.isfinite(yc)) and np.isfinite(cost)):
+                return None
+            rtol, atol = self.rtol, self.atol
+            # step doubling: the error of the two half steps is about (y2 - yc) / (2^4 - 1)
+            if (np.any(np.abs(y2 - yc) > 15.0 * (atol + rtol * np.maximum(np.abs(x), np.abs(y2))))
+                    or abs(cost - cost_c) > 15.0 * (atol + rtol * abs(cost))
+                    or np.any(np.abs(X5 - X4) > atol + rtol * np.abs(X5))):
+                return None
+        return X, cost
+
+    @staticmethod
+    def _rk4(F, x0, H, k1):
         s2 = x0 + 0.5 * H * k1
         k2 = F(s2)
         s3 = x0 + 0.5 * H * k2
         k3 = F(s3)
         s4 = x0 + H * k3
         k4 = F(s4)
-        return x0 + H / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), (x0, s2, s3, s4)
-
-    h = period / points
-    with np.errstate(all="ignore"):
-        k0 = np.asarray(F(x), float)
-        X = np.empty((points + 1, n))
-        X[0] = x
-        stages = []
-        k1 = k0
-        for j in range(points):
-            X[j + 1], st = rk4(X[j], h, k1)
-            stages.extend(st)
-            if j + 1 < points:
-                k1 = np.asarray(F(X[j + 1]), float)
-        coarse, st_c = rk4(x, period, k0)
-        gs, gc = g(np.array(stages)).reshape(points, 4), g(np.array(st_c))
-        wts = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
-        cost = float(h * np.sum(gs @ wts))
-        cost_c = float(period * (gc @ wts))
-        if not (np.all(np.isfinite(X)) and np.isfinite(cost) and np.all(np.isfinite(coarse))):
-            return None
-        scale = atol + rtol * np.maximum(np.abs(x), np.abs(X[-1]))
-        if np.any(np.abs(X[-1] - coarse) > scale) or abs(cost - cost_c) > atol + rtol * abs(cost):
-            return None
-    return X, cost
+        return x0 + H / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), [x0, s2, s3, s4]
 
 
 def _mode_matrices(plant: LinearModel | SwitchedModel) -> tuple[np.ndarray, np.ndarray]:

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from conftest import PLANTS_DIR
 
+import synth.simulate as simulate_mod
 from synth.cli import main
-from synth.controllers.state_feedback import StateFeedback
-from synth.linear import LinearModel
+from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
+from synth.linear import LinearModel, SwitchedModel
 from synth.plants import Furuta
-from synth.sampling import QuadraticCost
+from synth.sampling import QuadraticCost, sample
 from synth.simulate import CONVERGED, DIVERGED, FELL, default_horizon, simulate
 from synth.synthesis.lqr import lqr
 
@@ -164,3 +165,132 @@ def test_fast_hold_stops_a_diverging_run_where_it_leaves_the_bound():
     huge = simulate_fast_hold(model, StateFeedback(np.array([[1e300, 1e300]])), np.array([1.0, 1.0]),
                               t_final=100.0, hold=0.1)
     assert huge.status == "diverged" and huge.t_end == 0.0 and np.isfinite(huge.x).all()
+
+
+# --------------------------------------------------------------------------------------------
+# Sample-and-hold without solve_ivp: exact steps of a linear plant, checked RK4 of a nonlinear
+# one; the reference is the ODE path, forced by refusing the fast step
+# --------------------------------------------------------------------------------------------
+
+
+def _forced_ode(monkeypatch):
+    monkeypatch.setattr(simulate_mod._HeldLinear, "step", lambda self, *a: None)
+    monkeypatch.setattr(simulate_mod._RK4Hold, "step", lambda self, *a: None)
+
+
+def _random_loop(rng, n, m, shift):
+    A = rng.standard_normal((n, n)) - shift * np.eye(n)
+    return LinearModel(A, rng.standard_normal((n, m))), StateFeedback(0.3 * rng.standard_normal((m, n)))
+
+
+def _agree(a, b, rtol=1e-8):
+    assert a.status == b.status and a.x.shape == b.x.shape
+    np.testing.assert_allclose(a.t, b.t, rtol=0, atol=1e-12)
+    assert np.abs(a.x - b.x).max() <= rtol * np.abs(b.x).max()
+    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=rtol * np.abs(b.u).max())
+    assert a.cost == pytest.approx(b.cost, rel=rtol)
+    np.testing.assert_array_equal(a.mode, b.mode)
+
+
+@pytest.mark.parametrize("shift", [1.5, 0.0])  # stable and unstable open loops
+def test_held_linear_plant_is_stepped_exactly(monkeypatch, shift):
+    """Exact propagation over each held period = the ODE path (points, inputs, cost), also off x_eq."""
+    rng = np.random.default_rng(7)
+    c = QuadraticCost.from_weights(np.eye(3), np.eye(2), 0.1 * np.ones((3, 2)), n=3, m=2)
+    runs = []
+    for _ in range(2):
+        mdl, ctrl = _random_loop(rng, 3, 2, shift)
+        x0, x_eq, u_eq = rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal(2)
+        kw = dict(t_final=1.5, period=0.05, cost=c, x_eq=x_eq, u_eq=u_eq, saturation=3.0, points_per_period=3)
+        runs.append((mdl, ctrl, x0, kw))
+    fast = [simulate(mdl, ctrl, x0, **kw) for mdl, ctrl, x0, kw in runs]
+    _forced_ode(monkeypatch)
+    for tr, (mdl, ctrl, x0, kw) in zip(fast, runs):
+        _agree(tr, simulate(mdl, ctrl, x0, **kw))
+        assert tr.x.shape == (3 * 30 + 1, 3)
+
+
+def test_held_switched_plant_follows_the_controller_mode(monkeypatch):
+    model = SwitchedModel(([[-0.2, 2.0], [-2.0, -0.2]], [[-0.1, 3.0], [-1.5, 0.0]]), ([[0.0], [1.0]], [[1.0], [0.5]]))
+    ctrl = SwitchedStateFeedback((np.array([[1.0, 2.0]]), np.array([[0.5, 1.0]])),
+                                 (np.diag([1.0, 2.0]), np.diag([2.0, 1.0])))
+    costs = [QuadraticCost.from_weights(np.eye(2), w * np.eye(1), n=2, m=1) for w in (1.0, 3.0)]
+    x0 = np.array([1.0, -1.0])
+    fast = simulate(model, ctrl, x0, t_final=2.0, period=0.1, cost=costs)
+    assert fast.switches > 0
+    _forced_ode(monkeypatch)
+    _agree(fast, simulate(model, ctrl, x0, t_final=2.0, period=0.1, cost=costs))
+
+
+def test_held_lqr_cost_equals_riccati():
+    """A discrete LQR on the exact sampled model and cost: integral of z'z along the held loop
+    = sum of the sampled stage costs = x0' P x0 (Theorem 2 and the Riccati certificate)."""
+    c = QuadraticCost.from_weights(np.eye(2), np.eye(1), n=2, m=1)
+    T = 0.01
+    sp = sample(DOUBLE_INT, T, [c])
+    d = lqr(sp.discrete, sp.costs[0])
+    x0 = np.array([1.0, -0.5])
+    t_final = default_horizon(d.closed_loop_eigenvalues, T)
+    tr = simulate(DOUBLE_INT, d.controller, x0, t_final=t_final, period=T, cost=c, sampled_cost=sp.costs[0])
+    assert tr.status == CONVERGED
+    assert tr.cost == pytest.approx(x0 @ d.P @ x0, rel=1e-9)
+    assert tr.sampled_cost == pytest.approx(tr.cost, rel=1e-10)
+
+
+def _furuta_lqr(T):
+    plant = Furuta.from_params()
+    x_eq, u_eq = plant.equilibrium()
+    c = QuadraticCost.from_weights(np.eye(4), np.eye(1), n=4, m=1)
+    sp = sample(plant.linearize(), T, [c])
+    return plant, x_eq, u_eq, c, lqr(sp.discrete, sp.costs[0]).controller
+
+
+def test_nonlinear_held_plant_by_checked_rk4(monkeypatch):
+    """At a short period the RK4 steps (solve_ivp for a few periods only) agree with the ODE path."""
+    T = 1e-3
+    plant, x_eq, u_eq, c, ctrl = _furuta_lqr(T)
+    x0 = x_eq + np.array([0.0, 0.0, 0.1, 0.0])
+    kw = dict(t_final=0.4, period=T, x_eq=x_eq, u_eq=u_eq, cost=c, angle_limits={2: np.pi / 2})
+    calls = []
+    real = simulate_mod.solve_ivp
+    monkeypatch.setattr(simulate_mod, "solve_ivp", lambda *a, **k: calls.append(1) or real(*a, **k))
+    fast = simulate(plant.dynamics, ctrl, x0, **kw)
+    assert len(calls) < 0.1 * 400
+    _forced_ode(monkeypatch)
+    _agree(fast, simulate(plant.dynamics, ctrl, x0, **kw), rtol=1e-8)
+
+
+def test_nonlinear_long_period_falls_back_to_the_ode_path(monkeypatch):
+    """Where the RK4 estimate fails (a period long for the plant) the run is the ODE path's."""
+    T = 0.05
+    plant, x_eq, u_eq, c, ctrl = _furuta_lqr(T)
+    x0 = x_eq + np.array([0.0, 0.0, 0.1, 0.0])
+    kw = dict(t_final=0.5, period=T, x_eq=x_eq, u_eq=u_eq, cost=c)
+    fast = simulate(plant.dynamics, ctrl, x0, **kw)
+    _forced_ode(monkeypatch)
+    ode = simulate(plant.dynamics, ctrl, x0, **kw)
+    np.testing.assert_array_equal(fast.x, ode.x)
+    assert fast.cost == ode.cost
+
+
+@pytest.mark.parametrize("linear", [False, True])
+def test_events_end_a_held_run_at_the_same_point(monkeypatch, linear):
+    """A pendulum falling (nonlinear) or a diverging loop (linear) at a short period: the run
+    stops where the ODE path locates the event."""
+    if linear:
+        plant, ctrl, x0 = LinearModel([[20.0]], [[1.0]]), StateFeedback([[1.0]]), np.array([1.0])
+        kw = dict(t_final=2.0, period=1e-3)
+    else:
+        plant, ctrl = Furuta.from_params().dynamics, StateFeedback(np.zeros((1, 4)))
+        x0 = np.array([0, 0, 0.05, 0])
+        kw = dict(t_final=3.0, period=1e-3, angle_limits={2: np.pi / 2})
+    fast = simulate(plant, ctrl, x0, **kw)
+    _forced_ode(monkeypatch)
+    ode = simulate(plant, ctrl, x0, **kw)
+    assert fast.status == ode.status == (DIVERGED if linear else FELL)
+    assert fast.t_end == pytest.approx(ode.t_end, rel=1e-9)
+    assert fast.t.size == ode.t.size
+    if linear:
+        assert np.linalg.norm(fast.x[-1]) == pytest.approx(simulate_mod.DIVERGENCE_BOUND, rel=1e-6)
+    else:
+        assert abs(fast.x[-1, 2]) == pytest.approx(np.pi / 2, rel=1e-6)
