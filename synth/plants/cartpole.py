@@ -208,6 +208,8 @@ class CartPole(Plant):
         det = m11 * m22 - m12**2
         ddx = (m22 * f1 - m12 * f2) / det
         ddth = (m11 * f2 - m12 * f1) / det
+        if np.ndim(ddx) == 0 and np.ndim(dxc) == 0:  # one state: what an integrator asks, many times
+            return np.array([dxc, dth, ddx, ddth], dtype=float)
         return np.stack(np.broadcast_arrays(dxc, dth, ddx, ddth))
 
     def equilibrium(self) -> tuple[np.ndarray, np.ndarray]:
