@@ -17,6 +17,7 @@ eqs. (19)-(20).
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -197,8 +198,14 @@ class CartPole(Plant):
         """
         x = np.asarray(x, dtype=float)
         v = scalar_input(u)
-        theta, dxc, dth = x[1], x[2], x[3]
-        s, c = np.sin(theta), np.cos(theta)
+        one = x.ndim == 1 and np.ndim(v) == 0  # one state, what an integrator asks many times:
+        if one:                                # Python floats (numpy scalars cost 10x per operation)
+            _, theta, dxc, dth = x.tolist()
+            v = float(v)
+            s, c = math.sin(theta), math.cos(theta)
+        else:
+            theta, dxc, dth = x[1], x[2], x[3]
+            s, c = np.sin(theta), np.cos(theta)
         ml = self.M_p * self.l_p
         m11 = self.M_p + self.M_eq
         m12 = -ml * c
@@ -208,8 +215,8 @@ class CartPole(Plant):
         det = m11 * m22 - m12**2
         ddx = (m22 * f1 - m12 * f2) / det
         ddth = (m11 * f2 - m12 * f1) / det
-        if np.ndim(ddx) == 0 and np.ndim(dxc) == 0:  # one state: what an integrator asks, many times
-            return np.array([dxc, dth, ddx, ddth], dtype=float)
+        if one:
+            return np.array([dxc, dth, ddx, ddth])
         return np.stack(np.broadcast_arrays(dxc, dth, ddx, ddth))
 
     def equilibrium(self) -> tuple[np.ndarray, np.ndarray]:
