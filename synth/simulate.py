@@ -3,7 +3,12 @@
 The plant is integrated with scipy's ODE solvers.  A sampled controller
 (``period`` given) measures the state at ``t_k = k T`` (optionally with
 Gaussian measurement noise), computes its input and holds it until the next
-sample; a continuous controller acts inside the vector field.  The input may
+sample; a continuous controller acts inside the vector field.  Without a
+disturbance, a held period of a linear plant is propagated exactly (matrix
+exponentials and the exact sampled cost, computed once per run), and one of a
+nonlinear plant by fixed RK4 steps wherever their step-doubling error estimate
+meets the ODE tolerances; ``solve_ivp`` integrates the rest, and every period
+whose points reach an event (an angle limit, divergence), to locate it.  The input may
 be saturated.  The running cost ``z'z = [dx; du]' W [dx; du]`` is integrated
 along with the state, so a simulated cost is an integral, not a sum.  This
 module knows nothing of how the controller was designed.
@@ -184,6 +189,21 @@ def simulate(
     time_budget : float, optional
         Seconds of computation after which the run stops with status ``"timeout"`` (a loop
         too stiff for the integrator, say absurd gains); ``None``: no limit.
+
+    Notes
+    -----
+    Sample and hold without a disturbance is not integrated by ``solve_ivp`` period by period
+    (a millisecond of overhead each, minutes for a horizon of 1e5 short periods) where a
+    cheaper path is as accurate: a ``LinearModel`` or ``SwitchedModel`` plant is stepped by
+    the exact discretization (:func:`synth.sampling.discretize` of the sub-step
+    ``T / points_per_period`` for the recorded points, :func:`synth.sampling.discretize_cost`
+    of ``T`` for the cost: the integral of ``z'z`` over a held period equals the sampled cost);
+    a nonlinear plant by RK4 steps of ``T/2`` whose step-doubling estimate meets ``rtol`` and
+    ``atol`` (:class:`_RK4Hold`; where it does not, that period and up to
+    :data:`RK4_MAX_SKIP` after it go to ``solve_ivp``).  An event is looked for at the
+    recorded points of such a period; where one is reached the period is integrated again by
+    ``solve_ivp``, which locates it (an excursion past a limit and back between two recorded
+    points would go unseen, as between two steps of the adaptive solver).
     """
     if isinstance(plant, SwitchedModel):
         fs = switched_dynamics(plant)
@@ -433,10 +453,13 @@ def simulate(
         if dev.max() == 0 or dev[-1] <= converge_tol * dev.max():
             status = CONVERGED
         else:
-            if isinstance(plant, (LinearModel, SwitchedModel)):
+            if isinstance(plant, (LinearModel, SwitchedModel)):  # x' = A_i x + B_i u, mode by mode
                 As, Bs = _mode_matrices(plant)
-                i = mode_arr if len(As) > 1 else np.zeros(len(X), int)
-                rate = np.linalg.norm(np.einsum("kij,kj->ki", As[i], X) + np.einsum("kij,kj->ki", Bs[i], U), axis=1)
+                which = mode_arr if len(As) > 1 else np.zeros(len(X), int)
+                rate = np.empty(len(X))
+                for i in np.unique(which):
+                    on = which == i
+                    rate[on] = np.linalg.norm(X[on] @ As[i].T + U[on] @ Bs[i].T, axis=1)
             else:
                 rate = np.array([np.linalg.norm(f0(X[k], U[k], mode_arr[k])) for k in range(len(X))])
             if rate[-1] <= converge_tol * rate.max():

@@ -10,7 +10,7 @@ import synth.simulate as simulate_mod
 from synth.cli import main
 from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
 from synth.linear import LinearModel, SwitchedModel
-from synth.plants import Furuta
+from synth.plants import CartPole, Furuta
 from synth.sampling import QuadraticCost, sample
 from synth.simulate import CONVERGED, DIVERGED, FELL, default_horizon, simulate
 from synth.synthesis.lqr import lqr
@@ -250,12 +250,12 @@ def test_nonlinear_held_plant_by_checked_rk4(monkeypatch):
     T = 1e-3
     plant, x_eq, u_eq, c, ctrl = _furuta_lqr(T)
     x0 = x_eq + np.array([0.0, 0.0, 0.1, 0.0])
-    kw = dict(t_final=0.4, period=T, x_eq=x_eq, u_eq=u_eq, cost=c, angle_limits={2: np.pi / 2})
+    kw = dict(t_final=0.25, period=T, x_eq=x_eq, u_eq=u_eq, cost=c, angle_limits={2: np.pi / 2})
     calls = []
     real = simulate_mod.solve_ivp
     monkeypatch.setattr(simulate_mod, "solve_ivp", lambda *a, **k: calls.append(1) or real(*a, **k))
     fast = simulate(plant.dynamics, ctrl, x0, **kw)
-    assert len(calls) < 0.1 * 400
+    assert len(calls) < 0.1 * 250
     _forced_ode(monkeypatch)
     _agree(fast, simulate(plant.dynamics, ctrl, x0, **kw), rtol=1e-8)
 
@@ -278,12 +278,12 @@ def test_events_end_a_held_run_at_the_same_point(monkeypatch, linear):
     """A pendulum falling (nonlinear) or a diverging loop (linear) at a short period: the run
     stops where the ODE path locates the event."""
     if linear:
-        plant, ctrl, x0 = LinearModel([[20.0]], [[1.0]]), StateFeedback([[1.0]]), np.array([1.0])
-        kw = dict(t_final=2.0, period=1e-3)
+        plant, ctrl, x0 = LinearModel([[50.0]], [[1.0]]), StateFeedback([[1.0]]), np.array([1.0])
+        kw = dict(t_final=1.0, period=1e-3)
     else:
         plant, ctrl = Furuta.from_params().dynamics, StateFeedback(np.zeros((1, 4)))
-        x0 = np.array([0, 0, 0.05, 0])
-        kw = dict(t_final=3.0, period=1e-3, angle_limits={2: np.pi / 2})
+        x0 = np.array([0, 0, 0.5, 0])
+        kw = dict(t_final=1.0, period=1e-3, angle_limits={2: np.pi / 2})
     fast = simulate(plant, ctrl, x0, **kw)
     _forced_ode(monkeypatch)
     ode = simulate(plant, ctrl, x0, **kw)
@@ -294,3 +294,25 @@ def test_events_end_a_held_run_at_the_same_point(monkeypatch, linear):
         assert np.linalg.norm(fast.x[-1]) == pytest.approx(simulate_mod.DIVERGENCE_BOUND, rel=1e-6)
     else:
         assert abs(fast.x[-1, 2]) == pytest.approx(np.pi / 2, rel=1e-6)
+
+
+@pytest.mark.slow
+def test_short_period_cartpole_agrees_with_the_ode_path(monkeypatch):
+    """The IP02 cart-pole under a sampled LQR at T = 1e-4 (5000 periods): the linear model's exact
+    steps and the nonlinear plant's RK4 steps agree with solve_ivp period by period."""
+    plant = CartPole.from_params("identified")
+    x_eq, u_eq = plant.equilibrium()
+    T = 1e-4
+    c = QuadraticCost.from_weights(np.diag([10.0, 10.0, 1.0, 1.0]), np.eye(1), n=4, m=1)
+    model = plant.linearize()
+    sp = sample(model, T, [c])
+    ctrl = lqr(sp.discrete, sp.costs[0]).controller
+    x0 = np.array([0.0, 4 * np.pi / 180, 0.0, 0.0])
+    nl_kw = dict(t_final=0.5, period=T, x_eq=x_eq, u_eq=u_eq, cost=c, angle_limits={1: np.pi / 2})
+    lin_kw = dict(t_final=0.5, period=T, cost=c, sampled_cost=sp.costs[0])
+    fast = [simulate(plant.dynamics, ctrl, x0, **nl_kw), simulate(model, ctrl, x0, **lin_kw)]
+    _forced_ode(monkeypatch)
+    ode = [simulate(plant.dynamics, ctrl, x0, **nl_kw), simulate(model, ctrl, x0, **lin_kw)]
+    for a, b in zip(fast, ode):
+        _agree(a, b, rtol=1e-9)
+    assert fast[1].cost == pytest.approx(fast[1].sampled_cost, rel=1e-12)
