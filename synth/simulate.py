@@ -664,8 +664,6 @@ class _RK4Hold:
         The tolerances of the adaptive path.
     """
 
-    WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
-
     def __init__(self, period: float, points: int, rtol: float, atol: float):
         self.T, self.points, self.rtol, self.atol = float(period), int(points), rtol, atol
         s = np.arange(1, self.points) / self.points         # interior points, in units of T
@@ -674,8 +672,10 @@ class _RK4Hold:
         self.Wy5, self.Wf5 = self._hermite(nodes, nodes, s)
         self.Wy4, self.Wf4 = self._hermite(nodes, nodes[[0, 2]], s)
         self.Wf4 = np.insert(self.Wf4, 1, 0.0, axis=1)
-        self.Wf5 *= self.T
-        self.Wf4 *= self.T
+        self.W5 = np.hstack([self.Wy5, self.T * self.Wf5])   # on the rows [y0, y1, y2, f0, f1, f2]
+        self.W4 = np.hstack([self.Wy4, self.T * self.Wf4])
+        # per-step cost weights of the stages: rows (half step 1, half step 2, whole step)
+        self.WEIGHTS = np.kron(np.eye(3), np.array([[1.0], [2.0], [2.0], [1.0]]) / 6.0)
 
     @staticmethod
     def _hermite(values: np.ndarray, slopes: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -690,43 +690,48 @@ class _RK4Hold:
     def step(self, F, x: np.ndarray, du: np.ndarray, x_eq: np.ndarray, W: np.ndarray | None):
         """``(X, cost)``: the points ``x(t_k + j T / points)``, j = 0..points, and the cost; or None."""
         T, H = self.T, 0.5 * self.T
+        n = x.size
+        # rows: the stages of the two half steps and of the whole one (for the cost), then the
+        # nodes x, y1, y2 and their slopes (for the interpolants)
+        S = np.empty((12, n))
+        N = np.empty((6, n))
         with np.errstate(all="ignore"):
             f0 = F(x)
-            y1, st1 = self._rk4(F, x, H, f0)
+            y1 = self._rk4(F, x, H, f0, S[0:4])
             f1 = F(y1)
-            y2, st2 = self._rk4(F, y1, H, f1)
+            y2 = self._rk4(F, y1, H, f1, S[4:8])
             f2 = F(y2)
-            yc, stc = self._rk4(F, x, T, f0)
-            Y, Fs = np.array([x, y1, y2]), np.array([f0, f1, f2])
-            X5 = self.Wy5 @ Y + self.Wf5 @ Fs
-            X4 = self.Wy4 @ Y + self.Wf4 @ Fs
+            yc = self._rk4(F, x, T, f0, S[8:12])
+            N[0], N[1], N[2], N[3], N[4], N[5] = x, y1, y2, f0, f1, f2
+            X5 = self.W5 @ N
             if W is None:
                 cost = cost_c = 0.0
             else:
-                Sx = np.array(st1 + st2 + stc) - x_eq
-                Z = np.hstack([Sx, np.broadcast_to(du, (len(Sx), du.size))])
-                g = np.einsum("ki,ij,kj->k", Z, W, Z).reshape(3, 4) @ self.WEIGHTS
+                Z = np.empty((12, n + du.size))
+                Z[:, :n] = S - x_eq
+                Z[:, n:] = du
+                g = np.einsum("ki,ij,kj->k", Z, W, Z) @ self.WEIGHTS  # (half, half, whole)
                 cost, cost_c = float(H * (g[0] + g[1])), float(T * g[2])
-            X = np.vstack([x, X5, y2])
-            if not (np.all(np.isfinite(X)) and np.all(np.isfinite(yc)) and np.isfinite(cost)):
-                return None
-            rtol, atol = self.rtol, self.atol
             # step doubling: the error of the two half steps is about (y2 - yc) / (2^4 - 1)
-            if (np.any(np.abs(y2 - yc) > 15.0 * (atol + rtol * np.maximum(np.abs(x), np.abs(y2))))
-                    or abs(cost - cost_c) > 15.0 * (atol + rtol * abs(cost))
-                    or np.any(np.abs(X5 - X4) > atol + rtol * np.abs(X5))):
-                return None
+            tol = 15.0 * (self.atol + self.rtol * np.maximum(np.abs(x), np.abs(y2)))
+            if not (np.all(np.abs(y2 - yc) <= tol) and abs(cost - cost_c) <= 15.0 * (self.atol + self.rtol * abs(cost))
+                    and np.all(np.abs(X5 - self.W4 @ N) <= self.atol + self.rtol * np.abs(X5))):
+                return None  # (also where a value is not finite)
+        X = np.empty((self.points + 1, n))
+        X[0], X[1:-1], X[-1] = x, X5, y2
         return X, cost
 
     @staticmethod
-    def _rk4(F, x0, H, k1):
-        s2 = x0 + 0.5 * H * k1
-        k2 = F(s2)
-        s3 = x0 + 0.5 * H * k2
-        k3 = F(s3)
-        s4 = x0 + H * k3
-        k4 = F(s4)
-        return x0 + H / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), [x0, s2, s3, s4]
+    def _rk4(F, x0, H, k1, stages):
+        """One RK4 step of ``H`` from ``x0`` (slope ``k1`` there); the stage states go to ``stages``."""
+        stages[0] = x0
+        stages[1] = s = x0 + (0.5 * H) * k1
+        k2 = F(s)
+        stages[2] = s = x0 + (0.5 * H) * k2
+        k3 = F(s)
+        stages[3] = s = x0 + H * k3
+        k4 = F(s)
+        return x0 + (H / 6.0) * (k1 + k4 + 2.0 * (k2 + k3))
 
 
 def _mode_matrices(plant: LinearModel | SwitchedModel) -> tuple[np.ndarray, np.ndarray]:
