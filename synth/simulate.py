@@ -715,8 +715,9 @@ class _RK4Hold:
             # step doubling: the error of the two half steps is about (y2 - yc) / (2^4 - 1)
             tol = 15.0 * (self.atol + self.rtol * np.maximum(np.abs(x), np.abs(y2)))
             if not (np.all(np.abs(y2 - yc) <= tol) and abs(cost - cost_c) <= 15.0 * (self.atol + self.rtol * abs(cost))
-                    and np.all(np.abs(X5 - self.W4 @ N) <= self.atol + self.rtol * np.abs(X5))):
-                return None  # (also where a value is not finite)
+                    and np.all(np.abs(X5 - self.W4 @ N) <= self.atol + self.rtol * np.abs(X5))
+                    and np.isfinite(cost) and np.all(np.isfinite(y2))):
+                return None  # (NaN fails the comparisons; infinity the last two tests)
         X = np.empty((self.points + 1, n))
         X[0], X[1:-1], X[-1] = x, X5, y2
         return X, cost
