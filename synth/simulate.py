@@ -3,7 +3,12 @@
 The plant is integrated with scipy's ODE solvers.  A sampled controller
 (``period`` given) measures the state at ``t_k = k T`` (optionally with
 Gaussian measurement noise), computes its input and holds it until the next
-sample; a continuous controller acts inside the vector field.  The input may
+sample; a continuous controller acts inside the vector field.  Without a
+disturbance, a held period of a linear plant is propagated exactly (matrix
+exponentials and the exact sampled cost, computed once per run), and one of a
+nonlinear plant by fixed RK4 steps wherever their step-doubling error estimate
+meets the ODE tolerances; ``solve_ivp`` integrates the rest, and every period
+whose points reach an event (an angle limit, divergence), to locate it.  The input may
 be saturated.  The running cost ``z'z = [dx; du]' W [dx; du]`` is integrated
 along with the state, so a simulated cost is an integral, not a sum.  This
 module knows nothing of how the controller was designed.
@@ -21,7 +26,7 @@ from scipy.integrate import solve_ivp
 from synth import tolerances
 from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel, SwitchedModel
-from synth.sampling import QuadraticCost
+from synth.sampling import QuadraticCost, discretize, discretize_cost
 
 #: Simulation outcomes. "settled": at rest (x' ~ 0) at an equilibrium other than x_eq, as a
 #: nonlinear plant with a static friction bias does; "timeout": stopped by the time budget.
@@ -32,6 +37,9 @@ STATIC, SAMPLED_MEMORY, DYNAMIC = "static", "sampled-memory", "dynamic"
 DISTURBANCE_MAX_STEP = 1e-3
 #: Largest run :func:`simulate_fast_hold` stores (steps x batch x states, about 400 MB).
 FAST_HOLD_MAX_VALUES = 50_000_000
+#: Most periods a sample-and-hold run of a nonlinear plant waits before trying fixed RK4 steps
+#: again after their error estimate failed (the wait doubles on each failure, from one period).
+RK4_MAX_SKIP = 8
 #: A run stops as "diverged" when ``|x - x_eq|`` exceeds this many times ``max(1, |x0 - x_eq|)``.
 DIVERGENCE_BOUND = 1e6
 
@@ -181,6 +189,21 @@ def simulate(
     time_budget : float, optional
         Seconds of computation after which the run stops with status ``"timeout"`` (a loop
         too stiff for the integrator, say absurd gains); ``None``: no limit.
+
+    Notes
+    -----
+    Sample and hold without a disturbance is not integrated by ``solve_ivp`` period by period
+    (a millisecond of overhead each, minutes for a horizon of 1e5 short periods) where a
+    cheaper path is as accurate: a ``LinearModel`` or ``SwitchedModel`` plant is stepped by
+    the exact discretization (:func:`synth.sampling.discretize` of the sub-step
+    ``T / points_per_period`` for the recorded points, :func:`synth.sampling.discretize_cost`
+    of ``T`` for the cost: the integral of ``z'z`` over a held period equals the sampled cost);
+    a nonlinear plant by RK4 steps of ``T/2`` whose step-doubling estimate meets ``rtol`` and
+    ``atol`` (:class:`_RK4Hold`; where it does not, that period and up to
+    :data:`RK4_MAX_SKIP` after it go to ``solve_ivp``).  An event is looked for at the
+    recorded points of such a period; where one is reached the period is integrated again by
+    ``solve_ivp``, which locates it (an excursion past a limit and back between two recorded
+    points would go unseen, as between two steps of the adaptive solver).
     """
     if isinstance(plant, SwitchedModel):
         fs = switched_dynamics(plant)
@@ -276,6 +299,7 @@ def simulate(
 
     started = time.perf_counter()
     ts, xs, us, modes = [], [], [], []
+    blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray, int]] = []  # sampled: (t, x, held u, mode)
     total = 0.0
     dsum = 0.0 if Wd is not None else None
     status = RUNNING
@@ -334,6 +358,25 @@ def simulate(
             meas0 = x if noise is None else x + noise * rng.standard_normal(n)
             controller.reset(meas0 - x_eq)
         max_step = np.inf if disturbance is None else DISTURBANCE_MAX_STEP
+        offsets = np.linspace(0.0, period, points_per_period + 1)
+        # a linear plant is propagated exactly over each held period; a nonlinear one by fixed-step
+        # RK4 where its error estimate meets the ODE tolerances; solve_ivp otherwise, and for a
+        # period in which an event (angle limit, divergence) may occur, to locate it
+        held = None
+        if disturbance is None and isinstance(plant, (LinearModel, SwitchedModel)):
+            held = _HeldLinear(plant, period, points_per_period, W, x_eq, u_eq)
+        fixed = disturbance is None and held is None
+        rk4 = _RK4Hold(period, points_per_period, rtol, atol) if fixed else None
+        rk_wait, rk_skip = 0, 0
+
+        def crossed(X: np.ndarray) -> bool:
+            """Whether an event function of :func:`events` reaches zero at a point of ``X`` (or NaN)."""
+            D = X - x_eq
+            if not np.abs(D).max() < blowup / np.sqrt(n):  # then the norm may reach the bound (or NaN)
+                if not np.all(np.isfinite(D)) or np.linalg.norm(D, axis=1).max() >= blowup:
+                    return True
+            return any(np.abs(D[:, i]).max() >= lim for i, lim in limits.items())
+
         for k in range(steps):
             tk = k * period
             if time_budget is not None and time.perf_counter() - started > time_budget:
@@ -343,7 +386,26 @@ def simulate(
             u, md = u_of(meas)
             if Wd is not None:
                 dsum += stage(x, u, Wd[md if len(Wd) > 1 else 0])
-            Wk = None if W is None else W[md if len(W) > 1 else 0]
+            w_index = None if W is None else (md if len(W) > 1 else 0)
+            Wk = None if W is None else W[w_index]
+            step = None
+            if held is not None:
+                step = held.step(x, u, md, w_index)
+            elif fixed and rk_wait == 0:
+                step = rk4.step(lambda xx, u=u, md=md: np.asarray(fs(xx, u, md), float), x, u - u_eq, x_eq, Wk)
+                if step is None:  # the estimate failed: the period is too long for fixed steps here
+                    rk_skip = min(2 * rk_skip + 1, RK4_MAX_SKIP)
+                    rk_wait = rk_skip
+                else:
+                    rk_skip = 0
+            elif fixed:
+                rk_wait -= 1
+            if step is not None and not crossed(step[0][1:]):
+                Xs, c = step
+                blocks.append((tk + offsets[:-1], Xs[:-1], u, md))
+                total += c
+                x = Xs[-1].copy()
+                continue
 
             def rhs(t, y, u=u, Wk=Wk, md=md):
                 xx = y[:n]
@@ -358,26 +420,15 @@ def simulate(
             if sol.status == 1:
                 which = next(i for i, e in enumerate(sol.t_events) if len(e))
                 y_ev = sol.y_events[which][0]
-                for j, tj in enumerate(sol.t):
-                    ts.append(tj)
-                    xs.append(sol.y[:n, j])
-                    us.append(u)
-                    modes.append(md)
-                ts.append(float(sol.t_events[which][0]))
-                xs.append(y_ev[:n])
-                us.append(u)
-                modes.append(md)
+                t_ev = float(sol.t_events[which][0])
+                blocks.append((np.append(sol.t, t_ev), np.vstack([sol.y[:n].T, y_ev[:n]]), u, md))
                 total += float(y_ev[n])
-                t_end = float(sol.t_events[which][0])
+                t_end = t_ev
                 status = FELL if which < len(limits) else (DIVERGED if which == len(limits) else TIMEOUT)
                 break
             if sol.status != 0:
                 raise SolverError(f"ODE integration failed at t = {tk:g} s: {sol.message}")
-            for j, tj in enumerate(sol.t[:-1]):
-                ts.append(tj)
-                xs.append(sol.y[:n, j])
-                us.append(u)
-                modes.append(md)
+            blocks.append((sol.t[:-1], sol.y[:n, :-1].T, u, md))
             total += float(sol.y[n, -1])
             x = sol.y[:n, -1].copy()
         else:
@@ -385,12 +436,16 @@ def simulate(
                 md = 0
             else:
                 u, md = u_of(x)
-            ts.append(steps * period)
-            xs.append(x)
-            us.append(u)
-            modes.append(md)
+            blocks.append((np.array([steps * period]), x[None], u, md))
             t_end = steps * period
-    X = np.array(xs)
+    if blocks:
+        counts = [len(b[0]) for b in blocks]
+        ts = np.concatenate([b[0] for b in blocks])
+        xs = np.concatenate([b[1] for b in blocks])
+        us = np.repeat(np.array([np.asarray(b[2], float).reshape(m) for b in blocks]).reshape(len(blocks), m),
+                       counts, axis=0)
+        modes = np.repeat(np.array([b[3] for b in blocks], int), counts)
+    X = np.array(xs).reshape(len(xs), n)
     mode_arr = np.array(modes, int)
     U = np.array(us).reshape(len(us), m)
     if status == RUNNING:
@@ -398,13 +453,21 @@ def simulate(
         if dev.max() == 0 or dev[-1] <= converge_tol * dev.max():
             status = CONVERGED
         else:
-            rate = np.array([np.linalg.norm(f0(X[k], U[k], mode_arr[k])) for k in range(len(X))])
+            if isinstance(plant, (LinearModel, SwitchedModel)):  # x' = A_i x + B_i u, mode by mode
+                As, Bs = _mode_matrices(plant)
+                which = mode_arr if len(As) > 1 else np.zeros(len(X), int)
+                rate = np.empty(len(X))
+                for i in np.unique(which):
+                    on = which == i
+                    rate[on] = np.linalg.norm(X[on] @ As[i].T + U[on] @ Bs[i].T, axis=1)
+            else:
+                rate = np.array([np.linalg.norm(f0(X[k], U[k], mode_arr[k])) for k in range(len(X))])
             if rate[-1] <= converge_tol * rate.max():
                 status = SETTLED
     sample_modes = mode_arr if period is None else mode_arr[:: points_per_period]
     switches = int(np.count_nonzero(np.diff(sample_modes))) if sample_modes.size > 1 else 0
     return Trajectory(
-        t=np.array(ts), x=X, u=U, mode=mode_arr, cost=total * w_scale,
+        t=np.asarray(ts, float), x=X, u=U, mode=mode_arr, cost=total * w_scale,
         sampled_cost=dsum, switches=switches, status=status, t_end=t_end, x_eq=x_eq, saturated=clipped[0],
     )
 
@@ -495,6 +558,188 @@ def simulate_discrete(
                       cost=total, sampled_cost=total if Wd is not None else None,
                       switches=int(np.count_nonzero(np.diff(mode_arr[:-1]))) if len(mode_arr) > 2 else 0,
                       status=status, t_end=dt * (len(X) - 1), x_eq=np.zeros(n), saturated=clipped)
+
+
+class _HeldLinear:
+    """Exact propagation of a continuous linear plant over one held period.
+
+    With ``dx = x - x_eq`` and ``du = u - u_eq`` the plant is ``dx' = A dx + B du + c``,
+    ``c = A x_eq + B u_eq`` (zero at an equilibrium); the constant is held like an extra input,
+    so ``expm`` of the augmented matrix of :func:`synth.sampling.discretize` with period
+    ``h = T / points_per_period`` gives the recorded points, and the exact sampled cost
+    (:func:`synth.sampling.discretize_cost`) of period ``T`` the integral of ``z'z`` over the
+    period.  The matrices are computed once per plant mode (and cost), on first use.
+
+    Parameters
+    ----------
+    plant : LinearModel or SwitchedModel
+        Continuous-time; the mode of a switched plant is the controller's.
+    period : float
+    points_per_period : int
+    W : list of ndarray or None
+        Running cost weights (one, or one per controller mode), already scaled.
+    x_eq, u_eq : ndarray
+    """
+
+    def __init__(self, plant, period, points_per_period, W, x_eq, u_eq):
+        switched = isinstance(plant, SwitchedModel)
+        self.A = [np.asarray(A) for A in plant.A] if switched else [np.asarray(plant.A)]
+        self.B = [np.asarray(B) for B in plant.B] if switched else [np.asarray(plant.B)]
+        self.switched = switched
+        self.period, self.points = float(period), int(points_per_period)
+        self.W, self.x_eq, self.u_eq = W, x_eq, u_eq
+        self.n = x_eq.size
+        self.maps: dict[int, np.ndarray | None] = {}
+        self.costs: dict[tuple[int, int], np.ndarray | None] = {}
+
+    def _model(self, i: int) -> LinearModel:
+        A, B = self.A[i], self.B[i]
+        c = A @ self.x_eq + (B @ self.u_eq if B.shape[1] else 0.0)
+        return LinearModel(A, np.hstack([B, c[:, None]]))
+
+    def _map(self, i: int) -> np.ndarray | None:
+        """``S`` with ``S[j] @ [dx; du; 1] = dx(j h)``, j = 0..points, or None if ``expm`` overflows."""
+        if i not in self.maps:
+            try:
+                d = discretize(self._model(i), self.period / self.points)
+            except ArgumentError:
+                self.maps[i] = None
+                return None
+            n, k = self.n, d.B.shape[1]
+            Phi = np.eye(n + k)
+            Phi[:n, :n], Phi[:n, n:] = d.A, d.B
+            S = np.empty((self.points + 1, n, n + k))
+            P = np.eye(n + k)
+            for j in range(self.points + 1):
+                S[j] = P[:n]
+                P = Phi @ P
+            self.maps[i] = S.reshape((self.points + 1) * n, n + k)
+        return self.maps[i]
+
+    def _cost(self, i: int, w: int) -> np.ndarray | None:
+        """The exact sampled cost of the period on ``[dx; du; 1]``."""
+        if (i, w) not in self.costs:
+            M = np.asarray(self.W[w])
+            pad = np.zeros((M.shape[0] + 1, M.shape[0] + 1))
+            pad[:-1, :-1] = M
+            try:
+                Wd = discretize_cost(self._model(i), QuadraticCost(pad, self.n), self.period).W
+            except ArgumentError:
+                Wd = None
+            self.costs[(i, w)] = None if Wd is None else np.asarray(Wd)
+        return self.costs[(i, w)]
+
+    def step(self, x: np.ndarray, u: np.ndarray, mode: int, w: int | None):
+        """``(X, cost)``: the points ``x(t_k + j h)``, j = 0..points, and the period's cost; or None."""
+        i = mode if self.switched else 0
+        S = self._map(i)
+        Wd = None if w is None else self._cost(i, w)
+        if S is None or (w is not None and Wd is None):
+            return None
+        v = np.concatenate([x - self.x_eq, u - self.u_eq, [1.0]])
+        X = (S @ v).reshape(self.points + 1, self.n) + self.x_eq
+        return X, (0.0 if w is None else float(v @ Wd @ v))
+
+
+class _RK4Hold:
+    """One held period of a nonlinear plant ``x' = F(x)`` by classical RK4, or ``None``.
+
+    Two steps of ``T/2`` give the end point; one step of ``T`` from the same start is compared
+    with them (step doubling), and the period is accepted only if the estimated error of the two
+    half steps, ``|y_half - y_full| / 15``, is within ``atol + rtol |x|`` in every state and in
+    the cost.  The recorded points between the samples come from the
+    quintic Hermite interpolant of the three nodes (states and slopes at ``0, T/2, T``), accepted
+    only if it agrees to the same tolerance with the quartic one that leaves out the slope at
+    ``T/2`` (an estimate of the error of the quartic).  The running
+    cost ``[dx; du]' W [dx; du]`` is integrated with the stages of the same steps.  Twelve
+    evaluations of ``F`` per period; ``solve_ivp`` (DOP853 with dense output) takes about as many
+    and a millisecond of overhead.
+
+    Parameters
+    ----------
+    period : float
+    points : int
+        Recorded points per period (``x(t_k + j T / points)``, j = 0..points).
+    rtol, atol : float
+        The tolerances of the adaptive path.
+    """
+
+    def __init__(self, period: float, points: int, rtol: float, atol: float):
+        self.T, self.points, self.rtol, self.atol = float(period), int(points), rtol, atol
+        s = np.arange(1, self.points) / self.points         # interior points, in units of T
+        nodes = np.array([0.0, 0.5, 1.0])
+        # value of an interpolant = Wy @ [y0, y1, y2] + Wf @ [f0, f1, f2] (slopes times T)
+        self.Wy5, self.Wf5 = self._hermite(nodes, nodes, s)
+        self.Wy4, self.Wf4 = self._hermite(nodes, nodes[[0, 2]], s)
+        self.Wf4 = np.insert(self.Wf4, 1, 0.0, axis=1)
+        self.W5 = np.hstack([self.Wy5, self.T * self.Wf5])   # on the rows [y0, y1, y2, f0, f1, f2]
+        self.W4 = np.hstack([self.Wy4, self.T * self.Wf4])
+        # per-step cost weights of the stages: rows (half step 1, half step 2, whole step)
+        self.WEIGHTS = np.kron(np.eye(3), np.array([[1.0], [2.0], [2.0], [1.0]]) / 6.0)
+
+    @staticmethod
+    def _hermite(values: np.ndarray, slopes: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Weights of the values at ``values`` and the slopes at ``slopes`` in the polynomial
+        interpolant of them all, evaluated at ``s``."""
+        k = values.size + slopes.size
+        p = np.arange(k)
+        V = np.vstack([values[:, None] ** p, p * slopes[:, None] ** np.maximum(p - 1, 0)])
+        Wt = np.linalg.solve(V.T, (s[:, None] ** p).T).T    # (s ** p) @ inv(V)
+        return Wt[:, : values.size], Wt[:, values.size:]
+
+    def step(self, F, x: np.ndarray, du: np.ndarray, x_eq: np.ndarray, W: np.ndarray | None):
+        """``(X, cost)``: the points ``x(t_k + j T / points)``, j = 0..points, and the cost; or None."""
+        T, H = self.T, 0.5 * self.T
+        n = x.size
+        # rows: the stages of the two half steps and of the whole one (for the cost), then the
+        # nodes x, y1, y2 and their slopes (for the interpolants)
+        S = np.empty((12, n))
+        N = np.empty((6, n))
+        with np.errstate(all="ignore"):
+            f0 = F(x)
+            y1 = self._rk4(F, x, H, f0, S[0:4])
+            f1 = F(y1)
+            y2 = self._rk4(F, y1, H, f1, S[4:8])
+            f2 = F(y2)
+            yc = self._rk4(F, x, T, f0, S[8:12])
+            N[0], N[1], N[2], N[3], N[4], N[5] = x, y1, y2, f0, f1, f2
+            X5 = self.W5 @ N
+            if W is None:
+                cost = cost_c = 0.0
+            else:
+                Z = np.empty((12, n + du.size))
+                Z[:, :n] = S - x_eq
+                Z[:, n:] = du
+                g = np.einsum("ki,ij,kj->k", Z, W, Z) @ self.WEIGHTS  # (half, half, whole)
+                cost, cost_c = float(H * (g[0] + g[1])), float(T * g[2])
+            # step doubling: the error of the two half steps is about (y2 - yc) / (2^4 - 1)
+            tol = 15.0 * (self.atol + self.rtol * np.maximum(np.abs(x), np.abs(y2)))
+            if not (np.all(np.abs(y2 - yc) <= tol) and abs(cost - cost_c) <= 15.0 * (self.atol + self.rtol * abs(cost))
+                    and np.all(np.abs(X5 - self.W4 @ N) <= self.atol + self.rtol * np.abs(X5))
+                    and np.isfinite(cost) and np.all(np.isfinite(y2))):
+                return None  # (NaN fails the comparisons; infinity the last two tests)
+        X = np.empty((self.points + 1, n))
+        X[0], X[1:-1], X[-1] = x, X5, y2
+        return X, cost
+
+    @staticmethod
+    def _rk4(F, x0, H, k1, stages):
+        """One RK4 step of ``H`` from ``x0`` (slope ``k1`` there); the stage states go to ``stages``."""
+        stages[0] = x0
+        stages[1] = s = x0 + (0.5 * H) * k1
+        k2 = F(s)
+        stages[2] = s = x0 + (0.5 * H) * k2
+        k3 = F(s)
+        stages[3] = s = x0 + H * k3
+        k4 = F(s)
+        return x0 + (H / 6.0) * (k1 + k4 + 2.0 * (k2 + k3))
+
+
+def _mode_matrices(plant: LinearModel | SwitchedModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` stacked by mode, shapes (N, n, n) and (N, n, m); N = 1 for a single plant."""
+    if isinstance(plant, SwitchedModel):
+        return np.stack(plant.A), np.stack(plant.B)
+    return np.asarray(plant.A)[None], np.asarray(plant.B)[None]
 
 
 def controller_kind(controller) -> str:
