@@ -12,7 +12,7 @@ from synth import tolerances
 from synth.checks.lmi import lmi_rows
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
-from synth.checks.simulation import SAMPLED_COST_MATCH, discretization_checks
+from synth.checks.simulation import MAX_SIMULATED_SAMPLES, SAMPLED_COST_MATCH, discretization_checks
 from synth.errors import ArgumentError, SolverError
 from synth.linear import SwitchedModel, as_matrix
 from synth.problems import coupled_riccati as crmod
@@ -127,6 +127,12 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     k = int(sim.get("random_initial_states", 20) or 0)
     xs = _random_states(k, n, x0, seed)
     t_final = _horizon(rb, xs)
+    if rb.period is not None and not rb.discrete_plant and t_final / rb.period > MAX_SIMULATED_SAMPLES:
+        # as for one plant: a period far below the loop's time scale would take minutes of stepping
+        rows.append(Check("closed loop simulated", "skipped", f"<= {MAX_SIMULATED_SAMPLES} samples", True,
+                          f"{t_final / rb.period:.3g} samples of {rb.period:g} s over {t_final:g} s are too many "
+                          "to simulate; the certificates above stand on their own"))
+        return rows
     # a plant given in discrete time is stepped; its costs are the given per-step ones
     sampled = list(rb.sampled_costs) if rb.period is not None and not rb.discrete_plant else None
     steps = max(1, round(t_final / rb.period)) if rb.discrete_plant else 0
