@@ -273,9 +273,11 @@ def run(out: Path, *, jobs: int, repeat: int, quick: bool) -> list[Path]:
     t_all = time.perf_counter()
     mline = machine()
     results = {}
+    t_solve = time.perf_counter()
     for name in NETWORKS:
         progress(f"[networks] solving {name} ...")
         results[name] = solved(name, 1)
+    t_solve = time.perf_counter() - t_solve
     tables = []
     for label, fn in (("coordinators", lambda: coordinators_table(results)),
                       ("random states", lambda: random_table(results, states=20 if quick else STATES)),
@@ -283,7 +285,8 @@ def run(out: Path, *, jobs: int, repeat: int, quick: bool) -> list[Path]:
         progress(f"[networks] {label} ...")
         t0 = time.perf_counter()
         tab = fn()
-        tab.seconds = time.perf_counter() - t0
+        # the first table reads the designs solved above: their time is its time
+        tab.seconds = time.perf_counter() - t0 + (t_solve if not tables else 0.0)
         tables.append(tab)
     total = time.perf_counter() - t_all
     cmd = "python -m benchmarks --only networks" + (" --quick" if quick else "")
