@@ -230,6 +230,12 @@ def test_absurd_gains_fail_fast(lqr_artifacts, tmp_path, capsys):
     assert main(["verify", str(path)]) == 1
     assert time.perf_counter() - t0 < 10
     assert "closed loop can be simulated" in capsys.readouterr().out
+    # --json writes the same rows; JSON has no inf: a non-finite figure is its string (was a ValueError)
+    checks = tmp_path / "checks.json"
+    assert main(["verify", str(path), "--json", str(checks)]) == 1
+    rows = json.loads(checks.read_text())
+    assert any(r["value"] in ("inf", "-inf", "nan") for r in rows) and not any(r["passed"] for r in rows
+                                                                               if r["value"] == "inf")
 
 
 def test_deeply_nested_json_is_unreadable_not_a_crash(tmp_path):

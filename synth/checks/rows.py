@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -34,14 +37,28 @@ class Check:
     data: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        v = self.value
-        if isinstance(v, float):
-            v = float(v)
-        out = {"name": self.name, "value": v, "limit": self.limit, "passed": bool(self.passed),
-               "detail": self.detail}
+        """The row as JSON-ready values: a non-finite figure (an absurd artifact's ``inf``) becomes
+        the string ``"inf"`` / ``"-inf"`` / ``"nan"`` (JSON has no such numbers)."""
+        out = {"name": self.name, "value": _json_number(self.value), "limit": self.limit,
+               "passed": bool(self.passed), "detail": self.detail}
         if self.data:
-            out["data"] = dict(self.data)
+            out["data"] = _json_number(dict(self.data))
         return out
+
+
+def _json_number(v):
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return v if math.isfinite(v) else str(v)
+    if isinstance(v, dict):
+        return {k: _json_number(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_json_number(x) for x in v]
+    return v
 
 
 def stored_matches(name: str, stored, recomputed, *, rtol: float, detail: str = "") -> Check:
