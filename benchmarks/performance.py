@@ -213,13 +213,15 @@ def ip02_grid(*, jobs: int, repeat: int, quick: bool) -> Table:
                   "printed (J_i, T_ij), 1 worker, warm")
     cJ, wJ, pJ = (f"compact, {J} workers, cold (worker start and compile included)",
                   f"compact, {J} workers, warm", f"printed (J_i, T_ij), {J} workers, warm")
+    r1 = "coupled Riccati (the default evaluator; SDP only where undecided), 1 worker"
     fns: dict[str, Callable[[], dict[str, Any]]] = {
-        naive: before_warm, c1: cold(1), w1: warm(1), p1: warm(1, formulation="printed")}
+        naive: before_warm, c1: cold(1), w1: warm(1), p1: warm(1, formulation="printed"),
+        r1: warm(1, evaluator="riccati")}
     if J > 1:
         fns |= {cJ: cold(J), wJ: warm(J), pJ: warm(J, formulation="printed")}
-    order = [n for n in (naive, c1, w1, cJ, wJ, p1, pJ) if n in fns]
+    order = [n for n in (naive, c1, w1, cJ, wJ, p1, pJ, r1) if n in fns]
     # Each repetition: the cold rows, then (caches re-warmed) the naive loop and the warm rows.
-    execution = [n for n in (c1, cJ) if n in fns] + [n for n in (naive, w1, p1, wJ, pJ) if n in fns]
+    execution = [n for n in (c1, cJ) if n in fns] + [n for n in (naive, w1, p1, wJ, pJ, r1) if n in fns]
     runs = _interleaved([(n, fns[n]) for n in execution], repeat)
     rows = []
     for name in order:
@@ -247,11 +249,15 @@ def ip02_grid(*, jobs: int, repeat: int, quick: bool) -> Table:
         rows)
     target = by[wJ] if J > 1 else warm1
     x = target["speedup"]
-    best_row = max(rows[1:], key=lambda r: r["speedup"])
+    sdp_rows = [r for r in rows[1:] if r["case"] != r1]
+    best_row = max(sdp_rows, key=lambda r: r["speedup"])
     t.summary.append(
-        f"{target['case']}: {x:.1f}x the naive loop (the issue's target is 10x: "
-        + ("met" if x >= 10 else f"not met, {10 / x:.2f}x short") + f"); fastest row: {best_row['case']}, "
-        f"{best_row['speedup']:.1f}x")
+        f"{target['case']}: {x:.1f}x the naive loop (the SDP route against a 10x target: "
+        + ("met" if x >= 10 else f"not met, {10 / x:.2f}x short: Clarabel's own time is most of it") +
+        f"); fastest SDP row: {best_row['case']}, {best_row['speedup']:.1f}x")
+    ric = by[r1]
+    t.summary.append(f"the default route, {r1}: {ric['speedup']:.0f}x the naive loop ({ric['per_point_ms']:.2f} ms a "
+                     f"point, {ric['solves']} SDP solves), best cost {ric['best']:.6f}")
     if J > 1:
         rJ = by[wJ]
         t.summary.append(
