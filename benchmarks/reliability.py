@@ -375,7 +375,7 @@ def nested_brackets(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
 
 def signal_case(sig: signal.Signals) -> Case:
     def case(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
-        (tmp / "spec.toml").write_text(ip02(after, step="0.02"))
+        (tmp / "spec.toml").write_text(ip02(after, step="0.005"))
         row = run(checkout, ["solve", "spec.toml", "--out", "a.json", "--jobs", "2", "-q"], tmp, send=sig,
                   sigint_handler=sig == signal.SIGINT, workers=True)
         row["artifact_written"] = _is_json_file(tmp / "a.json")
@@ -384,7 +384,7 @@ def signal_case(sig: signal.Signals) -> Case:
 
 
 def progress_pipe(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
-    (tmp / "spec.toml").write_text(ip02(after, step="0.02"))
+    (tmp / "spec.toml").write_text(ip02(after, step="0.005"))
     row = run(checkout, ["solve", "spec.toml", "--out", "a.json", "--jobs", "2"], tmp, workers=True)
     row["artifact_written"] = _is_json_file(tmp / "a.json")
     row["note"] = f"{row['progress_lines']} progress lines on stderr in {row['seconds']:.0f} s"
@@ -433,7 +433,7 @@ CLASSES: list[tuple[str, list[tuple[str, Case]]]] = [
         ("lm-h2 IP02 artifact, gains x 1e298", edited_artifact(lambda a: ip02(a), scale_gains(1e298))),
         ("JSON of 100 000 nested [", nested_brackets),
     ]),
-    ("4. Process faults (lm-h2 IP02, step 0.02, --jobs 2)", [
+    ("4. Process faults (lm-h2 IP02, step 0.005: 40 401 points, --jobs 2)", [
         ("SIGTERM to the main process at 3 s", signal_case(signal.SIGTERM)),
         ("SIGINT (KeyboardInterrupt) at 3 s", signal_case(signal.SIGINT)),
         ("SIGKILL at 3 s (workers counted 5 s later)", signal_case(signal.SIGKILL)),

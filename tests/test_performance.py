@@ -83,7 +83,10 @@ def test_points_match_grid_size(perf):
     for row in doc["tables"]["modes"]["rows"]:
         assert row["points"] == row["grid_size"] == grid_size(row["modes"], discrete=True, step=row["step"])
     for row in doc["tables"]["ip02_grid"]["rows"]:
-        assert row["solves"] == 2 * row["points"]  # every IP02 point is feasible, both modes solved
+        if row["case"].startswith("coupled Riccati"):  # the default route decides every IP02 point itself
+            assert row["solves"] == 0
+        else:
+            assert row["solves"] == 2 * row["points"]  # every IP02 point is feasible, both modes solved
 
 
 def test_three_modes_never_cost_more(perf):
