@@ -392,6 +392,33 @@ def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: 
     return PointOutcome(sol2 if ok else sol, ok, True, 2, sol.solve_time + sol2.solve_time, compile_time)
 
 
+def sdp_design(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, check):
+    """The SDP of objective mode ``k`` at ``Pi`` as a design: ``(solution, gains, lyapunov, check)``
+    with ``P_i = S_i^{-1}``, ``K_i = -Y_i P_i`` and ``check(gains, lyapunov)`` passed, or ``None``
+    (not accepted by :func:`solve_point`, or failing ``check``)."""
+    probs, _ = compiled_problems(data, formulation)
+    out = solve_point(data, formulation, probs[k], Pi)
+    if not out.accepted:
+        return None
+    sol = out.solution
+    lyap = [_inverse_spd(S) for S in sol.S]
+    gains = [-(Y @ P) for Y, P in zip(sol.Y, lyap)]
+    chk = check(gains, lyap)
+    return (out, gains, lyap, chk) if chk.passed else None
+
+
+def sdp_cross_check(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, riccati_cost: float) -> dict:
+    """The SDP of objective mode ``k`` at ``Pi`` against the Riccati infimum ``riccati_cost``: the
+    record ``{"status", "cost", "relative_difference", "solves"}`` (kept, not used by the design)."""
+    probs, _ = compiled_problems(data, formulation)
+    out = solve_point(data, formulation, probs[k], Pi)
+    sol = out.solution
+    cost = float(sol.cost) if out.accepted else None
+    rel = None if cost is None else cost / riccati_cost - 1.0
+    return {"status": sol.status if out.accepted else ("rejected" if sol.feasible else sol.status),
+            "cost": cost, "relative_difference": rel, "solves": out.solves}
+
+
 _RICCATI: OrderedDict[bytes, crmod.CoupledRiccatiProblem] = OrderedDict()
 
 

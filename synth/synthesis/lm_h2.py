@@ -622,20 +622,15 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation,
                        "check": chk, "objective_mode": k, "objective_value": float(r.costs[k]), "S": S, "Y": Y,
                        "best_status": "converged", "best_refined": False, "best_evaluator": "riccati"}
                 if cross:
-                    out["cross_check"] = _cross_check(data, formulation, Pi, k, float(r.costs[k]))
+                    out["cross_check"] = gridmod.sdp_cross_check(data, formulation, Pi, k, float(r.costs[k]))
                 return out
     if k is None:
         return None
-    probs, _ = gridmod.compiled_problems(data, formulation)
-    outc = gridmod.solve_point(data, formulation, probs[k], Pi)
-    if not outc.accepted:
+    found = gridmod.sdp_design(data, formulation, Pi, k, check)
+    if found is None:
         return None
+    outc, gains, lyap, chk = found
     sol = outc.solution
-    lyap = [_inverse_spd(S) for S in sol.S]
-    gains = [-(Y @ P) for Y, P in zip(sol.Y, lyap)]
-    chk = check(gains, lyap)
-    if not chk.passed:
-        return None
     return {"controller": SwitchedStateFeedback(tuple(gains), tuple(lyap)),
             "guaranteed": builtins.min(float(x0v @ P @ x0v) for P in lyap), "metzler": Pi.copy(), "check": chk,
             "objective_mode": int(k), "objective_value": float(sol.cost), "S": tuple(sol.S), "Y": tuple(sol.Y),
@@ -657,25 +652,9 @@ def _strict(r: crmod.CoupledRiccati, x0v: np.ndarray) -> list[np.ndarray] | None
     return [_sym(P) + c * A for P, A in zip(r.P, add)]
 
 
-def _cross_check(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, riccati_cost: float) -> dict:
-    """The SDP of objective mode ``k`` at ``Pi`` against the Riccati infimum (recorded, not used)."""
-    probs, _ = gridmod.compiled_problems(data, formulation)
-    out = gridmod.solve_point(data, formulation, probs[k], Pi)
-    sol = out.solution
-    cost = float(sol.cost) if out.accepted else None
-    rel = None if cost is None else cost / riccati_cost - 1.0
-    return {"status": sol.status if out.accepted else ("rejected" if sol.feasible else sol.status),
-            "cost": cost, "relative_difference": rel, "solves": out.solves}
-
-
 def _sym(M) -> np.ndarray:
     M = np.asarray(M, float)
     return 0.5 * (M + M.T)
-
-
-def _inverse_spd(S: np.ndarray) -> np.ndarray:
-    P = np.linalg.inv(S)
-    return 0.5 * (P + P.T)
 
 
 def cost_factor(cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray]:

@@ -486,38 +486,21 @@ def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmo
                            "unlifted_guaranteed": float(r.guaranteed), "objective_mode": k,
                            "objective_value": float(r.costs[k]), "best_evaluator": "riccati"}
                     if cross:
-                        out["cross_check"] = _cross_check(data, formulation, Pi, k, float(r.costs[k]))
+                        out["cross_check"] = gridmod.sdp_cross_check(data, formulation, Pi, k,
+                                                                     float(r.costs[k]))
                     return out
     k = ev.objective_mode
     if k is None:
         return None
-    probs, _ = gridmod.compiled_problems(data, formulation)
-    outc = gridmod.solve_point(data, formulation, probs[k], Pi)
-    if not outc.accepted:
+    found = gridmod.sdp_design(data, formulation, Pi, k, check)
+    if found is None:
         return None
+    outc, gains, lyap, chk = found
     sol = outc.solution
-    lyap = [_sym(np.linalg.inv(S)) for S in sol.S]
-    gains = [-(Y @ X) for Y, X in zip(sol.Y, lyap)]
-    chk = check(gains, lyap)
-    if not chk.passed:
-        return None
     g = builtins.min(float(x0 @ X @ x0) for X in lyap)
     return {"controller": NetworkCoordinator(gains, lyap, net.states, net.inputs), "guaranteed": g,
             "metzler": Pi.copy(), "check": chk, "lift": None, "unlifted_guaranteed": g, "objective_mode": int(k),
             "objective_value": float(sol.cost), "best_evaluator": "sdp"}
-
-
-def _cross_check(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, riccati_cost: float) -> dict:
-    """The SDP of objective mode ``k`` at ``Pi`` against the Riccati infimum (recorded, not used; the
-    IP02 pair's, ``N n = 2 x 10``, takes 0.5 s in Clarabel, the trio's, ``3 x 15``, 13 s, against about
-    a second for the whole Riccati search)."""
-    probs, _ = gridmod.compiled_problems(data, formulation)
-    out = gridmod.solve_point(data, formulation, probs[k], Pi)
-    sol = out.solution
-    cost = float(sol.cost) if out.accepted else None
-    rel = None if cost is None else cost / riccati_cost - 1.0
-    return {"status": sol.status if out.accepted else ("rejected" if sol.feasible else sol.status),
-            "cost": cost, "relative_difference": rel, "solves": out.solves}
 
 
 def _sym(M) -> np.ndarray:
