@@ -404,7 +404,7 @@ def test_zero_cost_mode_and_strict_certificate():
     r = cr.coupled_riccati(A, B, [o[0] for o in outs], [o[1] for o in outs], Pi, discrete=True,
                            margin=margin, x0=x0)
     assert r.status == "feasible"
-    assert r.costs[1] == 0.0 and 0 < sdp[0][1] < 1e-6
+    assert abs(r.costs[1]) <= 1e-12 and 0 < sdp[0][1] < 1e-6
     assert r.costs[0] == pytest.approx(sdp[0][0], rel=SDP_RTOL)
     chk = check_lm_h2_lmi([A, A], B, outs, r.K, r.P, Pi, discrete=True)
     assert not chk.passed and chk.lyapunov_min_eig[1] == pytest.approx(0.0, abs=1e-12)

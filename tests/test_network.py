@@ -177,16 +177,20 @@ def round_robin_certificate(pair):
 
 def test_tight_lyapunov_matrices_are_singular_on_the_overwritten_input(pair, round_robin_certificate):
     rr, cert, Pi = round_robin_certificate
+    # Zero up to rounding (a few 1e-16 of the matrix's size, depending on the BLAS kernel).
+    def negligible(block, whole):
+        return np.abs(block).max() <= 1e-12 * np.abs(whole).max()
+
     for l in range(2):
         a, b = pair.inputs[l]
-        np.testing.assert_array_equal(rr.P[l][a:b, :], 0.0)
-        np.testing.assert_array_equal(rr.K[l][:, a:b], 0.0)
-        np.testing.assert_array_equal(cert.unlifted[l][a:b, :], 0.0)
+        assert negligible(rr.P[l][a:b, :], rr.P[l])
+        assert negligible(rr.K[l][:, a:b], rr.K[l])
+        assert negligible(cert.unlifted[l][a:b, :], cert.unlifted[l])
     # The literal certificate fails the check on P_i > 0, though every inequality holds.
     chk = check_lm_h2_lmi(np.array(cert.A), np.array(cert.B), cert.outputs, cert.gains, cert.unlifted, Pi,
                           discrete=True, x0=pair.x0)
     assert not chk.passed
-    assert max(chk.lyapunov_min_eig) == 0.0
+    assert max(chk.lyapunov_min_eig) <= 1e-12
 
 
 def test_lifted_certificate_passes_the_check(pair, round_robin_certificate):

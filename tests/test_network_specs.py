@@ -79,6 +79,46 @@ def test_three_members_are_searched_by_default():
     assert d.references.max_length == 6
 
 
+SCALAR_TRIO = "".join(f"""
+[[plant.members]]
+name = "{name}"
+model = "linear"
+A = [[{a}]]
+B = [[1.0]]
+E = [[1.0], [0.0]]
+F = [[0.0], [0.1]]
+x0 = [{x0}]
+""" for name, a, x0 in (("a", 1.0, 1.0), ("b", 0.5, 0.5), ("c", 2.0, -1.0)))
+
+
+def test_a_search_reports_the_evaluations_it_left_undecided(tmp_path, capsys):
+    """Every evaluation of the three-scalar search is decided on any BLAS kernel (the permutation
+    Metzler matrices made the certificate's plain power iteration cycle); one the design could not
+    decide is named in the summary, counted in the artifact and in verify's row."""
+    spec = tmp_path / "trio.toml"
+    spec.write_text('name = "trio"\n[plant]\nmodel = "network"\n' + SCALAR_TRIO
+                    + '[sampling]\nperiod = 0.2\n[design]\nmethod = "lm-h2"\n'
+                    + "[simulation]\nrandom_initial_states = 2\n")
+    out = tmp_path / "trio.json"
+    assert main(["solve", str(spec), "--out", str(out), "--jobs", "1"]) == 0
+    summary = capsys.readouterr().out
+    art = json.loads(out.read_text())
+    assert art["extra"]["unresolved_points"] == 0
+    assert "search: 8 Metzler matrices evaluated" in summary and "unresolved" not in summary
+    assert main(["verify", str(out)]) == 0
+    row = next(li for li in capsys.readouterr().out.splitlines() if "re-derived by coupled Riccati" in li)
+    assert "0 stored as unresolved" in row
+    # An artifact holding an undecided evaluation says so (as the design's summary would).
+    ev = next(e for e in art["search"]["evaluations"] if e["status"] == "infeasible")
+    ev["status"] = "unresolved"
+    out.write_text(json.dumps(art))
+    assert main(["verify", str(out)]) == 0
+    row = next(li for li in capsys.readouterr().out.splitlines() if "re-derived by coupled Riccati" in li)
+    assert "1 stored as unresolved" in row
+    from synth.methods.common import search_lines
+    assert any("1 of 8 evaluations unresolved" in li for li in search_lines(art))
+
+
 def test_periodic_length_shrinks_with_many_members():
     assert [periodic_length(m) for m in (2, 3, 4, 5)] == [4, 6, 6, 5]
     assert periodic_length(4, 3) == 3

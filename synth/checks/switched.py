@@ -374,8 +374,10 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
             if abs(rel) > EVALUATION_MATCH:
                 bad.append(f"point {k}: stored {c:.8g}, Riccati {r.guaranteed:.8g}")
     value = max(worst_match, -worst_below)
+    stored_unresolved = sum(status == "unresolved" for _, _, status, _ in pts)
     detail = (f"{len(idx)} of {len(pts)} re-derived ({'all' if len(idx) == len(pts) else 'seeded sample and the best'})"
-              f"; {unresolved} left unresolved by the iteration")
+              f"; {stored_unresolved} stored as unresolved by the design (neither certified nor refuted; "
+              f"the guarantee does not rest on them); {unresolved} left unresolved by this re-derivation")
     if bad:
         detail += "; " + "; ".join(bad[:3]) + (f"; and {len(bad) - 3} more" if len(bad) > 3 else "")
     rows.append(Check(f"{what} re-derived by coupled Riccati", value, f"<= {EVALUATION_MATCH:g}", not bad, detail))

@@ -75,3 +75,29 @@ def cross_check_entry(record: dict | None) -> dict:
     return {"status": "not run", "cost": None, "relative_difference": None, "solves": 0,
             "reason": "not asked for ([design] cross_check = true solves the SDP of the objective mode at the "
                       "chosen point; the design is certified by the a-posteriori check without it)"}
+
+
+def search_lines(art: dict[str, Any]) -> list[str]:
+    """What the Metzler search or grid of an artifact did: evaluations, why it stopped, and the points
+    it could neither certify nor refute (they are not used; the guarantee does not rest on them)."""
+    lines = []
+    found = art.get("search")
+    if found:
+        evs = found["evaluations"]
+        line = (f"search: {len(evs)} Metzler matrices evaluated (budget {found['budget']}), "
+                f"{found['solves']} SDP solves, stopped: {found['stopped']}")
+        if found.get("on_lattice") is False:
+            line += (f"; the chosen Pi is off the step-{found['reference_step']:g} grid (the search is not "
+                     "limited to a lattice)")
+        lines.append(line)
+        unresolved = sum(e.get("status") == "unresolved" for e in evs)
+        if unresolved:
+            lines.append(f"search: {unresolved} of {len(evs)} evaluations unresolved (neither certified nor "
+                         "refuted by the Riccati iteration or the SDP fallback; not used)")
+    grid = art.get("grid")
+    if grid and grid.get("status") is not None:
+        flat = grid["status"] if "points" in grid else [s for row in grid["status"] for s in row]
+        unresolved = sum(s == "unresolved" for s in flat)
+        if unresolved:
+            lines.append(f"grid: {unresolved} of {len(flat)} points unresolved (neither certified nor refuted)")
+    return lines

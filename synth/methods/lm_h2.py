@@ -18,7 +18,14 @@ from synth import spec_fields as sf
 from synth.errors import SpecError
 from synth.linear import SwitchedModel
 from synth.methods.base import Entries, Method, SpecContext
-from synth.methods.common import cross_check_entry, design_x0, gain_lines, mat, matrix_str
+from synth.methods.common import (
+    cross_check_entry,
+    design_x0,
+    gain_lines,
+    mat,
+    matrix_str,
+    search_lines,
+)
 
 #: The formulations of the LMIs (:mod:`synth.problems.lyapunov_metzler`) a spec may ask for.
 FORMULATIONS = ("compact", "printed")
@@ -193,6 +200,7 @@ class LMH2(Method):
                 "jobs": res.jobs, "backend": res.backend})
         else:
             extra.update({"search_time_s": found.wall_time, "evaluations": len(found.evaluations),
+                          "unresolved_points": sum(e.status == "unresolved" for e in found.evaluations),
                           "solves": found.solves, "jobs": found.jobs, "backend": found.backend})
         if design.controller is not None:
             c = design.controller
@@ -266,21 +274,8 @@ class LMH2(Method):
             lines.append("single-mode costs = " + ", ".join(
                 "none (no stabilizing solution)" if c is None else f"{c:.6g}" for c in costs["per_mode"]))
         lines += closed_loop_lines(art.get("certificates") or {})
-        found = art.get("search")
-        if found:
-            line = (f"search: {len(found['evaluations'])} Metzler matrices evaluated (budget {found['budget']}), "
-                    f"{found['solves']} SDP solves, stopped: {found['stopped']}")
-            if found.get("on_lattice") is False:
-                line += (f"; the chosen Pi is off the step-{found['reference_step']:g} grid (the search is not "
-                         "limited to a lattice)")
-            lines.append(line)
-        grid = art.get("grid")
-        if grid and grid.get("status") is not None:
-            flat = grid["status"] if "points" in grid else [s for row in grid["status"] for s in row]
-            unresolved = sum(s == "unresolved" for s in flat)
-            if unresolved:
-                lines.append(f"grid: {unresolved} of {len(flat)} points unresolved (neither certified nor refuted)")
-        return lines
+        return lines + search_lines(art)
+
 
 
 def closed_loop_key(discrete: bool) -> str:

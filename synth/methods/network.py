@@ -19,7 +19,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth.errors import SpecError
 from synth.methods.base import Entries, SpecContext
-from synth.methods.common import cross_check_entry, mat, matrix_str
+from synth.methods.common import cross_check_entry, mat, matrix_str, search_lines
 
 #: The formulations and evaluators a network spec may ask for (as for one plant).
 FORMULATIONS = ("compact", "printed")
@@ -169,10 +169,12 @@ def entries(section: NetworkSection, design) -> Entries:
     if design.grid is not None:
         res = design.grid
         extra.update(grid_time_s=res.wall_time, grid_points=len(res.grid), feasible_points=int(res.feasible.sum()),
+                     unresolved_points=None if res.status is None else int(np.sum(res.status == "unresolved")),
                      sdp_fallbacks=res.fallbacks, solves=res.solves, jobs=res.jobs, backend=res.backend)
     else:
         found = design.search
         extra.update(search_time_s=found.wall_time, evaluations=len(found.evaluations), solves=found.solves,
+                     unresolved_points=sum(e.status == "unresolved" for e in found.evaluations),
                      jobs=found.jobs, backend=found.backend)
     return Entries(controller=ctrl, costs=costs, design=dsec, certificates=certificates, extra=extra,
                    network=network, discretization={"modes": modes})
@@ -208,7 +210,7 @@ def summary_lines(art: dict[str, Any]) -> list[str]:
     if sim:
         lines.append(f"coordinator simulated from x0: cost {sim['cost']:.6g}; channel share "
                      + ", ".join(f"{n} {100 * s:.0f} %" for n, s in zip(names, sim["share"])))
-    return lines
+    return lines + search_lines(art)
 
 
 __all__ = ["NetworkSection", "entries", "parse", "solve", "summary_lines", "verify"]

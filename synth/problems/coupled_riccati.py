@@ -119,7 +119,8 @@ operator is fixed and its spectral radius (abscissa) decides exactly; else:
    ``R0_i(X) = min_K Acl_i' X Acl_i`` is monotone and positively homogeneous;
    if ``Z >= 0``, ``Z != 0`` has ``R0(Z) >= c Z`` with ``c > 1`` then
    ``L_K(Z) >= R0(Z) >= c Z`` for every ``K``, so ``rho(L_K) >= c > 1``.  ``Z``
-   is found by the power iteration ``Z <- R0(Z) / ||R0(Z)||``, started from the
+   is found by the damped power iteration ``Z <- Z / ||Z|| + R0(Z) / ||R0(Z)||``
+   (the plain one cycles when ``Pi`` is a permutation), started from the
    diverging value iterate.  ``R0`` is evaluated from below without any
    inverse: with ``X = L L'``, ``R0(X) >= C1' (I - U U') C1`` for
    ``C1 = L'A`` and ``U`` the left singular vectors of ``C2 = L'B`` with a
@@ -1431,7 +1432,12 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
                               f"the closed-loop spectral radius is >= {c * (1 - prob.margin):.6g} "
                               "(> 1 - margin) for every gain")
                     return reason, tuple(_frozen(z) for z in Z)
-            Z = RZ / top
+            # The damped step Z <- Z + R0(Z) / growth (normalized) has the same eigenvectors and
+            # converges where the plain one cycles: a Metzler matrix that is a permutation (a
+            # round robin, a cyclic network schedule) makes R0 periodic, and the plain iterate then
+            # rotates among the modes with the right growth but never becomes an eigenvector.
+            Z = Z / zt + RZ / top
+            Z = Z / float(np.abs(Z).max())
         return None
     # Continuous time: project on ker B_i' and test the dual inequality with a positive rate.
     Z = _sym_stack(Z0).copy()
