@@ -851,22 +851,32 @@ def simulate_fast_hold(
     bound = DIVERGENCE_BOUND * np.maximum(1.0, np.linalg.norm(X0, axis=1))
     last = np.full(b, steps)
     alive = np.ones(b, bool)
-    for k in range(steps + 1):
-        md = (np.argmin(np.einsum("bi,kij,bj->bk", x, Ps, x), axis=1) if Ps is not None
-              else np.zeros(b, int))
-        X[k], modes[k] = x, md
-        if k == steps:
-            break
-        with np.errstate(over="ignore", invalid="ignore"):
+    bound2 = bound**2
+    zero = np.zeros(b, int)
+    everyone = True  # no run has stopped yet (the common case: plain updates, no masking)
+    # One Python iteration per hold interval: the loop body is kept to a few numpy calls (the
+    # error state is set once, the bound is tested on |x|^2, which is False for NaN and inf).
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps + 1):
+            md = np.argmin(np.einsum("bi,kij,bj->bk", x, Ps, x), axis=1) if Ps is not None else zero
+            X[k], modes[k] = x, md
+            if k == steps:
+                break
             if Ms is not None:
-                totals += np.where(alive, np.einsum("bi,bij,bj->b", x, Ms[md], x), 0.0)
+                inc = np.einsum("bi,bij,bj->b", x, Ms[md], x)
+                totals += inc if everyone else np.where(alive, inc, 0.0)
             nxt = np.einsum("bij,bj->bi", Phi[md], x)
-            blown = alive & ~(np.isfinite(nxt).all(axis=1) & (np.linalg.norm(nxt, axis=1) <= bound))
-        last[blown] = k
-        alive &= ~blown
-        x = np.where(alive[:, None], nxt, x)
-        if not alive.any():
-            break
+            blown = ~(np.einsum("bi,bi->b", nxt, nxt) <= bound2)
+            if everyone and not blown.any():
+                x = nxt
+                continue
+            blown &= alive
+            last[blown] = k
+            alive &= ~blown
+            everyone = False
+            x = np.where(alive[:, None], nxt, x)
+            if not alive.any():
+                break
     U = -np.einsum("tbij,tbj->tbi", Ks[modes], X)
     t = hold * np.arange(steps + 1)
     out = []

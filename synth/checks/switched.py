@@ -147,7 +147,13 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                         sampled_cost=sampled if with_sampled else None, saturation=sat,
                         noise_std=noise if with_sampled else None, seed=seed)
 
-    lin = linear(x0, with_sampled=True)
+    batched = None
+    if rb.period is None and sat is None and noise is None and not rb.discrete_plant and k:
+        # x0 and the random starts through one fast-hold run (each step is a Python loop over the batch)
+        runs = simulate_fast_hold(rb.model, ctrl, np.vstack([x0, xs]), t_final=t_final, hold=period, cost=cont)
+        lin, batched = runs[0], runs[1:]
+    else:
+        lin = linear(x0, with_sampled=True)
     hold = "" if rb.period is not None else f"; continuous rule as a {period:.3g} s hold"
     span = f"{steps} steps" if rb.discrete_plant else f"{t_final:g} s"
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
@@ -164,7 +170,9 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
 
     if k:
-        if sat is None and not rb.discrete_plant:
+        if batched is not None:
+            trs = batched
+        elif sat is None and not rb.discrete_plant:
             # exact propagation over each hold (for a sampled design: the sampled loop itself;
             # the ODE integral was already compared with the exact sum from x0 above)
             trs = simulate_fast_hold(rb.model, ctrl, xs, t_final=t_final, hold=period, cost=cont)
