@@ -68,15 +68,28 @@ def ip02_compact():
     return ip02(formulation="compact", cross_check=True)
 
 
+#: The SDP grids of the fast tier take every other point of the shipped step-0.1 grid (36 of 121
+#: points, 2 SDPs each; the optimum (0, 0) is among them); the whole grid by the SDPs is table 1 of
+#: benchmarks/performance.py (the benchmarks smoke run of the slow tier).
+SDP_STEP = 0.2
+
+
+def every_other(res) -> np.ndarray:
+    """A step-0.1 grid's per-point values at the points of the step-0.2 grid, as (points, ...)."""
+    side = len(res.grid.p)
+    costs = np.asarray(res.mode_costs).reshape(side, side, -1)[::2, ::2]
+    return costs.reshape(-1, costs.shape[-1])
+
+
 @pytest.fixture(scope="module")
 def ip02_printed():
-    return ip02(formulation="printed", evaluator="sdp")
+    return ip02(formulation="printed", evaluator="sdp", step=SDP_STEP)
 
 
 @pytest.fixture(scope="module")
 def ip02_sdp():
     """The seed's route: every grid point by the two SDPs (compact)."""
-    return ip02(evaluator="sdp")
+    return ip02(evaluator="sdp", step=SDP_STEP)
 
 
 def simulate_discrete(design, steps: int = 400) -> float:
@@ -469,9 +482,11 @@ def test_ip02_riccati_and_sdp_grids_agree(ip02_compact, ip02_sdp):
     ric, sdp = ip02_compact.grid, ip02_sdp.grid
     assert ric.evaluator == "riccati" and sdp.evaluator == "sdp"
     assert set(ric.status) == {"feasible"} and set(ric.evaluated_by) == {"riccati"} and ric.fallbacks == 0
-    assert np.array_equal(np.isfinite(ric.costs), np.isfinite(sdp.costs))
-    np.testing.assert_allclose(sdp.costs, ric.costs, rtol=EVALUATOR_RTOL)
-    assert np.all(sdp.mode_costs >= ric.mode_costs * (1 - BELOW_RTOL))
+    ric_modes = every_other(ric)
+    np.testing.assert_allclose(np.asarray(sdp.grid.p), np.asarray(ric.grid.p)[::2], atol=1e-12)
+    assert np.array_equal(np.isfinite(ric_modes.min(axis=1)), np.isfinite(sdp.costs))
+    np.testing.assert_allclose(sdp.costs, ric_modes.min(axis=1), rtol=EVALUATOR_RTOL)
+    assert np.all(sdp.mode_costs >= ric_modes * (1 - BELOW_RTOL))
     assert ric.best == sdp.best == 0 and ric.solves == 0
     assert ip02_sdp.guaranteed == pytest.approx(ip02_compact.guaranteed, rel=EVALUATOR_RTOL)
     # The chosen design is the Riccati one, cross-checked by the SDP of its objective mode.
@@ -481,15 +496,18 @@ def test_ip02_riccati_and_sdp_grids_agree(ip02_compact, ip02_sdp):
 
 
 def test_ip02_continuous_riccati_and_sdp_agree():
-    """plants/ip02-continuous-h2.toml (max 10, step 1): the Riccati grid against the SDP grid."""
+    """plants/ip02-continuous-h2.toml (max 10, step 1): the Riccati grid against the SDP grid at
+    every other point (36 of 121, step 2)."""
     from synth.pipeline import solve_spec
     from synth.spec import load_spec
 
     spec = load_spec(PLANTS_DIR / "ip02-continuous-h2.toml")
     ric = solve_spec(spec, jobs=1, progress=False).design
-    sdp = lm_h2(ric.model, list(ric.factors), ric.x0, period=None, step=1.0, max=10.0, evaluator="sdp", jobs=1)
-    np.testing.assert_allclose(sdp.grid.costs, ric.grid.costs, rtol=EVALUATOR_RTOL)
-    assert np.all(sdp.grid.mode_costs >= ric.grid.mode_costs * (1 - BELOW_RTOL))
+    sdp = lm_h2(ric.model, list(ric.factors), ric.x0, period=None, step=2.0, max=10.0, evaluator="sdp", jobs=1)
+    ric_modes = every_other(ric.grid)
+    np.testing.assert_allclose(np.asarray(sdp.grid.grid.p), np.asarray(ric.grid.grid.p)[::2], atol=1e-12)
+    np.testing.assert_allclose(sdp.grid.costs, ric_modes.min(axis=1), rtol=EVALUATOR_RTOL)
+    assert np.all(sdp.grid.mode_costs >= ric_modes * (1 - BELOW_RTOL))
     assert ric.guaranteed == pytest.approx(0.0670249, rel=1e-6)  # this project's grid value
 
 
