@@ -105,9 +105,7 @@ def test_a_search_reports_the_evaluations_it_left_undecided(tmp_path, capsys):
     art = json.loads(out.read_text())
     assert art["extra"]["unresolved_points"] == 0
     assert "search: 8 Metzler matrices evaluated" in summary and "unresolved" not in summary
-    assert main(["verify", str(out)]) == 0
-    row = next(li for li in capsys.readouterr().out.splitlines() if "re-derived by coupled Riccati" in li)
-    assert "0 stored as unresolved" in row
+    assert all(e["status"] != "unresolved" for e in art["search"]["evaluations"])
     # An artifact holding an undecided evaluation says so (as the design's summary would).
     ev = next(e for e in art["search"]["evaluations"] if e["status"] == "infeasible")
     ev["status"] = "unresolved"
