@@ -40,6 +40,20 @@ def pytest_collection_modifyitems(config, items):
         config._synth_slow_deselected = len(slow)
 
 
+def pytest_sessionfinish(session):
+    """Under pytest-xdist each worker collects: hand its count of deselected slow tests to the controller."""
+    out = getattr(session.config, "workeroutput", None)
+    if out is not None:
+        out["synth_slow_deselected"] = getattr(session.config, "_synth_slow_deselected", 0)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """pytest-xdist controller: every worker collects the same tests, so any one's count is the count."""
+    n = getattr(node, "workeroutput", {}).get("synth_slow_deselected", 0)
+    node.config._synth_slow_deselected = max(getattr(node.config, "_synth_slow_deselected", 0), n)
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     n = getattr(config, "_synth_slow_deselected", 0)
     if n:

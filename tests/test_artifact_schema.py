@@ -30,9 +30,9 @@ SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml") if "identification" not
 #: Smaller sweeps and grids for the slow shipped specs: the same keys and shapes of artifact in a
 #: few seconds (the full specs are solved and verified in test_shipped_specs.py).
 REDUCED = {
-    "analysis": {"theta_u_max_deg": "4.0", "theta_u_step_deg": "2.0", "slice_theta_u_max_deg": "2.0",
+    "analysis": {"theta_u_max_deg": "2.0", "theta_u_step_deg": "2.0", "slice_theta_u_max_deg": "2.0",
                  "slice_theta_u_step_deg": "2.0", "slice_dtheta_u_max": "0.5", "slice_dtheta_u_step": "0.5",
-                 "t_final": "2.0"},
+                 "t_final": "0.5"},
     "design.grid": {"step": "0.5"},
 }
 #: Continuous-time grids (with a ``max``) are coarsened to the same 3 x 3 points.
