@@ -197,6 +197,27 @@ def test_pair_spec_solves_verifies_and_keeps_its_promises(pair_artifact, capsys)
     assert np.shape(art["discretization"]["Ad"]) == (8, 8)  # the members side by side (own channels)
 
 
+def test_summary_prints_each_member_s_gain_block_and_comparable_costs(pair_artifact):
+    """Issue 15 item 5: per-member gain blocks (own states, own held input), rounding zeros as 0,
+    the guarantee and the references to 8 digits, a tie within the margin said to be one."""
+    from synth.methods.network import summary_lines
+
+    _, art = pair_artifact
+    lines = summary_lines(art)
+    gains = [li for li in lines if li.startswith("K_")]
+    assert len(gains) == 2 and all("own states [" in li and "own held input [" in li for li in gains)
+    assert all(li.endswith("other members' columns 0") for li in gains)
+    assert all("e-1" not in li for li in gains)  # no 1e-17 of rounding printed
+    c = art["costs"]
+    line = next(li for li in lines if li.startswith("guaranteed cost = "))
+    assert f"{c['guaranteed']:.8g}" in line and f"round robin {c['round_robin']:.8g}" in line
+    if c["guaranteed"] > c["round_robin"]:
+        assert any("up to the design margin" in li for li in lines)
+    tampered = json.loads(json.dumps(art))
+    tampered["costs"]["guaranteed"] = c["round_robin"] * 1.01
+    assert any("above the round robin by 1 %" in li for li in summary_lines(tampered))
+
+
 def test_stored_references_are_the_library_s(pair_artifact):
     """The artifact's references, recomputed here from the members' models through the library."""
     _, art = pair_artifact

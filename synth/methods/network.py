@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from synth import spec_fields as sf
+from synth import tolerances
 from synth.errors import SpecError
 from synth.methods.base import Entries, SpecContext
 from synth.methods.common import cross_check_entry, mat, matrix_str, search_lines
@@ -186,31 +187,79 @@ def verify(rb, *, jobs: int | None) -> list:
     return network_checks(rb, jobs=jobs)
 
 
-def summary_lines(art: dict[str, Any]) -> list[str]:
-    """Gains, Pi, the guarantee and the references, the coordinator's shares of the channel."""
-    ctrl = art.get("controller") or {}
-    net = art.get("network") or {}
-    names = [m["name"] for m in net.get("members", [])]
-    lines = [f"K_{i + 1} = {matrix_str(K)}   (w = -K_{i + 1} xi: member {names[i]!r} served)"
-             for i, K in enumerate(ctrl.get("gains", []))]
-    if ctrl:
-        lines.append(f"Pi = {matrix_str(ctrl['metzler'])}")
-    c = art.get("costs") or {}
+#: A gain entry below this times the largest entry of its gain prints as 0 (rounding of the solve).
+ZERO_PRINT_RTOL = 1e-9
+#: Costs the summary compares are printed to this many significant digits.
+COMPARE_DIGITS = 8
+
+
+def _num_str(v: float, scale: float) -> str:
+    """``v`` to six digits, ``0`` when it is rounding noise against ``scale``."""
+    return "0" if abs(v) <= ZERO_PRINT_RTOL * scale else f"{v:.6g}"
+
+
+def gain_block_lines(ctrl: dict[str, Any], members: list[dict[str, Any]]) -> list[str]:
+    """One line per mode: the served member's gain on its own states and its own held input; the
+    columns of the other members, which vanish for decoupled members, as their largest entry."""
+    lines = []
+    for i, K in enumerate(ctrl.get("gains", [])):
+        K = np.atleast_2d(np.asarray(K, float))
+        scale = float(np.abs(K).max()) if K.size else 0.0
+        mem = members[i] if i < len(members) else None
+        if mem is None or "states" not in mem:
+            lines.append(f"K_{i + 1} = {matrix_str(K)}")
+            continue
+        (a, b), (c, d) = mem["states"], mem["inputs"]
+        own = np.zeros(K.shape[1], bool)
+        own[a:b] = own[c:d] = True
+
+        def block(cols, K=K, scale=scale):
+            return "[" + "; ".join(", ".join(_num_str(v, scale) for v in row) for row in K[:, cols]) + "]"
+
+        rest = float(np.abs(K[:, ~own]).max()) if (~own).any() else 0.0
+        others = "0" if rest <= ZERO_PRINT_RTOL * scale else f"up to {rest:.3g} in absolute value"
+        lines.append(f"K_{i + 1} ({mem['name']!r} served): own states {block(slice(a, b))}, own held input "
+                     f"{block(slice(c, d))}; other members' columns {others}")
+    return lines
+
+
+def comparison_line(c: dict[str, Any], names: list[str]) -> list[str]:
+    """The guarantee next to the references, to :data:`COMPARE_DIGITS` digits, and what a tie means."""
 
     def f(v):
-        return "none" if v is None else f"{v:.6g}"
+        return "none" if v is None else f"{v:.{COMPARE_DIGITS}g}"
 
     bp = c.get("best_periodic") or {}
     dp = c.get("relaxed_dp") or {}
     sched = bp.get("schedule")
-    lines.append(f"guaranteed cost = {f(c.get('guaranteed'))}; round robin {f(c.get('round_robin'))}, best periodic "
-                 f"{f(bp.get('cost'))}" + ("" if sched is None else f" ({', '.join(names[i] for i in sched)})")
-                 + f", relaxed DP {f(dp.get('bound'))}, dedicated channels (lower bound) {f(c.get('dedicated'))}")
+    g, rr = c.get("guaranteed"), c.get("round_robin")
+    lines = [f"guaranteed cost = {f(g)}; round robin {f(rr)}, best periodic {f(bp.get('cost'))}"
+             + ("" if sched is None else f" ({', '.join(names[i] for i in sched)})")
+             + f", relaxed DP {f(dp.get('bound'))}, dedicated channels (lower bound) {f(c.get('dedicated'))}"]
+    if g is not None and rr is not None and rr > 0:
+        rel = g / rr - 1.0
+        if rel > 0 and rel <= tolerances.SDP_COST:
+            lines.append(f"guarantee = round robin up to the design margin (+{100 * rel:.2g} %, within the "
+                         f"{tolerances.SDP_COST:g} relative tolerance of verify's row)")
+        elif rel > 0:
+            lines.append(f"guarantee above the round robin by {100 * rel:.3g} %")
+    return lines
+
+
+def summary_lines(art: dict[str, Any]) -> list[str]:
+    """Per-member gain blocks, Pi, the guarantee and the references, the coordinator's shares."""
+    ctrl = art.get("controller") or {}
+    net = art.get("network") or {}
+    members = net.get("members", [])
+    names = [m["name"] for m in members]
+    lines = gain_block_lines(ctrl, members)
+    if ctrl:
+        lines.append(f"Pi = {matrix_str(ctrl['metzler'])}")
+    lines += comparison_line(art.get("costs") or {}, names)
     sim = net.get("simulated")
     if sim:
-        lines.append(f"coordinator simulated from x0: cost {sim['cost']:.6g}; channel share "
-                     + ", ".join(f"{n} {100 * s:.0f} %" for n, s in zip(names, sim["share"])))
+        lines.append(f"coordinator simulated from x0 ({sim['steps']} steps): cost {sim['cost']:.{COMPARE_DIGITS}g}; "
+                     "channel share " + ", ".join(f"{n} {100 * s:.1f} %" for n, s in zip(names, sim["share"])))
     return lines + search_lines(art)
-
 
 __all__ = ["NetworkSection", "entries", "parse", "solve", "summary_lines", "verify"]
