@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import nullcontext
 from pathlib import Path
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
@@ -92,6 +93,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("spec", metavar="SPEC.toml", help="spec file (see docs/spec.md)")
     s.add_argument("--out", "-o", required=True, metavar="ARTIFACT.json", help="where to write the artifact")
     s.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N", help=_JOBS_HELP)
+    s.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the Metzler grid or search and the sweeps on an existing dask.distributed cluster, "
+                   "given by its scheduler's address (e.g. tcp://10.0.0.5:8786; start one with `dask scheduler` "
+                   "and `dask worker ADDRESS --nthreads 1`; needs pip install 'synth[distributed]'). --jobs is then "
+                   "the number of tasks in flight (default: this machine's cores)")
     s.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
 
     v = sub.add_parser("verify", help="re-check certificates and re-simulate an artifact",
@@ -214,9 +220,19 @@ def cmd_solve(args) -> int:
         return _err(bad)
     from synth.errors import SolverError
 
+    where = nullcontext()
+    if args.scheduler is not None:
+        from synth import parallel
+
+        try:
+            parallel.check_scheduler(args.scheduler)
+        except ArgumentError as exc:
+            return _err(_flag(exc, "--scheduler"))
+        where = parallel.execution(backend="dask", scheduler=args.scheduler)
     try:
         spec = load_spec(args.spec)
-        solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet else None)
+        with where:
+            solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet else None)
         art = build_artifact(solved)
     except _user_errors() as exc:
         return _err(_located(exc, args.spec))

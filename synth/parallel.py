@@ -16,10 +16,16 @@ Work is split into chunks (:func:`split`, several per worker, so the load balanc
 progress line moves), and the chunks run in this process (one worker) or with joblib
 (``"loky"``, ``"multiprocessing"``, ``"threading"``) or on a ``dask.distributed`` cluster
 (``"dask"``; imported lazily, ``pip install 'synth[distributed]'``).
+
+Which backend: the ``backend=`` of a function, else the one of the enclosing
+:func:`execution` block (as ``joblib.parallel_config`` sets joblib's), else ``"loky"``.
+``with execution(scheduler="tcp://host:8786"): solve_spec(spec)`` runs every grid, search
+and sweep of the design on that existing cluster.
 """
 
 from __future__ import annotations
 
+import contextvars
 import os
 import sys
 import time
@@ -39,6 +45,12 @@ CHUNKS_PER_JOB = 4
 PROGRESS_INTERVAL = 0.2
 #: Seconds between two progress lines when stderr is not a terminal (a log, a pipe).
 LOG_INTERVAL = 5.0
+#: Seconds to wait for a dask scheduler given by address before giving up.
+SCHEDULER_TIMEOUT = 10.0
+
+# (backend, scheduler) set by :func:`execution` for the runs inside it.
+_EXECUTION: contextvars.ContextVar[tuple[str, str | None] | None] = contextvars.ContextVar("synth_execution",
+                                                                                           default=None)
 
 
 def available_cores() -> int:
@@ -108,6 +120,40 @@ def resolve_jobs(jobs: int | None, *, tasks: int | None = None, small: bool = Fa
     if tasks is not None:
         n = min(n, max(1, int(tasks)))
     return max(1, n)
+
+
+@contextmanager
+def execution(*, backend: str = "dask", scheduler: str | None = None) -> Iterator[None]:
+    """Run every parallel computation inside on ``backend`` (module docstring).
+
+    Parameters
+    ----------
+    backend : str
+        One of :data:`BACKENDS`.
+    scheduler : str, optional
+        Address of an existing ``dask.distributed`` scheduler (``backend="dask"``); without
+        it each run starts a temporary local cluster.
+    """
+    check_backend(backend, scheduler)
+    token = _EXECUTION.set((backend, scheduler))
+    try:
+        yield
+    finally:
+        _EXECUTION.reset(token)
+
+
+def resolve_backend(backend: str | None, scheduler: str | None = None) -> tuple[str, str | None]:
+    """``(backend, scheduler)`` of a run: as given, else the enclosing :func:`execution`'s, else
+    ``("loky", None)``; validated (:func:`check_backend`)."""
+    if backend is None:
+        ctx = _EXECUTION.get()
+        if ctx is None:
+            backend = "loky"
+        else:
+            backend = ctx[0]
+            scheduler = ctx[1] if scheduler is None else scheduler
+    check_backend(backend, scheduler)
+    return backend, scheduler
 
 
 def check_backend(backend: str, scheduler: str | None = None) -> str:
@@ -214,7 +260,12 @@ def dask_client(scheduler: str | None, jobs: int) -> Iterator[Any]:
         raise ArgumentError("backend 'dask' needs the optional dependency dask[distributed] "
                             "(pip install 'synth[distributed]')", argument="backend") from None
     if scheduler is not None:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ArgumentError(f"could not connect to the dask scheduler at {scheduler!r} within "
+                                f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})",
+                                argument="scheduler") from None
         cluster = None
     else:
         cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
@@ -227,7 +278,21 @@ def dask_client(scheduler: str | None, jobs: int) -> Iterator[Any]:
             cluster.close()
 
 
-def run_tasks(func: Callable[..., Any], tasks: Sequence[tuple], *, jobs: int, backend: str = "loky",
+def check_scheduler(scheduler: str) -> None:
+    """Connect to the dask scheduler at ``scheduler`` once (a bad address fails here, in seconds, not
+    in the middle of a design).
+
+    Raises
+    ------
+    ArgumentError
+        dask is not installed, or no scheduler answers at ``scheduler`` within
+        :data:`SCHEDULER_TIMEOUT` seconds.
+    """
+    with dask_client(scheduler, 1):
+        pass
+
+
+def run_tasks(func: Callable[..., Any], tasks: Sequence[tuple], *, jobs: int, backend: str | None = None,
               scheduler: str | None = None, on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
     """Run ``func(*tasks[k])`` for every ``k`` and return the results in task order.
 
@@ -240,11 +305,11 @@ def run_tasks(func: Callable[..., Any], tasks: Sequence[tuple], *, jobs: int, ba
     jobs : int
         Workers (already resolved, :func:`resolve_jobs`); ``1`` runs in this process
         without joblib.
-    backend, scheduler : see :func:`check_backend`.
+    backend, scheduler : see :func:`check_backend` (``None``: :func:`resolve_backend`).
     on_result : callable, optional
         Called with ``(k, result)`` as each task finishes (in completion order).
     """
-    check_backend(backend, scheduler)
+    backend, scheduler = resolve_backend(backend, scheduler)
     results: list[Any] = [None] * len(tasks)
     if jobs <= 1 and backend != "dask":
         for k, args in enumerate(tasks):

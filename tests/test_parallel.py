@@ -82,3 +82,51 @@ def test_jobs_minus_one_in_every_command(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["solve", str(spec), "--out", str(out), "--jobs", "0"])
     assert exc.value.code == 2 and "expected N >= 1 (or -1 for every core)" in capsys.readouterr().err
+
+
+def test_execution_sets_the_backend_of_the_runs_inside():
+    """``with parallel.execution(...)`` is the default of every run inside it; an explicit backend wins."""
+    assert parallel.resolve_backend(None) == ("loky", None)
+    with parallel.execution(backend="threading"):
+        assert parallel.resolve_backend(None) == ("threading", None)
+        assert parallel.resolve_backend("loky") == ("loky", None)
+        assert parallel.run_tasks(pow, [(2, 3), (3, 2)], jobs=2) == [8, 9]
+    with parallel.execution(scheduler="tcp://127.0.0.1:8786"):
+        assert parallel.resolve_backend(None) == ("dask", "tcp://127.0.0.1:8786")
+    assert parallel.resolve_backend(None) == ("loky", None)
+    with pytest.raises(ArgumentError) as e:
+        with parallel.execution(backend="loky", scheduler="tcp://127.0.0.1:8786"):
+            pass
+    assert e.value.argument == "scheduler"
+
+
+def test_solve_with_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    monkeypatch.setattr(parallel, "SCHEDULER_TIMEOUT", 0.5)
+    out = tmp_path / "a.json"
+    assert main(["solve", str(PLANTS_DIR / "ip02-networked-h2.toml"), "--out", str(out),
+                 "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("synth: error: --scheduler: could not connect to the dask scheduler") and err.count("\n") == 1
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_solve_on_an_existing_cluster_gives_the_in_process_design(tmp_path, capsys):
+    """Issue 15 item 4: `synth solve --scheduler ADDRESS` runs the search on a running cluster (here a
+    local one of 2 workers) and writes the design the in-process run writes."""
+    import json
+
+    distributed = pytest.importorskip("dask.distributed")
+    spec = PLANTS_DIR / "ip02-trio-network.toml"
+    here, there = tmp_path / "here.json", tmp_path / "there.json"
+    assert main(["solve", str(spec), "--out", str(here), "--jobs", "1", "-q"]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        assert main(["solve", str(spec), "--out", str(there), "--jobs", "2", "-q",
+                     "--scheduler", cluster.scheduler_address]) == 0
+    a, b = json.loads(here.read_text()), json.loads(there.read_text())
+    assert b["extra"]["backend"] == "dask" and a["extra"]["backend"] == "in-process"
+    assert b["costs"]["guaranteed"] == pytest.approx(a["costs"]["guaranteed"], rel=1e-12)
+    assert b["controller"]["metzler"] == a["controller"]["metzler"]
+    assert main(["verify", str(there)]) == 0

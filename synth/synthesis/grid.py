@@ -658,7 +658,7 @@ def solve_grid(
     *,
     formulation: str = "compact",
     jobs: int | None = None,
-    backend: str = "loky",
+    backend: str | None = None,
     scheduler: str | None = None,
     progress: bool | None = None,
     solver_options: dict[str, Any] | None = None,
@@ -678,7 +678,8 @@ def solve_grid(
         Parallel workers (:mod:`synth.parallel`): ``None`` all cores, in-process for
         grids of fewer than :data:`MIN_PARALLEL_POINTS` points; ``-1`` all cores;
         ``1`` in this process without joblib.
-    backend : {"loky", "multiprocessing", "threading", "dask"}
+    backend : {"loky", "multiprocessing", "threading", "dask"}, optional
+        ``None``: that of the enclosing :func:`synth.parallel.execution`, else ``"loky"``.
         The joblib backend.  ``"dask"`` imports dask lazily.
     scheduler : str, optional
         With ``backend="dask"``: the address of a running scheduler
@@ -711,7 +712,7 @@ def solve_grid(
         raise ArgumentError(f"expected one of {lmp.PATHS}, found {path!r}", argument="path")
     if evaluator not in EVALUATORS:
         raise ArgumentError(f"expected one of {EVALUATORS}, found {evaluator!r}", argument="evaluator")
-    parallel.check_backend(backend, scheduler)
+    backend, scheduler = parallel.resolve_backend(backend, scheduler)
     P = len(grid)
     # A Riccati point costs about a millisecond: worker start-up (about 1.5 s) pays only for big grids.
     threshold = MIN_PARALLEL_POINTS if evaluator == "sdp" else MIN_PARALLEL_RICCATI_POINTS

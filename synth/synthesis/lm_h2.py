@@ -165,7 +165,7 @@ def lm_h2(
     formulation: str = "compact",
     cross_check: bool = False,
     jobs: int | None = None,
-    backend: str = "loky",
+    backend: str | None = None,
     scheduler: str | None = None,
     progress: bool | None = None,
 ) -> SwitchedH2Design:
@@ -220,7 +220,8 @@ def lm_h2(
         not need).  The design is certified by the a-posteriori check either way.
     jobs : int, optional
         Parallel workers (default: all cores for a big grid; in-process otherwise).
-    backend : {"loky", "multiprocessing", "threading", "dask"}
+    backend : {"loky", "multiprocessing", "threading", "dask"}, optional
+        ``None``: that of the enclosing :func:`synth.parallel.execution`, else ``"loky"``.
     scheduler : str, optional
         Dask scheduler address, with ``backend="dask"`` (``None``: a local
         cluster).

@@ -331,7 +331,7 @@ def network_h2(
     max_length: int | None = None,
     cross_check: bool = False,
     jobs: int | None = None,
-    backend: str = "loky",
+    backend: str | None = None,
     scheduler: str | None = None,
     progress: bool | None = None,
 ) -> NetworkH2Design:

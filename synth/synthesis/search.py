@@ -643,7 +643,7 @@ def search_metzler(
     evaluator: str = "riccati",
     formulation: str = "compact",
     jobs: int | None = None,
-    backend: str = "loky",
+    backend: str | None = None,
     scheduler: str | None = None,
     progress: bool | None = None,
     solver_options: dict[str, Any] | None = None,
@@ -666,7 +666,8 @@ def search_metzler(
     jobs : int, optional
         Workers evaluating a batch (:mod:`synth.parallel`); default 1 here (a
         candidate takes about a millisecond), unless ``backend="dask"``.
-    backend : {"loky", "multiprocessing", "threading", "dask"}
+    backend : {"loky", "multiprocessing", "threading", "dask"}, optional
+        ``None``: that of the enclosing :func:`synth.parallel.execution`, else ``"loky"``.
     scheduler : str, optional
         With ``backend="dask"``: a running scheduler's address; ``None`` starts
         one local cluster of ``jobs`` workers for the whole search.
@@ -706,7 +707,7 @@ def search_metzler(
     if formulation not in lmp.FORMULATIONS:
         raise ArgumentError(f"expected one of {lmp.FORMULATIONS}, found {formulation!r}",
                             argument="formulation")
-    parallel.check_backend(backend, scheduler)
+    backend, scheduler = parallel.resolve_backend(backend, scheduler)
     budget = opt.budget or default_budget(N)
     jobs = parallel.resolve_jobs(jobs, tasks=budget, small=backend != "dask")
     bar = parallel.Progress(budget, parallel.want_progress(progress, long=False), label="lm-h2 search",
