@@ -122,7 +122,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon")
     m.add_argument("--linear", action="store_true", help="simulate the linear model even for a built-in plant")
     m.add_argument("--saturation", type=float, metavar="U_MAX", help="clip the input to [-U_MAX, U_MAX]")
-    m.add_argument("--csv", metavar="FILE.csv", help="write t, x, u, mode as CSV")
+    m.add_argument("--csv", metavar="FILE.csv",
+                   help="write the run as CSV: a header row, then t, the states, the inputs (17 digits) and the "
+                   "mode (a network: the member served), counted from 1 as plots and verify count")
 
     g = sub.add_parser("plot", help="draw an lm-h2 artifact: cost over the Metzler grid, trajectories",
                        description="Pictures of a switched H2 design (seed 002 Figures 8 and 9): the "
@@ -204,6 +206,26 @@ def _target(path: str | None, flag: str, *inputs: str) -> str | None:
         check_target(path, inputs=inputs)
     except ArgumentError as exc:
         return _flag(exc, flag)
+    if flag in _FIGURE_FLAGS:
+        return _figure_format(path, flag)
+    return None
+
+
+#: Flags that name a figure file (its suffix picks the format).
+_FIGURE_FLAGS = ("--plot", "--grid", "--trajectories", "--basin")
+
+
+def _figure_format(path: str, flag: str) -> str | None:
+    """The error line when matplotlib cannot write the format ``path``'s suffix names."""
+    suffix = Path(path).suffix.lstrip(".").lower()
+    try:
+        from matplotlib.backend_bases import FigureCanvasBase
+    except ImportError:
+        return None  # the plot itself says that matplotlib is missing
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if suffix not in formats:
+        found = f"{suffix!r}" if suffix else "no suffix"
+        return f"{flag}: expected a figure file ending in one of {', '.join('.' + f for f in sorted(formats))}, found {found}"
     return None
 
 
@@ -373,8 +395,9 @@ def cmd_simulate(args) -> int:
           + (f", {tr.switches} switches" if rb.controller.n_modes > 1 else ""))
     if args.csv:
         names = list(rb.model.state_names) + list(rb.model.input_names)
-        data = np.column_stack([tr.t, tr.x, tr.u, tr.mode])
-        np.savetxt(args.csv, data, delimiter=",", header=",".join(["t", *names, "mode"]), comments="")
+        bad = _write_csv(args.csv, ["t", *names, "mode"], np.column_stack([tr.t, tr.x, tr.u]), tr.mode)
+        if bad:
+            return _err(bad)
     if args.plot:
         from synth.plot import plot_trajectory
 
@@ -385,6 +408,27 @@ def cmd_simulate(args) -> int:
             return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
     return EXIT_OK
+
+
+def _write_csv(path: str, header: list[str], values, modes) -> str | None:
+    """The simulation as CSV (numbers to 17 digits, the last column the mode counted from 1, as the
+    plots and verify count); the error line, or ``None`` when written."""
+    import io
+
+    import numpy as np
+
+    from synth.errors import ArgumentError
+    from synth.jsonfile import write_text
+
+    buf = io.StringIO()
+    data = np.column_stack([values, np.asarray(modes, int) + 1])
+    np.savetxt(buf, data, delimiter=",", header=",".join(header), comments="",
+               fmt=["%.17g"] * (data.shape[1] - 1) + ["%d"])
+    try:
+        write_text(buf.getvalue(), path)
+    except ArgumentError as exc:
+        return _flag(exc, "--csv")
+    return None
 
 
 def _simulate_network(args, art: dict, rb) -> int:
@@ -412,8 +456,9 @@ def _simulate_network(args, art: dict, rb) -> int:
           f"max |u| = {np.abs(tr.u).max():.4g}; channel share {shares}")
     if args.csv:
         names = list(rb.model.state_names) + list(rb.model.input_names)
-        data = np.column_stack([tr.t, tr.x, tr.u, tr.mode])
-        np.savetxt(args.csv, data, delimiter=",", header=",".join(["t", *names, "served"]), comments="")
+        bad = _write_csv(args.csv, ["t", *names, "served"], np.column_stack([tr.t, tr.x, tr.u]), tr.mode)
+        if bad:
+            return _err(bad)
     if args.plot:
         from synth.plot import plot_network
 
@@ -432,6 +477,10 @@ def cmd_plot(args) -> int:
 
     if not (args.grid or args.trajectories or args.basin):
         return _err("nothing to draw: give --grid, --trajectories or --basin FILE.png")
+    bad = (_target(args.grid, "--grid", *args.artifact) or _target(args.trajectories, "--trajectories", *args.artifact)
+           or _target(args.basin, "--basin", *args.artifact))
+    if bad:
+        return _err(bad)
     if args.basin:
         try:
             return _plot_basin(args)
@@ -599,6 +648,8 @@ def main(argv: list[str] | None = None) -> int:
     import signal
     import warnings
 
+    from synth.errors import ArgumentError
+
     _one_blas_thread()
     _quiet_resource_tracker()
     parser = _parser()
@@ -624,6 +675,10 @@ def main(argv: list[str] | None = None) -> int:
     except _Terminated:
         print("synth: terminated; nothing was written", file=sys.stderr)
         return EXIT_TERMINATED
+    except ArgumentError as exc:
+        if exc.argument != "path":
+            raise
+        return _err(exc.detail)  # a figure or table that could not be written (a full device, ...)
     finally:
         warnings.showwarning = shown
         if previous is not None:

@@ -1,11 +1,19 @@
-"""JSON files as synth writes and reads them: atomically written (a temporary file in the target
-folder, then a rename, keeping a replaced file's permissions), read without NaN or infinities."""
+"""Files as synth writes them, and JSON as it reads it.
+
+Every file synth writes (artifacts, identification results, check tables, CSV, plots) goes through
+:func:`write_bytes`: a regular file is written atomically (a temporary file in the target folder,
+then a rename, keeping a replaced file's permission bits but never its setuid, setgid or sticky
+bit); a symbolic link is followed (the file it names is replaced, the link stays); a target that
+is not a regular file (``/dev/null``, a FIFO, a terminal) is written through, never renamed over.
+JSON is read without NaN or infinities."""
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -50,6 +58,8 @@ def check_target(path: str | Path, *, inputs: tuple[str | Path, ...] = ()) -> Pa
     """
     if not str(path).strip():
         raise ArgumentError("expected a file name, found an empty one", argument="path")
+    if str(path).endswith(("/", os.sep)):
+        raise ArgumentError(f"{str(path)!r} ends with a path separator, expected a file name", argument="path")
     path = Path(path)
     if path.is_dir():
         raise ArgumentError(f"{str(path)!r} is a folder, expected a file name", argument="path")
@@ -71,34 +81,41 @@ def _new_file_mode() -> int:
     return 0o666 & ~mask
 
 
-def write_json(obj: Any, path: str | Path) -> Path:
-    """Write ``obj`` as JSON to ``path`` atomically (temporary file, then rename).
+def _describe(exc: OSError) -> str:
+    """``No space left on device (ENOSPC)``."""
+    name = errno.errorcode.get(exc.errno or 0)
+    text = exc.strerror or str(exc)
+    return f"{text} ({name})" if name else text
 
-    Used for every JSON file synth writes (artifacts, identification results,
-    check tables): a reader never sees a half-written file.
 
-    A replaced file keeps its permissions; a new one gets the umask's.
+def write_bytes(data: bytes, path: str | Path) -> Path:
+    """Write ``data`` to ``path`` (module docstring: atomic for a regular file, through for others).
 
     Raises
     ------
     ArgumentError
         If the target cannot be written (:func:`check_target`), or the write fails (a full
-        disk: argument ``path``, the previous file intact).
-    ValueError
-        If ``obj`` holds NaN or infinity (JSON forbids them).
+        disk or device: argument ``path``, the error named, a previous regular file intact).
     """
     path = check_target(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    if path.exists() and not stat.S_ISREG(os.stat(path).st_mode):
+        try:
+            with open(path, "wb") as fh:
+                fh.write(data)
+        except OSError as exc:
+            raise ArgumentError(f"cannot write {path.name}: {_describe(exc)}", argument="path") from None
+        return path
     folder = path.parent if str(path.parent) else Path(".")
-    text = json.dumps(obj, indent=1, allow_nan=False)
-    mode = (os.stat(path).st_mode & 0o7777) if path.exists() else _new_file_mode()
+    mode = (os.stat(path).st_mode & 0o777) if path.exists() else _new_file_mode()
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:
-        raise ArgumentError(f"cannot write in {str(folder)!r}: {exc.strerror}", argument="path") from None
+        raise ArgumentError(f"cannot write in {str(folder)!r}: {_describe(exc)}", argument="path") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.write("\n")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, mode)
@@ -109,10 +126,29 @@ def write_json(obj: Any, path: str | Path) -> Path:
         except OSError:
             pass
         if isinstance(exc, OSError):
-            raise ArgumentError(f"cannot write {path.name}: {exc.strerror or exc} (nothing was replaced)",
+            raise ArgumentError(f"cannot write {path.name}: {_describe(exc)} (nothing was replaced)",
                                 argument="path") from None
         raise
     return path
+
+
+def write_text(text: str, path: str | Path) -> Path:
+    """:func:`write_bytes` of ``text`` in UTF-8."""
+    return write_bytes(text.encode("utf-8"), path)
+
+
+def write_json(obj: Any, path: str | Path) -> Path:
+    """Write ``obj`` as JSON to ``path`` (:func:`write_bytes`: a reader never sees a half-written file).
+
+    Raises
+    ------
+    ArgumentError
+        If the target cannot be written (:func:`check_target`), or the write fails.
+    ValueError
+        If ``obj`` holds NaN or infinity (JSON forbids them).
+    """
+    check_target(path)
+    return write_text(json.dumps(obj, indent=1, allow_nan=False) + "\n", path)
 
 
 def read_json(path: str | Path) -> Any:

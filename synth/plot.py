@@ -36,9 +36,23 @@ def save_figure(fig, path: str | Path, title: str = "") -> Path:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        write_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
     return path
+
+
+def write_figure(fig, path: str | Path, **savefig) -> Path:
+    """``fig`` rendered in the format its suffix names and written by
+    :func:`synth.jsonfile.write_bytes` (atomic; through to a device)."""
+    import io
+
+    from synth.jsonfile import write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format=Path(path).suffix.lstrip(".").lower() or "png", **savefig)
+    return write_bytes(buf.getvalue(), path)
 
 
 def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: str = "") -> Path:
@@ -310,5 +324,5 @@ def plot_basins(
         a2.set_ylabel("theta_u'(0) [rad/s]")
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path)
+        write_figure(fig, path)
     return fig

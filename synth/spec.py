@@ -10,6 +10,8 @@ found.  See ``docs/spec.md`` for every key.
 from __future__ import annotations
 
 import hashlib
+import os
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +24,12 @@ from synth import spec_fields as sf
 from synth.errors import SpecError
 
 BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
+#: Largest spec file read (a 1000-state plant written out is about 20 MiB less).
+MAX_SPEC_BYTES = 32 * 2**20
+#: Largest ``[simulation] random_initial_states`` (each start is a closed-loop simulation in verify).
+MAX_RANDOM_INITIAL_STATES = 10_000
+#: Largest ``[simulation] seed`` (numpy's seeds are non-negative; 2^63 - 1 keeps it an int64).
+MAX_SEED = 2**63 - 1
 #: ``[plant] model`` values: one plant, a switched plant, several plants on one channel.
 MODELS = ("linear", *BUILTIN_MODELS, "switched", "network")
 
@@ -112,19 +120,25 @@ class Spec:
 
 
 def load_spec(path: str | Path) -> Spec:
-    """Read and validate a spec file.
+    """Read and validate a spec file (a regular file of at most :data:`MAX_SPEC_BYTES`).
 
     Raises
     ------
     SpecError
-        Unreadable file, malformed TOML, unknown or missing keys, values of
-        the wrong type; the message starts with the file name.
+        Unreadable file, not a regular file, too large, malformed TOML, unknown or missing
+        keys, values of the wrong type; the message starts with the file name.
     """
     path = Path(path)
     try:
-        data = path.read_bytes()
+        with open(path, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise SpecError("expected a regular file (not a device, a FIFO or a folder)", source=str(path))
+            data = fh.read(MAX_SPEC_BYTES + 1)
     except OSError as exc:
         raise SpecError(f"cannot read the spec file: {exc.strerror}", source=str(path)) from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError(f"the spec file is larger than {MAX_SPEC_BYTES // 2**20} MiB, the limit of a spec",
+                        source=str(path))
     return parse_spec(data, source=str(path))
 
 
@@ -139,6 +153,8 @@ def parse_spec(data: bytes | str, *, source: str = "<string>") -> Spec:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"malformed TOML: {exc}", source=source) from None
+    except RecursionError:
+        raise SpecError("malformed TOML: arrays or tables nested too deeply", source=source) from None
     try:
         spec = _parse(raw)
     except SpecError as exc:
@@ -351,12 +367,12 @@ def _parse_simulation(t: dict) -> SimulationSpec:
             raise SpecError("expected standard deviations >= 0", key="simulation.noise_std")
         kw["noise_std"] = arr
     if "seed" in t:
-        kw["seed"] = sf.integer(t["seed"], "simulation.seed")
+        kw["seed"] = sf.integer(t["seed"], "simulation.seed", minimum=0, maximum=MAX_SEED)
     if "nonlinear" in t:
         kw["nonlinear"] = sf.boolean(t["nonlinear"], "simulation.nonlinear")
     if "cutoff" in t:
         kw["cutoff"] = sf.number(t["cutoff"], "simulation.cutoff", positive=True)
     if "random_initial_states" in t:
         kw["random_initial_states"] = sf.integer(t["random_initial_states"], "simulation.random_initial_states",
-                                                 minimum=0)
+                                                 minimum=0, maximum=MAX_RANDOM_INITIAL_STATES)
     return SimulationSpec(**kw)

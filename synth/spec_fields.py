@@ -65,12 +65,14 @@ def number(value: Any, key: str, *, positive: bool = False, nonnegative: bool = 
     return v
 
 
-def integer(value: Any, key: str, *, minimum: int | None = None) -> int:
-    """A whole number (not a float, not a boolean)."""
+def integer(value: Any, key: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """A whole number (not a float, not a boolean), within ``[minimum, maximum]`` when given."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise SpecError(f"expected an integer, found {type(value).__name__} {value!r:.40}", key=key)
     if minimum is not None and value < minimum:
         raise SpecError(f"expected an integer >= {minimum}, found {value}", key=key)
+    if maximum is not None and value > maximum:
+        raise SpecError(f"expected an integer <= {maximum} (the limit of this key), found {value}", key=key)
     return value
 
 

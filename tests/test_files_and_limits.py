@@ -1,0 +1,133 @@
+"""Issue 16 sections 3, 4 and 6: counts a spec or an artifact holds are capped before they are used,
+inputs that used to end in a traceback get one line and exit 2, and every file synth writes is
+written safely (atomic for a regular file, through to a device or a FIFO, a symlink followed,
+no setuid bit carried, a full device named)."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import threading
+from pathlib import Path
+
+import pytest
+from conftest import PLANTS_DIR
+
+from synth.cli import main
+from synth.jsonfile import write_text
+
+LQR = (PLANTS_DIR / "double-integrator-lqr-sampled.toml").read_text()
+
+
+def _one_line(capsys, *fragments):
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("synth: error: ") and "Traceback" not in err, err
+    for f in fragments:
+        assert f in err, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def artifact(tmp_path_factory):
+    out = tmp_path_factory.mktemp("a") / "lqr.json"
+    spec = out.with_suffix(".toml")
+    spec.write_text(LQR)
+    assert main(["solve", str(spec), "--out", str(out), "-q"]) == 0
+    return out
+
+
+# -- spec and artifact limits ------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, key, fragment", [
+    ("a = " + "[" * 1000 + "]" * 1000 + "\n", None, "nested too deeply"),
+    (LQR + "\n[simulation]\nseed = -1\n", "simulation.seed", ">= 0"),
+    (LQR + "\n[simulation]\nrandom_initial_states = 1000000000\n", "simulation.random_initial_states",
+     "<= 10000"),
+])
+def test_spec_limits_are_one_line_exit_2(tmp_path, capsys, text, key, fragment):
+    spec = tmp_path / "s.toml"
+    spec.write_text(text)
+    out = tmp_path / "a.json"
+    assert main(["solve", str(spec), "--out", str(out)]) == 2
+    _one_line(capsys, fragment, *([key] if key else []))
+    assert not out.exists()
+
+
+def test_a_spec_that_is_not_a_regular_file_is_refused_without_reading_it(tmp_path, capsys):
+    if not Path("/dev/zero").exists():
+        pytest.skip("no /dev/zero on this platform")
+    assert main(["solve", "/dev/zero", "--out", str(tmp_path / "a.json")]) == 2
+    _one_line(capsys, "expected a regular file")
+
+
+@pytest.mark.parametrize("key, value, fragment", [
+    ("seed", -1, ">= 0"),
+    ("random_initial_states", 10**9, "<= 10000"),
+])
+def test_artifact_limits_are_one_line_exit_2(artifact, tmp_path, capsys, key, value, fragment):
+    art = json.loads(artifact.read_text())
+    art["simulation"][key] = value
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps(art))
+    assert main(["verify", str(path)]) == 2
+    _one_line(capsys, f"simulation.{key}", fragment)
+
+
+# -- output files --------------------------------------------------------------------------------
+
+def test_a_figure_format_matplotlib_cannot_write_is_refused_before_any_work(artifact, tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    assert main(["simulate", str(artifact), "--plot", str(tmp_path / "p.xyz")]) == 2
+    err = _one_line(capsys, "--plot: expected a figure file ending in one of", ".png", "'xyz'")
+    assert capsys.readouterr().out == "" and "simulated" not in err
+
+
+def test_a_trailing_separator_is_not_a_file_name(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text(LQR)
+    assert main(["solve", str(spec), "--out", str(tmp_path / "out.json") + "/"]) == 2
+    _one_line(capsys, "--out", "ends with a path separator")
+
+
+def test_csv_counts_modes_from_one_and_a_full_device_is_named(artifact, tmp_path, capsys):
+    csv = tmp_path / "t.csv"
+    assert main(["simulate", str(artifact), "--csv", str(csv)]) == 0
+    rows = csv.read_text().splitlines()
+    assert rows[0].split(",")[-1] == "mode" and {r.split(",")[-1] for r in rows[1:]} == {"1"}
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full on this platform")
+    capsys.readouterr()
+    assert main(["simulate", str(artifact), "--csv", "/dev/full"]) == 2
+    _one_line(capsys, "--csv", "No space left on device (ENOSPC)")
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+
+
+def test_a_symlink_is_followed_and_kept(tmp_path):
+    real, link = tmp_path / "real.json", tmp_path / "link.json"
+    real.write_text("old")
+    link.symlink_to(real)
+    write_text("new\n", link)
+    assert link.is_symlink() and real.read_text() == "new\n"
+
+
+def test_a_fifo_is_written_through_not_replaced(tmp_path):
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs on this platform")
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()))
+    reader.start()
+    write_text("through\n", fifo)
+    reader.join(timeout=10)
+    assert got == ["through\n"] and stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_a_replaced_file_keeps_its_permissions_but_no_setuid_bit(tmp_path):
+    path = tmp_path / "a.json"
+    path.write_text("old")
+    os.chmod(path, 0o4750)
+    write_text("new\n", path)
+    mode = stat.S_IMODE(os.stat(path).st_mode)
+    assert mode == 0o750 and path.read_text() == "new\n"
