@@ -149,6 +149,9 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("spec", metavar="SPEC.toml", help="identification spec (see docs/identification.md)")
     i.add_argument("--out", "-o", required=True, metavar="FILE.json", help="where to write the result")
     i.add_argument("--plot", metavar="FILE.png", help="also draw data against the identified model")
+    i.add_argument("--data-root", metavar="DIR",
+                   help="the folder the spec's data files must lie in (default: the spec's own folder; a data "
+                   "path that resolves outside it is refused)")
     i.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
 
     sub.add_parser("models", help="list the built-in plants, their states and parameter sets")
@@ -559,17 +562,27 @@ def _plot_basin(args) -> int:
 
 def cmd_identify(args) -> int:
     from synth.errors import ArgumentError
-    from synth.identification.run import format_summary, plot_identification, run_identification
+    from synth.identification.run import (
+        format_summary,
+        load_identification_spec,
+        plot_identification,
+        run_identification,
+    )
     from synth.jsonfile import write_json
 
     out = Path(args.out)
-    bad = _target(args.out, "--out", args.spec) or _target(args.plot, "--plot", args.spec, args.out)
+    try:
+        records = [str(p) for p in load_identification_spec(args.spec, data_root=args.data_root).data_files]
+    except _user_errors() as exc:
+        return _err(_located(exc, args.spec))
+    bad = (_target(args.out, "--out", args.spec, *records)
+           or _target(args.plot, "--plot", args.spec, args.out, *records))
     if bad:
         return _err(bad)
     try:
-        result = run_identification(args.spec)
+        result = run_identification(args.spec, data_root=args.data_root)
         if args.plot:
-            plot_identification(result, args.spec, args.plot)
+            plot_identification(result, args.spec, args.plot, data_root=args.data_root)
         write_json(result, out)
     except ArgumentError as exc:
         return _err(_flag(exc, "--out"))

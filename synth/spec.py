@@ -10,9 +10,6 @@ found.  See ``docs/spec.md`` for every key.
 from __future__ import annotations
 
 import hashlib
-import os
-import stat
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,8 +21,6 @@ from synth import spec_fields as sf
 from synth.errors import SpecError
 
 BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
-#: Largest spec file read (a 1000-state plant written out is about 20 MiB less).
-MAX_SPEC_BYTES = 32 * 2**20
 #: Largest ``[simulation] random_initial_states`` (each start is a closed-loop simulation in verify).
 MAX_RANDOM_INITIAL_STATES = 10_000
 #: Largest ``[simulation] seed`` (numpy's seeds are non-negative; 2^63 - 1 keeps it an int64).
@@ -120,7 +115,8 @@ class Spec:
 
 
 def load_spec(path: str | Path) -> Spec:
-    """Read and validate a spec file (a regular file of at most :data:`MAX_SPEC_BYTES`).
+    """Read and validate a spec file (a regular file of at most
+    :data:`synth.spec_fields.MAX_SPEC_BYTES`).
 
     Raises
     ------
@@ -129,17 +125,7 @@ def load_spec(path: str | Path) -> Spec:
         keys, values of the wrong type; the message starts with the file name.
     """
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
-                raise SpecError("expected a regular file (not a device, a FIFO or a folder)", source=str(path))
-            data = fh.read(MAX_SPEC_BYTES + 1)
-    except OSError as exc:
-        raise SpecError(f"cannot read the spec file: {exc.strerror}", source=str(path)) from None
-    if len(data) > MAX_SPEC_BYTES:
-        raise SpecError(f"the spec file is larger than {MAX_SPEC_BYTES // 2**20} MiB, the limit of a spec",
-                        source=str(path))
-    return parse_spec(data, source=str(path))
+    return parse_spec(sf.read_spec_file(path), source=str(path))
 
 
 def parse_spec(data: bytes | str, *, source: str = "<string>") -> Spec:
@@ -149,12 +135,7 @@ def parse_spec(data: bytes | str, *, source: str = "<string>") -> Spec:
         text = raw_bytes.decode("utf-8")
     except UnicodeDecodeError:
         raise SpecError("the spec file is not UTF-8 text", source=source) from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"malformed TOML: {exc}", source=source) from None
-    except RecursionError:
-        raise SpecError("malformed TOML: arrays or tables nested too deeply", source=source) from None
+    raw = sf.toml(text, source)
     try:
         spec = _parse(raw)
     except SpecError as exc:

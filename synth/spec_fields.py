@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
+import stat
+import tomllib
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -63,6 +67,41 @@ def number(value: Any, key: str, *, positive: bool = False, nonnegative: bool = 
     if nonnegative and v < 0:
         raise SpecError(f"expected a number >= 0, found {value}", key=key)
     return v
+
+
+#: Largest spec file read (a 1000-state plant written out is about 20 MiB less).
+MAX_SPEC_BYTES = 32 * 2**20
+
+
+def read_spec_file(path: Path) -> bytes:
+    """The bytes of a spec file: a regular file of at most :data:`MAX_SPEC_BYTES`.
+
+    Raises
+    ------
+    SpecError
+        Unreadable, not a regular file (a device such as ``/dev/zero``, a FIFO), or too large.
+    """
+    try:
+        with open(path, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise SpecError("expected a regular file (not a device, a FIFO or a folder)", source=str(path))
+            data = fh.read(MAX_SPEC_BYTES + 1)
+    except OSError as exc:
+        raise SpecError(f"cannot read the spec file: {exc.strerror}", source=str(path)) from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError(f"the spec file is larger than {MAX_SPEC_BYTES // 2**20} MiB, the limit of a spec",
+                        source=str(path))
+    return data
+
+
+def toml(text: str, source: str) -> dict[str, Any]:
+    """``tomllib.loads`` with its failures as one :class:`SpecError` naming ``source``."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"malformed TOML: {exc}", source=source) from None
+    except RecursionError:
+        raise SpecError("malformed TOML: arrays or tables nested too deeply", source=source) from None
 
 
 def integer(value: Any, key: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
@@ -155,5 +194,5 @@ def spec_keys(mapping: Mapping[str, str], *, default: str | None = None) -> Iter
         raise SpecError(exc.detail, key=map_argument(exc.argument, mapping, default)) from None
 
 
-__all__ = ["boolean", "check_keys", "integer", "map_argument", "matrix", "names", "number", "poles", "required",
-           "spec_keys", "string", "table", "tables", "vector"]
+__all__ = ["MAX_SPEC_BYTES", "boolean", "check_keys", "integer", "map_argument", "matrix", "names", "number", "poles",
+           "read_spec_file", "required", "spec_keys", "string", "table", "tables", "toml", "vector"]

@@ -131,3 +131,37 @@ def test_a_replaced_file_keeps_its_permissions_but_no_setuid_bit(tmp_path):
     write_text("new\n", path)
     mode = stat.S_IMODE(os.stat(path).st_mode)
     assert mode == 0o750 and path.read_text() == "new\n"
+
+
+# -- identification data: read only where the user pointed, never echoed unvetted ----------------
+
+IDENT = (PLANTS_DIR / "ip02-identification.toml").read_text()
+
+
+def test_identification_data_outside_the_spec_folder_is_refused(tmp_path, capsys):
+    secret = tmp_path / "secret.csv"
+    secret.write_text("root:x:0:0:TOKEN=hunter2\n1,2\n3,4\n")
+    (tmp_path / "specs").mkdir()
+    spec = tmp_path / "specs" / "id.toml"
+    spec.write_text(IDENT.replace('"data/ip02-cart-step-4V.csv"', '"../secret.csv"'))
+    out = tmp_path / "r.json"
+    assert main(["identify", str(spec), "--out", str(out)]) == 2
+    _one_line(capsys, "identification.cart.without_mass", "lies outside", "--data-root")
+    # allowed by the user: read, but a header that is not column names is not echoed
+    assert main(["identify", str(spec), "--out", str(out), "--data-root", str(tmp_path)]) == 2
+    err = _one_line(capsys, "is not a row of column names")
+    assert "hunter2" not in err and "root:x" not in err and not out.exists()
+
+
+def test_identify_never_writes_over_its_own_records(tmp_path, capsys):
+    data = tmp_path / "data"
+    data.mkdir()
+    for f in (PLANTS_DIR / "data").glob("*.csv"):
+        (data / f.name).write_bytes(f.read_bytes())
+    spec = tmp_path / "id.toml"
+    spec.write_text(IDENT)
+    record = data / "ip02-cart-step-4V.csv"
+    before = record.read_bytes()
+    assert main(["identify", str(spec), "--out", str(record)]) == 2
+    _one_line(capsys, "--out", "is the input file")
+    assert record.read_bytes() == before

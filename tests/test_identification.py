@@ -103,7 +103,7 @@ def test_uncorrected_procedures_are_biased(tmp_path):
     text = text.replace('"data/', f'"{DATA.as_posix()}/')
     spec = tmp_path / "raw.toml"
     spec.write_text(text)
-    rel = run_identification(spec)["reference"]["relative_difference"]
+    rel = run_identification(spec, data_root=PLANTS_DIR)["reference"]["relative_difference"]  # records elsewhere
     assert 0.02 < rel["B_eq"] < 0.07
     assert 0.02 < rel["J_p"] < 0.07
 

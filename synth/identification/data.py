@@ -8,12 +8,26 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+import re
+import stat
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from synth.errors import DataError
+
+#: Largest data file read (a 1 kHz record of an hour with a few columns is about 100 MiB less).
+MAX_DATA_BYTES = 256 * 2**20
+# What a column name may look like for an error message to echo it (a file that is not a record,
+# e.g. a password file, is not repeated on the terminal).
+_ECHO = re.compile(r"[A-Za-z0-9_ .()\[\]/+-]{1,40}")
+
+
+def _shown(text: str) -> str:
+    """``text`` quoted when it looks like a column name or a number, else a placeholder."""
+    return repr(text) if _ECHO.fullmatch(text) else "(a field that is not a column name or a number)"
 
 
 def read_csv(path: str | Path, columns: Sequence[str], *, time_column: str | None = None) -> dict[str, np.ndarray]:
@@ -46,6 +60,12 @@ def read_csv(path: str | Path, columns: Sequence[str], *, time_column: str | Non
     time_column = columns[0] if time_column is None else time_column
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
+            info = os.fstat(fh.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                raise DataError("expected a regular file (not a device, a FIFO or a folder)", source=src)
+            if info.st_size > MAX_DATA_BYTES:
+                raise DataError(f"the data file is larger than {MAX_DATA_BYTES // 2**20} MiB, the limit of a "
+                                "record", source=src)
             lines = [(n, line) for n, line in enumerate(fh, start=1)]
     except OSError as exc:
         raise DataError(f"cannot read the data file: {exc.strerror}", source=src) from None
@@ -60,8 +80,12 @@ def read_csv(path: str | Path, columns: Sequence[str], *, time_column: str | Non
     wanted = list(dict.fromkeys([*columns, time_column]))
     missing = [c for c in wanted if c not in header]
     if missing:
+        if all(_ECHO.fullmatch(h) for h in header) and len(header) <= 50:
+            found = f"has: {', '.join(repr(h) for h in header)}"
+        else:
+            found = "is not a row of column names (is this a CSV record?)"
         raise DataError(f"missing column {', '.join(repr(c) for c in missing)}; the header (line {numbers[0]}) "
-                        f"has: {', '.join(repr(h) for h in header)}", source=src, key=missing[0])
+                        f"{found}", source=src, key=missing[0])
     if len(rows) < 3:
         raise DataError(f"expected at least two rows of data, found {len(rows) - 1}", source=src)
     index = {c: header.index(c) for c in wanted}
@@ -74,9 +98,10 @@ def read_csv(path: str | Path, columns: Sequence[str], *, time_column: str | Non
             try:
                 value = float(text)
             except ValueError:
-                raise DataError(f"line {line_no}: expected a number, found {text!r}", source=src, key=c) from None
+                raise DataError(f"line {line_no}: expected a number, found {_shown(text)}", source=src,
+                                key=c) from None
             if not math.isfinite(value):
-                raise DataError(f"line {line_no}: expected a finite number, found {text!r}", source=src,
+                raise DataError(f"line {line_no}: expected a finite number, found {_shown(text)}", source=src,
                                 key=c) from None
             out[c][r] = value
     t = out[time_column]

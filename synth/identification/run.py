@@ -40,7 +40,7 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import hashlib
-import tomllib
+import os
 from pathlib import Path
 from typing import Any
 
@@ -110,6 +110,11 @@ class IdentificationSpec:
     source: str = "<string>"
     sha256: str = ""
 
+    @property
+    def data_files(self) -> tuple[Path, ...]:
+        """Every record the spec names (cart steps, then pendulum decays)."""
+        return (self.cart.without_mass, self.cart.with_mass, *self.pendulum.records)
+
 
 def _bool(value: Any, key: str) -> bool:
     if not isinstance(value, bool):
@@ -117,12 +122,21 @@ def _bool(value: Any, key: str) -> bool:
     return value
 
 
-def _path(value: Any, key: str, base: Path) -> Path:
+def _path(value: Any, key: str, base: Path, root: Path) -> Path:
+    """A data path of the spec: relative to the spec's folder ``base``, and inside ``root`` once
+    symbolic links and ``..`` are resolved (a spec from elsewhere cannot make synth read, or echo,
+    a file outside the folder the user pointed at)."""
     text = sf.string(value, key)
     if not text:
         raise SpecError("expected a file path, found an empty string", key=key)
     p = Path(text)
-    return p if p.is_absolute() else base / p
+    p = p if p.is_absolute() else base / p
+    real, top = Path(os.path.realpath(p)), Path(os.path.realpath(root))
+    if real != top and top not in real.parents:
+        raise SpecError(f"the data file {text!r} lies outside {str(root)!r}, the folder data are read from "
+                        "(the spec's folder unless another one is given: synth identify --data-root DIR)",
+                        key=key)
+    return p
 
 
 def _required(table: dict, key: str, where: str) -> Any:
@@ -131,13 +145,15 @@ def _required(table: dict, key: str, where: str) -> Any:
     return table[key]
 
 
-def load_identification_spec(path: str | Path) -> IdentificationSpec:
+def load_identification_spec(path: str | Path, *, data_root: str | Path | None = None) -> IdentificationSpec:
     """Read and validate an identification spec (see the module docstring for the keys).
 
     Parameters
     ----------
     path : str or Path
         The TOML file; data paths in it are relative to its folder.
+    data_root : str or Path, optional
+        The folder every data file must lie in (default: the spec's folder).
 
     Returns
     -------
@@ -151,24 +167,20 @@ def load_identification_spec(path: str | Path) -> IdentificationSpec:
     """
     path = Path(path)
     src = str(path)
+    data = sf.read_spec_file(path)
     try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise SpecError(f"cannot read the spec file: {exc.strerror}", source=src) from None
-    try:
-        raw = tomllib.loads(data.decode("utf-8"))
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise SpecError("the spec file is not UTF-8 text", source=src) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"malformed TOML: {exc}", source=src) from None
+    raw = sf.toml(text, src)
     try:
-        spec = _parse(raw, path.parent)
+        spec = _parse(raw, path.parent, Path(data_root) if data_root is not None else path.parent)
     except SpecError as exc:
         raise exc.located(src) from None
     return dataclasses.replace(spec, source=src, sha256=hashlib.sha256(data).hexdigest())
 
 
-def _parse(raw: dict, base: Path) -> IdentificationSpec:
+def _parse(raw: dict, base: Path, root: Path) -> IdentificationSpec:
     sf.check_keys(raw, _TOP, "")
     name = sf.string(_required(raw, "name", ""), "name")
     description = sf.string(raw.get("description", ""), "description")
@@ -184,8 +196,8 @@ def _parse(raw: dict, base: Path) -> IdentificationSpec:
     cart = CartSpec(
         voltage=sf.number(_required(c, "voltage", w), f"{w}.voltage"),
         added_mass=sf.number(_required(c, "added_mass", w), f"{w}.added_mass", positive=True),
-        without_mass=_path(_required(c, "without_mass", w), f"{w}.without_mass", base),
-        with_mass=_path(_required(c, "with_mass", w), f"{w}.with_mass", base),
+        without_mass=_path(_required(c, "without_mass", w), f"{w}.without_mass", base, root),
+        with_mass=_path(_required(c, "with_mass", w), f"{w}.with_mass", base, root),
         time_column=sf.string(c.get("time_column", "t"), f"{w}.time_column"),
         voltage_column=sf.string(c.get("voltage_column", "V_m"), f"{w}.voltage_column"),
         position_column=sf.string(c.get("position_column", "x_c"), f"{w}.position_column"),
@@ -209,7 +221,7 @@ def _parse(raw: dict, base: Path) -> IdentificationSpec:
     if extrema is not None and (isinstance(extrema, bool) or not isinstance(extrema, int) or extrema < 3):
         raise SpecError(f"expected a whole number >= 3 of extrema, found {extrema!r:.40}", key=f"{w}.extrema")
     pend = PendulumSpec(
-        records=tuple(_path(r, f"{w}.records[{i}]", base) for i, r in enumerate(recs)),
+        records=tuple(_path(r, f"{w}.records[{i}]", base, root) for i, r in enumerate(recs)),
         time_column=sf.string(p.get("time_column", "t"), f"{w}.time_column"),
         angle_column=sf.string(p.get("angle_column", "alpha"), f"{w}.angle_column"),
         extrema=extrema,
@@ -254,7 +266,7 @@ def _cart_record(spec: CartSpec, path: Path) -> dict[str, Any]:
     return {"t": t, "v": v, "t_step": t_step, "step": step}
 
 
-def run_identification(spec_path: str | Path) -> dict[str, Any]:
+def run_identification(spec_path: str | Path, *, data_root: str | Path | None = None) -> dict[str, Any]:
     """Identify A_eq, B_eq, M_eq, B_p, J_p from the records a spec names (seed 002, section 2.5).
 
     Cart: :func:`~synth.identification.cart.analyse_step` on both steps, then eq. (37)
@@ -270,6 +282,8 @@ def run_identification(spec_path: str | Path) -> dict[str, Any]:
     ----------
     spec_path : str or Path
         The identification spec.
+    data_root : str or Path, optional
+        The folder the data files must lie in (:func:`load_identification_spec`).
 
     Returns
     -------
@@ -288,7 +302,7 @@ def run_identification(spec_path: str | Path) -> dict[str, Any]:
     """
     from synth.jsonfile import jsonable
 
-    spec = load_identification_spec(spec_path)
+    spec = load_identification_spec(spec_path, data_root=data_root)
     c = spec.cart
     rec0 = _cart_record(c, c.without_mass)
     rec1 = _cart_record(c, c.with_mass)
@@ -402,12 +416,13 @@ def format_summary(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def plot_identification(result: dict[str, Any], spec_path: str | Path, path: str | Path) -> Path:
+def plot_identification(result: dict[str, Any], spec_path: str | Path, path: str | Path, *,
+                        data_root: str | Path | None = None) -> Path:
     """Draw each record against the identified model's simulation (needs matplotlib)."""
     from synth.plot import pyplot, save_figure
 
     plt = pyplot()
-    spec = load_identification_spec(spec_path)
+    spec = load_identification_spec(spec_path, data_root=data_root)
     par = result["parameters"]
     c = spec.cart
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
