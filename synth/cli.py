@@ -15,6 +15,7 @@ Exit codes
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from contextlib import nullcontext
 from pathlib import Path
@@ -279,7 +280,7 @@ def _print_summary(art: dict, out: Path, method) -> None:
         tb = "discrete-time plant"
     else:
         tb = "continuous time" if per is None else f"sampled, T = {per:g} s"
-    print(f"{art['name']}: {art['method']} ({tb}), status {art['status']}")
+    print(f"{_name(art)}: {art['method']} ({tb}), status {art['status']}")
     if art.get("controller"):
         for line in method.summary_lines(art):
             print(f"  {line}")
@@ -313,7 +314,7 @@ def cmd_verify(args) -> int:
     except SolverError as exc:
         print(f"synth: error: {args.artifact}: the solver failed: {exc}", file=sys.stderr)
         return EXIT_SOLVER
-    print(format_checks(checks, title=f"{art.get('name', '?')} ({art.get('method')})"))
+    print(format_checks(checks, title=f"{_name(art) or '?'} ({art.get('method')})"))
     if args.json:
         try:
             write_json([c.as_dict() for c in checks], args.json)
@@ -392,7 +393,7 @@ def cmd_simulate(args) -> int:
     else:
         tr = simulate(rb.model, rb.controller, x0 - rb.x_eq, t_final=t_final, period=rb.period, saturation=sat)
         label = "linear model"
-    print(f"{art['name']}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, "
+    print(f"{_name(art)}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, "
           f"final |x - x_eq| / |x0 - x_eq| = {tr.final_deviation:.3g}"
           + (f", max |u| = {np.abs(tr.u).max():.4g}" if tr.u.size else ", no input (switching only)")
           + (f", {tr.switches} switches" if rb.controller.n_modes > 1 else ""))
@@ -406,7 +407,7 @@ def cmd_simulate(args) -> int:
 
         try:
             plot_trajectory(tr, rb.model.state_names, rb.model.input_names, args.plot,
-                            title=f"{art['name']} ({art['method']}, {label})")
+                            title=f"{_name(art)} ({art['method']}, {label})")
         except _user_errors() as exc:
             return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
@@ -455,7 +456,7 @@ def _simulate_network(args, art: dict, rb) -> int:
     tr = run.trajectory
     label = "members' nonlinear plants" if nonlinear else "members' linear models"
     shares = ", ".join(f"{mb.name} {100 * s:.0f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
-    print(f"{art['name']}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, cost {tr.cost:.6g}, "
+    print(f"{_name(art)}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, cost {tr.cost:.6g}, "
           f"max |u| = {np.abs(tr.u).max():.4g}; channel share {shares}")
     if args.csv:
         names = list(rb.model.state_names) + list(rb.model.input_names)
@@ -466,7 +467,7 @@ def _simulate_network(args, art: dict, rb) -> int:
         from synth.plot import plot_network
 
         try:
-            plot_network(run.trajectory, rb, args.plot, title=f"{art['name']} ({label})")
+            plot_network(run.trajectory, rb, args.plot, title=f"{_name(art)} ({label})")
         except _user_errors() as exc:
             return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
@@ -515,7 +516,7 @@ def cmd_plot(args) -> int:
                                    saturation=(art.get("simulation") or {}).get("saturation"))
             where = "nonlinear members" if nonlinear else "linear members"
             plot_network(run.trajectory, rb, args.trajectories,
-                         title=f"{art['name']}: the coordinator on one channel ({where})")
+                         title=f"{_name(art)}: the coordinator on one channel ({where})")
             shares = ", ".join(f"{mb.name} {100 * s:.0f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
             print(f"  coordinator: cost {run.trajectory.cost:.6g}, {run.trajectory.status}; channel share {shares}")
             print(f"trajectory plot written to {args.trajectories}")
@@ -528,7 +529,7 @@ def cmd_plot(args) -> int:
             trs = switched_vs_single_of(rb, t_final=t_final, nonlinear=nonlinear, period=1e-3)
             where = f"nonlinear {art['plant']['model']}" if nonlinear else "linear model"
             plot_switched_vs_single(trs, rb.model.state_names, args.trajectories,
-                                    title=f"{art['name']}: switched vs single-mode H2 ({where})")
+                                    title=f"{_name(art)}: switched vs single-mode H2 ({where})")
             for label, tr in trs.items():
                 print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
             print(f"trajectory plot written to {args.trajectories}")
@@ -656,6 +657,33 @@ def _quiet_resource_tracker() -> None:
         os.environ["PYTHONWARNINGS"] = f"{given},{TRACKER_WARNINGS}" if given else TRACKER_WARNINGS
 
 
+# Control characters (all but tab and newline; carriage return included) and the bidirectional
+# overrides: a spec or artifact name holding them could move the cursor, recolour or forge lines.
+_UNSAFE = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")
+
+
+class _Escaping:
+    """A text stream that writes what it is given with :data:`_UNSAFE` characters escaped
+    (``\x1b`` as the four characters ``\x1b``): every line synth prints comes from names and
+    keys a file chose."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        self._stream.write(_UNSAFE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text))
+        return len(text)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _name(art: dict) -> str:
+    """The artifact's name for one line of output: newlines (and every other control character,
+    :class:`_Escaping`) escaped, so a name cannot start a line of its own."""
+    return str(art.get("name", "")).replace("\n", "\\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``synth`` console script."""
     import signal
@@ -680,6 +708,8 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
     shown = warnings.showwarning
     warnings.showwarning = _show_warning
+    streams = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _Escaping(sys.stdout), _Escaping(sys.stderr)
     try:
         return handler[args.command](args)
     except KeyboardInterrupt:
@@ -693,6 +723,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         return _err(exc.detail)  # a figure or table that could not be written (a full device, ...)
     finally:
+        sys.stdout, sys.stderr = streams
         warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

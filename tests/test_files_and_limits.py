@@ -165,3 +165,17 @@ def test_identify_never_writes_over_its_own_records(tmp_path, capsys):
     assert main(["identify", str(spec), "--out", str(record)]) == 2
     _one_line(capsys, "--out", "is the input file")
     assert record.read_bytes() == before
+
+
+def test_names_reach_the_terminal_escaped(tmp_path, capsys):
+    """A name with an escape sequence, a carriage return and a newline prints as one inert line."""
+    spec = tmp_path / "s.toml"
+    body = "\n".join(li for li in LQR.splitlines() if not li.startswith("name ="))
+    spec.write_text('name = "evil\\u001b[31mRED\\r\\nsynth: forged"\n' + body + "\n")
+    out = tmp_path / "a.json"
+    assert main(["solve", str(spec), "--out", str(out)]) == 0
+    assert main(["verify", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "\x1b" not in text and "\r" not in text
+    assert not any(line.startswith("synth: forged") for line in text.splitlines())
+    assert "evil\\x1b[31mRED\\r\\nsynth: forged" in text
