@@ -34,6 +34,7 @@ def save_figure(fig, path: str | Path, title: str = "") -> Path:
 
     if title:
         fig.suptitle(title, fontsize=10)
+    as_written(fig)
     fig.tight_layout()
     path = Path(path)
     try:
@@ -43,13 +44,26 @@ def save_figure(fig, path: str | Path, title: str = "") -> Path:
     return path
 
 
+def as_written(fig) -> None:
+    """Draw every text of ``fig`` as written, not as mathtext (before a layout measures them)."""
+    from matplotlib.text import Text
+
+    for text in fig.findobj(Text):
+        text.set_parse_math(False)
+
+
 def write_figure(fig, path: str | Path, **savefig) -> Path:
     """``fig`` rendered in the format its suffix names and written by
-    :func:`synth.jsonfile.write_bytes` (atomic; through to a device)."""
+    :func:`synth.jsonfile.write_bytes` (atomic; through to a device).
+
+    Every text is drawn as written: labels hold names from specs and artifacts, and a ``$`` in a
+    member's name is a dollar sign, not the start of mathtext (which failed to parse).
+    """
     import io
 
     from synth.jsonfile import write_bytes
 
+    as_written(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format=Path(path).suffix.lstrip(".").lower() or "png", **savefig)
     return write_bytes(buf.getvalue(), path)
@@ -322,6 +336,7 @@ def plot_basins(
         a2.set_title(f"{s.label}: {100 * s.fraction:.0f}% converge")
         a2.set_xlabel("theta_u(0) [deg]")
         a2.set_ylabel("theta_u'(0) [rad/s]")
+    as_written(fig)
     fig.tight_layout()
     if path is not None:
         write_figure(fig, path)

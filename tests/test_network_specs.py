@@ -269,13 +269,20 @@ def test_tampered_artifact_fails_its_row_without_a_traceback(pair_artifact, tmp_
 
 
 def test_plot_and_simulate_a_network_artifact(pair_artifact, tmp_path, capsys):
-    out, _ = pair_artifact
+    """Also: a member's name is drawn as written ("$\\frac$" made matplotlib's mathtext parser raise,
+    issue 16 section 4)."""
+    _, art = pair_artifact
+    art = json.loads(json.dumps(art))
+    for where in (art["network"]["members"], art["plant"]["members"]):
+        where[0]["name"] = "cart $\\frac$ 1"
+    out = tmp_path / "p.json"
+    out.write_text(json.dumps(art))
     png, csv = tmp_path / "t.png", tmp_path / "t.csv"
     assert main(["plot", str(out), "--trajectories", str(png)]) == 0
     assert png.stat().st_size > 10_000
     assert main(["simulate", str(out), "--linear", "--csv", str(csv)]) == 0
     text = capsys.readouterr().out
-    assert "channel share cart 1" in text
+    assert "channel share cart $\\frac$ 1" in text
     head = csv.read_text().splitlines()[0].split(",")
     assert head[0] == "t" and head[-1] == "served" and "cart 2: theta" in head
 
