@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import control
 import numpy as np
 import pytest
@@ -99,3 +101,33 @@ def test_undetectable_unstable_mode():
     B = np.eye(2)
     with pytest.raises(ArgumentError, match="not penalized by Q"):
         lqr(LinearModel(A, B), QuadraticCost.from_weights(np.diag([0.0, 1.0]), np.eye(2), n=2, m=2))
+
+
+SLOW_DISCRETE = """name = "slow-discrete-lqr"
+[plant]
+model = "linear"
+discrete = true
+A = [[1.0, 0.0], [0.0, 1.0]]
+B = [[1.0, 0.0], [0.0, 1.0]]
+[design]
+method = "lqr"
+Q = [[0.0027, 0.0], [0.0, 0.0027]]
+R = [[1.0, 0.0], [0.0, 1.0]]
+x0 = [1.0, -1.0]
+"""
+
+
+def test_a_slow_loop_is_simulated_until_it_settles(tmp_path, capsys):
+    """Issue 16 section 2: a closed loop at 0.9494 I (as QuantEcon issue 356's discounted LQ, 0.9487 I)
+    needs about 230 steps to decay by e^-12; verify's horizon was capped at 120 and its fresh artifact
+    failed 'state converges'.  The horizon now follows the decay rate."""
+    from synth.cli import main
+
+    spec, out = tmp_path / "s.toml", tmp_path / "s.json"
+    spec.write_text(SLOW_DISCRETE)
+    assert main(["solve", str(spec), "--out", str(out), "-q"]) == 0
+    assert main(["verify", str(out)]) == 0
+    row = next(li for li in capsys.readouterr().out.splitlines() if li.startswith("linear plant: state converges"))
+    steps = int(row.split(" steps")[0].split()[-1])
+    radius = max(abs(complex(*z)) for z in json.loads(out.read_text())["certificates"]["closed_loop_eigenvalues"])
+    assert steps == pytest.approx(12 / -np.log(radius), abs=1.0) and steps > 120
