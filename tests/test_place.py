@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -66,3 +68,17 @@ def test_uncontrollable_plant_names_the_eigenvalue():
     B = np.array([[0.0], [1.0]])
     with pytest.raises(ArgumentError, match="eigenvalue -3 is uncontrollable"):
         place(LinearModel(A, B), [-1.0, -2.0])
+
+
+def test_poles_outside_the_unit_circle_are_placed_and_called_unstable(tmp_path, capsys):
+    """Issue 16 section 7: a discrete placement with a pole at z = 2 was "optimal" (exit 0) and then
+    failed verify; solve and verify now agree: status "unstable", exit 1 from both."""
+    from synth.cli import main
+
+    spec, out = tmp_path / "p.toml", tmp_path / "p.json"
+    spec.write_text('name = "p"\n[plant]\nmodel = "linear"\ndiscrete = true\nA = [[1.0, 1.0], [0.0, 1.0]]\n'
+                    'B = [[0.0], [1.0]]\n[design]\nmethod = "place"\npoles = [[2.0, 0.0], [0.5, 0.0]]\n')
+    assert main(["solve", str(spec), "--out", str(out)]) == 1
+    assert "status unstable" in capsys.readouterr().out
+    assert json.loads(out.read_text())["status"] == "unstable"
+    assert main(["verify", str(out)]) == 1

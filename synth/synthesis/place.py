@@ -19,7 +19,7 @@ from synth.controllers.state_feedback import StateFeedback
 from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.synthesis.lqr import format_complex
-from synth.synthesis.result import OPTIMAL, Design
+from synth.synthesis.result import OPTIMAL, UNSTABLE, Design
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -178,9 +178,12 @@ def ackermann(model: LinearModel, poles: np.ndarray) -> tuple[np.ndarray, float]
 
 def _design(model, K, solver, s_poles, target, robust_converged, continuous_model, x0, cond) -> PlaceDesign:
     cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
+    # Poles asked for outside the stability region are placed as asked, and the design says what
+    # the loop then is: "unstable" (exit 1, as synth verify's simulation will find), not "optimal".
+    stable = bool(np.all(np.abs(cl) < 1.0) if model.is_discrete else np.all(cl.real < 0.0))
     return PlaceDesign(
         method="place",
-        status=OPTIMAL,
+        status=OPTIMAL if stable else UNSTABLE,
         model=continuous_model or model,
         design_model=model,
         controller=StateFeedback(K),

@@ -16,8 +16,8 @@ import numpy as np
 
 from synth.linear import LinearModel
 
-#: Status vocabulary, after cvxpy's; "unstable": a controller given by its gains (a PID) whose
-#: linear closed loop is not asymptotically stable.
+#: Status vocabulary, after cvxpy's; "unstable": a controller given by its gains (a PID), or placed at poles
+#: asked for outside the stability region, whose linear closed loop is not asymptotically stable.
 OPTIMAL = "optimal"
 INFEASIBLE = "infeasible"
 UNSTABLE = "unstable"
