@@ -23,6 +23,10 @@ from synth.errors import SpecError
 BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
 #: Largest ``[simulation] random_initial_states`` (each start is a closed-loop simulation in verify).
 MAX_RANDOM_INITIAL_STATES = 10_000
+#: Longest ``[simulation] t_final``: in samples of a sampled or discrete plant, in seconds otherwise
+#: (verify simulates the whole horizon; beyond these it would take many minutes).
+MAX_SAMPLES = 200_000
+MAX_T_FINAL = 10_000.0
 #: Largest ``[simulation] seed`` (numpy's seeds are non-negative; 2^63 - 1 keeps it an int64).
 MAX_SEED = 2**63 - 1
 #: ``[plant] model`` values: one plant, a switched plant, several plants on one channel.
@@ -187,6 +191,7 @@ def _parse(raw: dict) -> Spec:
     if plant.model == "network" and period is None:
         raise SpecError("a network shares its channel at sampling instants: [sampling] period is required",
                         key="sampling")
+    _check_horizon(simulation.t_final, period, plant.discrete)
     if plant.model == "network" and simulation.x0 is not None:
         raise SpecError("a network's initial states are its members': give x0 in each [[plant.members]] table",
                         key="simulation.x0")
@@ -330,6 +335,20 @@ def _parse_design(t: dict, ctx: methods.SpecContext) -> Any:
     sf.check_keys(t, method.keys, "design")
     method.check_context(ctx)
     return method.parse(t, ctx)
+
+
+def _check_horizon(t_final: float | None, period: float | None, discrete: bool) -> None:
+    """A horizon synth verify can simulate: at most :data:`MAX_SAMPLES` samples (sampled and discrete
+    plants: a plant given in discrete time counts ``t_final`` in steps) or :data:`MAX_T_FINAL` seconds."""
+    if t_final is None:
+        return
+    step = 1.0 if discrete else period
+    if step is not None and t_final / step > MAX_SAMPLES:
+        raise SpecError(f"expected a horizon of at most {MAX_SAMPLES} samples, found {t_final / step:.3g} "
+                        f"({t_final:g} / {step:g})", key="simulation.t_final")
+    if step is None and t_final > MAX_T_FINAL:
+        raise SpecError(f"expected a horizon of at most {MAX_T_FINAL:g} s, found {t_final:g} s",
+                        key="simulation.t_final")
 
 
 def _parse_simulation(t: dict) -> SimulationSpec:

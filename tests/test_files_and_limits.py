@@ -179,3 +179,14 @@ def test_names_reach_the_terminal_escaped(tmp_path, capsys):
     assert "\x1b" not in text and "\r" not in text
     assert not any(line.startswith("synth: forged") for line in text.splitlines())
     assert "evil\\x1b[31mRED\\r\\nsynth: forged" in text
+
+
+@pytest.mark.parametrize("extra, fragment", [
+    ("\n[simulation]\nt_final = 1e9\n", "at most 200000 samples"),
+])
+def test_a_horizon_verify_could_not_simulate_is_refused_by_solve(tmp_path, capsys, extra, fragment):
+    """Issue 16 section 7: t_final = 1e9 solved, then verify failed after 132 s."""
+    spec = tmp_path / "s.toml"
+    spec.write_text(LQR + extra)
+    assert main(["solve", str(spec), "--out", str(tmp_path / "a.json")]) == 2
+    _one_line(capsys, "simulation.t_final", fragment)

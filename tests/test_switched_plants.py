@@ -304,7 +304,7 @@ def test_simulate_steps_a_switched_plant(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "discrete-time switched model" in text and "converged" in text and "no input" in text
     data = np.loadtxt(csv, delimiter=",", skiprows=1)
-    assert set(data[:6, -1]) == {0.0, 1.0}          # the modes alternate
+    assert set(data[:6, -1]) == {1.0, 2.0}          # the modes alternate (counted from 1)
 
 
 @pytest.mark.slow
