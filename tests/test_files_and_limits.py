@@ -190,3 +190,16 @@ def test_a_horizon_verify_could_not_simulate_is_refused_by_solve(tmp_path, capsy
     spec.write_text(LQR + extra)
     assert main(["solve", str(spec), "--out", str(tmp_path / "a.json")]) == 2
     _one_line(capsys, "simulation.t_final", fragment)
+
+
+def test_a_noisy_spec_verifies_the_noise_free_certificate_and_reports_the_noisy_loop(tmp_path, capsys):
+    """Issue 16 section 7: noise_std = 0.01 on the shipped double integrator always failed verify (a
+    noisy state does not converge to 0, and the noise-free guarantee does not bound a noisy cost)."""
+    spec, out = tmp_path / "n.toml", tmp_path / "n.json"
+    spec.write_text(LQR + "\n[simulation]\nnoise_std = 0.01\n")
+    assert main(["solve", str(spec), "--out", str(out), "-q"]) == 0
+    assert main(["verify", str(out)]) == 0
+    table = capsys.readouterr().out
+    row = next(li for li in table.splitlines() if li.startswith("linear plant with noise"))
+    assert "pass" in row and "noise-free loop's" in row
+    assert next(li for li in table.splitlines() if li.startswith("linear plant: simulated cost = x0'Px0"))

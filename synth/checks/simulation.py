@@ -11,7 +11,7 @@ from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.linear import SwitchedModel, as_matrix
 from synth.sampling import QuadraticCost, discretize_cost
-from synth.simulate import CONVERGED, SETTLED, default_horizon, simulate, simulate_discrete
+from synth.simulate import CONVERGED, DIVERGED, FELL, SETTLED, default_horizon, simulate, simulate_discrete
 
 #: Simulated cost of an unsaturated linear LQR loop must equal x0' P x0 to this relative error.
 SIM_COST_MATCH = 1e-6
@@ -160,28 +160,41 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
         # the plant is the discrete model: step it (its cost is the given discrete one)
         W = W if W is not None else Wd
         Wd = None
-        lin = simulate_discrete(rb.model, rb.controller, x0, steps=max(1, round(t_final / rb.period)), cost=W,
-                                saturation=sat, noise_std=noise, seed=seed, time_budget=SIMULATION_BUDGET)
-    else:
-        lin = simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.period, cost=W, sampled_cost=Wd,
-                       saturation=sat, noise_std=noise, seed=seed, time_budget=SIMULATION_BUDGET)
+
+    def linear(noise_std):
+        if rb.discrete_plant:
+            return simulate_discrete(rb.model, rb.controller, x0, steps=max(1, round(t_final / rb.period)), cost=W,
+                                     saturation=sat, noise_std=noise_std, seed=seed, time_budget=SIMULATION_BUDGET)
+        return simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.period, cost=W, sampled_cost=Wd,
+                        saturation=sat, noise_std=noise_std, seed=seed, time_budget=SIMULATION_BUDGET)
+
+    # The certificates speak of the noise-free loop: it is simulated first, and the noisy one (the
+    # spec's noise_std) is reported next to it, judged only on staying bounded.
+    lin = linear(None)
     span = f"{round(t_final / rb.period)} steps" if rb.discrete_plant else f"{t_final:g} s"
     where = f"x0 = {np.array2string(x0, precision=4, separator=', ')}, {span}"
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
                       lin.status == CONVERGED, f"{lin.status}; {where}"))
     if W is not None and guaranteed is not None:
-        if exact_cost and not lin.saturated and noise is None:
+        if exact_cost and not lin.saturated:
             rel = abs(lin.cost - guaranteed) / max(abs(guaranteed), 1e-300)
             rows.append(Check("linear plant: simulated cost = x0'Px0", rel, f"<= {_fmt(SIM_COST_MATCH)}",
                               rel <= SIM_COST_MATCH, f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}"))
         else:
             ok = lin.cost <= guaranteed * (1 + tolerances.COST_BOUND)
             rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost, f"<= {guaranteed:.6g}", ok))
-    if Wd is not None and lin.sampled_cost is not None and noise is None and lin.status != "diverged":
+    if Wd is not None and lin.sampled_cost is not None and lin.status != "diverged":
         rel = abs(lin.cost - lin.sampled_cost) / max(abs(lin.sampled_cost), 1e-300)
         rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel, f"<= {_fmt(SAMPLED_COST_MATCH)}",
                           rel <= SAMPLED_COST_MATCH,
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
+    if noise is not None:
+        ln = linear(noise)
+        cost = f"; cost {ln.cost:.6g} (the guarantee {guaranteed:.6g} is the noise-free loop's)" if (
+            W is not None and guaranteed is not None) else ""
+        rows.append(Check(f"linear plant with noise (std {noise}, seed {seed}): stays bounded", ln.final_deviation,
+                          "not diverged", ln.status not in (DIVERGED, FELL),
+                          f"{ln.status}; final |x| / peak {ln.final_deviation:.3g}{cost}"))
     if rb.plant is not None and sim.get("nonlinear", True):
         limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
         nl = simulate(rb.plant.dynamics, rb.controller, rb.x_eq + (x0 - rb.x_eq), t_final=t_final,
@@ -192,6 +205,10 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
         detail = (f"{nl.status}; final {rb.model.state_names[ang]} = {nl.x[-1, ang] - rb.x_eq[ang]:.3g}"
                   + (f", cost {nl.cost:.6g}" if W is not None else "")
                   + (f", {nl.switches} switches" if rb.controller.n_modes > 1 else ""))
-        rows.append(Check(f"nonlinear {art['plant']['model']}: comes to rest upright", nl.final_deviation,
-                          "converged or settled", nl.status in (CONVERGED, SETTLED), detail))
+        if noise is None:
+            rows.append(Check(f"nonlinear {art['plant']['model']}: comes to rest upright", nl.final_deviation,
+                              "converged or settled", nl.status in (CONVERGED, SETTLED), detail))
+        else:
+            rows.append(Check(f"nonlinear {art['plant']['model']} with noise: stays up", nl.final_deviation,
+                              "neither fell nor diverged", nl.status not in (DIVERGED, FELL), detail))
     return rows

@@ -20,6 +20,8 @@ from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
 from synth.simulate import (
     CONVERGED,
+    DIVERGED,
+    FELL,
     SETTLED,
     default_horizon,
     simulate,
@@ -137,18 +139,19 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     sampled = list(rb.sampled_costs) if rb.period is not None and not rb.discrete_plant else None
     steps = max(1, round(t_final / rb.period)) if rb.discrete_plant else 0
 
-    def linear(x_init, with_sampled=False):
+    def linear(x_init, with_sampled=False, noisy=False):
+        # the certificates speak of the noise-free loop; the spec's noise is a row of its own below
         if rb.discrete_plant:
             return simulate_discrete(rb.model, ctrl, x_init, steps=steps, cost=cont, saturation=sat,
-                                     noise_std=noise if with_sampled else None, seed=seed)
-        if rb.period is None and sat is None and noise is None:
+                                     noise_std=noise if noisy else None, seed=seed)
+        if rb.period is None and sat is None and not noisy:
             return simulate_fast_hold(rb.model, ctrl, x_init, t_final=t_final, hold=period, cost=cont)
         return simulate(rb.model, ctrl, x_init, t_final=t_final, period=period, cost=cont,
                         sampled_cost=sampled if with_sampled else None, saturation=sat,
-                        noise_std=noise if with_sampled else None, seed=seed)
+                        noise_std=noise if noisy else None, seed=seed)
 
     batched = None
-    if rb.period is None and sat is None and noise is None and not rb.discrete_plant and k:
+    if rb.period is None and sat is None and not rb.discrete_plant and k:
         # x0 and the random starts through one fast-hold run (each step is a Python loop over the batch)
         runs = simulate_fast_hold(rb.model, ctrl, np.vstack([x0, xs]), t_final=t_final, hold=period, cost=cont)
         lin, batched = runs[0], runs[1:]
@@ -163,7 +166,13 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                       lin.cost <= guaranteed * (1 + slack),
                       f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}",
                       {"simulated_cost": float(lin.cost), "guaranteed": float(guaranteed)}))
-    if sampled is not None and noise is None:
+    if noise is not None:
+        ln = linear(x0, noisy=True)
+        rows.append(Check(f"linear plant with noise (std {noise}, seed {seed}): stays bounded", ln.final_deviation,
+                          "not diverged", ln.status not in (DIVERGED, FELL),
+                          f"{ln.status}; final |x| / peak {ln.final_deviation:.3g}; cost {ln.cost:.6g} (the "
+                          f"guarantee {guaranteed:.6g} is the noise-free loop's)"))
+    if sampled is not None:
         rel = abs(lin.cost - lin.sampled_cost) / max(lin.sampled_cost, 1e-300)
         rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel, f"<= {SAMPLED_COST_MATCH:.3g}",
                           rel <= SAMPLED_COST_MATCH,
@@ -190,8 +199,8 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
         limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
         # a continuous rule acts inside the vector field here (the adaptive solver resolves its switches)
         nl = simulate(rb.plant.dynamics, ctrl, rb.x0, t_final=t_final, period=rb.period, x_eq=rb.x_eq,
-                      u_eq=rb.u_eq, cost=cont, saturation=sat, noise_std=noise, seed=seed, angle_limits=limits,
-                      converge_tol=1e-2)
+                      u_eq=rb.u_eq, cost=cont, saturation=sat, seed=seed, angle_limits=limits,
+                      converge_tol=1e-2)  # noise-free: compared with the guarantee, as the linear run
         rows.append(Check(f"nonlinear {art['plant']['model']}: comes to rest upright", nl.final_deviation,
                           "converged or settled", nl.status in (CONVERGED, SETTLED),
                           f"{nl.status}; {nl.switches} switches",
