@@ -344,6 +344,21 @@ def test_two_jobs_same_grid(small_discrete):
     assert par.best == ref.best
 
 
+def test_riccati_grid_is_the_same_for_every_number_of_workers():
+    """Issue 16 section 7: artifacts are identical across --jobs except timing fields.  Newton's warm
+    starts follow fixed chains of points, so 1 and 2 workers give bit-identical costs and statuses
+    (one chunk per worker gave other starts: other last bits, and once an SDP fallback more)."""
+    rng = np.random.default_rng(3)
+    model, outputs, x0 = random_case(rng, n=3, m=1, modes=2, discrete=True)
+    data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
+    grid = metzler_grid(2, discrete=True, step=0.1)  # 121 points: 4 chains of at most 32
+    one = gridmod.solve_grid(data, grid, jobs=1, evaluator="riccati")
+    two = gridmod.solve_grid(data, grid, jobs=2, evaluator="riccati")
+    assert two.backend == "loky" and one.backend == "in-process"
+    np.testing.assert_array_equal(one.mode_costs, two.mode_costs)
+    assert list(one.status) == list(two.status) and one.fallbacks == two.fallbacks
+
+
 @pytest.mark.slow
 def test_dask_local_cluster_same_grid(small_discrete):
     """backend='dask' with a temporary local cluster (2 workers): the same grid."""

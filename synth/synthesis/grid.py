@@ -79,6 +79,8 @@ GRID_SOLVER_OPTIONS: dict[str, Any] = {
     "presolve_enable": False,
     "chordal_decomposition_complete_dual": False,
 }
+#: Points of one warm-started chain of the Riccati evaluator (the chunk of a worker, for any jobs).
+RICCATI_CHAIN = 32
 #: Compiled problem sets kept per process (keyed by the data and formulation).
 _CACHE_SIZE = 4
 #: A solution failing the a-posteriori check by less than this relative margin is refined.
@@ -721,12 +723,19 @@ def solve_grid(
     bar = parallel.Progress(P, parallel.want_progress(progress, long=P >= PROGRESS_MIN_POINTS),
                             label="lm-h2 grid", unit="points")
     t0 = time.perf_counter()
-    chunks = parallel.split(P, jobs)
+    if evaluator == "riccati":
+        # Newton starts from the previous point's gains within a chunk: chunks of a fixed length,
+        # whatever the number of workers, make every point's start, and so the artifact, the same
+        # for every --jobs (one chunk per worker gave other starts, other last bits and, once, an
+        # SDP fallback more).
+        chunks = [c for c in np.array_split(np.arange(P), -(-P // RICCATI_CHAIN)) if c.size]
+    else:
+        chunks = parallel.split(P, jobs)
     results: list[ChunkResult] = []
     try:
         if jobs == 1:
-            results.append(evaluate_chunk(data, formulation, evaluator, 0, grid.points, None, False,
-                                          solver_options, bar.advance, path))
+            results = [evaluate_chunk(data, formulation, evaluator, k, grid.points[idx], None, False,
+                                      solver_options, bar.advance, path) for k, idx in enumerate(chunks)]
             used_backend = "in-process"
         else:
             used_backend = backend
@@ -742,7 +751,7 @@ def solve_grid(
     evaluated_by = np.full(P, evaluator, dtype=object)
     fallbacks = 0
     for r in results:
-        idx = chunks[r.index] if jobs > 1 else np.arange(P)
+        idx = chunks[r.index]
         mode_costs[idx] = r.costs
         inaccurate[idx] = r.inaccurate
         status[idx] = [e.status for e in r.evaluations]
