@@ -23,8 +23,8 @@ from synth.errors import SpecError
 BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
 #: Largest ``[simulation] random_initial_states`` (each start is a closed-loop simulation in verify).
 MAX_RANDOM_INITIAL_STATES = 10_000
-#: Longest ``[simulation] t_final``: in samples of a sampled or discrete plant, in seconds otherwise
-#: (verify simulates the whole horizon; beyond these it would take many minutes).
+#: Longest ``[simulation] t_final``: in steps of a plant given in discrete time, in seconds of a
+#: continuous loop (verify simulates the whole horizon; beyond these it would take many minutes).
 MAX_SAMPLES = 200_000
 MAX_T_FINAL = 10_000.0
 #: Largest ``[simulation] seed`` (numpy's seeds are non-negative; 2^63 - 1 keeps it an int64).
@@ -338,15 +338,15 @@ def _parse_design(t: dict, ctx: methods.SpecContext) -> Any:
 
 
 def _check_horizon(t_final: float | None, period: float | None, discrete: bool) -> None:
-    """A horizon synth verify can simulate: at most :data:`MAX_SAMPLES` samples (sampled and discrete
-    plants: a plant given in discrete time counts ``t_final`` in steps) or :data:`MAX_T_FINAL` seconds."""
+    """A horizon synth verify can simulate: at most :data:`MAX_SAMPLES` steps of a plant given in
+    discrete time, :data:`MAX_T_FINAL` seconds of a continuous loop.  (A sampled loop with more
+    samples than that is not simulated by verify, which says so: its period decides, not t_final.)"""
     if t_final is None:
         return
-    step = 1.0 if discrete else period
-    if step is not None and t_final / step > MAX_SAMPLES:
-        raise SpecError(f"expected a horizon of at most {MAX_SAMPLES} samples, found {t_final / step:.3g} "
-                        f"({t_final:g} / {step:g})", key="simulation.t_final")
-    if step is None and t_final > MAX_T_FINAL:
+    if discrete and t_final > MAX_SAMPLES:
+        raise SpecError(f"expected a horizon of at most {MAX_SAMPLES} steps, found {t_final:.3g}",
+                        key="simulation.t_final")
+    if not discrete and period is None and t_final > MAX_T_FINAL:
         raise SpecError(f"expected a horizon of at most {MAX_T_FINAL:g} s, found {t_final:g} s",
                         key="simulation.t_final")
 

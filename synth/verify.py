@@ -36,7 +36,8 @@ def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Che
     if art["status"] == "infeasible" or (rb.controller is None and "gains" in (art.get("controller") or {})):
         return [Check("design status", art["status"], "optimal", False, "nothing to verify")]
     try:
-        return method.verify(rb, jobs=jobs) + not_rechecked(art, method.rechecked)
+        rows = method.verify(rb, jobs=jobs)
+        return rows + _passed_claim(art) + not_rechecked(art, method.rechecked | {"certificates.passed"})
     except (ArgumentError, SolverError, ArithmeticError, np.linalg.LinAlgError, MemoryError) as exc:
         # numbers the checks cannot even compute with (gains scaled by 1e300, say): a failing
         # row, at once, rather than a traceback or a run of minutes
@@ -51,9 +52,20 @@ __all__ = ["Check", "Rebuilt", "rebuild", "verify_artifact"]
 RESULT_ENTRIES = ("costs", "certificates", "grid", "search", "analysis", "extra")
 
 
+def _passed_claim(art: dict[str, Any]) -> list[Check]:
+    """``certificates.passed`` of a design that says it is optimal must be ``true``: the rows above
+    re-derive the certificate itself; an edited or inconsistent flag fails here."""
+    cert = art.get("certificates") or {}
+    if "passed" not in cert:
+        return []
+    ok = cert["passed"] is True or art.get("status") != "optimal"
+    return [Check("certificates.passed agrees with the status", str(cert["passed"]).lower(),
+                  "true for an optimal design", ok, f"status {art.get('status')}")]
+
+
 def not_rechecked(art: dict[str, Any], rechecked: frozenset[str]) -> list[Check]:
-    """A row listing the stored numbers of the result entries that the method's checks do not
-    re-derive (timings, counts, a sweep's outcomes): said, not silently trusted."""
+    """A row listing the stored values of the result entries that the method's checks do not
+    re-derive (timings, counts, a sweep's outcomes, flags and statuses): said, not silently trusted."""
     left: dict[str, int] = {}
 
     def walk(value: Any, path: str) -> None:
@@ -66,7 +78,7 @@ def not_rechecked(art: dict[str, Any], rechecked: frozenset[str]) -> list[Check]
             n = sum(1 for _ in _numbers(value))
             if n:
                 left[path] = left.get(path, 0) + n
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        elif isinstance(value, (int, float, str)):  # flags and statuses are claims too
             left[path] = left.get(path, 0) + 1
 
     for key in RESULT_ENTRIES:
@@ -79,7 +91,7 @@ def not_rechecked(art: dict[str, Any], rechecked: frozenset[str]) -> list[Check]
         head, _, rest = path.partition(".")
         sub = rest.split(".")[0] or head
         groups.setdefault(head, {})[sub] = groups.get(head, {}).get(sub, 0) + n
-    listed = "; ".join(f"{head}: {', '.join(sorted(subs))} ({sum(subs.values())} numbers)"
+    listed = "; ".join(f"{head}: {', '.join(sorted(subs))} ({sum(subs.values())} values)"
                        for head, subs in sorted(groups.items()))
     total = sum(sum(subs.values()) for subs in groups.values())
     return [Check("not re-checked (stored as computed)", total, "listed", True, listed)]
@@ -92,5 +104,5 @@ def _numbers(value: Any):
     elif isinstance(value, dict):
         for v in value.values():
             yield from _numbers(v)
-    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+    elif isinstance(value, (int, float, str)):
         yield value

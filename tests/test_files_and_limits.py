@@ -181,13 +181,15 @@ def test_names_reach_the_terminal_escaped(tmp_path, capsys):
     assert "evil\\x1b[31mRED\\r\\nsynth: forged" in text
 
 
-@pytest.mark.parametrize("extra, fragment", [
-    ("\n[simulation]\nt_final = 1e9\n", "at most 200000 samples"),
+@pytest.mark.parametrize("text, fragment", [
+    (LQR.replace("[sampling]\nperiod = 0.2\n", "") + "\n[simulation]\nt_final = 1e9\n", "at most 10000 s"),
+    ("name = 'd'\n[plant]\nmodel = 'linear'\ndiscrete = true\nA = [[0.5]]\nB = [[1.0]]\n[design]\n"
+     "method = 'lqr'\nQ = [[1.0]]\nR = [[1.0]]\n[simulation]\nt_final = 1e9\n", "at most 200000 steps"),
 ])
-def test_a_horizon_verify_could_not_simulate_is_refused_by_solve(tmp_path, capsys, extra, fragment):
+def test_a_horizon_verify_could_not_simulate_is_refused_by_solve(tmp_path, capsys, text, fragment):
     """Issue 16 section 7: t_final = 1e9 solved, then verify failed after 132 s."""
     spec = tmp_path / "s.toml"
-    spec.write_text(LQR + extra)
+    spec.write_text(text)
     assert main(["solve", str(spec), "--out", str(tmp_path / "a.json")]) == 2
     _one_line(capsys, "simulation.t_final", fragment)
 
@@ -203,3 +205,32 @@ def test_a_noisy_spec_verifies_the_noise_free_certificate_and_reports_the_noisy_
     row = next(li for li in table.splitlines() if li.startswith("linear plant with noise"))
     assert "pass" in row and "noise-free loop's" in row
     assert next(li for li in table.splitlines() if li.startswith("linear plant: simulated cost = x0'Px0"))
+
+
+# -- claims verify compares (issue 16 section 5) --------------------------------------------------
+
+def _row(capsys, start):
+    return next(li for li in capsys.readouterr().out.splitlines() if li.startswith(start))
+
+
+def test_an_edited_riccati_residual_fails_its_row(artifact, tmp_path, capsys):
+    art = json.loads(artifact.read_text())
+    art["certificates"]["riccati_residual"] = 5.0
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps(art))
+    assert main(["verify", str(path)]) == 1
+    row = _row(capsys, "Riccati residual")
+    assert "FAIL" in row and "stored 5" in row
+
+
+def test_an_edited_passed_flag_fails_and_flags_are_listed(tmp_path, capsys):
+    out = tmp_path / "ip02.json"
+    assert main(["solve", str(PLANTS_DIR / "ip02-networked-h2.toml"), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    art["certificates"]["passed"] = False
+    out.write_text(json.dumps(art))
+    assert main(["verify", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "FAIL" in next(li for li in text.splitlines() if li.startswith("certificates.passed agrees"))
+    listed = next(li for li in text.splitlines() if li.startswith("not re-checked"))
+    assert "extra: " in listed and "backend" in listed  # a string claim is listed, not skipped

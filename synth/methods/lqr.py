@@ -104,9 +104,13 @@ class LQR(Method):
         P = as_matrix(art["controller"]["lyapunov"][0], "controller.lyapunov[0]", shape=(n, n))
         K = rb.controller.K
         res = riccati_residual(rb.design_model, cost, P)
+        stored = art["certificates"].get("riccati_residual")
+        agrees = isinstance(stored, (int, float)) and abs(stored - res) <= tolerances.RICCATI_RESIDUAL
         rows.append(Check("Riccati residual", res, f"<= {tolerances.RICCATI_RESIDUAL:.3g}",
-                          res <= tolerances.RICCATI_RESIDUAL,
-                          "discrete ARE" if rb.period is not None else "continuous ARE (C.4)"))
+                          res <= tolerances.RICCATI_RESIDUAL and agrees,
+                          ("discrete ARE" if rb.period is not None else "continuous ARE (C.4)")
+                          + f"; stored {stored if stored is None else f'{stored:.3g}'}"
+                          + ("" if agrees else " does not match the recomputed residual")))
         # the stabilizing Riccati solution is positive semidefinite (definite when the cost observes
         # every mode); stability itself is checked on the closed-loop eigenvalues below
         lam, s = scaled_eigvalsh(P)
