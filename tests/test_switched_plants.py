@@ -347,3 +347,58 @@ def test_verify_catches_a_tampered_switched_plant():
     bad["model"]["modes"][1]["A"][0][0] += 0.1
     failed = {c.name for c in verify_artifact(bad) if not c.passed}
     assert {"sampled model is the exact discretization [seed 002 eq. (59)]", "Lyapunov-Metzler inequality, mode 2"} <= failed
+
+
+# Issue 16 section 2: a Markov-jump problem in the manner of QuantEcon's LQMarkov tests: two discrete
+# modes, a constant (uncontrollable, discounted) state, a rank-one loss that mode 1's dynamics keep
+# apart from the other states, so mode 1's own Riccati solution (pi_11 = 1) is singular.
+MARKOV_JUMP = """name = "markov-jump-constant-state"
+[plant]
+model = "switched"
+discrete = true
+[[plant.modes]]
+A = [[0.7797, 0.0, 0.0], [0.0, 0.8772, 0.0975], [0.0, 0.0, 0.9747]]
+B = [[1.0], [0.5], [0.0]]
+[[plant.modes]]
+A = [[1.0722, 0.0, 0.0975], [0.0975, 0.6823, 0.0], [0.0, 0.0, 0.9747]]
+B = [[0.5], [1.0], [0.0]]
+[design]
+method = "lm-h2"
+x0 = [1.0, 30.0, 30.0]
+[[design.outputs]]
+E = [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+F = [[0.0], [1.0]]
+[[design.outputs]]
+E = [[0.0, 1.0, 0.5], [0.0, 0.0, 0.0]]
+F = [[0.0], [1.0]]
+[design.grid]
+step = 0.2
+"""
+
+
+def test_a_singular_mode_is_lifted_and_the_design_goes_down_its_candidates(monkeypatch):
+    """The cheapest points have pi_11 = 1 and a singular P_1.  With the small strict lift refused (as
+    the check refused it on QuantEcon's case) the Lyapunov lift certifies them; with the first eight
+    candidates refused outright the design takes the ninth (it gave up after five)."""
+    from synth.synthesis import lm_h2 as lmmod
+
+    spec = parse_spec(MARKOV_JUMP)
+    ref = solve_spec(spec, jobs=1).design
+    assert ref.status == "optimal" and ref.metzler[0, 0] == 1.0
+    monkeypatch.setattr(lmmod, "_strict", lambda r, x0v: None)
+    lifted = solve_spec(spec, jobs=1).design
+    assert lifted.status == "optimal" and lifted.check.passed and lifted.metzler[0, 0] == 1.0
+    P1 = lifted.controller.lyapunov[0]
+    assert np.linalg.eigvalsh(P1).min() >= 1e-10 * np.linalg.eigvalsh(P1).max()
+    assert ref.guaranteed <= lifted.guaranteed <= ref.guaranteed * (1 + 1e-5)  # the lift costs eps x0'Z x0
+    monkeypatch.undo()
+
+    real, seen = lmmod._certified, []
+
+    def refuse_the_first_eight(*args, **kw):
+        seen.append(1)
+        return real(*args, **kw) if len(seen) > 8 else None
+
+    monkeypatch.setattr(lmmod, "_certified", refuse_the_first_eight)
+    late = solve_spec(spec, jobs=1).design
+    assert late.status == "optimal" and len(seen) == 9 and late.guaranteed >= ref.guaranteed

@@ -54,8 +54,9 @@ SOLVER_NAME = "cvxpy/CLARABEL"
 RICCATI_SOLVER_NAME = "coupled Riccati (numpy/scipy)"
 #: ... appended when the chosen point is also solved by the SDP (``cross_check=True``).
 CROSS_CHECK_NAME = ", cross-checked by cvxpy/CLARABEL"
-#: Candidates (least cost first) tried for the final certified design before giving up.
-FINAL_CANDIDATES = 5
+#: Candidates (least cost first) tried for the final certified design, at most (each a Riccati
+#: solve and the P-form check, about a millisecond; every feasible point of a grid is one).
+FINAL_CANDIDATES = 100_000
 #: Largest relative cost growth allowed to the strict version of the Riccati ``P_i``
 #: (:meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov`), used when the
 #: ``P_i`` (which meet the margin with equality) fail the check.
@@ -322,7 +323,8 @@ def lm_h2(
     if final is None:
         if candidates:
             raise SolverError(f"no evaluated Metzler matrix could be certified again by the a-posteriori check "
-                              f"(tried the {min(len(candidates), FINAL_CANDIDATES)} best)")
+                              f"(tried {'all ' if len(candidates) <= FINAL_CANDIDATES else 'the best '}"
+                              f"{min(len(candidates), FINAL_CANDIDATES)})")
         return SwitchedH2Design(status=INFEASIBLE, controller=None, metzler=None,
                                 solver_path=solver_path, total_time=time.perf_counter() - t_start, **common)
     loops = mode_closed_loops(design_model, final["controller"].gains)
@@ -614,6 +616,14 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation,
             if not chk.passed:
                 lyap = _strict(r, x0v)
                 chk = check(gains, lyap) if lyap is not None else None
+            if discrete and (chk is None or not chk.passed):
+                # A mode whose cost does not see some directions (a rank-one loss next to an
+                # uncontrollable constant state) has a Riccati P_i singular there, and the small strict
+                # lift may stay below the check's P > 0 floor: the Lyapunov lift of a network's
+                # held input raises every P_i to the floor at a cost of order the floor.
+                lifted = _lifted(data, factors, gains, [_sym(P) for P in r.P], Pi, x0v)
+                if lifted is not None:
+                    lyap, chk = lifted, check(gains, lifted)
             if chk is not None and chk.passed:
                 k = int(r.objective_mode)
                 S = tuple(np.linalg.inv(P) for P in lyap)
@@ -636,6 +646,19 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation,
             "guaranteed": builtins.min(float(x0v @ P @ x0v) for P in lyap), "metzler": Pi.copy(), "check": chk,
             "objective_mode": int(k), "objective_value": float(sol.cost), "S": tuple(sol.S), "Y": tuple(sol.Y),
             "best_status": sol.status, "best_refined": outc.refined, "best_evaluator": "sdp"}
+
+
+def _lifted(data: lmp.LMData, factors, gains, lyap, Pi: np.ndarray, x0v: np.ndarray) -> list[np.ndarray] | None:
+    """The Lyapunov lift (:func:`synth.synthesis.schedules.lift_certificate`) of singular discrete
+    ``P_i``, or ``None`` when it does not pass its own targets."""
+    from synth.synthesis import schedules as sc
+
+    try:
+        lift = sc.lift_certificate(np.array(data.A), np.array(data.B), factors, gains, lyap, Pi,
+                                   method="lyapunov", x0=x0v)
+    except (ArgumentError, SolverError, np.linalg.LinAlgError):
+        return None
+    return list(lift.lyapunov) if lift.passed else None
 
 
 def _strict(r: crmod.CoupledRiccati, x0v: np.ndarray) -> list[np.ndarray] | None:
