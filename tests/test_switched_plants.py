@@ -402,3 +402,27 @@ def test_a_singular_mode_is_lifted_and_the_design_goes_down_its_candidates(monke
     monkeypatch.setattr(lmmod, "_certified", refuse_the_first_eight)
     late = solve_spec(spec, jobs=1).design
     assert late.status == "optimal" and len(seen) == 9 and late.guaranteed >= ref.guaranteed
+
+
+def test_a_given_metzler_matrix_is_the_markov_jump_design(tmp_path, capsys):
+    """Issue 16 section 2: ``[design] metzler`` (a Markov-jump system's transition matrix) designs at
+    that point, no grid and no search; verify checks the point and does not ask the guarantee to beat
+    a single mode (Pi is not optimized); a Pi outside the class is exit 2 naming the key."""
+    text = MARKOV_JUMP.replace("[design.grid]\nstep = 0.2\n", "").replace(
+        'method = "lm-h2"', 'method = "lm-h2"\nmetzler = [[0.9, 0.2], [0.1, 0.8]]')
+    spec, out = tmp_path / "m.toml", tmp_path / "m.json"
+    spec.write_text(text)
+    assert main(["solve", str(spec), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    assert "grid" not in art and "search" not in art and art["extra"]["given_metzler"] is True
+    assert art["controller"]["metzler"] == [[0.9, 0.2], [0.1, 0.8]]
+    # the coupled Riccati equations of the Markov-jump system at that Pi, solved directly
+    d = solve_spec(parse_spec(text), jobs=1).design
+    r = gridmod.riccati_problem(problem_data(d.model, list(d.factors), d.x0, period=None).data).solve(
+        np.array([[0.9, 0.2], [0.1, 0.8]]), x0=d.x0)
+    assert art["costs"]["guaranteed"] == pytest.approx(float(r.guaranteed), rel=1e-6)
+    assert main(["verify", str(out)]) == 0
+    assert "controller.metzler is the given design.metzler" in capsys.readouterr().out
+    spec.write_text(text.replace("[0.1, 0.8]]", "[0.2, 0.8]]"))
+    assert main(["solve", str(spec), "--out", str(out)]) == 2
+    assert "design.metzler: expected columns summing to 1" in capsys.readouterr().err

@@ -105,7 +105,15 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     if design_x0 is not None and per_mode:
         rows.append(_per_mode_row(per_mode, singles, design_x0))
     finite = [c for c in per_mode if c is not None]
-    if finite and stored is not None:
+    given = (art.get("design") or {}).get("metzler")
+    if given is not None:
+        # a Markov-jump design at the spec's transition matrix: the chosen Pi is that one, and the
+        # guarantee need not beat a single mode (Pi is not optimized)
+        same = np.shape(given) == np.shape(art["controller"]["metzler"]) and bool(
+            np.allclose(given, art["controller"]["metzler"], rtol=0, atol=1e-12))
+        rows.append(Check("controller.metzler is the given design.metzler", 0.0 if same else 1.0, "equal", same,
+                          "no grid, no search: the coupled-Riccati design at the given Pi"))
+    elif finite and stored is not None:
         best = min(finite)
         rows.append(Check("switched guarantee <= best single mode", stored / best,
                           f"<= 1 + {tolerances.SDP_COST:g}",

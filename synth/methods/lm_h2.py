@@ -59,12 +59,16 @@ class LMH2Spec:
     search: dict[str, Any] | None = None
     #: ``cross_check = true``: also solve the SDP of the objective mode at the chosen point.
     cross_check: bool = False
+    #: ``metzler = [[...]]``: the Metzler (transition) matrix given, no grid and no search: the
+    #: coupled-Riccati design of a Markov-jump system at that ``Pi``.
+    metzler: np.ndarray | None = None
 
 
 class LMH2(Method):
     name = "lm-h2"
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
-    keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator", "cross_check"})
+    keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator", "cross_check",
+                      "metzler"})
     kinds = ("single", "switched", "network")
     #: re-derived and compared by the rows of :func:`synth.checks.switched.switched_checks` (the grid
     #: costs only up to a sample on big grids, so they stay listed)
@@ -108,6 +112,13 @@ class LMH2(Method):
         evaluator = sf.string(table.get("evaluator", "riccati"), "design.evaluator", EVALUATORS)
         if "grid" in table and "search" in table:
             raise SpecError("expected [design.grid] or [design.search], not both", key="design.search")
+        if "metzler" in table:
+            if "grid" in table or "search" in table:
+                raise SpecError("a given Metzler matrix is the design's point: remove [design.grid] / "
+                                "[design.search]", key="design.metzler")
+            Pi = sf.matrix(table["metzler"], "design.metzler", shape=(len(outputs), len(outputs)))
+            return LMH2Spec(method=self.name, x0=x0, outputs=tuple(outputs), grid_step=None,
+                            formulation=formulation, evaluator=evaluator, metzler=Pi)
         if "search" in table:
             return LMH2Spec(method=self.name, x0=x0, outputs=tuple(outputs), grid_step=None,
                             formulation=formulation, evaluator=evaluator, search=_parse_search(table["search"], ctx))
@@ -162,7 +173,8 @@ class LMH2(Method):
         keys = {"outputs": "design.outputs", "x0": "design.x0", "step": "design.grid.step",
                 "max": "design.search.max" if section.search is not None else "design.grid.max",
                 "formulation": "design.formulation", "evaluator": "design.evaluator", "search": "design.search",
-                "model": "plant", "period": "sampling.period", **plant_keys}
+                "model": "plant", "period": "sampling.period", "metzler": "design.metzler", "Pi": "design.metzler",
+                **plant_keys}
         search = None
         vmax = section.grid_max
         if section.search is not None:
@@ -172,7 +184,7 @@ class LMH2(Method):
         with sf.spec_keys(keys, default="design"):
             return lm_h2(model, outputs, x0, period=None if model.is_discrete else period, step=section.grid_step,
                          max=vmax, search=search, evaluator=section.evaluator, formulation=section.formulation,
-                         cross_check=section.cross_check, jobs=jobs, progress=progress)
+                         cross_check=section.cross_check, jobs=jobs, progress=progress, metzler=section.metzler)
 
     def entries(self, section: LMH2Spec, design) -> Entries:
         if getattr(design, "network", None) is not None:
@@ -189,7 +201,9 @@ class LMH2(Method):
         extra: dict[str, Any] = {"formulation": design.formulation, "evaluator": design.evaluator,
                                  "margin": design.margin, "margin_rate": design.margin_rate,
                                  "solver_path": design.solver_path}
-        if res is not None:
+        if res is None and found is None:
+            extra["given_metzler"] = True
+        elif res is not None:
             extra.update({
                 "grid_time_s": res.wall_time, "solver_time_s": res.solve_time,
                 "compile_time_s": res.compile_time, "grid_points": len(res.grid),
@@ -224,7 +238,9 @@ class LMH2(Method):
         extra["total_time_s"] = design.total_time
         dsec: dict[str, Any] = {"outputs": [{"E": mat(o.E), "F": mat(np.zeros((o.E.shape[0], 0)) if o.F is None
                                                                   else o.F)} for o in section.outputs]}
-        if res is not None:
+        if section.metzler is not None:
+            dsec["metzler"] = mat(section.metzler)
+        elif res is not None:
             dsec["grid"] = {"step": section.grid_step, "max": section.grid_max}
         else:
             o = found.options

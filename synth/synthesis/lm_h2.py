@@ -169,6 +169,7 @@ def lm_h2(
     backend: str | None = None,
     scheduler: str | None = None,
     progress: bool | None = None,
+    metzler: np.ndarray | None = None,
 ) -> SwitchedH2Design:
     """Switched H2 state feedback by the Lyapunov-Metzler inequalities.
 
@@ -228,6 +229,12 @@ def lm_h2(
         cluster).
     progress : bool, optional
         Progress line on stderr (default: on a terminal, for long grids).
+    metzler : ndarray, shape (N, N), optional
+        A given Metzler matrix (a Markov-jump system's transition matrix, ``pi_ji`` from mode
+        ``i`` to ``j``: discrete time, entries >= 0 and columns summing to 1; continuous time,
+        rates): no grid and no search, the design at that point (the coupled Riccati
+        equations of a Markov-jump linear system, certified like a grid's best point);
+        ``"infeasible"`` when the point has a certificate of infeasibility.
 
     Returns
     -------
@@ -283,8 +290,13 @@ def lm_h2(
     N = len(outputs)
     if step is not None and search is not None:
         raise ArgumentError("expected a grid step or search options, not both", argument="search")
+    if metzler is not None and (step is not None or search is not None):
+        raise ArgumentError("a given Metzler matrix is the design's point: no grid step or search options",
+                            argument="metzler")
     pd = problem_data(model, outputs, x0, period=period)
-    if step is None and search is None:
+    if metzler is not None:
+        pass
+    elif step is None and search is None:
         if N == 2:
             raise ArgumentError("expected a grid step or search options (two modes have no default)",
                                 argument="step")
@@ -297,7 +309,23 @@ def lm_h2(
     x0v = data.x0
 
     res = found = None
-    if search is None:
+    if metzler is not None:
+        # the Markov-jump design at a given transition matrix: one point, by the coupled Riccati
+        # equations (or the SDPs), certified below as a grid's best point is
+        try:
+            Pi = np.array(metzler, dtype=float)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"expected a {N} x {N} matrix of numbers, found {metzler!r:.60}",
+                                argument="metzler") from None
+        if Pi.shape != (N, N):
+            raise ArgumentError(f"expected a {N} x {N} Metzler matrix (one row and column per mode), found shape "
+                                f"{Pi.shape}", argument="metzler")
+        ev = gridmod.evaluate_point(data, formulation, evaluator, Pi)  # checks its class (argument Pi)
+        if ev.status == gridmod.UNRESOLVED:
+            raise SolverError(f"the given Metzler matrix could be neither certified nor refuted ({ev.detail})")
+        candidates = [ev] if ev.status == gridmod.FEASIBLE else []
+        solver_path = "direct"
+    elif search is None:
         grid = metzler_grid(N, discrete=discrete, step=step, max=max)
         res = gridmod.solve_grid(data, grid, formulation=formulation, jobs=jobs, backend=backend,
                                  scheduler=scheduler, progress=progress, evaluator=evaluator)
