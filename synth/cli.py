@@ -155,6 +155,21 @@ def _parser() -> argparse.ArgumentParser:
                    "path that resolves outside it is refused)")
     i.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
 
+    e = sub.add_parser("export", help="write an artifact's law as C99 code or a MATLAB/Octave .mat file",
+                       description="Write the certified law of ARTIFACT (state feedback, the switched law with its "
+                       "argmin rule, or a network's coordinator with its held inputs) as a self-contained C99 header "
+                       "and source (--c DIR: PREFIX.h and PREFIX.c, no allocation, constants to 17 digits) and/or a "
+                       "MATLAB/Octave file (--mat FILE.mat: the model, the gains, P_i, the Metzler matrix, the rule). "
+                       "docs/hardware.md shows the C law in a main loop.",
+                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    e.add_argument("artifact", metavar="ARTIFACT.json")
+    e.add_argument("--c", metavar="DIR", help="folder to write PREFIX.h and PREFIX.c into")
+    e.add_argument("--float", action="store_true",
+                   help="C in float instead of double (for targets without double; the deviation it causes "
+                   "on the artifact's own closed loop is printed)")
+    e.add_argument("--prefix", metavar="NAME", help="prefix of every C name (default: from the artifact's name)")
+    e.add_argument("--mat", metavar="FILE.mat", help="also write the law for MATLAB/Octave (scipy.io.savemat)")
+
     sub.add_parser("models", help="list the built-in plants, their states and parameter sets")
     return p
 
@@ -595,6 +610,53 @@ def cmd_identify(args) -> int:
     return EXIT_OK
 
 
+def cmd_export(args) -> int:
+    from synth.artifact import load_artifact
+    from synth.errors import ArgumentError
+
+    if not (args.c or args.mat):
+        return _err("nothing to export: give --c DIR and/or --mat FILE.mat")
+    if args.c is not None and not Path(args.c).is_dir():
+        return _err(f"--c: {args.c!r} is not a folder")
+    bad = _target(args.mat, "--mat", args.artifact)
+    if bad:
+        return _err(bad)
+    try:
+        art = load_artifact(args.artifact)
+        raw = Path(args.artifact).read_bytes()
+        if args.c is not None:
+            from synth.export import c_source
+
+            code = c_source(art, prefix=args.prefix, real="float" if args.float else "double", artifact_bytes=raw)
+            h, c = code.write(args.c)
+            print(f"{_name(art)}: {code.kind}\n  wrote {h} and {c} ({'float' if args.float else 'double'})")
+            if args.float:
+                from synth.export import float_deviation
+
+                dev = float_deviation(art)
+                if dev is not None:
+                    print(f"  float against double on the artifact's closed loop from x0: largest input deviation "
+                          f"{dev['input']:.3g} (relative to the largest input), {dev['modes']} of {dev['steps']} "
+                          "modes differ (counted while |x - x_eq| > 1e-9 |x0 - x_eq|)")
+        if args.mat is not None:
+            import io
+
+            import scipy.io
+
+            from synth.export import mat_dict
+            from synth.jsonfile import write_bytes
+
+            buf = io.BytesIO()
+            scipy.io.savemat(buf, mat_dict(art))
+            write_bytes(buf.getvalue(), args.mat)
+            print(f"  wrote {args.mat} (load it with load('{Path(args.mat).name}') in MATLAB or Octave)")
+    except ArgumentError as exc:
+        return _err(_flag(exc, "--prefix") if exc.argument == "prefix" else exc.detail)
+    except _user_errors() as exc:
+        return _err(_located(exc, args.artifact))
+    return EXIT_OK
+
+
 def cmd_models(args) -> int:
     from synth.plants import PLANTS
 
@@ -699,7 +761,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_INPUT
     handler = {"solve": cmd_solve, "verify": cmd_verify, "simulate": cmd_simulate, "plot": cmd_plot,
-               "identify": cmd_identify, "models": cmd_models}
+               "identify": cmd_identify, "models": cmd_models, "export": cmd_export}
     # numpy's and scipy's floating-point warnings are the library's business: every result is
     # checked, and a failure is reported in one line naming its cause
     warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"(numpy|scipy)(\.|$)")

@@ -39,7 +39,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("spec_fields",),
     ("methods",),
     ("spec",),
-    ("pipeline", "artifact", "verify"),
+    ("pipeline", "artifact", "verify", "export"),
     ("identification",),
     ("cli", "__main__"),
 ]
