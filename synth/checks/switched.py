@@ -20,6 +20,7 @@ from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
 from synth.simulate import (
     CONVERGED,
+    SWITCH_FLOOR,
     DIVERGED,
     FELL,
     SETTLED,
@@ -167,9 +168,13 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
         lin = linear(x0, with_sampled=True)
     hold = "" if rb.period is not None else f"; continuous rule as a {period:.3g} s hold"
     span = f"{steps} steps" if rb.discrete_plant else f"{t_final:g} s"
+    above = lin.switches_above()
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
-                      lin.status == CONVERGED, f"{lin.status}; {lin.switches} switches in {span}{hold}",
-                      {"status": lin.status, "switches": int(lin.switches), "t_final": float(t_final)}))
+                      lin.status == CONVERGED,
+                      f"{lin.status}; {lin.switches} switches in {span}{hold}, {above} of them while "
+                      f"|x - x_eq| > {SWITCH_FLOOR:g} |x0 - x_eq| (the others are rounding)",
+                      {"status": lin.status, "switches": int(lin.switches), "switches_above_floor": above,
+                       "t_final": float(t_final)}))
     rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost / guaranteed, "<= 1",
                       lin.cost <= guaranteed * (1 + slack),
                       f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}",
