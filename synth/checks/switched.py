@@ -20,10 +20,10 @@ from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
 from synth.simulate import (
     CONVERGED,
-    SWITCH_FLOOR,
     DIVERGED,
     FELL,
     SETTLED,
+    SWITCH_FLOOR,
     default_horizon,
     simulate,
     simulate_discrete,
