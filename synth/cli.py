@@ -170,7 +170,10 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--prefix", metavar="NAME", help="prefix of every C name (default: from the artifact's name)")
     e.add_argument("--mat", metavar="FILE.mat", help="also write the law for MATLAB/Octave (scipy.io.savemat)")
 
-    sub.add_parser("models", help="list the built-in plants, their states and parameter sets")
+    mo = sub.add_parser("models", help="list the built-in plants; one plant's states and parameters with units",
+                        description="List the built-in plants, or with MODEL its states and input with units and "
+                        "every parameter of every parameter set with its unit and source (the seed's table).")
+    mo.add_argument("model", nargs="?", metavar="MODEL", help="one built-in plant, e.g. cartpole")
     return p
 
 
@@ -657,9 +660,56 @@ def cmd_export(args) -> int:
     return EXIT_OK
 
 
+def _parameter_docs(cls) -> dict[str, str]:
+    """``name -> description`` from the numpydoc Parameters section of a plant class."""
+    import inspect
+
+    doc = inspect.cleandoc(cls.__doc__ or "")
+    if "Parameters\n----------" not in doc:
+        return {}
+    section = doc.split("Parameters\n----------", 1)[1]
+    section = re.split(r"\n\S[^\n]*\n-{3,}", section)[0]  # up to the next section
+    out: dict[str, str] = {}
+    current = None
+    for line in section.splitlines():
+        m = re.match(r"^(\w+) : ", line)
+        if m:
+            current = m.group(1)
+            out[current] = ""
+        elif current and line.startswith(" "):
+            out[current] = (out[current] + " " + line.strip()).strip()
+    return out
+
+
+def _model_detail(name: str, cls) -> None:
+    """One built-in plant: its states and input with units, and every parameter of every set."""
+    import inspect
+
+    doc = inspect.cleandoc(cls.__doc__ or "")
+    print(f"{name}: {doc.splitlines()[0] if doc else ''}")
+    state = next((p.strip() for p in doc.split("\n\n") if p.strip().startswith("State")), "")
+    if state:
+        print("  " + " ".join(state.replace("``", "").split()))
+    params = _parameter_docs(cls)
+    sets = list(cls.PARAM_SETS)
+    width = max((len(k) for k in params), default=6)
+    print(f"  {'parameter':{width}s}  " + "  ".join(f"{s + (' *' if s == cls.DEFAULT_SET else ''):>14s}" for s in sets)
+          + "  unit, meaning and source")
+    for key in dict.fromkeys([*params, *(k for s in sets for k in cls.PARAM_SETS[s])]):
+        values = "  ".join(f"{cls.PARAM_SETS[s].get(key, float('nan')):>14.6g}" for s in sets)
+        print(f"  {key:{width}s}  {values}  {params.get(key, '')}")
+    print("  (* the default parameter set; a spec picks one with param_set and overrides values with params)")
+
+
 def cmd_models(args) -> int:
     from synth.plants import PLANTS
 
+    if args.model is not None:
+        if args.model not in PLANTS:
+            return _err(f"unknown model {args.model!r}; the built-in plants are {', '.join(PLANTS)} "
+                        "(a plain linear plant is model = \"linear\" with A and B)")
+        _model_detail(args.model, PLANTS[args.model])
+        return EXIT_OK
     for name, cls in PLANTS.items():
         doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
         print(f"{name}: {doc}")

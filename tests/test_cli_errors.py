@@ -183,3 +183,15 @@ def test_verify_json_folder_missing_exits_2_before_verifying(write_spec, tmp_pat
     rows = json.loads((tmp_path / "checks.json").read_text())
     assert rc == 0 and rows and all(r["passed"] for r in rows)
     assert {"name", "value", "limit", "passed", "detail"} <= set(rows[0])
+
+
+def test_models_shows_one_plant_s_parameters_with_units_and_sources(capsys):
+    """Issue 19: `synth models cartpole` lists the states with units and every parameter of both sets
+    (seed 002 Tables 1 and 4) with its unit and source; an unknown name is one line, exit 2."""
+    assert main(["models", "cartpole"]) == 0
+    out = capsys.readouterr().out
+    assert "cart position [m]" in out and "motor voltage [V]" in out
+    line = next(li for li in out.splitlines() if li.strip().startswith("A_eq"))
+    assert "1.0717" in line and "1.2923" in line and "[N / V]" in line and "Table 4" in line
+    assert main(["models", "pendulum"]) == 2
+    assert "cartpole, furuta, reaction_wheel" in capsys.readouterr().err
