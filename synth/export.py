@@ -36,7 +36,7 @@ import numpy as np
 
 from synth.checks.network import rebuild_artifact
 from synth.controllers.network import NetworkCoordinator
-from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
+from synth.controllers.state_feedback import BudgetedSwitchedFeedback, StateFeedback, SwitchedStateFeedback
 from synth.errors import ArgumentError, ArtifactError
 
 #: C types a law may be written in.
@@ -85,7 +85,8 @@ def _law(art: dict[str, Any]):
         raise ArtifactError(f"the artifact has no controller to export (status {art.get('status')})", key="controller")
     rb = rebuild_artifact(art)
     ctrl = rb.controller
-    if ctrl is None or (not isinstance(ctrl, (StateFeedback, SwitchedStateFeedback)) and not hasattr(rb, "members")):
+    laws = (StateFeedback, SwitchedStateFeedback, BudgetedSwitchedFeedback)
+    if ctrl is None or (not isinstance(ctrl, laws) and not hasattr(rb, "members")):
         raise ArtifactError(f"method {art.get('method')!r} has a law synth does not export to C (state feedback, "
                             "switched and network laws are)", key="method")
     sat = (art.get("simulation") or {}).get("saturation")
@@ -141,6 +142,8 @@ def c_source(art: dict[str, Any], *, prefix: str | None = None, real: str = "dou
     _, ctrl, x_eq, u_eq, sat = _law(art)
     if isinstance(ctrl, NetworkCoordinator):
         kind, body, nx, nu, extra_state = _network(ctrl, x_eq, u_eq, sat, prefix, real)
+    elif isinstance(ctrl, BudgetedSwitchedFeedback):
+        kind, body, nx, nu, extra_state = _budgeted(ctrl, x_eq, u_eq, sat, prefix, real)
     elif isinstance(ctrl, SwitchedStateFeedback):
         kind, body, nx, nu, extra_state = _switched(ctrl, x_eq, u_eq, sat, prefix, real)
     else:
@@ -211,6 +214,47 @@ def _switched(ctrl: SwitchedStateFeedback, x_eq, u_eq, sat, prefix, real):
                f"        u[i] = U_EQ[i] - acc;\n    }}\n" if m else "    u[0] = 0;  /* no input: the switching rule alone acts */\n")
             + _clip(sat, real, "u", str(m)) + "    s->mode = best;\n    return best;\n}\n")
     return "switched state feedback, sigma = argmin_i (x - x_eq)' P_i (x - x_eq)", body, n, max(m, 1), ""
+
+
+def _budgeted(ctrl: BudgetedSwitchedFeedback, x_eq, u_eq, sat, prefix, real):
+    Ks = np.stack([np.asarray(K, float) for K in ctrl.gains])
+    Ps = np.stack([np.asarray(P, float) for P in ctrl.lyapunov])
+    N, m, n = Ks.shape
+    p = max(E.shape[0] for E, _ in ctrl.outputs)
+    E = np.zeros((N, p, n))
+    F = np.zeros((N, p, m))
+    for i, (Ei, Fi) in enumerate(ctrl.outputs):  # padded with zero rows to a common height
+        E[i, :Ei.shape[0]] = Ei
+        if Fi.size:
+            F[i, :Fi.shape[0]] = Fi
+    r = "f" if real == "float" else ""
+    eta = _num(1.0 + ctrl.hysteresis) + r
+    body = (_array("K", Ks, real) + _array("P", Ps, real) + _array("E", E, real) + _array("F", F, real)
+            + _array("X_EQ", x_eq, real) + _array("U_EQ", u_eq, real) + "\n"
+            f"void {prefix}_init({prefix}_state *s) {{ s->mode = -1; s->budget = 0; }}\n\n"
+            f"int {prefix}_step({prefix}_state *s, const {real} x[{n}], {real} u[{m}]) {{\n"
+            f"    {real} dx[{n}], V[{N}], du[{m}], best_v = 0;\n    size_t i, j, k;\n    int best = 0, sigma;\n"
+            f"    for (j = 0; j < {n}; ++j) dx[j] = x[j] - X_EQ[j];\n"
+            f"    for (k = 0; k < {N}; ++k) {{\n        {real} v = 0;\n"
+            f"        for (i = 0; i < {n}; ++i) {{\n            {real} row = 0;\n"
+            f"            for (j = 0; j < {n}; ++j) row += P[(k * {n} + i) * {n} + j] * dx[j];\n"
+            f"            v += dx[i] * row;\n        }}\n        V[k] = v;\n"
+            f"        if (k == 0 || v < best_v) {{ best_v = v; best = (int)k; }}\n    }}\n"
+            f"    if (s->mode < 0) s->budget = best_v;  /* b_0 = min_i x0' P_i x0, the guarantee */\n"
+            f"    /* keep the mode while within (1 + eta) of the smallest and within the budget */\n"
+            f"    sigma = (s->mode >= 0 && V[s->mode] <= {eta} * best_v && V[s->mode] <= s->budget) ? s->mode : best;\n"
+            f"    for (i = 0; i < {m}; ++i) {{\n        {real} acc = 0;\n"
+            f"        for (j = 0; j < {n}; ++j) acc += K[((size_t)sigma * {m} + i) * {n} + j] * dx[j];\n"
+            f"        du[i] = -acc;\n        u[i] = U_EQ[i] + du[i];\n    }}\n"
+            f"    for (i = 0; i < {p}; ++i) {{  /* the budget loses this sample's cost z'z */\n"
+            f"        {real} z = 0;\n"
+            f"        for (j = 0; j < {n}; ++j) z += E[((size_t)sigma * {p} + i) * {n} + j] * dx[j];\n"
+            f"        for (j = 0; j < {m}; ++j) z += F[((size_t)sigma * {p} + i) * {m} + j] * du[j];\n"
+            f"        s->budget -= z * z;\n    }}\n"
+            + _clip(sat, real, "u", str(m)) + "    s->mode = sigma;\n    return sigma;\n}\n")
+    extra = f"    {real} budget;  /* b_k: what the guarantee has left */\n"
+    return (f"switched state feedback with hysteresis {ctrl.hysteresis:g} under the guarantee's budget", body, n, m,
+            extra)
 
 
 def _network(ctrl: NetworkCoordinator, x_eq, u_eq, sat, prefix, real):
@@ -295,7 +339,8 @@ def reference_run(art: dict[str, Any], steps: int = DEVIATION_STEPS) -> tuple[np
         A, B = model.A, model.B
     switched = isinstance(A, (list, tuple))
     x = np.asarray(rb.x0, float).copy()
-    if network:
+    memory = hasattr(ctrl, "reset") and hasattr(ctrl, "step")
+    if memory:
         ctrl.reset(x - x_eq)
     X, U, S = [], [], []
     for _ in range(steps):
@@ -303,6 +348,11 @@ def reference_run(art: dict[str, Any], steps: int = DEVIATION_STEPS) -> tuple[np
         if network:
             v = ctrl.step(dx)
             u, mode = u_eq + v, ctrl.served[-1]
+        elif memory:
+            u = u_eq + ctrl.step(dx)
+            mode = ctrl.last_mode
+            if sat is not None:
+                u = np.clip(u, -sat, sat)
         else:
             mode = ctrl.mode(dx) if hasattr(ctrl, "mode") else 0
             u = u_eq - np.asarray(ctrl.gains[mode], float) @ dx
@@ -321,6 +371,8 @@ def float_deviation(art: dict[str, Any]) -> dict[str, Any] | None:
     deviation relative to the largest input, and the number of modes that differ (the law in
     numpy float32, as a float build computes it up to the order of its sums)."""
     _, ctrl, x_eq, u_eq, sat = _law(art)
+    if isinstance(ctrl, BudgetedSwitchedFeedback):
+        return None  # its budget is a running sum: measured on the compiled float code (tests/test_export.py)
     X, U, S = reference_run(art)
     f = np.float32
     Ks = [np.asarray(K, f) for K in ctrl.gains]

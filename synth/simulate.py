@@ -283,7 +283,8 @@ def simulate(
     def u_of(x_meas: np.ndarray) -> tuple[np.ndarray, int]:
         dx = x_meas - x_eq
         if kind == SAMPLED_MEMORY:
-            return saturate(u_eq + np.asarray(controller.step(dx), float).ravel()), 0
+            u = saturate(u_eq + np.asarray(controller.step(dx), float).ravel())
+            return u, int(getattr(controller, "last_mode", None) or 0)  # a switching rule with memory
         u = saturate(u_eq + np.asarray(controller(dx), float).ravel())
         return u, (0 if mode_of is None else int(mode_of(dx)))
 
@@ -510,7 +511,8 @@ def simulate_discrete(
     model : LinearModel or SwitchedModel
         Discrete-time.
     controller : controller object
-        ``controller(x) -> u`` (and ``mode(x)`` when switched).
+        ``controller(x) -> u`` (and ``mode(x)`` when switched), or one with memory: ``reset(x0)``
+        once, ``step(x) -> u`` per step (its ``last_mode`` is the mode).
     steps : int
         Number of steps.
     saturation, noise_std, seed, converge_tol, time_budget
@@ -526,7 +528,10 @@ def simulate_discrete(
     n, m = As.shape[1], Bs.shape[2]
     x = np.asarray(x0, float).copy()
     Wd = _per_mode_weights(cost)
+    memory = controller_kind(controller) == SAMPLED_MEMORY
     mode_of = getattr(controller, "mode", None)
+    if memory:
+        controller.reset(x)
     rng = np.random.default_rng(seed)
     noise = None
     if noise_std is not None and np.any(np.asarray(noise_std) > 0):
@@ -543,11 +548,14 @@ def simulate_discrete(
             status = TIMEOUT
             break
         meas = x if noise is None else x + noise * rng.standard_normal(n)
-        u = np.asarray(controller(meas), float).ravel()
+        u = np.asarray(controller.step(meas) if memory else controller(meas), float).ravel()
         if saturation is not None and np.any(np.abs(u) > saturation):
             clipped = True
             u = np.clip(u, -saturation, saturation)
-        i = 0 if mode_of is None else int(mode_of(meas))
+        if memory:
+            i = int(getattr(controller, "last_mode", None) or 0)
+        else:
+            i = 0 if mode_of is None else int(mode_of(meas))
         if Wd is not None:
             xu = np.concatenate([x, u])
             total += float(xu @ Wd[i if len(Wd) > 1 else 0] @ xu)

@@ -46,8 +46,12 @@ int main(void) {{
 
 
 def _spec(name: str, tmp_path: Path) -> Path:
-    """A shipped spec, its sweeps left out and its grid coarsened (the law's form is what counts)."""
+    """A shipped spec, its sweeps left out and its grid coarsened (the law's form is what counts);
+    ``NAME+hysteresis``: with the switching rule with memory."""
+    name, _, rule = name.partition("+")
     text = (PLANTS_DIR / name).read_text()
+    if rule:
+        text = text.replace('method = "lm-h2"', 'method = "lm-h2"\nswitching = "hysteresis"\nhysteresis = 1.0')
     if "[analysis]" in text:
         text = text[:text.index("[analysis]")]
     text = text.replace("step = 0.1\n", "step = 0.5\n")
@@ -75,7 +79,7 @@ def _drive(exe: Path, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 LAWS = ["cartpole-lqr.toml", "furuta-lqr.toml", "reaction-wheel-lqr.toml", "furuta-lqr-appendix-c.toml",
         "double-integrator-lqr-sampled.toml", "rwp-place.toml", "ip02-networked-h2.toml", "ip02-continuous-h2.toml",
-        "switched-double-integrator.toml", "switched-unstable-modes.toml",
+        "switched-double-integrator.toml", "switched-unstable-modes.toml", "ip02-networked-h2.toml+hysteresis",
         pytest.param("ip02-pair-network.toml", marks=pytest.mark.slow),
         pytest.param("ip02-wheel-network.toml", marks=pytest.mark.slow),
         pytest.param("ip02-trio-network.toml", marks=pytest.mark.slow)]

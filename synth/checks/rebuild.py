@@ -12,7 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
+from synth.controllers.state_feedback import (
+    BudgetedSwitchedFeedback,
+    StateFeedback,
+    SwitchedStateFeedback,
+)
 from synth.errors import ArgumentError, ArtifactError
 from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel, as_matrix, as_vector
 from synth.plants import PLANTS, Plant, build_plant
@@ -135,10 +139,32 @@ def _rebuild(art: dict[str, Any]) -> Rebuilt:
             Ps = [as_matrix(P, f"controller.lyapunov[{i}]", shape=(model.n, model.n))
                   for i, P in enumerate(_get(c, "lyapunov", "controller"))]
             ctrl = SwitchedStateFeedback(tuple(gains), tuple(Ps))
+            rule = c.get("rule")
+            if rule is not None:
+                ctrl = _rule(rule, ctrl, art, sampled, model)
         else:
             ctrl = StateFeedback(gains[0])
     x0 = _initial_state(art, model.n, plant)
     return Rebuilt(art, model, dmodel, plant, x_eq, u_eq, ctrl, x0, sampled)
+
+
+def _rule(rule: Any, ctrl: SwitchedStateFeedback, art: dict[str, Any], sampled, model) -> BudgetedSwitchedFeedback:
+    """``controller.rule``: the budgeted hysteresis rule, with the per-sample costs it spends."""
+    if not isinstance(rule, dict) or rule.get("kind") != "hysteresis":
+        raise ArtifactError(f"expected a rule of kind 'hysteresis', found {rule!r:.60}", key="controller.rule")
+    eta = rule.get("hysteresis")
+    if isinstance(eta, bool) or not isinstance(eta, (int, float)) or not eta >= 0:
+        raise ArtifactError(f"expected a number >= 0, found {eta!r}", key="controller.rule.hysteresis")
+    if sampled:
+        outs = [c.factor() for c in sampled]
+    else:
+        outs = [(as_matrix(o["E"], f"design.outputs[{i}].E", shape=(None, model.n)),
+                 as_matrix(o["F"], f"design.outputs[{i}].F", shape=(None, model.m)))
+                for i, o in enumerate(_get(_get(art, "design", ""), "outputs", "design"))]
+    if len(outs) != ctrl.n_modes:
+        raise ArtifactError(f"expected one output per mode ({ctrl.n_modes}), found {len(outs)}",
+                            key="controller.rule")
+    return BudgetedSwitchedFeedback(ctrl.gains, ctrl.lyapunov, outs, hysteresis=float(eta))
 
 
 def _switched_model(mdl: dict, A: np.ndarray, B: np.ndarray, step: float | None, names: dict) -> SwitchedModel:

@@ -13,6 +13,7 @@ from synth.checks.lmi import lmi_rows
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.checks.simulation import MAX_SIMULATED_SAMPLES, SAMPLED_COST_MATCH, discretization_checks
+from synth.controllers.state_feedback import BudgetedSwitchedFeedback
 from synth.errors import ArgumentError, SolverError
 from synth.linear import SwitchedModel, as_matrix
 from synth.problems import coupled_riccati as crmod
@@ -148,14 +149,15 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     sampled = list(rb.sampled_costs) if rb.period is not None and not rb.discrete_plant else None
     steps = max(1, round(t_final / rb.period)) if rb.discrete_plant else 0
 
-    def linear(x_init, with_sampled=False, noisy=False):
+    def linear(x_init, with_sampled=False, noisy=False, law=None):
         # the certificates speak of the noise-free loop; the spec's noise is a row of its own below
+        law = ctrl if law is None else law
         if rb.discrete_plant:
-            return simulate_discrete(rb.model, ctrl, x_init, steps=steps, cost=cont, saturation=sat,
+            return simulate_discrete(rb.model, law, x_init, steps=steps, cost=cont, saturation=sat,
                                      noise_std=noise if noisy else None, seed=seed)
         if rb.period is None and sat is None and not noisy:
-            return simulate_fast_hold(rb.model, ctrl, x_init, t_final=t_final, hold=period, cost=cont)
-        return simulate(rb.model, ctrl, x_init, t_final=t_final, period=period, cost=cont,
+            return simulate_fast_hold(rb.model, law, x_init, t_final=t_final, hold=period, cost=cont)
+        return simulate(rb.model, law, x_init, t_final=t_final, period=period, cost=cont,
                         sampled_cost=sampled if with_sampled else None, saturation=sat,
                         noise_std=noise if noisy else None, seed=seed)
 
@@ -179,6 +181,15 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                       lin.cost <= guaranteed * (1 + slack),
                       f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}",
                       {"simulated_cost": float(lin.cost), "guaranteed": float(guaranteed)}))
+    if isinstance(ctrl, BudgetedSwitchedFeedback):
+        ref = linear(x0, law=ctrl.law)
+        rows.append(Check(f"switching rule with memory (hysteresis {ctrl.hysteresis:g}) against the argmin rule",
+                          lin.switches_above(), "reported", True,
+                          f"{lin.switches_above()} switches above the floor ({lin.switches} in all), cost "
+                          f"{lin.cost:.6g}; argmin rule: {ref.switches_above()} ({ref.switches}), cost {ref.cost:.6g}; "
+                          f"both under the guarantee {guaranteed:.6g}",
+                          {"switches_above_floor": lin.switches_above(), "argmin_switches_above_floor":
+                           ref.switches_above(), "argmin_cost": float(ref.cost)}))
     if noise is not None:
         ln = linear(x0, noisy=True)
         rows.append(Check(f"linear plant with noise (std {noise}, seed {seed}): stays bounded", ln.final_deviation,

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth.errors import DimensionError
+from synth.errors import ArgumentError, DimensionError
 from synth.linear import as_matrix, frozen_array
 
 
@@ -91,4 +91,89 @@ class SwitchedStateFeedback:
         return -self.gains[self.mode(x)] @ np.asarray(x, float)
 
 
-Controller = StateFeedback | SwitchedStateFeedback
+class BudgetedSwitchedFeedback:
+    """The switching rule with memory that does not chatter: hysteresis on the argmin, under a budget.
+
+    At each sample, with ``V_i = x' P_i x``, the previous mode ``sigma`` is kept while
+    ``V_sigma <= (1 + eta) min_i V_i`` and ``V_sigma <= b``; otherwise the mode becomes
+    ``argmin_i V_i`` (ties to the lowest index).  The budget starts at ``b_0 = min_i x_0' P_i x_0``
+    (the guarantee) and loses each sample's cost, ``b <- b - z'z`` with ``z = E_sigma x + F_sigma u``
+    (the sampled cost's factor of the mode used).
+
+    Guarantee (docs/theory.md, "A switching rule that does not chatter"): the cost of the switched
+    loop from ``x_0`` is at most ``min_i x_0' P_i x_0``, the argmin rule's guarantee, for every
+    ``eta >= 0``.  The Lyapunov-Metzler inequality of seed 002 Theorem 3 gives, for *any* state ``x``
+    and *any* mode ``i``, ``min_j x+' P_j x+ <= x' P_i x - z'z``; so if the mode used has
+    ``V_sigma <= b`` then ``min_j V_j(x+) <= b - z'z``, the next budget, which by induction bounds
+    ``min_j V_j`` at every sample, keeps ``argmin`` within it, and sums the cost:
+    ``sum z'z = b_0 - b_K <= b_0``.
+
+    A sampled controller with memory (:func:`synth.simulate.simulate`: ``reset`` once, ``step`` once
+    per sample); ``last_mode`` is the mode of the last step.
+
+    Parameters
+    ----------
+    gains, lyapunov : sequence of array_like
+        As :class:`SwitchedStateFeedback`.
+    outputs : sequence of (E_i, F_i)
+        The per-sample cost of each mode, ``z = E_i x + F_i u``.
+    hysteresis : float
+        ``eta >= 0``: how much larger than the smallest the current mode's ``V`` may be.
+    """
+
+    def __init__(self, gains, lyapunov, outputs, *, hysteresis: float):
+        self.law = SwitchedStateFeedback(tuple(gains), tuple(lyapunov))
+        eta = float(hysteresis)
+        if not (eta >= 0.0 and np.isfinite(eta)):
+            raise ArgumentError(f"expected a hysteresis >= 0, found {hysteresis!r}", argument="hysteresis")
+        N = self.law.n_modes
+        outs = [(as_matrix(E, f"outputs[{i}].E"), as_matrix(F, f"outputs[{i}].F")) for i, (E, F) in enumerate(outputs)]
+        if len(outs) != N:
+            raise DimensionError(f"expected one output per mode ({N}), found {len(outs)}", argument="outputs")
+        self.outputs = tuple((frozen_array(E), frozen_array(F)) for E, F in outs)
+        self.hysteresis = eta
+        self.budget = 0.0
+        self.last_mode: int | None = None
+
+    @property
+    def gains(self) -> tuple[np.ndarray, ...]:
+        return self.law.gains
+
+    @property
+    def lyapunov(self) -> tuple[np.ndarray, ...]:
+        return self.law.lyapunov
+
+    @property
+    def n_modes(self) -> int:
+        return self.law.n_modes
+
+    def values(self, x: np.ndarray) -> np.ndarray:
+        return self.law.values(x)
+
+    def reset(self, dx0: np.ndarray) -> None:
+        """Start a run at ``dx0``: no mode yet, the budget the guarantee from there."""
+        self.budget = float(np.min(self.law.values(dx0)))
+        self.last_mode = None
+
+    def choose(self, x: np.ndarray) -> int:
+        """The mode the rule uses at ``x`` (without stepping)."""
+        V = self.law.values(x)
+        best = int(np.argmin(V))
+        s = self.last_mode
+        if s is not None and V[s] <= (1.0 + self.hysteresis) * V[best] and V[s] <= self.budget:
+            return s
+        return best
+
+    def step(self, dx: np.ndarray) -> np.ndarray:
+        """One sample: the mode (:meth:`choose`), its input, and the budget less this sample's cost."""
+        x = np.asarray(dx, float)
+        i = self.choose(x)
+        u = -(self.law.gains[i] @ x)
+        E, F = self.outputs[i]
+        z = E @ x + (F @ u if F.size else 0.0)
+        self.budget -= float(z @ z)
+        self.last_mode = i
+        return u
+
+
+Controller = StateFeedback | SwitchedStateFeedback | BudgetedSwitchedFeedback

@@ -62,13 +62,24 @@ class LMH2Spec:
     #: ``metzler = [[...]]``: the Metzler (transition) matrix given, no grid and no search: the
     #: coupled-Riccati design of a Markov-jump system at that ``Pi``.
     metzler: np.ndarray | None = None
+    #: ``switching = "argmin"`` (seed 002) or ``"hysteresis"`` (the budgeted rule with memory of
+    #: :class:`synth.controllers.state_feedback.BudgetedSwitchedFeedback`, ``hysteresis = eta``).
+    switching: str = "argmin"
+    hysteresis: float | None = None
+
+
+#: ``[design] switching``: the argmin rule of seed 002, or the budgeted rule with hysteresis.
+SWITCHING_RULES = ("argmin", "hysteresis")
+#: ``[design] hysteresis`` when not given: the current mode is kept while its ``x'P x`` is at most
+#: twice the smallest (and within the budget).
+DEFAULT_HYSTERESIS = 1.0
 
 
 class LMH2(Method):
     name = "lm-h2"
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
     keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator", "cross_check",
-                      "metzler"})
+                      "metzler", "switching", "hysteresis"})
     kinds = ("single", "switched", "network")
     #: re-derived and compared by the rows of :func:`synth.checks.switched.switched_checks` (the grid
     #: costs only up to a sample on big grids, so they stay listed)
@@ -77,7 +88,22 @@ class LMH2(Method):
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
         cross = sf.boolean(table.get("cross_check", False), "design.cross_check")
-        return replace(self._parse(table, ctx), cross_check=cross)
+        rule = sf.string(table.get("switching", "argmin"), "design.switching", SWITCHING_RULES)
+        eta = None
+        if rule == "hysteresis":
+            if ctx.kind == "network":
+                raise SpecError("a network's coordinator switches by the argmin rule (seed 002 section 4)",
+                                key="design.switching")
+            if not (ctx.sampled or ctx.discrete_plant):
+                raise SpecError("the hysteresis rule acts at sampling instants (its budget loses each sample's "
+                                "cost): give [sampling] period, or a plant in discrete time", key="design.switching")
+            eta = sf.number(table.get("hysteresis", DEFAULT_HYSTERESIS), "design.hysteresis", nonnegative=True)
+        elif "hysteresis" in table:
+            raise SpecError('hysteresis applies to switching = "hysteresis"', key="design.hysteresis")
+        section = self._parse(table, ctx)
+        if ctx.kind == "network":  # the coordinator switches by the argmin rule (checked above)
+            return replace(section, cross_check=cross)
+        return replace(section, cross_check=cross, switching=rule, hysteresis=eta)
 
     def _parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
         if ctx.kind == "network":  # several plants on one channel: synth.methods.network
@@ -221,6 +247,13 @@ class LMH2(Method):
             ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
                     "metzler": mat(design.metzler), "switching": "argmin_i x' P_i x",
                     "law": "u = u_eq - K (x - x_eq)"}
+            if section.switching == "hysteresis":
+                # controller.switching stays the argmin rule (the contract; a reader that ignores the
+                # rule runs a law with the same guarantee); the rule with memory is described here
+                ctrl["rule"] = {"kind": "hysteresis", "hysteresis": section.hysteresis,
+                                "text": (f"sigma_k = sigma_(k-1) while x' P_sigma x <= min((1 + "
+                                         f"{section.hysteresis:g}) min_i x' P_i x, b_k), else argmin_i x' P_i x; "
+                                         "b_0 = min_i x0' P_i x0, b_(k+1) = b_k - z_k' z_k")}
             chk = design.check
             certificates = {
                 "lmi_min_eig": list(chk.lmi_min_eig), "lmi_margin": list(chk.lmi_margin),

@@ -49,7 +49,8 @@ def parse(name: str, table: dict[str, Any], ctx: SpecContext,
     of :mod:`synth.methods.lm_h2`)."""
     why = {"x0": "the initial state follows from the members (x0 in each [[plant.members]] table)",
            "outputs": "the costs follow from the members (E and F in each [[plant.members]] table)",
-           "metzler": "a network's Metzler matrix is searched (a given one is for a single plant's modes)"}
+           "metzler": "a network's Metzler matrix is searched (a given one is for a single plant's modes)",
+           "hysteresis": "a network's coordinator switches by the argmin rule (seed 002 section 4)"}
     for key, text in why.items():
         if key in table:
             raise SpecError(f"a network's [design] takes no {key}: {text}", key=f"design.{key}")
