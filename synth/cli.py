@@ -341,20 +341,40 @@ def cmd_verify(args) -> int:
     return EXIT_OK if all(c.passed for c in checks) else EXIT_FAIL
 
 
+#: Limits of rows that report a figure or list what was not compared: they cannot fail.
+_INFORMATIONAL = ("reported", "listed")
+
+
+def _figure(v) -> str:
+    """A row's value to 4 digits, or to 8 where 4 would round it onto a different number within
+    0.1 % (a ratio of 1.0000014 must not print as 1 next to a limit of 1)."""
+    if not isinstance(v, float):
+        return str(v)
+    short = f"{v:.4g}"
+    try:
+        back = float(short)
+    except ValueError:
+        return short
+    if back != v and back != 0 and abs(v / back - 1.0) < 1e-3 and abs(v / back - 1.0) > 1e-12:
+        return f"{v:.8g}"
+    return short
+
+
 def format_checks(checks, *, title: str = "") -> str:
     """The verification table as text: check, figure, limit, result, detail."""
     rows = []
     for c in checks:
-        v = c.value
-        val = f"{v:.4g}" if isinstance(v, float) else str(v)
-        rows.append((c.name, val, c.limit, "pass" if c.passed else "FAIL", c.detail))
+        result = "info" if c.limit in _INFORMATIONAL and c.passed else ("pass" if c.passed else "FAIL")
+        rows.append((c.name, _figure(c.value), c.limit, result, c.detail))
     w = [max(len(r[i]) for r in rows + [("check", "value", "limit", "result", "")]) for i in range(4)]
     head = f"{'check':<{w[0]}}  {'value':>{w[1]}}  {'limit':<{w[2]}}  {'result':<{w[3]}}  detail"
     lines = [title, head, "-" * len(head)] if title else [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  {r[4]}")
     n_fail = sum(not c.passed for c in checks)
-    lines.append(f"{len(checks) - n_fail} passed, {n_fail} failed")
+    n_info = sum(c.passed and c.limit in _INFORMATIONAL for c in checks)
+    lines.append(f"{len(checks) - n_fail - n_info} passed, {n_fail} failed"
+                 + (f" ({n_info} more rows report figures or list what is not re-checked)" if n_info else ""))
     return "\n".join(lines)
 
 
@@ -818,6 +838,12 @@ def main(argv: list[str] | None = None) -> int:
     warnings.filterwarnings("ignore", category=RuntimeWarning,
                             message=r".*(overflow|underflow|invalid value|divide by zero) encountered")
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
+    pipe = None
+    if _main_thread() and hasattr(signal, "SIGPIPE"):
+        # `synth solve ... | head`: a closed pipe ends the process quietly, as for any Unix tool
+        # (the artifact is written before the summary), not with a BrokenPipeError traceback;
+        # restored on return, for callers of main() in a process of their own
+        pipe = signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     shown = warnings.showwarning
     warnings.showwarning = _show_warning
     streams = sys.stdout, sys.stderr
@@ -837,6 +863,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         sys.stdout, sys.stderr = streams
         warnings.showwarning = shown
+        if pipe is not None:
+            signal.signal(signal.SIGPIPE, pipe)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

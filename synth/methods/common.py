@@ -100,4 +100,20 @@ def search_lines(art: dict[str, Any]) -> list[str]:
         unresolved = sum(s == "unresolved" for s in flat)
         if unresolved:
             lines.append(f"grid: {unresolved} of {len(flat)} points unresolved (neither certified nor refuted)")
-    return lines
+    return lines + edge_lines(art)
+
+
+def edge_lines(art: dict[str, Any]) -> list[str]:
+    """A continuous-time design whose chosen rates reach the box's ``max``: the guarantee may fall
+    with a larger box (the IP02 continuous design is on its edge: q = 20 gives 1.1 % less)."""
+    vmax = (art.get("grid") or {}).get("max") or (art.get("search") or {}).get("max")
+    Pi = (art.get("controller") or {}).get("metzler")
+    if not vmax or Pi is None or art.get("sampling_period") is not None:
+        return []
+    P = np.asarray(Pi, float)
+    off = P[~np.eye(len(P), dtype=bool)]
+    if off.size and float(off.max()) >= float(vmax) * (1 - 1e-9):
+        where = "[design.grid] max" if art.get("grid") else "[design.search] max"
+        return [f"note: the chosen Metzler matrix has a rate at the box's edge ({float(off.max()):g} = max): the "
+                f"guarantee may fall with a larger {where}"]
+    return []

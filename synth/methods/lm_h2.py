@@ -318,10 +318,10 @@ class LMH2(Method):
             lines.append(f"Pi = {matrix_str(ctrl['metzler'])}")
         costs = art.get("costs") or {}
         if costs.get("guaranteed") is not None:
-            lines.append(f"guaranteed cost = {costs['guaranteed']:.6g}")
+            lines.append(f"guaranteed cost = {costs['guaranteed']:.8g}")  # enough digits to compare runs
         if costs.get("per_mode"):
             lines.append("single-mode costs = " + ", ".join(
-                "none (no stabilizing solution)" if c is None else f"{c:.6g}" for c in costs["per_mode"]))
+                "none (no stabilizing solution)" if c is None else f"{c:.8g}" for c in costs["per_mode"]))
         lines += closed_loop_lines(art.get("certificates") or {})
         return lines + search_lines(art)
 
