@@ -22,6 +22,27 @@ from pathlib import Path
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
 
+#: Exit codes, per command (the top-level help shows them all).
+_EXIT_SOLVE = """\
+exit codes:
+  0  a design was found and written
+  1  the problem is infeasible or the design is unstable; the artifact is still written with its status
+  2  bad input: malformed or invalid spec; nothing is written, one line on stderr
+  3  a numerical solver failed on a well-posed problem; nothing is written, one line on stderr
+  130, 143  interrupted (Ctrl-C) or terminated; nothing is written
+"""
+_EXIT_VERIFY = """\
+exit codes:
+  0  every check holds
+  1  a check fails (its row says FAIL)
+  2  the artifact is unreadable or invalid (one line on stderr naming the key)
+"""
+_EXIT_OTHER = """\
+exit codes:
+  0  done
+  2  bad input (one line on stderr); nothing is written
+"""
+
 _EPILOG = """\
 exit codes:
   0  success: a design was found (solve), every check holds (verify)
@@ -36,11 +57,15 @@ examples:
   synth simulate furuta.json --plot furuta.png
   synth solve plants/ip02-networked-h2.toml --out ip02.json --jobs 2
   synth plot ip02.json --grid grid.png --trajectories traj.png
+  synth export ip02.json --c build/ --mat ip02.mat   # the law as C99 code and for MATLAB/Octave
   synth identify plants/ip02-identification.toml --out ip02-params.json
   synth models                      # built-in plants and their parameter sets
 
 Spec keys are documented in docs/spec.md; the artifact format in docs/artifact.md.
 """
+
+_EXAMPLES = _EPILOG[_EPILOG.index("examples:"):]
+
 
 _JOBS_HELP = ("parallel workers for grids and sweeps: N >= 1, or -1 for every core (default: automatic, "
               "every core when the work is large enough to pay for starting workers)")
@@ -90,7 +115,7 @@ def _parser() -> argparse.ArgumentParser:
                        description="Read SPEC (TOML), design the controller it asks for and write the JSON "
                        "artifact. A summary goes to stdout, progress to stderr.\n\nmethods ([design] method):\n"
                        + _METHODS,
-                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       epilog=_EXIT_SOLVE + "\n" + _EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("spec", metavar="SPEC.toml", help="spec file (see docs/spec.md)")
     s.add_argument("--out", "-o", required=True, metavar="ARTIFACT.json", help="where to write the artifact")
     s.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N", help=_JOBS_HELP)
@@ -106,7 +131,7 @@ def _parser() -> argparse.ArgumentParser:
                        "closed-loop eigenvalues, LMI margins, placed poles, exact discretization) and "
                        "simulate the closed loop on the linear and, for built-in plants, the nonlinear "
                        "model. Prints one row per check with its figure.",
-                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       epilog=_EXIT_VERIFY + "\n" + _EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     v.add_argument("artifact", metavar="ARTIFACT.json")
     v.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N", help=_JOBS_HELP)
     v.add_argument("--json", metavar="FILE",
@@ -145,7 +170,7 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon of the trajectories")
 
     i = sub.add_parser("identify", help="identify plant parameters from recorded experiments (CSV)",
-                       description=_IDENTIFY_DESCRIPTION, epilog=_EPILOG,
+                       description=_IDENTIFY_DESCRIPTION, epilog=_EXIT_OTHER + "\n" + _EXAMPLES,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     i.add_argument("spec", metavar="SPEC.toml", help="identification spec (see docs/identification.md)")
     i.add_argument("--out", "-o", required=True, metavar="FILE.json", help="where to write the result")
@@ -161,7 +186,7 @@ def _parser() -> argparse.ArgumentParser:
                        "and source (--c DIR: PREFIX.h and PREFIX.c, no allocation, constants to 17 digits) and/or a "
                        "MATLAB/Octave file (--mat FILE.mat: the model, the gains, P_i, the Metzler matrix, the rule). "
                        "docs/hardware.md shows the C law in a main loop.",
-                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       epilog=_EXIT_OTHER + "\n" + _EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("artifact", metavar="ARTIFACT.json")
     e.add_argument("--c", metavar="DIR", help="folder to write PREFIX.h and PREFIX.c into")
     e.add_argument("--float", action="store_true",
