@@ -318,7 +318,7 @@ def _parse_members(t: dict) -> tuple[MemberSpec, ...]:
         F = sf.matrix(sf.required(mt, "F", where, why), f"{where}.F")
         if F.shape[0] != E.shape[0]:
             raise SpecError(f"expected {E.shape[0]} rows (as E) but found {F.shape[0]}", key=f"{where}.F")
-        x0 = sf.vector(sf.required(mt, "x0", where, why), f"{where}.x0")
+        x0 = sf.initial_state(sf.required(mt, "x0", where, why), f"{where}.x0")
         out.append(MemberSpec(name, plant, E, F, x0))
     names = [m.name for m in out]
     for i, nm in enumerate(names):
@@ -357,7 +357,7 @@ def _parse_simulation(t: dict) -> SimulationSpec:
     if "t_final" in t:
         kw["t_final"] = sf.number(t["t_final"], "simulation.t_final", positive=True)
     if "x0" in t:
-        kw["x0"] = sf.vector(t["x0"], "simulation.x0")
+        kw["x0"] = sf.initial_state(t["x0"], "simulation.x0")
     if "saturation" in t:
         kw["saturation"] = sf.number(t["saturation"], "simulation.saturation", positive=True)
     if "noise_std" in t:

@@ -104,6 +104,22 @@ def toml(text: str, source: str) -> dict[str, Any]:
         raise SpecError("malformed TOML: arrays or tables nested too deeply", source=source) from None
 
 
+#: Largest entry of an initial state: its costs x0' P x0 stay far from overflow (the design depends
+#: only on the direction of x0; the guarantee scales with |x0|^2).
+MAX_STATE = 1e100
+
+
+def initial_state(value: Any, key: str, *, length: int | None = None) -> np.ndarray:
+    """An initial state: a finite vector whose entries are at most :data:`MAX_STATE` in size."""
+    x = vector(value, key, length=length)
+    big = float(np.abs(x).max()) if x.size else 0.0
+    if big > MAX_STATE:
+        raise SpecError(f"expected entries of at most {MAX_STATE:g} in size, found {big:.3g}: the costs x0'Px0 "
+                        "would overflow double precision (scale the states: the design depends on the direction "
+                        "of x0 only, the guarantee on |x0|^2)", key=key)
+    return x
+
+
 def integer(value: Any, key: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
     """A whole number (not a float, not a boolean), within ``[minimum, maximum]`` when given."""
     if isinstance(value, bool) or not isinstance(value, int):
@@ -194,5 +210,5 @@ def spec_keys(mapping: Mapping[str, str], *, default: str | None = None) -> Iter
         raise SpecError(exc.detail, key=map_argument(exc.argument, mapping, default)) from None
 
 
-__all__ = ["MAX_SPEC_BYTES", "boolean", "check_keys", "integer", "map_argument", "matrix", "names", "number", "poles",
+__all__ = ["MAX_SPEC_BYTES", "MAX_STATE", "boolean", "initial_state", "check_keys", "integer", "map_argument", "matrix", "names", "number", "poles",
            "read_spec_file", "required", "spec_keys", "string", "table", "tables", "toml", "vector"]

@@ -234,3 +234,17 @@ def test_an_edited_passed_flag_fails_and_flags_are_listed(tmp_path, capsys):
     assert "FAIL" in next(li for li in text.splitlines() if li.startswith("certificates.passed agrees"))
     listed = next(li for li in text.splitlines() if li.startswith("not re-checked"))
     assert "extra: " in listed and "backend" in listed  # a string claim is listed, not skipped
+
+
+def test_an_initial_state_whose_costs_overflow_is_refused_naming_its_key(tmp_path, capsys):
+    """Issue 16 section 4: x0 = [1e200] made an lm-h2 grid 'infeasible' (every cost overflowed) and a
+    network member an internal error after 108 s."""
+    spec = tmp_path / "s.toml"
+    spec.write_text(LQR.replace("x0 = [1.0, 0.0]", "x0 = [1e200, 0.0]"))
+    assert main(["solve", str(spec), "--out", str(tmp_path / "a.json")]) == 2
+    _one_line(capsys, "design.x0", "at most 1e+100")
+    text = (PLANTS_DIR / "ip02-pair-network.toml").read_text()
+    i = text.index("\nx0 = ") + 1
+    spec.write_text(text[:i] + "x0 = [1e200, 0.0, 0.0, 0.0]" + text[text.index("\n", i):])
+    assert main(["solve", str(spec), "--out", str(tmp_path / "a.json")]) == 2
+    _one_line(capsys, "plant.members[0].x0")

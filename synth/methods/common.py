@@ -28,7 +28,7 @@ def design_x0(x0: np.ndarray | None, n: int, *, required: bool = False, nonzero:
         if required:
             raise SpecError("missing key: the initial state x0 of the cost", key="design.x0")
         return None
-    x = sf.vector(x0, "design.x0", length=n)
+    x = sf.initial_state(x0, "design.x0", length=n)
     if nonzero and not np.any(x):
         raise SpecError("x0 must not be all zero: the H2 cost from the origin is zero for every design",
                         key="design.x0")
