@@ -71,6 +71,9 @@ OPTIMAL = "optimal"
 INFEASIBLE = "infeasible"
 #: Relative change of the cost-to-go per cycle at which the periodic value iteration stops.
 PERIODIC_TOL = 1e-13
+#: Relative change of the gains at which the policy iteration of :func:`periodic_riccati` stops
+#: (rounding: it also stops as soon as the change no longer decreases).
+POLICY_TOL = 1e-14
 #: A cost-to-go this many times larger than after the first cycle: the schedule does not stabilize.
 DIVERGENCE = 1e12
 #: Margin required of a certificate after lifting (the tolerance of ``check_lm_h2_lmi``, twice).
@@ -142,6 +145,23 @@ def _modes(A: Sequence[np.ndarray], B: Sequence[np.ndarray], costs: Sequence[Qua
 
 def _sym(M: np.ndarray) -> np.ndarray:
     return 0.5 * (M + M.T)
+
+
+def _forms(X: np.ndarray, Ps: np.ndarray) -> np.ndarray:
+    """``x_s' P_h x_s`` for states ``X`` (``(S, n)``) and matrices ``Ps`` (``(H, n, n)``): shape ``(S, H)``.
+
+    One matrix product of the states' outer products ``x_s x_s'`` (flattened) with the flattened
+    ``P_h`` (``np.einsum`` without a contraction path loops in C over all four indices: relaxed DP
+    spent half its time there; a batched ``X @ P_h`` is three times slower than this product).
+    """
+    S = X.shape[0]
+    XX = (X[:, :, None] * X[:, None, :]).reshape(S, -1)
+    return XX @ Ps.reshape(Ps.shape[0], -1).T
+
+
+def _form(x: np.ndarray, Ps: np.ndarray) -> np.ndarray:
+    """``x' P_h x`` for one state ``x`` and a stack ``Ps`` (``(H, n, n)``): shape ``(H,)``."""
+    return (Ps @ x) @ x
 
 
 @dataclass(frozen=True, eq=False)
@@ -313,12 +333,26 @@ def periodic_riccati(
     s = _check_schedule(schedule, d.N)
     L = len(s)
     x = None if x0 is None else _x0(x0, d.n)
-    P0 = np.zeros((d.n, d.n))
-    scale0 = None
     Ps: list[np.ndarray] = []
     Ks: list[np.ndarray] = []
     converged = False
     cycles = 0
+    start = _lifted_solution(d, s)
+    if start is not None:
+        # One backward sweep from the lifted P_0 gives every phase and its gain; the policy iteration
+        # below polishes them (and the final sweep makes them exact Riccati images).
+        Ps, Ks = [None] * L, [None] * L  # type: ignore[list-item]
+        X = start
+        for l in range(L - 1, -1, -1):
+            X, K = _step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
+            Ps[l], Ks[l] = X, K
+        if _radius([_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]) < 1.0:
+            converged = True
+            max_cycles = 0
+        else:
+            Ps, Ks = [], []
+    P0 = np.zeros((d.n, d.n))
+    scale0 = None
     for cycles in range(1, max_cycles + 1):
         X = P0
         Ps, Ks = [None] * L, [None] * L  # type: ignore[list-item]
@@ -342,6 +376,7 @@ def periodic_riccati(
         what = "does not converge" if not converged else "converges to a non-stabilizing solution"
         return _infeasible(s, cycles, f"the value iteration {what} (monodromy radius {rad:.6g})")
     steps = 0
+    dK_prev = math.inf
     for steps in range(1, policy_steps + 1):
         S = [_stage(d.W[s[l]], Ks[l]) for l in range(L)]
         Pe = _periodic_lyapunov(Acl, S)
@@ -351,8 +386,10 @@ def periodic_riccati(
         dK = max(float(np.abs(k1 - k0).max()) / max(1.0, float(np.abs(k0).max())) for k0, k1 in zip(Ks, newK))
         Ps, Ks = Pe, newK
         Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
-        if dK <= 1e-15:
+        # Newton's method: the change falls quadratically until it reaches rounding, then wanders.
+        if dK <= POLICY_TOL or dK >= dK_prev:
             break
+        dK_prev = dK
     # The reported P_l are one Riccati sweep of the polished P: exact Riccati images, K their gains.
     X = Ps[0]
     for l in range(L - 1, -1, -1):
@@ -369,6 +406,40 @@ def periodic_riccati(
     cost = None if x is None else float(x @ Ps[0] @ x)
     return PeriodicSolution(s, OPTIMAL, tuple(Ps), tuple(Ks), cost, rad, res, cycles + steps,
                             "converged" if converged else "polished after the cycle limit")
+
+
+def _lifted_solution(d: _Modes, s: tuple[int, ...]) -> np.ndarray | None:
+    """``P_0`` of the periodic Riccati equation as the stabilizing solution of the lifted DARE, or ``None``.
+
+    Over one cycle ``x_L = Phi x_0 + Gamma U`` with ``U = [u_0; ...; u_{L-1}]`` and the cycle's
+    cost ``[x_0; U]' W_L [x_0; U]`` (the stage costs along the cycle): a time-invariant LQR
+    problem whose value function is ``x_0' P_0 x_0`` (the lifting of periodic systems,
+    Bittanti and Colaneri, *Periodic Systems*, Springer 2009, ch. 6), solved by
+    ``scipy.linalg.solve_discrete_are`` (``R_L >= blockdiag(R_{s_l}) > 0``).  ``None`` when the
+    solver fails or the result is not finite (the caller falls back to value iteration).
+    """
+    L, n, m = len(s), d.n, d.m
+    big = n + L * m
+    T = np.zeros((n + m, big))  # [x_l; u_l] = T [x_0; U]
+    X = np.zeros((n, big))
+    X[:, :n] = np.eye(n)
+    W = np.zeros((big, big))
+    for l, i in enumerate(s):
+        T[:n] = X
+        T[n:] = 0.0
+        T[n:, n + l * m:n + (l + 1) * m] = np.eye(m)
+        W += T.T @ d.W[i].W @ T
+        X = d.A[i] @ X
+        X[:, n + l * m:n + (l + 1) * m] += d.B[i]
+    W = _sym(W)
+    try:
+        with np.errstate(all="ignore"):
+            P = scipy.linalg.solve_discrete_are(X[:, :n], X[:, n:], W[:n, :n], W[n:, n:], s=W[:n, n:])
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(P)):
+        return None
+    return _sym(P)
 
 
 def _infeasible(s: tuple[int, ...], cycles: int, detail: str) -> PeriodicSolution:
@@ -1261,7 +1332,7 @@ def _relevant_states(Ps: np.ndarray, modes: Sequence[int], gains: Sequence[np.nd
     x = x0 / np.linalg.norm(x0)
     by_mode = [np.flatnonzero(np.asarray(modes) == i) for i in range(d.N)]
     for _ in range(horizon):
-        vals = np.einsum("a,hab,b->h", x, Ps, x)
+        vals = _form(x, Ps)
         out.append(x)
         for i, idx in enumerate(by_mode):
             if idx.size:
@@ -1409,7 +1480,7 @@ def relaxed_dp(
         S = _relevant_states(allP, cmode, allK, d, x, horizon)
         if extra is not None:
             S = np.vstack([S, extra])
-        vals = np.einsum("sa,hab,sb->sh", S, allP, S)
+        vals = _forms(S, allP)
         best = vals.min(axis=1, keepdims=True)
         relevant = np.flatnonzero((vals <= (1.0 + relevance) * best + PRUNE_TOL * np.abs(best)).any(axis=0))
         n_irr += allP.shape[0] - relevant.size
@@ -1432,7 +1503,7 @@ def relaxed_dp(
         if not np.isfinite(Hs).all():
             detail = "the value iteration diverges"
             break
-        v = float(np.einsum("a,hab,b->h", x, Hs, x).min())
+        v = float(_form(x, Hs).min())
         calm = calm + 1 if it > 1 and abs(v - v_prev) <= tol * abs(v) else 0
         v_prev = v
         if calm >= patience:
@@ -1540,7 +1611,7 @@ def simulate_coordinator(
     J = 0.0
     sig, hs = [], []
     for _ in range(steps):
-        h = int(np.argmin(np.einsum("a,hab,b->h", x, Ps, x)))
+        h = int(np.argmin(_form(x, Ps)))
         i = ms[h]
         u = -(Ks[h] @ x)
         J += d.W[i].stage(x, u)
