@@ -76,7 +76,9 @@ def test_three_members_are_searched_by_default():
     assert all(e.status != "unresolved" for e in d.search.evaluations)
     assert d.guaranteed <= d.references.round_robin.cost * (1 + MARGIN_SLACK)
     assert d.references.best_periodic.cost <= d.references.round_robin.cost * (1 + 1e-12)
-    assert d.references.max_length == 6
+    assert d.references.max_length == 12  # 4 M: the count budget stops the enumeration before
+    bp = d.references.best_periodic
+    assert bp.stopped_by == "count budget" and len(bp.evaluated) - bp.seeded == d.references.budget
 
 
 SCALAR_TRIO = "".join(f"""
@@ -117,12 +119,13 @@ def test_a_search_reports_the_evaluations_it_left_undecided(tmp_path, capsys):
     assert any("1 of 8 evaluations unresolved" in li for li in search_lines(art))
 
 
-def test_periodic_length_shrinks_with_many_members():
-    assert [periodic_length(m) for m in (2, 3, 4, 5)] == [4, 6, 6, 5]
+def test_periodic_length_is_four_members_capped():
+    assert [periodic_length(m) for m in (2, 3, 4, 5, 20)] == [8, 12, 16, 20, 64]
     assert periodic_length(4, 3) == 3
-    with pytest.raises(ArgumentError) as e:
-        periodic_length(2, 0)
-    assert e.value.argument == "max_length"
+    for bad in (0, 65, 30.0, True):
+        with pytest.raises(ArgumentError) as e:
+            periodic_length(2, bad)
+        assert e.value.argument == "max_length"
 
 
 def test_library_errors_name_the_argument(scalar_pair):
@@ -205,9 +208,19 @@ def test_stored_references_are_the_library_s(pair_artifact):
     net = network_model(members, art["sampling_period"])
     rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
     ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.x0 for m in net.members])
-    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=art["costs"]["best_periodic"]["max_length"],
-                          required=sc.required_members(net.sampled, net.member_costs))
     c = art["costs"]
+    stored = c["best_periodic"]
+    # the enumeration (every period up to its complete length), then the relaxed-DP sequence's prefixes
+    enum = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=stored["max_length"], budget=stored["budget"],
+                            required=sc.required_members(net.sampled, net.member_costs))
+    assert enum.complete_length == stored["complete_length"] and enum.stopped_by == stored["stopped_by"]
+    dp = sc.relaxed_dp(net.A, net.B, net.costs, net.x0, guides=(enum.schedule,))
+    run = sc.simulate_coordinator(net.A, net.B, net.costs, dp.certificate.lyapunov, dp.certificate.modes,
+                                  dp.certificate.gains, net.x0, steps=c["relaxed_dp"]["steps"])
+    seeds = [run.modes[:p] for p in range(2, 49)]
+    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=stored["max_length"], budget=stored["budget"],
+                          required=sc.required_members(net.sampled, net.member_costs), seeds=seeds)
+    assert bp.cost <= enum.cost
     assert c["round_robin"] == pytest.approx(rr.cost, rel=1e-9)
     assert c["dedicated"] == pytest.approx(ded.total, rel=1e-9)
     assert c["best_periodic"]["cost"] == pytest.approx(bp.cost, rel=1e-9)

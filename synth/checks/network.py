@@ -51,6 +51,8 @@ MODEL_MATCH = 1e-10
 SAMPLED_COST_MATCH = 1e-7
 #: Seconds of computation a verification simulation may take.
 SIMULATION_BUDGET = 60.0
+#: Largest design.periodic_budget verify re-derives (schedules solved; a larger stored budget fails its row).
+VERIFY_MAX_BUDGET = 20000
 #: Simulated horizon: the round robin's closed loop decays by ``e^-HORIZON_DECAY`` (in |xi|).
 HORIZON_DECAY = 20.0
 
@@ -367,7 +369,9 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
 
     # --- the certificate ---------------------------------------------------------------
     ctrl = rb.controller
-    rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
+    L, budget, setting_rows = _periodic_settings(art, net)
+    refs = nh.network_references(net, max_length=L, budget=budget, starts=0)
+    rr = refs.round_robin
     rate = nh.margin_rate(rr)
     margin = tolerances.LM_MARGIN * rate
     Pi = as_matrix(art["controller"]["metzler"], "controller.metzler", shape=(N, N))
@@ -391,8 +395,8 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
                        detail="xi0: the members' initial deviations, no input held yet"))
 
     # --- the references ------------------------------------------------------------------
-    refs_rows, refs = _reference_rows(rb, rr, costs)
-    rows += refs_rows
+    refs_rows, refs = _reference_rows(rb, refs, costs)
+    rows += setting_rows + refs_rows
     rows.append(Check("guarantee <= round robin [seed 002 section 4]", guaranteed / rr.cost if np.isfinite(rr.cost)
                       else np.inf, f"<= 1 + {tolerances.SDP_COST:g}",
                       bool(guaranteed <= rr.cost * (1 + tolerances.SDP_COST)),
@@ -408,8 +412,9 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
     sim_rows, simulated = _simulation_rows(rb, rr, refs, guaranteed)
     rows += sim_rows
     ded = refs["dedicated"].total
+    ro = costs.get("rollout") if isinstance(costs.get("rollout"), dict) else {}
     named = {"guarantee": guaranteed, "round robin": rr.cost, "best periodic": refs["best_periodic"].cost,
-             "relaxed-DP bound": refs["relaxed_dp"].bound, **simulated}
+             "relaxed-DP bound": refs["relaxed_dp"].bound, "rollout bound": ro.get("bound"), **simulated}
     finite = {k: v for k, v in named.items() if v is not None and np.isfinite(v)}
     low = min(finite.values()) if finite else np.inf
     rows.append(Check("dedicated channels <= every cost (lower bound)", ded / low if low > 0 else np.inf,
@@ -470,33 +475,64 @@ def _modes_radius_row(art: dict, net: NetworkModel, ctrl: NetworkCoordinator) ->
                  bool(ok), "; ".join(parts))
 
 
-def _reference_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, costs: dict) -> tuple[list[Check], dict]:
-    net = rb.network
+def _periodic_settings(art: dict, net: NetworkModel) -> tuple[int, int, list[Check]]:
+    """``design.periodic_max_length`` and ``design.periodic_budget`` of the artifact, each capped before use
+    (a failing row naming the key, and the default in its place, when out of range)."""
+    design = art.get("design") or {}
     rows = []
-    ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.x0 for m in net.members])
+    L = design.get("periodic_max_length")
+    if L is None:
+        L = nh.periodic_length(net.modes)
+    elif isinstance(L, bool) or not isinstance(L, int) or not 1 <= L <= sc.MAX_PERIOD:
+        rows.append(Check("design.periodic_max_length within the library's limit", str(L), f"1..{sc.MAX_PERIOD}",
+                          False, f"design.periodic_max_length: expected an integer in 1..{sc.MAX_PERIOD} (MAX_PERIOD); "
+                          "the default is re-derived instead"))
+        L = nh.periodic_length(net.modes)
+    budget = design.get("periodic_budget")
+    if budget is None:
+        budget = nh.PERIODIC_BUDGET
+    elif isinstance(budget, bool) or not isinstance(budget, int) or not 1 <= budget <= VERIFY_MAX_BUDGET:
+        rows.append(Check("design.periodic_budget within verify's limit", str(budget), f"1..{VERIFY_MAX_BUDGET}",
+                          False, f"design.periodic_budget: expected an integer in 1..{VERIFY_MAX_BUDGET} "
+                          "(VERIFY_MAX_BUDGET); the default is re-derived instead"))
+        budget = nh.PERIODIC_BUDGET
+    return int(L), int(budget), rows
+
+
+def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -> tuple[list[Check], dict]:
+    net = rb.network
+    rr = refs.round_robin
+    rows = []
+    ded = refs.dedicated
     rows.append(_match("dedicated channels re-derived (sampled LQR per member, a lower bound)", costs.get("dedicated"),
                        ded.total, rtol=REFERENCE_MATCH,
                        detail="per member " + ", ".join(f"{c:.6g}" for c in ded.costs)))
+    how = (f"every cyclic order ({len(rr.evaluated)})" if rr.method == "exhaustive" else
+           f"local search, {len(rr.evaluated)} orders tried, stopped by {rr.stopped_by}")
     rows.append(_match("round robin re-derived (periodic Riccati, best start)", costs.get("round_robin"),
-                       _cost(rr.cost), rtol=REFERENCE_MATCH, detail=f"schedule {_names(rr.schedule, rb)}"))
+                       _cost(rr.cost), rtol=REFERENCE_MATCH, detail=f"schedule {_names(rr.schedule, rb)}; {how}"))
     bp_stored = costs.get("best_periodic") or {}
-    design = rb.art.get("design") or {}
-    L = design.get("periodic_max_length") or bp_stored.get("max_length")
-    L = nh.periodic_length(net.modes, L if isinstance(L, int) and not isinstance(L, bool) and L >= 1 else None)
-    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=L,
-                          required=sc.required_members(net.sampled, net.member_costs))
+    bp = refs.best_periodic
+    L = refs.max_length
     same = (bp_stored.get("schedule") is None and bp.schedule is None) or (
         bp.schedule is not None and list(bp.schedule) == bp_stored.get("schedule"))
+    searched = (f"every period <= {bp.complete_length}, up to {bp.longest} ({len(bp.evaluated) - bp.seeded} solved, "
+                f"budget {refs.budget}, stopped by {bp.stopped_by}) and {bp.seeded} seeds from the relaxed-DP sequence")
     row = _match(f"best periodic schedule re-derived (length <= {L}, periodic Riccati)", bp_stored.get("cost"),
-                 _cost(bp.cost), rtol=REFERENCE_MATCH, detail=f"schedule {_names(bp.schedule, rb)}")
+                 _cost(bp.cost), rtol=REFERENCE_MATCH,
+                 detail=f"period {0 if bp.schedule is None else len(bp.schedule)}: {_names(bp.schedule, rb)}; {searched}")
     if not same:
         row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored schedule {bp_stored.get('schedule')}")
+    for key, again in (("stopped_by", bp.stopped_by), ("complete_length", bp.complete_length)):
+        if key in bp_stored and bp_stored[key] != again:
+            row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored {key} {bp_stored[key]!r}")
     rows.append(row)
-    dp = sc.relaxed_dp(net.A, net.B, net.costs, net.x0, guides=() if bp.schedule is None else (bp.schedule,))
+    dp = refs.relaxed_dp
     dp_stored = costs.get("relaxed_dp") or {}
     rows.append(_match("relaxed-DP coordinator: certified bound re-derived [Zhang, Hu, Abate 2009]",
                        dp_stored.get("bound"), _cost(dp.bound), rtol=REFERENCE_MATCH,
-                       detail=f"{len(dp.modes)} virtual modes, {dp.iterations} iterations"))
+                       detail=f"{len(dp.modes)} virtual modes, {dp.iterations} iterations, stopped: {dp.stopped_by} "
+                              f"(at most {dp.max_set} quadratics)"))
     cert = dp.certificate
     dp_sim = None
     if cert is not None and cert.lyapunov:
@@ -505,13 +541,73 @@ def _reference_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, costs: dict) -> t
         rows.append(Check("relaxed-DP certificate: Lyapunov-Metzler inequalities on its virtual modes [Theorem 3]",
                           float(min(chk.lmi_margin)), f">= {min(chk.lmi_required):.3g}", bool(chk.passed),
                           f"P_h > 0: {all(chk.lyapunov_positive)}; {len(cert.lyapunov)} virtual modes"))
-        steps = dp_stored.get("steps") if isinstance(dp_stored.get("steps"), int) else nh.simulation_steps(rr)
-        dp_sim = sc.simulate_coordinator(net.A, net.B, net.costs, cert.lyapunov, cert.modes, cert.gains, net.x0,
-                                         steps=steps).cost
+        dp_sim = refs.relaxed_dp_simulated.cost
         rows.append(_match("relaxed-DP coordinator: simulated cost re-derived (exact sampled sum)",
                            dp_stored.get("simulated"), dp_sim, rtol=REFERENCE_MATCH,
-                           detail=f"{steps} steps; bound {dp.bound:.6g}"))
+                           detail=f"{refs.steps} steps; bound {dp.bound:.6g}"))
+    rows += _rollout_rows(rb, refs, costs)
     return rows, {"dedicated": ded, "best_periodic": bp, "relaxed_dp": dp, "relaxed_dp_simulated": dp_sim}
+
+
+def _rollout_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -> list[Check]:
+    """``costs.rollout``: the bound re-derived from the stored base schedule, the simulated cost and the
+    random starts re-derived, and the bound against the best periodic schedule found."""
+    net = rb.network
+    stored = costs.get("rollout")
+    bp = refs.best_periodic
+    if stored is None:
+        ok = bp.solution is None
+        return [Check("rollout coordinator on the best periodic schedule [Antunes, Heemels 2014]", "none",
+                      "present when a periodic schedule stabilizes", ok,
+                      "no stabilizing periodic schedule" if ok else "costs.rollout missing")]
+    if not isinstance(stored, dict):
+        return [Check("rollout coordinator on the best periodic schedule [Antunes, Heemels 2014]", "malformed",
+                      "an object", False, "costs.rollout")]
+    rows = []
+    base = stored.get("base_schedule")
+    try:
+        if (not isinstance(base, list) or not 1 <= len(base) <= sc.MAX_PERIOD
+                or not all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < net.modes for i in base)):
+            raise ArgumentError(f"expected 1..{sc.MAX_PERIOD} member indices in 0..{net.modes - 1}",
+                                argument="costs.rollout.base_schedule")
+        sched = tuple(base)
+        ro = sc.rollout(net.A, net.B, net.costs, sched, net.x0)
+    except ArgumentError as exc:
+        return [Check("rollout bound re-derived from its base schedule", "malformed", "a stabilizing schedule",
+                      False, f"{exc.argument}: {exc.detail}")]
+    rows.append(_match("rollout coordinator: bound re-derived from its base schedule [Antunes, Heemels 2014]",
+                       stored.get("bound"), _cost(ro.bound), rtol=REFERENCE_MATCH,
+                       detail=f"base period {len(sched)}, base cost {ro.base_cost:.8g}; {len(ro.modes)} virtual modes "
+                              "(member, base phase); certificate: the base schedule's value function"))
+    ok = ro.bound <= ro.base_cost * (1 + 1e-12) and ro.bound <= bp.cost * (1 + 1e-9)
+    rows.append(Check("rollout bound <= best periodic schedule found", ro.bound / bp.cost if np.isfinite(bp.cost)
+                      else np.inf, "<= 1 + 1e-9", bool(ok),
+                      f"rollout {ro.bound:.8g}, its base {ro.base_cost:.8g}, best periodic {bp.cost:.8g}"))
+    steps = stored.get("steps") if isinstance(stored.get("steps"), int) and 0 < stored["steps"] <= nh.MAX_SIMULATION_STEPS \
+        else refs.steps
+    sim = sc.simulate_coordinator(net.A, net.B, net.costs, ro.lyapunov, ro.modes, ro.gains, net.x0, steps=steps)
+    row = _match("rollout coordinator: simulated cost re-derived (exact sampled sum)", stored.get("simulated"),
+                 sim.cost, rtol=REFERENCE_MATCH, detail=f"{steps} steps; bound {ro.bound:.8g}")
+    if sim.cost > ro.bound * (1 + 1e-9):
+        row = dataclasses.replace(row, passed=False, detail=row.detail + "; above its bound")
+    rows.append(row)
+    rs = stored.get("random_starts")
+    if isinstance(rs, dict):
+        count, seed = rs.get("count"), rs.get("seed")
+        if isinstance(count, int) and not isinstance(count, bool) and 1 <= count <= nh.MAX_STARTS \
+                and isinstance(seed, int) and not isinstance(seed, bool):
+            st = nh.rollout_starts(net, ro, refs.steps, count, seed)
+            ok = st.worst_vs_base <= 1 + 1e-9 and st.worst_vs_bound <= 1 + 1e-9
+            rel = _rel(rs.get("worst_vs_base"), st.worst_vs_base)
+            rows.append(Check(f"rollout from {count} random starts: cost <= base schedule's from each start",
+                              st.worst_vs_base, "<= 1 + 1e-9, as stored", bool(ok and rel <= REFERENCE_MATCH),
+                              f"worst {st.worst_vs_base:.8g} (stored {rs.get('worst_vs_base')}), median "
+                              f"{st.median_vs_base:.6g}, {st.below_base} of {count} strictly below; worst / bound "
+                              f"{st.worst_vs_bound:.8g}; tails <= {st.max_tail:.2g} of the costs"))
+        else:
+            rows.append(Check("rollout random starts", "malformed", f"count in 1..{nh.MAX_STARTS}, integer seed",
+                              False, "costs.rollout.random_starts.count / seed"))
+    return rows
 
 
 def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guaranteed: float

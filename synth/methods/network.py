@@ -100,6 +100,22 @@ def _num(v) -> float | None:
     return None if v is None or not np.isfinite(v) else float(v)
 
 
+def _rollout_entry(refs) -> dict[str, Any] | None:
+    """``costs.rollout``: the rollout coordinator on the best periodic schedule (``None`` without one)."""
+    ro = refs.rollout
+    if ro is None:
+        return None
+    st = refs.rollout_starts
+    sim = refs.rollout_simulated
+    return {"bound": _num(ro.bound), "simulated": None if sim is None else float(sim.cost), "steps": refs.steps,
+            "base_schedule": list(ro.base.schedule), "base_cost": _num(ro.base_cost),
+            "base_period": len(ro.base.schedule), "virtual_modes": len(ro.modes),
+            "random_starts": None if st is None else {
+                "count": st.count, "seed": st.seed, "worst_vs_base": st.worst_vs_base,
+                "median_vs_base": st.median_vs_base, "below_base": st.below_base,
+                "worst_vs_bound": st.worst_vs_bound, "max_tail": st.max_tail}}
+
+
 def entries(section: NetworkSection, design) -> Entries:
     """The artifact entries of a network design (``grid`` / ``search`` are filled in by the caller)."""
     net = design.network
@@ -112,17 +128,24 @@ def entries(section: NetworkSection, design) -> Entries:
         "round_robin": _num(rr.cost),
         "dedicated": float(refs.dedicated.total),
         "best_periodic": {"cost": _num(bp.cost), "schedule": None if bp.schedule is None else list(bp.schedule),
-                          "max_length": refs.max_length},
+                          "max_length": refs.max_length, "budget": refs.budget,
+                          "period": None if bp.schedule is None else len(bp.schedule),
+                          "complete_length": bp.complete_length, "longest": bp.longest,
+                          "considered": bp.considered, "solved": len(bp.evaluated) - bp.seeded,
+                          "seeded": bp.seeded, "stopped_by": bp.stopped_by},
         "relaxed_dp": {"bound": _num(dp.bound), "simulated": None if dp_sim is None else float(dp_sim.cost),
                        "value": _num(dp.value), "status": dp.status, "virtual_modes": len(dp.modes),
-                       "iterations": dp.iterations, "steps": refs.steps},
+                       "iterations": dp.iterations, "steps": refs.steps, "stopped_by": dp.stopped_by,
+                       "max_set": dp.max_set},
+        "rollout": _rollout_entry(refs),
     }
     members = [{"name": mem.name, "states": list(net.states[m]), "inputs": list(net.inputs[m]),
                 "E": mat(mem.E), "F": mat(mem.F), "x0": mat(mem.x0)} for m, mem in enumerate(net.members)]
     network: dict[str, Any] = {
         "members": members,
         "round_robin": {"schedule": None if rr.schedule is None else list(rr.schedule),
-                        "monodromy_radius": None if rr.solution is None else float(rr.solution.monodromy_radius)},
+                        "monodromy_radius": None if rr.solution is None else float(rr.solution.monodromy_radius),
+                        "search": rr.method, "orders_tried": len(rr.evaluated), "stopped_by": rr.stopped_by},
         "dedicated": {"per_member": [float(c) for c in refs.dedicated.costs]},
         "state": "xi = [x_1 - x_eq_1; ...; x_M - x_eq_M; v_1(k-1); ...; v_M(k-1)]",
     }
@@ -162,10 +185,13 @@ def entries(section: NetworkSection, design) -> Entries:
         o = design.search.options
         dsec["search"] = {"budget": design.search.budget, "starts": o.starts, "seed": o.seed, "tol": o.tol,
                           "batch": o.batch, "max": None}
-    dsec.update(formulation=section.formulation, evaluator=section.evaluator, periodic_max_length=refs.max_length)
+    dsec.update(formulation=section.formulation, evaluator=section.evaluator, periodic_max_length=refs.max_length,
+                periodic_budget=refs.budget)
     extra: dict[str, Any] = {"formulation": design.formulation, "evaluator": design.evaluator, "margin": design.margin,
                              "margin_rate": design.margin_rate, "solver_path": design.solver_path,
-                             "references_time_s": refs.seconds, "total_time_s": design.total_time}
+                             "references_time_s": refs.seconds, "total_time_s": design.total_time,
+                             "references_parts_s": dict(refs.timings or {}), "chosen": design.chosen,
+                             "order_guaranteed": _num(design.order_guaranteed)}
     if design.grid is not None:
         res = design.grid
         extra.update(grid_time_s=res.wall_time, grid_points=len(res.grid), feasible_points=int(res.feasible.sum()),
@@ -206,6 +232,19 @@ def summary_lines(art: dict[str, Any]) -> list[str]:
     lines.append(f"guaranteed cost = {f(c.get('guaranteed'))}; round robin {f(c.get('round_robin'))}, best periodic "
                  f"{f(bp.get('cost'))}" + ("" if sched is None else f" ({', '.join(names[i] for i in sched)})")
                  + f", relaxed DP {f(dp.get('bound'))}, dedicated channels (lower bound) {f(c.get('dedicated'))}")
+    if bp.get("stopped_by"):
+        lines.append(f"best periodic search: period {bp.get('period')} found; every period <= {bp.get('complete_length')} "
+                     f"considered, up to {bp.get('longest')} ({bp.get('solved')} solved of budget {bp.get('budget')}, "
+                     f"{bp.get('seeded')} seeds from the relaxed-DP sequence; stopped by {bp['stopped_by']})")
+    ro = c.get("rollout")
+    if ro:
+        rs = ro.get("random_starts") or {}
+        lines.append(f"rollout on the best periodic schedule (period {ro['base_period']}): certified {f(ro['bound'])}, "
+                     f"simulated {f(ro['simulated'])}" + (f"; from {rs['count']} random starts at most "
+                     f"{rs['worst_vs_base']:.6g} of the base schedule's cost (median {rs['median_vs_base']:.4g})"
+                     if rs else ""))
+    if dp.get("stopped_by") == "max_set":
+        lines.append(f"relaxed DP stopped at {dp.get('max_set')} quadratics (no certificate)")
     sim = net.get("simulated")
     if sim:
         lines.append(f"coordinator simulated from x0: cost {sim['cost']:.6g}; channel share "

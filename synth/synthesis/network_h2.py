@@ -75,8 +75,10 @@ from synth.synthesis.lm_h2 import single_mode_solution
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
-__all__ = ["NetworkH2Design", "NetworkReferences", "balance", "block_model", "margin_rate", "network_h2",
-           "network_references", "periodic_length", "simulation_steps"]
+__all__ = ["NetworkH2Design", "NetworkReferences", "RolloutStarts", "balance", "block_model", "cyclic_metzler", "margin_rate",
+           "network_h2",
+           "network_references", "periodic_length", "random_starts", "rollout_starts", "sequence_seeds",
+           "simulation_steps"]
 
 #: What computed the design (Riccati evaluator / SDP evaluator).
 RICCATI_SOLVER_NAME = ("coupled Riccati (numpy/scipy) on the networked model, lifted certificate{}; "
@@ -84,9 +86,19 @@ RICCATI_SOLVER_NAME = ("coupled Riccati (numpy/scipy) on the networked model, li
 SOLVER_NAME = "cvxpy/CLARABEL on the networked model; references by periodic Riccati and relaxed DP"
 #: Candidates (least cost first) tried for the final certified design before giving up.
 FINAL_CANDIDATES = 5
-#: The best periodic schedule is searched up to length ``2 M``, shortened (not below ``M``) while
-#: that would mean solving more than this many schedules (Lyndon words).
-MAX_PERIODIC_SCHEDULES = 2000
+#: The best-periodic enumeration may reach periods up to this many times the number of members
+#: (capped at synth.synthesis.schedules.MAX_PERIOD) ...
+PERIODIC_LENGTH_FACTOR = 4
+#: ... within this many schedules solved (its count budget; every schedule up to the period it
+#: completes is considered, the seeds come on top).
+PERIODIC_BUDGET = 300
+#: Longest prefix of the relaxed-DP coordinator's sequence tried as a periodic schedule (:func:`sequence_seeds`).
+SEED_PERIOD = 48
+#: Random initial states of the rollout's statistics, and their seed.
+ROLLOUT_STARTS = 200
+ROLLOUT_SEED = 20261221
+#: Most random starts accepted.
+MAX_STARTS = 100000
 #: The lift keeps the inequalities at this share of the design's margin (the check asks for a tenth).
 LIFT_SHARE = 0.5
 #: Lifts tried in turn (:func:`synth.synthesis.schedules.lift_certificate`); the first whose ``P_i``
@@ -106,6 +118,38 @@ MAX_SIMULATION_STEPS = 20000
 # --------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True, eq=False)
+class RolloutStarts:
+    """The rollout coordinator from random initial states (:func:`network_references`).
+
+    Member states drawn from ``numpy.random.default_rng(seed)`` (standard normal, nothing
+    held, ``|xi|`` scaled to ``|xi_0|``), run by :func:`synth.synthesis.schedules.simulate_rollout`.
+
+    Attributes
+    ----------
+    count, seed : int
+    worst_vs_base : float
+        ``max`` over the starts of rollout cost / base schedule's cost (best phase) from the start:
+        at most 1 (the certificate).
+    median_vs_base : float
+    below_base : int
+        Starts where the rollout is strictly cheaper (``< 1 - 1e-9`` of the base).
+    worst_vs_bound : float
+        ``max`` of rollout cost / its certified bound ``Q(x)``: at most 1.
+    max_tail : float
+        Largest certified remainder ``Q(x_end)`` relative to a run's cost (the runs stop below
+        :data:`synth.synthesis.schedules.ROLLOUT_TAIL`).
+    """
+
+    count: int
+    seed: int
+    worst_vs_base: float
+    median_vs_base: float
+    below_base: int
+    worst_vs_bound: float
+    max_tail: float
+
+
+@dataclass(frozen=True, eq=False)
 class NetworkReferences:
     """The exact reference costs of a network from ``xi_0`` (:func:`network_references`).
 
@@ -114,18 +158,32 @@ class NetworkReferences:
     dedicated : DedicatedChannels
         Every member on its own channel: a lower bound of every shared-channel cost.
     round_robin : ScheduleSearch
-        The best cyclic schedule (every member once per cycle), best start.
+        The best cyclic schedule (every member once per cycle), best start: every cyclic
+        order up to :data:`synth.synthesis.schedules.ROUND_ROBIN_EXACT` members, a local
+        search above (``method``, ``evaluated``).
     best_periodic : ScheduleSearch
-        The best periodic schedule of least period ``<= max_length``, best start.
+        The best periodic schedule found: the enumeration by increasing period up to
+        ``max_length`` within ``budget`` solves, then the seeds (the prefixes of the relaxed-DP
+        coordinator's sequence from ``xi_0`` repeated, :func:`sequence_seeds`).
     max_length : int
-        The longest period searched (:func:`periodic_length`).
+        The longest period the enumeration may reach (:func:`periodic_length`).
     relaxed_dp : RelaxedDP
         The relaxed-DP coordinator and its certified bound (``relaxed_dp.bound``).
     relaxed_dp_simulated : SimulatedCoordinator or None
         Its closed loop from ``xi_0`` on the sampled model (exact sum of the costs).
     steps : int
-        Steps of that run.
+        Steps of the runs from ``xi_0``.
     seconds : float
+    budget : int
+        The enumeration's count budget (schedules solved, :data:`PERIODIC_BUDGET`).
+    rollout : Rollout or None
+        The rollout coordinator on ``best_periodic`` (:func:`synth.synthesis.schedules.rollout`):
+        certified by the base schedule's value function, ``rollout.bound <= best_periodic.cost``.
+    rollout_simulated : SimulatedCoordinator or None
+        Its closed loop from ``xi_0``, ``steps`` steps (exact sum).
+    rollout_starts : RolloutStarts or None
+    timings : dict
+        Seconds per part (``round_robin``, ``best_periodic``, ``relaxed_dp``, ``rollout``).
     """
 
     dedicated: sc.DedicatedChannels
@@ -136,36 +194,24 @@ class NetworkReferences:
     relaxed_dp_simulated: sc.SimulatedCoordinator | None
     steps: int
     seconds: float
-
-
-def _mobius(n: int) -> int:
-    out, k = 1, 2
-    while k * k <= n:
-        if n % k == 0:
-            n //= k
-            if n % k == 0:
-                return 0
-            out = -out
-        k += 1
-    return -out if n > 1 else out
-
-
-def _lyndon_count(length: int, letters: int) -> int:
-    """Number of Lyndon words of exactly ``length`` over ``letters`` symbols (Moebius inversion)."""
-    return sum(_mobius(d) * letters ** (length // d) for d in range(1, length + 1) if length % d == 0) // length
+    budget: int = 0
+    rollout: sc.Rollout | None = None
+    rollout_simulated: sc.SimulatedCoordinator | None = None
+    rollout_starts: RolloutStarts | None = None
+    timings: dict | None = None
 
 
 def periodic_length(members: int, max_length: int | None = None) -> int:
-    """The longest period of the best-periodic search: ``max_length``, or ``2 M`` shortened (not
-    below ``M``) while more than :data:`MAX_PERIODIC_SCHEDULES` schedules would be solved."""
+    """The longest period of the best-periodic enumeration: ``max_length`` (``1..MAX_PERIOD``), or
+    :data:`PERIODIC_LENGTH_FACTOR` ``M`` capped at :data:`synth.synthesis.schedules.MAX_PERIOD`
+    (the count budget :data:`PERIODIC_BUDGET` usually stops the enumeration first)."""
     if max_length is not None:
-        if isinstance(max_length, bool) or not isinstance(max_length, (int, np.integer)) or max_length < 1:
-            raise ArgumentError(f"expected an integer >= 1 but found {max_length!r}", argument="max_length")
+        if (isinstance(max_length, bool) or not isinstance(max_length, (int, np.integer))
+                or not 1 <= max_length <= sc.MAX_PERIOD):
+            raise ArgumentError(f"expected an integer in 1..{sc.MAX_PERIOD} but found {max_length!r}",
+                                argument="max_length")
         return int(max_length)
-    L = 2 * members
-    while L > members and sum(_lyndon_count(k, members) for k in range(1, L + 1)) > MAX_PERIODIC_SCHEDULES:
-        L -= 1
-    return L
+    return min(PERIODIC_LENGTH_FACTOR * members, sc.MAX_PERIOD)
 
 
 def simulation_steps(round_robin: sc.ScheduleSearch) -> int:
@@ -179,30 +225,88 @@ def simulation_steps(round_robin: sc.ScheduleSearch) -> int:
     return int(min(MAX_SIMULATION_STEPS, max(MIN_SIMULATION_STEPS, steps)))
 
 
-def network_references(net: NetworkModel, *, max_length: int | None = None) -> NetworkReferences:
-    """Dedicated channels, best round robin, best periodic schedule and relaxed DP of ``net`` from ``net.x0``.
+def sequence_seeds(modes, members: int) -> list[tuple[int, ...]]:
+    """Periodic schedules from a coordinator's closed-loop sequence: its first ``p`` slots repeated, for
+    ``p = M .. SEED_PERIOD`` (the relaxed-DP coordinator's transient holds the schedules that serve a
+    member twice in a row or skip one: on the IP02 trio its first 45 slots repeated cost 0.4012121,
+    below every schedule of period <= 6 and the relaxed DP's own bound)."""
+    seq = [int(i) for i in modes]
+    return [tuple(seq[:p]) for p in range(members, min(SEED_PERIOD, len(seq)) + 1)]
+
+
+def random_starts(net: NetworkModel, count: int, seed: int) -> np.ndarray:
+    """``count`` augmented states: member states from ``default_rng(seed)`` (standard normal), nothing held,
+    each scaled to ``|xi_0|`` (as verify's random-start row draws them)."""
+    rng = np.random.default_rng(seed)
+    scale = float(np.linalg.norm(net.x0)) or 1.0
+    out = []
+    for _ in range(count):
+        x = net.augment([rng.standard_normal(m.n) for m in net.members])
+        out.append(x * scale / np.linalg.norm(x))
+    return np.array(out).reshape(count, net.n)
+
+
+def rollout_starts(net: NetworkModel, ro: sc.Rollout, steps: int, count: int = 200,
+                   seed: int = 0) -> RolloutStarts:
+    """The rollout from ``count`` random starts (:func:`random_starts`), against its base and its bound."""
+    X = random_starts(net, count, seed)
+    runs = sc.simulate_rollout(net.A, net.B, net.costs, ro, X, max_steps=max(steps, MAX_SIMULATION_STEPS))
+    vs_base = runs.costs / runs.base
+    return RolloutStarts(count, seed, float(vs_base.max()), float(np.median(vs_base)),
+                         int(np.sum(vs_base < 1 - 1e-9)), float((runs.costs / runs.bounds).max()),
+                         float((runs.tails / np.maximum(runs.costs, 1e-300)).max()))
+
+
+def network_references(net: NetworkModel, *, max_length: int | None = None, budget: int | None = None,
+                       starts: int | None = None) -> NetworkReferences:
+    """Dedicated channels, best round robin, best periodic schedule, relaxed DP and rollout of ``net``
+    from ``net.x0``.
+
+    One :class:`~synth.synthesis.schedules.SolutionCache` serves every search (each schedule is
+    solved once).  Order: the round robin; the enumeration of periodic schedules (``max_length``,
+    ``budget``); the relaxed DP guided by its best; the best periodic schedule again with the
+    relaxed-DP sequence's prefixes as seeds (:func:`sequence_seeds`); the rollout on that schedule,
+    simulated from ``xi_0`` and from ``starts`` random states (:func:`rollout_starts`).
 
     Parameters
     ----------
     net : NetworkModel
     max_length : int, optional
-        Longest period of the best-periodic search (default :func:`periodic_length`).
+        Longest period of the enumeration (default :func:`periodic_length`).
+    budget : int, optional
+        Schedules the enumeration may solve (default :data:`PERIODIC_BUDGET`).
+    starts : int, optional
+        Random starts of the rollout (default :data:`ROLLOUT_STARTS`; 0: none).
 
     Raises
     ------
     ArgumentError
         A member without a stabilizing sampled LQR solution (the dedicated-channel bound),
-        a bad ``max_length``.
+        a bad ``max_length``, ``budget`` or ``starts``.
     """
     t0 = time.perf_counter()
     if not isinstance(net, NetworkModel):
         raise ArgumentError(f"expected a NetworkModel but found {type(net).__name__}", argument="network")
     L = periodic_length(net.modes, max_length)
+    budget = PERIODIC_BUDGET if budget is None else budget
+    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or not 1 <= budget <= sc.MAX_BUDGET:
+        raise ArgumentError(f"expected an integer in 1..{sc.MAX_BUDGET} but found {budget!r}", argument="budget")
+    starts = ROLLOUT_STARTS if starts is None else starts
+    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 0 <= starts <= MAX_STARTS:
+        raise ArgumentError(f"expected an integer in 0..{MAX_STARTS} but found {starts!r}", argument="starts")
+    timings: dict[str, float] = {}
     ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.x0 for m in net.members])
-    rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
-    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=L,
-                          required=sc.required_members(net.sampled, net.member_costs))
-    guides = () if bp.schedule is None else (bp.schedule,)
+    cache = sc.SolutionCache(net.A, net.B, net.costs)
+    t = time.perf_counter()
+    rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0, cache=cache)
+    timings["round_robin"] = time.perf_counter() - t
+    t = time.perf_counter()
+    req = sc.required_members(net.sampled, net.member_costs)
+    enum = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=L, budget=int(budget), required=req,
+                            cache=cache)
+    timings["best_periodic"] = time.perf_counter() - t
+    t = time.perf_counter()
+    guides = () if enum.schedule is None else (enum.schedule,)
     dp = sc.relaxed_dp(net.A, net.B, net.costs, net.x0, guides=guides)
     steps = simulation_steps(rr)
     sim = None
@@ -210,7 +314,23 @@ def network_references(net: NetworkModel, *, max_length: int | None = None) -> N
     if cert is not None and cert.lyapunov:
         sim = sc.simulate_coordinator(net.A, net.B, net.costs, cert.lyapunov, cert.modes, cert.gains, net.x0,
                                       steps=steps)
-    return NetworkReferences(ded, rr, bp, L, dp, sim, steps, time.perf_counter() - t0)
+    timings["relaxed_dp"] = time.perf_counter() - t
+    t = time.perf_counter()
+    seeds = [] if sim is None else sequence_seeds(sim.modes, net.modes)
+    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=L, budget=int(budget), required=req,
+                          seeds=seeds, cache=cache)
+    timings["best_periodic"] += time.perf_counter() - t
+    t = time.perf_counter()
+    ro = ro_sim = ro_starts = None
+    if bp.solution is not None:
+        ro = sc.rollout(net.A, net.B, net.costs, bp.solution, net.x0)
+        ro_sim = sc.simulate_coordinator(net.A, net.B, net.costs, ro.lyapunov, ro.modes, ro.gains, net.x0,
+                                         steps=steps)
+        if starts:
+            ro_starts = rollout_starts(net, ro, steps, int(starts), ROLLOUT_SEED)
+    timings["rollout"] = time.perf_counter() - t
+    return NetworkReferences(ded, rr, bp, L, dp, sim, steps, time.perf_counter() - t0, int(budget), ro, ro_sim,
+                             ro_starts, timings)
 
 
 def margin_rate(round_robin: sc.ScheduleSearch) -> float:
@@ -295,6 +415,12 @@ class NetworkH2Design(Design):
     steps : int
     solver_path : str
     total_time : float
+    chosen : {"grid", "search", "round robin order"}
+        Where the chosen ``Pi`` came from: the grid's or the search's best certified point, or
+        the cyclic permutation of the best round robin's order (:func:`cyclic_metzler`), which
+        is evaluated in every design and kept when its guarantee is lower.
+    order_guaranteed : float or None
+        The certified guarantee at that cyclic permutation (``None``: not certified).
     """
 
     network: NetworkModel
@@ -319,6 +445,8 @@ class NetworkH2Design(Design):
     steps: int = 0
     solver_path: str = "direct"
     total_time: float = 0.0
+    chosen: str = ""
+    order_guaranteed: float | None = None
 
 
 def network_h2(
@@ -420,6 +548,24 @@ def network_h2(
         final = _certified(net, data, formulation, ev, cross=cross_check and evaluator == "riccati")
         if final is not None:
             break
+    # The best cyclic order is a candidate of every design: its cyclic permutation Pi makes the coupled
+    # Riccati equations the periodic ones, so the guarantee there is the round robin's up to the margin
+    # (a search may settle on a worse cyclic order: 4 carts at T = 0.05 s, 0.664438 against 0.663172).
+    order_point = None
+    Pi_rr = cyclic_metzler(refs.round_robin.schedule, N)
+    if Pi_rr is not None and (final is None or not np.array_equal(final["metzler"], Pi_rr)):
+        ev = gridmod.evaluate_point(data, formulation, evaluator, Pi_rr, start=_order_gains(refs.round_robin, N))
+        if ev.status == gridmod.FEASIBLE:
+            at = _certified(net, data, formulation, ev, cross=cross_check and evaluator == "riccati")
+            if at is not None:
+                order_point = at["guaranteed"]
+                if final is None or at["guaranteed"] < final["guaranteed"]:
+                    final = dict(at, chosen="round robin order")
+    elif final is not None:
+        order_point = final["guaranteed"]
+    if final is not None:
+        final.setdefault("chosen", "grid" if search is None else "search")
+        final["order_guaranteed"] = order_point
     if final is None:
         if candidates:
             raise SolverError(f"no evaluated Metzler matrix could be certified again by the a-posteriori check "
@@ -432,6 +578,32 @@ def network_h2(
     radius = tuple(float(np.abs(np.linalg.eigvals(net.A[i] - net.B[i] @ ctrl.gains[i])).max()) for i in range(N))
     return NetworkH2Design(status=OPTIMAL, controller=ctrl, mode_radius=radius, simulated=simulated,
                            solver_path=solver_path, total_time=time.perf_counter() - t_start, **final, **common)
+
+
+def cyclic_metzler(order, members: int) -> np.ndarray | None:
+    """The cyclic permutation ``Pi`` of a cyclic order: ``pi_gh = 1`` for ``g`` the member served after ``h``
+    (``None`` for no order).  At this ``Pi`` the coupled Riccati equations of the design are the periodic
+    Riccati equations of the order (module docstring)."""
+    if order is None:
+        return None
+    o = [int(i) for i in order]
+    if sorted(o) != list(range(members)):
+        raise ArgumentError(f"expected an order of the {members} members but found {o}", argument="order")
+    Pi = np.zeros((members, members))
+    for l, h in enumerate(o):
+        Pi[o[(l + 1) % members], h] = 1.0
+    return Pi
+
+
+def _order_gains(rr: sc.ScheduleSearch, members: int) -> tuple[np.ndarray, ...] | None:
+    """The round robin's optimal gain of each member's slot (Newton's start at its permutation)."""
+    sol = rr.solution
+    if sol is None:
+        return None
+    out: list[np.ndarray] = [None] * members  # type: ignore[list-item]
+    for l, i in enumerate(sol.schedule):
+        out[i] = sol.K[l]
+    return tuple(out)
 
 
 def _single_mode(net: NetworkModel, i: int) -> float | None:

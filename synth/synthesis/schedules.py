@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -49,11 +50,17 @@ __all__ = [
     "PeriodicSolution",
     "RelaxedDP",
     "RiccatiStep",
+    "Rollout",
+    "RolloutRuns",
     "ScheduleCost",
     "ScheduleSearch",
     "SimulatedCoordinator",
+    "SolutionCache",
     "best_periodic",
     "best_round_robin",
+    "canonical_rotation",
+    "iter_lyndon_words",
+    "lyndon_count",
     "certify_switching",
     "dedicated_channels",
     "lift_certificate",
@@ -62,8 +69,11 @@ __all__ = [
     "relaxed_dp",
     "required_members",
     "riccati_step",
+    "rollout",
     "schedule_cost",
+    "sequence_cycle",
     "simulate_coordinator",
+    "simulate_rollout",
 ]
 
 #: Statuses, after :mod:`synth.synthesis.result`.
@@ -74,6 +84,9 @@ PERIODIC_TOL = 1e-13
 #: Relative change of the gains at which the policy iteration of :func:`periodic_riccati` stops
 #: (rounding: it also stops as soon as the change no longer decreases).
 POLICY_TOL = 1e-14
+#: The lifted DARE's P_0 is kept unpolished when one Riccati sweep around the cycle returns it to this
+#: relative accuracy (max entry).
+LIFTED_CLOSURE = 1e-12
 #: A cost-to-go this many times larger than after the first cycle: the schedule does not stabilize.
 DIVERGENCE = 1e12
 #: Margin required of a certificate after lifting (the tolerance of ``check_lm_h2_lmi``, twice).
@@ -84,6 +97,29 @@ LIFT_FLOOR = 3e-10
 CHECK_PSD_RANK = 1e-10
 #: Relative definiteness floor of the dominance tests of :func:`relaxed_dp`.
 PRUNE_TOL = 1e-12
+#: Most quadratic forms the relaxed-DP value function may hold (:func:`relaxed_dp`'s ``max_set``): past
+#: it the iteration stops, uncertified, and says so (``stopped_by="max_set"``).
+MAX_QUADRATICS = 2000
+#: Modes up to which :func:`best_round_robin` enumerates every cyclic order ((N-1)! orders: 120 at 6).
+ROUND_ROBIN_EXACT = 6
+#: Largest ``exact_up_to`` accepted (9! = 362880 orders at 10 modes, solved one by one: hours).
+ROUND_ROBIN_EXACT_LIMIT = 9
+#: Cyclic orders the local search of :func:`best_round_robin` solves above ROUND_ROBIN_EXACT modes.
+ROUND_ROBIN_BUDGET = 120
+#: Seed of its random restarts.
+ROUND_ROBIN_SEED = 0
+#: Longest period any schedule search generates or accepts (Lyndon words, seeds).
+MAX_PERIOD = 64
+#: Most modes (symbols) of a schedule enumeration.
+MAX_MODES = 64
+#: Largest count budget accepted (schedules considered by one search).
+MAX_BUDGET = 10**6
+#: A rollout run stops when the certified cost of the rest is below this share of the cost so far.
+ROLLOUT_TAIL = 1e-12
+#: Words a budgeted enumeration may consider (solved or pruned unsolved) per schedule of its budget.
+WORDS_PER_SOLVE = 20
+#: Most words :func:`lyndon_words` returns as a list (the count is computed before anything is built).
+MAX_LYNDON_LIST = 10**6
 
 
 # --------------------------------------------------------------------------------------------
@@ -349,6 +385,9 @@ def periodic_riccati(
         if _radius([_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]) < 1.0:
             converged = True
             max_cycles = 0
+            # The sweep closes the cycle to rounding: the DARE solution needs no polish.
+            if float(np.abs(Ps[0] - start).max()) <= LIFTED_CLOSURE * max(float(np.abs(start).max()), 1e-300):
+                policy_steps = 0
         else:
             Ps, Ks = [], []
     P0 = np.zeros((d.n, d.n))
@@ -520,6 +559,22 @@ class ScheduleSearch:
         Schedules skipped without a Riccati solve (they leave an unstable mode unserved).
     infeasible : int
         Schedules tried and found non-stabilizing.
+    method : str
+        How the candidates were chosen: ``"exhaustive"`` (every cyclic order),
+        ``"local search"`` (:func:`best_round_robin` above :data:`ROUND_ROBIN_EXACT` modes),
+        ``"enumeration"`` (:func:`best_periodic`: Lyndon words by increasing length, then ``seeds``).
+    complete_length : int
+        Every schedule of least period ``<= complete_length`` was considered (0: none;
+        :func:`best_periodic` only).
+    longest : int
+        The longest period considered (the partial length when a budget stopped the enumeration).
+    considered : int
+        Words considered by the enumeration (solved or pruned).
+    stopped_by : str
+        ``"complete"`` (every candidate considered), ``"max_length"``, ``"count budget"``,
+        ``"time budget"`` or ``"order budget"`` (the local search).
+    seeded : int
+        Schedules of ``seeds`` evaluated beyond the enumeration (:func:`best_periodic`).
     """
 
     schedule: tuple[int, ...] | None
@@ -528,31 +583,131 @@ class ScheduleSearch:
     evaluated: tuple[tuple[tuple[int, ...], float], ...]
     pruned: int
     infeasible: int
+    method: str = "exhaustive"
+    complete_length: int = 0
+    longest: int = 0
+    considered: int = 0
+    stopped_by: str = "complete"
+    seeded: int = 0
 
 
-def _search(A: Sequence[np.ndarray], B: Sequence[np.ndarray], costs: Sequence[QuadraticCost], x0: np.ndarray,
-            candidates: list[tuple[int, ...]], required: set[int], **kw) -> ScheduleSearch:
-    best: tuple[float, tuple[int, ...] | None, PeriodicSolution | None] = (math.inf, None, None)
-    evaluated = []
-    pruned = infeasible = 0
-    for s in candidates:
-        if not required <= set(s):
-            pruned += 1
-            continue
-        sol = periodic_riccati(A, B, costs, s, **kw)
+def canonical_rotation(schedule: Sequence[int]) -> tuple[int, ...]:
+    """The least rotation of ``schedule`` reduced to its least period (one key per periodic schedule)."""
+    s = tuple(int(i) for i in schedule)
+    L = len(s)
+    for p in range(1, L + 1):
+        if L % p == 0 and s == s[:p] * (L // p):
+            s = s[:p]
+            break
+    return min(s[k:] + s[:k] for k in range(len(s)))
+
+
+class SolutionCache:
+    """Periodic Riccati solutions by schedule (canonical rotation), shared by the searches of one model.
+
+    ``get(schedule)`` returns the solution of the canonical rotation (phases of that rotation),
+    solving it once (:func:`periodic_riccati`, without ``x0``).  The searches of
+    :func:`best_round_robin`, :func:`best_periodic` and :func:`rollout` of one network
+    overlap (every cyclic order is a Lyndon word of length ``N``; a seed may repeat an
+    enumerated word), so each schedule is solved once.
+    """
+
+    def __init__(self, A: Sequence[np.ndarray], B: Sequence[np.ndarray], costs: Sequence[QuadraticCost],
+                 **options) -> None:
+        self.A, self.B, self.costs, self.options = list(A), list(B), list(costs), options
+        self._store: dict[tuple[int, ...], PeriodicSolution] = {}
+        self.solves = 0
+
+    def get(self, schedule: Sequence[int]) -> PeriodicSolution:
+        key = canonical_rotation(schedule)
+        sol = self._store.get(key)
+        if sol is None:
+            sol = periodic_riccati(self.A, self.B, self.costs, key, **self.options)
+            self._store[key] = sol
+            self.solves += 1
+        return sol
+
+    def __len__(self) -> int:
+        return len(self._store)
+
+
+def _rotated(sol: PeriodicSolution, l: int, cost: float) -> PeriodicSolution:
+    s = sol.schedule
+    return PeriodicSolution(s[l:] + s[:l], OPTIMAL, sol.P[l:] + sol.P[:l], sol.K[l:] + sol.K[:l], cost,
+                            sol.monodromy_radius, sol.residual, sol.cycles, sol.detail)
+
+
+class _Best:
+    """Running best of a search: each candidate solved (through the cache) and evaluated at every phase."""
+
+    def __init__(self, cache: SolutionCache, x0: np.ndarray) -> None:
+        self.cache, self.x0 = cache, x0
+        self.cost, self.sol = math.inf, None
+        self.evaluated: list[tuple[tuple[int, ...], float]] = []
+        self.infeasible = 0
+        self.seen: set[tuple[int, ...]] = set()
+
+    def add(self, s: tuple[int, ...]) -> float:
+        key = canonical_rotation(s)
+        if key in self.seen:
+            return next(c for w, c in self.evaluated if w == key)
+        self.seen.add(key)
+        sol = self.cache.get(key)
         if sol.status != OPTIMAL:
-            infeasible += 1
-            evaluated.append((s, math.inf))
-            continue
-        vals = [float(x0 @ P @ x0) for P in sol.P]
+            self.infeasible += 1
+            self.evaluated.append((key, math.inf))
+            return math.inf
+        vals = _form(self.x0, np.array(sol.P))
         l = int(np.argmin(vals))
-        evaluated.append((s, vals[l]))
-        if vals[l] < best[0]:
-            rot = s[l:] + s[:l]
-            rsol = PeriodicSolution(rot, OPTIMAL, sol.P[l:] + sol.P[:l], sol.K[l:] + sol.K[:l], vals[l],
-                                    sol.monodromy_radius, sol.residual, sol.cycles, sol.detail)
-            best = (vals[l], rot, rsol)
-    return ScheduleSearch(best[1], best[0], best[2], tuple(evaluated), pruned, infeasible)
+        c = float(vals[l])
+        self.evaluated.append((key, c))
+        if c < self.cost:
+            self.cost, self.sol = c, _rotated(sol, l, c)
+        return c
+
+    def result(self, pruned: int = 0, **kw) -> ScheduleSearch:
+        sched = None if self.sol is None else self.sol.schedule
+        return ScheduleSearch(sched, self.cost, self.sol, tuple(self.evaluated), pruned, self.infeasible, **kw)
+
+
+def lyndon_count(length: int, alphabet: int) -> int:
+    """Number of Lyndon words of exactly ``length`` over ``alphabet`` symbols (Moebius inversion)."""
+    def mobius(n: int) -> int:
+        out, k = 1, 2
+        while k * k <= n:
+            if n % k == 0:
+                n //= k
+                if n % k == 0:
+                    return 0
+                out = -out
+            k += 1
+        return -out if n > 1 else out
+    return sum(mobius(d) * alphabet ** (length // d) for d in range(1, length + 1) if length % d == 0) // length
+
+
+def _check_count(value, argument: str, limit: int, low: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= limit:
+        raise ArgumentError(f"expected an integer in {low}..{limit} but found {value!r}", argument=argument)
+    return int(value)
+
+
+def iter_lyndon_words(length: int, alphabet: int):
+    """Lazily, the Lyndon words of exactly ``length`` symbols of ``0..alphabet-1`` (:func:`lyndon_words`).
+
+    Memory ``O(length)`` whatever the count; ``length <= MAX_PERIOD``, ``alphabet <= MAX_MODES``.
+    """
+    length = _check_count(length, "length", MAX_PERIOD)
+    alphabet = _check_count(alphabet, "alphabet", MAX_MODES)
+    w = [-1]
+    while w:
+        w[-1] += 1
+        if len(w) == length:
+            yield tuple(w)
+        m = len(w)
+        while len(w) < length:
+            w.append(w[len(w) - m])
+        while w and w[-1] == alphabet - 1:
+            w.pop()
 
 
 def lyndon_words(length: int, alphabet: int) -> list[tuple[int, ...]]:
@@ -561,20 +716,17 @@ def lyndon_words(length: int, alphabet: int) -> list[tuple[int, ...]]:
     Each periodic schedule of least period ``length`` is a rotation of exactly
     one of them (Duval's algorithm, J.-P. Duval, "Génération d'une section des
     classes de conjugaison et arbre des mots de Lyndon de longueur bornée",
-    Theoret. Comput. Sci. 60, 1988).
+    Theoret. Comput. Sci. 60, 1988).  The list is refused (``ArgumentError``
+    naming ``length``) when it would hold more than :data:`MAX_LYNDON_LIST` words
+    (counted first, :func:`lyndon_count`); :func:`iter_lyndon_words` generates them lazily.
     """
-    out: list[tuple[int, ...]] = []
-    w = [-1]
-    while w:
-        w[-1] += 1
-        if len(w) == length:
-            out.append(tuple(w))
-        m = len(w)
-        while len(w) < length:
-            w.append(w[len(w) - m])
-        while w and w[-1] == alphabet - 1:
-            w.pop()
-    return out
+    length = _check_count(length, "length", MAX_PERIOD)
+    alphabet = _check_count(alphabet, "alphabet", MAX_MODES)
+    count = lyndon_count(length, alphabet)
+    if count > MAX_LYNDON_LIST:
+        raise ArgumentError(f"expected at most {MAX_LYNDON_LIST} words (MAX_LYNDON_LIST) but length {length} "
+                            f"over {alphabet} symbols has {count}", argument="length")
+    return list(iter_lyndon_words(length, alphabet))
 
 
 def best_round_robin(
@@ -582,18 +734,86 @@ def best_round_robin(
     B: Sequence[np.ndarray],
     costs: Sequence[QuadraticCost],
     x0: np.ndarray,
+    *,
+    exact_up_to: int = ROUND_ROBIN_EXACT,
+    budget: int = ROUND_ROBIN_BUDGET,
+    seed: int = ROUND_ROBIN_SEED,
+    cache: SolutionCache | None = None,
     **options,
 ) -> ScheduleSearch:
     """The best round robin: every mode once per cycle, over cyclic orders and start phases.
 
-    ``(N - 1)!`` cyclic orders (the orders starting with mode 0), each solved
-    once by :func:`periodic_riccati` and evaluated from each of its ``N``
-    phases (the start member).  ``options`` go to :func:`periodic_riccati`.
+    Up to ``exact_up_to`` modes, every cyclic order: the ``(N - 1)!`` orders starting
+    with mode 0, generated lazily (``itertools.permutations``; 120 at ``N = 6``).  The
+    reversed order is solved too: it is a different schedule and in general costs
+    differently (the held inputs age in the opposite order).  Each order is solved once
+    by :func:`periodic_riccati` and evaluated from each of its ``N`` phases.
+
+    Above ``exact_up_to`` modes the orders are too many (``7! = 5040`` at 8), and a
+    local search runs instead, at most ``budget`` orders solved: from the natural order
+    ``0, 1, ..., N-1``, first-improvement moves of the 2-opt neighbourhood (reverse a
+    segment) and the or-opt one (move one mode elsewhere) until no move improves, then
+    restarts from random orders (``numpy.random.default_rng(seed)``) while the budget
+    lasts (the classic local search of the travelling-salesman problem, S. Lin,
+    B. W. Kernighan, Oper. Res. 21(2), 1973; orders here are costed by periodic
+    Riccati).  Every order tried is in ``evaluated``; ``method`` and ``stopped_by``
+    say which search ran and why it ended.
+
+    ``options`` go to :func:`periodic_riccati` (or the ``cache``'s, when given).
     """
     d = _modes(A, B, costs)
     x = _x0(x0, d.n)
-    cands = [(0,) + p for p in itertools.permutations(range(1, d.N))]
-    return _search(A, B, costs, x, cands, set(), **options)
+    exact_up_to = _check_count(exact_up_to, "exact_up_to", ROUND_ROBIN_EXACT_LIMIT)
+    budget = _check_count(budget, "budget", MAX_BUDGET)
+    cache = SolutionCache(A, B, costs, **options) if cache is None else cache
+    best = _Best(cache, x)
+    N = d.N
+    if N <= exact_up_to:
+        for p in itertools.permutations(range(1, N)):
+            best.add((0,) + p)
+        return best.result(method="exhaustive", considered=len(best.evaluated), stopped_by="complete",
+                           longest=N, complete_length=0)
+    rng = np.random.default_rng(seed)
+    tried = 0
+
+    def cost(order: tuple[int, ...]) -> float:
+        nonlocal tried
+        if canonical_rotation(order) not in best.seen:
+            tried += 1
+        return best.add(order)
+
+    def neighbours(o: tuple[int, ...]):
+        # positions 1..N-1 move (member o[0] stays first: a cyclic order up to rotation)
+        for i in range(1, N - 1):
+            for j in range(i + 1, N):
+                yield o[:i] + o[i:j + 1][::-1] + o[j + 1:]
+        for i in range(1, N):
+            rest = o[:i] + o[i + 1:]
+            for j in range(1, N):
+                if j != i:
+                    yield rest[:j] + (o[i],) + rest[j:]
+
+    start = tuple(range(N))
+    stopped = "order budget"
+    orders = math.factorial(N - 1)
+    while tried < budget:
+        if len(best.seen) >= orders:
+            stopped = "complete"
+            break
+        cur = start
+        c = cost(cur)
+        improved = True
+        while improved and tried < budget:
+            improved = False
+            for nb in neighbours(cur):
+                if tried >= budget:
+                    break
+                cn = cost(nb)
+                if cn < c * (1 - 1e-12):
+                    cur, c, improved = nb, cn, True
+                    break
+        start = (0,) + tuple(int(v) + 1 for v in rng.permutation(N - 1))
+    return best.result(method="local search", considered=len(best.evaluated), stopped_by=stopped, longest=N)
 
 
 def best_periodic(
@@ -604,24 +824,108 @@ def best_periodic(
     *,
     max_length: int | None = None,
     required: Sequence[int] = (),
+    budget: int | None = None,
+    seconds: float | None = None,
+    seeds: Sequence[Sequence[int]] = (),
+    cache: SolutionCache | None = None,
     **options,
 ) -> ScheduleSearch:
-    """The best periodic schedule of least period ``<= max_length`` (default ``2 N``).
+    """The best periodic schedule of least period ``<= max_length`` found within a budget.
 
-    Enumerates the schedules up to rotation (Lyndon words, :func:`lyndon_words`),
-    solves each once by :func:`periodic_riccati` and evaluates every start
-    phase (the ``L`` phase matrices of one solution).  A schedule that omits a
-    mode of ``required`` is skipped unsolved (``pruned``); for a network,
-    :func:`required_members` gives the members that cannot be left unserved.
+    Enumerates the schedules up to rotation (Lyndon words, :func:`iter_lyndon_words`,
+    lazily) by increasing length, solves each once by :func:`periodic_riccati` and
+    evaluates every start phase (the ``L`` phase matrices of one solution).  A schedule
+    that omits a mode of ``required`` is skipped unsolved (``pruned``); for a network,
+    :func:`required_members` gives the members that cannot be left unserved.  The
+    enumeration stops at ``max_length``, after ``budget`` schedules considered (solved or
+    pruned: at most :data:`WORDS_PER_SOLVE` per budgeted solve), or after ``seconds``, whichever comes first (``stopped_by``,
+    ``complete_length``: every schedule up to that period was considered; ``longest``).
+    Then each schedule of ``seeds`` (any length up to :data:`MAX_PERIOD`: e.g. the cycle
+    of a coordinator's closed-loop sequence) is evaluated as well (``seeded``), beyond the
+    budget (each is one solve).
+
+    Parameters
+    ----------
+    max_length : int, optional
+        Longest period enumerated, ``1..MAX_PERIOD`` (default ``2 N``).
+    budget : int, optional
+        Most schedules solved by the enumeration, ``1..MAX_BUDGET`` (default no limit
+        beyond ``max_length``).
+    seconds : float, optional
+        Wall-time budget of the enumeration (the result then depends on the machine).
+    seeds : sequence of schedules
+    cache : SolutionCache, optional
+        Solutions shared with other searches of the same model.
+
+    Raises
+    ------
+    ArgumentError
+        A ``max_length`` or ``budget`` out of range (checked before anything is
+        generated), a bad seed or required mode.
     """
     d = _modes(A, B, costs)
     x = _x0(x0, d.n)
-    L = 2 * d.N if max_length is None else int(max_length)
-    if L < 1:
-        raise ArgumentError(f"expected a length >= 1 but found {max_length}", argument="max_length")
+    L = 2 * d.N if max_length is None else _check_count(max_length, "max_length", MAX_PERIOD)
+    if budget is not None:
+        budget = _check_count(budget, "budget", MAX_BUDGET)
+    if seconds is not None and not (isinstance(seconds, (int, float)) and seconds > 0):
+        raise ArgumentError(f"expected a positive number of seconds but found {seconds!r}", argument="seconds")
+    if d.N > MAX_MODES:
+        raise ArgumentError(f"expected at most {MAX_MODES} modes but found {d.N}", argument="A")
     req = set(_check_schedule(required, d.N, "required")) if len(required) else set()
-    cands = [w for length in range(1, L + 1) for w in lyndon_words(length, d.N)]
-    return _search(A, B, costs, x, cands, req, **options)
+    sds = [_check_schedule(s, d.N, f"seeds[{k}]") for k, s in enumerate(seeds)]
+    for k, s in enumerate(sds):
+        if len(s) > MAX_PERIOD:
+            raise ArgumentError(f"expected at most {MAX_PERIOD} modes (MAX_PERIOD) but found {len(s)}",
+                                argument=f"seeds[{k}]")
+    cache = SolutionCache(A, B, costs, **options) if cache is None else cache
+    best = _Best(cache, x)
+    t0 = time.perf_counter()
+    considered = pruned = complete = longest = 0
+    stopped = "max_length"
+    done = False
+    for length in range(1, L + 1):
+        longest = length
+        for w in iter_lyndon_words(length, d.N):
+            if budget is not None and (len(best.evaluated) >= budget or considered >= WORDS_PER_SOLVE * budget):
+                stopped, done = "count budget", True
+                break
+            if seconds is not None and time.perf_counter() - t0 > seconds:
+                stopped, done = "time budget", True
+                break
+            considered += 1
+            if not req <= set(w):
+                pruned += 1
+                continue
+            best.add(w)
+        if done:
+            break
+        complete = length
+    if not done and complete == L:
+        stopped = "max_length"
+    seeded = 0
+    for s in sds:
+        key = canonical_rotation(s)
+        if key in best.seen or not req <= set(key):
+            continue
+        seeded += 1
+        best.add(key)
+    return best.result(pruned, method="enumeration", complete_length=complete, longest=longest,
+                       considered=considered, stopped_by=stopped, seeded=seeded)
+
+
+def sequence_cycle(modes: Sequence[int], *, max_period: int = MAX_PERIOD, repeats: int = 3) -> tuple[int, ...] | None:
+    """The cycle a mode sequence settles into: the shortest ``p <= max_period`` with the last
+    ``repeats * p`` entries ``p``-periodic, its last ``p`` entries (``None`` if none)."""
+    s = [int(i) for i in modes]
+    for p in range(1, max_period + 1):
+        span = repeats * p
+        if span > len(s):
+            break
+        tail = s[-span:]
+        if all(tail[k] == tail[k + p] for k in range(span - p)):
+            return tuple(tail[-p:])
+    return None
 
 
 def _x0(x0: np.ndarray, n: int) -> np.ndarray:
@@ -1244,6 +1548,11 @@ class RelaxedDP:
     pruned_dominated, pruned_irrelevant : int
         Candidates dropped by the dominance test and by the relevance test, in total.
     detail : str
+    stopped_by : {"converged", "max_set", "max_iterations", "diverged"}
+        Why the value iteration ended: ``"max_set"`` when the pruned set of quadratics grew past
+        ``max_set`` (default :data:`MAX_QUADRATICS`; there is then no certificate).
+    max_set : int
+        The cap on the number of quadratics that applied.
     """
 
     status: str
@@ -1261,6 +1570,8 @@ class RelaxedDP:
     pruned_dominated: int
     pruned_irrelevant: int
     detail: str = ""
+    stopped_by: str = "converged"
+    max_set: int = 0
 
     @property
     def size(self) -> int:
@@ -1365,7 +1676,7 @@ def relaxed_dp(
     tol: float = 1e-12,
     patience: int = 5,
     max_iterations: int = 3000,
-    max_set: int = 2000,
+    max_set: int = MAX_QUADRATICS,
     scale: float = 1e-6,
 ) -> RelaxedDP:
     """Value function of the optimal switching sequence by relaxed dynamic programming.
@@ -1467,6 +1778,8 @@ def relaxed_dp(
     v_prev = math.inf
     converged = False
     detail = ""
+    stopped = "max_iterations"
+    max_set = _check_count(max_set, "max_set", 10**6)
     it = 0
     for it in range(1, max_iterations + 1):
         cP, cK, cmode, cpar = [], [], [], []
@@ -1499,9 +1812,11 @@ def relaxed_dp(
         sizes.append(Hs.shape[0])
         if Hs.shape[0] > max_set:
             detail = f"the pruned set grew past max_set={max_set} ({Hs.shape[0]} matrices) at iteration {it}"
+            stopped = "max_set"
             break
         if not np.isfinite(Hs).all():
             detail = "the value iteration diverges"
+            stopped = "diverged"
             break
         v = float(_form(x, Hs).min())
         calm = calm + 1 if it > 1 and abs(v - v_prev) <= tol * abs(v) else 0
@@ -1516,7 +1831,7 @@ def relaxed_dp(
     if not converged:
         return RelaxedDP(INFEASIBLE, tuple(Hs), modes, gains, (), np.zeros((Hn, Hn)), None, None, value, it,
                          False, tuple(sizes), n_dom, n_irr,
-                         detail or f"the set did not converge in {max_iterations} iterations")
+                         detail or f"the set did not converge in {max_iterations} iterations", stopped, max_set)
     # The parent of h lives in the previous set; the nearest element of the final set stands for it.
     parents = []
     for _, _, p in info:
@@ -1527,7 +1842,7 @@ def relaxed_dp(
     if not alive:
         return RelaxedDP(INFEASIBLE, tuple(Hs), modes, gains, tuple(parents), np.zeros((Hn, Hn)), None, None,
                          value, it, True, tuple(sizes), n_dom, n_irr,
-                         "every parent chain of the set ends in a cycle that does not stabilize")
+                         "every parent chain of the set ends in a cycle that does not stabilize", "converged", max_set)
     index = {h: a for a, h in enumerate(alive)}
     Hs = Hs[alive]
     modes = tuple(modes[h] for h in alive)
@@ -1542,7 +1857,7 @@ def relaxed_dp(
     detail = cert.detail + (f"; {dropped} element(s) whose parent chain ends in a non-stabilizing cycle "
                             "left out of the coordinator" if dropped else "")
     return RelaxedDP(status, tuple(Hs), modes, gains, tuple(parents), Pi, cert, cert.bound, value, it, True,
-                     tuple(sizes), n_dom, n_irr, detail)
+                     tuple(sizes), n_dom, n_irr, detail, "converged", max_set)
 
 
 def _stable_chains(d: _Modes, modes: Sequence[int], gains: Sequence[np.ndarray], parents: Sequence[int],
@@ -1620,3 +1935,208 @@ def simulate_coordinator(
         sig.append(i)
         hs.append(h)
     return SimulatedCoordinator(float(J), tuple(sig), tuple(hs), np.array(xs))
+
+
+# --------------------------------------------------------------------------------------------
+# Rollout on a periodic schedule
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Rollout:
+    """The rollout coordinator of a base periodic schedule (:func:`rollout`).
+
+    Virtual mode ``h = (i_h, l_h)``: serve plant mode ``i_h`` with the gain ``K_h`` that is
+    optimal for one step followed by the base schedule from its phase ``l_h``; its value
+    ``x' P_h x`` with ``P_h = rho_{i_h}(P^base_{l_h})``.
+
+    Attributes
+    ----------
+    base : PeriodicSolution
+        The base schedule (phase 0 = its best start from ``x0``).
+    lyapunov : tuple of ndarray
+        ``P_h``.
+    modes : tuple of int
+        ``i_h``.
+    phases : tuple of int
+        ``l_h``: the base phase the step hands over to.
+    gains : tuple of ndarray
+        ``K_h`` (``u = -K_h x``).
+    bound : float or None
+        ``min_h x0' P_h x0``: the certified cost of the rollout from ``x0`` (docstring of
+        :func:`rollout`).
+    base_cost : float or None
+        ``min_l x0' P^base_l x0``: the base schedule's cost from ``x0`` at its best phase.
+    """
+
+    base: PeriodicSolution
+    lyapunov: tuple[np.ndarray, ...]
+    modes: tuple[int, ...]
+    phases: tuple[int, ...]
+    gains: tuple[np.ndarray, ...]
+    bound: float | None
+    base_cost: float | None
+
+    def value(self, x: np.ndarray) -> float:
+        """``min_h x' P_h x``: the rollout's certified cost from ``x``."""
+        return float(_form(np.asarray(x, float).ravel(), np.array(self.lyapunov)).min())
+
+    def base_value(self, x: np.ndarray) -> float:
+        """``V_base(x) = min_l x' P^base_l x``: the base schedule's cost from ``x`` at its best phase."""
+        return float(_form(np.asarray(x, float).ravel(), np.array(self.base.P)).min())
+
+
+def rollout(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    base: PeriodicSolution | Sequence[int],
+    x0: np.ndarray | None = None,
+) -> Rollout:
+    """The rollout coordinator of a periodic schedule, certified by the schedule's value function.
+
+    Implements rollout on a periodic base policy (D. Antunes, W. P. M. H. Heemels,
+    "Rollout event-triggered control: beyond periodic control performance", IEEE TAC
+    59(12), 2014; D. P. Bertsekas, *Dynamic Programming and Optimal Control*, vol. I,
+    ch. 6): at each step, serve the mode ``i`` and take the input that minimize the
+    stage cost plus the base schedule's cost-to-go from the next state, the base entered
+    at any of its phases ``l``::
+
+        sigma(x), u(x) = argmin_{i, l, u} [x; u]' W_i [x; u] + (A_i x + B_i u)' P_l (A_i x + B_i u)
+                       = argmin_{h = (i, l)} x' rho_i(P_l) x,   u = -K_i(P_l) x,
+
+    with ``P_l`` the base's periodic Riccati solution (:func:`periodic_riccati`).
+
+    Why its cost never exceeds the base's, from any state: let
+    ``V_base(x) = min_l x' P_l x`` (the base schedule from ``x`` at its best phase) and
+    ``Q(x) = min_h x' P_h x``, ``P_h = rho_{i_h}(P_{l_h})``.  Since
+    ``P_l = rho_{s_l}(P_{l+1})`` is one of the ``P_h``,
+    ``V_base(x) >= Q(x) = stage(x, sigma(x)) + V_base(f(x))``, the minimum over the
+    successors' phases.  Along the rollout's closed loop, therefore,
+    ``stage_k <= V_base(x_k) - V_base(x_{k+1})`` for ``k >= 1`` and
+    ``stage_0 + V_base(x_1) = Q(x_0)``; summing, the cost from ``x_0`` is at most
+    ``Q(x_0) <= V_base(x_0)``: ``V_base`` is a Lyapunov function of the rollout and
+    ``bound = Q(x0)`` its certified cost (and ``Q(x_k)`` that of the rest of the run, as
+    ``Q <= V_base``).  In Lyapunov-Metzler terms: the virtual modes ``h`` with the 0/1
+    ``Pi`` that maps ``h`` to the virtual mode ``(s_{l_h}, l_h + 1)`` satisfy the
+    inequalities of seed 002 Theorem 3 with equality (no margin), as the relaxed-DP
+    chains do.
+
+    Parameters
+    ----------
+    A, B, costs : per plant mode
+    base : PeriodicSolution or sequence of int
+        A stabilizing periodic schedule (solved here when a schedule is given).
+    x0 : array_like, optional
+        Then ``bound`` and ``base_cost``.
+
+    Raises
+    ------
+    ArgumentError
+        A base schedule that does not stabilize.
+    """
+    d = _modes(A, B, costs)
+    sol = base if isinstance(base, PeriodicSolution) else periodic_riccati(A, B, costs, base)
+    if sol.status != OPTIMAL:
+        raise ArgumentError(f"expected a stabilizing base schedule but found {sol.schedule} ({sol.detail})",
+                            argument="base")
+    L = len(sol.P)
+    Pl = np.array(sol.P)
+    Ps, Ks, modes, phases = [], [], [], []
+    for i in range(d.N):
+        P, K = _riccati_batch(d.A[i], d.B[i], d.W[i], Pl)
+        for l in range(L):
+            Ps.append(P[l])
+            Ks.append(K[l])
+            modes.append(i)
+            phases.append(l)
+    bound = base_cost = None
+    if x0 is not None:
+        x = _x0(x0, d.n)
+        bound = float(_form(x, np.array(Ps)).min())
+        base_cost = float(_form(x, Pl).min())
+    return Rollout(sol, tuple(Ps), tuple(modes), tuple(phases), tuple(Ks), bound, base_cost)
+
+
+@dataclass(frozen=True, eq=False)
+class RolloutRuns:
+    """The rollout's closed loop from many initial states at once (:func:`simulate_rollout`).
+
+    Attributes
+    ----------
+    costs : ndarray
+        Per start, the summed stage costs.
+    steps : ndarray of int
+        Per start, the steps run.
+    tails : ndarray
+        Per start, ``Q(x_end)``: a certified bound on the cost of the rest of the run.
+    bounds, base : ndarray
+        Per start, ``Q(x_0)`` (the rollout's certified cost) and ``V_base(x_0)``.
+    modes : tuple of int
+        The served modes of the first start.
+    """
+
+    costs: np.ndarray
+    steps: np.ndarray
+    tails: np.ndarray
+    bounds: np.ndarray
+    base: np.ndarray
+    modes: tuple[int, ...]
+
+
+def simulate_rollout(
+    A: Sequence[np.ndarray],
+    B: Sequence[np.ndarray],
+    costs: Sequence[QuadraticCost],
+    ro: Rollout,
+    x0: np.ndarray,
+    *,
+    max_steps: int = 20000,
+    rtol: float = ROLLOUT_TAIL,
+) -> RolloutRuns:
+    """Run the rollout coordinator from each row of ``x0`` (``(S, n)`` or one state), vectorized over starts.
+
+    A start stops when ``Q(x_k)`` (the certified cost of the rest, :func:`rollout`) falls
+    below ``rtol`` times its summed stage costs, or after ``max_steps``; ``tails`` reports
+    ``Q`` there, so ``costs <= true cost <= costs + tails``.
+    """
+    d = _modes(A, B, costs)
+    X = np.array(np.atleast_2d(np.asarray(x0, float)))
+    if X.shape[1] != d.n or not np.all(np.isfinite(X)):
+        raise ArgumentError(f"expected states of {d.n} finite entries", argument="x0")
+    max_steps = _check_count(max_steps, "max_steps", 10**7)
+    S = X.shape[0]
+    Ps = np.array(ro.lyapunov)
+    Ks = np.array(ro.gains)  # (H, m, n)
+    modes = np.array(ro.modes)
+    Acl = np.array([d.A[i] - d.B[i] @ Ks[h] for h, i in enumerate(modes)])  # (H, n, n)
+    Stage = np.array([_stage(d.W[i], Ks[h]) for h, i in enumerate(modes)])
+    vals = _forms(X, Ps)
+    bounds = vals.min(axis=1)
+    base = _forms(X, np.array(ro.base.P)).min(axis=1)
+    J = np.zeros(S)
+    steps = np.zeros(S, int)
+    tails = bounds.copy()
+    active = np.ones(S, bool)
+    first: list[int] = []
+    for _ in range(max_steps):
+        idx = np.flatnonzero(active)
+        if not idx.size:
+            break
+        Xa = X[idx]
+        v = _forms(Xa, Ps)
+        h = np.argmin(v, axis=1)
+        tails[idx] = v[np.arange(idx.size), h]
+        stop = tails[idx] <= rtol * J[idx]
+        if stop.any():
+            active[idx[stop]] = False
+            idx, Xa, h = idx[~stop], Xa[~stop], h[~stop]
+            if not idx.size:
+                break
+        if active[0] and idx[0] == 0:
+            first.append(int(modes[h[0]]))
+        J[idx] += np.sum((Stage[h] @ Xa[:, :, None])[:, :, 0] * Xa, axis=1)
+        X[idx] = (Acl[h] @ Xa[:, :, None])[:, :, 0]
+        steps[idx] += 1
+    if active.any():
+        tails[active] = _forms(X[active], Ps).min(axis=1)
+    return RolloutRuns(J, steps, tails, bounds, base, tuple(first))
