@@ -9,6 +9,9 @@ schedule 1,3,1,3,2,2,1,3,1,2 then cyclic 0.4013, no tested Pi below 0.438.
 
 from __future__ import annotations
 
+import itertools
+import time
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -229,3 +232,117 @@ def test_relaxed_dp_errors(pair):
         sc.relaxed_dp(pair.A, pair.B, pair.costs, np.zeros(10))
     with pytest.raises(ArgumentError, match="expected 10 finite entries but found 4"):
         sc.relaxed_dp(pair.A, pair.B, pair.costs, X4)
+
+
+# --- orders, budgets, caps, rollout (small scalar members) ------------------------------------------
+
+def scalar(a: float, b: float, x0: float, r: float = 0.1) -> Member:
+    """``x' = a x + b u`` with ``z = [x; r u]``."""
+    return Member(LinearModel([[a]], [[b]]), [[1.0], [0.0]], [[0.0], [r]], [x0])
+
+
+@pytest.fixture(scope="module")
+def four():
+    """Four scalar members whose natural order 1, 2, 3, 4 is not the best cyclic order."""
+    return network_model([scalar(1.0, 1.0, 1.0), scalar(2.0, 1.0, -1.0), scalar(0.5, 1.0, 0.5),
+                          scalar(1.5, 0.5, 0.8)], 0.2)
+
+
+def _order_cost(net, order) -> float:
+    sol = sc.periodic_riccati(net.A, net.B, net.costs, order)
+    return min(sol.cost_from(net.x0, l) for l in range(len(order)))
+
+
+def test_best_round_robin_enumerates_every_cyclic_order(four):
+    rr = sc.best_round_robin(four.A, four.B, four.costs, four.x0)
+    assert rr.method == "exhaustive" and rr.stopped_by == "complete" and len(rr.evaluated) == 6
+    brute = {o: _order_cost(four, o) for o in itertools.permutations(range(4))}
+    assert rr.cost == pytest.approx(min(brute.values()), rel=1e-10)
+    assert rr.cost < 0.9 * brute[(0, 1, 2, 3)]  # the natural order is 1.53 times as costly
+    assert rr.cost == pytest.approx(2.819510, rel=PIN_RTOL) and sorted(rr.schedule) == [0, 1, 2, 3]
+    # a reversed order is another schedule, with another cost: both directions are enumerated
+    assert abs(brute[(0, 1, 2, 3)] / brute[(0, 3, 2, 1)] - 1) > 0.1
+
+
+def test_local_search_of_orders_keeps_its_budget_and_says_so(four):
+    small = sc.best_round_robin(four.A, four.B, four.costs, four.x0, exact_up_to=3, budget=3)
+    assert small.method == "local search" and small.stopped_by == "order budget" and len(small.evaluated) == 3
+    full = sc.best_round_robin(four.A, four.B, four.costs, four.x0, exact_up_to=3, budget=50)
+    assert full.stopped_by == "complete" and len(full.evaluated) == 6  # every order seen: it stops
+    assert full.cost == pytest.approx(sc.best_round_robin(four.A, four.B, four.costs, four.x0).cost, rel=1e-12)
+    with pytest.raises(ArgumentError) as e:
+        sc.best_round_robin(four.A, four.B, four.costs, four.x0, budget=0)
+    assert e.value.argument == "budget"
+
+
+def test_periodic_enumeration_respects_its_count_budget_and_reports_it(four):
+    req = sc.required_members(four.sampled, four.member_costs)
+    bp = sc.best_periodic(four.A, four.B, four.costs, four.x0, max_length=12, budget=10, required=req)
+    assert bp.stopped_by == "count budget" and len(bp.evaluated) == 10 and bp.seeded == 0
+    assert bp.complete_length == 4 and bp.longest == 5  # the 6 round robins of period 4, then period 5
+    assert bp.considered > 4 + 6 + 20 + 60 and bp.pruned == bp.considered - 10  # words omitting a member
+    whole = sc.best_periodic(four.A, four.B, four.costs, four.x0, max_length=4, required=req)
+    assert whole.stopped_by == "max_length" and whole.complete_length == whole.longest == 4
+    assert len(whole.evaluated) == 6 and whole.cost == pytest.approx(2.819510, rel=PIN_RTOL)
+    # a seed beyond the enumeration is evaluated on top of the budget
+    seeded = sc.best_periodic(four.A, four.B, four.costs, four.x0, max_length=4, required=req,
+                              seeds=[(0, 1, 2, 3, 0, 1, 2)])
+    assert seeded.seeded == 1 and len(seeded.evaluated) == len(whole.evaluated) + 1
+    assert seeded.cost <= whole.cost
+
+
+def test_counts_from_outside_are_capped_before_anything_is_built(pair):
+    t0 = time.perf_counter()
+    for call, arg in ((lambda: sc.lyndon_words(30, 2), "length"),
+                      (lambda: sc.lyndon_words(65, 2), "length"),
+                      (lambda: sc.best_periodic(pair.A, pair.B, pair.costs, pair.x0, max_length=65), "max_length"),
+                      (lambda: sc.best_periodic(pair.A, pair.B, pair.costs, pair.x0, budget=10**7), "budget"),
+                      (lambda: sc.best_periodic(pair.A, pair.B, pair.costs, pair.x0, max_length=True), "max_length"),
+                      (lambda: sc.relaxed_dp(pair.A, pair.B, pair.costs, pair.x0, max_set=0), "max_set")):
+        with pytest.raises(ArgumentError) as e:
+            call()
+        assert e.value.argument == arg
+    assert time.perf_counter() - t0 < 0.5
+    assert sc.lyndon_count(30, 2) == 35790267  # what the list would hold
+    words = sc.iter_lyndon_words(30, 2)  # lazily: no list
+    assert next(words) == (0,) * 29 + (1,)
+
+
+def test_relaxed_dp_says_when_the_cap_on_quadratics_stopped_it(pair):
+    dp = sc.relaxed_dp(pair.A, pair.B, pair.costs, pair.x0, max_set=3)
+    assert dp.stopped_by == "max_set" and dp.max_set == 3 and dp.status == "infeasible"
+    assert dp.certificate is None and "max_set=3" in dp.detail
+    assert sc.MAX_QUADRATICS == 2000 and sc.relaxed_dp.__kwdefaults__["max_set"] == sc.MAX_QUADRATICS
+
+
+def test_rollout_never_costs_more_than_its_base_and_its_certificate_holds(four, rng):
+    base = sc.periodic_riccati(four.A, four.B, four.costs, (0, 1, 2, 3))  # a poor base: the natural order
+    ro = sc.rollout(four.A, four.B, four.costs, base, four.x0)
+    assert len(ro.modes) == 4 * 4 and ro.bound <= ro.base_cost
+    run = sc.simulate_coordinator(four.A, four.B, four.costs, ro.lyapunov, ro.modes, ro.gains, four.x0, steps=300)
+    assert run.cost <= ro.bound * (1 + 1e-12)
+    assert run.cost < 0.8 * ro.base_cost  # well below the natural order
+    # the certificate: V_base(x) >= Q(x) = stage + x+' P_l x+ >= stage + V_base(x+) at sampled states
+    Pb = np.array(base.P)
+    for _ in range(50):
+        x = rng.standard_normal(four.n)
+        vals = [x @ P @ x for P in ro.lyapunov]
+        h = int(np.argmin(vals))
+        i, K = ro.modes[h], ro.gains[h]
+        u = -K @ x
+        y = four.A[i] @ x + four.B[i] @ u
+        stage = four.costs[i].stage(x, u)
+        v_base = min(x @ P @ x for P in Pb)
+        assert vals[h] <= v_base * (1 + 1e-12)
+        assert vals[h] == pytest.approx(stage + y @ Pb[ro.phases[h]] @ y, rel=1e-10)
+        assert stage + min(y @ P @ y for P in Pb) <= v_base * (1 + 1e-12)
+    # many starts at once: the vectorized run, against the base and the bound from each start
+    X = rng.standard_normal((40, four.n))
+    runs = sc.simulate_rollout(four.A, four.B, four.costs, ro, X)
+    assert np.all(runs.costs <= runs.bounds * (1 + 1e-12)) and np.all(runs.bounds <= runs.base * (1 + 1e-12))
+    assert np.all(runs.tails <= sc.ROLLOUT_TAIL * runs.costs * (1 + 1e-9))
+    one = sc.simulate_coordinator(four.A, four.B, four.costs, ro.lyapunov, ro.modes, ro.gains, X[0], steps=400)
+    assert runs.costs[0] == pytest.approx(one.cost, rel=1e-9)
+    with pytest.raises(ArgumentError) as e:
+        sc.rollout(four.A, four.B, four.costs, (0, 1, 2), four.x0)  # member 4 unserved
+    assert e.value.argument == "base"
