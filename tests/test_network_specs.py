@@ -200,6 +200,32 @@ def test_pair_spec_solves_verifies_and_keeps_its_promises(pair_artifact, capsys)
     assert np.shape(art["discretization"]["Ad"]) == (8, 8)  # the members side by side (own channels)
 
 
+def test_the_pair_artifact_reports_its_searches_and_its_rollout(pair_artifact):
+    _, art = pair_artifact
+    c = art["costs"]
+    bp, ro = c["best_periodic"], c["rollout"]
+    # every period up to 4 M = 8 enumerated (109 schedules solved, within the budget of 300), then the
+    # relaxed-DP sequence's prefixes: its first 47 slots repeated beat every enumerated schedule
+    assert bp["stopped_by"] == "max_length" and bp["complete_length"] == bp["max_length"] == 8
+    assert bp["solved"] <= bp["budget"] == art["design"]["periodic_budget"] and bp["seeded"] > 0
+    assert bp["period"] == len(bp["schedule"]) > 8
+    assert bp["cost"] == pytest.approx(0.2552479, rel=1e-6)
+    assert bp["cost"] < 0.2552480  # the period-13 schedule (1,2,1,2,2,1,2,1,2,1,1,1,2) of the issue
+    assert bp["cost"] < c["relaxed_dp"]["bound"] < c["round_robin"]
+    # the rollout on it: certified at most the best periodic schedule, below it in simulation and from
+    # every one of the 200 random starts (the base's cost from each)
+    assert ro["base_schedule"] == bp["schedule"] and ro["bound"] <= bp["cost"] * (1 + 1e-12)
+    assert ro["simulated"] <= ro["bound"] * (1 + 1e-9)
+    rs = ro["random_starts"]
+    assert rs["count"] == 200 and rs["worst_vs_base"] <= 1 + 1e-9 and rs["worst_vs_bound"] <= 1 + 1e-9
+    assert rs["median_vs_base"] < 1 and rs["max_tail"] <= 1e-12
+    net = art["network"]["round_robin"]
+    assert net["search"] == "exhaustive" and net["orders_tried"] == 1 and net["stopped_by"] == "complete"
+    assert c["relaxed_dp"]["stopped_by"] == "converged" and c["relaxed_dp"]["max_set"] == sc.MAX_QUADRATICS
+    assert art["extra"]["chosen"] in ("grid", "round robin order")
+    assert art["extra"]["order_guaranteed"] == pytest.approx(c["guaranteed"], rel=1e-9)
+
+
 def test_stored_references_are_the_library_s(pair_artifact):
     """The artifact's references, recomputed here from the members' models through the library."""
     _, art = pair_artifact
@@ -250,6 +276,18 @@ def _tampered(tmp_path, art, edit) -> str:
     ("relaxed DP", lambda a: a["costs"]["relaxed_dp"].__setitem__("bound", a["costs"]["relaxed_dp"]["bound"] * 0.9),
      "relaxed-DP coordinator: certified bound re-derived"),
     ("mode", lambda a: a["discretization"]["modes"][1]["A"][0].__setitem__(0, 1.5), "augmented model re-derived"),
+    ("rollout", lambda a: a["costs"]["rollout"].__setitem__("bound", a["costs"]["rollout"]["bound"] * 0.999),
+     "rollout coordinator: bound re-derived"),
+    ("rollout base", lambda a: a["costs"]["rollout"].__setitem__("base_schedule", [0, 1, 1]),
+     "rollout coordinator: bound re-derived"),
+    ("rollout starts", lambda a: a["costs"]["rollout"]["random_starts"].__setitem__("worst_vs_base", 0.5),
+     "rollout from 200 random starts"),
+    ("periodic search", lambda a: a["costs"]["best_periodic"].__setitem__("complete_length", 30),
+     "best periodic schedule re-derived"),
+    ("periodic length", lambda a: a["design"].__setitem__("periodic_max_length", 30 ** 3),
+     "design.periodic_max_length within the library's limit"),
+    ("periodic budget", lambda a: a["design"].__setitem__("periodic_budget", 10 ** 9),
+     "design.periodic_budget within verify's limit"),
 ])
 def test_tampered_artifact_fails_its_row_without_a_traceback(pair_artifact, tmp_path, capsys, what, edit, row):
     _, art = pair_artifact
