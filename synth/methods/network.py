@@ -132,7 +132,7 @@ def entries(section: NetworkSection, design) -> Entries:
                           "period": None if bp.schedule is None else len(bp.schedule),
                           "complete_length": bp.complete_length, "longest": bp.longest,
                           "considered": bp.considered, "solved": len(bp.evaluated) - bp.seeded,
-                          "seeded": bp.seeded, "stopped_by": bp.stopped_by},
+                          "seeded": bp.seeded, "seed_source": refs.seed_source, "stopped_by": bp.stopped_by},
         "relaxed_dp": {"bound": _num(dp.bound), "simulated": None if dp_sim is None else float(dp_sim.cost),
                        "value": _num(dp.value), "status": dp.status, "virtual_modes": len(dp.modes),
                        "iterations": dp.iterations, "steps": refs.steps, "stopped_by": dp.stopped_by,
@@ -235,7 +235,7 @@ def summary_lines(art: dict[str, Any]) -> list[str]:
     if bp.get("stopped_by"):
         lines.append(f"best periodic search: period {bp.get('period')} found; every period <= {bp.get('complete_length')} "
                      f"considered, up to {bp.get('longest')} ({bp.get('solved')} solved of budget {bp.get('budget')}, "
-                     f"{bp.get('seeded')} seeds from the relaxed-DP sequence; stopped by {bp['stopped_by']})")
+                     f"{bp.get('seeded')} seeds from the {bp.get('seed_source')} sequence; stopped by {bp['stopped_by']})")
     ro = c.get("rollout")
     if ro:
         rs = ro.get("random_starts") or {}
@@ -245,6 +245,9 @@ def summary_lines(art: dict[str, Any]) -> list[str]:
                      if rs else ""))
     if dp.get("stopped_by") == "max_set":
         lines.append(f"relaxed DP stopped at {dp.get('max_set')} quadratics (no certificate)")
+    elif dp.get("stopped_by") == "work budget":
+        lines.append("relaxed DP stopped by its work budget (no certificate): the rollout is the coordinator "
+                     "beyond the periodic schedules here")
     sim = net.get("simulated")
     if sim:
         lines.append(f"coordinator simulated from x0: cost {sim['cost']:.6g}; channel share "

@@ -94,6 +94,9 @@ PERIODIC_LENGTH_FACTOR = 4
 PERIODIC_BUDGET = 300
 #: Longest prefix of the relaxed-DP coordinator's sequence tried as a periodic schedule (:func:`sequence_seeds`).
 SEED_PERIOD = 48
+#: Rounds of rollout seeding (rollout on the best schedule so far, its sequence's prefixes as seeds)
+#: when there is no relaxed-DP coordinator to take the seeds from.
+SEED_ROUNDS = 3
 #: Random initial states of the rollout's statistics, and their seed.
 ROLLOUT_STARTS = 200
 ROLLOUT_SEED = 20261221
@@ -184,6 +187,9 @@ class NetworkReferences:
     rollout_starts : RolloutStarts or None
     timings : dict
         Seconds per part (``round_robin``, ``best_periodic``, ``relaxed_dp``, ``rollout``).
+    seed_source : {"relaxed DP", "rollout", "none"}
+        Whose closed-loop sequence from ``xi_0`` gave the seeds of ``best_periodic``: the relaxed-DP
+        coordinator's, or (when it stopped at a cap, uncertified) the rollout on the enumeration's best.
     """
 
     dedicated: sc.DedicatedChannels
@@ -199,6 +205,7 @@ class NetworkReferences:
     rollout_simulated: sc.SimulatedCoordinator | None = None
     rollout_starts: RolloutStarts | None = None
     timings: dict | None = None
+    seed_source: str = "none"
 
 
 def periodic_length(members: int, max_length: int | None = None) -> int:
@@ -316,9 +323,33 @@ def network_references(net: NetworkModel, *, max_length: int | None = None, budg
                                       steps=steps)
     timings["relaxed_dp"] = time.perf_counter() - t
     t = time.perf_counter()
-    seeds = [] if sim is None else sequence_seeds(sim.modes, net.modes)
+    seeds, source = [], "none"
+    if sim is not None:
+        seeds, source = sequence_seeds(sim.modes, net.modes), "relaxed DP"
+    elif enum.solution is not None or rr.solution is not None:
+        # no relaxed-DP coordinator (it stopped at a cap): the rollout on the better of the enumeration's
+        # best and the round robin instead
+        base = enum.solution if enum.solution is not None and enum.cost <= rr.cost else rr.solution
+        first = sc.rollout(net.A, net.B, net.costs, base, net.x0)
+        run = sc.simulate_coordinator(net.A, net.B, net.costs, first.lyapunov, first.modes, first.gains, net.x0,
+                                      steps=min(steps, SEED_PERIOD))
+        seeds, source = sequence_seeds(run.modes, net.modes), "rollout"
+    # the round robin is a seed too: the best periodic schedule found is never above it
+    seeds = ([] if rr.schedule is None else [rr.schedule]) + seeds
     bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=L, budget=int(budget), required=req,
                           seeds=seeds, cache=cache)
+    for _ in range(SEED_ROUNDS if source == "rollout" else 0):
+        # the rollout on the improved schedule, and its sequence's prefixes, while that improves it
+        first = sc.rollout(net.A, net.B, net.costs, bp.solution, net.x0)
+        run = sc.simulate_coordinator(net.A, net.B, net.costs, first.lyapunov, first.modes, first.gains, net.x0,
+                                      steps=min(steps, SEED_PERIOD))
+        seeds = seeds + [s for s in sequence_seeds(run.modes, net.modes) if s not in seeds]
+        again = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=L, budget=int(budget), required=req,
+                                 seeds=seeds, cache=cache)
+        improved = again.cost < bp.cost * (1 - 1e-12)
+        bp = again
+        if not improved:
+            break
     timings["best_periodic"] += time.perf_counter() - t
     t = time.perf_counter()
     ro = ro_sim = ro_starts = None
@@ -330,7 +361,7 @@ def network_references(net: NetworkModel, *, max_length: int | None = None, budg
             ro_starts = rollout_starts(net, ro, steps, int(starts), ROLLOUT_SEED)
     timings["rollout"] = time.perf_counter() - t
     return NetworkReferences(ded, rr, bp, L, dp, sim, steps, time.perf_counter() - t0, int(budget), ro, ro_sim,
-                             ro_starts, timings)
+                             ro_starts, timings, source)
 
 
 def margin_rate(round_robin: sc.ScheduleSearch) -> float:

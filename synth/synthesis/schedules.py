@@ -100,6 +100,14 @@ PRUNE_TOL = 1e-12
 #: Most quadratic forms the relaxed-DP value function may hold (:func:`relaxed_dp`'s ``max_set``): past
 #: it the iteration stops, uncertified, and says so (``stopped_by="max_set"``).
 MAX_QUADRATICS = 2000
+#: Most work of one relaxed-DP run, counted as candidate quadratics times ``n^2`` summed over the
+#: iterations: past it the iteration stops, uncertified, and says so (``stopped_by="work budget"``).
+#: The IP02 pair and trio (T = 0.1 s) need 1e6 and 2e6; 4 carts at T = 0.02 s would need 6.8e7 in 314
+#: iterations (5 s, twice per solve and verify, for a bound above the best periodic schedule found
+#: there), 8 carts about 1.3e9: the rollout is their coordinator beyond the periodic schedules.
+MAX_DP_WORK = 2e7
+#: ... and per iteration (4 carts: 2.2e5; 8 carts, n = 40: 3.8e6 after a few iterations).
+MAX_DP_STEP_WORK = 1e6
 #: Modes up to which :func:`best_round_robin` enumerates every cyclic order ((N-1)! orders: 120 at 6).
 ROUND_ROBIN_EXACT = 6
 #: Largest ``exact_up_to`` accepted (9! = 362880 orders at 10 modes, solved one by one: hours).
@@ -882,12 +890,21 @@ def best_periodic(
     best = _Best(cache, x)
     t0 = time.perf_counter()
     considered = pruned = complete = longest = 0
+    words_cap = None if budget is None else WORDS_PER_SOLVE * budget + sum(
+        lyndon_count(k, d.N) for k in range(1, min(len(req), L + 1)))
     stopped = "max_length"
     done = False
     for length in range(1, L + 1):
         longest = length
+        if length < len(req):
+            # no word this short holds every required mode: counted as pruned, none generated
+            count = lyndon_count(length, d.N)
+            considered += count
+            pruned += count
+            complete = length
+            continue
         for w in iter_lyndon_words(length, d.N):
-            if budget is not None and (len(best.evaluated) >= budget or considered >= WORDS_PER_SOLVE * budget):
+            if budget is not None and (len(best.evaluated) >= budget or considered >= words_cap):
                 stopped, done = "count budget", True
                 break
             if seconds is not None and time.perf_counter() - t0 > seconds:
@@ -1548,7 +1565,7 @@ class RelaxedDP:
     pruned_dominated, pruned_irrelevant : int
         Candidates dropped by the dominance test and by the relevance test, in total.
     detail : str
-    stopped_by : {"converged", "max_set", "max_iterations", "diverged"}
+    stopped_by : {"converged", "max_set", "work budget", "max_iterations", "diverged"}
         Why the value iteration ended: ``"max_set"`` when the pruned set of quadratics grew past
         ``max_set`` (default :data:`MAX_QUADRATICS`; there is then no certificate).
     max_set : int
@@ -1638,28 +1655,37 @@ def _relevant_states(Ps: np.ndarray, modes: Sequence[int], gains: Sequence[np.nd
     At each state ``x_t`` of the trajectory, also the successor of every mode
     under that mode's best element at ``x_t`` (the alternatives the coordinator
     weighs there).  Quadratic forms are homogeneous, so the states are normalized.
+    The trajectory is sequential (one matrix-vector product with the flattened ``Ps`` per
+    step); the branches are computed afterwards for all its states at once.
     """
-    out = []
+    H = Ps.shape[0]
+    flat = Ps.reshape(H, -1)
+    Ks = np.asarray(gains)
+    modes = np.asarray(modes)
+    traj = []
     x = x0 / np.linalg.norm(x0)
-    by_mode = [np.flatnonzero(np.asarray(modes) == i) for i in range(d.N)]
     for _ in range(horizon):
-        vals = _form(x, Ps)
-        out.append(x)
-        for i, idx in enumerate(by_mode):
-            if idx.size:
-                h = idx[int(np.argmin(vals[idx]))]
-                y = (d.A[i] - d.B[i] @ gains[h]) @ x
-                ny = np.linalg.norm(y)
-                if ny > 0:
-                    out.append(y / ny)
-        h = int(np.argmin(vals))
+        traj.append(x)
+        h = int(np.argmin(flat @ np.outer(x, x).ravel()))
         i = modes[h]
-        x = (d.A[i] - d.B[i] @ gains[h]) @ x
+        x = d.A[i] @ x - d.B[i] @ (Ks[h] @ x)
         nx = np.linalg.norm(x)
         if not np.isfinite(nx) or nx == 0:
             break
         x = x / nx
-    return np.array(out)
+    X = np.array(traj)
+    vals = _forms(X, Ps)
+    out = [X]
+    for i in range(d.N):
+        idx = np.flatnonzero(modes == i)
+        if not idx.size:
+            continue
+        hb = idx[np.argmin(vals[:, idx], axis=1)]
+        Y = X @ d.A[i].T - (Ks[hb] @ X[:, :, None])[:, :, 0] @ d.B[i].T
+        ny = np.linalg.norm(Y, axis=1)
+        ok = ny > 0
+        out.append(Y[ok] / ny[ok, None])
+    return np.vstack(out)
 
 
 def relaxed_dp(
@@ -1677,6 +1703,7 @@ def relaxed_dp(
     patience: int = 5,
     max_iterations: int = 3000,
     max_set: int = MAX_QUADRATICS,
+    max_work: float = MAX_DP_WORK,
     scale: float = 1e-6,
 ) -> RelaxedDP:
     """Value function of the optimal switching sequence by relaxed dynamic programming.
@@ -1748,7 +1775,12 @@ def relaxed_dp(
         Iterations in a row below ``tol``.
     max_iterations : int
     max_set : int
-        Stop (status ``"infeasible"``, ``detail`` says why) if the pruned set grows past this.
+        Stop (status ``"infeasible"``, ``stopped_by="max_set"``, ``detail`` says why) if the pruned
+        set grows past this (default :data:`MAX_QUADRATICS`).
+    max_work : float
+        Stop likewise (``stopped_by="work budget"``) when the candidates times ``n^2``, summed over
+        the iterations, pass this (default :data:`MAX_DP_WORK`): the relaxed DP is kept where it
+        stays small.
     scale : float
         Margin ``d`` of the certificate (:func:`certify_switching`).
     """
@@ -1780,6 +1812,9 @@ def relaxed_dp(
     detail = ""
     stopped = "max_iterations"
     max_set = _check_count(max_set, "max_set", 10**6)
+    if not (isinstance(max_work, (int, float)) and not isinstance(max_work, bool) and max_work > 0):
+        raise ArgumentError(f"expected a positive work budget but found {max_work!r}", argument="max_work")
+    work = 0
     it = 0
     for it in range(1, max_iterations + 1):
         cP, cK, cmode, cpar = [], [], [], []
@@ -1790,6 +1825,13 @@ def relaxed_dp(
             cmode += [i] * Hs.shape[0]
             cpar += list(range(Hs.shape[0]))
         allP, allK = np.concatenate(cP), np.concatenate(cK)
+        work += allP.shape[0] * d.n ** 2
+        if work > max_work or allP.shape[0] * d.n ** 2 > MAX_DP_STEP_WORK:
+            detail = (f"the work budget ran out at iteration {it}: candidates x n^2 {work:.3g} in all (max_work "
+                      f"{max_work:.3g}), {allP.shape[0] * d.n ** 2:.3g} in this iteration (MAX_DP_STEP_WORK "
+                      f"{MAX_DP_STEP_WORK:.3g}); {Hs.shape[0]} matrices in the set")
+            stopped = "work budget"
+            break
         S = _relevant_states(allP, cmode, allK, d, x, horizon)
         if extra is not None:
             S = np.vstack([S, extra])
