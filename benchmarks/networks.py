@@ -54,6 +54,9 @@ def _pct(a: float, b: float) -> float:
 def _names(design, schedule) -> str:
     if schedule is None:
         return "none"
+    if len(schedule) > 2 * design.network.modes:
+        # a long schedule (a seed): member numbers from 1
+        return f"period {len(schedule)}: " + " ".join(str(i + 1) for i in schedule)
     return "(" + ", ".join(design.network.members[i].name for i in schedule) + ")"
 
 
@@ -67,6 +70,9 @@ def coordinators_table(results: dict[str, Any]) -> Table:
             "network": name, "members": d.network.modes, "lm": d.guaranteed, "lm_sim": d.simulated.cost,
             "dp": dp.bound, "dp_sim": r.relaxed_dp_simulated.cost, "bp": bp.cost, "bp_schedule": _names(d, bp.schedule),
             "rr": rr.cost, "dedicated": r.dedicated.total, "lm_vs_bp": _pct(d.guaranteed, bp.cost),
+            "bp_period": len(bp.schedule), "bp_search": f"<= {bp.complete_length} all, {bp.seeded} seeds ({bp.stopped_by})",
+            "ro": r.rollout.bound, "ro_sim": r.rollout_simulated.cost,
+            "ro_sim_vs_bp": _pct(r.rollout_simulated.cost, bp.cost),
             "dp_vs_bp": _pct(dp.bound, bp.cost), "dp_sim_vs_bp": _pct(r.relaxed_dp_simulated.cost, bp.cost),
             "runs": 1})
         lm_word = ("ties" if abs(d.guaranteed / bp.cost - 1) < 1e-5 else
@@ -81,32 +87,33 @@ def coordinators_table(results: dict[str, Any]) -> Table:
     cols = [Column("network", "network"), Column("members", "M"), Column("lm", "LM guarantee", "{:.6f}"),
             Column("lm_sim", "LM simulated", "{:.6f}"), Column("dp", "relaxed-DP bound", "{:.6f}"),
             Column("dp_sim", "relaxed-DP simulated", "{:.6f}"), Column("bp", "best periodic", "{:.6f}"),
-            Column("bp_schedule", "its schedule"), Column("rr", "round robin", "{:.6f}"),
+            Column("bp_period", "its period"), Column("bp_search", "periods searched"),
+            Column("ro", "rollout bound", "{:.6f}"), Column("ro_sim", "rollout simulated", "{:.6f}"),
+            Column("rr", "round robin", "{:.6f}"),
             Column("dedicated", "dedicated (lower bound)", "{:.6f}"), Column("lm_vs_bp", "LM vs periodic [%]", "{:+.3f}"),
             Column("dp_vs_bp", "DP bound vs periodic [%]", "{:+.3f}"),
-            Column("dp_sim_vs_bp", "DP simulated vs periodic [%]", "{:+.3f}"), Column("runs", "runs")]
+            Column("dp_sim_vs_bp", "DP simulated vs periodic [%]", "{:+.3f}"),
+            Column("ro_sim_vs_bp", "rollout simulated vs periodic [%]", "{:+.3e}"), Column("runs", "runs")]
     return Table("coordinators", "1. The three coordinators from x0",
                  "Each shipped network from its members' x0 (nothing held), T = 0.1 s. *LM*: the Lyapunov-Metzler "
                  "coordinator the spec designs (guarantee min_i xi0' P_i xi0; simulated: its closed loop on the "
                  "sampled model, exact sums); *relaxed DP*: the coordinator of synth.synthesis.schedules.relaxed_dp "
-                 "(certified bound, simulated cost); *best periodic*: the best schedule of least period <= 2M, "
-                 "best start (its cost is exact: optimal inputs on that schedule); percentages against it "
+                 "(certified bound, simulated cost); *best periodic*: the best schedule found (every schedule up to the "
+                 "period the count budget completes, then the first slots of the relaxed-DP coordinator's sequence "
+                 "repeated), best start (its cost is exact: optimal inputs on that schedule); *rollout*: the rollout "
+                 "coordinator on it (Antunes and Heemels 2014; certified by the schedule's value function, so its "
+                 "bound is at most the schedule's cost); percentages against the best periodic schedule "
                  "(negative: below it, better).", cols, rows, summary)
 
 
-def _periodic_solutions(net, L: int):
-    """Every stabilizing periodic schedule of least period <= L (Lyndon words) and its phase matrices."""
+def _periodic_solutions(net, search):
+    """The phase matrices of every stabilizing schedule the best-periodic search solved."""
     from synth.synthesis import schedules as sc
 
-    req = set(sc.required_members(net.sampled, net.member_costs))
     out = []
-    for length in range(1, L + 1):
-        for w in sc.lyndon_words(length, net.modes):
-            if not req <= set(w):
-                continue
-            sol = sc.periodic_riccati(net.A, net.B, net.costs, w)
-            if sol.status == "optimal":
-                out.append(np.stack(sol.P))
+    for w, c in search.evaluated:
+        if np.isfinite(c):
+            out.append(np.stack(sc.periodic_riccati(net.A, net.B, net.costs, w).P))
     return np.concatenate(out)
 
 
@@ -117,12 +124,14 @@ def random_table(results: dict[str, Any], *, states: int) -> Table:
     for name, s in results.items():
         d = s.design
         net, r = d.network, d.references
-        Ps = _periodic_solutions(net, r.max_length)
+        Ps = _periodic_solutions(net, r.best_periodic)
         x0_best = np.stack(r.best_periodic.solution.P)
         rng = np.random.default_rng(SEED)
         cert = r.relaxed_dp.certificate
+        ro = r.rollout
         coords = {"Lyapunov-Metzler": (d.controller.lyapunov, list(range(net.modes)), d.controller.gains),
-                  "relaxed DP": (cert.lyapunov, cert.modes, cert.gains)}
+                  "relaxed DP": (cert.lyapunov, cert.modes, cert.gains),
+                  "rollout": (ro.lyapunov, ro.modes, ro.gains)}
         ratios = {k: ([], []) for k in coords}
         x0_sched = []
         scale = float(np.linalg.norm(net.x0))
@@ -150,7 +159,8 @@ def random_table(results: dict[str, Any], *, states: int) -> Table:
         summary.append(
             f"{name}: against each state's own best periodic schedule the Lyapunov-Metzler coordinator's median is "
             f"{lm['median']:.4f} (below it from {lm['below']} of {states} states), the relaxed DP's {dpr['median']:.4f} "
-            f"({dpr['below']} of {states}); {Ps.shape[0]} phase matrices of the schedules of length <= {r.max_length}")
+            f"({dpr['below']} of {states}); {Ps.shape[0]} phase matrices of the {len(r.best_periodic.evaluated)} "
+            "schedules the best-periodic search solved")
     cols = [Column("network", "network"), Column("coordinator", "coordinator"), Column("states", "states"),
             Column("median", "median", "{:.4f}"), Column("best", "best", "{:.4f}"), Column("worst", "worst", "{:.4f}"),
             Column("below", "states below 1"), Column("median_x0", "median vs x0's schedule", "{:.4f}"),
@@ -158,7 +168,7 @@ def random_table(results: dict[str, Any], *, states: int) -> Table:
     return Table("random_states", "2. From many initial states",
                  f"Member states drawn from a standard normal (seed {SEED}), nothing held, scaled to |xi0|; each "
                  "coordinator's cost simulated on the sampled model (exact sums) divided by the best periodic "
-                 "schedule of that state (every stabilizing schedule of least period <= 2M, best phase: a periodic "
+                 "schedule of that state (every stabilizing schedule the best-periodic search solved, best phase: a periodic "
                  "scheduler that knows the state) and by the schedule chosen for x0 at its best phase (a fixed "
                  "one). Below 1: the state-dependent coordinator beats the periodic one.", cols, rows, summary)
 

@@ -378,8 +378,12 @@ def test_shipped_trio_search(tmp_path, capsys):
     assert "search" in art and "grid" not in art
     assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)
     assert c["round_robin"] == pytest.approx(0.435883, rel=1e-5)
-    assert c["best_periodic"]["cost"] == pytest.approx(0.402370, rel=1e-5)
-    assert c["best_periodic"]["schedule"] == [0, 2, 0, 2, 1, 1]
+    # every schedule of period <= 6 (1, 3, 1, 3, 2, 2: 0.402370) and part of period 7 enumerated within the
+    # budget, then the relaxed-DP sequence's first 45 slots repeated: 0.4012121, below the relaxed DP's bound
+    assert c["best_periodic"]["cost"] == pytest.approx(0.4012121, rel=1e-6)
+    assert c["best_periodic"]["period"] == 45 and c["best_periodic"]["complete_length"] == 6
+    assert c["best_periodic"]["cost"] < 0.4012143  # the period-18 repetition of the issue
+    assert c["rollout"]["bound"] <= c["best_periodic"]["cost"] * (1 + 1e-12)
     assert c["relaxed_dp"]["bound"] == pytest.approx(0.401218, rel=1e-5)
     assert c["dedicated"] == pytest.approx(0.228257, rel=1e-5)
     assert sum(art["network"]["simulated"]["served"]) == art["network"]["simulated"]["steps"]
@@ -410,6 +414,8 @@ def test_the_network_comparison_page(bench_out):
         assert r["lm"] <= r["rr"] * (1 + MARGIN_SLACK)
         assert r["dedicated"] <= min(r["lm"], r["dp"], r["bp"], r["dp_sim"], r["lm_sim"])
     assert rows["ip02-trio-network"]["lm_vs_bp"] > 5  # the round robin, 8 % above (1, 3, 1, 3, 2, 2)
-    assert all(r["dp_vs_bp"] < 0 for r in rows.values())
+    # the rollout on the best periodic schedule found: certified at most it, simulated at most its bound
+    assert all(r["ro"] <= r["bp"] * (1 + 1e-9) and r["ro_sim"] <= r["ro"] * (1 + 1e-9) for r in rows.values())
+    assert all(r["dp_sim_vs_bp"] < 1e-3 for r in rows.values())
     times = doc["tables"]["time"]["rows"]
     assert all(r["exit"] == "0, 0" for r in times)
