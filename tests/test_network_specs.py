@@ -71,14 +71,32 @@ def test_the_grid_best_is_the_round_robin_of_the_cyclic_permutation(scalar_pair)
 
 def test_three_members_are_searched_by_default():
     net = network_model([scalar(1.0, 1.0, 1.0, "a"), scalar(0.5, 1.0, 0.5, "b"), scalar(2.0, 1.0, -1.0, "c")], 0.2)
-    d = network_h2(net)
+    d = network_h2(net, periodic_budget=40)
     assert d.search is not None and d.grid is None and d.status == "optimal"
     assert all(e.status != "unresolved" for e in d.search.evaluations)
     assert d.guaranteed <= d.references.round_robin.cost * (1 + MARGIN_SLACK)
     assert d.references.best_periodic.cost <= d.references.round_robin.cost * (1 + 1e-12)
+    # the best order's cyclic permutation is a candidate of every design: within 1e-6 of the round robin
+    assert d.order_guaranteed <= d.references.round_robin.cost * (1 + 1e-6)
+    assert d.guaranteed <= d.order_guaranteed * (1 + 1e-12) and d.chosen in ("search", "round robin order")
     assert d.references.max_length == 12  # 4 M: the count budget stops the enumeration before
     bp = d.references.best_periodic
     assert bp.stopped_by == "count budget" and len(bp.evaluated) - bp.seeded == d.references.budget
+
+
+def test_a_search_that_settles_on_a_worse_order_gives_way_to_the_best_order():
+    """A one-evaluation search lands where its first cover point is; the design still ends at the best
+    cyclic order's permutation (the issue: 4 carts at T = 0.05 s, 0.664438 above the round robin 0.663172)."""
+    net = network_model([scalar(1.0, 1.0, 1.0, "a"), scalar(2.0, 1.0, -1.0, "b"), scalar(0.5, 1.0, 0.5, "c"),
+                         scalar(1.5, 0.5, 0.8, "d")], 0.2)
+    d = network_h2(net, search=SearchOptions(budget=1), periodic_budget=20)
+    rr = d.references.round_robin
+    assert rr.method == "exhaustive" and len(rr.evaluated) == 6
+    assert d.status == "optimal" and d.chosen == "round robin order"
+    assert d.guaranteed == pytest.approx(d.order_guaranteed, rel=1e-12)
+    assert rr.cost <= d.guaranteed <= rr.cost * (1 + 1e-6)
+    from synth.synthesis.network_h2 import cyclic_metzler
+    np.testing.assert_array_equal(d.metzler, cyclic_metzler(rr.schedule, 4))
 
 
 SCALAR_TRIO = "".join(f"""

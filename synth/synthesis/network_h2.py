@@ -53,6 +53,7 @@ then the round robin's, and the relaxed DP's virtual modes are what reaches belo
 from __future__ import annotations
 
 import builtins
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -97,6 +98,9 @@ SEED_PERIOD = 48
 #: Rounds of rollout seeding (rollout on the best schedule so far, its sequence's prefixes as seeds)
 #: when there is no relaxed-DP coordinator to take the seeds from.
 SEED_ROUNDS = 3
+#: Share of the design's margin the best order's cyclic permutation is solved with (checked with the
+#: whole margin, of which the check asks a tenth; the lift keeps half: 1/8 > 1/10).
+ORDER_MARGIN_SHARE = 0.25
 #: Random initial states of the rollout's statistics, and their seed.
 ROLLOUT_STARTS = 200
 ROLLOUT_SEED = 20261221
@@ -488,6 +492,7 @@ def network_h2(
     evaluator: str | None = None,
     formulation: str = "compact",
     max_length: int | None = None,
+    periodic_budget: int | None = None,
     cross_check: bool = False,
     jobs: int | None = None,
     backend: str = "loky",
@@ -514,6 +519,8 @@ def network_h2(
         Of the SDPs.
     max_length : int, optional
         Longest period of the best-periodic reference (:func:`periodic_length`).
+    periodic_budget : int, optional
+        Schedules its enumeration may solve (default :data:`PERIODIC_BUDGET`).
     cross_check, jobs, backend, scheduler, progress
         As :func:`synth.synthesis.lm_h2.lm_h2`.
 
@@ -550,7 +557,7 @@ def network_h2(
         search = searchmod.SearchOptions()
     if search is not None:
         searchmod.check_options(search)
-    refs = network_references(net, max_length=max_length)
+    refs = network_references(net, max_length=max_length, budget=periodic_budget)
     rate = margin_rate(refs.round_robin)
     data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
                        balance=balance(net, refs.round_robin), rate=rate)
@@ -584,16 +591,19 @@ def network_h2(
     # (a search may settle on a worse cyclic order: 4 carts at T = 0.05 s, 0.664438 against 0.663172).
     order_point = None
     Pi_rr = cyclic_metzler(refs.round_robin.schedule, N)
-    if Pi_rr is not None and (final is None or not np.array_equal(final["metzler"], Pi_rr)):
-        ev = gridmod.evaluate_point(data, formulation, evaluator, Pi_rr, start=_order_gains(refs.round_robin, N))
+    # The point is solved with a share of the margin (ORDER_MARGIN_SHARE) and checked with the whole one:
+    # the check asks for a tenth of it, and the guarantee there stays within 1e-6 of the round robin
+    # (with the whole margin, 4 carts at T = 0.02 s: 1.015e-6 above it).
+    if Pi_rr is not None and data.rate is not None:
+        data_o = dataclasses.replace(data, rate=ORDER_MARGIN_SHARE * data.rate)
+        ev = gridmod.evaluate_point(data_o, formulation, evaluator, Pi_rr, start=_order_gains(refs.round_robin, N))
         if ev.status == gridmod.FEASIBLE:
-            at = _certified(net, data, formulation, ev, cross=cross_check and evaluator == "riccati")
+            at = _certified(net, data_o, formulation, ev, cross=cross_check and evaluator == "riccati",
+                            check_margin=data.margin)
             if at is not None:
                 order_point = at["guaranteed"]
                 if final is None or at["guaranteed"] < final["guaranteed"]:
                     final = dict(at, chosen="round robin order")
-    elif final is not None:
-        order_point = final["guaranteed"]
     if final is not None:
         final.setdefault("chosen", "grid" if search is None else "search")
         final["order_guaranteed"] = order_point
@@ -656,9 +666,9 @@ def _grid_candidates(res: gridmod.GridResult) -> list[gridmod.PointEvaluation]:
 
 
 def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation, *,
-               cross: bool) -> dict | None:
+               cross: bool, check_margin: float | None = None) -> dict | None:
     """The design at one evaluated point, lifted where singular and certified by the P-form check with
-    the design's margin, or ``None`` (module docstring)."""
+    the design's margin (``check_margin``, default ``data.margin``), or ``None`` (module docstring)."""
     Pi = np.asarray(ev.metzler, float)
     N = net.modes
     A, B = np.stack(net.A), np.stack(net.B)
@@ -666,7 +676,8 @@ def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmo
     x0 = data.x0
 
     def check(gains, lyap) -> LMICheck:
-        return check_lm_h2_lmi(A, B, factors, gains, lyap, Pi, discrete=True, x0=x0, margin=data.margin)
+        return check_lm_h2_lmi(A, B, factors, gains, lyap, Pi, discrete=True, x0=x0,
+                               margin=data.margin if check_margin is None else check_margin)
 
     if ev.evaluator == "riccati":
         r = gridmod.riccati_problem(data).solve(Pi, x0=x0, start=ev.gains or None)
