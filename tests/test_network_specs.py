@@ -437,3 +437,58 @@ def test_the_network_comparison_page(bench_out):
     assert all(r["dp_sim_vs_bp"] < 1e-3 for r in rows.values())
     times = doc["tables"]["time"]["rows"]
     assert all(r["exit"] == "0, 0" for r in times)
+
+
+def _carts(M: int, T: float = 0.02):
+    """``M`` IP02 carts (identified parameters, printed linearization) on one channel, as
+    /work/scratch/carts.py writes them: angles 4, -2, 3, -3, 1, 2, -1, 5 degrees, carts 1 cm apart."""
+    import math
+
+    from synth.plants import build_plant
+
+    lin = build_plant("cartpole", "identified").printed_model()
+    angles = [4, -2, 3, -3, 1, 2, -1, 5]
+    E = [[10.0, -6.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
+    members = [Member(lin, E, [[0.0], [0.1]], [0.01 * k, math.radians(angles[k]), 0.0, 0.0], name=f"cart {k + 1}")
+               for k in range(M)]
+    return network_model(members, T)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("M", [4, 8])
+def test_references_of_many_carts(M):
+    """4 and 8 carts at T = 0.02 s: the round robin exhaustive (4) or by local search (8), the best periodic
+    schedule found below it, the rollout certified at most that schedule and below it from every random start;
+    the relaxed DP stops at its work budget and says so; the best order's permutation within 1e-6 of the
+    round robin (the design's floor)."""
+    import dataclasses
+    import time
+
+    from synth.problems import lyapunov_metzler as lmp
+    from synth.synthesis import grid as gridmod
+    from synth.synthesis import network_h2 as nh
+
+    net = _carts(M)
+    t0 = time.perf_counter()
+    r = nh.network_references(net)
+    seconds = time.perf_counter() - t0
+    rr, bp, ro = r.round_robin, r.best_periodic, r.rollout
+    assert rr.method == ("exhaustive" if M <= sc.ROUND_ROBIN_EXACT else "local search")
+    assert len(rr.evaluated) == (6 if M == 4 else sc.ROUND_ROBIN_BUDGET)
+    natural = sc.periodic_riccati(net.A, net.B, net.costs, tuple(range(M)))
+    assert rr.cost < min(natural.cost_from(net.x0, l) for l in range(M))  # the natural order is not the best
+    assert bp.cost < rr.cost and len(bp.evaluated) - bp.seeded <= r.budget
+    assert r.relaxed_dp.stopped_by == "work budget" and r.seed_source == "rollout"
+    assert ro.bound <= bp.cost * (1 + 1e-12) and r.rollout_simulated.cost <= ro.bound * (1 + 1e-9)
+    assert r.rollout_starts.count == 200 and r.rollout_starts.worst_vs_base <= 1 + 1e-9
+    assert seconds < 60  # measured 5 s (4 carts) and 13 s (8 carts) on 2 shared cores
+    if M == 4:
+        assert rr.cost == pytest.approx(0.4059691, rel=1e-6) and bp.cost == pytest.approx(0.4059120, rel=1e-6)
+        data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
+                           balance=nh.balance(net, rr), rate=nh.margin_rate(rr))
+        part = dataclasses.replace(data, rate=nh.ORDER_MARGIN_SHARE * data.rate)
+        ev = gridmod.evaluate_point(part, "compact", "riccati", nh.cyclic_metzler(rr.schedule, M))
+        at = nh._certified(net, part, "compact", ev, cross=False, check_margin=data.margin)
+        assert at is not None and rr.cost <= at["guaranteed"] <= rr.cost * (1 + 1e-6)
+    else:
+        assert rr.cost == pytest.approx(0.8713790, rel=1e-6) and bp.cost == pytest.approx(0.8571155, rel=1e-6)

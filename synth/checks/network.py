@@ -426,6 +426,8 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
 def _names(schedule, rb: NetworkRebuilt) -> str:
     if schedule is None:
         return "none"
+    if len(schedule) > 2 * len(rb.members):
+        return "members " + " ".join(str(i + 1) for i in schedule)  # a long schedule, compactly
     return ", ".join(rb.members[i].name for i in schedule)
 
 
