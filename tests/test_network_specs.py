@@ -381,7 +381,9 @@ def test_shipped_pair_grid(tmp_path, capsys):
     art = json.loads(out.read_text())
     c = art["costs"]
     assert art["grid"]["best"] == {"p": 0.0, "q": 0.0}
-    assert c["guaranteed"] == pytest.approx(0.2553019, rel=1e-6)
+    # the best order's permutation, solved with a quarter of the margin (before: 0.2553019 with the whole one)
+    assert c["guaranteed"] == pytest.approx(0.2553017, rel=1e-6)
+    assert art["extra"]["chosen"] == "round robin order"
     assert c["relaxed_dp"]["bound"] == pytest.approx(0.255250, rel=1e-5)
     assert art["network"]["simulated"]["share"] == [0.5, 0.5]
 
@@ -417,7 +419,9 @@ def test_shipped_mixed_network(tmp_path, capsys):
     art = json.loads(out.read_text())
     c = art["costs"]
     assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)
-    assert c["relaxed_dp"]["bound"] < c["best_periodic"]["cost"]
+    assert c["relaxed_dp"]["bound"] < c["round_robin"]
+    assert c["best_periodic"]["cost"] == pytest.approx(0.781736, rel=1e-5)
+    assert c["rollout"]["bound"] <= c["best_periodic"]["cost"] * (1 + 1e-12)
 
 
 @pytest.mark.slow
@@ -476,7 +480,9 @@ def test_references_of_many_carts(M):
     assert rr.method == ("exhaustive" if M <= sc.ROUND_ROBIN_EXACT else "local search")
     assert len(rr.evaluated) == (6 if M == 4 else sc.ROUND_ROBIN_BUDGET)
     natural = sc.periodic_riccati(net.A, net.B, net.costs, tuple(range(M)))
-    assert rr.cost < min(natural.cost_from(net.x0, l) for l in range(M))  # the natural order is not the best
+    nat = min(natural.cost_from(net.x0, l) for l in range(M))
+    # 4 carts: the natural order is the best (started at cart 4); 8 carts: 11 % below it
+    assert rr.cost <= nat * (1 + 1e-12) and (M == 4 or rr.cost < 0.9 * nat)
     assert bp.cost < rr.cost and len(bp.evaluated) - bp.seeded <= r.budget
     assert r.relaxed_dp.stopped_by == "work budget" and r.seed_source == "rollout"
     assert ro.bound <= bp.cost * (1 + 1e-12) and r.rollout_simulated.cost <= ro.bound * (1 + 1e-9)
