@@ -37,17 +37,23 @@ equations with the SDP fallback) with the numerics the network needs:
   :func:`synth.problems.lmi_check.check_lm_h2_lmi` with the design's margin; the
   guarantee grows by ``eps xi_0' Z_i xi_0`` (recorded).
 
-Alongside, the exact references of the same cost (:mod:`synth.synthesis.schedules`):
-every member on its own channel (a lower bound of any shared-channel policy), the
-best round robin and the best periodic schedule up to length ``2 M`` (periodic
-Riccati, best start), and the relaxed-DP coordinator (Zhang, Hu, Abate 2009) with
-its own certified bound.  At ``Pi`` the cyclic permutation of the best round robin
-the coupled Riccati equations are the periodic ones, so the grid and the search
-(whose cover contains every cyclic permutation) never end above the round robin
-(up to the margin); with one mode per member the Metzler matrices at vertices are
-deterministic successor maps, and a schedule in which a member is served twice per
-cycle (as the best periodic one often is) is out of their reach: the guarantee is
-then the round robin's, and the relaxed DP's virtual modes are what reaches below.
+Alongside, the exact references of the same cost (:mod:`synth.synthesis.schedules`,
+:func:`network_references`): every member on its own channel (a lower bound of any
+shared-channel policy), the best round robin (every cyclic order up to
+``ROUND_ROBIN_EXACT`` members, a budgeted local search above), the best periodic
+schedule found (a budgeted enumeration by period, then the relaxed-DP sequence's
+prefixes repeated; periodic Riccati, best start), the relaxed-DP coordinator (Zhang,
+Hu, Abate 2009) with its own certified bound where it stays small, and the rollout
+coordinator on the best periodic schedule (Antunes, Heemels 2014), certified at most
+that schedule's cost from every state.  At ``Pi`` the cyclic permutation of the best
+round robin the coupled Riccati equations are the periodic ones, and the design
+evaluates that point (:func:`cyclic_metzler`, with a quarter of the margin) besides
+the grid's or the search's best and keeps the better, so the guarantee never ends
+above the round robin (up to the margin) whatever the search settled on; with one
+mode per member the Metzler matrices at vertices are deterministic successor maps,
+and a schedule in which a member is served twice per cycle (as the best periodic one
+often is) is out of their reach: the guarantee is then the round robin's, and the
+relaxed DP's virtual modes and the rollout's are what reach below.
 """
 
 from __future__ import annotations
