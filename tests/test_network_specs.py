@@ -71,12 +71,32 @@ def test_the_grid_best_is_the_round_robin_of_the_cyclic_permutation(scalar_pair)
 
 def test_three_members_are_searched_by_default():
     net = network_model([scalar(1.0, 1.0, 1.0, "a"), scalar(0.5, 1.0, 0.5, "b"), scalar(2.0, 1.0, -1.0, "c")], 0.2)
-    d = network_h2(net)
+    d = network_h2(net, periodic_budget=40)
     assert d.search is not None and d.grid is None and d.status == "optimal"
     assert all(e.status != "unresolved" for e in d.search.evaluations)
     assert d.guaranteed <= d.references.round_robin.cost * (1 + MARGIN_SLACK)
     assert d.references.best_periodic.cost <= d.references.round_robin.cost * (1 + 1e-12)
-    assert d.references.max_length == 6
+    # the best order's cyclic permutation is a candidate of every design: within 1e-6 of the round robin
+    assert d.order_guaranteed <= d.references.round_robin.cost * (1 + 1e-6)
+    assert d.guaranteed <= d.order_guaranteed * (1 + 1e-12) and d.chosen in ("search", "round robin order")
+    assert d.references.max_length == 12  # 4 M: the count budget stops the enumeration before
+    bp = d.references.best_periodic
+    assert bp.stopped_by == "count budget" and len(bp.evaluated) - bp.seeded == d.references.budget
+
+
+def test_a_search_that_settles_on_a_worse_order_gives_way_to_the_best_order():
+    """A one-evaluation search lands where its first cover point is; the design still ends at the best
+    cyclic order's permutation (the issue: 4 carts at T = 0.05 s, 0.664438 above the round robin 0.663172)."""
+    net = network_model([scalar(1.0, 1.0, 1.0, "a"), scalar(2.0, 1.0, -1.0, "b"), scalar(0.5, 1.0, 0.5, "c"),
+                         scalar(1.5, 0.5, 0.8, "d")], 0.2)
+    d = network_h2(net, search=SearchOptions(budget=1), periodic_budget=20)
+    rr = d.references.round_robin
+    assert rr.method == "exhaustive" and len(rr.evaluated) == 6
+    assert d.status == "optimal" and d.chosen == "round robin order"
+    assert d.guaranteed == pytest.approx(d.order_guaranteed, rel=1e-12)
+    assert rr.cost <= d.guaranteed <= rr.cost * (1 + 1e-6)
+    from synth.synthesis.network_h2 import cyclic_metzler
+    np.testing.assert_array_equal(d.metzler, cyclic_metzler(rr.schedule, 4))
 
 
 SCALAR_TRIO = "".join(f"""
@@ -117,12 +137,13 @@ def test_a_search_reports_the_evaluations_it_left_undecided(tmp_path, capsys):
     assert any("1 of 8 evaluations unresolved" in li for li in search_lines(art))
 
 
-def test_periodic_length_shrinks_with_many_members():
-    assert [periodic_length(m) for m in (2, 3, 4, 5)] == [4, 6, 6, 5]
+def test_periodic_length_is_four_members_capped():
+    assert [periodic_length(m) for m in (2, 3, 4, 5, 20)] == [8, 12, 16, 20, 64]
     assert periodic_length(4, 3) == 3
-    with pytest.raises(ArgumentError) as e:
-        periodic_length(2, 0)
-    assert e.value.argument == "max_length"
+    for bad in (0, 65, 30.0, True):
+        with pytest.raises(ArgumentError) as e:
+            periodic_length(2, bad)
+        assert e.value.argument == "max_length"
 
 
 def test_library_errors_name_the_argument(scalar_pair):
@@ -218,6 +239,32 @@ def test_summary_prints_each_member_s_gain_block_and_comparable_costs(pair_artif
     assert any("above the round robin by 1 %" in li for li in summary_lines(tampered))
 
 
+def test_the_pair_artifact_reports_its_searches_and_its_rollout(pair_artifact):
+    _, art = pair_artifact
+    c = art["costs"]
+    bp, ro = c["best_periodic"], c["rollout"]
+    # every period up to 4 M = 8 enumerated (109 schedules solved, within the budget of 300), then the
+    # relaxed-DP sequence's prefixes: its first 47 slots repeated beat every enumerated schedule
+    assert bp["stopped_by"] == "max_length" and bp["complete_length"] == bp["max_length"] == 8
+    assert bp["solved"] <= bp["budget"] == art["design"]["periodic_budget"] and bp["seeded"] > 0
+    assert bp["period"] == len(bp["schedule"]) > 8
+    assert bp["cost"] == pytest.approx(0.2552479, rel=1e-6)
+    assert bp["cost"] < 0.2552480  # the period-13 schedule (1,2,1,2,2,1,2,1,2,1,1,1,2) of the issue
+    assert bp["cost"] < c["relaxed_dp"]["bound"] < c["round_robin"]
+    # the rollout on it: certified at most the best periodic schedule, below it in simulation and from
+    # every one of the 200 random starts (the base's cost from each)
+    assert ro["base_schedule"] == bp["schedule"] and ro["bound"] <= bp["cost"] * (1 + 1e-12)
+    assert ro["simulated"] <= ro["bound"] * (1 + 1e-9)
+    rs = ro["random_starts"]
+    assert rs["count"] == 200 and rs["worst_vs_base"] <= 1 + 1e-9 and rs["worst_vs_bound"] <= 1 + 1e-9
+    assert rs["median_vs_base"] < 1 and rs["max_tail"] <= 1e-12
+    net = art["network"]["round_robin"]
+    assert net["search"] == "exhaustive" and net["orders_tried"] == 1 and net["stopped_by"] == "complete"
+    assert c["relaxed_dp"]["stopped_by"] == "converged" and c["relaxed_dp"]["max_set"] == sc.MAX_QUADRATICS
+    assert art["extra"]["chosen"] in ("grid", "round robin order")
+    assert art["extra"]["order_guaranteed"] == pytest.approx(c["guaranteed"], rel=1e-9)
+
+
 def test_stored_references_are_the_library_s(pair_artifact):
     """The artifact's references, recomputed here from the members' models through the library."""
     _, art = pair_artifact
@@ -226,9 +273,19 @@ def test_stored_references_are_the_library_s(pair_artifact):
     net = network_model(members, art["sampling_period"])
     rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
     ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.x0 for m in net.members])
-    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=art["costs"]["best_periodic"]["max_length"],
-                          required=sc.required_members(net.sampled, net.member_costs))
     c = art["costs"]
+    stored = c["best_periodic"]
+    # the enumeration (every period up to its complete length), then the relaxed-DP sequence's prefixes
+    enum = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=stored["max_length"], budget=stored["budget"],
+                            required=sc.required_members(net.sampled, net.member_costs))
+    assert enum.complete_length == stored["complete_length"] and enum.stopped_by == stored["stopped_by"]
+    dp = sc.relaxed_dp(net.A, net.B, net.costs, net.x0, guides=(enum.schedule,))
+    run = sc.simulate_coordinator(net.A, net.B, net.costs, dp.certificate.lyapunov, dp.certificate.modes,
+                                  dp.certificate.gains, net.x0, steps=c["relaxed_dp"]["steps"])
+    seeds = [run.modes[:p] for p in range(2, 49)]
+    bp = sc.best_periodic(net.A, net.B, net.costs, net.x0, max_length=stored["max_length"], budget=stored["budget"],
+                          required=sc.required_members(net.sampled, net.member_costs), seeds=seeds)
+    assert bp.cost <= enum.cost
     assert c["round_robin"] == pytest.approx(rr.cost, rel=1e-9)
     assert c["dedicated"] == pytest.approx(ded.total, rel=1e-9)
     assert c["best_periodic"]["cost"] == pytest.approx(bp.cost, rel=1e-9)
@@ -258,6 +315,18 @@ def _tampered(tmp_path, art, edit) -> str:
     ("relaxed DP", lambda a: a["costs"]["relaxed_dp"].__setitem__("bound", a["costs"]["relaxed_dp"]["bound"] * 0.9),
      "relaxed-DP coordinator: certified bound re-derived"),
     ("mode", lambda a: a["discretization"]["modes"][1]["A"][0].__setitem__(0, 1.5), "augmented model re-derived"),
+    ("rollout", lambda a: a["costs"]["rollout"].__setitem__("bound", a["costs"]["rollout"]["bound"] * 0.999),
+     "rollout coordinator: bound re-derived"),
+    ("rollout base", lambda a: a["costs"]["rollout"].__setitem__("base_schedule", [0, 1, 1]),
+     "rollout coordinator: bound re-derived"),
+    ("rollout starts", lambda a: a["costs"]["rollout"]["random_starts"].__setitem__("worst_vs_base", 0.5),
+     "rollout from 200 random starts"),
+    ("periodic search", lambda a: a["costs"]["best_periodic"].__setitem__("complete_length", 30),
+     "best periodic schedule re-derived"),
+    ("periodic length", lambda a: a["design"].__setitem__("periodic_max_length", 30 ** 3),
+     "design.periodic_max_length within the library's limit"),
+    ("periodic budget", lambda a: a["design"].__setitem__("periodic_budget", 10 ** 9),
+     "design.periodic_budget within verify's limit"),
 ])
 def test_tampered_artifact_fails_its_row_without_a_traceback(pair_artifact, tmp_path, capsys, what, edit, row):
     _, art = pair_artifact
@@ -340,7 +409,9 @@ def test_shipped_pair_grid(tmp_path, capsys):
     art = json.loads(out.read_text())
     c = art["costs"]
     assert art["grid"]["best"] == {"p": 0.0, "q": 0.0}
-    assert c["guaranteed"] == pytest.approx(0.2553019, rel=1e-6)
+    # the best order's permutation, solved with a quarter of the margin (before: 0.2553019 with the whole one)
+    assert c["guaranteed"] == pytest.approx(0.2553017, rel=1e-6)
+    assert art["extra"]["chosen"] == "round robin order"
     assert c["relaxed_dp"]["bound"] == pytest.approx(0.255250, rel=1e-5)
     assert art["network"]["simulated"]["share"] == [0.5, 0.5]
 
@@ -355,8 +426,12 @@ def test_shipped_trio_search(tmp_path, capsys):
     assert "search" in art and "grid" not in art
     assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)
     assert c["round_robin"] == pytest.approx(0.435883, rel=1e-5)
-    assert c["best_periodic"]["cost"] == pytest.approx(0.402370, rel=1e-5)
-    assert c["best_periodic"]["schedule"] == [0, 2, 0, 2, 1, 1]
+    # every schedule of period <= 6 (1, 3, 1, 3, 2, 2: 0.402370) and part of period 7 enumerated within the
+    # budget, then the relaxed-DP sequence's first 45 slots repeated: 0.4012121, below the relaxed DP's bound
+    assert c["best_periodic"]["cost"] == pytest.approx(0.4012121, rel=1e-6)
+    assert c["best_periodic"]["period"] == 45 and c["best_periodic"]["complete_length"] == 6
+    assert c["best_periodic"]["cost"] < 0.4012143  # the period-18 repetition of the issue
+    assert c["rollout"]["bound"] <= c["best_periodic"]["cost"] * (1 + 1e-12)
     assert c["relaxed_dp"]["bound"] == pytest.approx(0.401218, rel=1e-5)
     assert c["dedicated"] == pytest.approx(0.228257, rel=1e-5)
     assert sum(art["network"]["simulated"]["served"]) == art["network"]["simulated"]["steps"]
@@ -372,7 +447,9 @@ def test_shipped_mixed_network(tmp_path, capsys):
     art = json.loads(out.read_text())
     c = art["costs"]
     assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)
-    assert c["relaxed_dp"]["bound"] < c["best_periodic"]["cost"]
+    assert c["relaxed_dp"]["bound"] < c["round_robin"]
+    assert c["best_periodic"]["cost"] == pytest.approx(0.781736, rel=1e-5)
+    assert c["rollout"]["bound"] <= c["best_periodic"]["cost"] * (1 + 1e-12)
 
 
 @pytest.mark.slow
@@ -387,6 +464,65 @@ def test_the_network_comparison_page(bench_out):
         assert r["lm"] <= r["rr"] * (1 + MARGIN_SLACK)
         assert r["dedicated"] <= min(r["lm"], r["dp"], r["bp"], r["dp_sim"], r["lm_sim"])
     assert rows["ip02-trio-network"]["lm_vs_bp"] > 5  # the round robin, 8 % above (1, 3, 1, 3, 2, 2)
-    assert all(r["dp_vs_bp"] < 0 for r in rows.values())
+    # the rollout on the best periodic schedule found: certified at most it, simulated at most its bound
+    assert all(r["ro"] <= r["bp"] * (1 + 1e-9) and r["ro_sim"] <= r["ro"] * (1 + 1e-9) for r in rows.values())
+    assert all(r["dp_sim_vs_bp"] < 1e-3 for r in rows.values())
     times = doc["tables"]["time"]["rows"]
     assert all(r["exit"] == "0, 0" for r in times)
+
+
+def _carts(M: int, T: float = 0.02):
+    """``M`` IP02 carts (identified parameters, printed linearization) on one channel, as
+    /work/scratch/carts.py writes them: angles 4, -2, 3, -3, 1, 2, -1, 5 degrees, carts 1 cm apart."""
+    import math
+
+    from synth.plants import build_plant
+
+    lin = build_plant("cartpole", "identified").printed_model()
+    angles = [4, -2, 3, -3, 1, 2, -1, 5]
+    E = [[10.0, -6.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
+    members = [Member(lin, E, [[0.0], [0.1]], [0.01 * k, math.radians(angles[k]), 0.0, 0.0], name=f"cart {k + 1}")
+               for k in range(M)]
+    return network_model(members, T)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("M", [4, 8])
+def test_references_of_many_carts(M):
+    """4 and 8 carts at T = 0.02 s: the round robin exhaustive (4) or by local search (8), the best periodic
+    schedule found below it, the rollout certified at most that schedule and below it from every random start;
+    the relaxed DP stops at its work budget and says so; the best order's permutation within 1e-6 of the
+    round robin (the design's floor)."""
+    import dataclasses
+    import time
+
+    from synth.problems import lyapunov_metzler as lmp
+    from synth.synthesis import grid as gridmod
+    from synth.synthesis import network_h2 as nh
+
+    net = _carts(M)
+    t0 = time.perf_counter()
+    r = nh.network_references(net)
+    seconds = time.perf_counter() - t0
+    rr, bp, ro = r.round_robin, r.best_periodic, r.rollout
+    assert rr.method == ("exhaustive" if M <= sc.ROUND_ROBIN_EXACT else "local search")
+    assert len(rr.evaluated) == (6 if M == 4 else sc.ROUND_ROBIN_BUDGET)
+    natural = sc.periodic_riccati(net.A, net.B, net.costs, tuple(range(M)))
+    nat = min(natural.cost_from(net.x0, l) for l in range(M))
+    # 4 carts: the natural order is the best (started at cart 4); 8 carts: 11 % below it
+    assert rr.cost <= nat * (1 + 1e-12) and (M == 4 or rr.cost < 0.9 * nat)
+    assert bp.cost < rr.cost and len(bp.evaluated) - bp.seeded <= r.budget
+    assert r.relaxed_dp.stopped_by == "work budget" and r.seed_source == "rollout"
+    assert ro.bound <= bp.cost * (1 + 1e-12) and r.rollout_simulated.cost <= ro.bound * (1 + 1e-9)
+    assert r.rollout_starts.count == 200 and r.rollout_starts.worst_vs_base <= 1 + 1e-9
+    assert seconds < 60  # measured 5 s (4 carts) and 13 s (8 carts) on 2 shared cores
+    if M == 4:
+        assert rr.cost == pytest.approx(0.4059691, rel=1e-6) and bp.cost == pytest.approx(0.4059120, rel=1e-6)
+        data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
+                           balance=nh.balance(net, rr), rate=nh.margin_rate(rr))
+        part = dataclasses.replace(data, rate=nh.ORDER_MARGIN_SHARE * data.rate)
+        ev = gridmod.evaluate_point(part, "compact", "riccati", nh.cyclic_metzler(rr.schedule, M))
+        at = nh._certified(net, part, "compact", ev, cross=False, check_margin=data.margin)
+        assert at is not None and rr.cost <= at["guaranteed"] <= rr.cost * (1 + 1e-6)
+    else:
+        assert rr.cost == pytest.approx(0.8713790, rel=1e-6) and bp.cost == pytest.approx(0.8571155, rel=1e-6)
