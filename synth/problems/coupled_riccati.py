@@ -178,6 +178,7 @@ import numpy as np
 import scipy.linalg
 
 from synth.errors import ArgumentError, SolverError
+from synth.problems.stein import CoupledOperator, Vech, couple, coupled_radius, dense_route
 
 #: Result statuses.
 FEASIBLE = "feasible"
@@ -202,6 +203,8 @@ CHEAP_CONTROL_RTOL = 1e-10
 DIVERGENCE_NORM = 1e12
 #: Power iterations of the certificate search.
 CERTIFICATE_ITER = 100
+# Marks a spectral radius computed on first access.
+_LAZY = object()
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,6 +229,10 @@ class CoupledRiccatiProblem:
         States and modes ``N``.
     inputs : tuple of int
         ``m_i`` per mode.
+    dense_unknowns : int or None
+        Route threshold of the closed-loop linear solves (:data:`synth.problems.stein.DENSE_UNKNOWNS`
+        when ``None``): dense Kronecker systems up to ``N n(n+1)/2 <= dense_unknowns`` unknowns,
+        Krylov beyond.
     """
 
     A: tuple[np.ndarray, ...]
@@ -249,13 +256,14 @@ class CoupledRiccatiProblem:
     _uncontrollable: tuple[tuple[tuple[complex, np.ndarray], ...], ...] = field(repr=False)
     # Modes with identical working (A_i, B_i), as index tuples.
     _groups: tuple[tuple[int, ...], ...] = field(repr=False)
-    _vech: _Vech = field(repr=False)
+    _vech: Vech = field(repr=False)
     # Common plant: gains (stacked (N, m, n), one gain for every mode) that stabilize the coupled
     # loop at every Pi of the class (module docstring, "Cold start"); empty otherwise.
     _common: tuple[np.ndarray, ...] = field(default=(), repr=False)
     # A common change of coordinates x = T x~ of the working data (None: none), and T^{-1}.
     _T: np.ndarray | None = field(default=None, repr=False)
     _Ti: np.ndarray | None = field(default=None, repr=False)
+    dense_unknowns: int | None = field(default=None, repr=False)
 
     def _P_out(self, P: np.ndarray) -> np.ndarray:
         """Working ``P~`` (stacked or one) to the given coordinates: ``T^{-T} P~ T^{-1}``."""
@@ -376,7 +384,9 @@ class CoupledRiccati:
         Discrete: ``rho`` of ``L(P)_i = Acl_i'(sum_j pi_ji P_j) Acl_i`` (the
         data as given, no margin) at ``K``; continuous: the spectral abscissa
         of ``Lambda(P)_i = He{P_i Acl_i} + sum_j pi_ji P_j``.  ``None`` when
-        not feasible.
+        not feasible.  Computed at the solve on the dense route (where it is checked too), on
+        first access on the Krylov route (where the verified certificate ``Y`` of the final
+        gains proves the same bound and the radius is an ARPACK search of its own).
     reason : str
         Plain words: ``"converged"``, the certificate, or why unresolved.
     seconds : float
@@ -400,7 +410,6 @@ class CoupledRiccati:
     iterations: int
     newton_iterations: int
     residual: float
-    spectral_radius: float | None
     reason: str
     seconds: float
     discrete: bool
@@ -408,6 +417,22 @@ class CoupledRiccati:
     Pi: np.ndarray = field(repr=False)
     certificate: tuple[np.ndarray, ...] = field(default=(), repr=False)
     problem: CoupledRiccatiProblem | None = field(default=None, repr=False)
+    # The radius, or _LAZY: computed on first access (a Krylov-route result, whose stability is
+    # certified by Y and whose radius is an eigenvalue search of its own).
+    _radius_value: Any = field(default=None, repr=False)
+
+    @property
+    def spectral_radius(self) -> float | None:
+        """See the class docstring (computed on first access for a Krylov-route result)."""
+        if self._radius_value is _LAZY:
+            prob = self.problem
+            K = np.zeros((prob.modes, prob._B.shape[2], prob.n))
+            for i in range(prob.modes):
+                K[i, :prob.inputs[i]] = self.K[i]
+            with np.errstate(all="ignore"):
+                r = _radius(prob, self.Pi, prob._K_in(K))
+            object.__setattr__(self, "_radius_value", r)
+        return self._radius_value
 
     @property
     def feasible(self) -> bool:
@@ -493,6 +518,7 @@ def coupled_riccati_problem(
     discrete: bool,
     margin: float = 0.0,
     coordinates: np.ndarray | None = None,
+    dense_unknowns: int | None = None,
 ) -> CoupledRiccatiProblem:
     """Validate the data of the coupled Riccati equations once, for many Metzler matrices.
 
@@ -526,6 +552,11 @@ def coupled_riccati_problem(
         ``P_i`` (e.g. the mean of the single-mode Riccati solutions): on a plant in
         coordinates spanning six decades (``P_i`` of condition number 1e14) Newton
         converges there and not in the given coordinates.
+    dense_unknowns : int, optional
+        Solve the closed-loop coupled Stein / Lyapunov equations densely up to this many
+        unknowns ``N n(n+1)/2`` and by a Krylov method beyond (default
+        :data:`synth.problems.stein.DENSE_UNKNOWNS`; 0: always Krylov).  Both routes certify
+        the same way; the answers agree to the conditioning of the equations.
 
     Raises
     ------
@@ -562,6 +593,9 @@ def coupled_riccati_problem(
             raise ArgumentError(f"expected shape {(Es[i].shape[0], m_i)} for mode {i + 1} (rows of E, "
                                 f"columns of B) but found {Fi.shape}", argument="F")
         Fs.append(Fi)
+    if dense_unknowns is not None and (isinstance(dense_unknowns, bool)
+                                       or not isinstance(dense_unknowns, (int, np.integer)) or dense_unknowns < 0):
+        raise ArgumentError(f"expected an integer >= 0 but found {dense_unknowns!r}", argument="dense_unknowns")
     try:
         delta = float(margin)
     except (TypeError, ValueError):
@@ -631,7 +665,8 @@ def coupled_riccati_problem(
         A=tuple(_frozen(a) for a in As), B=tuple(_frozen(b) for b in Bs), E=tuple(_frozen(e) for e in Es),
         F=tuple(_frozen(f) for f in Fs), discrete=bool(discrete), margin=delta, n=n, modes=N, inputs=inputs,
         _A=Aw, _B=Bw, _Q=Qw, _S=Sw, _R=Rw, _bnorm=bnorm, _uncontrollable=tuple(unc),
-        _groups=tuple(tuple(g) for g in groups), _vech=_Vech.of(n), _common=common, _T=T, _Ti=Ti,
+        _groups=tuple(tuple(g) for g in groups), _vech=Vech.of(n), _common=common, _T=T, _Ti=Ti,
+        dense_unknowns=dense_unknowns,
     )
 
 
@@ -799,25 +834,21 @@ def coupled_riccati_gradient(
     Pst = prob._P_in(np.stack(result.P))
     if prob._Ti is not None:
         x = prob._Ti @ x
-    vh = prob._vech
     Acl = prob._A - prob._B @ K
-    # J = (Omega c)' vech(P), c = x0 x0' in block k.
-    c = np.zeros((N, vh.s))
-    c[k] = vh.weights * vh.vech(np.outer(x, x))
+    # J = <C, P> with C = x0 x0' in block k; the adjoint solution W of T*(W) = C gives
+    # dJ/dpi_ab = <W_b, dT/dpi_ab applied to P> (module docstring, "Gradients").
+    C = np.zeros((N, n, n))
+    C[k] = np.outer(x, x)
     with np.errstate(all="ignore"):
-        if prob.discrete:
-            M = _stein_matrix(Acl, Pi, vh)
-            lam = np.linalg.solve(M.T, c.ravel()).reshape(N, vh.s)
-            grad = np.empty((N, N))
-            for b in range(N):
-                T = np.swapaxes(Acl[b], 0, 1) @ Pst @ Acl[b]  # (N, n, n): Acl_b' P_a Acl_b over a
-                grad[:, b] = vh.vech(T) @ lam[b]
-        else:
-            M = _lyapunov_matrix(Acl, Pi, prob.margin, vh)
-            lam = -np.linalg.solve(M.T, c.ravel()).reshape(N, vh.s)
-            grad = np.empty((N, N))
-            for b in range(N):
-                grad[:, b] = vh.vech(Pst) @ lam[b]
+        W = _operator(prob, Pi, Acl).solve(C, adjoint=True)
+        if W is None:
+            raise SolverError("the adjoint equation of the coupled Riccati fixed point is singular or "
+                              "its iterative solve failed")
+        grad = np.empty((N, N))
+        for b in range(N):
+            # discrete: tr(W_b Acl_b' P_a Acl_b) = tr(Acl_b W_b Acl_b' P_a); continuous: tr(W_b P_a)
+            Wb = Acl[b] @ W[b] @ Acl[b].T if prob.discrete else W[b]
+            grad[:, b] = np.tensordot(Pst, Wb, axes=([1, 2], [0, 1]))
     if not np.all(np.isfinite(grad)):
         raise SolverError("the adjoint equation of the coupled Riccati fixed point is singular")
     return CostGradient(grad, costs[k], k)
@@ -833,6 +864,8 @@ class _State:
     value_steps: int = 0
     newton_steps: int = 0
     notes: list[str] = field(default_factory=list)
+    # Linear solves that failed without a verdict (an iterative solve beyond the dense fallback).
+    failures: list[str] = field(default_factory=list)
 
 
 def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol: float, max_iter: int,
@@ -867,8 +900,8 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
                 guaranteed = costs[mode]
         cert = tuple(_frozen(_sym(prob._P_out(np.asarray(Z)))) for Z in cert)
         return CoupledRiccati(status, Pt, Kt, costs, guaranteed, mode, st.value_steps + st.newton_steps,
-                              st.newton_steps, float(residual), radius, reason, time.perf_counter() - t0,
-                              prob.discrete, prob.margin, _frozen(Pi), cert, prob)
+                              st.newton_steps, float(residual), reason, time.perf_counter() - t0,
+                              prob.discrete, prob.margin, _frozen(Pi), cert, prob, _radius_value=radius)
 
     with np.errstate(all="ignore"):
         cert = _eigen_certificate(prob, Pi)
@@ -889,17 +922,23 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
         if out[0] == FEASIBLE:
             _, P, K = out
             residual = _residual(prob, Pi, P)
-            radius = _radius(prob, Pi, K)
+            # The final gains passed the certificate of _stabilizing_solve (both routes); the dense
+            # route checks the radius too, the Krylov route leaves its eigenvalue search for later.
+            dense = dense_route(prob.modes * prob._vech.s, prob.dense_unknowns)
+            radius = _radius(prob, Pi, K) if dense else _LAZY
             ok = (np.all(np.isfinite(P)) and np.isfinite(residual) and residual <= RESIDUAL_TOL
-                  and radius is not None and np.isfinite(radius)
-                  and (radius < 1.0 - prob.margin if prob.discrete else radius < -prob.margin)
+                  and (radius is _LAZY or radius is not None and np.isfinite(radius)
+                       and (radius < 1.0 - prob.margin if prob.discrete else radius < -prob.margin))
                   and all(np.linalg.eigvalsh(Pk).min() >= -1e-9 * max(1.0, np.abs(Pk).max()) for Pk in P))
             if ok:
                 reason = "converged" + (f" ({'; '.join(st.notes)})" if st.notes else "")
                 return done(FEASIBLE, reason, P, K, residual, radius)
             return done(UNRESOLVED, f"not certified at the end: residual {residual:.3g}, "
-                        f"{'spectral radius' if prob.discrete else 'spectral abscissa'} {radius}")
+                        f"{'spectral radius' if prob.discrete else 'spectral abscissa'} "
+                        f"{'not computed' if radius is _LAZY else radius}")
         status, reason, cert_Z = out
+        if status == UNRESOLVED and st.failures:
+            reason += f" (a linear solve failed: {st.failures[-1]})"
         return done(status, reason, cert=cert_Z)
 
 
@@ -909,7 +948,7 @@ def _run(prob: CoupledRiccatiProblem, Pi: np.ndarray, K0: list[np.ndarray], st: 
     given = len(K0) - len(prob._common)
     for a, Ka in enumerate(K0):
         what = "start" if a < given else "common-gain start"
-        sol = _stabilizing_solve(prob, Pi, Ka)
+        sol = _stabilizing_solve(prob, Pi, Ka, failures=st.failures)
         if sol is not None:
             out = _newton(prob, Pi, Ka, sol, st, tol=tol, max_newton=max_newton)
             if out is not None:
@@ -954,8 +993,24 @@ def _value_iteration(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *,
     """Monotone value iteration from ``P = 0`` (discrete) / Gauss-Seidel CARE sweeps (continuous).
 
     Returns one of ``("stabilizing", K, stein_solution)``, ``("converged-unstable",)``,
-    ``("diverged", Z, growth)``, ``("stalled", reason)``.
+    ``("diverged", Z, growth)``, ``("stalled", reason)``.  The stability tests along the way
+    do not fall back to a dense solve when a Krylov solve fails (a failure there only means
+    "not yet"); before the iteration returns anything else, the last gains are tested again
+    with the fallback if their test failed that way.
     """
+    last: dict[str, Any] = {}
+    out = _value_steps(prob, Pi, st, eps=eps, max_iter=max_iter, last=last)
+    if out[0] != "stabilizing" and last.get("failed"):
+        sol = _stabilizing_solve(prob, Pi, last["K"], failures=st.failures)
+        if sol is not None:
+            return ("stabilizing", last["K"], sol)
+    return out
+
+
+def _value_steps(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *, eps: float, max_iter: int,
+                 last: dict[str, Any]):
+    """The loop of :func:`_value_iteration`; ``last`` gets the last tested gains and whether their
+    Krylov solve failed."""
     N, n = prob.modes, prob.n
     Q = prob._Q
     if eps:
@@ -998,9 +1053,11 @@ def _value_iteration(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *,
         # usually stabilize long before the iterates converge.
         if t + 1 >= next_check or rel < 1e-6:
             next_check = t + 1 + min(5, max(1, (t + 1) // 3))
-            sol = _stabilizing_solve(prob, Pi, K)
+            failed: list[str] = []
+            sol = _stabilizing_solve(prob, Pi, K, failures=failed, fallback=False)
             if sol is not None:
                 return ("stabilizing", K, sol)
+            last["K"], last["failed"] = K, bool(failed)
         if rel <= 1e-14:
             return ("converged-unstable",)
         if norm > DIVERGENCE_NORM * qscale:
@@ -1029,7 +1086,7 @@ def _value_iteration(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *,
 def _riccati_step(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q: np.ndarray):
     """``R_i(sum_j pi_ji P_j)`` for all modes, and the minimizing gains (module docstring)."""
     A, B = prob._A, prob._B
-    X = np.einsum("ji,jab->iab", Pi, P)
+    X = couple(Pi, P)
     XB = X @ B
     G = np.swapaxes(B, 1, 2) @ XB + prob._R
     H = np.swapaxes(XB, 1, 2) @ A + np.swapaxes(prob._S, 1, 2)
@@ -1116,35 +1173,51 @@ def _closed_loop(prob: CoupledRiccatiProblem, K: np.ndarray):
     return Acl, _sym_stack(QK)
 
 
+def _operator(prob: CoupledRiccatiProblem, Pi: np.ndarray, Acl: np.ndarray) -> CoupledOperator:
+    """The closed-loop coupled Stein / Lyapunov operator ``T`` at ``Acl`` (:mod:`synth.problems.stein`)."""
+    return CoupledOperator(Acl, Pi, discrete=prob.discrete, margin=prob.margin,
+                           dense_unknowns=prob.dense_unknowns, vech=prob._vech)
+
+
 def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, *,
-                       identity_too: bool = False):
+                       identity_too: bool = False, x0: np.ndarray | None = None,
+                       failures: list[str] | None = None, fallback: bool = True):
     """Solve the closed-loop coupled Stein / Lyapunov equation at ``K`` if ``K`` stabilizes.
 
     Also solves it with right side ``I``: a solution ``Y > 0`` of ``Y - L_K(Y) = I``
-    (``Lambda_K(Y) = -I``) proves ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``).
-    Returns ``P`` (stacked), or ``(P, Y)`` with ``identity_too``, or ``None``.
+    (``Lambda_K(Y) = -I``) proves ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``).  The proof is
+    checked a posteriori on ``Y`` itself, whichever route solved it
+    (:meth:`~synth.problems.stein.CoupledOperator.certifies`: ``Y > 0`` and
+    ``||I - T(Y)_i||_2 <= 1/2``, so ``Y - L_K(Y) >= I/2 > 0``).  ``x0`` (stacked) is a Krylov
+    start for ``P`` (the previous Newton iterate).  Returns ``P`` (stacked), or ``(P, Y)`` with
+    ``identity_too``, or ``None``; when ``None`` comes from a solve that failed rather than from
+    gains that do not stabilize, the reason is appended to ``failures``.
     """
-    vh = prob._vech
-    N = prob.modes
+    N, n = prob.modes, prob.n
     Acl, QK = _closed_loop(prob, K)
-    if prob.discrete:
-        M = _stein_matrix(Acl, Pi, vh)
-        rhs = np.stack([vh.vech(QK).ravel(), np.tile(vh.eye, N)], axis=1)
+    op = _operator(prob, Pi, Acl)
+    I = np.broadcast_to(np.eye(n), (N, n, n))
+    if op.dense:
+        sol = op.solve(np.stack([QK, I]))
+        if sol is None:
+            return None
+        P, Y = sol
+        if not op.certifies(Y):
+            return None
     else:
-        M = _lyapunov_matrix(Acl, Pi, prob.margin, vh)
-        rhs = -np.stack([vh.vech(QK).ravel(), np.tile(vh.eye, N)], axis=1)
-    try:
-        sol = np.linalg.solve(M, rhs)
-    except np.linalg.LinAlgError:
-        return None
-    if not np.all(np.isfinite(sol)):
-        return None
-    Y = vh.unvech(sol[:, 1].reshape(N, vh.s))
-    try:
-        np.linalg.cholesky(Y)
-    except np.linalg.LinAlgError:
-        return None
-    P = vh.unvech(sol[:, 0].reshape(N, vh.s))
+        # The certificate first: most gains tried by the value iteration do not stabilize.
+        Y = op.solve(I, fallback=fallback)
+        if Y is None:
+            if failures is not None and op.failure:
+                failures.append(op.failure)
+            return None
+        if not op.certifies(Y):
+            return None
+        P = op.solve(QK, x0=x0, fallback=fallback)
+        if P is None:
+            if failures is not None and op.failure:
+                failures.append(op.failure)
+            return None
     return (P, Y) if identity_too else P
 
 
@@ -1155,23 +1228,23 @@ def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.nd
     for _ in range(max_newton):
         Kn = _gain_of(prob, Pi, P)
         st.newton_steps += 1
-        Pn = _stabilizing_solve(prob, Pi, Kn)
+        Pn = _stabilizing_solve(prob, Pi, Kn, x0=P, failures=st.failures)
         if Pn is None:
             return None
         change = float(np.abs(Pn - P).max()) / max(float(np.abs(Pn).max()), 1e-300)
         P, K = Pn, Kn
-        # Quadratic convergence ends at the rounding level of the Kronecker solve, which can sit
+        # Quadratic convergence ends at the rounding level of the linear solve, which can sit
         # above ``tol`` for ill-conditioned P: a small change that no longer shrinks is converged.
         if change <= tol or (change <= 1e-6 and change > 0.25 * prev):
-            return _polished(prob, Pi, K, P)
+            return _polished(prob, Pi, K, P, st)
         prev = change
     # Quadratic convergence stalls at rounding level: accept if the residual says so.
     if _residual(prob, Pi, P) <= RESIDUAL_TOL:
-        return _polished(prob, Pi, K, P)
+        return _polished(prob, Pi, K, P, st)
     return None
 
 
-def _polished(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.ndarray):
+def _polished(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.ndarray, st: _State):
     """The closed-loop solution at the final ``K``, solved once more in balanced coordinates.
 
     This is the certificate that is returned, so its accuracy relative to the smallest
@@ -1179,7 +1252,8 @@ def _polished(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.
     modes, ``T' Pbar T = I`` with ``Pbar`` the mean of the ``P_i``, keeps the structure of the
     equations (``Acl_i -> T^{-1} Acl_i T``, ``Q_i -> T' Q_i T``) and removes the spread of
     eigenvalues the modes share (IP02: five decades; random plants up to 1e8), which the
-    Kronecker solve would otherwise turn into errors far above ``delta lambda_min(P_i)``.
+    linear solve would otherwise turn into errors far above ``delta lambda_min(P_i)``.  A solve
+    that fails leaves ``P`` as it is (its certificate was checked already).
     """
     lam, V = np.linalg.eigh(_sym(P.mean(axis=0)))
     top = float(lam.max())
@@ -1190,14 +1264,13 @@ def _polished(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.
     Acl, QK = _closed_loop(prob, K)
     Ah = Ti @ Acl @ T
     Qh = np.swapaxes(T, 0, 1) @ QK @ T
-    vh, N = prob._vech, prob.modes
-    M = _stein_matrix(Ah, Pi, vh) if prob.discrete else _lyapunov_matrix(Ah, Pi, prob.margin, vh)
-    rhs = vh.vech(_sym_stack(Qh)).ravel()
-    try:
-        ph = np.linalg.solve(M, rhs if prob.discrete else -rhs)
-    except np.linalg.LinAlgError:
+    op = _operator(prob, Pi, Ah)
+    ph = op.solve(_sym_stack(Qh), x0=T.T @ P @ T)
+    if ph is None:
+        if op.failure:
+            st.failures.append(op.failure)
         return P, K
-    Pn = Ti.T @ vh.unvech(ph.reshape(N, vh.s)) @ Ti
+    Pn = Ti.T @ ph @ Ti
     if not np.all(np.isfinite(Pn)):
         return P, K
     return _sym_stack(Pn), K
@@ -1220,7 +1293,7 @@ def _residual(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray) -> flo
     else:
         K = _gain_of(prob, Pi, P)
         Acl, QK = _closed_loop(prob, K)
-        X = np.einsum("ji,jab->iab", Pi, P) + prob.margin * P
+        X = couple(Pi, P) + prob.margin * P
         PA = P @ Acl
         res = PA + np.swapaxes(PA, 1, 2) + X + QK
         scale = max(float(np.abs(PA).max()), float(np.abs(prob._Q).max()), float(np.abs(X).max()), 1e-300)
@@ -1229,86 +1302,12 @@ def _residual(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray) -> flo
 
 def _radius(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray) -> float | None:
     """Spectral radius (discrete) / abscissa (continuous) of the closed loop, data as given (no margin)."""
-    vh = prob._vech
     Acl = prob._A - prob._B @ K
-    if prob.discrete:
-        ev = np.linalg.eigvals(_stein_matrix(Acl, Pi, vh, identity=False))
-        if not np.all(np.isfinite(ev)):
-            return None
-        # The working data are scaled by 1/sqrt(1 - delta): undo it.
-        return float(np.abs(ev).max()) * (1.0 - prob.margin)
-    ev = np.linalg.eigvals(_lyapunov_matrix(Acl, Pi, 0.0, vh))
-    if not np.all(np.isfinite(ev)):
-        return None
-    return float(ev.real.max())
-
-
-# --- Kronecker forms on the symmetric parts -------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class _Vech:
-    """Half-vectorization of symmetric ``n x n`` matrices (upper triangle, row-major)."""
-
-    n: int
-    s: int
-    iu: tuple[np.ndarray, np.ndarray]
-    rows: np.ndarray
-    dup: np.ndarray
-    eye: np.ndarray
-    weights: np.ndarray
-
-    @classmethod
-    def of(cls, n: int) -> _Vech:
-        iu = np.triu_indices(n)
-        rows = iu[0] * n + iu[1]
-        s = len(rows)
-        dup = np.zeros((n * n, s))
-        dup[iu[0] * n + iu[1], np.arange(s)] = 1.0
-        dup[iu[1] * n + iu[0], np.arange(s)] = 1.0
-        eye = (iu[0] == iu[1]).astype(float)
-        weights = np.where(iu[0] == iu[1], 1.0, 2.0)
-        return cls(n, s, iu, rows, dup, eye, weights)
-
-    def vech(self, M: np.ndarray) -> np.ndarray:
-        return M[..., self.iu[0], self.iu[1]]
-
-    def unvech(self, v: np.ndarray) -> np.ndarray:
-        out = np.zeros((*v.shape[:-1], self.n, self.n))
-        out[..., self.iu[0], self.iu[1]] = v
-        out[..., self.iu[1], self.iu[0]] = v
-        return out
-
-    def reduce(self, Kf: np.ndarray) -> np.ndarray:
-        """The ``vec -> vec`` matrices ``Kf`` (``(..., n^2, n^2)``) as ``vech -> vech`` maps."""
-        return Kf[..., self.rows, :] @ self.dup
-
-
-def _stein_matrix(Acl: np.ndarray, Pi: np.ndarray, vh: _Vech, *, identity: bool = True) -> np.ndarray:
-    """``I - L_K`` (or ``L_K``) on ``[vech P_1; ...; vech P_N]``.
-
-    Block ``(i, j)`` is ``pi_ji`` times the matrix of ``X -> Acl_i' X Acl_i`` on the symmetric parts.
-    """
-    N, n, _ = Acl.shape
-    AT = np.swapaxes(Acl, 1, 2)
-    kr = np.einsum("iab,icd->iacbd", AT, AT).reshape(N, n * n, n * n)
-    Mi = vh.reduce(kr)  # (N, s, s)
-    L = (Pi.T[:, :, None, None] * Mi[:, None, :, :]).transpose(0, 2, 1, 3).reshape(N * vh.s, N * vh.s)
-    return np.eye(N * vh.s) - L if identity else L
-
-
-def _lyapunov_matrix(Acl: np.ndarray, Pi: np.ndarray, delta: float, vh: _Vech) -> np.ndarray:
-    """``Lambda_K`` on ``[vech P_1; ...]``: ``He{P_i Acl_i} + sum_j pi_ji P_j + delta P_i``."""
-    N, n, _ = Acl.shape
-    I = np.eye(n)
-    AT = np.swapaxes(Acl, 1, 2)
-    kr = (np.einsum("iab,cd->iacbd", AT, I) + np.einsum("ab,icd->iacbd", I, AT)).reshape(N, n * n, n * n)
-    Mi = vh.reduce(kr)
-    L = np.kron(Pi.T, np.eye(vh.s))
-    for i in range(N):
-        sl = slice(i * vh.s, (i + 1) * vh.s)
-        L[sl, sl] += Mi[i] + delta * np.eye(vh.s)
-    return L
+    r = coupled_radius(Acl, Pi, discrete=prob.discrete, dense_unknowns=prob.dense_unknowns, vech=prob._vech)
+    if r is None or not prob.discrete:
+        return r
+    # The working data are scaled by 1/sqrt(1 - delta): undo it.
+    return r * (1.0 - prob.margin)
 
 
 # --- certificates -----------------------------------------------------------------------------
@@ -1395,7 +1394,7 @@ def _eigen_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray) -> str | Non
 
 def _r0_lower(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z: np.ndarray) -> np.ndarray:
     """A lower bound of ``R0_i(X_i) = min_K Acl_i' X_i Acl_i`` without inverses (module docstring, 2)."""
-    X = np.einsum("ji,jab->iab", Pi, Z)
+    X = couple(Pi, Z)
     lam, V = np.linalg.eigh(_sym_stack(X))
     L = V * np.sqrt(np.clip(lam, 0.0, None))[:, None, :]
     out = np.empty_like(X)
@@ -1452,7 +1451,7 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
         return None
     Z = Z / top
     ZA = Z @ prob._A
-    LZ = ZA + np.swapaxes(ZA, 1, 2) + np.einsum("ji,jab->iab", Pi, Z) + prob.margin * Z
+    LZ = ZA + np.swapaxes(ZA, 1, 2) + couple(Pi, Z) + prob.margin * Z
     scale = max(float(np.abs(LZ).max()), float(np.abs(prob._A).max()), 1e-300)
     # Lambda_0(Z) >= 0 with Z >= 0, Z != 0 gives alpha(Lambda_K) >= 0 for every K; a clearly
     # positive trace keeps an exact boundary case (Lambda_0(Z) = 0 up to rounding) out.

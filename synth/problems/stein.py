@@ -1,0 +1,444 @@
+"""Closed-loop coupled Stein (discrete) and Lyapunov (continuous) equations of a Markov-jump loop.
+
+Pure numpy/scipy.  At fixed closed-loop matrices ``Acl_i`` and a Metzler matrix ``Pi``
+(``pi_ji`` in row ``j``, column ``i``) the linear operator ``T`` on ``N``-tuples of
+symmetric ``n x n`` matrices is::
+
+    discrete:    T(P)_i = P_i - Acl_i' X_i Acl_i,                         X_i = sum_j pi_ji P_j
+    continuous:  T(P)_i = -(P_i Acl_i + Acl_i' P_i + X_i + delta P_i)
+
+(``I - L_K`` and ``-Lambda_K`` of :mod:`synth.problems.coupled_riccati`), with the adjoint
+for the trace inner product::
+
+    discrete:    T*(W)_j = W_j - sum_i pi_ji Acl_i W_i Acl_i'
+    continuous:  T*(W)_j = -(Acl_j W_j + W_j Acl_j' + sum_i pi_ji W_i + delta W_j).
+
+:class:`CoupledOperator` solves ``T(P) = Q`` (or ``T*(W) = C``) by one of two routes, chosen by
+the number of unknowns ``N n(n+1)/2`` against :data:`DENSE_UNKNOWNS`:
+
+* *Dense*: the Kronecker matrix of ``T`` on the half-vectorized parts, LU-factored once per
+  operator (``O(N^3 n^6)`` work, ``O(N^2 n^4)`` memory).  Cheaper for small systems, and
+  exact to rounding.
+* *Krylov*: BiCGSTAB (``scipy.sparse.linalg.bicgstab``) on the full ``N n^2`` space with the
+  matrix-free product ``T(P)``: ``X = Pi' P`` (one ``N x N`` by ``N x n^2`` product) and the
+  congruences as batched ``@`` products, ``O(N n^3 + N^2 n^2)`` work per product.  In continuous
+  time it is preconditioned by the per-mode Lyapunov part ``-(P_i Ah_i + Ah_i' P_i)``,
+  ``Ah_i = Acl_i + (pi_ii + delta)/2 I``, solved by Bartels-Stewart on real Schur forms computed
+  once per operator (``scipy.linalg.schur`` and LAPACK ``dtrsyl``); the discrete Stein operator
+  has its spectrum in the disk of radius ``rho(L_K) < 1`` around 1 and needs none.  The true
+  residual is computed afterwards, and a solve is accepted only when it is below
+  :data:`KRYLOV_ACCEPT` relative to the right side.  A solve that does not get there is not a
+  verdict: it is repeated on the dense route when that has at most :data:`FALLBACK_UNKNOWNS`
+  unknowns, else ``None`` is returned with :attr:`CoupledOperator.failure` saying why.
+
+:meth:`CoupledOperator.certifies` is the a-posteriori stability test of a solution ``Y`` of
+``T(Y) = I``: ``Y > 0`` (Cholesky) and ``||I - T(Y)_i||_2 <= CERTIFICATE_SLACK < 1`` for every
+mode, computed from ``Y`` itself (not from the solver's estimate).  Then
+``T(Y) >= (1 - CERTIFICATE_SLACK) I > 0`` with ``Y > 0``, which proves ``rho(L_K) < 1``
+(discrete) / ``alpha(Lambda_K) < 0`` (continuous) for the positive (resolvent-positive)
+operator, whatever route produced ``Y``.
+
+:func:`coupled_radius` is the spectral radius of ``L_K`` (abscissa of ``Lambda_K``) on the
+symmetric parts: dense eigenvalues up to :data:`DENSE_UNKNOWNS`, else ARPACK
+(``scipy.sparse.linalg.eigs``) on the matrix-free operator, with the same dense fallback.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse.linalg as spla
+
+#: Unknowns ``N n(n+1)/2`` up to which the dense Kronecker route is used (it is the cheaper one
+#: there: measured crossover of a BiCGSTAB solve against an LU solve near 300-500 unknowns, e.g.
+#: three IP02 carts (n = 15, N = 3: 360 unknowns) dense 5 ms, Krylov 3 ms; four carts (840) dense
+#: 40-70 ms, Krylov 3-4 ms).  Every shipped spec is below it.
+DENSE_UNKNOWNS = 400
+#: Unknowns up to which a Krylov solve or eigenvalue search that fails falls back to dense
+#: (an LU of 3000 unknowns takes about a second; beyond it the failure is reported instead).
+FALLBACK_UNKNOWNS = 3000
+#: Relative residual BiCGSTAB iterates to (of ``||Q||_2``, the full space).
+KRYLOV_RTOL = 1e-13
+#: Largest true relative residual ``||Q - T(P)|| / ||Q||`` (Frobenius) at which a Krylov
+#: solution is accepted (the error is at most the condition number of ``T`` times this).
+KRYLOV_ACCEPT = 1e-11
+#: Budget of BiCGSTAB iterations per solve (two products each).
+KRYLOV_MAXITER = 2000
+#: Largest ``||I - T(Y)_i||_2`` at which ``Y > 0`` certifies stability (``T(Y) >= (1 - slack) I``).
+CERTIFICATE_SLACK = 0.5
+#: Relative accuracy of the ARPACK eigenvalues (the radius is reported, the certificate is ``Y``).
+ARPACK_TOL = 1e-10
+#: Budget of ARPACK restarts.
+ARPACK_MAXITER = 5000
+
+
+@dataclass(frozen=True, eq=False)
+class Vech:
+    """Half-vectorization of symmetric ``n x n`` matrices (upper triangle, row-major)."""
+
+    n: int
+    s: int
+    iu: tuple[np.ndarray, np.ndarray]
+    rows: np.ndarray
+    dup: np.ndarray
+    eye: np.ndarray
+    weights: np.ndarray
+
+    @classmethod
+    def of(cls, n: int) -> Vech:
+        iu = np.triu_indices(n)
+        rows = iu[0] * n + iu[1]
+        s = len(rows)
+        dup = np.zeros((n * n, s))
+        dup[iu[0] * n + iu[1], np.arange(s)] = 1.0
+        dup[iu[1] * n + iu[0], np.arange(s)] = 1.0
+        eye = (iu[0] == iu[1]).astype(float)
+        weights = np.where(iu[0] == iu[1], 1.0, 2.0)
+        return cls(n, s, iu, rows, dup, eye, weights)
+
+    def vech(self, M: np.ndarray) -> np.ndarray:
+        return M[..., self.iu[0], self.iu[1]]
+
+    def unvech(self, v: np.ndarray) -> np.ndarray:
+        out = np.zeros((*v.shape[:-1], self.n, self.n))
+        out[..., self.iu[0], self.iu[1]] = v
+        out[..., self.iu[1], self.iu[0]] = v
+        return out
+
+    def congruence(self, AT: np.ndarray) -> np.ndarray:
+        """The matrices of ``X -> AT_i X AT_i'`` (``AT`` stacked ``(N, n, n)``) as ``vech -> vech`` maps.
+
+        Row ``(a, b)`` of ``kron(AT_i, AT_i)`` (only the upper-triangle rows are formed) times the
+        duplication matrix.
+        """
+        N, n, _ = AT.shape
+        a, b = self.iu
+        rows = (AT[:, a, :, None] * AT[:, b, None, :]).reshape(N, self.s, n * n)
+        return rows @ self.dup
+
+    def sum_congruence(self, AT: np.ndarray) -> np.ndarray:
+        """The matrices of ``X -> AT_i X + X AT_i'`` as ``vech -> vech`` maps."""
+        N, n, _ = AT.shape
+        a, b = self.iu
+        I = np.eye(n)
+        rows = (AT[:, a, :, None] * I[b][None, :, None, :]
+                + I[a][None, :, :, None] * AT[:, b, None, :]).reshape(N, self.s, n * n)
+        return rows @ self.dup
+
+
+def stein_matrix(Acl: np.ndarray, Pi: np.ndarray, vh: Vech, *, identity: bool = True) -> np.ndarray:
+    """``I - L_K`` (or ``L_K``) on ``[vech P_1; ...; vech P_N]``.
+
+    Block ``(i, j)`` is ``pi_ji`` times the matrix of ``X -> Acl_i' X Acl_i`` on the symmetric parts.
+    """
+    N = Acl.shape[0]
+    Mi = vh.congruence(np.swapaxes(Acl, 1, 2))  # (N, s, s)
+    L = (Pi.T[:, :, None, None] * Mi[:, None, :, :]).transpose(0, 2, 1, 3).reshape(N * vh.s, N * vh.s)
+    return np.eye(N * vh.s) - L if identity else L
+
+
+def lyapunov_matrix(Acl: np.ndarray, Pi: np.ndarray, delta: float, vh: Vech) -> np.ndarray:
+    """``Lambda_K`` on ``[vech P_1; ...]``: ``He{P_i Acl_i} + sum_j pi_ji P_j + delta P_i``."""
+    N = Acl.shape[0]
+    Mi = vh.sum_congruence(np.swapaxes(Acl, 1, 2))
+    L = np.kron(Pi.T, np.eye(vh.s))
+    for i in range(N):
+        sl = slice(i * vh.s, (i + 1) * vh.s)
+        L[sl, sl] += Mi[i] + delta * np.eye(vh.s)
+    return L
+
+
+def dense_route(unknowns: int, dense_unknowns: int | None = None) -> bool:
+    """Whether a system of ``unknowns`` unknowns is solved densely (threshold ``dense_unknowns``,
+    default :data:`DENSE_UNKNOWNS`)."""
+    return unknowns <= (DENSE_UNKNOWNS if dense_unknowns is None else dense_unknowns)
+
+
+def sym_stack(M: np.ndarray) -> np.ndarray:
+    """``(M + M')/2`` over the last two axes."""
+    return 0.5 * (M + np.swapaxes(M, -1, -2))
+
+
+def couple(Pi: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``X_i = sum_j pi_ji P_j`` for stacked ``P`` (``(N, n, n)``): one matrix product."""
+    N = P.shape[0]
+    return (Pi.T @ P.reshape(N, -1)).reshape(P.shape)
+
+
+class CoupledOperator:
+    """``T`` (module docstring) at fixed ``Acl`` and ``Pi``, with its solves.
+
+    Parameters
+    ----------
+    Acl : ndarray, shape (N, n, n)
+        Closed-loop matrices (working data).
+    Pi : ndarray, shape (N, N)
+        The Metzler matrix.
+    discrete : bool
+    margin : float
+        ``delta`` of the continuous-time operator (ignored in discrete time, where the working
+        data carry it).
+    dense_unknowns : int, optional
+        The route threshold (default :data:`DENSE_UNKNOWNS`): dense when
+        ``N n(n+1)/2 <= dense_unknowns``.
+    vech : Vech, optional
+        The half-vectorization of size ``n`` (built when not given).
+
+    Attributes
+    ----------
+    dense : bool
+        The route of the solves.
+    unknowns : int
+        ``N n(n+1)/2``.
+    failure : str
+        Why the last solve returned ``None`` (empty after a success).
+    """
+
+    def __init__(self, Acl: np.ndarray, Pi: np.ndarray, *, discrete: bool, margin: float = 0.0,
+                 dense_unknowns: int | None = None, vech: Vech | None = None) -> None:
+        self.Acl = np.ascontiguousarray(Acl, dtype=float)
+        self.AT = np.ascontiguousarray(np.swapaxes(self.Acl, 1, 2))
+        self.Pi = np.asarray(Pi, dtype=float)
+        self.discrete = bool(discrete)
+        self.margin = float(margin)
+        self.N, self.n = self.Acl.shape[0], self.Acl.shape[1]
+        self.vh = vech if vech is not None else Vech.of(self.n)
+        self.unknowns = self.N * self.vh.s
+        self.dense = dense_route(self.unknowns, dense_unknowns)
+        self.failure = ""
+        self._lu: dict[bool, tuple | None] = {}
+        self._schur: tuple[np.ndarray, np.ndarray] | None = None
+
+    # --- the operator ---------------------------------------------------------------------
+
+    def apply(self, P: np.ndarray, *, adjoint: bool = False) -> np.ndarray:
+        """``T(P)`` (``T*(P)`` with ``adjoint``) of stacked ``P`` (``(N, n, n)``)."""
+        if self.discrete:
+            if adjoint:
+                return P - couple(self.Pi.T, self.Acl @ P @ self.AT)
+            return P - self.AT @ couple(self.Pi, P) @ self.Acl
+        if adjoint:
+            AW = self.Acl @ P
+            return -(AW + np.swapaxes(AW, 1, 2) + couple(self.Pi.T, P) + self.margin * P)
+        PA = P @ self.Acl
+        return -(PA + np.swapaxes(PA, 1, 2) + couple(self.Pi, P) + self.margin * P)
+
+    def matrix(self) -> np.ndarray:
+        """The dense matrix of ``T`` on the half-vectorized parts."""
+        if self.discrete:
+            return stein_matrix(self.Acl, self.Pi, self.vh)
+        return -lyapunov_matrix(self.Acl, self.Pi, self.margin, self.vh)
+
+    # --- solves ---------------------------------------------------------------------------
+
+    def solve(self, Q: np.ndarray, *, adjoint: bool = False, x0: np.ndarray | None = None,
+              fallback: bool = True) -> np.ndarray | None:
+        """``P`` with ``T(P) = Q`` (``T*(P) = Q``), stacked and symmetric, or ``None``.
+
+        ``Q`` is stacked ``(N, n, n)`` symmetric, or ``(k, N, n, n)`` for several right sides
+        (then the solutions are stacked alike).  ``x0`` (same shape) is a Krylov start.  ``None``:
+        the dense matrix is singular, the solution is not finite, or the Krylov solve did not
+        reach :data:`KRYLOV_ACCEPT` and the dense fallback is not affordable or not wanted
+        (``fallback=False``: a caller for whom a failure is no verdict, e.g. a stability test of
+        gains that usually do not stabilize) (:attr:`failure`).
+        """
+        self.failure = ""
+        Q = np.asarray(Q, dtype=float)
+        many = Q.ndim == 4
+        Qs = Q if many else Q[None]
+        if self.dense:
+            out = self._dense_solve(Qs, adjoint)
+        else:
+            x0s = None if x0 is None else (np.asarray(x0, float) if many else np.asarray(x0, float)[None])
+            out = []
+            for k in range(Qs.shape[0]):
+                X = self._krylov_solve(Qs[k], adjoint, None if x0s is None else x0s[k])
+                if X is None:
+                    if not fallback or self.unknowns > FALLBACK_UNKNOWNS:
+                        return None
+                    why = self.failure
+                    X = self._dense_solve(Qs[k:k + 1], adjoint)
+                    if X is None:
+                        self.failure = f"{why}; the dense fallback failed too"
+                        return None
+                    X = X[0]
+                out.append(X)
+            out = np.stack(out)
+        if out is None:
+            return None
+        return out if many else out[0]
+
+    def _dense_solve(self, Qs: np.ndarray, adjoint: bool) -> np.ndarray | None:
+        vh, N = self.vh, self.N
+        if adjoint not in self._lu:
+            M = self.matrix()
+            try:
+                # A singular matrix is reported as None below, not as a warning.
+                with np.errstate(all="ignore"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+                    lu = scipy.linalg.lu_factor(M.T if adjoint else M, check_finite=False)
+                ok = np.all(np.isfinite(lu[0])) and np.abs(np.diag(lu[0])).min() > 0
+            except (np.linalg.LinAlgError, ValueError):
+                ok = False
+            self._lu[adjoint] = lu if ok else None
+        lu = self._lu[adjoint]
+        if lu is None:
+            self.failure = "the dense system is singular"
+            return None
+        if adjoint:
+            # T* on vech coordinates: the transpose of T in the weighted (trace) inner product.
+            rhs = (vh.weights * vh.vech(Qs)).reshape(Qs.shape[0], N * vh.s).T
+            sol = scipy.linalg.lu_solve(lu, rhs, check_finite=False).T.reshape(Qs.shape[0], N, vh.s)
+            sol = sol / vh.weights
+        else:
+            rhs = vh.vech(Qs).reshape(Qs.shape[0], N * vh.s).T
+            sol = scipy.linalg.lu_solve(lu, rhs, check_finite=False).T.reshape(Qs.shape[0], N, vh.s)
+        if not np.all(np.isfinite(sol)):
+            self.failure = "the dense solution is not finite"
+            return None
+        return vh.unvech(sol)
+
+    def _preconditioner(self, adjoint: bool) -> spla.LinearOperator | None:
+        """Continuous time: the inverse of the per-mode Lyapunov part (module docstring)."""
+        if self.discrete:
+            return None
+        N, n = self.N, self.n
+        if self._schur is None:
+            Ah = self.Acl + 0.5 * (np.diag(self.Pi) + self.margin)[:, None, None] * np.eye(n)
+            Ts, Us = [], []
+            for i in range(N):
+                T, U = scipy.linalg.schur(Ah[i], output="real")
+                Ts.append(T)
+                Us.append(U)
+            self._schur = (np.stack(Ts), np.stack(Us))
+        Ts, Us = self._schur
+        trsyl = scipy.linalg.lapack.dtrsyl
+
+        def apply(r: np.ndarray) -> np.ndarray:
+            R = r.reshape(N, n, n)
+            out = np.empty_like(R)
+            for i in range(N):
+                T, U = Ts[i], Us[i]
+                # not adjoint: Ah' X + X Ah = -R; adjoint: Ah X + X Ah' = -R.  With Ah = U T U'.
+                C = -(U.T @ R[i] @ U)
+                if adjoint:
+                    Y, scale, info = trsyl(T, T, C, trana="N", tranb="T", isgn=1)
+                else:
+                    Y, scale, info = trsyl(T, T, C, trana="T", tranb="N", isgn=1)
+                if info < 0:
+                    raise np.linalg.LinAlgError("dtrsyl failed")
+                out[i] = U @ (Y / scale) @ U.T
+            return out.ravel()
+
+        size = N * n * n
+        return spla.LinearOperator((size, size), matvec=apply, dtype=float)
+
+    def _krylov_solve(self, Q: np.ndarray, adjoint: bool, x0: np.ndarray | None) -> np.ndarray | None:
+        N, n = self.N, self.n
+        size = N * n * n
+        shape = (N, n, n)
+        op = spla.LinearOperator((size, size), matvec=lambda v: self.apply(v.reshape(shape), adjoint=adjoint).ravel(),
+                                 dtype=float)
+        b = Q.ravel()
+        bnorm = float(np.linalg.norm(b))
+        if bnorm == 0.0:
+            return np.zeros(shape)
+        try:
+            M = self._preconditioner(adjoint)
+            with np.errstate(all="ignore"):
+                x, info = spla.bicgstab(op, b, x0=None if x0 is None else np.asarray(x0, float).ravel(),
+                                        rtol=KRYLOV_RTOL, atol=0.0, maxiter=KRYLOV_MAXITER, M=M)
+        except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+            self.failure = f"BiCGSTAB failed ({exc})"
+            return None
+        if not np.all(np.isfinite(x)):
+            self.failure = "BiCGSTAB produced non-finite values"
+            return None
+        X = sym_stack(x.reshape(shape))
+        res = float(np.linalg.norm(Q - self.apply(X, adjoint=adjoint))) / bnorm
+        if not res <= KRYLOV_ACCEPT:
+            self.failure = (f"BiCGSTAB did not converge (relative residual {res:.3g} > {KRYLOV_ACCEPT:g}"
+                            f"{', breakdown' if info < 0 else ''}{', iteration budget spent' if info > 0 else ''})")
+            return None
+        return X
+
+    # --- the certificate ------------------------------------------------------------------
+
+    def certifies(self, Y: np.ndarray) -> bool:
+        """Whether ``Y`` (stacked) proves stability: ``Y > 0`` and ``||I - T(Y)_i||_2 <= CERTIFICATE_SLACK``.
+
+        Then ``T(Y) >= (1 - CERTIFICATE_SLACK) I > 0`` with ``Y > 0``: ``rho(L_K) < 1``
+        (discrete), ``alpha(Lambda_K) < 0`` (continuous).  The residual is that of ``Y`` itself.
+        """
+        if not np.all(np.isfinite(Y)):
+            return False
+        try:
+            np.linalg.cholesky(Y)
+        except np.linalg.LinAlgError:
+            return False
+        R = np.eye(self.n) - sym_stack(self.apply(Y))
+        if not np.all(np.isfinite(R)):
+            return False
+        return float(np.abs(np.linalg.eigvalsh(R)).max()) <= CERTIFICATE_SLACK
+
+
+def coupled_radius(Acl: np.ndarray, Pi: np.ndarray, *, discrete: bool, dense_unknowns: int | None = None,
+                   vech: Vech | None = None) -> float | None:
+    """Spectral radius of ``L_K`` (discrete) / spectral abscissa of ``Lambda_K`` with no margin (continuous).
+
+    On the symmetric parts, of the working data ``Acl``.  Dense eigenvalues up to
+    ``dense_unknowns`` (default :data:`DENSE_UNKNOWNS`) unknowns, else ARPACK on the
+    matrix-free operator (largest modulus; largest real part in continuous time, the
+    skew-symmetric part mapped far to the left), falling back to dense up to
+    :data:`FALLBACK_UNKNOWNS`.  ``None`` when the eigenvalues are not finite or the search
+    failed beyond that.
+    """
+    Acl = np.asarray(Acl, dtype=float)
+    N, n = Acl.shape[0], Acl.shape[1]
+    vh = vech if vech is not None else Vech.of(n)
+    unknowns = N * vh.s
+
+    def dense() -> float | None:
+        if discrete:
+            ev = np.linalg.eigvals(stein_matrix(Acl, Pi, vh, identity=False))
+            return float(np.abs(ev).max()) if np.all(np.isfinite(ev)) else None
+        ev = np.linalg.eigvals(lyapunov_matrix(Acl, Pi, 0.0, vh))
+        return float(ev.real.max()) if np.all(np.isfinite(ev)) else None
+
+    if dense_route(unknowns, dense_unknowns):
+        return dense()
+    op = CoupledOperator(Acl, Pi, discrete=discrete, margin=0.0, dense_unknowns=0, vech=vh)
+    shape = (N, n, n)
+    size = N * n * n
+    if discrete:
+        def mv(v: np.ndarray) -> np.ndarray:
+            P = sym_stack(v.reshape(shape))
+            return (P - op.apply(P)).ravel()  # L(sym P): the skew part maps to 0
+        which = "LM"
+    else:
+        # Lambda on the symmetric part; the skew part is sent to -shift, left of the spectrum.
+        shift = 2.0 * float(np.abs(Acl).sum(axis=2).max()) + 2.0 * float(np.abs(Pi).sum(axis=0).max()) + 1.0
+
+        def mv(v: np.ndarray) -> np.ndarray:
+            V = v.reshape(shape)
+            P = sym_stack(V)
+            return (-op.apply(P) - shift * (V - P)).ravel()
+        which = "LR"
+    lin = spla.LinearOperator((size, size), matvec=mv, dtype=float)
+    try:
+        # k = N eigenvalues: a cyclic Pi (a round robin) has N of them of equal modulus
+        # (rho times the N-th roots of unity), among which a single one does not converge.
+        k = min(N, size - 2)
+        with np.errstate(all="ignore"):
+            ev = spla.eigs(lin, k=k, which=which, tol=ARPACK_TOL, maxiter=ARPACK_MAXITER,
+                           ncv=min(size, max(2 * k + 1, 20)), v0=np.tile(np.eye(n), (N, 1, 1)).ravel(),
+                           return_eigenvectors=False)
+        ok = np.all(np.isfinite(ev))
+    except (spla.ArpackNoConvergence, spla.ArpackError, ValueError):
+        ok = False
+    if ok:
+        return float(np.abs(ev).max()) if discrete else float(ev.real.max())
+    return dense() if unknowns <= FALLBACK_UNKNOWNS else None
