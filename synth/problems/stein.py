@@ -65,8 +65,11 @@ KRYLOV_RTOL = 1e-13
 #: Largest true relative residual ``||Q - T(P)|| / ||Q||`` (Frobenius) at which a Krylov
 #: solution is accepted (the error is at most the condition number of ``T`` times this).
 KRYLOV_ACCEPT = 1e-11
-#: Budget of BiCGSTAB iterations per solve (two products each).
+#: Budget of BiCGSTAB iterations per run (two products each).
 KRYLOV_MAXITER = 2000
+#: Runs of BiCGSTAB per solve, each restarted from the last iterate while the true residual
+#: keeps falling (at least halving) and is above :data:`KRYLOV_RTOL`.
+KRYLOV_RESTARTS = 4
 #: Largest ``||I - T(Y)_i||_2`` at which ``Y > 0`` certifies stability (``T(Y) >= (1 - slack) I``).
 CERTIFICATE_SLACK = 0.5
 #: Relative accuracy of the ARPACK eigenvalues (the radius is reported, the certificate is ``Y``).
@@ -348,22 +351,37 @@ class CoupledOperator:
             return np.zeros(shape)
         try:
             M = self._preconditioner(adjoint)
-            with np.errstate(all="ignore"):
-                x, info = spla.bicgstab(op, b, x0=None if x0 is None else np.asarray(x0, float).ravel(),
-                                        rtol=KRYLOV_RTOL, atol=0.0, maxiter=KRYLOV_MAXITER, M=M)
-        except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
-            self.failure = f"BiCGSTAB failed ({exc})"
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            self.failure = f"no preconditioner ({exc})"
             return None
-        if not np.all(np.isfinite(x)):
-            self.failure = "BiCGSTAB produced non-finite values"
-            return None
-        X = sym_stack(x.reshape(shape))
-        res = float(np.linalg.norm(Q - self.apply(X, adjoint=adjoint))) / bnorm
-        if not res <= KRYLOV_ACCEPT:
+        x = None if x0 is None else np.asarray(x0, float).ravel()
+        best, res, info = None, np.inf, 0
+        # Restarts from the best iterate with its true residual (BiCGSTAB's recursive residual
+        # drifts from it and can stall above the target on ill-conditioned systems); a restart
+        # that makes things worse (a breakdown from a nearly converged start) is discarded.
+        for _ in range(KRYLOV_RESTARTS):
+            try:
+                with np.errstate(all="ignore"):
+                    x, info = spla.bicgstab(op, b, x0=x, rtol=KRYLOV_RTOL, atol=0.0, maxiter=KRYLOV_MAXITER, M=M)
+            except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+                self.failure = f"BiCGSTAB failed ({exc})"
+                break
+            if not np.all(np.isfinite(x)):
+                break
+            X = sym_stack(x.reshape(shape))
+            r = float(np.linalg.norm(Q - self.apply(X, adjoint=adjoint))) / bnorm
+            if not r < 0.5 * res:
+                break  # no longer improving
+            best, res = X, r
+            if res <= KRYLOV_RTOL:
+                break
+            x = X.ravel()
+        if best is None or not res <= KRYLOV_ACCEPT:
             self.failure = (f"BiCGSTAB did not converge (relative residual {res:.3g} > {KRYLOV_ACCEPT:g}"
-                            f"{', breakdown' if info < 0 else ''}{', iteration budget spent' if info > 0 else ''})")
+                            f"{', breakdown' if info < 0 else ''}{', iteration budget spent' if info > 0 else ''}"
+                            f"{', non-finite values' if x is not None and not np.all(np.isfinite(x)) else ''})")
             return None
-        return X
+        return best
 
     # --- the certificate ------------------------------------------------------------------
 
@@ -385,16 +403,25 @@ class CoupledOperator:
         return float(np.abs(np.linalg.eigvalsh(R)).max()) <= CERTIFICATE_SLACK
 
 
+class _SolveFailed(ArithmeticError):
+    """A Krylov solve inside an eigenvalue search failed."""
+
+
 def coupled_radius(Acl: np.ndarray, Pi: np.ndarray, *, discrete: bool, dense_unknowns: int | None = None,
                    vech: Vech | None = None) -> float | None:
     """Spectral radius of ``L_K`` (discrete) / spectral abscissa of ``Lambda_K`` with no margin (continuous).
 
     On the symmetric parts, of the working data ``Acl``.  Dense eigenvalues up to
-    ``dense_unknowns`` (default :data:`DENSE_UNKNOWNS`) unknowns, else ARPACK on the
-    matrix-free operator (largest modulus; largest real part in continuous time, the
-    skew-symmetric part mapped far to the left), falling back to dense up to
-    :data:`FALLBACK_UNKNOWNS`.  ``None`` when the eigenvalues are not finite or the search
-    failed beyond that.
+    ``dense_unknowns`` (default :data:`DENSE_UNKNOWNS`) unknowns.  Beyond, when ``T(Y) = I``
+    has a certified solution (the loop is stable), ARPACK (``scipy.sparse.linalg.eigs``) finds
+    the Perron root ``lambda`` of the positive operator ``T^{-1}`` (each product a Krylov
+    solve): ``1/(1 - rho)`` (discrete), ``-1/alpha`` (continuous), strictly dominant in modulus
+    (every other eigenvalue ``mu`` of ``L_K`` has ``|1 - mu| > 1 - rho``; of ``Lambda_K``
+    ``|mu| > |alpha|``), so it converges in a few dozen products even when ``Pi`` is a
+    permutation (``N`` eigenvalues of ``L_K`` of modulus ``rho``).  Otherwise (not certified
+    stable): dense up to :data:`FALLBACK_UNKNOWNS`, else in discrete time ARPACK on ``L_K``
+    itself (largest modulus) and in continuous time ``None``.  ``None`` also when the
+    eigenvalues are not finite or a search fails.
     """
     Acl = np.asarray(Acl, dtype=float)
     N, n = Acl.shape[0], Acl.shape[1]
@@ -413,32 +440,45 @@ def coupled_radius(Acl: np.ndarray, Pi: np.ndarray, *, discrete: bool, dense_unk
     op = CoupledOperator(Acl, Pi, discrete=discrete, margin=0.0, dense_unknowns=0, vech=vh)
     shape = (N, n, n)
     size = N * n * n
-    if discrete:
-        def mv(v: np.ndarray) -> np.ndarray:
-            P = sym_stack(v.reshape(shape))
-            return (P - op.apply(P)).ravel()  # L(sym P): the skew part maps to 0
-        which = "LM"
-    else:
-        # Lambda on the symmetric part; the skew part is sent to -shift, left of the spectrum.
-        shift = 2.0 * float(np.abs(Acl).sum(axis=2).max()) + 2.0 * float(np.abs(Pi).sum(axis=0).max()) + 1.0
+    eye = np.broadcast_to(np.eye(n), shape)
+    with np.errstate(all="ignore"):
+        Y = op.solve(eye, fallback=False)
+        stable = Y is not None and op.certifies(Y)
+    if stable:
+        def inverse(v: np.ndarray) -> np.ndarray:
+            X = op.solve(sym_stack(v.reshape(shape)), fallback=False)  # the skew part maps to 0
+            if X is None:
+                raise _SolveFailed(op.failure)
+            return X.ravel()
 
-        def mv(v: np.ndarray) -> np.ndarray:
-            V = v.reshape(shape)
-            P = sym_stack(V)
-            return (-op.apply(P) - shift * (V - P)).ravel()
-        which = "LR"
-    lin = spla.LinearOperator((size, size), matvec=mv, dtype=float)
+        lam = _arpack(spla.LinearOperator((size, size), matvec=inverse, dtype=float), 1, Y.ravel())
+        if lam is not None and lam > 0:
+            return 1.0 - 1.0 / lam if discrete else -1.0 / lam
+    if unknowns <= FALLBACK_UNKNOWNS:
+        return dense()
+    if not discrete:
+        return None
+
+    def forward(v: np.ndarray) -> np.ndarray:
+        P = sym_stack(v.reshape(shape))
+        return (P - op.apply(P)).ravel()  # L(sym P)
+
+    # k = N: a cyclic Pi has N eigenvalues of modulus rho, among which one alone does not converge.
+    lam = _arpack(spla.LinearOperator((size, size), matvec=forward, dtype=float), min(N, size - 2),
+                  np.tile(np.eye(n), (N, 1, 1)).ravel(), modulus=True)
+    return lam
+
+
+def _arpack(lin: spla.LinearOperator, k: int, v0: np.ndarray, *, modulus: bool = False) -> float | None:
+    """The eigenvalue of largest modulus of ``lin`` (its modulus, or its real part), or ``None``."""
+    size = lin.shape[0]
     try:
-        # k = N eigenvalues: a cyclic Pi (a round robin) has N of them of equal modulus
-        # (rho times the N-th roots of unity), among which a single one does not converge.
-        k = min(N, size - 2)
         with np.errstate(all="ignore"):
-            ev = spla.eigs(lin, k=k, which=which, tol=ARPACK_TOL, maxiter=ARPACK_MAXITER,
-                           ncv=min(size, max(2 * k + 1, 20)), v0=np.tile(np.eye(n), (N, 1, 1)).ravel(),
-                           return_eigenvectors=False)
-        ok = np.all(np.isfinite(ev))
-    except (spla.ArpackNoConvergence, spla.ArpackError, ValueError):
-        ok = False
-    if ok:
-        return float(np.abs(ev).max()) if discrete else float(ev.real.max())
-    return dense() if unknowns <= FALLBACK_UNKNOWNS else None
+            ev = spla.eigs(lin, k=k, which="LM", tol=ARPACK_TOL, maxiter=ARPACK_MAXITER,
+                           ncv=min(size, max(2 * k + 1, 20)), v0=v0, return_eigenvectors=False)
+    except (spla.ArpackNoConvergence, spla.ArpackError, ValueError, _SolveFailed):
+        return None
+    if not np.all(np.isfinite(ev)):
+        return None
+    top = ev[np.argmax(np.abs(ev))]
+    return float(abs(top)) if modulus else float(top.real)

@@ -1,0 +1,173 @@
+"""Benchmark: one Metzler point of an M-cart IP02 network, Krylov route against the dense route.
+
+The networks are those of ``/work/scratch/carts.py``-style specs (seed 002 section 4): ``M``
+IP02 carts (identified parameters, printed linearization, ``E = [10 -6 0 0; 0 0 0 0]``,
+``F = [0; 0.1]``) on one channel sampled at ``T = 0.02 s``; each cart has 4 states and one held
+input, so ``n = 5 M`` and ``N = M`` modes.  The spec text is parsed by the spec layer
+(:func:`synth.spec.parse_spec`, :func:`synth.pipeline.build_model`) and the Lyapunov-Metzler
+data are built as :func:`synth.synthesis.network_h2.network_h2` builds them (best round robin,
+its cost-to-go as balance, its decay rate as margin).
+
+Points: the cyclic permutation of the best round robin (``pi_ji = 1`` from each member to the
+next one served) and an interior point ``0.85 cyclic + 0.1 I + 0.05 (ones/N)``.  At each point
+the coupled Riccati problem is solved twice on each route, in one process:
+
+* *cold*: no start (value iteration, then Newton);
+* *warm*: Newton from the gains of a neighbouring point (the cyclic part moved by 0.02 towards
+  ``ones/N``), plus the gradient of every mode's cost, as the Metzler search evaluates a point.
+
+"new" is the route the module chooses (:data:`synth.problems.stein.DENSE_UNKNOWNS`), "dense"
+forces the dense Kronecker route (``dense_unknowns`` huge).  The dense route of 8 carts
+(6560 unknowns, about 10 s per LU here) is timed cold only with ``--dense-cold 8``; by default its
+row gives the warm time and the cost difference from a warm dense solve.  "diff" is the
+largest relative difference of the per-mode costs between the routes.
+
+Run: ``PYTHONPATH=. python benchmarks/bench_network_point.py [--carts 2 4 8] [--repeat 3]``.
+Prints a markdown table; writes nothing unless ``--out FILE`` (the table) is given.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse
+import math
+import sys
+import time
+
+import numpy as np
+
+from synth.network import Member, network_model
+from synth.pipeline import build_model
+from synth.problems import coupled_riccati as cr
+from synth.problems import lyapunov_metzler as lmp
+from synth.problems import stein
+from synth.spec import parse_spec
+from synth.synthesis import grid as gridmod
+from synth.synthesis import network_h2 as nh
+from synth.synthesis import schedules as sc
+
+#: Sampling period of the networks.
+T = 0.02
+#: Initial pendulum angles of the carts (degrees), as /work/scratch/carts.py.
+ANGLES = [4, -2, 3, -3, 1, 2, -1, 5, -4, 2.5, -1.5, 3.5]
+#: Forces the dense route.
+DENSE = 10**12
+
+
+def spec_text(M: int, period: float = T) -> str:
+    parts = [f'name = "ip02-{M}-carts"\ndescription = "{M} IP02 carts on one channel"\n\n[plant]\nmodel = "network"\n']
+    for k in range(M):
+        parts.append(f'''
+[[plant.members]]
+name = "cart {k + 1}"
+model = "cartpole"
+param_set = "identified"
+linearization = "printed"
+E = [[10.0, -6.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
+F = [[0.0], [0.1]]
+x0 = [{0.01 * k!r}, {math.radians(ANGLES[k % len(ANGLES)])!r}, 0.0, 0.0]
+''')
+    parts.append(f'\n[sampling]\nperiod = {period!r}\n\n[design]\nmethod = "lm-h2"\n')
+    if M == 2:  # two members need a grid (the design table only; the data do not depend on it)
+        parts.append('\n[design.grid]\nstep = 0.1\n')
+    return "".join(parts)
+
+
+def network_data(M: int):
+    """The LM data of the M-cart network and the best round robin's schedule."""
+    pm = build_model(parse_spec(spec_text(M)))
+    members = [Member(mm.plant.model, mm.E, mm.F, np.asarray(mm.x0, float) - mm.plant.x_eq, name=mm.name)
+               for mm in pm.members]
+    net = network_model(members, T)
+    rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
+    data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
+                       balance=nh.balance(net, rr), rate=nh.margin_rate(rr))
+    return data, tuple(rr.solution.schedule)
+
+
+def cyclic(schedule: tuple[int, ...], N: int) -> np.ndarray:
+    Pi = np.zeros((N, N))
+    for l, i in enumerate(schedule):
+        Pi[schedule[(l + 1) % len(schedule)], i] = 1.0
+    return Pi
+
+
+def problem(data, dense_unknowns: int | None) -> cr.CoupledRiccatiProblem:
+    return cr.coupled_riccati_problem(list(data.A), list(data.B), list(data.E), list(data.F), discrete=True,
+                                      margin=data.margin, coordinates=gridmod.common_coordinates(data),
+                                      dense_unknowns=dense_unknowns)
+
+
+def timed(fn, repeat: int):
+    best, out = math.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def warm(prob, Pi, x0, start):
+    r = prob.solve(Pi, x0=x0, start=start)
+    if r.status == cr.FEASIBLE:
+        for k in range(prob.modes):
+            cr.coupled_riccati_gradient(r, x0, mode=k)
+    return r
+
+
+def diff(a, b) -> float:
+    if a is None or b is None or a.status != cr.FEASIBLE or b.status != cr.FEASIBLE:
+        return math.nan
+    return max(abs(x / y - 1.0) for x, y in zip(a.costs, b.costs))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--carts", type=int, nargs="+", default=[2, 4, 8])
+    ap.add_argument("--repeat", type=int, default=3, help="timings are the best of this many runs")
+    ap.add_argument("--dense-cold", type=int, default=4, help="largest M whose dense route is timed cold")
+    ap.add_argument("--out", help="also write the table to this file")
+    args = ap.parse_args(argv)
+    rows = ["| M | n | N | unknowns | point | route | status | cold [ms] | warm [ms] | cold ratio | warm ratio "
+            "| diff |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for M in args.carts:
+        data, schedule = network_data(M)
+        N, n = data.modes, data.n
+        unknowns = N * n * (n + 1) // 2
+        cyc = cyclic(schedule, N)
+        points = {"cyclic": cyc, "interior": 0.85 * cyc + 0.1 * np.eye(N) + 0.05 / N}
+        new, dense = problem(data, None), problem(data, DENSE)
+        for name, Pi in points.items():
+            nb = 0.98 * Pi + 0.02 / N  # the neighbour whose gains start the warm solve
+            start = new.solve(nb, x0=data.x0).K or None
+            tc_new, r_new = timed(lambda: new.solve(Pi, x0=data.x0), args.repeat)
+            tw_new, rw_new = timed(lambda: warm(new, Pi, data.x0, start), args.repeat)
+            rep = 1 if unknowns > stein.FALLBACK_UNKNOWNS else args.repeat
+            if M <= args.dense_cold:
+                tc_d, r_d = timed(lambda: dense.solve(Pi, x0=data.x0), rep)
+            else:
+                tc_d, r_d = math.nan, None
+            tw_d, rw_d = timed(lambda: warm(dense, Pi, data.x0, start), rep)
+            ref = r_d if r_d is not None else rw_d
+            route = "dense" if stein.dense_route(unknowns) else "Krylov"
+            rows.append(f"| {M} | {n} | {N} | {unknowns} | {name} | new ({route}) | {r_new.status} | "
+                        f"{tc_new * 1e3:.1f} | {tw_new * 1e3:.1f} | {tc_d / tc_new:.1f} | {tw_d / tw_new:.1f} | "
+                        f"{diff(r_new, ref):.1e} |")
+            rows.append(f"| {M} | {n} | {N} | {unknowns} | {name} | dense | {ref.status} | "
+                        f"{'-' if math.isnan(tc_d) else f'{tc_d * 1e3:.1f}'} | {tw_d * 1e3:.1f} | | | "
+                        f"{diff(rw_new, rw_d):.1e} |")
+            print(rows[-2], file=sys.stderr)
+    table = "\n".join(rows)
+    print(table)
+    if args.out:
+        with open(args.out, "w") as fh:
+            fh.write(table + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
