@@ -67,6 +67,10 @@ KRYLOV_RTOL = 1e-13
 KRYLOV_ACCEPT = 1e-11
 #: Budget of BiCGSTAB iterations per run (two products each).
 KRYLOV_MAXITER = 2000
+#: Budget of BiCGSTAB iterations of a solve without fallback (``fallback=False``: a test of gains
+#: that usually do not stabilize, where BiCGSTAB would spend the whole budget; stabilizing IP02
+#: networks of 4 and 8 carts converge in 50-180).
+KRYLOV_TEST_MAXITER = 300
 #: Runs of BiCGSTAB per solve, each restarted from the last iterate while the true residual
 #: keeps falling (at least halving) and is above :data:`KRYLOV_RTOL`.
 KRYLOV_RESTARTS = 4
@@ -258,7 +262,8 @@ class CoupledOperator:
             x0s = None if x0 is None else (np.asarray(x0, float) if many else np.asarray(x0, float)[None])
             out = []
             for k in range(Qs.shape[0]):
-                X = self._krylov_solve(Qs[k], adjoint, None if x0s is None else x0s[k])
+                X = self._krylov_solve(Qs[k], adjoint, None if x0s is None else x0s[k],
+                                       KRYLOV_MAXITER if fallback else KRYLOV_TEST_MAXITER)
                 if X is None:
                     if not fallback or self.unknowns > FALLBACK_UNKNOWNS:
                         return None
@@ -339,7 +344,8 @@ class CoupledOperator:
         size = N * n * n
         return spla.LinearOperator((size, size), matvec=apply, dtype=float)
 
-    def _krylov_solve(self, Q: np.ndarray, adjoint: bool, x0: np.ndarray | None) -> np.ndarray | None:
+    def _krylov_solve(self, Q: np.ndarray, adjoint: bool, x0: np.ndarray | None,
+                      maxiter: int = KRYLOV_MAXITER) -> np.ndarray | None:
         N, n = self.N, self.n
         size = N * n * n
         shape = (N, n, n)
@@ -362,7 +368,7 @@ class CoupledOperator:
         for _ in range(KRYLOV_RESTARTS):
             try:
                 with np.errstate(all="ignore"):
-                    x, info = spla.bicgstab(op, b, x0=x, rtol=KRYLOV_RTOL, atol=0.0, maxiter=KRYLOV_MAXITER, M=M)
+                    x, info = spla.bicgstab(op, b, x0=x, rtol=KRYLOV_RTOL, atol=0.0, maxiter=maxiter, M=M)
             except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
                 self.failure = f"BiCGSTAB failed ({exc})"
                 break
