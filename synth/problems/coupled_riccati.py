@@ -58,10 +58,9 @@ Algorithm: Newton's method (Hewer 1971 discrete, Kleinman 1968 continuous, for
 the coupled equations Damm & Hinrichsen, "Newton's method for a rational
 matrix equation occurring in stochastic control", Linear Algebra Appl. 332-334
 (2001) 81-109): from stabilizing gains, solve the coupled Stein / Lyapunov
-equations ``P = L_K(P) + Q_K`` (``Lambda_K(P) + Q_K = 0``) exactly (a dense
-Kronecker system on the symmetric parts, ``N n(n+1)/2`` unknowns) and update
-the gains; the iterates decrease monotonically and converge quadratically to
-``P+``.  Stabilizing gains come from ``start`` (e.g. a neighbouring grid
+equations ``P = L_K(P) + Q_K`` (``Lambda_K(P) + Q_K = 0``) and update the gains;
+the iterates decrease monotonically and converge quadratically to ``P+``.  The
+linear solves are those of :mod:`synth.problems.stein` (see "Cost" below).  Stabilizing gains come from ``start`` (e.g. a neighbouring grid
 point's) and ``starts`` (any other gains at hand, e.g. an SDP's), tried in
 turn.
 
@@ -151,9 +150,38 @@ These decisions are heuristics about *when to stop*, never about the answer:
 ``"infeasible"`` a certificate.  The caller then falls back to the SDP at that
 point.
 
-Cost: a Newton step is a dense solve of ``N n(n+1)/2`` unknowns; run it with
-one BLAS thread per process (a multithreaded BLAS is many times slower on
-these sizes).
+Cost
+----
+Each Newton step, each stability test of the value iteration's gains and the
+final polish is one closed-loop linear solve (two right sides: ``Q_K`` and the
+certificate's ``I``), by :class:`synth.problems.stein.CoupledOperator`:
+
+* up to :data:`synth.problems.stein.DENSE_UNKNOWNS` unknowns ``N n(n+1)/2``
+  (every shipped spec), a dense LU of the Kronecker system on the symmetric
+  parts, ``O(N^3 n^6)``, cheaper than anything iterative at these sizes;
+* beyond, BiCGSTAB on the matrix-free operator, each product
+  ``O(N n^3 + N^2 n^2)`` (batched ``@``; continuous time preconditioned by the
+  per-mode Lyapunov part, solved by Bartels-Stewart on Schur forms computed
+  once per operator), times an iteration count that grows like
+  ``1/(1 - rho(L_K))``: tens to a few hundred on the IP02 networks.
+
+The stability proof does not depend on the route: ``Y`` is accepted only with
+``Y > 0`` and ``||I - (Y - L_K(Y))_i||_2 <= 1/2`` computed from ``Y`` itself
+(:meth:`~synth.problems.stein.CoupledOperator.certifies`), so that
+``Y - L_K(Y) >= I/2 > 0`` (continuous: ``-Lambda_K(Y) >= I/2``), which proves
+``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``) whatever the solver's accuracy.  A
+Krylov solution is accepted only with a true relative residual below
+:data:`synth.problems.stein.KRYLOV_ACCEPT`.  A Krylov solve that does not get
+there is not a verdict: it is repeated densely up to
+:data:`synth.problems.stein.FALLBACK_UNKNOWNS` unknowns; beyond, the gains are
+not used, and a point that ends without a verdict is ``"unresolved"`` with the
+solver's failure in its reason.  The value iteration's stability tests (most of
+whose gains do not stabilize) use a small iteration budget and no fallback; the
+last tested gains are retried with both before the iteration gives up.  The
+spectral radius of a Krylov-route result is computed on first access (ARPACK
+on ``(I - L_K)^{-1}``; the certificate has already proven the bound).  Run with
+one BLAS thread per process (a multithreaded BLAS is many times slower on these
+sizes).
 
 Gradients
 ---------
@@ -161,9 +189,10 @@ Gradients
 every ``pi_ji`` by the adjoint (coupled Lyapunov) equation of the same fixed
 point.  The gains are stationary at the optimum (envelope theorem), so only
 the explicit dependence on ``Pi`` counts: discrete
-``d/dpi_ab = lambda_b' vech(Acl_b' P_a Acl_b) / (1 - delta)``, continuous
-``d/dpi_ab = tr(W_b P_a)``, with ``lambda`` / ``W`` the adjoint solutions
-(one linear solve for all ``N^2`` partials).
+``d/dpi_ab = tr(W_b Acl_b' P_a Acl_b) / (1 - delta)``, continuous
+``d/dpi_ab = tr(W_b P_a)``, with ``W`` the solution of the adjoint equation
+``T*(W) = C``, ``C = x0 x0'`` in block ``k`` (one solve of the adjoint operator
+of :mod:`synth.problems.stein` for all ``N^2`` partials).
 """
 
 from __future__ import annotations

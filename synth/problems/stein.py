@@ -26,10 +26,13 @@ the number of unknowns ``N n(n+1)/2`` against :data:`DENSE_UNKNOWNS`:
   ``Ah_i = Acl_i + (pi_ii + delta)/2 I``, solved by Bartels-Stewart on real Schur forms computed
   once per operator (``scipy.linalg.schur`` and LAPACK ``dtrsyl``); the discrete Stein operator
   has its spectrum in the disk of radius ``rho(L_K) < 1`` around 1 and needs none.  The true
-  residual is computed afterwards, and a solve is accepted only when it is below
-  :data:`KRYLOV_ACCEPT` relative to the right side.  A solve that does not get there is not a
-  verdict: it is repeated on the dense route when that has at most :data:`FALLBACK_UNKNOWNS`
-  unknowns, else ``None`` is returned with :attr:`CoupledOperator.failure` saying why.
+  residual is computed afterwards (BiCGSTAB is restarted from its best iterate while that
+  residual keeps halving, :data:`KRYLOV_RESTARTS`), and a solve is accepted only when it is
+  below :data:`KRYLOV_ACCEPT` relative to the right side.  A solve that does not get there is
+  not a verdict: it is repeated on the dense route when that has at most
+  :data:`FALLBACK_UNKNOWNS` unknowns, else ``None`` is returned with
+  :attr:`CoupledOperator.failure` saying why.  A caller for whom a failure means only "not
+  yet" (``fallback=False``) gets :data:`KRYLOV_TEST_MAXITER` iterations and no fallback.
 
 :meth:`CoupledOperator.certifies` is the a-posteriori stability test of a solution ``Y`` of
 ``T(Y) = I``: ``Y > 0`` (Cholesky) and ``||I - T(Y)_i||_2 <= CERTIFICATE_SLACK < 1`` for every
