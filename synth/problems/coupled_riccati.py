@@ -1210,15 +1210,16 @@ def _operator(prob: CoupledRiccatiProblem, Pi: np.ndarray, Acl: np.ndarray) -> C
 
 def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, *,
                        identity_too: bool = False, x0: np.ndarray | None = None,
-                       failures: list[str] | None = None, fallback: bool = True):
+                       y0: np.ndarray | None = None, failures: list[str] | None = None,
+                       fallback: bool = True):
     """Solve the closed-loop coupled Stein / Lyapunov equation at ``K`` if ``K`` stabilizes.
 
     Also solves it with right side ``I``: a solution ``Y > 0`` of ``Y - L_K(Y) = I``
     (``Lambda_K(Y) = -I``) proves ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``).  The proof is
     checked a posteriori on ``Y`` itself, whichever route solved it
     (:meth:`~synth.problems.stein.CoupledOperator.certifies`: ``Y > 0`` and
-    ``||I - T(Y)_i||_2 <= 1/2``, so ``Y - L_K(Y) >= I/2 > 0``).  ``x0`` (stacked) is a Krylov
-    start for ``P`` (the previous Newton iterate).  Returns ``P`` (stacked), or ``(P, Y)`` with
+    ``||I - T(Y)_i||_2 <= 1/2``, so ``Y - L_K(Y) >= I/2 > 0``).  ``x0`` and ``y0`` (stacked) are
+    Krylov starts for ``P`` and ``Y`` (the previous Newton step's).  Returns ``P`` (stacked), or ``(P, Y)`` with
     ``identity_too``, or ``None``; when ``None`` comes from a solve that failed rather than from
     gains that do not stabilize, the reason is appended to ``failures``.
     """
@@ -1234,8 +1235,13 @@ def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarra
         if not op.certifies(Y):
             return None
     else:
-        # The certificate first: most gains tried by the value iteration do not stabilize.
-        Y = op.solve(I, fallback=fallback)
+        # The certificate first: most gains tried by the value iteration do not stabilize (and
+        # some of them are proven unstable by their diagonal blocks alone).
+        with np.errstate(all="ignore"):
+            bound = op.diagonal_bound()
+        if not bound < (1.0 if prob.discrete else 0.0):
+            return None
+        Y = op.solve(I, x0=y0, fallback=fallback)
         if Y is None:
             if failures is not None and op.failure:
                 failures.append(op.failure)
@@ -1254,12 +1260,14 @@ def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.nd
             tol: float, max_newton: int):
     """Newton (Hewer / Kleinman) steps from stabilizing ``K`` with its closed-loop solution ``P``."""
     prev = math.inf
+    Y = None
     for _ in range(max_newton):
         Kn = _gain_of(prob, Pi, P)
         st.newton_steps += 1
-        Pn = _stabilizing_solve(prob, Pi, Kn, x0=P, failures=st.failures)
-        if Pn is None:
+        sol = _stabilizing_solve(prob, Pi, Kn, identity_too=True, x0=P, y0=Y, failures=st.failures)
+        if sol is None:
             return None
+        Pn, Y = sol
         change = float(np.abs(Pn - P).max()) / max(float(np.abs(Pn).max()), 1e-300)
         P, K = Pn, Kn
         # Quadratic convergence ends at the rounding level of the linear solve, which can sit

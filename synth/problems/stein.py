@@ -32,7 +32,8 @@ the number of unknowns ``N n(n+1)/2`` against :data:`DENSE_UNKNOWNS`:
   not a verdict: it is repeated on the dense route when that has at most
   :data:`FALLBACK_UNKNOWNS` unknowns, else ``None`` is returned with
   :attr:`CoupledOperator.failure` saying why.  A caller for whom a failure means only "not
-  yet" (``fallback=False``) gets :data:`KRYLOV_TEST_MAXITER` iterations and no fallback.
+  yet" (``fallback=False``) gets one run of :data:`KRYLOV_TEST_MAXITER` iterations and no
+  fallback.
 
 :meth:`CoupledOperator.certifies` is the a-posteriori stability test of a solution ``Y`` of
 ``T(Y) = I``: ``Y > 0`` (Cholesky) and ``||I - T(Y)_i||_2 <= CERTIFICATE_SLACK < 1`` for every
@@ -266,7 +267,7 @@ class CoupledOperator:
             out = []
             for k in range(Qs.shape[0]):
                 X = self._krylov_solve(Qs[k], adjoint, None if x0s is None else x0s[k],
-                                       KRYLOV_MAXITER if fallback else KRYLOV_TEST_MAXITER)
+                                       *((KRYLOV_MAXITER, KRYLOV_RESTARTS) if fallback else (KRYLOV_TEST_MAXITER, 1)))
                 if X is None:
                     if not fallback or self.unknowns > FALLBACK_UNKNOWNS:
                         return None
@@ -348,7 +349,7 @@ class CoupledOperator:
         return spla.LinearOperator((size, size), matvec=apply, dtype=float)
 
     def _krylov_solve(self, Q: np.ndarray, adjoint: bool, x0: np.ndarray | None,
-                      maxiter: int = KRYLOV_MAXITER) -> np.ndarray | None:
+                      maxiter: int = KRYLOV_MAXITER, restarts: int = KRYLOV_RESTARTS) -> np.ndarray | None:
         N, n = self.N, self.n
         size = N * n * n
         shape = (N, n, n)
@@ -368,7 +369,7 @@ class CoupledOperator:
         # Restarts from the best iterate with its true residual (BiCGSTAB's recursive residual
         # drifts from it and can stall above the target on ill-conditioned systems); a restart
         # that makes things worse (a breakdown from a nearly converged start) is discarded.
-        for _ in range(KRYLOV_RESTARTS):
+        for _ in range(restarts):
             try:
                 with np.errstate(all="ignore"):
                     x, info = spla.bicgstab(op, b, x0=x, rtol=KRYLOV_RTOL, atol=0.0, maxiter=maxiter, M=M)
@@ -393,6 +394,21 @@ class CoupledOperator:
         return best
 
     # --- the certificate ------------------------------------------------------------------
+
+    def diagonal_bound(self) -> float:
+        """A lower bound of ``rho(L_K)`` (discrete) / ``alpha(Lambda_K)`` (continuous) from the
+        diagonal blocks alone: ``max_i pi_ii rho(Acl_i)^2`` / ``max_i 2 alpha(Acl_i) + pi_ii + delta``.
+
+        ``L_K`` dominates its diagonal part in the cone order (both are positive), so its
+        spectral radius is at least the diagonal part's; likewise for the resolvent-positive
+        ``Lambda_K``.  A bound ``>= 1`` (``>= 0``) proves the loop unstable without a solve.
+        """
+        ev = np.linalg.eigvals(self.Acl)
+        d = np.diag(self.Pi)
+        if self.discrete:
+            return float(np.max(d * np.abs(ev).max(axis=1) ** 2))
+        return float(np.max(2.0 * ev.real.max(axis=1) + d + self.margin))
+
 
     def certifies(self, Y: np.ndarray) -> bool:
         """Whether ``Y`` (stacked) proves stability: ``Y > 0`` and ``||I - T(Y)_i||_2 <= CERTIFICATE_SLACK``.
