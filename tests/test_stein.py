@@ -174,3 +174,19 @@ def test_dense_unknowns_is_validated():
     with pytest.raises(cr.ArgumentError):
         cr.coupled_riccati_problem(np.eye(2), np.ones((2, 1)), np.eye(2), None, modes=2, discrete=True,
                                    dense_unknowns=-1)
+
+
+def test_failed_krylov_solve_is_no_verdict(monkeypatch):
+    """A Krylov solve that cannot converge, with no dense fallback allowed, leaves the point
+    "unresolved" with the solver's failure in the reason (never "infeasible")."""
+    monkeypatch.setattr(stein, "KRYLOV_MAXITER", 1)
+    monkeypatch.setattr(stein, "KRYLOV_TEST_MAXITER", 1)
+    monkeypatch.setattr(stein, "KRYLOV_RESTARTS", 1)
+    monkeypatch.setattr(stein, "FALLBACK_UNKNOWNS", 0)
+    rng = np.random.default_rng(5)
+    n, N = 4, 2
+    As, Bs, Es, Fs = random_problem(rng, n, 1, N, discrete=True)
+    prob = cr.coupled_riccati_problem(As, Bs, Es, Fs, discrete=True, margin=lmp.MARGIN, dense_unknowns=0)
+    r = prob.solve(random_metzler(rng, N, discrete=True), x0=np.ones(n), max_iter=30)
+    assert r.status == "unresolved"
+    assert "a linear solve failed: BiCGSTAB did not converge" in r.reason
