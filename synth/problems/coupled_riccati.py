@@ -1239,8 +1239,8 @@ def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarra
         # some of them are proven unstable by their diagonal blocks alone).
         with np.errstate(all="ignore"):
             bound = op.diagonal_bound()
-        if not bound < (1.0 if prob.discrete else 0.0):
-            return None
+            if not bound < (1.0 if prob.discrete else 0.0):
+                return None
         Y = op.solve(I, x0=y0, fallback=fallback)
         if Y is None:
             if failures is not None and op.failure:

@@ -75,6 +75,8 @@ KRYLOV_MAXITER = 2000
 #: that usually do not stabilize, where BiCGSTAB would spend the whole budget; stabilizing IP02
 #: networks of 4 and 8 carts converge in 50-180).
 KRYLOV_TEST_MAXITER = 300
+#: A test is aborted when its true residual does not halve in this many iterations.
+KRYLOV_TEST_WINDOW = 25
 #: Runs of BiCGSTAB per solve, each restarted from the last iterate while the true residual
 #: keeps falling (at least halving) and is above :data:`KRYLOV_RTOL`.
 KRYLOV_RESTARTS = 4
@@ -177,6 +179,10 @@ def couple(Pi: np.ndarray, P: np.ndarray) -> np.ndarray:
     """``X_i = sum_j pi_ji P_j`` for stacked ``P`` (``(N, n, n)``): one matrix product."""
     N = P.shape[0]
     return (Pi.T @ P.reshape(N, -1)).reshape(P.shape)
+
+
+class _Stalled(ArithmeticError):
+    """A test solve whose true residual stopped falling (aborted: no verdict)."""
 
 
 class CoupledOperator:
@@ -369,10 +375,28 @@ class CoupledOperator:
         # Restarts from the best iterate with its true residual (BiCGSTAB's recursive residual
         # drifts from it and can stall above the target on ill-conditioned systems); a restart
         # that makes things worse (a breakdown from a nearly converged start) is discarded.
+        callback = None
+        if restarts == 1 and maxiter == KRYLOV_TEST_MAXITER:
+            # A test (no fallback): abort when the true residual does not halve in
+            # KRYLOV_TEST_WINDOW iterations (a converging solve falls by orders of magnitude there).
+            seen = {"k": 0, "res": np.inf}
+
+            def callback(xk: np.ndarray) -> None:
+                seen["k"] += 1
+                if seen["k"] % KRYLOV_TEST_WINDOW:
+                    return
+                r = float(np.linalg.norm(b - op.matvec(xk))) / bnorm
+                if not r < 0.5 * seen["res"]:
+                    raise _Stalled(f"residual {r:.3g} after {seen['k']} iterations")
+                seen["res"] = r
         for _ in range(restarts):
             try:
                 with np.errstate(all="ignore"):
-                    x, info = spla.bicgstab(op, b, x0=x, rtol=KRYLOV_RTOL, atol=0.0, maxiter=maxiter, M=M)
+                    x, info = spla.bicgstab(op, b, x0=x, rtol=KRYLOV_RTOL, atol=0.0, maxiter=maxiter, M=M,
+                                            callback=callback)
+            except _Stalled as exc:
+                self.failure = f"BiCGSTAB stalled ({exc})"
+                return None
             except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
                 self.failure = f"BiCGSTAB failed ({exc})"
                 break
