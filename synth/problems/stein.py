@@ -32,8 +32,8 @@ the number of unknowns ``N n(n+1)/2`` against :data:`DENSE_UNKNOWNS`:
   not a verdict: it is repeated on the dense route when that has at most
   :data:`FALLBACK_UNKNOWNS` unknowns, else ``None`` is returned with
   :attr:`CoupledOperator.failure` saying why.  A caller for whom a failure means only "not
-  yet" (``fallback=False``) gets one run of :data:`KRYLOV_TEST_MAXITER` iterations and no
-  fallback.
+  yet" (``fallback=False``) gets one run of at most :data:`KRYLOV_TEST_MAXITER` iterations,
+  aborted when the true residual does not halve in :data:`KRYLOV_TEST_WINDOW`, and no fallback.
 
 :meth:`CoupledOperator.certifies` is the a-posteriori stability test of a solution ``Y`` of
 ``T(Y) = I``: ``Y > 0`` (Cholesky) and ``||I - T(Y)_i||_2 <= CERTIFICATE_SLACK < 1`` for every
@@ -44,7 +44,8 @@ operator, whatever route produced ``Y``.
 
 :func:`coupled_radius` is the spectral radius of ``L_K`` (abscissa of ``Lambda_K``) on the
 symmetric parts: dense eigenvalues up to :data:`DENSE_UNKNOWNS`, else ARPACK
-(``scipy.sparse.linalg.eigs``) on the matrix-free operator, with the same dense fallback.
+(``scipy.sparse.linalg.eigs``) on ``T^{-1}`` (Krylov solves) when the loop is certified stable,
+with the same dense fallback otherwise.
 """
 
 from __future__ import annotations
@@ -56,10 +57,10 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg as spla
 
-#: Unknowns ``N n(n+1)/2`` up to which the dense Kronecker route is used (it is the cheaper one
-#: there: measured crossover of a BiCGSTAB solve against an LU solve near 300-500 unknowns, e.g.
-#: three IP02 carts (n = 15, N = 3: 360 unknowns) dense 5 ms, Krylov 3 ms; four carts (840) dense
-#: 40-70 ms, Krylov 3-4 ms).  Every shipped spec is below it.
+#: Unknowns ``N n(n+1)/2`` up to which the dense Kronecker route is used (the cheaper one there).
+#: Measured (one process, one BLAS thread, shared machine; both right sides of a converged IP02
+#: network loop): 2 carts (110 unknowns) dense 0.4 ms, Krylov 12 ms; 3 carts (360) 14 ms each;
+#: 4 carts (840) dense 108 ms, Krylov 12 ms.  Every shipped spec is at or below 360.
 DENSE_UNKNOWNS = 400
 #: Unknowns up to which a Krylov solve or eigenvalue search that fails falls back to dense
 #: (an LU of 3000 unknowns takes about a second; beyond it the failure is reported instead).
