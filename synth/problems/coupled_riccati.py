@@ -58,9 +58,10 @@ Algorithm: Newton's method (Hewer 1971 discrete, Kleinman 1968 continuous, for
 the coupled equations Damm & Hinrichsen, "Newton's method for a rational
 matrix equation occurring in stochastic control", Linear Algebra Appl. 332-334
 (2001) 81-109): from stabilizing gains, solve the coupled Stein / Lyapunov
-equations ``P = L_K(P) + Q_K`` (``Lambda_K(P) + Q_K = 0``) and update the gains;
-the iterates decrease monotonically and converge quadratically to ``P+``.  The
-linear solves are those of :mod:`synth.problems.stein` (see "Cost" below).  Stabilizing gains come from ``start`` (e.g. a neighbouring grid
+equations ``P = L_K(P) + Q_K`` (``Lambda_K(P) + Q_K = 0``) and update the
+gains; the iterates decrease monotonically and converge quadratically to
+``P+``.  The linear solves are those of :mod:`synth.problems.stein` (see "Cost"
+below).  Stabilizing gains come from ``start`` (e.g. a neighbouring grid
 point's) and ``starts`` (any other gains at hand, e.g. an SDP's), tried in
 turn.
 
