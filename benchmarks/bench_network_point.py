@@ -13,14 +13,15 @@ next one served) and an interior point ``0.85 cyclic + 0.1 I + 0.05 (ones/N)``. 
 the coupled Riccati problem is solved twice on each route, in one process:
 
 * *cold*: no start (value iteration, then Newton);
-* *warm*: Newton from the gains of a neighbouring point (the cyclic part moved by 0.02 towards
-  ``ones/N``), plus the gradient of every mode's cost, as the Metzler search evaluates a point.
+* *warm*: Newton from the gains of a neighbouring point (``0.98 Pi + 0.02 ones/N``), plus the
+  gradient of every mode's cost, as the Metzler search evaluates a point.
 
 "new" is the route the module chooses (:data:`synth.problems.stein.DENSE_UNKNOWNS`), "dense"
 forces the dense Kronecker route (``dense_unknowns`` huge).  The dense route of 8 carts
-(6560 unknowns, about 10 s per LU here) is timed cold only with ``--dense-cold 8``; by default its
-row gives the warm time and the cost difference from a warm dense solve.  "diff" is the
-largest relative difference of the per-mode costs between the routes.
+(6560 unknowns, 340 MB per matrix, seconds per LU) is timed cold and warm only with
+``--dense-cold 8``; by default it is one dense solve from the new route's converged gains (one
+Newton step and the polish), which gives the dense cost to compare with.  "cost diff" is the
+largest relative difference of the per-mode costs between the routes (cold solves).
 
 Run: ``PYTHONPATH=. python benchmarks/bench_network_point.py [--carts 2 4 8] [--repeat 3]``.
 Prints a markdown table; writes nothing unless ``--out FILE`` (the table) is given.
@@ -129,11 +130,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--carts", type=int, nargs="+", default=[2, 4, 8])
     ap.add_argument("--repeat", type=int, default=3, help="timings are the best of this many runs")
-    ap.add_argument("--dense-cold", type=int, default=4, help="largest M whose dense route is timed cold")
+    ap.add_argument("--dense-cold", type=int, default=4,
+                    help="largest M whose dense route is timed cold and warm (beyond: one dense solve "
+                         "from the new route's own gains, no gradients)")
     ap.add_argument("--out", help="also write the table to this file")
     args = ap.parse_args(argv)
-    rows = ["| M | n | N | unknowns | point | route | status | cold [ms] | warm [ms] | cold ratio | warm ratio "
-            "| diff |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    rows = ["| M | n | N | unknowns | route | point | status | new cold [ms] | dense cold [ms] | ratio "
+            "| new warm [ms] | dense warm [ms] | ratio | cost diff |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    notes = False
     for M in args.carts:
         data, schedule = network_data(M)
         N, n = data.modes, data.n
@@ -141,26 +146,29 @@ def main(argv: list[str] | None = None) -> int:
         cyc = cyclic(schedule, N)
         points = {"cyclic": cyc, "interior": 0.85 * cyc + 0.1 * np.eye(N) + 0.05 / N}
         new, dense = problem(data, None), problem(data, DENSE)
+        route = "dense" if stein.dense_route(unknowns) else "Krylov"
         for name, Pi in points.items():
             nb = 0.98 * Pi + 0.02 / N  # the neighbour whose gains start the warm solve
             start = new.solve(nb, x0=data.x0).K or None
             tc_new, r_new = timed(lambda: new.solve(Pi, x0=data.x0), args.repeat)
-            tw_new, rw_new = timed(lambda: warm(new, Pi, data.x0, start), args.repeat)
-            rep = 1 if unknowns > stein.FALLBACK_UNKNOWNS else args.repeat
+            tw_new, _ = timed(lambda: warm(new, Pi, data.x0, start), args.repeat)
             if M <= args.dense_cold:
-                tc_d, r_d = timed(lambda: dense.solve(Pi, x0=data.x0), rep)
+                tc_d, r_d = timed(lambda: dense.solve(Pi, x0=data.x0), args.repeat)
+                tw_d, _ = timed(lambda: warm(dense, Pi, data.x0, start), args.repeat)
+                dc, dw, mark = f"{tc_d * 1e3:.1f}", f"{tw_d * 1e3:.1f}", ""
+                rc, rw = f"{tc_d / tc_new:.1f}", f"{tw_d / tw_new:.1f}"
             else:
-                tc_d, r_d = math.nan, None
-            tw_d, rw_d = timed(lambda: warm(dense, Pi, data.x0, start), rep)
-            ref = r_d if r_d is not None else rw_d
-            route = "dense" if stein.dense_route(unknowns) else "Krylov"
-            rows.append(f"| {M} | {n} | {N} | {unknowns} | {name} | new ({route}) | {r_new.status} | "
-                        f"{tc_new * 1e3:.1f} | {tw_new * 1e3:.1f} | {tc_d / tc_new:.1f} | {tw_d / tw_new:.1f} | "
-                        f"{diff(r_new, ref):.1e} |")
-            rows.append(f"| {M} | {n} | {N} | {unknowns} | {name} | dense | {ref.status} | "
-                        f"{'-' if math.isnan(tc_d) else f'{tc_d * 1e3:.1f}'} | {tw_d * 1e3:.1f} | | | "
-                        f"{diff(rw_new, rw_d):.1e} |")
-            print(rows[-2], file=sys.stderr)
+                own = r_new.K or None
+                tw_d, r_d = timed(lambda: dense.solve(Pi, x0=data.x0, start=own), 1)
+                dc, dw, mark, rc, rw = "-", f"{tw_d * 1e3:.0f}*", "*", "-", "-"
+                notes = True
+            rows.append(f"| {M} | {n} | {N} | {unknowns} | {route} | {name} | {r_new.status} | {tc_new * 1e3:.1f} | "
+                        f"{dc} | {rc} | {tw_new * 1e3:.1f} | {dw} | {rw} | {diff(r_new, r_d):.1e}{mark} |")
+            print(rows[-1], file=sys.stderr)
+    if notes:
+        rows.append("")
+        rows.append("\\* dense: one solve from the new route's converged gains (a Newton step and the polish, "
+                    "no gradients); cost diff against it.")
     table = "\n".join(rows)
     print(table)
     if args.out:
