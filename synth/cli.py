@@ -380,7 +380,8 @@ def _figure(v) -> str:
         back = float(short)
     except ValueError:
         return short
-    if back != v and back != 0 and abs(v / back - 1.0) < 1e-3 and abs(v / back - 1.0) > 1e-12:
+    mantissa = short.lower().split("e")[0].lstrip("-").replace(".", "").lstrip("0")
+    if back != v and len(mantissa) < 4:  # rounded onto a number that looks exact (1, 0.5, 2e-06)
         return f"{v:.8g}"
     return short
 

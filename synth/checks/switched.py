@@ -49,6 +49,11 @@ EVALUATION_MATCH = 1e-6
 #: (plus the best point).
 REDERIVE_ALL = 200
 REDERIVE_SAMPLE = 64
+#: ... and at most this many unknowns of the coupled equations in all (points times N n(n+1)/2):
+#: a point of eight carts is 6560 unknowns and seconds, so big problems re-derive a seeded sample
+#: (at least REDERIVE_MIN points and the best) instead of every evaluation.
+REDERIVE_WORK = 10_000
+REDERIVE_MIN = 4
 #: Gains or Lyapunov matrices with entries beyond this are absurd: nothing is simulated.
 ABSURD = 1e150
 #: Stored closed-loop spectral radius / abscissa of each mode alone against the eigenvalues again.
@@ -372,10 +377,14 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
                                             margin=margin * tolerances.LMI_CHECK / tolerances.LM_MARGIN)
     costs = np.array([np.nan if c is None else float(c) for _, c, _, _ in pts])
     best = int(np.nanargmin(costs)) if np.isfinite(costs).any() else None
-    if len(pts) <= REDERIVE_ALL:
+    n = np.asarray(A[0] if np.ndim(A) == 3 else A).shape[0]
+    unknowns = len(factors) * n * (n + 1) // 2
+    cap = max(REDERIVE_MIN, min(REDERIVE_ALL, REDERIVE_WORK // max(unknowns, 1)))
+    if len(pts) <= cap:
         idx = list(range(len(pts)))
     else:
-        idx = sorted(set(np.random.default_rng(0).choice(len(pts), REDERIVE_SAMPLE, replace=False).tolist())
+        k = min(REDERIVE_SAMPLE, cap)
+        idx = sorted(set(np.random.default_rng(0).choice(len(pts), k, replace=False).tolist())
                      | ({best} if best is not None else set()))
     worst_match = worst_below = 0.0
     bad: list[str] = []
