@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-# Property tests explore new examples on every local run; CI replays a fixed set so that a
-# submission's result does not depend on the draw.
+# Property tests replay a fixed set of examples by default (and in CI), so that the README's test
+# command gives the same verdict on every machine and every run; SYNTH_EXPLORE=1 draws new examples
+# (a developer looking for trouble: a failing draw is printed with its seed, to be kept as an example).
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
-if os.environ.get("CI"):
-    settings.load_profile("ci")
+settings.register_profile("explore", deadline=None, print_blob=True)
+settings.load_profile("explore" if os.environ.get("SYNTH_EXPLORE") and not os.environ.get("CI") else "ci")
 
 ROOT = Path(__file__).resolve().parent.parent
 

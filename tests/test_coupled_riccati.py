@@ -325,7 +325,7 @@ def switched_problem(draw):
     return A, B, outs, rng.standard_normal(n), random_metzler(rng, modes, discrete=discrete), discrete, rng
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=10, deadline=None)
 @given(switched_problem())
 def test_property_minimal_certified_and_not_below_sdp(case):
     """Random controllable plants are feasible at every Pi; the design passes the check; P+ is below

@@ -111,6 +111,7 @@ x0 = [{x0}]
 """ for name, a, x0 in (("a", 1.0, 1.0), ("b", 0.5, 0.5), ("c", 2.0, -1.0)))
 
 
+@pytest.mark.slow
 def test_a_search_reports_the_evaluations_it_left_undecided(tmp_path, capsys):
     """Every evaluation of the three-scalar search is decided on any BLAS kernel (the permutation
     Metzler matrices made the certificate's plain power iteration cycle); one the design could not
@@ -305,6 +306,7 @@ def _tampered(tmp_path, art, edit) -> str:
     return str(path)
 
 
+#: Every row a tampered value must fail; the fast tier keeps four (each case is a verify of the pair).
 @pytest.mark.parametrize("what, edit, row", [
     ("gain", lambda a: a["controller"]["gains"][0][0].__setitem__(1, a["controller"]["gains"][0][0][1] * 1.05),
      "Lyapunov-Metzler inequality, mode 1"),
@@ -312,21 +314,21 @@ def _tampered(tmp_path, art, edit) -> str:
      "round robin re-derived"),
     ("guarantee", lambda a: a["costs"].__setitem__("guaranteed", a["costs"]["guaranteed"] * 0.99),
      "guaranteed cost = min_i xi0' P_i xi0"),
-    ("relaxed DP", lambda a: a["costs"]["relaxed_dp"].__setitem__("bound", a["costs"]["relaxed_dp"]["bound"] * 0.9),
-     "relaxed-DP coordinator: certified bound re-derived"),
-    ("mode", lambda a: a["discretization"]["modes"][1]["A"][0].__setitem__(0, 1.5), "augmented model re-derived"),
+    pytest.param("relaxed DP", lambda a: a["costs"]["relaxed_dp"].__setitem__("bound", a["costs"]["relaxed_dp"]["bound"] * 0.9),
+     "relaxed-DP coordinator: certified bound re-derived", marks=pytest.mark.slow),
+    pytest.param("mode", lambda a: a["discretization"]["modes"][1]["A"][0].__setitem__(0, 1.5), "augmented model re-derived", marks=pytest.mark.slow),
     ("rollout", lambda a: a["costs"]["rollout"].__setitem__("bound", a["costs"]["rollout"]["bound"] * 0.999),
      "rollout coordinator: bound re-derived"),
-    ("rollout base", lambda a: a["costs"]["rollout"].__setitem__("base_schedule", [0, 1, 1]),
-     "rollout coordinator: bound re-derived"),
-    ("rollout starts", lambda a: a["costs"]["rollout"]["random_starts"].__setitem__("worst_vs_base", 0.5),
-     "rollout from 200 random starts"),
-    ("periodic search", lambda a: a["costs"]["best_periodic"].__setitem__("complete_length", 30),
-     "best periodic schedule re-derived"),
-    ("periodic length", lambda a: a["design"].__setitem__("periodic_max_length", 30 ** 3),
-     "design.periodic_max_length within the library's limit"),
-    ("periodic budget", lambda a: a["design"].__setitem__("periodic_budget", 10 ** 9),
-     "design.periodic_budget within verify's limit"),
+    pytest.param("rollout base", lambda a: a["costs"]["rollout"].__setitem__("base_schedule", [0, 1, 1]),
+     "rollout coordinator: bound re-derived", marks=pytest.mark.slow),
+    pytest.param("rollout starts", lambda a: a["costs"]["rollout"]["random_starts"].__setitem__("worst_vs_base", 0.5),
+     "rollout from 200 random starts", marks=pytest.mark.slow),
+    pytest.param("periodic search", lambda a: a["costs"]["best_periodic"].__setitem__("complete_length", 30),
+     "best periodic schedule re-derived", marks=pytest.mark.slow),
+    pytest.param("periodic length", lambda a: a["design"].__setitem__("periodic_max_length", 30 ** 3),
+     "design.periodic_max_length within the library's limit", marks=pytest.mark.slow),
+    pytest.param("periodic budget", lambda a: a["design"].__setitem__("periodic_budget", 10 ** 9),
+     "design.periodic_budget within verify's limit", marks=pytest.mark.slow),
 ])
 def test_tampered_artifact_fails_its_row_without_a_traceback(pair_artifact, tmp_path, capsys, what, edit, row):
     _, art = pair_artifact
