@@ -24,8 +24,11 @@ from synth.spec import parse_spec
 
 SCHEMA_FILE = ROOT / "synth" / "schema" / "artifact.schema.json"
 
-#: Design specs (identification specs are run by `synth identify`).
-SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml") if "identification" not in tomllib.loads(p.read_text()))
+#: Design specs (identification specs are run by `synth identify`).  The three- and mixed-member
+#: networks write the pair's keys with more members and take seconds of references each: their
+#: artifacts are validated when the slow tier writes them (write_artifact validates every artifact).
+SPECS = sorted(p.name for p in PLANTS_DIR.glob("*.toml") if "identification" not in tomllib.loads(p.read_text())
+               and p.name not in ("ip02-trio-network.toml", "ip02-wheel-network.toml"))
 
 #: Smaller sweeps and grids for the slow shipped specs: the same keys and shapes of artifact in a
 #: few seconds (the full specs are solved and verified in test_shipped_specs.py).

@@ -442,7 +442,7 @@ def test_necessary_condition_certificate():
     assert not prob.common_plant
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(2, 6), modes=st.sampled_from([2, 3]), discrete=st.booleans(),
        decades=st.sampled_from([0.0, 1.5, 3.0]))
 def test_common_plant_is_feasible_at_every_pi_by_newton_alone(seed, n, modes, discrete, decades):

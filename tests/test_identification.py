@@ -260,6 +260,7 @@ def test_main_identify_writes_parameters(tmp_path, capsys):
     assert "A_eq" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # draws the four identification panels (1.5 s)
 def test_main_identify_plot(tmp_path):
     pytest.importorskip("matplotlib")
     out, png = tmp_path / "id.json", tmp_path / "id.png"

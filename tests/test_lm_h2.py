@@ -335,6 +335,7 @@ def small_discrete():
     return data, grid, gridmod.solve_grid(data, grid, jobs=1)
 
 
+@pytest.mark.slow  # starts loky workers; the Riccati grid's jobs test keeps the fast tier's
 def test_two_jobs_same_grid(small_discrete):
     """joblib with 2 loky workers, chunked, each compiling once: the same grid as in-process."""
     data, grid, ref = small_discrete

@@ -173,7 +173,7 @@ def _family(seed: int, n: int, modes: int, decades: float):
 
 @pytest.mark.parametrize("seed, n, modes, period, step, vmax, decades", [
     (11, 3, 2, 0.1, 0.5, None, 1.0), (12, 4, 2, 0.1, 0.5, None, 2.0), (13, 3, 3, 0.1, 1.0, None, 1.5),
-    (14, 3, 2, None, 2.0, 4.0, 1.0), (15, 5, 2, None, 2.0, 4.0, 2.0),
+    (14, 3, 2, None, 2.0, 4.0, 1.0), pytest.param(15, 5, 2, None, 2.0, 4.0, 2.0, marks=pytest.mark.slow),
 ])
 def test_ordinary_plants_fresh_artifact_verifies(seed, n, modes, period, step, vmax, decades):
     """Issue 11 section 3: on unstable plants scaled over several decades every grid point is
@@ -272,6 +272,7 @@ def test_sdp_evaluator_artifact_verifies(write_spec, tmp_path, capsys):
     assert "grid points re-derived by coupled Riccati" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # a fresh interpreter per case (2.8 s)
 def test_a_riccati_design_imports_no_cvxpy_unless_cross_checked(tmp_path):
     """The SDP stack (cvxpy, and scipy.stats through it: half a second of a command's start) is
     imported only by what solves SDPs: a Riccati design of the shipped IP02 spec does without it,

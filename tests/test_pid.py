@@ -265,6 +265,7 @@ def test_table3_pid_falls_in_the_pulse_test(plant, table3):
     assert r.fell and r.t_end < 5.0
 
 
+@pytest.mark.slow  # a nonlinear pulse experiment (3 s)
 def test_placement_holds_the_pulse(plant):
     """Poles {-6.72 +- 12.9j, -10, -1} at +-12 V: held; first excursion -0.0040 rad (the seed's
     placement, with other gains, 0.0035 rad); it settles at the friction-shifted rest -1.5 mrad."""

@@ -300,6 +300,7 @@ def test_a_signal_to_the_solve_process_stops_its_workers(tmp_path, sig, code):
     assert not out.exists()
 
 
+@pytest.mark.slow  # waits for a child process to be interrupted (3 s)
 def test_ctrl_c_is_one_line_and_exit_130(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text((PLANTS_DIR / "furuta-sida-pbc.toml").read_text())   # a long sweep

@@ -35,7 +35,8 @@ CERTIFIED_DEG = {"furuta-sida-pbc.toml": 8.9, "furuta-lqr-appendix-c.toml": 26.5
 #: their reference schedules and simulate every member (tests/test_network_specs.py runs the pair
 #: on a coarse grid in the fast tier): slow tier.
 _NETWORKS = {"ip02-pair-network.toml", "ip02-wheel-network.toml", "ip02-trio-network.toml"}
-_SLOW = set(ROA_DEG) | {"rwp-pid-wheel-integral.toml", "rwp-pid-implemented.toml", "ip02-continuous-h2.toml"} | _NETWORKS
+_SLOW = set(ROA_DEG) | {"rwp-pid-wheel-integral.toml", "rwp-pid-implemented.toml", "rwp-pid-designed.toml",
+                        "ip02-continuous-h2.toml"} | _NETWORKS
 _SWEPT = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n for n in SPECS]
 
 
