@@ -29,9 +29,39 @@ def pytest_addoption(parser):
                      help="also run the slow tier (docs commands, the benchmarks smoke run, nonlinear sweeps)")
 
 
+#: Tests of more than about a second of their own on two cores (measured, `--durations`) whose
+#: ground another fast-tier test covers at a smaller size: the slow tier runs them (CI runs both
+#: tiers). The fast tier is what a newcomer runs first and must stay well under 90 s on a loaded
+#: two-core machine.
+SECOND_TIER = (
+    "tests/test_coupled_riccati.py::test_property_minimal_certified_and_not_below_sdp",
+    "tests/test_coupled_riccati.py::test_common_plant_is_feasible_at_every_pi_by_newton_alone",
+    "tests/test_network_specs.py::test_stored_references_are_the_library_s",
+    "tests/test_network_specs.py::test_a_search_that_settles_on_a_worse_order_gives_way_to_the_best_order",
+    "tests/test_network_specs.py::test_three_members_are_searched_by_default",
+    "tests/test_network_specs.py::test_tampered_artifact_fails_its_row_without_a_traceback[guarantee",
+    "tests/test_network_specs.py::test_tampered_artifact_fails_its_row_without_a_traceback[rollout",
+    "tests/test_network_specs.py::test_tampered_artifact_fails_its_row_without_a_traceback[round",
+    "tests/test_lm_h2_pipeline.py::test_random_plant_guarantee_holds_in_simulation[6-",
+    "tests/test_lm_h2_pipeline.py::test_aircraft_pitch_fresh_artifact_passes_its_verify",
+    "tests/test_lm_h2_pipeline.py::test_plot_command_draws_grid_and_trajectories",
+    "tests/test_lm_h2.py::test_random_plants_riccati_and_sdp_agree[4-",
+    "tests/test_lm_h2.py::test_ip02_continuous_riccati_and_sdp_agree",
+    "tests/test_schedules.py::test_trio_reference_costs",
+    "tests/test_pid.py::test_table3_pid_falls_in_the_pulse_test",
+    "tests/test_switching_rule.py::test_random_three_mode_designs_keep_their_guarantee[2]",
+    "tests/test_parallel.py::test_solve_with_an_unreachable_scheduler_is_one_line_and_writes_nothing",
+    "tests/test_architecture.py::test_no_cycle_between_modules",
+    "tests/test_architecture.py::test_no_private_name_crosses_a_module",
+)
+
+
 def pytest_collection_modifyitems(config, items):
-    """The default run is the fast tier: tests marked ``slow`` are deselected unless ``--slow`` (or a
-    ``-m`` expression that names them) asks for them."""
+    """The default run is the fast tier: tests marked ``slow`` (and those of :data:`SECOND_TIER`)
+    are deselected unless ``--slow`` (or a ``-m`` expression that names them) asks for them."""
+    for it in items:
+        if it.nodeid.startswith(SECOND_TIER):
+            it.add_marker(pytest.mark.slow)
     if config.getoption("--slow") or "slow" in (config.getoption("-m") or ""):
         return
     slow = [it for it in items if it.get_closest_marker("slow")]
