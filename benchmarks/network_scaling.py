@@ -201,12 +201,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="M = 2, 3, 4 and the T = 0.1 s carts only")
     ap.add_argument("--out", default=str(ROOT / "docs" / "network-scaling.md"), help="markdown file to write")
+    ap.add_argument("--carts-only", action="store_true", help="leave out the random-member family")
     args = ap.parse_args(argv)
     sizes = QUICK_SIZES if args.quick else SIZES
     families: dict[str, list[dict[str, Any]]] = {}
     plan = [(f"IP02 carts, T = {T:g} s", (lambda M, T=T: cart_spec(M, T)), f"carts-T{T:g}")
             for T in ((0.1,) if args.quick else (0.02, 0.1))]
-    plan.append(("random linear members (2 states, 1 input), T = 0.1 s", lambda M: random_spec(M, 0.1), "random"))
+    if not args.carts_only:
+        plan.append(("random linear members (2 states, 1 input), T = 0.1 s", lambda M: random_spec(M, 0.1), "random"))
     with tempfile.TemporaryDirectory(prefix="synth-scaling-") as tmp:
         for title, make, tag in plan:
             rows = []
