@@ -829,7 +829,11 @@ class _Escaping:
         self._stream = stream
 
     def write(self, text: str) -> int:
-        self._stream.write(_UNSAFE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text))
+        # a progress line redraws itself with one leading carriage return (synth.parallel.Progress):
+        # that one is synth's own and passes; every other control character is escaped
+        lead = "\r" if text.startswith("\r") else ""
+        body = text[len(lead):]
+        self._stream.write(lead + _UNSAFE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), body))
         return len(text)
 
     def __getattr__(self, name):
@@ -839,7 +843,8 @@ class _Escaping:
 def _name(art: dict) -> str:
     """The artifact's name for one line of output: newlines (and every other control character,
     :class:`_Escaping`) escaped, so a name cannot start a line of its own."""
-    return str(art.get("name", "")).replace("\n", "\\n")
+    name = str(art.get("name", "")).replace("\n", "\\n")
+    return _UNSAFE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), name)
 
 
 def main(argv: list[str] | None = None) -> int:

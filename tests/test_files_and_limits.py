@@ -248,3 +248,14 @@ def test_an_initial_state_whose_costs_overflow_is_refused_naming_its_key(tmp_pat
     spec.write_text(text[:i] + "x0 = [1e200, 0.0, 0.0, 0.0]" + text[text.index("\n", i):])
     assert main(["solve", str(spec), "--out", str(tmp_path / "a.json")]) == 2
     _one_line(capsys, "plant.members[0].x0")
+
+
+def test_a_progress_line_keeps_its_carriage_return_and_a_name_does_not():
+    import io
+
+    from synth.cli import _Escaping, _name
+
+    out = io.StringIO()
+    _Escaping(out).write("\rlm-h2 grid 50 %   ")
+    assert out.getvalue() == "\rlm-h2 grid 50 %   "
+    assert _name({"name": "\rsynth: forged\n"}) == "\\rsynth: forged\\n"
