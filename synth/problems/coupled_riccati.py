@@ -1242,17 +1242,17 @@ def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarra
             bound = op.diagonal_bound()
             if not bound < (1.0 if prob.discrete else 0.0):
                 return None
-        Y = op.solve(I, x0=y0, fallback=fallback)
-        if Y is None:
-            if failures is not None and op.failure:
+        def solved(rhs, start):
+            out = op.solve(rhs, x0=start, fallback=fallback)
+            if out is None and failures is not None and op.failure:
                 failures.append(op.failure)
+            return out
+
+        Y = solved(I, y0)
+        if Y is None or not op.certifies(Y):
             return None
-        if not op.certifies(Y):
-            return None
-        P = op.solve(QK, x0=x0, fallback=fallback)
+        P = solved(QK, x0)
         if P is None:
-            if failures is not None and op.failure:
-                failures.append(op.failure)
             return None
     return (P, Y) if identity_too else P
 
