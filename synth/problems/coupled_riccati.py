@@ -208,7 +208,7 @@ import numpy as np
 import scipy.linalg
 
 from synth.errors import ArgumentError, SolverError
-from synth.problems.stein import CoupledOperator, Vech, couple, coupled_radius, dense_route
+from synth.problems.stein import CoupledOperator, Vech, couple, coupled_radius
 
 #: Result statuses.
 FEASIBLE = "feasible"
@@ -233,6 +233,10 @@ CHEAP_CONTROL_RTOL = 1e-10
 DIVERGENCE_NORM = 1e12
 #: Power iterations of the certificate search.
 CERTIFICATE_ITER = 100
+#: Steps over which the value iteration's increments must grow, on average by more than
+#: ``GROWTH_RATE`` per step, before a certificate of infeasibility is looked for.
+GROWTH_WINDOW = 10
+GROWTH_RATE = 1e-4
 # Marks a spectral radius computed on first access.
 _LAZY = object()
 
@@ -317,6 +321,11 @@ class CoupledRiccatiProblem:
     def common_plant(self) -> bool:
         """Every mode has the same ``(A_i, B_i)`` (the Lyapunov-Metzler design of one plant)."""
         return len(self._groups) == 1
+
+    @property
+    def unknowns(self) -> int:
+        """Unknowns ``N n(n+1)/2`` of one closed-loop coupled Stein / Lyapunov solve (its work)."""
+        return self.modes * self._vech.s
 
     def solve(
         self,
@@ -414,9 +423,9 @@ class CoupledRiccati:
         Discrete: ``rho`` of ``L(P)_i = Acl_i'(sum_j pi_ji P_j) Acl_i`` (the
         data as given, no margin) at ``K``; continuous: the spectral abscissa
         of ``Lambda(P)_i = He{P_i Acl_i} + sum_j pi_ji P_j``.  ``None`` when
-        not feasible.  Computed at the solve on the dense route (where it is checked too), on
-        first access on the Krylov route (where the verified certificate ``Y`` of the final
-        gains proves the same bound and the radius is an ARPACK search of its own).
+        not feasible.  Computed on first access: the verified certificate ``Y`` of the final
+        gains already proves the bound, and the radius is an eigenvalue problem of its own
+        (dense up to :data:`synth.problems.stein.DENSE_UNKNOWNS` unknowns, ARPACK beyond).
     reason : str
         Plain words: ``"converged"``, the certificate, or why unresolved.
     seconds : float
@@ -447,8 +456,8 @@ class CoupledRiccati:
     Pi: np.ndarray = field(repr=False)
     certificate: tuple[np.ndarray, ...] = field(default=(), repr=False)
     problem: CoupledRiccatiProblem | None = field(default=None, repr=False)
-    # The radius, or _LAZY: computed on first access (a Krylov-route result, whose stability is
-    # certified by Y and whose radius is an eigenvalue search of its own).
+    # The radius, or _LAZY: computed on first access (a feasible result, whose stability is
+    # certified by Y and whose radius is an eigenvalue problem of its own).
     _radius_value: Any = field(default=None, repr=False)
 
     @property
@@ -471,6 +480,10 @@ class CoupledRiccati:
     def gradient(self, x0: np.ndarray, *, mode: int | None = None) -> CostGradient:
         """:func:`coupled_riccati_gradient` of this result."""
         return coupled_riccati_gradient(self, x0, mode=mode)
+
+    def gradients(self, x0: np.ndarray) -> np.ndarray:
+        """:func:`coupled_riccati_gradients` of this result: every mode's gradient, ``(N, N, N)``."""
+        return coupled_riccati_gradients(self, x0)
 
     def strict_lyapunov(self, eps: float = 1e-9) -> tuple[np.ndarray, ...]:
         """Lyapunov matrices that satisfy the margin inequalities *strictly* at the gains ``K``.
@@ -848,7 +861,7 @@ def coupled_riccati_gradient(
                             argument="result")
     prob = result.problem
     x = _vector(x0, prob.n, "x0")
-    N, n = prob.modes, prob.n
+    N = prob.modes
     costs = [float(x @ P @ x) for P in result.P]
     if mode is None:
         k = int(np.argmin(costs))
@@ -856,6 +869,33 @@ def coupled_riccati_gradient(
         if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < N:
             raise ArgumentError(f"expected a mode in 0..{N - 1} but found {mode!r}", argument="mode")
         k = int(mode)
+    return CostGradient(_adjoint_gradients(result, x, (k,))[0], costs[k], k)
+
+
+def coupled_riccati_gradients(result: CoupledRiccati, x0: np.ndarray) -> np.ndarray:
+    """The gradients of every mode's cost at once: ``out[k]`` is
+    ``coupled_riccati_gradient(result, x0, mode=k).gradient`` (one adjoint operator, ``N`` right
+    sides).
+
+    Raises
+    ------
+    ArgumentError
+        ``result`` not feasible, ``x0`` out of range.
+    """
+    if not isinstance(result, CoupledRiccati) or result.problem is None:
+        raise ArgumentError(f"expected a CoupledRiccati result but found {type(result).__name__}",
+                            argument="result")
+    if result.status != FEASIBLE:
+        raise ArgumentError(f"expected a feasible result but found status {result.status!r}",
+                            argument="result")
+    x = _vector(x0, result.problem.n, "x0")
+    return _adjoint_gradients(result, x, tuple(range(result.problem.modes)))
+
+
+def _adjoint_gradients(result: CoupledRiccati, x: np.ndarray, modes: tuple[int, ...]) -> np.ndarray:
+    """``d(x' P_k x)/d pi_ji`` for each ``k`` of ``modes``, stacked ``(len(modes), N, N)``."""
+    prob = result.problem
+    N, n = prob.modes, prob.n
     Pi = result.Pi
     K = np.zeros((N, prob._B.shape[2], n))
     for i in range(N):
@@ -867,21 +907,20 @@ def coupled_riccati_gradient(
     Acl = prob._A - prob._B @ K
     # J = <C, P> with C = x0 x0' in block k; the adjoint solution W of T*(W) = C gives
     # dJ/dpi_ab = <W_b, dT/dpi_ab applied to P> (module docstring, "Gradients").
-    C = np.zeros((N, n, n))
-    C[k] = np.outer(x, x)
+    C = np.zeros((len(modes), N, n, n))
+    for a, k in enumerate(modes):
+        C[a, k] = np.outer(x, x)
     with np.errstate(all="ignore"):
         W = _operator(prob, Pi, Acl).solve(C, adjoint=True)
         if W is None:
             raise SolverError("the adjoint equation of the coupled Riccati fixed point is singular or "
                               "its iterative solve failed")
-        grad = np.empty((N, N))
-        for b in range(N):
-            # discrete: tr(W_b Acl_b' P_a Acl_b) = tr(Acl_b W_b Acl_b' P_a); continuous: tr(W_b P_a)
-            Wb = Acl[b] @ W[b] @ Acl[b].T if prob.discrete else W[b]
-            grad[:, b] = np.tensordot(Pst, Wb, axes=([1, 2], [0, 1]))
+        # discrete: tr(W_b Acl_b' P_a Acl_b) = tr(Acl_b W_b Acl_b' P_a); continuous: tr(W_b P_a)
+        Wb = Acl @ W @ np.swapaxes(Acl, 1, 2) if prob.discrete else W
+        grad = np.einsum("aij,kbij->kab", Pst, Wb, optimize=True)
     if not np.all(np.isfinite(grad)):
         raise SolverError("the adjoint equation of the coupled Riccati fixed point is singular")
-    return CostGradient(grad, costs[k], k)
+    return grad
 
 
 # --- the solve ------------------------------------------------------------------------------
@@ -952,10 +991,10 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
         if out[0] == FEASIBLE:
             _, P, K = out
             residual = _residual(prob, Pi, P)
-            # The final gains passed the certificate of _stabilizing_solve (both routes); the dense
-            # route checks the radius too, the Krylov route leaves its eigenvalue search for later.
-            dense = dense_route(prob.modes * prob._vech.s, prob.dense_unknowns)
-            radius = _radius(prob, Pi, K) if dense else _LAZY
+            # The final gains passed the certificate of _stabilizing_solve (both routes), which proves
+            # the bound on the radius; the radius itself is an eigenvalue problem of its own (a dense
+            # one of N n(n+1)/2 unknowns, or ARPACK), computed when asked for.
+            radius = _LAZY
             ok = (np.all(np.isfinite(P)) and np.isfinite(residual) and residual <= RESIDUAL_TOL
                   and (radius is _LAZY or radius is not None and np.isfinite(radius)
                        and (radius < 1.0 - prob.margin if prob.discrete else radius < -prob.margin))
@@ -1054,6 +1093,7 @@ def _value_steps(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *, eps
     next_certificate = 20
     growth: list[float] = []
     inc_ratio: list[float] = []
+    incs: list[float] = []
     norm = 0.0
     for t in range(max(max_iter, 0)):
         st.value_steps += 1
@@ -1092,9 +1132,12 @@ def _value_steps(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *, eps
             return ("converged-unstable",)
         if norm > DIVERGENCE_NORM * qscale:
             return ("diverged", P / norm, growth[-1] if growth else math.inf)
-        # Increments growing geometrically (not a convergence from below, whose increments
-        # shrink): look for a certificate now and then (each attempt is a power iteration).
-        diverging = len(inc_ratio) >= 10 and min(inc_ratio[-10:]) > 1.0 + 1e-4
+        # Increments growing geometrically over the last GROWTH_WINDOW steps (not a convergence
+        # from below, whose increments shrink; a near-permutation Pi makes them oscillate with the
+        # period of its cycle, so the window's product is taken, not each ratio): look for a
+        # certificate now and then (each attempt is a power iteration).
+        incs.append(inc)
+        diverging = _growing(incs)
         if diverging and t + 1 >= next_certificate:
             next_certificate = 2 * (t + 1)
             if _cone_certificate(prob, Pi, P / norm) is not None:
@@ -1109,8 +1152,18 @@ def _value_steps(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *, eps
                 if need > 10 * left:
                     return ("stalled", (f"slow convergence near the feasibility boundary (contraction "
                                         f"factor {contraction:.6f} per step after {t + 1} steps)"))
+    if norm > 0 and _growing(incs) and _cone_certificate(prob, Pi, P / norm) is not None:
+        return ("diverged", P / norm, growth[-1])
     return ("stalled", f"no stabilizing gains within {st.value_steps} value iterations"
             + (f" (contraction factor {contraction:.6f})" if math.isfinite(contraction) else ""))
+
+
+def _growing(incs: list[float]) -> bool:
+    """Whether the value iteration's increments grew by more than ``1 + GROWTH_RATE`` per step on
+    average over the last :data:`GROWTH_WINDOW` steps."""
+    w = GROWTH_WINDOW
+    return (len(incs) > w and incs[-1 - w] > 0
+            and incs[-1] / incs[-1 - w] > (1.0 + GROWTH_RATE) ** w)
 
 
 def _riccati_step(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q: np.ndarray):
