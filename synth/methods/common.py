@@ -10,6 +10,7 @@ import numpy as np
 
 from synth import spec_fields as sf
 from synth.errors import SpecError
+from synth.synthesis import grid as gridmod
 
 
 def mat(M) -> list:
@@ -92,8 +93,13 @@ def search_lines(art: dict[str, Any]) -> list[str]:
         lines.append(line)
         unresolved = sum(e.get("status") == "unresolved" for e in evs)
         if unresolved:
+            lyap = (art.get("controller") or {}).get("lyapunov") or [[]]
+            n, N = len(lyap[0]), len(lyap)
+            by = (f"the Riccati iteration; no SDP fallback above {gridmod.SDP_FALLBACK_UNKNOWNS} unknowns, "
+                  f"here {N * n * (n + 1) // 2}" if N * n * (n + 1) // 2 > gridmod.SDP_FALLBACK_UNKNOWNS
+                  else "the Riccati iteration or the SDP fallback")
             lines.append(f"search: {unresolved} of {len(evs)} evaluations unresolved (neither certified nor "
-                         "refuted by the Riccati iteration or the SDP fallback; not used)")
+                         f"refuted by {by}; not used)")
     grid = art.get("grid")
     if grid and grid.get("status") is not None:
         flat = grid["status"] if "points" in grid else [s for row in grid["status"] for s in row]

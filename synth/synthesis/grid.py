@@ -59,6 +59,7 @@ from synth import parallel
 from synth.errors import ArgumentError, SolverError
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
+from synth.problems import riccati_blocks as blocks
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.synthesis.metzler import MetzlerGrid
 
@@ -95,6 +96,11 @@ INFEASIBLE = "infeasible"
 UNRESOLVED = "unresolved"
 #: Coupled Riccati problems kept per process (keyed by the data).
 _RICCATI_CACHE_SIZE = 8
+#: Unknowns ``N n(n+1)/2`` of the Lyapunov matrices above which a point the Riccati evaluator leaves
+#: unresolved is not handed to the SDPs but stays unresolved (reported as such): an interior point
+#: of three IP02 carts on one channel (360 unknowns) takes 21 s of Clarabel, of four carts (840)
+#: 8 minutes and 0.8 GB, of eight carts the compile alone exhausts 16 GB.
+SDP_FALLBACK_UNKNOWNS = 400
 
 
 @dataclass(frozen=True, eq=False)
@@ -424,44 +430,48 @@ def sdp_cross_check(data: lmp.LMData, formulation: str, Pi: np.ndarray, k: int, 
 _RICCATI: OrderedDict[bytes, crmod.CoupledRiccatiProblem] = OrderedDict()
 
 
-def riccati_problem(data: lmp.LMData, *, given: bool = False) -> crmod.CoupledRiccatiProblem:
+def riccati_problem(data: lmp.LMData, *, given: bool = False):
     """The coupled Riccati equations of ``data`` (same margin as the SDPs), cached per process.
 
-    When ``data`` is balanced (per-mode coordinates from the single-mode Riccati solutions), the
-    equations are solved in the coordinates where the mean of those solutions is ``I``
-    (``coordinates`` of :func:`~synth.problems.coupled_riccati.coupled_riccati_problem`: a
-    congruence common to the modes; results in the given coordinates); ``given=True``: in the
-    coordinates as given (the second try of a point the first leaves unresolved).
+    Split into independent blocks of states when the data split (a network's members:
+    :mod:`synth.problems.riccati_blocks`), else one
+    :class:`~synth.problems.coupled_riccati.CoupledRiccatiProblem`.  When ``data`` is balanced
+    (per-mode coordinates from the single-mode Riccati solutions), each block is solved in the
+    coordinates where its part of the mean of those solutions is ``I`` (``coordinates`` of
+    :func:`~synth.problems.coupled_riccati.coupled_riccati_problem`: a congruence common to the
+    modes; results in the given coordinates); ``given=True``: in the coordinates as given (the
+    second try of a point the first leaves unresolved).
     """
     key = data.key() + (b"given" if given else b"")
     if key in _RICCATI:
         _RICCATI.move_to_end(key)
         return _RICCATI[key]
-    prob = crmod.coupled_riccati_problem(list(data.A), list(data.B), list(data.E), list(data.F),
-                                         discrete=data.discrete, margin=data.margin,
-                                         coordinates=None if given else common_coordinates(data))
+    prob = blocks.riccati_problem(list(data.A), list(data.B), list(data.E), list(data.F),
+                                  discrete=data.discrete, margin=data.margin,
+                                  reference=None if given else reference_scale(data))
     _RICCATI[key] = prob
     while len(_RICCATI) > _RICCATI_CACHE_SIZE:
         _RICCATI.popitem(last=False)
     return prob
 
 
-def common_coordinates(data: lmp.LMData) -> np.ndarray | None:
-    """``T`` with ``T' Pbar T = I`` for the mean ``Pbar`` of the balancing matrices of ``data``.
+def reference_scale(data: lmp.LMData) -> np.ndarray | None:
+    """The mean ``Pbar`` of the balancing matrices of ``data``, or ``None`` when not balanced.
 
     ``data.coordinates[i] = L_i^{-T}`` with ``L_i L_i' = P_ref,i`` (plus its floor), so
-    ``P_ref,i = (T_i T_i')^{-1}``.  ``None`` when the data are not balanced.
+    ``P_ref,i = (T_i T_i')^{-1}``.
     """
     Ts = data.coordinates
     n = data.n
     if all(np.array_equal(T, np.eye(n)) for T in Ts):
         return None
-    Pbar = sum(np.linalg.inv(T @ T.T) for T in Ts) / len(Ts)
-    lam, V = np.linalg.eigh(0.5 * (Pbar + Pbar.T))
-    top = float(lam.max())
-    if not (np.isfinite(top) and top > 0):
-        return None
-    return V / np.sqrt(np.maximum(lam, 1e-12 * top))
+    return sum(np.linalg.inv(T @ T.T) for T in Ts) / len(Ts)
+
+
+def common_coordinates(data: lmp.LMData) -> np.ndarray | None:
+    """``T`` with ``T' Pbar T = I`` for the mean ``Pbar`` of :func:`reference_scale`, or ``None``."""
+    Pbar = reference_scale(data)
+    return None if Pbar is None else blocks.coordinates_for(Pbar)
 
 
 def _sdp_point(data: lmp.LMData, formulation: str, probs, Pi: np.ndarray, solver_options, path: str):
@@ -559,6 +569,12 @@ def _evaluate(data, formulation, evaluator, Pi, start, gradients, solver_options
                                     seconds=time.perf_counter() - t0), ctime)
         fallback = True
         detail = f"Riccati unresolved ({r.reason}); "
+        unknowns = N * data.n * (data.n + 1) // 2
+        if unknowns > SDP_FALLBACK_UNKNOWNS:
+            return (PointEvaluation(Pi, np.full(N, np.nan), UNRESOLVED, "riccati",
+                                    detail=detail + (f"no SDP fallback: its {unknowns} Lyapunov unknowns are above "
+                                                     f"{SDP_FALLBACK_UNKNOWNS}"),
+                                    seconds=time.perf_counter() - t0), ctime)
     probs, ctime = compiled_problems(data, formulation)
     costs, status, sdp_detail, gains, book, c2 = _sdp_point(data, formulation, probs, Pi, solver_options, path)
     ctime += c2
@@ -577,7 +593,7 @@ def _evaluate(data, formulation, evaluator, Pi, start, gradients, solver_options
 
 def _gradients(r: crmod.CoupledRiccati, x0: np.ndarray) -> np.ndarray | None:
     try:
-        return np.stack([crmod.coupled_riccati_gradient(r, x0, mode=k).gradient for k in range(len(r.P))])
+        return r.gradients(x0)
     except (SolverError, ArgumentError):  # a singular adjoint system: no gradient, the point still counts
         return None
 
