@@ -17,6 +17,7 @@ from synth.controllers.state_feedback import BudgetedSwitchedFeedback
 from synth.errors import ArgumentError, SolverError
 from synth.linear import SwitchedModel, as_matrix
 from synth.problems import coupled_riccati as crmod
+from synth.problems import riccati_blocks
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
 from synth.simulate import (
@@ -50,7 +51,7 @@ EVALUATION_MATCH = 1e-6
 REDERIVE_ALL = 200
 REDERIVE_SAMPLE = 64
 #: ... and at most this many unknowns of the coupled equations in all (points times N n(n+1)/2):
-#: a point of eight carts is 6560 unknowns and seconds, so big problems re-derive a seeded sample
+#: a point of eight carts is 960 unknowns in its eight blocks (6560 unsplit), so big problems re-derive a seeded sample
 #: (at least REDERIVE_MIN points and the best) instead of every evaluation.
 REDERIVE_WORK = 10_000
 REDERIVE_MIN = 4
@@ -364,7 +365,7 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
     discrete = rb.period is not None
     A, B = _plant_matrices(rb.design_model)
     try:
-        prob = crmod.coupled_riccati_problem(A, B, [f[0] for f in factors],
+        prob = riccati_blocks.riccati_problem(A, B, [f[0] for f in factors],
                                              [f[1] for f in factors], modes=len(factors), discrete=discrete,
                                              margin=margin)
     except ArgumentError as exc:
@@ -372,13 +373,12 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
                       str(exc))]
     low = None
     if any(by == "sdp" for _, _, _, by in pts):
-        low = crmod.coupled_riccati_problem(A, B, [f[0] for f in factors],
+        low = riccati_blocks.riccati_problem(A, B, [f[0] for f in factors],
                                             [f[1] for f in factors], modes=len(factors), discrete=discrete,
                                             margin=margin * tolerances.LMI_CHECK / tolerances.LM_MARGIN)
     costs = np.array([np.nan if c is None else float(c) for _, c, _, _ in pts])
     best = int(np.nanargmin(costs)) if np.isfinite(costs).any() else None
-    n = np.asarray(A[0] if np.ndim(A) == 3 else A).shape[0]
-    unknowns = len(factors) * n * (n + 1) // 2
+    unknowns = prob.unknowns
     cap = max(REDERIVE_MIN, min(REDERIVE_ALL, REDERIVE_WORK // max(unknowns, 1)))
     if len(pts) <= cap:
         idx = list(range(len(pts)))
@@ -434,14 +434,44 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
     if best is not None:
         chosen = np.asarray(art["controller"]["metzler"], float)
         Pi_best, c_best = pts[best][0], costs[best]
-        same = chosen.shape == Pi_best.shape and bool(np.allclose(chosen, Pi_best, atol=1e-12))
         stored = (art.get("costs") or {}).get("guaranteed")
+        order = _round_robin_order(art)
+        if order is not None:
+            # A network design keeps the best cyclic order's point when it beats the evaluations
+            # (extra.chosen): controller.metzler is that order's cyclic permutation, and the guarantee
+            # is at most the best evaluation's cost (up to the margin's share).
+            same = chosen.shape == order.shape and bool(np.array_equal(chosen, order))
+            rel = np.inf if stored is None else stored / c_best - 1.0
+            ok = same and rel <= tolerances.SDP_COST
+            rows.append(Check(f"controller.metzler: the best round robin's order, below the best of the {what}",
+                              rel, f"<= {tolerances.SDP_COST:g}", ok,
+                              f"guaranteed {stored:.8g} at the cyclic permutation of the round robin's order; best "
+                              f"of the {what} {c_best:.8g} (point {best})"
+                              + ("" if same else "; controller.metzler is not that permutation")))
+            return rows
+        same = chosen.shape == Pi_best.shape and bool(np.allclose(chosen, Pi_best, atol=1e-12))
         rel = np.inf if stored is None else abs(stored / c_best - 1.0)
         ok = same and rel <= tolerances.SDP_COST
         rows.append(Check(f"controller.metzler is the best of the {what}", rel, f"<= {tolerances.SDP_COST:g}", ok,
                           f"best stored cost {c_best:.6g} at point {best}; guaranteed {stored}"
                           + ("" if same else "; controller.metzler differs from that point")))
     return rows
+
+
+def _round_robin_order(art: dict) -> np.ndarray | None:
+    """The cyclic permutation of a network artifact's round robin order when the design chose it
+    (``extra.chosen``), else ``None``."""
+    if (art.get("extra") or {}).get("chosen") != "round robin order":
+        return None
+    sched = ((art.get("network") or {}).get("round_robin") or {}).get("schedule")
+    N = len(np.asarray(art["controller"]["metzler"]))
+    if not sched or sorted(sched) != list(range(N)):  # 0-based member indices, one slot each
+        return None
+    s = [int(i) for i in sched]
+    Pi = np.zeros((N, N))
+    for a, i in enumerate(s):
+        Pi[s[(a + 1) % len(s)], i] = 1.0
+    return Pi
 
 
 def _absurd(ctrl) -> str:
