@@ -81,6 +81,9 @@ DEFAULT_BUDGET_TWO = 12
 DEFAULT_BUDGET = 100
 #: At most this many combinations of column states in the cover.
 COVER_CAP = 64
+#: Modes ``N`` whose ``N^N`` vertex combinations the cover lists and permutes (up to 6 modes);
+#: above, it draws them at random.
+COVER_ENUMERATE = 50_000
 #: Share of the budget left after the cover that the edge models may use.
 EDGE_SHARE = 0.5
 #: How far out of the decoupled point the cover's probes go, as a fraction of a column's range.
@@ -309,11 +312,22 @@ class _Space:
 
     def cover(self, seed: int, cap: int) -> list[np.ndarray]:
         N = self.N
-        combos = list(itertools.product(range(N), repeat=N))
         first = [tuple((i + s) % N for i in range(N)) for s in range(N)]  # decoupled, cyclic permutations
-        rest = [c for c in combos if c not in first]
-        order = np.random.default_rng(seed).permutation(len(rest)) if rest else []
-        chosen = first + [rest[k] for k in order]
+        if N ** N <= COVER_ENUMERATE:
+            combos = list(itertools.product(range(N), repeat=N))
+            rest = [c for c in combos if c not in first]
+            order = np.random.default_rng(seed).permutation(len(rest)) if rest else []
+            chosen = first + [rest[k] for k in order[:cap]]
+        else:
+            # N^N vertices (8 modes: 16.7 million) are not listed: uniform draws without repetition.
+            rng = np.random.default_rng(seed)
+            seen = set(first)
+            chosen = list(first)
+            while len(chosen) < cap:
+                c = tuple(int(j) for j in rng.integers(0, N, N))
+                if c not in seen:
+                    seen.add(c)
+                    chosen.append(c)
         out = []
         for combo in chosen[:cap]:
             out.append(np.column_stack([self.state(i, j) for i, j in enumerate(combo)]))
