@@ -1132,12 +1132,10 @@ def _value_steps(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *, eps
             return ("converged-unstable",)
         if norm > DIVERGENCE_NORM * qscale:
             return ("diverged", P / norm, growth[-1] if growth else math.inf)
-        # Increments growing geometrically over the last GROWTH_WINDOW steps (not a convergence
-        # from below, whose increments shrink; a near-permutation Pi makes them oscillate with the
-        # period of its cycle, so the window's product is taken, not each ratio): look for a
-        # certificate now and then (each attempt is a power iteration).
+        # Increments growing geometrically (not a convergence from below, whose increments
+        # shrink): look for a certificate now and then (each attempt is a power iteration).
         incs.append(inc)
-        diverging = _growing(incs)
+        diverging = len(inc_ratio) >= 10 and min(inc_ratio[-10:]) > 1.0 + 1e-4
         if diverging and t + 1 >= next_certificate:
             next_certificate = 2 * (t + 1)
             if _cone_certificate(prob, Pi, P / norm) is not None:
@@ -1152,6 +1150,9 @@ def _value_steps(prob: CoupledRiccatiProblem, Pi: np.ndarray, st: _State, *, eps
                 if need > 10 * left:
                     return ("stalled", (f"slow convergence near the feasibility boundary (contraction "
                                         f"factor {contraction:.6f} per step after {t + 1} steps)"))
+    # Out of iterations with increments that grew on average over the last GROWTH_WINDOW steps (a
+    # near-permutation Pi makes them oscillate with the period of its cycle, so no single ratio
+    # need exceed 1): one last look for a certificate.
     if norm > 0 and _growing(incs) and _cone_certificate(prob, Pi, P / norm) is not None:
         return ("diverged", P / norm, growth[-1])
     return ("stalled", f"no stabilizing gains within {st.value_steps} value iterations"
