@@ -213,7 +213,7 @@ def time_table(results: dict[str, Any], *, quick: bool) -> Table:
             summary.append(f"ip02-trio-network: the SDP cross-check the design leaves out (one objective mode at the "
                            f"chosen Pi, compact formulation, LMI blocks of order {t['lmi_order']}, {t['variables']} "
                            f"scalar variables) takes {t['seconds']:.1f} s in Clarabel (status {t['status']}), "
-                           f"against {trio.design.search.wall_time:.1f} s for the whole Riccati search")
+                           f"against {trio.design.search.wall_time:.2g} s for the whole Riccati search")
     cols = [Column("network", "network"), Column("blas", "BLAS threads"), Column("n", "dim xi"),
             Column("library", "design in-process [s]", "{:.2f}"), Column("references", "references [s]", "{:.2f}"),
             Column("what", "Metzler"), Column("points", "points"), Column("metzler", "grid/search [s]", "{:.2f}"),

@@ -520,7 +520,9 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
         bp.schedule is not None and list(bp.schedule) == bp_stored.get("schedule"))
     searched = (f"every period <= {bp.complete_length}, up to {bp.longest} ({len(bp.evaluated) - bp.seeded} solved, "
                 f"budget {refs.budget}, stopped by {bp.stopped_by}) and {bp.seeded} seeds from the {refs.seed_source} sequence")
-    row = _match(f"best periodic schedule re-derived (length <= {L}, periodic Riccati)", bp_stored.get("cost"),
+    seeds = f", then {bp.seeded} seeds" if bp.seeded else ""
+    row = _match(f"best periodic schedule re-derived (periods enumerated up to {min(L, bp.longest)}{seeds}; "
+                 "periodic Riccati)", bp_stored.get("cost"),
                  _cost(bp.cost), rtol=REFERENCE_MATCH,
                  detail=f"period {0 if bp.schedule is None else len(bp.schedule)}: {_names(bp.schedule, rb)}; {searched}")
     if not same:
