@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.common import identified, machine, progress, solved, spec_path
+from synth.plants import Furuta
 
 #: The seed documents.
 SEED_000 = "seed 000 (Furuta pendulum thesis)"
@@ -74,7 +75,8 @@ def _save_fig(fig, path: Path, title: str) -> Path:
     import matplotlib.pyplot as plt
 
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:  # a figure laid out by its own engine keeps it
+        fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
@@ -115,14 +117,15 @@ def fig_switched_vs_single(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     """Seed 002 Figure 9: the switched loop against each single-mode H2 loop, with sigma."""
     from synth.checks.rebuild import rebuild
     from synth.checks.switched import switched_vs_single_of
-    from synth.plot import plot_switched_vs_single
+    from synth.plot import axis_labels, plot_switched_vs_single
 
     art = solved("ip02-networked-h2", jobs).artifact
     rb = rebuild(art)
     t_final = float((art.get("simulation") or {}).get("t_final") or 30.0)
     trs = switched_vs_single_of(rb, t_final=t_final)
     title = "seed 002 Figure 9: switched vs single-mode H2 (sampled linear model, T = 0.1 s)"
-    plot_switched_vs_single(trs, rb.model.state_names, figdir / "ip02-switched-vs-single.png", title=title)
+    states, inputs = axis_labels(rb.model, rb.plant)
+    plot_switched_vs_single(trs, states, figdir / "ip02-switched-vs-single.png", title=title, input_names=inputs)
     sw = trs["switched"]
     singles = {k: v.cost for k, v in trs.items() if k != "switched"}
     g = art["costs"]["guaranteed"]
@@ -253,7 +256,7 @@ def fig_pfl(figdir: Path, *, jobs: int, quick: bool) -> Figure:
     tr = simulate(rb.plant.dynamics, ctrl, rb.x0, t_final=t_final, x_eq=rb.x_eq, u_eq=rb.u_eq,
                   saturation=sim.get("saturation"), n_inputs=1, n_points=600 if quick else 1500)
     title = "seed 000 Figure 4.4: collocated partial feedback linearization, PD Kp = 10, Kd = 4"
-    plot_trajectory(tr, rb.model.state_names, ["v_a [V]"], figdir / "furuta-pfl.png", title=title)
+    plot_trajectory(tr, Furuta.labels()[0], ["v_a [V]"], figdir / "furuta-pfl.png", title=title)
     ratio = abs(tr.x[-1, 0]) / abs(rb.x0[0])
     return Figure(
         "furuta-pfl", title, f"{SEED_000}, Figure 4.4 (section 4.3.1, initial state (4.21))", _spec_ref("furuta-pfl"),
@@ -281,7 +284,7 @@ def fig_lqr_appendix_c(figdir: Path, *, jobs: int, quick: bool) -> Figure:
                   saturation=sat, angle_limits={2: math.pi / 2}, converge_tol=1e-2,
                   n_points=600 if quick else 1500)
     title = "seed 000 Figures 5.18-5.22: appendix-C LQR (C.11) on the nonlinear pendulum"
-    plot_trajectory(tr, rb.model.state_names, ["v_a [V]"], figdir / "furuta-lqr-appendix-c.png", title=title)
+    plot_trajectory(tr, Furuta.labels()[0], ["v_a [V]"], figdir / "furuta-lqr-appendix-c.png", title=title)
     off = np.nonzero(np.abs(tr.x[:, 2]) >= 0.01 * abs(rb.x0[2]))[0]
     settle = float(tr.t[off[-1] + 1]) if off.size and off[-1] + 1 < tr.t.size else None
     K = np.ravel(art["controller"]["gains"][0])

@@ -143,7 +143,9 @@ def _parser() -> argparse.ArgumentParser:
                        "nonlinear plant when it is built in, else on the linear model, and draw the state "
                        "and input trajectories.")
     m.add_argument("artifact", metavar="ARTIFACT.json")
-    m.add_argument("--plot", metavar="FILE.png", help="draw states and input to this image")
+    m.add_argument("--plot", metavar="FILE.png",
+                   help="draw states (with units) and input to this image; without --t-final its time axis ends "
+                   "where the transient has settled (twice the 2 %% settling time, said under the axis)")
     m.add_argument("--x0", type=_floats, metavar="X1,X2,...", help="initial state (absolute)")
     m.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon")
     m.add_argument("--linear", action="store_true", help="simulate the linear model even for a built-in plant")
@@ -152,12 +154,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="write the run as CSV: a header row, then t, the states, the inputs (17 digits) and the "
                    "mode (a network: the member served), counted from 1 as plots and verify count")
 
-    g = sub.add_parser("plot", help="draw an lm-h2 artifact: cost over the Metzler grid, trajectories",
+    g = sub.add_parser("plot", help="draw an lm-h2 artifact (cost grid, trajectories) or, with --basin, any "
+                       "artifact's regions of attraction",
                        description="Pictures of a switched H2 design (seed 002 Figures 8 and 9): the "
                        "guaranteed cost over the (p, q) grid against the best single-mode H2 cost, and "
                        "the trajectories of the switched loop against each single-mode design with the "
                        "switching signal; for a network of plants on one channel, each member's trajectory "
-                       "and which member held the channel. For lqr/place artifacts use `synth simulate --plot`.")
+                       "and which member held the channel. With --basin: the regions of attraction of any "
+                       "artifacts whose spec has an [analysis] table (e.g. the Furuta LQR and SIDA-PBC specs). "
+                       "For the trajectories of lqr/place artifacts use `synth simulate --plot`.",
+                       epilog="exit codes:\n  0  every picture asked for was drawn\n  2  bad input (nothing is drawn); or one "
+                       "picture could not be drawn (e.g. --grid of a design with more than two modes):\n     one line "
+                       "on stderr names it, the others are still drawn\n\n" + _EXAMPLES,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     g.add_argument("artifact", metavar="ARTIFACT.json", nargs="+",
                    help="one lm-h2 artifact, or (with --basin) artifacts with a region-of-attraction analysis")
     g.add_argument("--basin", metavar="FILE.png",
@@ -167,7 +176,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--trajectories", metavar="FILE.png",
                    help="switched vs single-mode trajectories (a network: each member and the schedule)")
     g.add_argument("--nonlinear", action="store_true", help="simulate the nonlinear plant for the trajectories")
-    g.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon of the trajectories")
+    g.add_argument("--t-final", type=float, metavar="SECONDS",
+                   help="horizon of the trajectories, drawn whole (default: the artifact's, drawn up to where the "
+                   "transient has settled, said under the time axis)")
 
     i = sub.add_parser("identify", help="identify plant parameters from recorded experiments (CSV)",
                        description=_IDENTIFY_DESCRIPTION, epilog=_EXIT_OTHER + "\n" + _EXAMPLES,
@@ -467,11 +478,12 @@ def cmd_simulate(args) -> int:
         if bad:
             return _err(bad)
     if args.plot:
-        from synth.plot import plot_trajectory
+        from synth.plot import axis_labels, plot_trajectory
 
+        states, inputs = axis_labels(rb.model, rb.plant)
         try:
-            plot_trajectory(tr, rb.model.state_names, rb.model.input_names, args.plot,
-                            title=f"{_name(art)} ({art['method']}, {label})")
+            plot_trajectory(tr, states, inputs, args.plot, title=f"{_name(art)} ({art['method']}, {label})",
+                            window=None if args.t_final else "settled")
         except _user_errors() as exc:
             return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
@@ -499,6 +511,13 @@ def _write_csv(path: str, header: list[str], values, modes) -> str | None:
     return None
 
 
+def _channel_share(run, rb) -> str:
+    """Who held the channel, over how many samples: a share depends on the horizon (solve's
+    summary counts its own run from x0, verify's rows theirs)."""
+    shares = ", ".join(f"{mb.name} {100 * s:.1f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
+    return f"channel share over {len(run.served)} samples of {rb.network.period:g} s: {shares}"
+
+
 def _simulate_network(args, art: dict, rb) -> int:
     """``synth simulate`` on a network artifact: the members' plants under the coordinator."""
     import numpy as np
@@ -519,9 +538,8 @@ def _simulate_network(args, art: dict, rb) -> int:
     run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=sat, x0=x0)
     tr = run.trajectory
     label = "members' nonlinear plants" if nonlinear else "members' linear models"
-    shares = ", ".join(f"{mb.name} {100 * s:.0f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
     print(f"{_name(art)}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, cost {tr.cost:.6g}, "
-          f"max |u| = {np.abs(tr.u).max():.4g}; channel share {shares}")
+          f"max |u| = {np.abs(tr.u).max():.4g}; {_channel_share(run, rb)}")
     if args.csv:
         names = list(rb.model.state_names) + list(rb.model.input_names)
         bad = _write_csv(args.csv, ["t", *names, "served"], np.column_stack([tr.t, tr.x, tr.u]), tr.mode)
@@ -531,7 +549,8 @@ def _simulate_network(args, art: dict, rb) -> int:
         from synth.plot import plot_network
 
         try:
-            plot_network(run.trajectory, rb, args.plot, title=f"{_name(art)} ({label})")
+            plot_network(run.trajectory, rb, args.plot, title=f"{_name(art)} ({label})",
+                         window=None if args.t_final else "settled")
         except _user_errors() as exc:
             return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
@@ -540,7 +559,7 @@ def _simulate_network(args, art: dict, rb) -> int:
 
 def cmd_plot(args) -> int:
     from synth.artifact import load_artifact
-    from synth.checks.network import NetworkRebuilt, rebuild_artifact
+    from synth.checks.network import rebuild_artifact
     from synth.errors import ArtifactError
 
     if not (args.grid or args.trajectories or args.basin):
@@ -565,41 +584,60 @@ def cmd_plot(args) -> int:
         if art.get("controller") is None:
             raise ArtifactError(f"the artifact has no controller (status {art['status']})", key="controller")
         rb = rebuild_artifact(art)
-        if args.grid:
+    except _user_errors() as exc:
+        return _err(_located(exc, path))
+    # each picture on its own: one that cannot be drawn (a grid of a 3-mode design) is one error
+    # line, and the others are still drawn; the exit code is then 2
+    failed = False
+    if args.grid:
+        try:
             from synth.plot import plot_cost_grid
 
             plot_cost_grid(art, args.grid)
             print(f"grid plot written to {args.grid}")
-        if args.trajectories and isinstance(rb, NetworkRebuilt):
-            from synth.checks.network import horizon, simulate_network
-            from synth.plot import plot_network
+        except _user_errors() as exc:
+            _err(f"--grid: {_located(exc, path)}; not drawn")
+            failed = True
+    if args.trajectories:
+        try:
+            _plot_trajectories(args, art, rb)
+        except _user_errors() as exc:
+            _err(f"--trajectories: {_located(exc, path)}; not drawn")
+            failed = True
+    return EXIT_INPUT if failed else EXIT_OK
 
-            t_final = args.t_final or horizon(rb)
-            nonlinear = args.nonlinear and any(mb.plant is not None for mb in rb.members)
-            run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear,
-                                   saturation=(art.get("simulation") or {}).get("saturation"))
-            where = "nonlinear members" if nonlinear else "linear members"
-            plot_network(run.trajectory, rb, args.trajectories,
-                         title=f"{_name(art)}: the coordinator on one channel ({where})")
-            shares = ", ".join(f"{mb.name} {100 * s:.0f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
-            print(f"  coordinator: cost {run.trajectory.cost:.6g}, {run.trajectory.status}; channel share {shares}")
-            print(f"trajectory plot written to {args.trajectories}")
-        elif args.trajectories:
-            from synth.checks.switched import switched_vs_single_of
-            from synth.plot import plot_switched_vs_single
 
-            t_final = args.t_final or (art.get("simulation") or {}).get("t_final") or 10.0
-            nonlinear = args.nonlinear and rb.plant is not None
-            trs = switched_vs_single_of(rb, t_final=t_final, nonlinear=nonlinear, period=1e-3)
-            where = f"nonlinear {art['plant']['model']}" if nonlinear else "linear model"
-            plot_switched_vs_single(trs, rb.model.state_names, args.trajectories,
-                                    title=f"{_name(art)}: switched vs single-mode H2 ({where})")
-            for label, tr in trs.items():
-                print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
-            print(f"trajectory plot written to {args.trajectories}")
-    except _user_errors() as exc:
-        return _err(_located(exc, path))
-    return EXIT_OK
+def _plot_trajectories(args, art: dict, rb) -> None:
+    """``synth plot --trajectories``: a network's members and schedule, or switched vs single-mode."""
+    from synth.checks.network import NetworkRebuilt
+
+    window = None if args.t_final else "settled"
+    if isinstance(rb, NetworkRebuilt):
+        from synth.checks.network import horizon, simulate_network
+        from synth.plot import plot_network
+
+        t_final = args.t_final or horizon(rb)
+        nonlinear = args.nonlinear and any(mb.plant is not None for mb in rb.members)
+        run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear,
+                               saturation=(art.get("simulation") or {}).get("saturation"))
+        where = "nonlinear members" if nonlinear else "linear members"
+        plot_network(run.trajectory, rb, args.trajectories,
+                     title=f"{_name(art)}: the coordinator on one channel ({where})", window=window)
+        print(f"  coordinator: cost {run.trajectory.cost:.6g}, {run.trajectory.status}; {_channel_share(run, rb)}")
+    else:
+        from synth.checks.switched import switched_vs_single_of
+        from synth.plot import axis_labels, plot_switched_vs_single
+
+        t_final = args.t_final or (art.get("simulation") or {}).get("t_final") or 10.0
+        nonlinear = args.nonlinear and rb.plant is not None
+        trs = switched_vs_single_of(rb, t_final=t_final, nonlinear=nonlinear, period=1e-3)
+        where = f"nonlinear {art['plant']['model']}" if nonlinear else "linear model"
+        states, inputs = axis_labels(rb.model, rb.plant)
+        plot_switched_vs_single(trs, states, args.trajectories, input_names=inputs, window=window,
+                                title=f"{_name(art)}: switched vs single-mode H2 ({where})")
+        for label, tr in trs.items():
+            print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
+    print(f"trajectory plot written to {args.trajectories}")
 
 
 def _plot_basin(args) -> int:
@@ -759,7 +797,8 @@ def cmd_models(args) -> int:
     for name, cls in PLANTS.items():
         doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
         print(f"{name}: {doc}")
-        print(f"  states: {', '.join(cls.STATE_NAMES)}; input: {', '.join(cls.INPUT_NAMES)}")
+        states, inputs = cls.labels()
+        print(f"  states: {', '.join(states)}; input: {', '.join(inputs)}")
         sets = ", ".join(f"{s}{' (default)' if s == cls.DEFAULT_SET else ''}" for s in cls.PARAM_SETS)
         print(f"  param_set: {sets}")
     print("linear: any plant x' = A x + B u given by A and B in the spec")

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from synth.errors import ArtifactError, MissingDependencyError
+from synth.errors import ArgumentError, ArtifactError, MissingDependencyError
 
 if TYPE_CHECKING:
     from synth.analysis.furuta_roa import BasinSlice, RegionOfAttraction
@@ -35,7 +35,8 @@ def save_figure(fig, path: str | Path, title: str = "") -> Path:
     if title:
         fig.suptitle(title, fontsize=10)
     as_written(fig)
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     path = Path(path)
     try:
         write_figure(fig, path, dpi=120)
@@ -69,8 +70,154 @@ def write_figure(fig, path: str | Path, **savefig) -> Path:
     return write_bytes(buf.getvalue(), path)
 
 
-def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: str = "") -> Path:
-    """States (one panel each), the input (held values as steps) and, if switched, the mode."""
+#: A plot of a run that settles shows its time axis up to :data:`SETTLE_MARGIN` times the time
+#: from which every state stays within this fraction of its own peak deviation (the usual 2 %
+#: settling band), so that a 30 s run does not squeeze a 3 s transient into the first tenth.
+SETTLE_FRACTION = 0.02
+SETTLE_MARGIN = 2.0
+
+
+def axis_labels(model, plant=None) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``(state labels, input labels)`` of a model: with the built-in plant's units
+    (``"theta [rad]"``, ``"V_m [V]"``) when its names are the plant's, else the bare names."""
+    if plant is not None and tuple(model.state_names) == tuple(type(plant).STATE_NAMES):
+        return type(plant).labels()
+    return tuple(model.state_names), tuple(model.input_names)
+
+
+def settling_time(trajectories, fraction: float = SETTLE_FRACTION) -> float | None:
+    """The time from which every state of every run stays within ``fraction`` of that state's
+    peak deviation from ``x_eq``; ``None`` when a run is still outside at its last point."""
+    t_s = 0.0
+    for tr in trajectories:
+        x_eq = 0.0 if tr.x_eq is None else np.asarray(tr.x_eq, float)
+        d = np.abs(np.asarray(tr.x, float) - x_eq)
+        if d.size == 0 or not np.isfinite(d).all():
+            return None
+        peak = d.max(axis=0)
+        live = peak > 0
+        outside = np.nonzero((d[:, live] > fraction * peak[live]).any(axis=1))[0]
+        if outside.size == 0:
+            continue
+        if outside[-1] >= len(tr.t) - 1:
+            return None
+        t_s = max(t_s, float(tr.t[outside[-1] + 1]))
+    return t_s
+
+
+def _nice_ceil(v: float) -> float:
+    """The smallest of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 times a power of ten that is at least ``v``."""
+    e = 10.0 ** np.floor(np.log10(v))
+    return float(next(m * e for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10) if m * e >= v * (1 - 1e-12)))
+
+
+def time_window(trajectories, fraction: float = SETTLE_FRACTION) -> tuple[float, float, str] | None:
+    """``(t_show, t_settle, note)``: where a plot's time axis may end to show the transient, or
+    ``None`` when the runs do not settle or already fill most of their horizon.
+
+    ``t_show`` is :data:`SETTLE_MARGIN` times the settling time (:func:`settling_time`) rounded up
+    to 1, 1.5, 2, 2.5, 3, 4, 5, 6 or 8 times a power of ten; ``note`` says so, for the axis label.
+    """
+    trs = list(trajectories)
+    if not trs:
+        return None
+    t_end = max(float(tr.t[-1]) for tr in trs)
+    t_s = settling_time(trs, fraction)
+    if t_s is None or t_s <= 0:
+        return None
+    show = _nice_ceil(SETTLE_MARGIN * t_s)
+    if show >= 0.8 * t_end:
+        return None
+    note = (f"first {show:g} s of {t_end:.3g} s shown: every state within {100 * fraction:g} % of its peak "
+            f"deviation from {t_s:.2g} s")
+    return show, t_s, note
+
+
+def _apply_window(axes, trajectories, window) -> str:
+    """Set the time axis per ``window`` (``None``: the whole run, ``"settled"``:
+    :func:`time_window`, or ``(t0, t1)``); the note for the x label, or ``""``."""
+    if window is None:
+        return ""
+    if isinstance(window, str):
+        if window != "settled":
+            raise ArgumentError(f"expected None, 'settled' or (t0, t1), found {window!r}", argument="window")
+        found = time_window(trajectories)
+        if found is None:
+            return ""
+        axes[-1].set_xlim(0.0, found[0])
+        return found[2]
+    t0, t1 = (float(v) for v in window)
+    axes[-1].set_xlim(t0, t1)
+    return ""
+
+
+def _autoscale_y(axes, t1: float | None) -> None:
+    """Rescale each panel's y axis to the data left of ``t1`` (matplotlib scales to all of it)."""
+    if t1 is None:
+        return
+    for ax in axes:
+        lo, hi = np.inf, -np.inf
+        for line in ax.get_lines():
+            x, y = (np.asarray(v, float) for v in line.get_data())
+            if x.size < 2 or line.get_gid() == "reference":
+                continue
+            keep = x <= t1
+            if keep.any():
+                yk = y[keep]
+                yk = yk[np.isfinite(yk)]
+                if yk.size:
+                    lo, hi = min(lo, yk.min()), max(hi, yk.max())
+        if np.isfinite(lo) and np.isfinite(hi):
+            pad = 0.06 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.06
+            ax.set_ylim(lo - pad, hi + pad)
+
+
+def mode_floor_time(tr, floor: float | None = None) -> float | None:
+    """The first time ``|x - x_eq|`` falls under ``floor`` times its initial value (default
+    :data:`synth.simulate.SWITCH_FLOOR`): from there an argmin rule's mode is rounding noise.
+    ``None`` if it never does."""
+    from synth.simulate import SWITCH_FLOOR
+
+    floor = SWITCH_FLOOR if floor is None else floor
+    x_eq = 0.0 if tr.x_eq is None else tr.x_eq
+    d = np.linalg.norm(np.asarray(tr.x, float) - x_eq, axis=1)
+    if d.size < 2 or d[0] == 0:
+        return None
+    under = np.nonzero(d <= floor * d[0])[0]
+    return float(tr.t[under[0]]) if under.size else None
+
+
+def _mode_panel(ax, tr, modes: int, *, label: str = "mode") -> None:
+    """The switching signal up to where the state is numerically zero (:func:`mode_floor_time`)."""
+    from synth.simulate import SWITCH_FLOOR
+
+    t_floor = mode_floor_time(tr)
+    keep = np.ones(len(tr.t), bool) if t_floor is None else tr.t <= t_floor
+    ax.step(tr.t[keep], tr.mode[keep] + 1, where="post", lw=0.8, color="k")
+    ax.set_ylabel(label)
+    ax.set_yticks(np.arange(1, modes + 1))
+    ax.set_ylim(0.6, modes + 0.4)
+    above = tr.switches_above()
+    text = f"switching signal: {above} switches"
+    if t_floor is not None:
+        ax.axvline(t_floor, color="0.5", lw=0.8, ls=":")
+        text += (f"; from {t_floor:.3g} s |x - x_eq| < {SWITCH_FLOOR:g} |x0 - x_eq|: "
+                 f"its {tr.switches - above} switches are rounding, not drawn")
+    ax.set_title(text, fontsize=8)
+
+
+def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: str = "",
+                    window: str | tuple[float, float] | None = None) -> Path:
+    """States (one panel each), the input (held values as steps) and, if switched, the mode.
+
+    Parameters
+    ----------
+    state_names, input_names : sequence of str
+        Axis labels, with units where known (:func:`axis_labels`).
+    window : None, "settled" or (t0, t1)
+        The time axis: the whole run, the transient (:func:`time_window`, said in the x label), or
+        the given interval.
+    """
     plt = pyplot()
     n = tr.x.shape[1]
     switched = tr.mode.size and tr.mode.max() > 0
@@ -86,10 +233,11 @@ def plot_trajectory(tr, state_names, input_names, path: str | Path, *, title: st
     axes[n].set_ylabel(", ".join(input_names) if input_names else "input")
     axes[n].grid(alpha=0.3)
     if switched:
-        axes[n + 1].step(tr.t, tr.mode + 1, where="post", lw=1.0, color="k")
-        axes[n + 1].set_ylabel("mode")
-        axes[n + 1].set_yticks(np.arange(1, tr.mode.max() + 2))
-    axes[-1].set_xlabel("t [s]")
+        _mode_panel(axes[n + 1], tr, int(tr.mode.max()) + 1)
+    note = _apply_window(axes, [tr], window)
+    if note:
+        _autoscale_y(axes[:n + 1], axes[-1].get_xlim()[1])
+    axes[-1].set_xlabel("t [s]" + (f"   ({note})" if note else ""))
     return save_figure(fig, path, title)
 
 
@@ -147,13 +295,18 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
     return save_figure(fig, path, f"{art['name']}: Lyapunov-Metzler grid")
 
 
-def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *, title: str = "") -> Path:
+def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *, title: str = "",
+                            input_names=(), window: str | tuple[float, float] | None = None) -> Path:
     """State, input and switching signal of the switched design against single-mode designs (Figure 9).
 
     Parameters
     ----------
     trajectories : dict
         Label to :class:`synth.simulate.Trajectory`; the first is the switched design.
+    state_names, input_names : sequence of str
+        Axis labels, with units where known (:func:`axis_labels`).
+    window : None, "settled" or (t0, t1)
+        As for :func:`plot_trajectory`.
     """
     plt = pyplot()
     first = next(iter(trajectories.values()))
@@ -170,17 +323,18 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
         axes[i].set_ylabel(state_names[i] if i < len(state_names) else f"x{i + 1}")
         axes[i].grid(alpha=0.3)
     axes[0].legend(fontsize=7, loc="upper right")
-    axes[n].set_ylabel("input")
+    axes[n].set_ylabel(", ".join(input_names) if len(input_names) else "input")
     axes[n].grid(alpha=0.3)
-    axes[n + 1].step(first.t, first.mode + 1, where="post", color="k", lw=0.8)
-    axes[n + 1].set_ylabel("sigma")
-    axes[n + 1].set_yticks(np.arange(1, first.mode.max() + 2))
-    axes[n + 1].set_title(f"switching signal: {first.switches} switches", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
+    _mode_panel(axes[n + 1], first, int(first.mode.max()) + 1, label="sigma")
+    note = _apply_window(axes, list(trajectories.values()), window)
+    if note:
+        _autoscale_y(axes[:n + 1], axes[-1].get_xlim()[1])
+    axes[-1].set_xlabel("t [s]" + (f"   ({note})" if note else ""))
     return save_figure(fig, path, title)
 
 
-def plot_network(tr, rb, path: str | Path, *, title: str = "") -> Path:
+def plot_network(tr, rb, path: str | Path, *, title: str = "",
+                 window: str | tuple[float, float] | None = None) -> Path:
     """Several plants on one channel: each member's states and its (held) input, and the schedule.
 
     Parameters
@@ -189,7 +343,9 @@ def plot_network(tr, rb, path: str | Path, *, title: str = "") -> Path:
         The members side by side (``synth.checks.network.simulate_network``); ``tr.mode`` is the
         member served at each sample.
     rb : synth.checks.network.NetworkRebuilt
-        For the members' names, state names and blocks.
+        For the members' names, state names (with units where built in) and blocks.
+    window : None, "settled" or (t0, t1)
+        As for :func:`plot_trajectory`.
     """
     plt = pyplot()
     members = rb.members
@@ -200,7 +356,8 @@ def plot_network(tr, rb, path: str | Path, *, title: str = "") -> Path:
     for m, mb in enumerate(members):
         a, b = net.states[m]
         ax = axes[2 * m]
-        names = mb.model.state_names or tuple(f"x{k + 1}" for k in range(b - a))
+        names, inputs = axis_labels(mb.model, mb.plant)
+        names = names or tuple(f"x{k + 1}" for k in range(b - a))
         for k in range(b - a):
             ax.plot(tr.t, tr.x[:, a + k] - rb.x_eq[a + k], lw=1.1, label=names[k])
         ax.set_ylabel(f"{mb.name}\nstate", fontsize=8)
@@ -209,16 +366,23 @@ def plot_network(tr, rb, path: str | Path, *, title: str = "") -> Path:
         ua = m * net.q
         for j in range(net.q):
             axes[2 * m + 1].step(tr.t, tr.u[:, ua + j], where="post", lw=1.0, color=f"C{m}")
-        axes[2 * m + 1].set_ylabel(f"{mb.name}\ninput (held)", fontsize=8)
+        axes[2 * m + 1].set_ylabel(f"{mb.name}\n{', '.join(inputs) or 'input'} (held)", fontsize=8)
         axes[2 * m + 1].grid(alpha=0.3)
     ax = axes[-1]
     ax.step(tr.t, tr.mode + 1, where="post", color="k", lw=0.8)
     ax.set_yticks(np.arange(1, len(members) + 1), [mb.name for mb in members], fontsize=7)
-    served = np.bincount(np.asarray(tr.mode[:-1], int), minlength=len(members)) if tr.mode.size > 1 else []
-    ax.set_title("channel: " + ", ".join(f"{mb.name} {100 * c / max(1, sum(served)):.0f} %"
-                                         for mb, c in zip(members, served)), fontsize=8)
+    # who was served at each sample (the recorded points include points inside the periods)
+    T = net.period
+    k, first = np.unique(np.round(np.asarray(tr.t) / T), return_index=True)
+    first = first[k * T < tr.t[-1] - 1e-9 * T]
+    served = np.bincount(np.asarray(tr.mode[first], int), minlength=len(members)) if first.size else []
+    ax.set_title(f"channel over {sum(served)} samples: " + ", ".join(f"{mb.name} {100 * c / max(1, sum(served)):.1f} %"
+                                                                  for mb, c in zip(members, served)), fontsize=8)
     ax.set_ylabel("served", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
+    note = _apply_window(axes, [tr], window)
+    if note:
+        _autoscale_y(axes[:-1], axes[-1].get_xlim()[1])
+    axes[-1].set_xlabel("t [s]" + (f"   ({note})" if note else ""))
     return save_figure(fig, path, title)
 
 
@@ -317,27 +481,35 @@ def plot_basins(
     plt = pyplot()
 
     ncol = max(1, len(slices))
-    fig = plt.figure(figsize=(5.0 * ncol, 7.0 if slices else 3.0))
-    ax = fig.add_subplot(2 if slices else 1, 1, 1)
+    names = [f"{r.label} ({r.theta_u_deg:g} deg)" for r in sweeps]
+    # wide enough for the sweeps' labels beside the axis; constrained layout keeps every label,
+    # title and tick inside the figure (tight_layout cut the x label of one narrow column)
+    width = max(5.0 * ncol, 4.5 + 0.075 * max((len(t) for t in names), default=0))
+    fig = plt.figure(figsize=(width, 7.0 if slices else 3.0), layout="constrained")
+    grid = fig.add_gridspec(2 if slices else 1, ncol, height_ratios=[1, 1.4] if slices else None)
+    ax = fig.add_subplot(grid[0, :])
     for k, r in enumerate(sweeps):
         ok = np.array([o == "converged" for o in r.outcomes])
-        ax.scatter(r.grid_deg[ok], np.full(ok.sum(), k), marker="o", color="tab:green")
-        ax.scatter(r.grid_deg[~ok], np.full((~ok).sum(), k), marker="x", color="tab:red")
+        ax.scatter(r.grid_deg[ok], np.full(ok.sum(), k), marker="o", color="tab:green",
+                   label="converged" if k == 0 else None)
+        ax.scatter(r.grid_deg[~ok], np.full((~ok).sum(), k), marker="x", color="tab:red",
+                   label="did not converge" if k == 0 else None)
         ax.plot([-r.theta_u_deg, r.theta_u_deg], [k + 0.2] * 2, color="k")
     if reference_deg is not None:
         for s in (-1, 1):
-            ax.axvline(s * reference_deg, ls="--", color="gray")
-    ax.set_yticks(range(len(sweeps)), [f"{r.label} ({r.theta_u_deg:g} deg)" for r in sweeps])
-    ax.set_xlabel("theta_u(0) [deg] (from rest; o converged, x not)")
+            ax.axvline(s * reference_deg, ls="--", color="gray", label=f"{reference_deg:g} deg" if s == 1 else None)
+    ax.set_ylim(-0.6, len(sweeps) - 0.4)
+    ax.set_yticks(range(len(sweeps)), names)
+    ax.set_xlabel("theta_u(0) [deg], from rest (bar: the region found)")
+    ax.legend(fontsize=7, loc="upper right", ncol=3)
     for k, s in enumerate(slices):
-        a2 = fig.add_subplot(2, ncol, ncol + k + 1)
+        a2 = fig.add_subplot(grid[1, k])
         a2.pcolormesh(s.theta_u_deg, s.dtheta_u, s.converged.astype(float), cmap="RdYlGn", vmin=0, vmax=1,
                       shading="nearest")
-        a2.set_title(f"{s.label}: {100 * s.fraction:.0f}% converge")
+        a2.set_title(f"{s.label}: {100 * s.fraction:.0f}% converge (green)", fontsize=9)
         a2.set_xlabel("theta_u(0) [deg]")
         a2.set_ylabel("theta_u'(0) [rad/s]")
     as_written(fig)
-    fig.tight_layout()
     if path is not None:
         write_figure(fig, path)
     return fig

@@ -353,7 +353,8 @@ def test_plot_and_simulate_a_network_artifact(pair_artifact, tmp_path, capsys):
     assert png.stat().st_size > 10_000
     assert main(["simulate", str(out), "--linear", "--csv", str(csv)]) == 0
     text = capsys.readouterr().out
-    assert "channel share cart $\\frac$ 1" in text
+    # the share names the samples it counts (solve's summary and verify's rows count their own runs)
+    assert "channel share over 95 samples of 0.1 s: cart $\\frac$ 1 50.5 %, cart 2 49.5 %" in text
     head = csv.read_text().splitlines()[0].split(",")
     assert head[0] == "t" and head[-1] == "served" and "cart 2: theta" in head
 

@@ -311,7 +311,9 @@ def summary_lines(art: dict[str, Any]) -> list[str]:
     lines += comparison_line(art.get("costs") or {}, names)
     sim = net.get("simulated")
     if sim:
-        lines.append(f"coordinator simulated from x0 ({sim['steps']} steps): cost {sim['cost']:.{COMPARE_DIGITS}g}; "
+        per = art.get("sampling_period")
+        span = f" of {per:g} s, {sim['steps'] * per:.4g} s" if per else ""
+        lines.append(f"coordinator simulated from x0 ({sim['steps']} steps{span}): cost {sim['cost']:.{COMPARE_DIGITS}g}; "
                      "channel share " + ", ".join(f"{n} {100 * s:.1f} %" for n, s in zip(names, sim["share"])))
     return lines + search_lines(art)
 

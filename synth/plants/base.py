@@ -3,7 +3,9 @@
 A plant is a frozen dataclass of physical parameters (SI units, each cited to
 its seed table or equation in the class docstring) with
 
-* ``STATE_NAMES`` and ``INPUT_NAMES``: the state order, written out;
+* ``STATE_NAMES`` and ``INPUT_NAMES``: the state order, written out, and
+  ``STATE_UNITS`` and ``INPUT_UNITS``: their SI units (:meth:`Plant.labels` joins them,
+  ``"theta [rad]"``, for axes and tables);
 * ``PARAM_SETS``: named parameter sets shipped from the seeds (``dict`` of
   field name to value), with ``DEFAULT_SET`` naming the one used by default;
 * ``dynamics(x, u)``: the nonlinear vector field ``x' = f(x, u)``;
@@ -38,10 +40,17 @@ class Plant:
     NAME: ClassVar[str] = ""
     STATE_NAMES: ClassVar[tuple[str, ...]] = ()
     INPUT_NAMES: ClassVar[tuple[str, ...]] = ()
+    STATE_UNITS: ClassVar[tuple[str, ...]] = ()
+    INPUT_UNITS: ClassVar[tuple[str, ...]] = ()
     PARAM_SETS: ClassVar[dict[str, dict[str, float]]] = {}
     DEFAULT_SET: ClassVar[str] = ""
     #: Index of the angle states (measured from upright) used for "fell over" checks.
     ANGLE_STATES: ClassVar[tuple[int, ...]] = ()
+
+    @classmethod
+    def labels(cls) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """``(state labels, input labels)``: each name with its unit, ``"x_c [m]"``."""
+        return labelled(cls.STATE_NAMES, cls.STATE_UNITS), labelled(cls.INPUT_NAMES, cls.INPUT_UNITS)
 
     @classmethod
     def from_params(cls, param_set: str | None = None, params: dict[str, Any] | None = None) -> Plant:
@@ -112,6 +121,13 @@ class Plant:
             e[j] = h
             B[:, j] = (self.dynamics(x, u + e) - self.dynamics(x, u - e)) / (2 * h)
         return A, B
+
+
+def labelled(names, units=()) -> tuple[str, ...]:
+    """``"name [unit]"`` for each name that has a unit, the bare name otherwise."""
+    units = tuple(units)
+    return tuple(f"{name} [{units[k]}]" if k < len(units) and units[k] else str(name)
+                 for k, name in enumerate(names))
 
 
 def scalar_input(u: np.ndarray | float) -> np.ndarray | float:

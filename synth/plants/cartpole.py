@@ -161,6 +161,8 @@ class CartPole(Plant):
     NAME: ClassVar[str] = "cartpole"
     STATE_NAMES: ClassVar[tuple[str, ...]] = ("x_c", "theta", "dx_c", "dtheta")
     INPUT_NAMES: ClassVar[tuple[str, ...]] = ("V_m",)
+    STATE_UNITS: ClassVar[tuple[str, ...]] = ("m", "rad", "m/s", "rad/s")
+    INPUT_UNITS: ClassVar[tuple[str, ...]] = ("V",)
     PARAM_SETS: ClassVar[dict[str, dict[str, float]]] = {
         "manufacturer": _MANUFACTURER,
         "identified": _IDENTIFIED,

@@ -120,6 +120,8 @@ class Furuta(Plant):
     NAME: ClassVar[str] = "furuta"
     STATE_NAMES: ClassVar[tuple[str, ...]] = ("theta_a", "dtheta_a", "theta_u", "dtheta_u")
     INPUT_NAMES: ClassVar[tuple[str, ...]] = ("v_a",)
+    STATE_UNITS: ClassVar[tuple[str, ...]] = ("rad", "rad/s", "rad", "rad/s")
+    INPUT_UNITS: ClassVar[tuple[str, ...]] = ("V",)
     PARAM_SETS: ClassVar[dict[str, dict[str, float]]] = {
         "quanser": _QUANSER,
         "table-literal": _TABLE_LITERAL,

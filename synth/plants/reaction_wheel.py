@@ -99,6 +99,8 @@ class ReactionWheel(Plant):
     NAME: ClassVar[str] = "reaction_wheel"
     STATE_NAMES: ClassVar[tuple[str, ...]] = ("Theta", "dTheta", "Theta_r", "dTheta_r")
     INPUT_NAMES: ClassVar[tuple[str, ...]] = ("V_in",)
+    STATE_UNITS: ClassVar[tuple[str, ...]] = ("rad", "rad/s", "rad", "rad/s")
+    INPUT_UNITS: ClassVar[tuple[str, ...]] = ("V",)
     PARAM_SETS: ClassVar[dict[str, dict[str, float]]] = {"table2": _TABLE2}
     DEFAULT_SET: ClassVar[str] = "table2"
     ANGLE_STATES: ClassVar[tuple[int, ...]] = (0,)
