@@ -208,4 +208,57 @@ def load_artifact(path: str | Path) -> dict[str, Any]:
     return art
 
 
-__all__ = ["SCHEMA", "build_artifact", "jsonable", "load_artifact", "write_artifact"]
+#: The ``schema`` of :func:`summary`'s dict (``synth solve --json``).
+SUMMARY_SCHEMA = "synth-solve-summary/1"
+
+
+def _number(v) -> float | None:
+    return None if v is None else float(v)
+
+
+def summary(art: dict[str, Any], path: str | Path | None = None) -> dict[str, Any]:
+    """The design in brief, machine-readable (``synth solve --json`` prints it).
+
+    Keys: ``schema`` (:data:`SUMMARY_SCHEMA`), ``name``, ``method``, ``status``, ``time``
+    (``"continuous"``, ``"sampled"`` or ``"discrete"``), ``sampling_period`` (s or ``None``),
+    ``guaranteed_cost`` (``None`` where the method certifies none), ``references`` (the costs the
+    guarantee is compared with, by name: ``per_mode`` a list, ``round_robin``, ``best_periodic``,
+    ``relaxed_dp`` (its bound), ``rollout`` (its bound), ``dedicated``; only those the design has),
+    ``gains`` (each mode's ``K`` of ``u = u_eq - K (x - x_eq)``, or ``None``), ``metzler``,
+    ``switching``, ``closed_loop_eigenvalues`` (lqr and place: of the design model, discrete for a
+    sampled design, as ``[re, im]`` pairs; else ``None``),
+    ``lines`` (the text summary, one string a line) and ``artifact`` (``path`` as given).
+    """
+    from synth.methods import get
+
+    per = art.get("sampling_period")
+    if (art.get("model") or {}).get("discrete"):
+        time = "discrete"
+    else:
+        time = "continuous" if per is None else "sampled"
+    costs = art.get("costs") or {}
+    refs: dict[str, Any] = {}
+    for key, value in costs.items():
+        if key == "guaranteed" or value is None:
+            continue
+        if key == "per_mode":
+            refs[key] = [_number(v) for v in value]
+        elif isinstance(value, dict):
+            found = value.get("cost", value.get("bound"))
+            if found is not None:
+                refs[key] = float(found)
+        elif isinstance(value, (int, float)):
+            refs[key] = float(value)
+    ctrl = art.get("controller") or {}
+    gains = ctrl.get("gains")
+    eig = (art.get("certificates") or {}).get("closed_loop_eigenvalues")  # lqr, place: [re, im] pairs
+    lines = get(art["method"]).summary_lines(art) if ctrl else []
+    return {
+        "schema": SUMMARY_SCHEMA, "name": art.get("name"), "method": art["method"], "status": art["status"],
+        "time": time, "sampling_period": _number(per), "guaranteed_cost": _number(costs.get("guaranteed")),
+        "references": refs, "gains": gains, "metzler": ctrl.get("metzler"), "switching": ctrl.get("switching"),
+        "closed_loop_eigenvalues": eig, "lines": lines, "artifact": None if path is None else str(path),
+    }
+
+
+__all__ = ["SCHEMA", "SUMMARY_SCHEMA", "build_artifact", "jsonable", "load_artifact", "summary", "write_artifact"]

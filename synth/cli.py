@@ -125,6 +125,11 @@ def _parser() -> argparse.ArgumentParser:
                    "and `dask worker ADDRESS --nthreads 1`; needs pip install 'synth[distributed]'). --jobs is then "
                    "the number of tasks in flight (default: this machine's cores)")
     s.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
+    s.add_argument("--json", action="store_true",
+                   help="the summary as one JSON object on stdout instead of text (schema synth-solve-summary/1: "
+                   "name, method, status, exit_code, time, sampling_period, guaranteed_cost, references, gains, "
+                   "metzler, switching, closed_loop_eigenvalues, lines, artifact; docs/artifact.md). Progress and "
+                   "errors stay on stderr; nothing is printed on bad input (exit 2) or a solver failure (exit 3)")
 
     v = sub.add_parser("verify", help="re-check certificates and re-simulate an artifact",
                        description="Re-check every certificate of ARTIFACT (Riccati residual, P > 0, "
@@ -312,7 +317,7 @@ def cmd_solve(args) -> int:
     try:
         spec = load_spec(args.spec)
         with where:
-            solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet else None)
+            solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet and not args.json else None)
         art = build_artifact(solved)
     except _user_errors() as exc:
         return _err(_located(exc, args.spec))
@@ -323,9 +328,16 @@ def cmd_solve(args) -> int:
         write_artifact(art, out)
     except ArgumentError as exc:
         return _err(_flag(exc, "--out"))
-    if not args.quiet:
+    code = EXIT_OK if solved.design.status == "optimal" else EXIT_FAIL
+    if args.json:
+        import json
+
+        from synth.artifact import summary
+
+        print(json.dumps({**summary(art, out), "exit_code": code}, allow_nan=False))
+    elif not args.quiet:
         _print_summary(art, out, methods.get(art["method"]))
-    return EXIT_OK if solved.design.status == "optimal" else EXIT_FAIL
+    return code
 
 
 def _print_summary(art: dict, out: Path, method) -> None:

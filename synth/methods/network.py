@@ -157,7 +157,7 @@ def entries(section: NetworkSection, design) -> Entries:
     if design.controller is not None:
         c = design.controller
         ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
-                "metzler": mat(design.metzler), "switching": "argmin_i x' P_i x",
+                "metzler": mat(design.metzler), "switching": "argmin_i xi' P_i xi",  # the law acts on the augmented state
                 "law": "member i = argmin_i xi' P_i xi receives u_i = u_eq_i + w, w = -K_i xi; the others hold theirs"}
         chk = design.check
         lift = design.lift
