@@ -196,12 +196,14 @@ def _parser() -> argparse.ArgumentParser:
                    "path that resolves outside it is refused)")
     i.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
 
-    e = sub.add_parser("export", help="write an artifact's law as C99 code or a MATLAB/Octave .mat file",
+    e = sub.add_parser("export", help="write an artifact's law as C99 code, a MATLAB/Octave .mat file or a "
+                       "python-control script",
                        description="Write the certified law of ARTIFACT (state feedback, the switched law with its "
                        "argmin rule, or a network's coordinator with its held inputs) as a self-contained C99 header "
                        "and source (--c DIR: PREFIX.h and PREFIX.c, no allocation, constants to 17 digits) and/or a "
-                       "MATLAB/Octave file (--mat FILE.mat: the model, the gains, P_i, the Metzler matrix, the rule). "
-                       "docs/hardware.md shows the C law in a main loop.",
+                       "MATLAB/Octave file (--mat FILE.mat: the model, the gains, P_i, the Metzler matrix, the rule) "
+                       "and/or, for state feedback, a Python script that builds plant, gain and closed loop with "
+                       "python-control (--python FILE.py). docs/hardware.md shows the C law in a main loop.",
                        epilog=_EXIT_OTHER + "\n" + _EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("artifact", metavar="ARTIFACT.json")
     e.add_argument("--c", metavar="DIR", help="folder to write PREFIX.h and PREFIX.c into")
@@ -210,6 +212,9 @@ def _parser() -> argparse.ArgumentParser:
                    "on the artifact's own closed loop is printed)")
     e.add_argument("--prefix", metavar="NAME", help="prefix of every C name (default: from the artifact's name)")
     e.add_argument("--mat", metavar="FILE.mat", help="also write the law for MATLAB/Octave (scipy.io.savemat)")
+    e.add_argument("--python", metavar="FILE.py",
+                   help="state feedback (lqr, place) as a Python script for python-control: the plant and the gain "
+                   "as control.ss systems and their closed loop (control.feedback), 17 digits; '-' prints it on stdout")
 
     mo = sub.add_parser("models", help="list the built-in plants; one plant's states and parameters with units",
                         description="List the built-in plants, or with MODEL its states and input with units and "
@@ -711,18 +716,33 @@ def cmd_identify(args) -> int:
 
 def cmd_export(args) -> int:
     from synth.artifact import load_artifact
-    from synth.errors import ArgumentError
+    from synth.errors import ArgumentError, ArtifactError
 
-    if not (args.c or args.mat):
-        return _err("nothing to export: give --c DIR and/or --mat FILE.mat")
+    if not (args.c or args.mat or args.python):
+        return _err("nothing to export: give --c DIR, --mat FILE.mat and/or --python FILE.py")
     if args.c is not None and not Path(args.c).is_dir():
         return _err(f"--c: {args.c!r} is not a folder")
-    bad = _target(args.mat, "--mat", args.artifact)
+    bad = _target(args.mat, "--mat", args.artifact) or (None if args.python in (None, "-") else
+                                                         _target(args.python, "--python", args.artifact))
     if bad:
         return _err(bad)
     try:
         art = load_artifact(args.artifact)
         raw = Path(args.artifact).read_bytes()
+        if args.python is not None:  # first: a law it cannot write is refused before any file is written
+            from synth.export import python_source
+            from synth.jsonfile import write_text
+
+            try:
+                script = python_source(art, artifact_bytes=raw)
+            except ArtifactError as exc:
+                return _err(f"--python: {_located(exc, args.artifact)}")
+            if args.python == "-":
+                sys.stdout.write(script)
+            else:
+                write_text(script, args.python)
+                print(f"{_name(art)}: state feedback for python-control\n  wrote {args.python} "
+                      f"(python {args.python} prints the closed-loop poles)")
         if args.c is not None:
             from synth.export import c_source
 
