@@ -97,3 +97,40 @@ def test_export_python_of_a_continuous_design_and_a_refused_switched_law(tmp_pat
     capsys.readouterr()
     assert main(["export", str(sw), "--python", str(tmp_path / "s.py")]) == 2
     assert "only state feedback (lqr, place)" in capsys.readouterr().err and not (tmp_path / "s.py").exists()
+
+
+def test_step_response_figures_of_a_first_and_a_second_order_loop():
+    """Hand-checked: x' = -x from 1 (y = 1 - e^-t: settling ln 50, rise ln 9, no overshoot, peak
+    input K x0 = 1), and the double integrator with K = [w^2, 2 zeta w] from (1, 0), whose
+    1 - x is the standard second-order step: overshoot 100 exp(-pi zeta / sqrt(1 - zeta^2))."""
+    from synth.analysis.response import initial_response_info
+
+    (r,) = initial_response_info([[0.0]], [[1.0]], [[1.0]], [1.0])
+    assert r.settling_time == pytest.approx(np.log(50.0), abs=5e-3)
+    assert r.rise_time == pytest.approx(np.log(9.0), abs=5e-3)
+    assert r.overshoot == 0.0 and r.peak_input == 1.0 and r.peak_input_time == 0.0
+    w, zeta = 2.0, 0.5
+    (r,) = initial_response_info([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[w * w, 2 * zeta * w]], [1.0, 0.0])
+    assert r.overshoot == pytest.approx(100 * np.exp(-np.pi * zeta / np.sqrt(1 - zeta**2)), rel=1e-4)  # 16.30 %
+    assert r.peak_input == pytest.approx(4.0) and r.state == 0
+    # only displaced states are read; an unstable loop has no figures
+    assert [i.state for i in initial_response_info(np.diag([-1.0, -2.0]), np.zeros((2, 1)), np.zeros((1, 2)),
+                                                   [0.0, 3.0])] == [1]
+    assert initial_response_info([[1.0]], [[1.0]], [[0.5]], [1.0]) == []
+
+
+def test_verify_reports_step_response_figures_of_state_feedback(sampled_lqr, capsys):
+    out, art = sampled_lqr
+    # by hand: x[k+1] = (Ad - Bd K) x[k] from (1, 0); the last sample outside the 2 % band is k = 24
+    Acl = np.array(art["discretization"]["Ad"]) - np.array(art["discretization"]["Bd"]) @ np.array(
+        art["controller"]["gains"][0])
+    xs = [np.array([1.0, 0.0])]
+    for _ in range(70):
+        xs.append(Acl @ xs[-1])
+    outside = [k for k, x in enumerate(xs) if abs(x[0]) >= 0.02]
+    assert (outside[-1] + 1) * 0.2 == pytest.approx(5.0)
+    assert main(["verify", str(out)]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("step-response figures"))
+    # at the samples of T = 0.2 s: the position is within 2 % of its start from the 25th sample on
+    assert "position settling time [s]" in row and " info " in row
+    assert "settling 5 s (2 % band), rise 1.8 s, overshoot past 0 3.44 % of x0, peak |u| 1.189" in row

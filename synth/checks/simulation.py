@@ -103,6 +103,41 @@ def stability_check(rb: Rebuilt) -> Check:
     return Check("closed loop stable: max Re(s)", v, "< 0", v < 0.0)
 
 
+def response_rows(rb: Rebuilt, input_units: tuple[str, ...] = ()) -> list[Check]:
+    """Step-response figures of merit of a single-gain loop from the artifact's ``x0`` (rows that
+    report, one per displaced state): :func:`synth.analysis.response.initial_response_info` on the
+    design model (at the samples of a sampled design), ``control.step_info`` on ``1 - x_i / x_i(0)``."""
+    from synth.analysis.response import SETTLING_THRESHOLD, initial_response_info
+    from synth.linear import DISCRETE_STEP
+
+    if rb.art.get("x0") is None or rb.x0 is None or rb.controller is None or getattr(rb.controller, "n_modes", 1) != 1:
+        return []
+    dm = rb.design_model
+    dt = rb.period if rb.period is not None else (DISCRETE_STEP if rb.discrete_plant else None)
+    with np.errstate(all="ignore"):
+        if not (np.all(np.isfinite(dm.A)) and np.all(np.isfinite(rb.controller.K))):
+            return []
+        try:
+            infos = initial_response_info(dm.A, dm.B, rb.controller.K, rb.x0 - rb.x_eq, dt=dt)
+        except (np.linalg.LinAlgError, ValueError):
+            return []
+    names = rb.model.state_names
+    unit = f" {input_units[0]}" if input_units and input_units[0] else ""
+    where = "linear model, at the samples" if dt else "linear model"
+    rows = []
+    for r in infos:
+        name = names[r.state] if r.state < len(names) else f"x{r.state + 1}"
+        detail = (f"from {name}(0) = {r.x0:.4g}: settling {r.settling_time:.3g} s ({100 * SETTLING_THRESHOLD:g} % band), "
+                  f"rise {r.rise_time:.3g} s, overshoot past 0 {r.overshoot:.3g} % of x0, peak |u| {r.peak_input:.4g}"
+                  f"{unit} at {r.peak_input_time:.3g} s ({where}; control.step_info of 1 - x/x(0) over {r.t_final:.3g} s)")
+        rows.append(Check(f"step-response figures from x0: {name} settling time [s]", r.settling_time, "reported", True,
+                          detail, {"state": name, "x0": r.x0, "settling_time": r.settling_time,
+                                   "rise_time": r.rise_time, "overshoot_percent": r.overshoot,
+                                   "peak_input": r.peak_input, "peak_input_time": r.peak_input_time,
+                                   "t_final": r.t_final}))
+    return rows
+
+
 def horizon(rb: Rebuilt) -> float:
     """Simulation horizon: the spec's ``t_final`` or one from the slowest closed-loop mode."""
     sim = rb.art.get("simulation") or {}

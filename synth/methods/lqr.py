@@ -88,6 +88,7 @@ class LQR(Method):
         from synth.checks.rows import Check, stored_matches
         from synth.checks.simulation import (
             discretization_checks,
+            response_rows,
             simulation_checks,
             stability_check,
         )
@@ -137,6 +138,7 @@ class LQR(Method):
             rows.append(Check("guaranteed cost without an x0", costs["guaranteed"], "null", False,
                               "the artifact states a guaranteed cost but no x0 it holds from"))
         dx = rb.x0 - rb.x_eq
+        rows += response_rows(rb, type(rb.plant).INPUT_UNITS if rb.plant is not None else ())
         rows += simulation_checks(rb, guaranteed=float(dx @ P @ dx), cost=cont,
                                   sampled_cost=rb.sampled_costs[0] if rb.sampled_costs else None)
         if art.get("analysis"):

@@ -71,6 +71,7 @@ class Place(Method):
         from synth.checks.rows import Check, stored_matches
         from synth.checks.simulation import (
             discretization_checks,
+            response_rows,
             simulation_checks,
             stability_check,
         )
@@ -107,6 +108,7 @@ class Place(Method):
             C = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(rb.model.n)])
             rows.append(stored_matches("stored cond([B, AB, ...]) = recomputed", cert["controllability_condition"],
                                        np.linalg.cond(C), rtol=1e-6))
+        rows += response_rows(rb, type(rb.plant).INPUT_UNITS if rb.plant is not None else ())
         rows += simulation_checks(rb, guaranteed=None)
         return rows
 
