@@ -135,7 +135,8 @@ def _parser() -> argparse.ArgumentParser:
                        description="Re-check every certificate of ARTIFACT (Riccati residual, P > 0, "
                        "closed-loop eigenvalues, LMI margins, placed poles, exact discretization) and "
                        "simulate the closed loop on the linear and, for built-in plants, the nonlinear "
-                       "model. Prints one row per check with its figure.",
+                       "model. Prints one row per check with its figure. On a terminal (or with COLUMNS set) "
+                       "a long row's detail is wrapped to the width; into a file or a pipe each row is one line.",
                        epilog=_EXIT_VERIFY + "\n" + _EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     v.add_argument("artifact", metavar="ARTIFACT.json")
     v.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N", help=_JOBS_HELP)
@@ -385,7 +386,7 @@ def cmd_verify(args) -> int:
     except SolverError as exc:
         print(f"synth: error: {args.artifact}: the solver failed: {exc}", file=sys.stderr)
         return EXIT_SOLVER
-    print(format_checks(checks, title=f"{_name(art) or '?'} ({art.get('method')})"))
+    print(format_checks(checks, title=f"{_name(art) or '?'} ({art.get('method')})", width=_table_width()))
     if args.json:
         try:
             write_json([c.as_dict() for c in checks], args.json)
@@ -414,22 +415,66 @@ def _figure(v) -> str:
     return short
 
 
-def format_checks(checks, *, title: str = "") -> str:
-    """The verification table as text: check, figure, limit, result, detail."""
+#: Below this many columns for the detail a row's detail goes to an indented line of its own.
+_MIN_DETAIL = 30
+
+
+def format_checks(checks, *, title: str = "", width: int | None = None) -> str:
+    """The verification table as text: check, figure, limit, result, detail.
+
+    ``width`` (columns): when a row would be wider, its detail is wrapped in the columns left, or
+    (fewer than 30 left) moved to indented lines of its own under the row, wrapped to ``width``;
+    when not even the check, value, limit and result columns fit, each row is a short paragraph
+    (result and check, then the value, limit and detail indented).
+    ``None``: one line per row, whatever its length (a stable format for files and programs).
+    """
+    import textwrap
+
     rows = []
     for c in checks:
         result = "info" if c.limit in _INFORMATIONAL and c.passed else ("pass" if c.passed else "FAIL")
         rows.append((c.name, _figure(c.value), c.limit, result, c.detail))
     w = [max(len(r[i]) for r in rows + [("check", "value", "limit", "result", "")]) for i in range(4)]
     head = f"{'check':<{w[0]}}  {'value':>{w[1]}}  {'limit':<{w[2]}}  {'result':<{w[3]}}  detail"
-    lines = [title, head, "-" * len(head)] if title else [head, "-" * len(head)]
+    lead = len(head) - len("detail")
+    rule = "-" * (len(head) if width is None else min(len(head), width))
+    lines = [title, head, rule] if title else [head, rule]
+    if width is not None and lead > width:  # not even the columns fit: each row as a short paragraph
+        lines = [title] if title else []
+        for r in rows:
+            lines += textwrap.wrap(f"{r[3]:<4}  {r[0]}", width, subsequent_indent=" " * 6, break_on_hyphens=False)
+            lines += textwrap.wrap(f"{r[1]} ({r[2]})" + (f"; {r[4]}" if r[4] else ""), width,
+                                   initial_indent=" " * 6, subsequent_indent=" " * 6, break_on_hyphens=False)
+        rows = []
     for r in rows:
-        lines.append(f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  {r[4]}")
+        row = f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  "
+        if width is None or len(row) + len(r[4]) <= width or not r[4]:
+            lines.append((row + r[4]).rstrip())
+        elif width - lead >= _MIN_DETAIL:
+            parts = textwrap.wrap(r[4], width - lead, break_on_hyphens=False) or [""]
+            lines.append(row + parts[0])
+            lines += [" " * lead + p for p in parts[1:]]
+        else:
+            lines.append(row.rstrip())
+            lines += textwrap.wrap(r[4], width, initial_indent="    ", subsequent_indent="    ",
+                                   break_on_hyphens=False)
     n_fail = sum(not c.passed for c in checks)
     n_info = sum(c.passed and c.limit in _INFORMATIONAL for c in checks)
-    lines.append(f"{len(checks) - n_fail - n_info} passed, {n_fail} failed"
-                 + (f" ({n_info} more rows report figures or list what is not re-checked)" if n_info else ""))
+    count = (f"{len(checks) - n_fail - n_info} passed, {n_fail} failed"
+             + (f" ({n_info} more rows report figures or list what is not re-checked)" if n_info else ""))
+    lines += [count] if width is None else textwrap.wrap(count, width, break_on_hyphens=False)
     return "\n".join(lines)
+
+
+def _table_width() -> int | None:
+    """The terminal's width when stdout is one (or ``COLUMNS`` is set), else ``None`` (one line a row)."""
+    import os
+    import shutil
+
+    tty = getattr(sys.stdout, "isatty", None)
+    if (tty and tty()) or os.environ.get("COLUMNS", "").strip().isdigit():
+        return max(40, shutil.get_terminal_size().columns)
+    return None
 
 
 def cmd_simulate(args) -> int:

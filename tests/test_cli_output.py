@@ -134,3 +134,25 @@ def test_verify_reports_step_response_figures_of_state_feedback(sampled_lqr, cap
     # at the samples of T = 0.2 s: the position is within 2 % of its start from the 25th sample on
     assert "position settling time [s]" in row and " info " in row
     assert "settling 5 s (2 % band), rise 1.8 s, overshoot past 0 3.44 % of x0, peak |u| 1.189" in row
+
+
+@pytest.mark.parametrize("columns", [60, 100, 140])
+def test_verify_fits_the_terminal_width(sampled_lqr, capsys, monkeypatch, columns):
+    out, _ = sampled_lqr
+    monkeypatch.setenv("COLUMNS", str(columns))
+    assert main(["verify", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(line) for line in lines) <= columns
+    assert any(line.startswith("12 passed, 0 failed") for line in lines[-2:])
+    # no word of a detail is lost to the wrapping
+    assert "overshoot past 0 3.44 % of x0" in " ".join(" ".join(lines).split())
+
+
+def test_verify_into_a_pipe_keeps_one_line_per_row(sampled_lqr, capsys, monkeypatch):
+    out, _ = sampled_lqr
+    monkeypatch.delenv("COLUMNS", raising=False)
+    assert main(["verify", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 3 + 13 + 1  # title, head, rule; 13 rows; the count
+    assert max(len(line) for line in lines) > 140
+    assert all(line.count("  ") >= 3 for line in lines[3:-1])  # every row has its columns
