@@ -135,8 +135,8 @@ def _parser() -> argparse.ArgumentParser:
                        description="Re-check every certificate of ARTIFACT (Riccati residual, P > 0, "
                        "closed-loop eigenvalues, LMI margins, placed poles, exact discretization) and "
                        "simulate the closed loop on the linear and, for built-in plants, the nonlinear "
-                       "model. Prints one row per check with its figure. On a terminal (or with COLUMNS set) "
-                       "a long row's detail is wrapped to the width; into a file or a pipe each row is one line.",
+                       "model. Prints one row per check with its figure. On a terminal a long row's detail is wrapped "
+                       "to its width (COLUMNS, if set, says how wide); into a file or a pipe each row is one line.",
                        epilog=_EXIT_VERIFY + "\n" + _EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     v.add_argument("artifact", metavar="ARTIFACT.json")
     v.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N", help=_JOBS_HELP)
@@ -466,15 +466,17 @@ def format_checks(checks, *, title: str = "", width: int | None = None) -> str:
     return "\n".join(lines)
 
 
+def _stdout_is_terminal() -> bool:
+    tty = getattr(sys.stdout, "isatty", None)
+    return bool(tty and tty())
+
+
 def _table_width() -> int | None:
-    """The terminal's width when stdout is one (or ``COLUMNS`` is set), else ``None`` (one line a row)."""
-    import os
+    """The terminal's width (``COLUMNS`` if set, else the terminal's own) when stdout is a terminal,
+    else ``None``: into a file or a pipe one line a row, whatever ``COLUMNS`` says."""
     import shutil
 
-    tty = getattr(sys.stdout, "isatty", None)
-    if (tty and tty()) or os.environ.get("COLUMNS", "").strip().isdigit():
-        return max(40, shutil.get_terminal_size().columns)
-    return None
+    return max(40, shutil.get_terminal_size().columns) if _stdout_is_terminal() else None
 
 
 def cmd_simulate(args) -> int:

@@ -139,6 +139,7 @@ def test_verify_reports_step_response_figures_of_state_feedback(sampled_lqr, cap
 @pytest.mark.parametrize("columns", [60, 100, 140])
 def test_verify_fits_the_terminal_width(sampled_lqr, capsys, monkeypatch, columns):
     out, _ = sampled_lqr
+    monkeypatch.setattr("synth.cli._stdout_is_terminal", lambda: True)  # as on a terminal of COLUMNS columns
     monkeypatch.setenv("COLUMNS", str(columns))
     assert main(["verify", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -150,7 +151,7 @@ def test_verify_fits_the_terminal_width(sampled_lqr, capsys, monkeypatch, column
 
 def test_verify_into_a_pipe_keeps_one_line_per_row(sampled_lqr, capsys, monkeypatch):
     out, _ = sampled_lqr
-    monkeypatch.delenv("COLUMNS", raising=False)
+    monkeypatch.setenv("COLUMNS", "60")  # not a terminal: COLUMNS does not change the format
     assert main(["verify", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 3 + 13 + 1  # title, head, rule; 13 rows; the count

@@ -632,3 +632,13 @@ def test_badly_scaled_plant_decoupled_point_is_certified():
     decoupled = d.grid.mode_costs[len(d.grid.grid.q) * 2 + 2]  # (p, q) = (1, 1)
     np.testing.assert_allclose(decoupled, d.per_mode, rtol=DECOUPLED_RTOL)
     assert d.guaranteed == pytest.approx(0.0619, abs=COST_ATOL) and d.check.passed
+
+
+def test_grid_axis_is_snapped_to_the_step_s_decimals():
+    """step = 0.3 gave the axis 0, 0.3, 0.6, 0.8999999999999999, 1 (issue 19)."""
+    from synth.synthesis.metzler import metzler_grid
+
+    assert metzler_grid(2, discrete=True, step=0.3).p.tolist() == [0.0, 0.3, 0.6, 0.9, 1.0]
+    assert metzler_grid(2, discrete=True, step=0.1).p.tolist()[3] == 0.3  # 3 * 0.1 = 0.30000000000000004
+    assert metzler_grid(2, discrete=False, step=0.7, max=5.0).q.tolist() == [0.0, 0.7, 1.4, 2.1, 2.8, 3.5, 4.2,
+                                                                            4.9, 5.0]

@@ -79,8 +79,10 @@ def pi_matrix(p: float, q: float, *, discrete: bool) -> np.ndarray:
 
 
 def _axis(step: float, top: float) -> np.ndarray:
+    """``0, step, 2 step, ...`` up to ``top`` (and ``top``), each multiple snapped to 12 significant
+    digits: ``3 * 0.3`` is 0.9, not 0.8999999999999999, in the grid and the artifact."""
     k = math.floor(top / step + _AXIS_TOL)
-    vals = [min(i * step, top) for i in range(k + 1)]
+    vals = [min(float(f"{i * step:.12g}"), top) for i in range(k + 1)]
     if top - vals[-1] > _AXIS_TOL * step:
         vals.append(top)
     return np.array(vals)
