@@ -165,10 +165,19 @@ def check_backend(backend: str, scheduler: str | None = None) -> str:
     return backend
 
 
+#: Large parallel batches are cut into at least this many chunks (each at most 2 % of the work,
+#: so that the progress line, which moves when a chunk returns, moves every 2 %: a 40 401-point
+#: SDP grid on 2 workers in 8 chunks printed its first line at 12 % after 63 s, then every 25 %) ...
+PROGRESS_CHUNKS = 50
+#: ... as long as a chunk keeps at least this many items (the per-chunk start-up stays small).
+MIN_CHUNK = 50
+
+
 def split(count: int, jobs: int, *, chunks_per_job: int = CHUNKS_PER_JOB) -> list[np.ndarray]:
     """Indices ``0..count-1`` in contiguous chunks: one chunk for one worker, else about
-    ``chunks_per_job`` per worker."""
-    n = 1 if jobs <= 1 else min(count, jobs * chunks_per_job)
+    ``chunks_per_job`` per worker, and for a large batch at least :data:`PROGRESS_CHUNKS`
+    chunks of at least :data:`MIN_CHUNK` items."""
+    n = 1 if jobs <= 1 else min(count, max(jobs * chunks_per_job, min(PROGRESS_CHUNKS, count // MIN_CHUNK)))
     return [c for c in np.array_split(np.arange(count), max(n, 1)) if c.size]
 
 

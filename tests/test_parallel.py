@@ -130,3 +130,14 @@ def test_solve_on_an_existing_cluster_gives_the_in_process_design(tmp_path, caps
     assert b["costs"]["guaranteed"] == pytest.approx(a["costs"]["guaranteed"], rel=1e-12)
     assert b["controller"]["metzler"] == a["controller"]["metzler"]
     assert main(["verify", str(there)]) == 0
+
+
+def test_a_large_parallel_batch_reports_progress_every_two_percent():
+    """A 40 401-point grid on 2 workers was 8 chunks: the progress line (one step per returned
+    chunk) first moved at 12 % after a minute, then by 25 % (issue 19). Now 50 chunks, 2 % each;
+    small batches keep a few chunks per worker."""
+    chunks = parallel.split(40401, 2)
+    assert len(chunks) == 50 and max(c.size for c in chunks) <= 0.02 * 40401 + 1
+    assert np.array_equal(np.concatenate(chunks), np.arange(40401))
+    assert len(parallel.split(89, 2)) == 8 and len(parallel.split(1000, 2)) == 20
+    assert len(parallel.split(40401, 1)) == 1
