@@ -157,3 +157,32 @@ def test_verify_into_a_pipe_keeps_one_line_per_row(sampled_lqr, capsys, monkeypa
     assert len(lines) == 3 + 13 + 1  # title, head, rule; 13 rows; the count
     assert max(len(line) for line in lines) > 140
     assert all(line.count("  ") >= 3 for line in lines[3:-1])  # every row has its columns
+
+
+def test_sampled_lqr_is_matlab_lqrd(sampled_lqr):
+    """docs/spec.md: a sampled lqr is lqrd(A, B, Q, R, N, Ts). The recipe, independently of synth:
+    Van Loan's block exponential gives Ad, Bd and the sampled weights, then the discrete ARE with
+    the cross term (scipy); dlqr with the continuous weights differs."""
+    import scipy.linalg
+
+    _, art = sampled_lqr
+    A, B = np.array(art["model"]["A"]), np.array(art["model"]["B"])
+    d = art["design"]
+    Q, R, N = np.array(d["Q"]), np.array(d["R"]), np.array(d["N"])
+    T = art["sampling_period"]
+    n, m = B.shape
+    W = np.block([[Q, N], [N.T, R]])
+    F = np.zeros((n + m, n + m))
+    F[:n, :n], F[:n, n:] = A, B
+    # Van Loan: expm([[-F', W], [0, F]] T) = [[., G12], [0, G22]], Wd = G22' G12
+    big = scipy.linalg.expm(np.block([[-F.T, W], [np.zeros_like(F), F]]) * T)
+    G22 = big[n + m:, n + m:]
+    Wd = G22.T @ big[:n + m, n + m:]
+    Ad, Bd = G22[:n, :n], G22[:n, n:]
+    Qd, Nd, Rd = Wd[:n, :n], Wd[:n, n:], Wd[n:, n:]
+    P = scipy.linalg.solve_discrete_are(Ad, Bd, Qd, Rd, s=Nd)
+    K = np.linalg.solve(Rd + Bd.T @ P @ Bd, Bd.T @ P @ Ad + Nd.T)
+    np.testing.assert_allclose(art["controller"]["gains"][0], K, rtol=1e-9)
+    Pn = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R, s=N)
+    naive = np.linalg.solve(R + Bd.T @ Pn @ Bd, Bd.T @ Pn @ Ad + N.T)
+    assert np.max(np.abs(naive - K)) > 5e-3 * np.max(np.abs(K))  # 0.64 % here
