@@ -186,3 +186,20 @@ def test_sampled_lqr_is_matlab_lqrd(sampled_lqr):
     Pn = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R, s=N)
     naive = np.linalg.solve(R + Bd.T @ Pn @ Bd, Bd.T @ Pn @ Ad + N.T)
     assert np.max(np.abs(naive - K)) > 5e-3 * np.max(np.abs(K))  # 0.64 % here
+
+
+def test_readme_and_spec_md_list_every_shipped_spec():
+    """docs/spec.md's table of shipped specs is one table (a blank line split it), and it and the
+    README's name every design spec in plants/ (the README left out the two switched plants)."""
+    import re
+
+    names = sorted(p.name for p in PLANTS_DIR.glob("*.toml"))
+    spec_md = (ROOT / "docs" / "spec.md").read_text()
+    section = spec_md.split("## Shipped specs", 1)[1].split("\n## ", 1)[0]
+    table = [line for line in section.splitlines() if line.startswith("|")]
+    first, last = section.index(table[0]), section.index(table[-1])
+    assert "\n\n" not in section[first:last]
+    readme = (ROOT / "README.md").read_text()
+    for name in names:
+        assert f"`{name}`" in "\n".join(table), name
+        assert re.search(rf"`{re.escape(name)}`", readme), name
