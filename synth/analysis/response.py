@@ -9,7 +9,8 @@ from rest this *is* the step response of ``w^2 / (s^2 + 2 zeta w s + w^2)``), an
 90 % of the way) and overshoot (how far ``x_i`` swings past 0, in per cent of ``x_i(0)``). The
 peak input is ``max |K x(t)|`` along the same run. The linear closed loop is simulated by
 ``control.initial_response``: in continuous time, or at the samples of a sampled design (the
-response between samples is not seen).
+response between samples is not seen; a period far below the loop's time constants is read at
+every k-th sample, at most :data:`MAX_SAMPLES` of them).
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ SETTLING_THRESHOLD = 0.02
 HORIZON_DECAY = 12.0
 #: Points of a continuous-time run.
 CONTINUOUS_POINTS = 4001
+#: Most samples of a discrete run: beyond, every k-th sample is taken (its figures to k periods).
+MAX_SAMPLES = 20_000
 
 
 @dataclass(frozen=True)
@@ -111,10 +114,15 @@ def initial_response_info(A, B, K, x0, *, dt: float | None = None, t_final: floa
             return []
         if dt:
             t_final = max(t_final, 10 * dt)
-    sys = control.ss(Acl, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)), dt or 0)
     if dt:
-        T = dt * np.arange(int(np.ceil(t_final / dt)) + 1)
+        # a period far below the loop's time constants: every stride-th sample (its power of Acl)
+        steps = int(np.ceil(t_final / dt))
+        stride = max(1, -(-steps // MAX_SAMPLES))
+        sys = control.ss(np.linalg.matrix_power(Acl, stride), np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)),
+                         dt * stride)
+        T = dt * stride * np.arange(-(-steps // stride) + 1)
     else:
+        sys = control.ss(Acl, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)), 0)
         T = np.linspace(0.0, t_final, CONTINUOUS_POINTS)
     resp = control.initial_response(sys, T, X0=x0)
     X = np.atleast_2d(np.asarray(resp.outputs, float))
@@ -132,5 +140,5 @@ def initial_response_info(A, B, K, x0, *, dt: float | None = None, t_final: floa
     return out
 
 
-__all__ = ["CONTINUOUS_POINTS", "HORIZON_DECAY", "SETTLING_THRESHOLD", "ResponseInfo", "initial_response_info",
+__all__ = ["CONTINUOUS_POINTS", "HORIZON_DECAY", "MAX_SAMPLES", "SETTLING_THRESHOLD", "ResponseInfo", "initial_response_info",
            "response_horizon"]
