@@ -125,12 +125,18 @@ def _parser() -> argparse.ArgumentParser:
                    "and `dask worker ADDRESS --nthreads 1`; needs pip install 'synth[distributed]'). --jobs is then "
                    "the number of tasks in flight (default: this machine's cores)")
     s.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
+    s.add_argument("--json", action="store_true",
+                   help="the summary as one JSON object on stdout instead of text (schema synth-solve-summary/1: "
+                   "name, method, status, exit_code, time, sampling_period, guaranteed_cost, references, gains, "
+                   "metzler, switching, closed_loop_eigenvalues, lines, artifact; docs/artifact.md). Progress and "
+                   "errors stay on stderr; nothing is printed on bad input (exit 2) or a solver failure (exit 3)")
 
     v = sub.add_parser("verify", help="re-check certificates and re-simulate an artifact",
                        description="Re-check every certificate of ARTIFACT (Riccati residual, P > 0, "
                        "closed-loop eigenvalues, LMI margins, placed poles, exact discretization) and "
                        "simulate the closed loop on the linear and, for built-in plants, the nonlinear "
-                       "model. Prints one row per check with its figure.",
+                       "model. Prints one row per check with its figure. On a terminal a long row's detail is wrapped "
+                       "to its width (COLUMNS, if set, says how wide); into a file or a pipe each row is one line.",
                        epilog=_EXIT_VERIFY + "\n" + _EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     v.add_argument("artifact", metavar="ARTIFACT.json")
     v.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N", help=_JOBS_HELP)
@@ -143,7 +149,9 @@ def _parser() -> argparse.ArgumentParser:
                        "nonlinear plant when it is built in, else on the linear model, and draw the state "
                        "and input trajectories.")
     m.add_argument("artifact", metavar="ARTIFACT.json")
-    m.add_argument("--plot", metavar="FILE.png", help="draw states and input to this image")
+    m.add_argument("--plot", metavar="FILE.png",
+                   help="draw states (with units) and input to this image; without --t-final its time axis ends "
+                   "where the transient has settled (twice the 2 %% settling time, said under the axis)")
     m.add_argument("--x0", type=_floats, metavar="X1,X2,...", help="initial state (absolute)")
     m.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon")
     m.add_argument("--linear", action="store_true", help="simulate the linear model even for a built-in plant")
@@ -152,12 +160,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="write the run as CSV: a header row, then t, the states, the inputs (17 digits) and the "
                    "mode (a network: the member served), counted from 1 as plots and verify count")
 
-    g = sub.add_parser("plot", help="draw an lm-h2 artifact: cost over the Metzler grid, trajectories",
+    g = sub.add_parser("plot", help="draw an lm-h2 artifact (cost grid, trajectories) or, with --basin, any "
+                       "artifact's regions of attraction",
                        description="Pictures of a switched H2 design (seed 002 Figures 8 and 9): the "
                        "guaranteed cost over the (p, q) grid against the best single-mode H2 cost, and "
                        "the trajectories of the switched loop against each single-mode design with the "
                        "switching signal; for a network of plants on one channel, each member's trajectory "
-                       "and which member held the channel. For lqr/place artifacts use `synth simulate --plot`.")
+                       "and which member held the channel. With --basin: the regions of attraction of any "
+                       "artifacts whose spec has an [analysis] table (e.g. the Furuta LQR and SIDA-PBC specs). "
+                       "For the trajectories of lqr/place artifacts use `synth simulate --plot`.",
+                       epilog="exit codes:\n  0  every picture asked for was drawn\n  2  bad input (nothing is drawn); or one "
+                       "picture could not be drawn (e.g. --grid of a design with more than two modes):\n     one line "
+                       "on stderr names it, the others are still drawn\n\n" + _EXAMPLES,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     g.add_argument("artifact", metavar="ARTIFACT.json", nargs="+",
                    help="one lm-h2 artifact, or (with --basin) artifacts with a region-of-attraction analysis")
     g.add_argument("--basin", metavar="FILE.png",
@@ -167,7 +182,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--trajectories", metavar="FILE.png",
                    help="switched vs single-mode trajectories (a network: each member and the schedule)")
     g.add_argument("--nonlinear", action="store_true", help="simulate the nonlinear plant for the trajectories")
-    g.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon of the trajectories")
+    g.add_argument("--t-final", type=float, metavar="SECONDS",
+                   help="horizon of the trajectories, drawn whole (default: the artifact's, drawn up to where the "
+                   "transient has settled, said under the time axis)")
 
     i = sub.add_parser("identify", help="identify plant parameters from recorded experiments (CSV)",
                        description=_IDENTIFY_DESCRIPTION, epilog=_EXIT_OTHER + "\n" + _EXAMPLES,
@@ -180,12 +197,14 @@ def _parser() -> argparse.ArgumentParser:
                    "path that resolves outside it is refused)")
     i.add_argument("--quiet", "-q", action="store_true", help="no summary on stdout")
 
-    e = sub.add_parser("export", help="write an artifact's law as C99 code or a MATLAB/Octave .mat file",
+    e = sub.add_parser("export", help="write an artifact's law as C99 code, a MATLAB/Octave .mat file or a "
+                       "python-control script",
                        description="Write the certified law of ARTIFACT (state feedback, the switched law with its "
                        "argmin rule, or a network's coordinator with its held inputs) as a self-contained C99 header "
                        "and source (--c DIR: PREFIX.h and PREFIX.c, no allocation, constants to 17 digits) and/or a "
-                       "MATLAB/Octave file (--mat FILE.mat: the model, the gains, P_i, the Metzler matrix, the rule). "
-                       "docs/hardware.md shows the C law in a main loop.",
+                       "MATLAB/Octave file (--mat FILE.mat: the model, the gains, P_i, the Metzler matrix, the rule) "
+                       "and/or, for state feedback, a Python script that builds plant, gain and closed loop with "
+                       "python-control (--python FILE.py). docs/hardware.md shows the C law in a main loop.",
                        epilog=_EXIT_OTHER + "\n" + _EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("artifact", metavar="ARTIFACT.json")
     e.add_argument("--c", metavar="DIR", help="folder to write PREFIX.h and PREFIX.c into")
@@ -194,6 +213,9 @@ def _parser() -> argparse.ArgumentParser:
                    "on the artifact's own closed loop is printed)")
     e.add_argument("--prefix", metavar="NAME", help="prefix of every C name (default: from the artifact's name)")
     e.add_argument("--mat", metavar="FILE.mat", help="also write the law for MATLAB/Octave (scipy.io.savemat)")
+    e.add_argument("--python", metavar="FILE.py",
+                   help="state feedback (lqr, place) as a Python script for python-control: the plant and the gain "
+                   "as control.ss systems and their closed loop (control.feedback), 17 digits; '-' prints it on stdout")
 
     mo = sub.add_parser("models", help="list the built-in plants; one plant's states and parameters with units",
                         description="List the built-in plants, or with MODEL its states and input with units and "
@@ -301,7 +323,7 @@ def cmd_solve(args) -> int:
     try:
         spec = load_spec(args.spec)
         with where:
-            solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet else None)
+            solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet and not args.json else None)
         art = build_artifact(solved)
     except _user_errors() as exc:
         return _err(_located(exc, args.spec))
@@ -312,9 +334,16 @@ def cmd_solve(args) -> int:
         write_artifact(art, out)
     except ArgumentError as exc:
         return _err(_flag(exc, "--out"))
-    if not args.quiet:
+    code = EXIT_OK if solved.design.status == "optimal" else EXIT_FAIL
+    if args.json:
+        import json
+
+        from synth.artifact import summary
+
+        print(json.dumps({**summary(art, out), "exit_code": code}, allow_nan=False))
+    elif not args.quiet:
         _print_summary(art, out, methods.get(art["method"]))
-    return EXIT_OK if solved.design.status == "optimal" else EXIT_FAIL
+    return code
 
 
 def _print_summary(art: dict, out: Path, method) -> None:
@@ -357,7 +386,7 @@ def cmd_verify(args) -> int:
     except SolverError as exc:
         print(f"synth: error: {args.artifact}: the solver failed: {exc}", file=sys.stderr)
         return EXIT_SOLVER
-    print(format_checks(checks, title=f"{_name(art) or '?'} ({art.get('method')})"))
+    print(format_checks(checks, title=f"{_name(art) or '?'} ({art.get('method')})", width=_table_width()))
     if args.json:
         try:
             write_json([c.as_dict() for c in checks], args.json)
@@ -386,22 +415,68 @@ def _figure(v) -> str:
     return short
 
 
-def format_checks(checks, *, title: str = "") -> str:
-    """The verification table as text: check, figure, limit, result, detail."""
+#: Below this many columns for the detail a row's detail goes to an indented line of its own.
+_MIN_DETAIL = 30
+
+
+def format_checks(checks, *, title: str = "", width: int | None = None) -> str:
+    """The verification table as text: check, figure, limit, result, detail.
+
+    ``width`` (columns): when a row would be wider, its detail is wrapped in the columns left, or
+    (fewer than 30 left) moved to indented lines of its own under the row, wrapped to ``width``;
+    when not even the check, value, limit and result columns fit, each row is a short paragraph
+    (result and check, then the value, limit and detail indented).
+    ``None``: one line per row, whatever its length (a stable format for files and programs).
+    """
+    import textwrap
+
     rows = []
     for c in checks:
         result = "info" if c.limit in _INFORMATIONAL and c.passed else ("pass" if c.passed else "FAIL")
         rows.append((c.name, _figure(c.value), c.limit, result, c.detail))
     w = [max(len(r[i]) for r in rows + [("check", "value", "limit", "result", "")]) for i in range(4)]
     head = f"{'check':<{w[0]}}  {'value':>{w[1]}}  {'limit':<{w[2]}}  {'result':<{w[3]}}  detail"
-    lines = [title, head, "-" * len(head)] if title else [head, "-" * len(head)]
+    lead = len(head) - len("detail")
+    rule = "-" * (len(head) if width is None else min(len(head), width))
+    lines = [title, head, rule] if title else [head, rule]
+    if width is not None and lead > width:  # not even the columns fit: each row as a short paragraph
+        lines = [title] if title else []
+        for r in rows:
+            lines += textwrap.wrap(f"{r[3]:<4}  {r[0]}", width, subsequent_indent=" " * 6, break_on_hyphens=False)
+            lines += textwrap.wrap(f"{r[1]} ({r[2]})" + (f"; {r[4]}" if r[4] else ""), width,
+                                   initial_indent=" " * 6, subsequent_indent=" " * 6, break_on_hyphens=False)
+        rows = []
     for r in rows:
-        lines.append(f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  {r[4]}")
+        row = f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  "
+        if width is None or len(row) + len(r[4]) <= width or not r[4]:
+            lines.append((row + r[4]).rstrip())
+        elif width - lead >= _MIN_DETAIL:
+            parts = textwrap.wrap(r[4], width - lead, break_on_hyphens=False) or [""]
+            lines.append(row + parts[0])
+            lines += [" " * lead + p for p in parts[1:]]
+        else:
+            lines.append(row.rstrip())
+            lines += textwrap.wrap(r[4], width, initial_indent="    ", subsequent_indent="    ",
+                                   break_on_hyphens=False)
     n_fail = sum(not c.passed for c in checks)
     n_info = sum(c.passed and c.limit in _INFORMATIONAL for c in checks)
-    lines.append(f"{len(checks) - n_fail - n_info} passed, {n_fail} failed"
-                 + (f" ({n_info} more rows report figures or list what is not re-checked)" if n_info else ""))
+    count = (f"{len(checks) - n_fail - n_info} passed, {n_fail} failed"
+             + (f" ({n_info} more rows report figures or list what is not re-checked)" if n_info else ""))
+    lines += [count] if width is None else textwrap.wrap(count, width, break_on_hyphens=False)
     return "\n".join(lines)
+
+
+def _stdout_is_terminal() -> bool:
+    tty = getattr(sys.stdout, "isatty", None)
+    return bool(tty and tty())
+
+
+def _table_width() -> int | None:
+    """The terminal's width (``COLUMNS`` if set, else the terminal's own) when stdout is a terminal,
+    else ``None``: into a file or a pipe one line a row, whatever ``COLUMNS`` says."""
+    import shutil
+
+    return max(40, shutil.get_terminal_size().columns) if _stdout_is_terminal() else None
 
 
 def cmd_simulate(args) -> int:
@@ -467,11 +542,12 @@ def cmd_simulate(args) -> int:
         if bad:
             return _err(bad)
     if args.plot:
-        from synth.plot import plot_trajectory
+        from synth.plot import axis_labels, plot_trajectory
 
+        states, inputs = axis_labels(rb.model, rb.plant)
         try:
-            plot_trajectory(tr, rb.model.state_names, rb.model.input_names, args.plot,
-                            title=f"{_name(art)} ({art['method']}, {label})")
+            plot_trajectory(tr, states, inputs, args.plot, title=f"{_name(art)} ({art['method']}, {label})",
+                            window=None if args.t_final else "settled")
         except _user_errors() as exc:
             return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
@@ -499,6 +575,13 @@ def _write_csv(path: str, header: list[str], values, modes) -> str | None:
     return None
 
 
+def _channel_share(run, rb) -> str:
+    """Who held the channel, over how many samples: a share depends on the horizon (solve's
+    summary counts its own run from x0, verify's rows theirs)."""
+    shares = ", ".join(f"{mb.name} {100 * s:.1f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
+    return f"channel share over {len(run.served)} samples of {rb.network.period:g} s: {shares}"
+
+
 def _simulate_network(args, art: dict, rb) -> int:
     """``synth simulate`` on a network artifact: the members' plants under the coordinator."""
     import numpy as np
@@ -519,9 +602,8 @@ def _simulate_network(args, art: dict, rb) -> int:
     run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=sat, x0=x0)
     tr = run.trajectory
     label = "members' nonlinear plants" if nonlinear else "members' linear models"
-    shares = ", ".join(f"{mb.name} {100 * s:.0f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
     print(f"{_name(art)}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, cost {tr.cost:.6g}, "
-          f"max |u| = {np.abs(tr.u).max():.4g}; channel share {shares}")
+          f"max |u| = {np.abs(tr.u).max():.4g}; {_channel_share(run, rb)}")
     if args.csv:
         names = list(rb.model.state_names) + list(rb.model.input_names)
         bad = _write_csv(args.csv, ["t", *names, "served"], np.column_stack([tr.t, tr.x, tr.u]), tr.mode)
@@ -531,7 +613,8 @@ def _simulate_network(args, art: dict, rb) -> int:
         from synth.plot import plot_network
 
         try:
-            plot_network(run.trajectory, rb, args.plot, title=f"{_name(art)} ({label})")
+            plot_network(run.trajectory, rb, args.plot, title=f"{_name(art)} ({label})",
+                         window=None if args.t_final else "settled")
         except _user_errors() as exc:
             return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
@@ -540,7 +623,7 @@ def _simulate_network(args, art: dict, rb) -> int:
 
 def cmd_plot(args) -> int:
     from synth.artifact import load_artifact
-    from synth.checks.network import NetworkRebuilt, rebuild_artifact
+    from synth.checks.network import rebuild_artifact
     from synth.errors import ArtifactError
 
     if not (args.grid or args.trajectories or args.basin):
@@ -565,41 +648,60 @@ def cmd_plot(args) -> int:
         if art.get("controller") is None:
             raise ArtifactError(f"the artifact has no controller (status {art['status']})", key="controller")
         rb = rebuild_artifact(art)
-        if args.grid:
+    except _user_errors() as exc:
+        return _err(_located(exc, path))
+    # each picture on its own: one that cannot be drawn (a grid of a 3-mode design) is one error
+    # line, and the others are still drawn; the exit code is then 2
+    failed = False
+    if args.grid:
+        try:
             from synth.plot import plot_cost_grid
 
             plot_cost_grid(art, args.grid)
             print(f"grid plot written to {args.grid}")
-        if args.trajectories and isinstance(rb, NetworkRebuilt):
-            from synth.checks.network import horizon, simulate_network
-            from synth.plot import plot_network
+        except _user_errors() as exc:
+            _err(f"--grid: {_located(exc, path)}; not drawn")
+            failed = True
+    if args.trajectories:
+        try:
+            _plot_trajectories(args, art, rb)
+        except _user_errors() as exc:
+            _err(f"--trajectories: {_located(exc, path)}; not drawn")
+            failed = True
+    return EXIT_INPUT if failed else EXIT_OK
 
-            t_final = args.t_final or horizon(rb)
-            nonlinear = args.nonlinear and any(mb.plant is not None for mb in rb.members)
-            run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear,
-                                   saturation=(art.get("simulation") or {}).get("saturation"))
-            where = "nonlinear members" if nonlinear else "linear members"
-            plot_network(run.trajectory, rb, args.trajectories,
-                         title=f"{_name(art)}: the coordinator on one channel ({where})")
-            shares = ", ".join(f"{mb.name} {100 * s:.0f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
-            print(f"  coordinator: cost {run.trajectory.cost:.6g}, {run.trajectory.status}; channel share {shares}")
-            print(f"trajectory plot written to {args.trajectories}")
-        elif args.trajectories:
-            from synth.checks.switched import switched_vs_single_of
-            from synth.plot import plot_switched_vs_single
 
-            t_final = args.t_final or (art.get("simulation") or {}).get("t_final") or 10.0
-            nonlinear = args.nonlinear and rb.plant is not None
-            trs = switched_vs_single_of(rb, t_final=t_final, nonlinear=nonlinear, period=1e-3)
-            where = f"nonlinear {art['plant']['model']}" if nonlinear else "linear model"
-            plot_switched_vs_single(trs, rb.model.state_names, args.trajectories,
-                                    title=f"{_name(art)}: switched vs single-mode H2 ({where})")
-            for label, tr in trs.items():
-                print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
-            print(f"trajectory plot written to {args.trajectories}")
-    except _user_errors() as exc:
-        return _err(_located(exc, path))
-    return EXIT_OK
+def _plot_trajectories(args, art: dict, rb) -> None:
+    """``synth plot --trajectories``: a network's members and schedule, or switched vs single-mode."""
+    from synth.checks.network import NetworkRebuilt
+
+    window = None if args.t_final else "settled"
+    if isinstance(rb, NetworkRebuilt):
+        from synth.checks.network import horizon, simulate_network
+        from synth.plot import plot_network
+
+        t_final = args.t_final or horizon(rb)
+        nonlinear = args.nonlinear and any(mb.plant is not None for mb in rb.members)
+        run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear,
+                               saturation=(art.get("simulation") or {}).get("saturation"))
+        where = "nonlinear members" if nonlinear else "linear members"
+        plot_network(run.trajectory, rb, args.trajectories,
+                     title=f"{_name(art)}: the coordinator on one channel ({where})", window=window)
+        print(f"  coordinator: cost {run.trajectory.cost:.6g}, {run.trajectory.status}; {_channel_share(run, rb)}")
+    else:
+        from synth.checks.switched import switched_vs_single_of
+        from synth.plot import axis_labels, plot_switched_vs_single
+
+        t_final = args.t_final or (art.get("simulation") or {}).get("t_final") or 10.0
+        nonlinear = args.nonlinear and rb.plant is not None
+        trs = switched_vs_single_of(rb, t_final=t_final, nonlinear=nonlinear, period=1e-3)
+        where = f"nonlinear {art['plant']['model']}" if nonlinear else "linear model"
+        states, inputs = axis_labels(rb.model, rb.plant)
+        plot_switched_vs_single(trs, states, args.trajectories, input_names=inputs, window=window,
+                                title=f"{_name(art)}: switched vs single-mode H2 ({where})")
+        for label, tr in trs.items():
+            print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
+    print(f"trajectory plot written to {args.trajectories}")
 
 
 def _plot_basin(args) -> int:
@@ -661,18 +763,33 @@ def cmd_identify(args) -> int:
 
 def cmd_export(args) -> int:
     from synth.artifact import load_artifact
-    from synth.errors import ArgumentError
+    from synth.errors import ArgumentError, ArtifactError
 
-    if not (args.c or args.mat):
-        return _err("nothing to export: give --c DIR and/or --mat FILE.mat")
+    if not (args.c or args.mat or args.python):
+        return _err("nothing to export: give --c DIR, --mat FILE.mat and/or --python FILE.py")
     if args.c is not None and not Path(args.c).is_dir():
         return _err(f"--c: {args.c!r} is not a folder")
-    bad = _target(args.mat, "--mat", args.artifact)
+    bad = _target(args.mat, "--mat", args.artifact) or (None if args.python in (None, "-") else
+                                                         _target(args.python, "--python", args.artifact))
     if bad:
         return _err(bad)
     try:
         art = load_artifact(args.artifact)
         raw = Path(args.artifact).read_bytes()
+        if args.python is not None:  # first: a law it cannot write is refused before any file is written
+            from synth.export import python_source
+            from synth.jsonfile import write_text
+
+            try:
+                script = python_source(art, artifact_bytes=raw)
+            except ArtifactError as exc:
+                return _err(f"--python: {_located(exc, args.artifact)}")
+            if args.python == "-":
+                sys.stdout.write(script)
+            else:
+                write_text(script, args.python)
+                print(f"{_name(art)}: state feedback for python-control\n  wrote {args.python} "
+                      f"(python {args.python} prints the closed-loop poles)")
         if args.c is not None:
             from synth.export import c_source
 
@@ -759,7 +876,8 @@ def cmd_models(args) -> int:
     for name, cls in PLANTS.items():
         doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
         print(f"{name}: {doc}")
-        print(f"  states: {', '.join(cls.STATE_NAMES)}; input: {', '.join(cls.INPUT_NAMES)}")
+        states, inputs = cls.labels()
+        print(f"  states: {', '.join(states)}; input: {', '.join(inputs)}")
         sets = ", ".join(f"{s}{' (default)' if s == cls.DEFAULT_SET else ''}" for s in cls.PARAM_SETS)
         print(f"  param_set: {sets}")
     print("linear: any plant x' = A x + B u given by A and B in the spec")
