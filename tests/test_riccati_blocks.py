@@ -132,3 +132,33 @@ def test_a_point_infeasible_for_one_member_is_certified_infeasible_for_the_whole
         Z = a.certificate
         assert all(z.shape == (net.n, net.n) for z in Z)
         assert all(np.linalg.eigvalsh(z).min() >= -1e-12 * np.abs(z).max() for z in Z)
+
+
+@pytest.mark.parametrize("q", [1, 2])
+def test_a_periodic_schedule_solved_member_by_member_is_the_whole_solution(rng, q):
+    """The periodic Riccati equation of a schedule splits like the coupled one (schedules._split_modes):
+    the blocks' solutions side by side are the whole one, cost, gains and monodromy radius."""
+    from synth.synthesis import schedules as sc
+
+    net = _network(rng, q)
+    d = sc._modes(net.A, net.B, net.costs)
+    parts = sc._split_modes(d)
+    assert len(parts) == net.modes
+    for s in ((0, 1, 2), (0, 1, 0, 2), (2, 0, 1, 1, 0)):
+        whole = sc._periodic_riccati(d, s, net.x0, 20000, sc.PERIODIC_TOL, 8)
+        split = [sc._periodic_riccati(dc, s, net.x0[list(idx)], 20000, sc.PERIODIC_TOL, 8) for idx, dc in parts]
+        assert all(p.status == whole.status for p in split)
+        if whole.status != sc.OPTIMAL:
+            continue
+        assert abs(sum(p.cost for p in split) / whole.cost - 1) < MATCH
+        assert abs(max(p.monodromy_radius for p in split) / whole.monodromy_radius - 1) < MATCH
+        for l in range(len(s)):
+            for (idx, _), p in zip(parts, split):
+                assert _rel(p.P[l], whole.P[l][np.ix_(idx, idx)]) < MATCH
+                # relative to the whole gain: a block the phase does not serve has zero gain, the whole
+                # rounding-level entries there
+                gap = np.abs(p.K[l] - whole.K[l][:, list(idx)]).max()
+                assert gap <= MATCH * np.abs(whole.K[l]).max()
+        # the public route gives the same (the whole's lifted DARE here, the blocks when it fails)
+        pub = sc.periodic_riccati(net.A, net.B, net.costs, s, x0=net.x0)
+        assert abs(pub.cost / whole.cost - 1) < MATCH

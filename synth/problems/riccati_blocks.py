@@ -67,6 +67,13 @@ def state_blocks(A: Sequence[np.ndarray], B: Sequence[np.ndarray], E: Sequence[n
     tuple of tuple of int
         The blocks, each sorted, ordered by their first state.
     """
+    return weight_blocks(A, B, [Ei.T @ Ei for Ei in E], [Ei.T @ Fi for Ei, Fi in zip(E, F)],
+                         [Fi.T @ Fi for Fi in F])
+
+
+def weight_blocks(A: Sequence[np.ndarray], B: Sequence[np.ndarray], Q: Sequence[np.ndarray],
+                  S: Sequence[np.ndarray], R: Sequence[np.ndarray]) -> tuple[tuple[int, ...], ...]:
+    """:func:`state_blocks` of the stage weights ``[x; u]' [[Q_i, S_i], [S_i', R_i]] [x; u]``."""
     n = A[0].shape[0]
     parent = list(range(n))
 
@@ -83,26 +90,30 @@ def state_blocks(A: Sequence[np.ndarray], B: Sequence[np.ndarray], E: Sequence[n
             if ra != rb:
                 parent[rb] = ra
 
-    for Ai, Bi, Ei, Fi in zip(A, B, E, F):
+    for Ai, Bi, Qi, Si, Ri in zip(A, B, Q, S, R):
         for r, c in zip(*np.nonzero(Ai)):
             join((r, c))
-        for r, c in zip(*np.nonzero(Ei.T @ Ei)):
+        for r, c in zip(*np.nonzero(Qi)):
             join((r, c))
         m = Bi.shape[1]
         if not m:
             continue
-        S = Ei.T @ Fi
-        R = Fi.T @ Fi
-        reach = [np.flatnonzero((Bi[:, j] != 0) | (S[:, j] != 0)) for j in range(m)]
+        reach = [np.flatnonzero((Bi[:, j] != 0) | (Si[:, j] != 0)) for j in range(m)]
         for j in range(m):
             join(reach[j])
-        for j, l in zip(*np.nonzero(R)):
+        for j, l in zip(*np.nonzero(Ri)):
             if len(reach[j]) and len(reach[l]):
                 join((reach[j][0], reach[l][0]))
     groups: dict[int, list[int]] = {}
     for k in range(n):
         groups.setdefault(root(k), []).append(k)
     return tuple(sorted((tuple(g) for g in groups.values()), key=lambda g: g[0]))
+
+
+def reaching(B: np.ndarray, S: np.ndarray, block: Sequence[int]) -> tuple[int, ...]:
+    """The input columns of ``B`` (with cross weight ``S``) that reach the states of ``block``."""
+    ix = np.asarray(block)
+    return tuple(j for j in range(B.shape[1]) if np.any(B[ix, j] != 0) or np.any(S[ix, j] != 0))
 
 
 def coordinates_for(reference: np.ndarray) -> np.ndarray | None:
@@ -406,12 +417,7 @@ def riccati_problem(
     parts = []
     for idx in blocks:
         ix = np.asarray(idx)
-        cols = []
-        for i in range(full.modes):
-            Bi = full.B[i]
-            S = full.E[i].T @ full.F[i]
-            reach = [j for j in range(Bi.shape[1]) if np.any(Bi[ix, j] != 0) or np.any(S[ix, j] != 0)]
-            cols.append(tuple(reach))
+        cols = [reaching(full.B[i], full.E[i].T @ full.F[i], idx) for i in range(full.modes)]
         columns.append(tuple(cols))
         Ac = [Ai[np.ix_(ix, ix)] for Ai in full.A]
         Bc = [full.B[i][np.ix_(ix, np.asarray(cols[i], int))] for i in range(full.modes)]
@@ -437,4 +443,5 @@ def riccati_problem(
     return BlockRiccatiProblem(full, blocks, tuple(columns), tuple(parts))
 
 
-__all__ = ["BlockRiccati", "BlockRiccatiProblem", "coordinates_for", "riccati_problem", "state_blocks"]
+__all__ = ["BlockRiccati", "BlockRiccatiProblem", "coordinates_for", "reaching", "riccati_problem", "state_blocks",
+           "weight_blocks"]

@@ -40,6 +40,7 @@ import scipy.linalg
 
 from synth.errors import ArgumentError
 from synth.linear import LinearModel
+from synth.problems.riccati_blocks import reaching, weight_blocks
 from synth.sampling import QuadraticCost
 
 __all__ = [
@@ -59,11 +60,11 @@ __all__ = [
     "best_periodic",
     "best_round_robin",
     "canonical_rotation",
-    "iter_lyndon_words",
-    "lyndon_count",
     "certify_switching",
     "dedicated_channels",
+    "iter_lyndon_words",
     "lift_certificate",
+    "lyndon_count",
     "lyndon_words",
     "periodic_riccati",
     "relaxed_dp",
@@ -375,8 +376,86 @@ def periodic_riccati(
     """
     d = _modes(A, B, costs)
     s = _check_schedule(schedule, d.N)
-    L = len(s)
     x = None if x0 is None else _x0(x0, d.n)
+    return _periodic_split(d, _split_modes(d), s, x, max_cycles, tol, policy_steps)
+
+
+def _periodic_split(d: _Modes, parts: list[tuple[tuple[int, ...], _Modes]], s: tuple[int, ...],
+                    x: np.ndarray | None, max_cycles: int = 20000, tol: float = PERIODIC_TOL,
+                    policy_steps: int = 8) -> PeriodicSolution:
+    """:func:`periodic_riccati` of validated data split by :func:`_split_modes`."""
+    if len(parts) == 1:
+        return _periodic_riccati(d, s, x, max_cycles, tol, policy_steps)
+    # The whole when its lifted DARE gives stabilizing gains (one solve, no value iteration: the common
+    # case, cheaper than a solve per block); else block by block, where the lifted DAREs are of the
+    # blocks' size and far better conditioned (8 IP02 carts at T = 0.1 s: the whole fell back to value
+    # iteration, 170 s for the references, 6 s by blocks).
+    whole = _periodic_riccati(d, s, x, max_cycles, tol, policy_steps, value_iteration=False)
+    if whole is not None and whole.status == OPTIMAL:
+        return whole
+    sols = []
+    for idx, dc in parts:
+        sol = _periodic_riccati(dc, s, None if x is None else x[list(idx)], max_cycles, tol, policy_steps)
+        if sol.status != OPTIMAL:
+            return _infeasible(s, sol.cycles, f"states {idx[0] + 1}-{idx[-1] + 1} (one of {len(parts)} independent "
+                                              f"blocks): {sol.detail}")
+        sols.append(sol)
+    L, n = len(s), d.n
+    Ps = [np.zeros((n, n)) for _ in range(L)]
+    Ks = [np.zeros((d.m, n)) for _ in range(L)]
+    for (idx, _), sol in zip(parts, sols):
+        for l in range(L):
+            Ps[l][np.ix_(idx, idx)] = sol.P[l]
+            Ks[l][:, list(idx)] = sol.K[l]
+    cost = None if x is None else float(sum(sol.cost for sol in sols))
+    details = sorted({sol.detail for sol in sols})
+    return PeriodicSolution(s, OPTIMAL, tuple(Ps), tuple(Ks), cost, max(sol.monodromy_radius for sol in sols),
+                            max(sol.residual for sol in sols), max(sol.cycles for sol in sols),
+                            f"{'; '.join(details)} ({len(parts)} independent blocks of states)")
+
+
+def _split_modes(d: _Modes) -> list[tuple[tuple[int, ...], _Modes]]:
+    """The modes' data per independent block of states (:mod:`synth.problems.riccati_blocks`: a
+    network's members), each with all ``m`` input columns (those that do not reach the block have
+    zero ``B`` and cross weight and a unit weight: their optimal value there is 0); one entry
+    ``(all states, d)`` when the data do not split.
+
+    The periodic Riccati equation of a schedule then splits exactly like the coupled one: the
+    Riccati step keeps block-diagonal ``P``, the cost-to-go of each block is its own periodic
+    Riccati solution, and the monodromy is block diagonal.
+    """
+    n, m = d.n, d.m
+    Qs = [c.Q for c in d.W]
+    Ss = [c.N for c in d.W]
+    Rs = [c.R for c in d.W]
+    blocks = weight_blocks(d.A, d.B, Qs, Ss, Rs)
+    if len(blocks) == 1:
+        return [(tuple(range(n)), d)]
+    out = []
+    for idx in blocks:
+        ix = np.asarray(idx)
+        As, Bs, Ws = [], [], []
+        for i in range(d.N):
+            cols = list(reaching(d.B[i], Ss[i], idx))
+            Bc = np.zeros((len(idx), m))
+            Bc[:, cols] = d.B[i][np.ix_(ix, cols)]
+            Nc = np.zeros((len(idx), m))
+            Nc[:, cols] = Ss[i][np.ix_(ix, cols)]
+            Rc = np.eye(m)
+            Rc[np.ix_(cols, cols)] = Rs[i][np.ix_(cols, cols)]
+            W = np.block([[Qs[i][np.ix_(ix, ix)], Nc], [Nc.T, Rc]])
+            As.append(d.A[i][np.ix_(ix, ix)])
+            Bs.append(Bc)
+            Ws.append(QuadraticCost(W, len(idx)))
+        out.append((tuple(int(k) for k in idx), _Modes(tuple(As), tuple(Bs), tuple(Ws))))
+    return out
+
+
+def _periodic_riccati(d: _Modes, s: tuple[int, ...], x: np.ndarray | None, max_cycles: int, tol: float,
+                      policy_steps: int, *, value_iteration: bool = True) -> PeriodicSolution | None:
+    """:func:`periodic_riccati` of validated data, one block; ``None`` when ``value_iteration`` is
+    false and the lifted DARE gives no stabilizing start."""
+    L = len(s)
     Ps: list[np.ndarray] = []
     Ks: list[np.ndarray] = []
     converged = False
@@ -398,6 +477,8 @@ def periodic_riccati(
                 policy_steps = 0
         else:
             Ps, Ks = [], []
+    if not converged and not value_iteration:
+        return None
     P0 = np.zeros((d.n, d.n))
     scale0 = None
     for cycles in range(1, max_cycles + 1):
@@ -625,12 +706,14 @@ class SolutionCache:
         self.A, self.B, self.costs, self.options = list(A), list(B), list(costs), options
         self._store: dict[tuple[int, ...], PeriodicSolution] = {}
         self.solves = 0
+        self._d = _modes(self.A, self.B, self.costs)
+        self._parts = _split_modes(self._d)
 
     def get(self, schedule: Sequence[int]) -> PeriodicSolution:
         key = canonical_rotation(schedule)
         sol = self._store.get(key)
         if sol is None:
-            sol = periodic_riccati(self.A, self.B, self.costs, key, **self.options)
+            sol = _periodic_split(self._d, self._parts, _check_schedule(key, self._d.N), None, **self.options)
             self._store[key] = sol
             self.solves += 1
         return sol
