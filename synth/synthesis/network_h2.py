@@ -600,16 +600,27 @@ def network_h2(
     # The point is solved with a share of the margin (ORDER_MARGIN_SHARE) and checked with the whole one:
     # the check asks for a tenth of it, and the guarantee there stays within 1e-6 of the round robin
     # (with the whole margin, 4 carts at T = 0.02 s: 1.015e-6 above it).
-    if Pi_rr is not None and data.rate is not None:
-        data_o = dataclasses.replace(data, rate=ORDER_MARGIN_SHARE * data.rate)
+    # A share of the margin gives a smaller projector lift too, whose margin a badly conditioned network
+    # resolves only to about 1e-8 (8 carts at T = 0.1 s: one mode's lifted margin came out 4e-9 against the
+    # check's 1.9e-8, and the Lyapunov lift then cost 0.1 %): half and the whole margin are tried as well,
+    # and the best certified guarantee kept (there: +1.5e-6 above the round robin at half the margin).
+    for share in (ORDER_MARGIN_SHARE, 0.5, 1.0):
+        if Pi_rr is None or data.rate is None:
+            break
+        data_o = dataclasses.replace(data, rate=share * data.rate)
         ev = gridmod.evaluate_point(data_o, formulation, evaluator, Pi_rr, start=_order_gains(refs.round_robin, N))
-        if ev.status == gridmod.FEASIBLE:
-            at = _certified(net, data_o, formulation, ev, cross=cross_check and evaluator == "riccati",
-                            check_margin=data.margin)
-            if at is not None:
-                order_point = at["guaranteed"]
-                if final is None or at["guaranteed"] < final["guaranteed"]:
-                    final = dict(at, chosen="round robin order")
+        if ev.status != gridmod.FEASIBLE:
+            continue
+        at = _certified(net, data_o, formulation, ev, cross=cross_check and evaluator == "riccati",
+                        check_margin=data.margin)
+        if at is None:
+            continue
+        if order_point is None or at["guaranteed"] < order_point:
+            order_point = at["guaranteed"]
+        if final is None or at["guaranteed"] < final["guaranteed"]:
+            final = dict(at, chosen="round robin order")
+        if at["lift"] is None or at["lift"].method == "projector":
+            break  # the projector lift adds nothing at xi_0: the whole margin cannot do better
     if final is not None:
         final.setdefault("chosen", "grid" if search is None else "search")
         final["order_guaranteed"] = order_point
