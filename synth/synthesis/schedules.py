@@ -101,12 +101,15 @@ PRUNE_TOL = 1e-12
 #: Most quadratic forms the relaxed-DP value function may hold (:func:`relaxed_dp`'s ``max_set``): past
 #: it the iteration stops, uncertified, and says so (``stopped_by="max_set"``).
 MAX_QUADRATICS = 2000
-#: Most work of one relaxed-DP run, counted as candidate quadratics times ``n^2`` summed over the
-#: iterations: past it the iteration stops, uncertified, and says so (``stopped_by="work budget"``).
-#: The IP02 pair and trio (T = 0.1 s) need 1e6 and 2e6; 4 carts at T = 0.02 s would need 6.8e7 in 314
-#: iterations (5 s, twice per solve and verify, for a bound above the best periodic schedule found
-#: there), 8 carts about 1.3e9: the rollout is their coordinator beyond the periodic schedules.
-MAX_DP_WORK = 2e7
+#: Most work of one relaxed-DP run, counted as ``n^2`` times the candidate quadratics, the states of
+#: the relevance test and the pairs the dominance pruning compares, summed over the iterations: past it
+#: the iteration stops, uncertified, and says so (``stopped_by="work budget"``).  The IP02 pair, the
+#: IP02 beside the wheel and the trio (T = 0.1 s) need 9.6e6, 1.2e7 and 5.2e7 (0.3 s); a random pair
+#: of 2-state members (benchmarks/network_scaling.py) ran 3000 iterations, 1.5e9 and 16 s, mostly
+#: pruning pairs, without converging; 4 carts at T = 0.02 s need 6.8e7 in candidates alone (5 s, twice
+#: per solve and verify, for a bound above the best periodic schedule found there): the rollout is
+#: their coordinator beyond the periodic schedules.
+MAX_DP_WORK = 1e8
 #: ... and per iteration (4 carts: 2.2e5; 8 carts, n = 40: 3.8e6 after a few iterations).
 MAX_DP_STEP_WORK = 1e6
 #: Modes up to which :func:`best_round_robin` enumerates every cyclic order ((N-1)! orders: 120 at 6).
@@ -1707,8 +1710,9 @@ def _riccati_batch(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndar
     return 0.5 * (Pn + np.transpose(Pn, (0, 2, 1))), K
 
 
-def _undominated(Ps: np.ndarray, relax: float) -> np.ndarray:
-    """Indices of a subset ``U`` of ``Ps`` such that every dropped ``c`` has a ``P`` in ``U``, ``P <= (1 + relax) c``.
+def _undominated(Ps: np.ndarray, relax: float) -> tuple[np.ndarray, int]:
+    """Indices of a subset ``U`` of ``Ps`` such that every dropped ``c`` has a ``P`` in ``U``, ``P <= (1 + relax) c``,
+    and the number of pairs compared (the work: each a diagonal screen, some an eigenvalue test).
 
     Candidates in order of increasing trace (a dominating matrix has the
     smaller trace, up to ``relax``); the necessary diagonal test
@@ -1717,10 +1721,12 @@ def _undominated(Ps: np.ndarray, relax: float) -> np.ndarray:
     order = np.argsort(np.einsum("hii->h", Ps))
     kept: list[int] = []
     diag = np.einsum("hii->hi", Ps)
+    pairs = 0
     for a in order:
         c = Ps[a]
         if kept:
             k = np.array(kept)
+            pairs += k.size
             scale = max(float(np.abs(c).max()), 1e-300)
             near = k[(diag[k] <= (1.0 + relax) * diag[a][None] + PRUNE_TOL * scale).all(axis=1)]
             if near.size:
@@ -1728,7 +1734,7 @@ def _undominated(Ps: np.ndarray, relax: float) -> np.ndarray:
                 if (lam >= -PRUNE_TOL * scale).any():
                     continue
         kept.append(int(a))
-    return np.array(sorted(kept), dtype=int)
+    return np.array(sorted(kept), dtype=int), pairs
 
 
 def _relevant_states(Ps: np.ndarray, modes: Sequence[int], gains: Sequence[np.ndarray], d: _Modes,
@@ -1861,9 +1867,10 @@ def relaxed_dp(
         Stop (status ``"infeasible"``, ``stopped_by="max_set"``, ``detail`` says why) if the pruned
         set grows past this (default :data:`MAX_QUADRATICS`).
     max_work : float
-        Stop likewise (``stopped_by="work budget"``) when the candidates times ``n^2``, summed over
-        the iterations, pass this (default :data:`MAX_DP_WORK`): the relaxed DP is kept where it
-        stays small.
+        Stop likewise (``stopped_by="work budget"``) when ``n^2`` times the candidates, the states
+        of the relevance test and the pairs the dominance pruning compares, summed over the
+        iterations, pass this (default :data:`MAX_DP_WORK`): the relaxed DP is kept where it stays
+        small.
     scale : float
         Margin ``d`` of the certificate (:func:`certify_switching`).
     """
@@ -1910,7 +1917,8 @@ def relaxed_dp(
         allP, allK = np.concatenate(cP), np.concatenate(cK)
         work += allP.shape[0] * d.n ** 2
         if work > max_work or allP.shape[0] * d.n ** 2 > MAX_DP_STEP_WORK:
-            detail = (f"the work budget ran out at iteration {it}: candidates x n^2 {work:.3g} in all (max_work "
+            detail = (f"the work budget ran out at iteration {it}: n^2 x (candidates, states, pruning pairs) "
+                      f"{work:.3g} in all (max_work "
                       f"{max_work:.3g}), {allP.shape[0] * d.n ** 2:.3g} in this iteration (MAX_DP_STEP_WORK "
                       f"{MAX_DP_STEP_WORK:.3g}); {Hs.shape[0]} matrices in the set")
             stopped = "work budget"
@@ -1922,7 +1930,9 @@ def relaxed_dp(
         best = vals.min(axis=1, keepdims=True)
         relevant = np.flatnonzero((vals <= (1.0 + relevance) * best + PRUNE_TOL * np.abs(best)).any(axis=0))
         n_irr += allP.shape[0] - relevant.size
-        keep = _undominated(allP[relevant], relax)
+        keep, pairs = _undominated(allP[relevant], relax)
+        # the pruning's own cost: the forms at the states, and the pairs the dominance test compared
+        work += (S.shape[0] + pairs) * d.n ** 2
         n_dom += relevant.size - keep.size
         keep = relevant[keep]
         # Candidate a continues guide k at phase l if its parent was at phase l + 1 and a used mode g_k[l].
