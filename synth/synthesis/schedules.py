@@ -104,12 +104,12 @@ MAX_QUADRATICS = 2000
 #: Most work of one relaxed-DP run, counted as ``n^2`` times the candidate quadratics, the states of
 #: the relevance test and the pairs the dominance pruning compares, summed over the iterations: past it
 #: the iteration stops, uncertified, and says so (``stopped_by="work budget"``).  The IP02 pair, the
-#: IP02 beside the wheel and the trio (T = 0.1 s) need 9.6e6, 1.2e7 and 5.2e7 (0.3 s); a random pair
-#: of 2-state members (benchmarks/network_scaling.py) ran 3000 iterations, 1.5e9 and 16 s, mostly
-#: pruning pairs, without converging; 4 carts at T = 0.02 s need 6.8e7 in candidates alone (5 s, twice
-#: per solve and verify, for a bound above the best periodic schedule found there): the rollout is
-#: their coordinator beyond the periodic schedules.
-MAX_DP_WORK = 1e8
+#: IP02 beside the wheel and the trio (T = 0.1 s) need 9.6e6, 1.2e7 and 5.2e7 (0.3 s), three carts at
+#: T = 0.02 s about 4e8 (1.6 s, and its sequence seeds a better periodic schedule); a random pair of
+#: 2-state members (benchmarks/network_scaling.py) ran 3000 iterations, 1.5e9 and 16 s, mostly pruning
+#: pairs, without converging (stopped at 5e8 in about 4 s); 4 carts at T = 0.02 s stop on the
+#: per-iteration budget below: the rollout is their coordinator beyond the periodic schedules.
+MAX_DP_WORK = 5e8
 #: ... and per iteration (4 carts: 2.2e5; 8 carts, n = 40: 3.8e6 after a few iterations).
 MAX_DP_STEP_WORK = 1e6
 #: Modes up to which :func:`best_round_robin` enumerates every cyclic order ((N-1)! orders: 120 at 6).
