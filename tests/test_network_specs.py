@@ -529,3 +529,41 @@ def test_references_of_many_carts(M):
         assert at is not None and rr.cost <= at["guaranteed"] <= rr.cost * (1 + 1e-6)
     else:
         assert rr.cost == pytest.approx(0.8713790, rel=1e-6) and bp.cost == pytest.approx(0.8571155, rel=1e-6)
+
+
+def _cart_spec(M: int, T: float) -> str:
+    """M IP02 carts on one channel as a spec (the members of plants/ip02-trio-network.toml, more of them)."""
+    import math
+
+    angles = [4, -2, 3, -3, 1, 2, -1, 5]
+    parts = [f'name = "{M}-carts"\n\n[plant]\nmodel = "network"\n']
+    for k in range(M):
+        x0 = [0.01 * k, math.radians(angles[k]), 0.0, 0.0]
+        parts.append(f'\n[[plant.members]]\nname = "cart {k + 1}"\nmodel = "cartpole"\nparam_set = "identified"\n'
+                     'linearization = "printed"\nE = [[10.0, -6.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]\n'
+                     f'F = [[0.0], [0.1]]\nx0 = {x0!r}\n')
+    parts.append(f'\n[sampling]\nperiod = {T!r}\n\n[design]\nmethod = "lm-h2"\n')
+    return "".join(parts)
+
+
+@pytest.mark.slow
+def test_eight_carts_on_one_channel_solve_and_verify(tmp_path, capsys):
+    """The network issue's case: eight IP02 carts at T = 0.02 s (starts 4, -2, 3, -3, 1, 2, -1, 5 deg).
+    The guarantee is within 1e-6 of the round robin, the rollout's bound at most the best periodic schedule
+    found (1e-9), verify passes; the points are solved member by member, so no SDP is compiled (an
+    unresolved point of this size is reported, not handed to the SDPs). Measured here: solve 7.8 s,
+    verify 5.9 s (benchmarks/network_scaling.py; times are not asserted)."""
+    spec, out = tmp_path / "carts.toml", tmp_path / "carts.json"
+    spec.write_text(_cart_spec(8, 0.02))
+    assert main(["solve", str(spec), "--out", str(out)]) == 0
+    summary = capsys.readouterr().out
+    art = json.loads(out.read_text())
+    c = art["costs"]
+    assert c["guaranteed"] <= c["round_robin"] * (1 + 1e-6)
+    assert c["rollout"]["bound"] <= c["best_periodic"]["cost"] * (1 + 1e-9)
+    assert c["best_periodic"]["cost"] < c["round_robin"]
+    assert art["extra"]["solves"] == 0
+    assert "search: " in summary and "best periodic search: period" in summary
+    assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    table = capsys.readouterr().out
+    assert "samples of 0.02 s)" in table  # the channel share says what it counts

@@ -660,7 +660,8 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
                       {"simulated_cost": float(tr.cost), "guaranteed": float(guaranteed)}))
     rows.append(Check("linear models: simulated cost against the round robin", tr.cost / rr.cost, "reported", True,
                       f"simulated {tr.cost:.6g}, round robin {rr.cost:.6g}, best periodic "
-                      f"{refs['best_periodic'].cost:.6g}; channel share {shares}"))
+                      f"{refs['best_periodic'].cost:.6g}; channel share {shares} (over {len(lin.served)} samples of "
+                      f"{net.period:g} s)"))
     simulated["coordinator (linear models)"] = tr.cost
     if tr.sampled_cost is not None and tr.status != "diverged":
         rel = abs(tr.cost - tr.sampled_cost) / max(abs(tr.sampled_cost), 1e-300)
@@ -685,7 +686,8 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
         what_run = what + (f" ({extra})" if extra else "")
         rows.append(Check(f"{what_run} under the coordinator: come to rest", tn.final_deviation,
                           "converged or settled", tn.status in (CONVERGED, SETTLED),
-                          f"{tn.status}; channel share {nshare}" + ("; inputs saturated" if tn.saturated else ""),
+                          f"{tn.status}; channel share {nshare} (over {len(own.served)} samples of {net.period:g} s)"
+                          + ("; inputs saturated" if tn.saturated else ""),
                           {"status": tn.status, "t_final": float(t_final),
                            "served": [int(v) for v in np.bincount(own.served, minlength=N)]}))
         # the guarantee is a property of the linear, unsaturated models: here the cost is reported (a static
