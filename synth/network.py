@@ -277,6 +277,10 @@ class NetworkModel:
         return int(m)
 
 
+#: Smallest eigenvalue of a member's sampled input weight R, relative to its largest weight, accepted.
+INPUT_WEIGHT_RTOL = 1e-12
+
+
 def network_model(members: Sequence[Member], period: float) -> NetworkModel:
     """Augmented switched model of members sharing one channel (module docstring).
 
@@ -335,9 +339,19 @@ def network_model(members: Sequence[Member], period: float) -> NetworkModel:
         inputs.append((nx + m * q, nx + (m + 1) * q))
 
     sampled, mcosts, mfactors = [], [], []
-    for mem in members:
+    for m, mem in enumerate(members):
         sampled.append(discretize(mem.model, T))
         c = discretize_cost(mem.model, QuadraticCost.from_output(mem.E, mem.F), T)
+        # Every reference and design needs the held input weighed (R > 0): an F of zero, or of entries so
+        # small that F'F underflows, leaves the member's Riccati equations without a solution.
+        lam = np.linalg.eigvalsh(c.R)
+        scale = max(float(np.abs(c.W).max()), 1e-300)
+        if not (np.all(np.isfinite(lam)) and lam.min() > INPUT_WEIGHT_RTOL * scale):
+            label = f"member {m + 1}" + (f" ('{mem.name}')" if mem.name else "")
+            raise ArgumentError(f"expected the sampled cost of {label} to weigh its input (R > 0) but found smallest "
+                                f"eigenvalue {lam.min():.3g} of R (largest weight {float(np.abs(c.W).max()):.3g}): F "
+                                "must weigh every input, with entries well inside the floating-point range",
+                                argument="members")
         mcosts.append(c)
         mfactors.append(c.factor())
 

@@ -390,6 +390,10 @@ TAIL = "[sampling]\nperiod = 0.1\n[design]\nmethod = \"lm-h2\"\n[design.grid]\ns
     (HEAD + ONE + TWO + TAIL.replace("step = 0.5", "step = 0.5\nmax = 1.0"), "design.grid.max", "spans [0, 1]"),
     (HEAD + ONE + TWO + TAIL.replace("[design.grid]\nstep = 0.5\n", ""), "design.grid", "two members"),
     (HEAD + ONE + TWO + TAIL + "[simulation]\nx0 = [0.1, 0.0, 0.1, 0.0]\n", "simulation.x0", "members'"),
+    # weights whose F'F underflows: the member's input is not weighed (a LinAlgError in the references before)
+    (HEAD + ONE + BAD_MEMBER.format(name="b", B="[[0.0], [1.0]]", F="[[0.0], [1e-300]]").replace(
+        "E = [[1.0, 0.0], [0.0, 0.0]]", "E = [[1e-300, 0.0], [0.0, 0.0]]") + TAIL, "plant.members",
+     "to weigh its input (R > 0)"),
 ])
 def test_bad_network_specs_exit_2_on_one_line_writing_nothing(tmp_path, capsys, text, key, fragment):
     spec = tmp_path / "bad.toml"
