@@ -39,11 +39,33 @@ def artifact(tmp_path_factory):
 
 # -- spec and artifact limits ------------------------------------------------------------------
 
+BIG_GRID = """name = "big-grid"
+[plant]
+model = "switched"
+[[plant.modes]]
+A = [[-1.0, 0.0], [0.0, 1.0]]
+[[plant.modes]]
+A = [[1.0, 0.0], [0.0, -3.0]]
+[design]
+method = "lm-h2"
+x0 = [1.0, 1.0]
+[[design.outputs]]
+E = [[1.0, 0.0], [0.0, 1.0]]
+[[design.outputs]]
+E = [[1.0, 0.0], [0.0, 1.0]]
+[design.grid]
+step = 1e-3
+max = 1e6
+"""
+
+
 @pytest.mark.parametrize("text, key, fragment", [
     ("a = " + "[" * 1000 + "]" * 1000 + "\n", None, "nested too deeply"),
     (LQR + "\n[simulation]\nseed = -1\n", "simulation.seed", ">= 0"),
     (LQR + "\n[simulation]\nrandom_initial_states = 1000000000\n", "simulation.random_initial_states",
      "<= 10000"),
+    # 1e9 values per axis: counted, not listed (8.5 GB and no answer in 2 minutes before)
+    (BIG_GRID, "design.grid.step", "1000000002000000001 points"),
 ])
 def test_spec_limits_are_one_line_exit_2(tmp_path, capsys, text, key, fragment):
     spec = tmp_path / "s.toml"
@@ -259,3 +281,10 @@ def test_a_progress_line_keeps_its_carriage_return_and_a_name_does_not():
     _Escaping(out).write("\rlm-h2 grid 50 %   ")
     assert out.getvalue() == "\rlm-h2 grid 50 %   "
     assert _name({"name": "\rsynth: forged\n"}) == "\\rsynth: forged\\n"
+
+
+def test_a_grid_axis_is_counted_as_it_is_built():
+    from synth.synthesis import metzler
+
+    for step, top in ((0.1, 1.0), (0.3, 1.0), (0.25, 5.0), (0.7, 2.0), (0.05, 20.0), (1 / 3, 1.0), (0.4, 1.0)):
+        assert metzler._axis_length(step, top) == len(metzler._axis(step, top)), (step, top)

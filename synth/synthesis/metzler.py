@@ -100,15 +100,23 @@ def _compositions(total: int, parts: int) -> Iterator[tuple[int, ...]]:
         yield tuple(out)
 
 
+def _axis_length(step: float, top: float) -> int:
+    """``len(_axis(step, top))`` by arithmetic (a step of 1e-3 up to 1e6 is 1e9 values: never listed
+    to be counted)."""
+    k = math.floor(top / step + _AXIS_TOL)
+    last = min(float(f"{k * step:.12g}"), top)
+    return k + 1 + (1 if top - last > _AXIS_TOL * step else 0)
+
+
 def grid_size(modes: int, *, discrete: bool, step: float, max: float | None = None) -> int:
     """Number of points of :func:`metzler_grid` without building it."""
     if modes == 2:
         top = 1.0 if discrete else float(max)
-        return len(_axis(step, top)) ** 2
+        return _axis_length(step, top) ** 2
     if discrete:
         k = round(1.0 / step)
         return math.comb(k + modes - 1, modes - 1) ** modes
-    return len(_axis(step, float(max))) ** ((modes - 1) * modes)
+    return _axis_length(step, float(max)) ** ((modes - 1) * modes)
 
 
 def metzler_grid(modes: int, *, discrete: bool, step: float, max: float | None = None) -> MetzlerGrid:
