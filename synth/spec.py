@@ -205,8 +205,39 @@ def _parse(raw: dict) -> Spec:
         analysis = {}
         for k, v in a.items():
             analysis[k] = sf.number(v, f"analysis.{k}", nonnegative=k == "filter_time", positive=k != "filter_time")
+        _check_sweep_sizes(analysis)
     return Spec(name=name, plant=plant, period=period, design=design, simulation=simulation,
                 description=description, analysis=analysis)
+
+
+#: Most initial states of the region-of-attraction sweep of theta_u(0) (``theta_u_max_deg / theta_u_step_deg``),
+#: of its 2-D slice (``(2 theta / step + 1) (2 dtheta / step + 1)``), and the longest run [s]: each state is
+#: one nonlinear simulation of ``t_final`` (the shipped Furuta specs: 45 states, 561 in the slice, 10 s).
+MAX_SWEEP_STATES = 2000
+MAX_SLICE_STATES = 40_000
+MAX_SWEEP_SECONDS = 1000.0
+
+
+def _check_sweep_sizes(a: dict[str, float]) -> None:
+    """The sweep counts of ``[analysis]``, before anything is allocated (one line, the key and the limit)."""
+    th_max, th_step = a.get("theta_u_max_deg", 44.0), a.get("theta_u_step_deg", 1.0)
+    if th_max / th_step > MAX_SWEEP_STATES:
+        raise SpecError(f"expected at most {MAX_SWEEP_STATES} swept states (theta_u_max_deg / theta_u_step_deg) but "
+                        f"found {th_max / th_step:.3g}", key="analysis.theta_u_step_deg")
+    if a.get("t_final", 10.0) > MAX_SWEEP_SECONDS:
+        raise SpecError(f"expected a run of at most {MAX_SWEEP_SECONDS:g} s per swept state but found "
+                        f"{a['t_final']:g}", key="analysis.t_final")
+    if "slice_dtheta_u_max" in a:
+        sl_max = a.get("slice_theta_u_max_deg", th_max)
+        sl_step = a.get("slice_theta_u_step_deg", 2 * th_step)
+        om_max = a["slice_dtheta_u_max"]
+        om_step = a.get("slice_dtheta_u_step", om_max / 10)
+        count = (2 * sl_max / sl_step + 1) * (2 * om_max / om_step + 1)
+        if count > MAX_SLICE_STATES:
+            key = "analysis.slice_dtheta_u_step" if om_max / om_step > sl_max / sl_step else \
+                "analysis.slice_theta_u_step_deg"
+            raise SpecError(f"expected at most {MAX_SLICE_STATES} states in the basin slice but found {count:.3g}",
+                            key=key)
 
 
 def parse_plant(table: dict) -> PlantSpec:

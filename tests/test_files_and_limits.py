@@ -18,6 +18,7 @@ from synth.cli import main
 from synth.jsonfile import write_text
 
 LQR = (PLANTS_DIR / "double-integrator-lqr-sampled.toml").read_text()
+SIDA = (PLANTS_DIR / "furuta-sida-pbc.toml").read_text()
 
 
 def _one_line(capsys, *fragments):
@@ -66,6 +67,13 @@ max = 1e6
      "<= 10000"),
     # 1e9 values per axis: counted, not listed (8.5 GB and no answer in 2 minutes before)
     (BIG_GRID, "design.grid.step", "1000000002000000001 points"),
+    # region-of-attraction sweeps of 1e-6 steps (7 GB and 23 GB in a minute before)
+    (SIDA.replace("theta_u_step_deg = 1.0", "theta_u_step_deg = 1e-6"), "analysis.theta_u_step_deg",
+     "at most 2000 swept states"),
+    (SIDA.replace("slice_dtheta_u_step = 0.5", "slice_dtheta_u_step = 1e-6"), "analysis.slice_dtheta_u_step",
+     "at most 40000 states in the basin slice"),
+    (SIDA.replace("theta_u_step_deg = 1.0\nt_final = 10.0", "theta_u_step_deg = 1.0\nt_final = 1e9"),
+     "analysis.t_final", "at most 1000 s"),
 ])
 def test_spec_limits_are_one_line_exit_2(tmp_path, capsys, text, key, fragment):
     spec = tmp_path / "s.toml"
