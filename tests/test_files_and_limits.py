@@ -19,6 +19,10 @@ from synth.jsonfile import write_text
 
 LQR = (PLANTS_DIR / "double-integrator-lqr-sampled.toml").read_text()
 SIDA = (PLANTS_DIR / "furuta-sida-pbc.toml").read_text()
+TWELVE = ('name = "twelve"\n[plant]\nmodel = "network"\n' + "".join(
+    f'[[plant.members]]\nname = "m{k + 1}"\nmodel = "linear"\nA = [[{0.1 + 0.05 * k}]]\nB = [[1.0]]\n'
+    'E = [[1.0], [0.0]]\nF = [[0.0], [0.1]]\nx0 = [1.0]\n' for k in range(12))
+    + '[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\n[design.grid]\nstep = 0.5\n')
 
 
 def _one_line(capsys, *fragments):
@@ -74,6 +78,8 @@ max = 1e6
      "at most 40000 states in the basin slice"),
     (SIDA.replace("theta_u_step_deg = 1.0\nt_final = 10.0", "theta_u_step_deg = 1.0\nt_final = 1e9"),
      "analysis.t_final", "at most 1000 s"),
+    # twelve members on a step-0.5 grid: refused before the references (seconds to minutes) are computed
+    (TWELVE, "design.grid.step", "more than 200000"),
 ])
 def test_spec_limits_are_one_line_exit_2(tmp_path, capsys, text, key, fragment):
     spec = tmp_path / "s.toml"

@@ -563,13 +563,14 @@ def network_h2(
         search = searchmod.SearchOptions()
     if search is not None:
         searchmod.check_options(search)
+    # the grid (and its size cap) before the references, which take seconds to minutes on many members
+    grid = metzler_grid(N, discrete=True, step=step) if search is None else None
     refs = network_references(net, max_length=max_length, budget=periodic_budget)
     rate = margin_rate(refs.round_robin)
     data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
                        balance=balance(net, refs.round_robin), rate=rate)
     res = found = None
     if search is None:
-        grid = metzler_grid(N, discrete=True, step=step)
         res = gridmod.solve_grid(data, grid, formulation=formulation, jobs=jobs, backend=backend,
                                  scheduler=scheduler, progress=progress, evaluator=evaluator)
         candidates = _grid_candidates(res)
