@@ -399,6 +399,11 @@ def cmd_verify(args) -> int:
 _INFORMATIONAL = ("reported", "listed")
 
 
+def _informational(c) -> bool:
+    """A row that reports a figure or a list (its limit is "reported ..." / "listed ..."), not a check."""
+    return bool(c.passed) and str(c.limit).split(" ", 1)[0] in _INFORMATIONAL
+
+
 def _figure(v) -> str:
     """A row's value to 4 digits, or to 8 where 4 would round it onto a different number within
     0.1 % (a ratio of 1.0000014 must not print as 1 next to a limit of 1)."""
@@ -432,7 +437,7 @@ def format_checks(checks, *, title: str = "", width: int | None = None) -> str:
 
     rows = []
     for c in checks:
-        result = "info" if c.limit in _INFORMATIONAL and c.passed else ("pass" if c.passed else "FAIL")
+        result = "info" if _informational(c) else ("pass" if c.passed else "FAIL")
         rows.append((c.name, _figure(c.value), c.limit, result, c.detail))
     w = [max(len(r[i]) for r in rows + [("check", "value", "limit", "result", "")]) for i in range(4)]
     head = f"{'check':<{w[0]}}  {'value':>{w[1]}}  {'limit':<{w[2]}}  {'result':<{w[3]}}  detail"
@@ -459,7 +464,7 @@ def format_checks(checks, *, title: str = "", width: int | None = None) -> str:
             lines += textwrap.wrap(r[4], width, initial_indent="    ", subsequent_indent="    ",
                                    break_on_hyphens=False)
     n_fail = sum(not c.passed for c in checks)
-    n_info = sum(c.passed and c.limit in _INFORMATIONAL for c in checks)
+    n_info = sum(_informational(c) for c in checks)
     count = (f"{len(checks) - n_fail - n_info} passed, {n_fail} failed"
              + (f" ({n_info} more rows report figures or list what is not re-checked)" if n_info else ""))
     lines += [count] if width is None else textwrap.wrap(count, width, break_on_hyphens=False)
@@ -682,12 +687,18 @@ def _plot_trajectories(args, art: dict, rb) -> None:
 
         t_final = args.t_final or horizon(rb)
         nonlinear = args.nonlinear and any(mb.plant is not None for mb in rb.members)
-        run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear,
-                               saturation=(art.get("simulation") or {}).get("saturation"))
+        sat = (art.get("simulation") or {}).get("saturation")
+        run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=sat)
         where = "nonlinear members" if nonlinear else "linear members"
+        if sat is not None:
+            # the spec's saturation applies here, as in verify's own-plant row: say so next to the guarantee
+            where += f", inputs saturated at {sat:g}"
         plot_network(run.trajectory, rb, args.trajectories,
                      title=f"{_name(art)}: the coordinator on one channel ({where})", window=window)
-        print(f"  coordinator: cost {run.trajectory.cost:.6g}, {run.trajectory.status}; {_channel_share(run, rb)}")
+        g = (art.get("costs") or {}).get("guaranteed")
+        against = f" (guarantee {g:.6g}, for the unsaturated linear members)" if g is not None else ""
+        print(f"  coordinator ({where}): cost {run.trajectory.cost:.6g}{against}, {run.trajectory.status}; "
+              f"{_channel_share(run, rb)}")
     else:
         from synth.checks.switched import switched_vs_single_of
         from synth.plot import axis_labels, plot_switched_vs_single
@@ -868,6 +879,11 @@ def cmd_models(args) -> int:
     from synth.plants import PLANTS
 
     if args.model is not None:
+        if args.model == "linear":
+            print("linear: any plant x' = A x + B u (continuous time), or x(k+1) = A x(k) + B u(k) with "
+                  "[plant] discrete = true; A (n x n) and B (n x m) given in the spec, no parameters; states "
+                  "and inputs are x1..xn, u1..um unless state_names and input_names name them (docs/spec.md)")
+            return EXIT_OK
         if args.model not in PLANTS:
             return _err(f"unknown model {args.model!r}; the built-in plants are {', '.join(PLANTS)} "
                         "(a plain linear plant is model = \"linear\" with A and B)")

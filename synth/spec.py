@@ -361,7 +361,11 @@ def _parse_members(t: dict) -> tuple[MemberSpec, ...]:
 def _parse_design(t: dict, ctx: methods.SpecContext) -> Any:
     names = tuple(methods.METHODS)
     if "method" not in t:
-        raise SpecError(f"missing key; expected one of: {', '.join(names)}", key="design.method")
+        import difflib
+
+        close = [k for k in t if difflib.get_close_matches(str(k), ["method"], n=1, cutoff=0.6)]
+        hint = f" (found {close[0]!r}: did you mean 'method'?)" if close else ""
+        raise SpecError(f"missing key; expected one of: {', '.join(names)}{hint}", key="design.method")
     method = methods.get(sf.string(t["method"], "design.method", names))
     sf.check_keys(t, method.keys, "design")
     method.check_context(ctx)

@@ -195,3 +195,16 @@ def test_models_shows_one_plant_s_parameters_with_units_and_sources(capsys):
     assert "1.0717" in line and "1.2923" in line and "[N / V]" in line and "Table 4" in line
     assert main(["models", "pendulum"]) == 2
     assert "cartpole, furuta, reaction_wheel" in capsys.readouterr().err
+
+
+def test_models_linear_describes_the_plain_plant_and_a_misspelled_method_is_named(tmp_path, capsys):
+    """Newcomer pass (issue 19): `synth models` lists `linear`, so `synth models linear` describes it
+    rather than calling it unknown; a [design] without `method` but with a near miss names the miss."""
+    assert main(["models", "linear"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("linear: ") and "A (n x n) and B (n x m)" in out and "state_names" in out
+    spec = tmp_path / "m.toml"
+    spec.write_text('name = "x"\n[plant]\nmodel = "cartpole"\n[design]\nmethd = "lqr"\n')
+    assert main(["solve", str(spec), "--out", str(tmp_path / "m.json")]) == 2
+    err = capsys.readouterr().err
+    assert "design.method: missing key" in err and "found 'methd': did you mean 'method'?" in err

@@ -123,8 +123,8 @@ def test_figure_9_caption_costs(sections):
     g = _number(r"under the guarantee (\d\.\d+)", m)
     assert g == pytest.approx(0.0619, abs=0.5e-4)
     assert 0 < sw <= g
-    assert _number(r"mode 1 alone (\d\.\d+)", m) == pytest.approx(0.1074, abs=0.5e-4)
-    assert _number(r"mode 2 alone (\d\.\d+)", m) == pytest.approx(0.0802, abs=0.5e-4)
+    assert _number(r"mode 1 (?:alone|own LQR) (\d\.\d+)", m) == pytest.approx(0.1074, abs=0.5e-4)
+    assert _number(r"mode 2 (?:alone|own LQR) (\d\.\d+)", m) == pytest.approx(0.0802, abs=0.5e-4)
     assert _number(r"(\d+) switches", m) > 0             # the rule chatters (README)
 
 

@@ -142,7 +142,7 @@ def test_plot_command_draws_grid_and_trajectories(write_spec, tmp_path, capsys):
     for png in (grid, traj):
         assert png.read_bytes()[:4] == b"\x89PNG"
     out = capsys.readouterr().out
-    assert "switched: cost" in out and "mode 2 alone: cost" in out
+    assert "switched: cost" in out and "mode 2 own LQR: cost" in out
     assert main(["plot", str(art)]) == 2
     lqr_art = tmp_path / "l.json"
     lqr_spec = write_spec(LM_PLANT + '[design]\nmethod = "lqr"\nQ = [[1.0, 0.0], [0.0, 1.0]]\nR = [[1.0]]\n',

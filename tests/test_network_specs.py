@@ -451,6 +451,12 @@ def test_shipped_mixed_network(tmp_path, capsys):
     assert main(["verify", str(out)]) == 0, capsys.readouterr().out
     table = capsys.readouterr().out
     assert "nonlinear cartpole, reaction_wheel members (saturation 12)" in table
+    # the own-plant cost (1.8 against the guarantee 0.78 of the linear models) is a figure, not a pass
+    row = next(li for li in table.splitlines() if "members: simulated cost against the guarantee" in li)
+    assert " info " in row and " pass " not in row
+    assert main(["plot", str(out), "--trajectories", str(tmp_path / "t.png")]) == 0
+    said = capsys.readouterr().out
+    assert "inputs saturated at 12" in said and "for the unsaturated linear members" in said
     art = json.loads(out.read_text())
     c = art["costs"]
     assert c["guaranteed"] <= c["round_robin"] * (1 + MARGIN_SLACK)

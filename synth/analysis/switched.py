@@ -100,7 +100,7 @@ def switched_vs_single(
         if d is None:  # a mode of a switched plant without a design of its own
             continue
         if isinstance(model, SwitchedModel):
-            out[f"mode {i + 1} alone"] = run(d.controller, costs[i], plant=model.mode(i))
+            out[f"mode {i + 1} own LQR"] = run(d.controller, costs[i], plant=model.mode(i))
         else:
-            out[f"mode {i + 1} alone"] = run(d.controller, costs[i])
+            out[f"mode {i + 1} own LQR"] = run(d.controller, costs[i])
     return out

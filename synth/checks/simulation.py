@@ -56,7 +56,7 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
         rows = []
         for i, (c, s) in enumerate(zip(continuous_costs or [], rb.sampled_costs)):
             rel = np.linalg.norm(s.W - c.W) / max(np.linalg.norm(c.W), 1e-300)
-            rows.append(Check(f"cost factor reproduces the given cost, output {i}", rel, "<= 1e-09", rel <= 1e-9,
+            rows.append(Check(f"cost factor reproduces the given cost, output {i + 1}", rel, "<= 1e-09", rel <= 1e-9,
                               "plant given in discrete time: nothing sampled"))
         return rows
     disc = art["discretization"]
@@ -86,7 +86,7 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
         for i, (c, s) in enumerate(zip(continuous_costs, rb.sampled_costs)):
             Wd = discretize_cost(rb.model, c, rb.period, mode=i if switched else None).W
             rel = np.linalg.norm(s.W - Wd) / max(np.linalg.norm(Wd), 1e-300)
-            rows.append(Check(f"sampled cost factor reproduces the exact sampled cost, output {i} [seed 002 eq. (62)]", rel, "<= 1e-09",
+            rows.append(Check(f"sampled cost factor reproduces the exact sampled cost, output {i + 1} [seed 002 eq. (62)]", rel, "<= 1e-09",
                               rel <= 1e-9, "Van Loan integral recomputed"))
     return rows
 

@@ -396,17 +396,17 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
             with np.errstate(all="ignore"):
                 r = prob.solve(Pi, x0=x0, start=gains)
         except (ArgumentError, SolverError) as exc:
-            bad.append(f"point {k}: {exc}")
+            bad.append(f"point {k + 1}: {exc}")
             continue
         if r.feasible:
             gains = r.K
         if c is None:
             if status == "infeasible" and r.feasible:
-                bad.append(f"point {k} stored infeasible, Riccati feasible (cost {r.guaranteed:.6g})")
+                bad.append(f"point {k + 1} stored infeasible, Riccati feasible (cost {r.guaranteed:.6g})")
             continue
         if not r.feasible:
             if r.status == crmod.INFEASIBLE:
-                bad.append(f"point {k} stored cost {c:.6g}, Riccati certifies it infeasible")
+                bad.append(f"point {k + 1} stored cost {c:.6g}, Riccati certifies it infeasible")
             else:
                 unresolved += 1
             continue
@@ -418,11 +418,11 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
             below = c / floor - 1.0
             worst_below = min(worst_below, below)
             if below < -EVALUATION_MATCH:
-                bad.append(f"point {k}: SDP cost {c:.8g} below the Riccati infimum {floor:.8g} (margin / 10)")
+                bad.append(f"point {k + 1}: SDP cost {c:.8g} below the Riccati infimum {floor:.8g} (margin / 10)")
         else:
             worst_match = max(worst_match, abs(rel))
             if abs(rel) > EVALUATION_MATCH:
-                bad.append(f"point {k}: stored {c:.8g}, Riccati {r.guaranteed:.8g}")
+                bad.append(f"point {k + 1}: stored {c:.8g}, Riccati {r.guaranteed:.8g}")
     value = max(worst_match, -worst_below)
     stored_unresolved = sum(status == "unresolved" for _, _, status, _ in pts)
     detail = (f"{len(idx)} of {len(pts)} re-derived ({'all' if len(idx) == len(pts) else 'seeded sample and the best'})"
@@ -446,14 +446,14 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
             rows.append(Check(f"controller.metzler: the best round robin's order, below the best of the {what}",
                               rel, f"<= {tolerances.SDP_COST:g}", ok,
                               f"guaranteed {stored:.8g} at the cyclic permutation of the round robin's order; best "
-                              f"of the {what} {c_best:.8g} (point {best})"
+                              f"of the {what} {c_best:.8g} (evaluation {best + 1} of {len(pts)})"
                               + ("" if same else "; controller.metzler is not that permutation")))
             return rows
         same = chosen.shape == Pi_best.shape and bool(np.allclose(chosen, Pi_best, atol=1e-12))
         rel = np.inf if stored is None else abs(stored / c_best - 1.0)
         ok = same and rel <= tolerances.SDP_COST
         rows.append(Check(f"controller.metzler is the best of the {what}", rel, f"<= {tolerances.SDP_COST:g}", ok,
-                          f"best stored cost {c_best:.6g} at point {best}; guaranteed {stored}"
+                          f"best stored cost {c_best:.6g} at evaluation {best + 1} of {len(pts)}; guaranteed {stored}"
                           + ("" if same else "; controller.metzler differs from that point")))
     return rows
 

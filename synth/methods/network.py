@@ -272,9 +272,12 @@ def comparison_line(c: dict[str, Any], names: list[str]) -> list[str]:
         elif rel > 0:
             lines.append(f"guarantee above the round robin by {100 * rel:.3g} %")
     if bp.get("stopped_by"):
-        lines.append(f"best periodic search: period {bp.get('period')} found; every period <= {bp.get('complete_length')} "
-                     f"considered, up to {bp.get('longest')} ({bp.get('solved')} solved of budget {bp.get('budget')}, "
-                     f"{bp.get('seeded')} seeds from the {bp.get('seed_source')} sequence; stopped by {bp['stopped_by']})")
+        done, longest = bp.get("complete_length"), bp.get("longest")
+        scope = (f"every period <= {done} enumerated" if done == longest else
+                 f"every period <= {done} enumerated, period {longest} in part")
+        lines.append(f"best periodic search: period {bp.get('period')} found; {scope} ({bp.get('solved')} solved of "
+                     f"budget {bp.get('budget')}; stopped by {bp['stopped_by']}), then {bp.get('seeded')} seeds "
+                     f"from the {bp.get('seed_source')} sequence")
     ro = c.get("rollout")
     if ro:
         rs = ro.get("random_starts") or {}
