@@ -52,12 +52,12 @@ exit codes:
   3  a numerical solver failed on a well-posed problem; nothing is written, one line on stderr
 
 examples:
-  synth solve plants/furuta-lqr-appendix-c.toml --out furuta.json
-  synth verify furuta.json
-  synth simulate furuta.json --plot furuta.png
+  synth solve plants/cartpole-lqr.toml --out cartpole.json
+  synth verify cartpole.json
+  synth simulate cartpole.json --plot cartpole.png
   synth solve plants/ip02-networked-h2.toml --out ip02.json --jobs 2
   synth plot ip02.json --grid grid.png --trajectories traj.png
-  synth export ip02.json --c build/ --mat ip02.mat   # the law as C99 code and for MATLAB/Octave
+  mkdir -p build && synth export ip02.json --c build/ --mat build/ip02.mat   # C99 code, MATLAB/Octave
   synth identify plants/ip02-identification.toml --out ip02-params.json
   synth models                      # built-in plants and their parameter sets
 
@@ -537,9 +537,12 @@ def cmd_simulate(args) -> int:
     else:
         tr = simulate(rb.model, rb.controller, x0 - rb.x_eq, t_final=t_final, period=rb.period, saturation=sat)
         label = "linear model"
-    print(f"{_name(art)}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, "
+    unit = ""
+    if rb.plant is not None and len(type(rb.plant).INPUT_UNITS) == 1:
+        unit = f" {type(rb.plant).INPUT_UNITS[0]}"
+    print(f"{_name(art)}: simulated on the {label} for {tr.t_end:.4g} s: {tr.status}, "
           f"final |x - x_eq| / |x0 - x_eq| = {tr.final_deviation:.3g}"
-          + (f", max |u| = {np.abs(tr.u).max():.4g}" if tr.u.size else ", no input (switching only)")
+          + (f", max |u| = {np.abs(tr.u).max():.4g}{unit}" if tr.u.size else ", no input (switching only)")
           + (f", {tr.switches} switches" if rb.controller.n_modes > 1 else ""))
     if args.csv:
         names = list(rb.model.state_names) + list(rb.model.input_names)
@@ -826,7 +829,7 @@ def cmd_export(args) -> int:
             buf = io.BytesIO()
             scipy.io.savemat(buf, mat_dict(art))
             write_bytes(buf.getvalue(), args.mat)
-            print(f"  wrote {args.mat} (load it with load('{Path(args.mat).name}') in MATLAB or Octave)")
+            print(f"  wrote {args.mat} (load it with load('{args.mat}') in MATLAB or Octave)")
     except ArgumentError as exc:
         return _err(_flag(exc, "--prefix") if exc.argument == "prefix" else exc.detail)
     except _user_errors() as exc:

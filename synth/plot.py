@@ -187,7 +187,7 @@ def mode_floor_time(tr, floor: float | None = None) -> float | None:
     return float(tr.t[under[0]]) if under.size else None
 
 
-def _mode_panel(ax, tr, modes: int, *, label: str = "mode") -> None:
+def _mode_panel(ax, tr, modes: int, *, label: str = "mode (sigma)") -> None:
     """The switching signal up to where the state is numerically zero (:func:`mode_floor_time`)."""
     from synth.simulate import SWITCH_FLOOR
 
@@ -325,7 +325,7 @@ def plot_switched_vs_single(trajectories: dict, state_names, path: str | Path, *
     axes[0].legend(fontsize=7, loc="upper right")
     axes[n].set_ylabel(", ".join(input_names) if len(input_names) else "input")
     axes[n].grid(alpha=0.3)
-    _mode_panel(axes[n + 1], first, int(first.mode.max()) + 1, label="sigma")
+    _mode_panel(axes[n + 1], first, int(first.mode.max()) + 1)
     note = _apply_window(axes, list(trajectories.values()), window)
     if note:
         _autoscale_y(axes[:n + 1], axes[-1].get_xlim()[1])

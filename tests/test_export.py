@@ -144,3 +144,14 @@ def test_export_command_writes_c_and_mat_and_refuses_other_laws(tmp_path, capsys
     assert main(["solve", str(PLANTS_DIR / "rwp-pid-wheel-integral.toml"), "--out", str(pid), "-q"]) in (0, 1)
     assert main(["export", str(pid), "--c", str(tmp_path)]) == 2
     assert "does not export" in capsys.readouterr().err
+
+
+def test_the_generated_header_says_what_it_means_without_schema_hints(tmp_path):
+    """Newcomer pass (issue 19): the header said "(null: continuous time)" and "null where the method has
+    none"; it says the time base and the guarantee in words."""
+    out = tmp_path / "c.json"
+    assert main(["solve", str(PLANTS_DIR / "cartpole-lqr.toml"), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    head = c_source(art).header
+    assert "continuous time (no sampling period)" in head and "null" not in head.split("*/")[0]
+    assert f"guaranteed cost {art['costs']['guaranteed']!r}" in head
