@@ -131,3 +131,77 @@ def test_a_slow_loop_is_simulated_until_it_settles(tmp_path, capsys):
     steps = int(row.split(" steps")[0].split()[-1])
     radius = max(abs(complex(*z)) for z in json.loads(out.read_text())["certificates"]["closed_loop_eigenvalues"])
     assert steps == pytest.approx(12 / -np.log(radius), abs=1.0) and steps > 120
+
+
+DISCOUNTED = """name = "discounted-lq"
+[plant]
+model = "linear"
+discrete = true
+A = [[{a}, 0.0], [0.0, {a}]]
+B = [[1.0, 0.0], [0.0, 1.0]]
+[design]
+method = "lqr"
+Q = [[{q}, 0.0], [0.0, {q}]]
+R = [[1.0, 0.0], [0.0, 1.0]]
+x0 = [1.0, -0.5]
+discount = {beta}
+"""
+
+
+def _scalar_discounted(a: float, q: float, r: float, beta: float) -> tuple[float, float]:
+    """QuantEcon's discounted LQ, scalar: p = q + beta a^2 p - beta^2 a^2 p^2 / (r + beta p), k = beta a p / (r + beta p)."""
+    from scipy.optimize import brentq
+
+    p = brentq(lambda p: q + beta * a * a * p - beta ** 2 * a * a * p * p / (r + beta * p) - p, q, 1e6)
+    return p, beta * a * p / (r + beta * p)
+
+
+@pytest.mark.parametrize("beta", [0.95, 0.5, 1.0])
+def test_a_discounted_lq_is_quantecon_s_and_verifies(tmp_path, capsys, beta):
+    """Issue 16: a discount factor in the spec; P, K of the discounted LQ (QuantEcon's recursion, by hand on
+    a diagonal plant) and a fresh artifact that passes its own verify with the discounted cost re-derived."""
+    from synth.cli import main
+
+    spec, out = tmp_path / "d.toml", tmp_path / "d.json"
+    spec.write_text(DISCOUNTED.format(a=0.95, q=1.0, beta=beta))
+    assert main(["solve", str(spec), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    p, k = _scalar_discounted(0.95, 1.0, 1.0, beta)
+    np.testing.assert_allclose(art["controller"]["lyapunov"][0], p * np.eye(2), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(art["controller"]["gains"][0], k * np.eye(2), rtol=1e-9, atol=1e-12)
+    assert art["costs"]["guaranteed"] == pytest.approx(p * 1.25, rel=1e-9)
+    assert ("discount" in art["design"]) is (beta != 1.0)
+    assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    table = capsys.readouterr().out
+    assert ("discounted closed-loop cost = x0'Px0" in table) is (beta != 1.0)
+
+
+def test_a_discount_that_leaves_the_loop_unstable_says_so(tmp_path, capsys):
+    """beta a^2 < 1 makes the discounted cost finite without control: the cheap discounted optimum leaves
+    the unstable plant (a = 1.02) unstable; status "unstable", exit 1, and verify fails its stability row."""
+    from synth.cli import main
+
+    spec, out = tmp_path / "d.toml", tmp_path / "d.json"
+    spec.write_text(DISCOUNTED.format(a=1.02, q=0.001, beta=0.5))
+    assert main(["solve", str(spec), "--out", str(out), "-q"]) == 1
+    art = json.loads(out.read_text())
+    assert art["status"] == "unstable"
+    assert main(["verify", str(out)]) == 1
+    assert "FAIL" in next(li for li in capsys.readouterr().out.splitlines() if li.startswith("closed loop stable"))
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ('name = "c"\n[plant]\nmodel = "cartpole"\n[design]\nmethod = "lqr"\nQ = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]\n'
+     'R = [[1.0]]\ndiscount = 0.9\n', "discrete-time design"),
+    (DISCOUNTED.format(a=0.9, q=1.0, beta=1.5), "(0, 1]"),
+    (DISCOUNTED.format(a=0.9, q=1.0, beta=0.0), "design.discount"),
+])
+def test_a_discount_needs_a_discrete_design_and_a_factor_in_0_1(tmp_path, capsys, text, fragment):
+    from synth.cli import main
+
+    spec, out = tmp_path / "d.toml", tmp_path / "d.json"
+    spec.write_text(text)
+    assert main(["solve", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "design.discount" in err and fragment in err, err
+    assert not out.exists()

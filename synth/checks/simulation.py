@@ -124,13 +124,17 @@ def response_rows(rb: Rebuilt, input_units: tuple[str, ...] = ()) -> list[Check]
     names = rb.model.state_names
     unit = f" {input_units[0]}" if input_units and input_units[0] else ""
     where = "linear model, at the samples" if dt else "linear model"
+    # a plant given in discrete time has no period: its time is counted in steps
+    tu = " steps" if rb.discrete_plant else " s"
+    tag = "steps" if tu == " steps" else "s"
     rows = []
     for r in infos:
         name = names[r.state] if r.state < len(names) else f"x{r.state + 1}"
-        detail = (f"from {name}(0) = {r.x0:.4g}: settling {r.settling_time:.3g} s ({100 * SETTLING_THRESHOLD:g} % band), "
-                  f"rise {r.rise_time:.3g} s, overshoot past 0 {r.overshoot:.3g} % of x0, peak |u| {r.peak_input:.4g}"
-                  f"{unit} at {r.peak_input_time:.3g} s ({where}; control.step_info of 1 - x/x(0) over {r.t_final:.3g} s)")
-        rows.append(Check(f"step-response figures from x0: {name} settling time [s]", r.settling_time, "reported", True,
+        detail = (f"from {name}(0) = {r.x0:.4g}: settling {r.settling_time:.3g}{tu} ({100 * SETTLING_THRESHOLD:g} % band), "
+                  f"rise {r.rise_time:.3g}{tu}, overshoot past 0 {r.overshoot:.3g} % of x0, peak |u| {r.peak_input:.4g}"
+                  f"{unit} at {r.peak_input_time:.3g}{tu} ({where}; control.step_info of 1 - x/x(0) over "
+                  f"{r.t_final:.3g}{tu})")
+        rows.append(Check(f"step-response figures from x0: {name} settling time [{tag}]", r.settling_time, "reported", True,
                           detail, {"state": name, "x0": r.x0, "settling_time": r.settling_time,
                                    "rise_time": r.rise_time, "overshoot_percent": r.overshoot,
                                    "peak_input": r.peak_input, "peak_input_time": r.peak_input_time,

@@ -14,7 +14,7 @@ from synth.methods.common import design_x0, eigenvalue_line, gain_lines, mat, sa
 
 #: Library arguments of the LQR call, by the spec key they come from.
 _KEYS = {"Q": "design.Q", "R": "design.R", "N": "design.N", "cost.Q": "design.Q", "cost.R": "design.R",
-         "cost": "design", "model": "plant", "period": "sampling.period"}
+         "cost": "design", "model": "plant", "period": "sampling.period", "discount": "design.discount"}
 
 
 @dataclass(frozen=True)
@@ -26,12 +26,13 @@ class LQRSpec:
     R: np.ndarray
     N: np.ndarray | None = None
     x0: np.ndarray | None = None
+    discount: float = 1.0
 
 
 class LQR(Method):
     name = "lqr"
     summary = "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"
-    keys = frozenset({"method", "Q", "R", "N", "x0"})
+    keys = frozenset({"method", "Q", "R", "N", "x0", "discount"})
     rechecked = frozenset({"costs", "certificates", "analysis.region_of_attraction.theta_u_deg",
                            "analysis.sublevel_certificate.theta_u_deg"})
 
@@ -43,6 +44,7 @@ class LQR(Method):
             R=sf.matrix(sf.required(table, "R", "design", why), "design.R"),
             N=sf.matrix(table["N"], "design.N") if "N" in table else None,
             x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None,
+            discount=sf.number(table["discount"], "design.discount", positive=True) if "discount" in table else 1.0,
         )
 
     def solve(self, section: LQRSpec, plant, *, period, jobs, progress):
@@ -58,10 +60,15 @@ class LQR(Method):
         with sf.spec_keys(_KEYS, default="design"):
             cost = QuadraticCost.from_weights(section.Q, section.R, section.N, n=n, m=m)
             if period is None or model.is_discrete:
-                return lqr(model, cost, x0=x0)
+                return lqr(model, cost, x0=x0, discount=section.discount)
             dm, dcost = discretize(model, period), discretize_cost(model, cost, period)
         try:
-            return lqr(dm, dcost, x0=x0, continuous_model=model, continuous_cost=cost)
+            with sf.spec_keys({"discount": "design.discount"}, default="design"):
+                if section.discount != 1.0:
+                    from synth.synthesis.lqr import check_discount
+
+                    check_discount(section.discount, dm)
+            return lqr(dm, dcost, x0=x0, continuous_model=model, continuous_cost=cost, discount=section.discount)
         except ArgumentError as exc:
             # well posed in continuous time but not at this period: the period is the cause
             with sf.spec_keys(_KEYS, default="design"):
@@ -77,7 +84,8 @@ class LQR(Method):
             controller={"gains": [mat(design.controller.K)], "lyapunov": [mat(design.P)],
                         "law": "u = u_eq - K (x - x_eq)"},
             costs={"guaranteed": g, **({"per_mode": [g]} if g is not None else {})},
-            design={"Q": mat(c.Q), "R": mat(c.R), "N": mat(c.N)},
+            design={"Q": mat(c.Q), "R": mat(c.R), "N": mat(c.N),
+                    **({"discount": design.discount} if design.discount != 1.0 else {})},
             certificates={"riccati_residual": design.riccati_residual,
                           "closed_loop_eigenvalues": design.closed_loop_eigenvalues},
             outputs=sampled_outputs([design.cost]) if design.sampled else None,
@@ -94,7 +102,7 @@ class LQR(Method):
         )
         from synth.linear import as_matrix
         from synth.sampling import QuadraticCost, scaled_eigvalsh
-        from synth.synthesis.lqr import lqr_gain, riccati_residual
+        from synth.synthesis.lqr import discounted, lqr_gain, riccati_residual
 
         art = rb.art
         d = art["design"]
@@ -104,7 +112,14 @@ class LQR(Method):
         cost = rb.sampled_costs[0] if rb.period is not None else cont
         P = as_matrix(art["controller"]["lyapunov"][0], "controller.lyapunov[0]", shape=(n, n))
         K = rb.controller.K
-        res = riccati_residual(rb.design_model, cost, P)
+        beta = d.get("discount", 1.0)
+        if not (isinstance(beta, (int, float)) and not isinstance(beta, bool) and 0.0 < beta <= 1.0):
+            raise SpecError(f"expected a discount factor in (0, 1] but found {beta!r}", key="design.discount")
+        if beta != 1.0 and rb.period is None:
+            raise SpecError("expected a discrete-time design for a discount factor but found a continuous one",
+                            key="design.discount")
+        scaled = discounted(rb.design_model, beta)
+        res = riccati_residual(scaled, cost, P)
         stored = art["certificates"].get("riccati_residual")
         agrees = isinstance(stored, (int, float)) and abs(stored - res) <= tolerances.RICCATI_RESIDUAL
         rows.append(Check("Riccati residual", res, f"<= {tolerances.RICCATI_RESIDUAL:.3g}",
@@ -118,10 +133,11 @@ class LQR(Method):
         rows.append(Check("P >= 0 (min eigenvalue)", float(lam.min() * s),
                           f">= -{tolerances.PSD_RANK:g} * max eigenvalue", lam.min() >= -tolerances.PSD_RANK * abs(lam).max(),
                           f"largest eigenvalue {lam.max() * s:.4g}"))
-        Kopt = lqr_gain(rb.design_model, cost, P)
+        Kopt = lqr_gain(scaled, cost, P)
         rel = np.linalg.norm(K - Kopt) / max(np.linalg.norm(Kopt), 1e-300)
         rows.append(Check("K = optimal gain of P", rel, "<= 1e-08", rel <= 1e-8,
-                          "K = (R + B'PB)^-1 (B'PA + N')" if rb.period is not None else "K = R^-1 (B'P + N')"))
+                          ("K = (R + B'PB)^-1 (B'PA + N')" if rb.period is not None else "K = R^-1 (B'P + N')")
+                          + (f"; with sqrt(beta) A, sqrt(beta) B, beta = {beta:g} (discounted)" if beta != 1.0 else "")))
         rows.append(stability_check(rb))
         rows.append(stored_matches("stored closed-loop eigenvalues = recomputed",
                                    art["certificates"].get("closed_loop_eigenvalues"),
@@ -139,7 +155,10 @@ class LQR(Method):
                               "the artifact states a guaranteed cost but no x0 it holds from"))
         dx = rb.x0 - rb.x_eq
         rows += response_rows(rb, type(rb.plant).INPUT_UNITS if rb.plant is not None else ())
-        rows += simulation_checks(rb, guaranteed=float(dx @ P @ dx), cost=cont,
+        if beta != 1.0:
+            rows.append(_discounted_cost_row(rb, cost, K, P, beta, dx))
+        # a discounted guarantee bounds the discounted sum, not the plain cost the simulation integrates
+        rows += simulation_checks(rb, guaranteed=float(dx @ P @ dx) if beta == 1.0 else None, cost=cont,
                                   sampled_cost=rb.sampled_costs[0] if rb.sampled_costs else None)
         if art.get("analysis"):
             from synth.analysis.furuta_roa import gain_certificate
@@ -170,6 +189,31 @@ class LQR(Method):
         if g is not None:
             lines.append(f"guaranteed cost = {g:.6g}")
         return lines + eigenvalue_line(art.get("certificates") or {})
+
+
+def _discounted_cost_row(rb, cost, K: np.ndarray, P: np.ndarray, beta: float, dx: np.ndarray):
+    """The discounted cost of the design loop from x0, ``sum_k beta^k [x_k; u_k]' W [x_k; u_k]`` along
+    ``x_{k+1} = (A - B K) x_k``: ``x0' X x0`` with ``X = beta Acl' X Acl + [I; -K]' W [I; -K]`` (a Stein
+    equation solved on its own), against the guarantee ``x0' P x0``."""
+    import scipy.linalg
+
+    from synth.checks.rows import Check
+
+    A, B = rb.design_model.A, rb.design_model.B
+    Acl = A - B @ K
+    T = np.vstack([np.eye(A.shape[0]), -K])
+    S = T.T @ cost.W @ T
+    r = float(np.sqrt(beta))
+    radius = float(np.abs(np.linalg.eigvals(r * Acl)).max())
+    if radius >= 1.0:
+        return Check("discounted closed-loop cost = x0'Px0 (Stein equation)", radius, "< 1 (sqrt(beta) rho(A - BK))",
+                     False, f"the discounted loop diverges: sqrt(beta) rho(A - BK) = {radius:.6g}")
+    X = scipy.linalg.solve_discrete_lyapunov(r * Acl.T, 0.5 * (S + S.T))
+    got, want = float(dx @ X @ dx), float(dx @ P @ dx)
+    rel = abs(got - want) / max(abs(want), 1e-300)
+    return Check("discounted closed-loop cost = x0'Px0 (Stein equation)", rel, "<= 1e-08", rel <= 1e-8,
+                 f"sum_k beta^k stage_k = {got:.8g} (beta = {beta:g}, sqrt(beta) rho(A - BK) = {radius:.4g}); "
+                 f"guaranteed {want:.8g}")
 
 
 METHOD = LQR()

@@ -19,7 +19,7 @@ from synth.controllers.state_feedback import StateFeedback
 from synth.errors import ArgumentError, DimensionError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost, require_input_weight
-from synth.synthesis.result import OPTIMAL, Design
+from synth.synthesis.result import OPTIMAL, UNSTABLE, Design
 
 #: Costs whose largest weight lies outside this range are solved scaled to a unit weight.
 RICCATI_SCALE_RANGE = (1e-50, 1e50)
@@ -42,6 +42,10 @@ class LQRDesign(Design):
         Relative residual of the Riccati equation at ``P`` (:func:`riccati_residual`).
     closed_loop_eigenvalues : ndarray of complex
         Eigenvalues of ``A - B K`` on the design time base.
+    discount : float
+        ``beta`` of the discounted cost ``sum_k beta^k [x_k; u_k]' W [x_k; u_k]`` (1: none); ``P`` is
+        then the value function of the discounted problem, the Riccati solution of
+        ``(sqrt(beta) A, sqrt(beta) B)``.
     """
 
     cost: QuadraticCost
@@ -49,6 +53,7 @@ class LQRDesign(Design):
     P: np.ndarray
     riccati_residual: float
     closed_loop_eigenvalues: np.ndarray
+    discount: float = 1.0
 
 
 def require_stabilizable(model: LinearModel, *, what: str = "plant") -> None:
@@ -162,9 +167,30 @@ def solve_riccati(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, 
     return P, K
 
 
+def discounted(model: LinearModel, discount: float) -> LinearModel:
+    """``(sqrt(beta) A, sqrt(beta) B)``: the model whose undiscounted cost is ``model``'s discounted one
+    (``beta^k |z_k|^2`` along ``x_{k+1} = A x_k + B u_k`` is ``|z~_k|^2`` along the scaled model, with
+    ``x~_k = beta^(k/2) x_k``)."""
+    if discount == 1.0:
+        return model
+    r = float(np.sqrt(discount))
+    return LinearModel(r * model.A, r * model.B, model.period, state_names=model.state_names,
+                       input_names=model.input_names)
+
+
+def check_discount(discount, model: LinearModel) -> float:
+    """``beta`` in ``(0, 1]``, on a discrete-time model (a continuous one has no step to discount)."""
+    if isinstance(discount, bool) or not isinstance(discount, (int, float)) or not 0.0 < float(discount) <= 1.0:
+        raise ArgumentError(f"expected a discount factor in (0, 1] but found {discount!r}", argument="discount")
+    if float(discount) != 1.0 and not model.is_discrete:
+        raise ArgumentError("expected a discrete-time design for a discount factor (a sampling period, or a plant "
+                            "given in discrete time) but found a continuous-time one", argument="discount")
+    return float(discount)
+
+
 def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None,
         continuous_model: LinearModel | None = None,
-        continuous_cost: QuadraticCost | None = None) -> LQRDesign:
+        continuous_cost: QuadraticCost | None = None, discount: float = 1.0) -> LQRDesign:
     """Linear-quadratic regulator ``u = -K x``.
 
     Parameters
@@ -179,6 +205,12 @@ def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None
     continuous_model, continuous_cost : optional
         The continuous-time model and cost a sampled design came from
         (recorded in the result).
+    discount : float
+        ``beta`` in ``(0, 1]`` of the cost ``sum_k beta^k [x_k; u_k]' W [x_k; u_k]`` (discrete time
+        only; QuantEcon's ``LQ(..., beta=...)``).  The design is the LQR of
+        ``(sqrt(beta) A, sqrt(beta) B)`` (:func:`discounted`); its closed loop ``A - B K`` need
+        only have spectral radius below ``1 / sqrt(beta)``, and the status is ``"unstable"`` when it
+        is not below 1.
 
     Returns
     -------
@@ -191,13 +223,18 @@ def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None
     Preconditions: ``R > 0``, ``(A, B)`` stabilizable (checked, with the
     offending eigenvalue named), and the cost detecting every unstable mode.
     """
-    P, K = solve_riccati(model, cost)
+    beta = check_discount(discount, model)
+    scaled = discounted(model, beta)
+    P, K = solve_riccati(scaled, cost)
     cl = np.linalg.eigvals(model.A - model.B @ K).astype(complex)
     guaranteed = None if x0 is None else float(x0 @ P @ x0)
     name = "scipy.linalg.solve_discrete_are" if model.is_discrete else "scipy.linalg.solve_continuous_are"
+    if beta != 1.0:
+        name += f" on (sqrt(beta) A, sqrt(beta) B), beta = {beta:g}"
+    stable = beta == 1.0 or float(np.abs(cl).max()) < 1.0
     return LQRDesign(
         method="lqr",
-        status=OPTIMAL,
+        status=OPTIMAL if stable else UNSTABLE,
         model=continuous_model or model,
         design_model=model,
         controller=StateFeedback(K),
@@ -207,6 +244,7 @@ def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None
         cost=cost,
         continuous_cost=continuous_cost or cost,
         P=P,
-        riccati_residual=riccati_residual(model, cost, P),
+        riccati_residual=riccati_residual(scaled, cost, P),
         closed_loop_eigenvalues=cl,
+        discount=beta,
     )
