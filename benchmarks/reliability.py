@@ -52,6 +52,8 @@ from benchmarks.common import machine
 
 ROOT = Path(__file__).resolve().parent.parent
 TIMEOUT = 60.0
+#: Address space of every case's process (bytes): allocations past it fail, the machine stays up.
+MEMORY_LIMIT = 6 * 1024 ** 3
 WORKER_WORDS = ("loky", "joblib", "resource_tracker")
 
 LQR = """\
@@ -189,7 +191,14 @@ def run(checkout: Path, args: list[str], cwd: Path, *, send: signal.Signals | No
     tag = uuid.uuid4().hex
     env = dict(os.environ, PYTHONPATH=str(checkout), PYTHONWARNINGS="default", RELBENCH_TAG=tag)
     env.pop("PYTHONSTARTUP", None)
-    pre = (lambda: signal.signal(signal.SIGINT, signal.default_int_handler)) if sigint_handler else None
+    def pre() -> None:
+        # every case is bounded in memory (a case that used to grow to 23 GB in a minute must not take the
+        # machine with it): past MEMORY_LIMIT its allocations fail
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+        if sigint_handler:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
     alive_before = set(_ps())
     t0 = time.perf_counter()
     proc = subprocess.Popen([sys.executable, "-m", "synth", *args], cwd=cwd, env=env, stdin=subprocess.DEVNULL,
@@ -206,23 +215,24 @@ def run(checkout: Path, args: list[str], cwd: Path, *, send: signal.Signals | No
     sent = False
     at_signal = None
     deadline = t0 + TIMEOUT
+    usage: list[Any] = []
     try:
         if send is not None:
             try:
-                proc.wait(timeout=after_s)
+                _wait(proc, after_s, usage)
             except subprocess.TimeoutExpired:
                 at_signal = len(_workers(alive_before, tag))
                 os.kill(proc.pid, send)  # the main process only, not its group
                 sent = True
         if proc.returncode is None:
-            proc.wait(timeout=max(deadline - time.perf_counter(), 0.1))
+            _wait(proc, max(deadline - time.perf_counter(), 0.1), usage)
     except subprocess.TimeoutExpired:
         killed = True
         try:
             os.killpg(proc.pid, signal.SIGKILL)
         except OSError:
             pass
-        proc.wait()
+        _wait(proc, None, usage)
     seconds = time.perf_counter() - t0
     left: list[int] = []
     if workers:
@@ -247,6 +257,8 @@ def run(checkout: Path, args: list[str], cwd: Path, *, send: signal.Signals | No
         "last_stderr": lines[-1][:120] if lines else "",
         "progress_lines": sum(1 for seg in re.split(r"[\r\n]", stderr) if re.search(r"\d+/\d+ ", seg)),
         "stdout_lines": len(out.decode(errors="replace").splitlines()),
+        # the main process's peak resident memory (Linux: ru_maxrss in kB)
+        "peak_mb": round(usage[0].ru_maxrss / 1024.0, 1) if usage else None,
     }
     if send is not None:
         row["signal"] = send.name
@@ -257,6 +269,21 @@ def run(checkout: Path, args: list[str], cwd: Path, *, send: signal.Signals | No
         row["leftover_after_s"] = wait
         row["leftover_note"] = "counted after the timeout killed the group" if killed else ""
     return row
+
+
+def _wait(proc: subprocess.Popen, timeout: float | None, usage: list[Any]) -> None:
+    """Wait for ``proc`` (``subprocess.TimeoutExpired`` after ``timeout``), reaping it with ``os.wait4``
+    so that its resource usage (peak memory) is kept in ``usage``."""
+    end = None if timeout is None else time.monotonic() + timeout
+    while True:
+        pid, status, ru = os.wait4(proc.pid, 0 if end is None else os.WNOHANG)
+        if pid:
+            proc.returncode = os.waitstatus_to_exitcode(status)
+            usage.append(ru)
+            return
+        if time.monotonic() > end:
+            raise subprocess.TimeoutExpired(proc.args, timeout)
+        time.sleep(0.02)
 
 
 def _drain(stream: Any, into: list[bytes]) -> None:
@@ -411,6 +438,92 @@ def place_repeated(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
     return row
 
 
+SWITCHED_BIG_GRID = """\
+[plant]
+model = "switched"
+[[plant.modes]]
+A = [[-1.0, 0.0], [0.0, 1.0]]
+[[plant.modes]]
+A = [[1.0, 0.0], [0.0, -3.0]]
+[design]
+method = "lm-h2"
+x0 = [1.0, 1.0]
+[[design.outputs]]
+E = [[1.0, 0.0], [0.0, 1.0]]
+[[design.outputs]]
+E = [[1.0, 0.0], [0.0, 1.0]]
+[design.grid]
+step = 1e-3
+max = 1e6
+"""
+
+
+def sida(after: Path, old: str, new: str) -> str:
+    """The shipped SIDA-PBC spec with one line changed."""
+    text = (after / "plants" / "furuta-sida-pbc.toml").read_text()
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+def linear_members(k: int, *, step: str = "0.5", tiny: bool = False) -> str:
+    """``k`` first-order members on one channel (the first with E, F of 1e-300 when ``tiny``)."""
+    parts = ['[plant]\nmodel = "network"\n']
+    for i in range(k):
+        e, f = ("1e-300", "1e-300") if tiny and i == 0 else ("1.0", "0.1")
+        parts.append(f'[[plant.members]]\nname = "m{i + 1}"\nmodel = "linear"\nA = [[{0.1 + 0.05 * i}]]\n'
+                     f'B = [[1.0]]\nE = [[{e}], [0.0]]\nF = [[0.0], [{f}]]\nx0 = [1.0]\n')
+    parts.append(f'[sampling]\nperiod = 0.1\n[design]\nmethod = "lm-h2"\n[design.grid]\nstep = {step}\n')
+    return "".join(parts)
+
+
+def carts(M: int, period: float) -> str:
+    """``M`` IP02 carts on one channel (the network issue's case: starts 4, -2, 3, -3, 1, 2, -1, 5 deg)."""
+    import math
+
+    angles = [4, -2, 3, -3, 1, 2, -1, 5]
+    parts = ['[plant]\nmodel = "network"\n']
+    for k in range(M):
+        x0 = [0.01 * k, math.radians(angles[k]), 0.0, 0.0]
+        parts.append(f'[[plant.members]]\nname = "cart {k + 1}"\nmodel = "cartpole"\nparam_set = "identified"\n'
+                     'linearization = "printed"\nE = [[10.0, -6.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]\n'
+                     f'F = [[0.0], [0.1]]\nx0 = {x0!r}\n')
+    parts.append(f'[sampling]\nperiod = {period!r}\n[design]\nmethod = "lm-h2"\n')
+    return "".join(parts)
+
+
+def solve_verify_case(text: Callable[[Path], str]) -> Case:
+    """``synth solve`` then, when it wrote an artifact, ``synth verify`` of it."""
+    def case(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
+        row = solve_case(text)(checkout, tmp, after)
+        if row.get("artifact_written"):
+            row["verify"] = run(checkout, ["verify", "a.json"], tmp)
+            art = json.loads((tmp / "a.json").read_text())
+            c = art.get("costs") or {}
+            if c.get("guaranteed") and c.get("round_robin"):
+                row["note"] = f"guarantee / round robin - 1 = {c['guaranteed'] / c['round_robin'] - 1:+.2e}"
+        return row
+    return case
+
+
+#: The classes of issue 16 (bounded work, tracebacks, networks at scale), compared with the checkout
+#: before the session that took them on (``--classes 8,9``).
+CLASSES_16: list[tuple[str, list[tuple[str, Case]]]] = [
+    ("8. Bounded work: counts capped before they are used (issue 16)", [
+        ("continuous grid step 1e-3, max 1e6", solve_case(lambda a: SWITCHED_BIG_GRID)),
+        ("region sweep theta_u_step_deg = 1e-6",
+         solve_case(lambda a: sida(a, "theta_u_step_deg = 1.0", "theta_u_step_deg = 1e-6"))),
+        ("basin slice dtheta_u step 1e-6",
+         solve_case(lambda a: sida(a, "slice_dtheta_u_step = 0.5", "slice_dtheta_u_step = 1e-6"))),
+        ("twelve members on a step-0.5 grid", solve_case(lambda a: linear_members(12))),
+        ("a member with E, F = 1e-300", solve_case(lambda a: linear_members(2, tiny=True))),
+    ]),
+    ("9. Networks at scale: IP02 carts on one channel (issue 15)", [
+        ("4 carts, T = 0.05 s: solve, verify", solve_verify_case(lambda a: carts(4, 0.05))),
+        ("8 carts, T = 0.02 s: solve, verify", solve_verify_case(lambda a: carts(8, 0.02))),
+    ]),
+]
+
+
 CLASSES: list[tuple[str, list[tuple[str, Case]]]] = [
     ("1. Overflow and extreme periods", [
         ("LQR Q = 1e308 I", solve_case(lambda a: lqr(Q="[[1e308, 0.0], [0.0, 1e308]]"))),
@@ -463,9 +576,10 @@ def short_hash(checkout: Path) -> str:
 
 def _cells(row: dict[str, Any] | None) -> str:
     if not row or "stderr_lines" not in row:
-        return f"{(row or {}).get('exit', '?')} | | | "
+        return f"{(row or {}).get('exit', '?')} | | | | "
     tb = "**yes**" if row["traceback"] else "no"
-    return f"{row['exit']} | {row['stderr_lines']} | {tb} | {row['seconds']:.2f}"
+    mb = "" if row.get("peak_mb") is None else f"{row['peak_mb']:.0f}"
+    return f"{row['exit']} | {row['stderr_lines']} | {tb} | {row['seconds']:.2f} | {mb}"
 
 
 def _note(row: dict[str, Any] | None) -> str:
@@ -502,26 +616,29 @@ def _md_escape(text: str) -> str:
     return text.replace("|", "\\|").replace("`", "'")
 
 
-def markdown(results: list[dict[str, Any]], header: dict[str, str]) -> str:
+def markdown(results: list[dict[str, Any]], header: dict[str, str], issue: str = "10") -> str:
     out = [
-        "# Reliability: before and after (issue 10)",
+        f"# Reliability: before and after (issue {issue})",
         "",
-        (f"Generated by `PYTHONPATH=. python benchmarks/reliability.py --before DIR`; "
+        (f"Generated by `PYTHONPATH=. python benchmarks/reliability.py --before DIR"
+         f"{' --classes 8,9' if issue == '16' else ''}`; "
          f"before = commit {header['before']}, after = commit {header['after']}."),
         "",
         f"Machine: {header['machine']}. Date: {header['date']}. Total run time {header['total_s']} s.",
         "",
         ("Each case ran once per version in a fresh temporary directory with `PYTHONWARNINGS=default`, "
          f"timeout {TIMEOUT:.0f} s. *exit*: exit code; *lines*: non-empty stderr lines; *tb*: a Python "
-         "traceback on stderr; *time*: wall seconds. Leftover workers are processes with `loky`, `joblib` "
+         "traceback on stderr; *time*: wall seconds; *MB*: the main process's peak resident memory (every "
+         f"case's address space is capped at {MEMORY_LIMIT / 1024 ** 3:.0f} GiB). Leftover workers are processes with `loky`, `joblib` "
          "or `resource_tracker` in their arguments started by the case and alive after the main process "
          "ended."),
         "",
     ]
     for title in dict.fromkeys(r["class"] for r in results):
         out += [f"## {title}", "",
-                "| case | before: exit | lines | tb | time | after: exit | lines | tb | time | note (before / after) |",
-                "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+                "| case | before: exit | lines | tb | time | MB | after: exit | lines | tb | time | MB "
+                "| note (before / after) |",
+                "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         rows = [r for r in results if r["class"] == title]
         for r in rows:
             b, a = r["before"], r["after"]
@@ -549,11 +666,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--after", type=Path, default=ROOT, help="checkout to compare (default: this repository)")
     p.add_argument("--out", type=Path, default=ROOT / "docs", help="folder for reliability.md and .json")
     p.add_argument("--only", help="run only the cases whose name contains this text")
+    p.add_argument("--classes", help="comma-separated class numbers (1-7: issue 10, the default; 8-9: issue 16 "
+                   "and the networks of issue 15, written to reliability-16.md)")
     args = p.parse_args(argv)
+    wanted = None if not args.classes else {int(c) for c in args.classes.split(",")}
+    classes = [c for c in CLASSES + CLASSES_16 if (wanted is None and c in CLASSES)
+               or (wanted is not None and int(c[0].split(".")[0]) in wanted)]
+    stem = "reliability" if all(c in CLASSES for c in classes) else "reliability-16"
     before, after = args.before.resolve(), args.after.resolve()
     t0 = time.perf_counter()
     results = []
-    for title, cases in CLASSES:
+    for title, cases in classes:
         for name, case in cases:
             if args.only and args.only not in name:
                 continue
@@ -575,9 +698,10 @@ def main(argv: list[str] | None = None) -> int:
         "total_s": f"{time.perf_counter() - t0:.0f}",
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "reliability.json").write_text(json.dumps({**header, "timeout_s": TIMEOUT, "cases": results},
-                                                          indent=1) + "\n")
-    (args.out / "reliability.md").write_text(markdown(results, header) + "\n")
+    (args.out / f"{stem}.json").write_text(json.dumps({**header, "timeout_s": TIMEOUT, "cases": results},
+                                                       indent=1) + "\n")
+    (args.out / f"{stem}.md").write_text(markdown(results, header, issue="16" if stem != "reliability" else "10")
+                                         + "\n")
     return 0
 
 

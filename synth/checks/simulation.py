@@ -11,7 +11,15 @@ from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.linear import SwitchedModel, as_matrix
 from synth.sampling import QuadraticCost, discretize_cost
-from synth.simulate import CONVERGED, DIVERGED, FELL, SETTLED, default_horizon, simulate, simulate_discrete
+from synth.simulate import (
+    CONVERGED,
+    DIVERGED,
+    FELL,
+    SETTLED,
+    default_horizon,
+    simulate,
+    simulate_discrete,
+)
 
 #: Simulated cost of an unsaturated linear LQR loop must equal x0' P x0 to this relative error.
 SIM_COST_MATCH = 1e-6
