@@ -190,3 +190,16 @@ def test_failed_krylov_solve_is_no_verdict(monkeypatch):
     r = prob.solve(random_metzler(rng, N, discrete=True), x0=np.ones(n), max_iter=30)
     assert r.status == "unresolved"
     assert "a linear solve failed: BiCGSTAB did not converge" in r.reason
+
+
+def test_the_krylov_tolerance_keyword_is_the_installed_scipy_s():
+    """scipy 1.12 renamed bicgstab's ``tol`` to ``rtol``; pyproject.toml allows scipy 1.11 (where the Krylov
+    route failed with a TypeError): the keyword is read off the installed signature."""
+    import inspect
+
+    import scipy.sparse.linalg as spla
+
+    from synth.problems import stein
+
+    params = inspect.signature(spla.bicgstab).parameters
+    assert stein._BICGSTAB_RTOL in params and stein._BICGSTAB_RTOL in ("rtol", "tol")

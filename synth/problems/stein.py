@@ -50,6 +50,7 @@ with the same dense fallback otherwise.
 
 from __future__ import annotations
 
+import inspect
 import warnings
 from dataclasses import dataclass
 
@@ -57,6 +58,9 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg as spla
 
+#: The relative tolerance keyword of ``scipy.sparse.linalg.bicgstab``: ``rtol`` since scipy 1.12, ``tol``
+#: before (pyproject.toml allows scipy 1.11; tests/test_stein.py pins which one is used).
+_BICGSTAB_RTOL = "rtol" if "rtol" in inspect.signature(spla.bicgstab).parameters else "tol"
 #: Unknowns ``N n(n+1)/2`` up to which the dense Kronecker route is used (the cheaper one there).
 #: Measured (one process, one BLAS thread, shared machine; both right sides of a converged IP02
 #: network loop): 2 carts (110 unknowns) dense 0.4 ms, Krylov 12 ms; 3 carts (360) 14 ms each;
@@ -393,7 +397,7 @@ class CoupledOperator:
         for _ in range(restarts):
             try:
                 with np.errstate(all="ignore"):
-                    x, info = spla.bicgstab(op, b, x0=x, rtol=KRYLOV_RTOL, atol=0.0, maxiter=maxiter, M=M,
+                    x, info = spla.bicgstab(op, b, x0=x, **{_BICGSTAB_RTOL: KRYLOV_RTOL}, atol=0.0, maxiter=maxiter, M=M,
                                             callback=callback)
             except _Stalled as exc:
                 self.failure = f"BiCGSTAB stalled ({exc})"
