@@ -264,33 +264,50 @@ def plot_cost_grid(art: dict, path: str | Path) -> Path:
         best_single, ref_label = art["costs"]["round_robin"], "round robin"
     else:
         best_single = float(np.nanmax(C)) if np.isfinite(C).any() else 0.0
+    from matplotlib.colors import LogNorm
+
     fig = plt.figure(figsize=(11, 4.6))
     ax = fig.add_subplot(1, 2, 1)
     Pm, Qm = np.meshgrid(p, q, indexing="ij")
-    mesh = ax.pcolormesh(Qm, Pm, C, shading="nearest", cmap="viridis")
-    fig.colorbar(mesh, ax=ax, label="guaranteed H2 cost")
+    finite = C[np.isfinite(C)]
+    # a few points far above the rest (a pair network: 5.8 next to 0.255) would flatten a linear scale
+    norm = LogNorm(finite.min(), finite.max()) if finite.size and finite.min() > 0 and \
+        finite.max() > 10 * finite.min() else None
+    # p on x and q on y, as the surface on the right
+    mesh = ax.pcolormesh(Pm, Qm, C, shading="nearest", cmap="viridis", norm=norm)
+    # plain tick labels (the figures are drawn without mathtext: names may hold '$')
+    from matplotlib.ticker import FormatStrFormatter
+
+    cb = fig.colorbar(mesh, ax=ax, label="guaranteed H2 cost" + (" (log scale)" if norm is not None else ""),
+                      format="%.3g")
+    cb.ax.yaxis.set_minor_formatter(FormatStrFormatter("%.3g"))
     if best_single is not None and np.isfinite(C).sum() > 3 and np.nanmin(C) < best_single < np.nanmax(C):
-        cs = ax.contour(Qm, Pm, np.where(np.isfinite(C), C, np.nanmax(C)), levels=[best_single], colors="w",
+        cs = ax.contour(Pm, Qm, np.where(np.isfinite(C), C, np.nanmax(C)), levels=[best_single], colors="w",
                         linewidths=1.5)
         ax.clabel(cs, fmt={best_single: f"{ref_label} {best_single:.4g}"}, fontsize=8)
     bad = ~np.isfinite(C)
     if bad.any():
-        ax.scatter(Qm[bad], Pm[bad], marker="x", color="r", s=20, label="infeasible")
-        ax.legend(loc="upper right", fontsize=8)
+        ax.scatter(Pm[bad], Qm[bad], marker="x", color="r", s=20, label="infeasible")
     b = grid.get("best") or {}
     if "p" in b:
-        ax.plot(b["q"], b["p"], "w*", ms=14, mec="k", label="optimum")
-    ax.set_xlabel("q")
-    ax.set_ylabel("p")
+        ax.plot(b["p"], b["q"], "w*", ms=14, mec="k", label="optimum")
+    if bad.any() or "p" in b:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8, frameon=False)
+    discrete = art.get("sampling_period") is not None or (art.get("model") or {}).get("discrete")
+    px, qx = (("p = pi_11 (stay in mode 1)", "q = pi_22 (stay in mode 2)") if discrete else
+              ("p = pi_21 (rate from mode 1 to 2)", "q = pi_12 (rate from mode 2 to 1)"))
+    ax.set_xlabel(px)
+    ax.set_ylabel(qx)
     ax.set_title(f"guaranteed cost, min {art['costs']['guaranteed']:.4g} at (p, q) = ({b.get('p')}, {b.get('q')})",
                  fontsize=9)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
     ax3.plot_surface(Pm, Qm, np.ma.masked_invalid(C), cmap="viridis", alpha=0.9, linewidth=0)
     if best_single is not None:
         ax3.plot_surface(Pm, Qm, np.full_like(C, best_single), color="gray", alpha=0.35, linewidth=0)
-    ax3.set_xlabel("p")
-    ax3.set_ylabel("q")
-    ax3.set_zlabel("cost", labelpad=12)
+    ax3.set_xlabel(px.split(" (")[0])
+    ax3.set_ylabel(qx.split(" (")[0])
+    ax3.set_zlabel("cost", labelpad=4)
+    ax3.set_box_aspect(None, zoom=0.85)  # room for the z label inside the figure
     ax3.set_title(f"switched guarantee vs {ref_label} (plane)", fontsize=9)
     return save_figure(fig, path, f"{art['name']}: Lyapunov-Metzler grid")
 

@@ -121,3 +121,25 @@ def test_help_says_which_artifacts_plot_takes(capsys):
 def test_models_lists_states_with_units(capsys):
     assert main(["models"]) == 0
     assert "states: x_c [m], theta [rad], dx_c [m/s], dtheta [rad/s]; input: V_m [V]" in capsys.readouterr().out
+
+
+def test_the_cost_grid_puts_p_on_x_in_both_panels_and_spreads_a_wide_range_on_a_log_scale(tmp_path, monkeypatch):
+    """Newcomer pass: the heat map had q on x and p on y while the surface had p on x; p and q were not
+    explained; the pair network's 5.8 next to 0.255 made a linear colour scale one colour."""
+    import json
+
+    import synth.plot as plot
+    from conftest import PLANTS_DIR
+
+    out = tmp_path / "pair.json"
+    assert main(["solve", str(PLANTS_DIR / "ip02-pair-network.toml"), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    seen = {}
+    monkeypatch.setattr(plot, "save_figure", lambda fig, path, title="": seen.setdefault("fig", fig))
+    plot.plot_cost_grid(art, tmp_path / "g.png")
+    heat, _, surface = seen["fig"].axes[:3]
+    assert heat.get_xlabel().startswith("p = pi_11") and heat.get_ylabel().startswith("q = pi_22")
+    assert surface.get_xlabel() == "p = pi_11" and surface.get_ylabel() == "q = pi_22"
+    mesh = heat.collections[0]
+    assert type(mesh.norm).__name__ == "LogNorm"
+    assert all("$" not in t.get_text() for t in seen["fig"].axes[1].get_yticklabels(minor=True))
