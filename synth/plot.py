@@ -375,11 +375,18 @@ def plot_network(tr, rb, path: str | Path, *, title: str = "",
         ax = axes[2 * m]
         names, inputs = axis_labels(mb.model, mb.plant)
         names = names or tuple(f"x{k + 1}" for k in range(b - a))
+        # the states of one member have different units (m, rad, m/s, rad/s): each is drawn divided by
+        # its own peak deviation, which the legend gives with its unit, so every state is visible
         for k in range(b - a):
-            ax.plot(tr.t, tr.x[:, a + k] - rb.x_eq[a + k], lw=1.1, label=names[k])
-        ax.set_ylabel(f"{mb.name}\nstate", fontsize=8)
+            dev = np.asarray(tr.x[:, a + k] - rb.x_eq[a + k], float)
+            peak = float(np.nanmax(np.abs(dev))) if dev.size else 0.0
+            name, _, unit = names[k].partition(" [")
+            unit = f" {unit[:-1]}" if unit.endswith("]") else ""
+            ax.plot(tr.t, dev / peak if peak > 0 else dev, lw=1.1, label=f"{name} (peak {peak:.3g}{unit})")
+        ax.set_ylabel(f"{mb.name}\nstate / its peak", fontsize=8)
+        ax.set_ylim(-1.1, 1.1)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=6, loc="upper right", ncol=min(4, b - a))
+        ax.legend(fontsize=7, loc="upper right", ncol=min(2, b - a))
         ua = m * net.q
         for j in range(net.q):
             axes[2 * m + 1].step(tr.t, tr.u[:, ua + j], where="post", lw=1.0, color=f"C{m}")
