@@ -147,13 +147,18 @@ def _parser() -> argparse.ArgumentParser:
     m = sub.add_parser("simulate", help="simulate an artifact's closed loop and plot it",
                        description="Simulate the closed loop of ARTIFACT from its x0 (or --x0) on the "
                        "nonlinear plant when it is built in, else on the linear model, and draw the state "
-                       "and input trajectories.")
+                       "and input trajectories.",
+                       epilog=_EXIT_OTHER + "\nexamples:\n  synth simulate cartpole.json --plot run.png --csv run.csv\n"
+                       "  synth simulate cartpole.json --x0 0,0.2,0,0 --t-final 5 --linear\n",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     m.add_argument("artifact", metavar="ARTIFACT.json")
     m.add_argument("--plot", metavar="FILE.png",
                    help="draw states (with units) and input to this image; without --t-final its time axis ends "
                    "where the transient has settled (twice the 2 %% settling time, said under the axis)")
     m.add_argument("--x0", type=_floats, metavar="X1,X2,...", help="initial state (absolute)")
-    m.add_argument("--t-final", type=float, metavar="SECONDS", help="horizon")
+    m.add_argument("--t-final", type=float, metavar="SECONDS",
+                   help="horizon (default: the artifact's [simulation] t_final, else from the slowest closed-loop "
+                   "mode's decay)")
     m.add_argument("--linear", action="store_true", help="simulate the linear model even for a built-in plant")
     m.add_argument("--saturation", type=float, metavar="U_MAX", help="clip the input to [-U_MAX, U_MAX]")
     m.add_argument("--csv", metavar="FILE.csv",
@@ -219,7 +224,10 @@ def _parser() -> argparse.ArgumentParser:
 
     mo = sub.add_parser("models", help="list the built-in plants; one plant's states and parameters with units",
                         description="List the built-in plants, or with MODEL its states and input with units and "
-                        "every parameter of every parameter set with its unit and source (the seed's table).")
+                        "every parameter of every parameter set with its unit and source (the seed's table).",
+                        epilog="exit codes:\n  0  listed\n  2  an unknown model name (one line on stderr)\n\n"
+                        "examples:\n  synth models\n  synth models cartpole\n  synth models linear\n",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     mo.add_argument("model", nargs="?", metavar="MODEL", help="one built-in plant, e.g. cartpole")
     return p
 
