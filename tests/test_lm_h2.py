@@ -13,6 +13,14 @@ import math
 import cvxpy as cp
 import numpy as np
 import pytest
+from conftest import IP02_A as A47
+from conftest import IP02_B as B47
+from conftest import IP02_E1 as E1
+from conftest import IP02_E2 as E2
+from conftest import IP02_F1 as F1
+from conftest import IP02_F2 as F2
+from conftest import IP02_X0 as X0
+from conftest import PLANTS_DIR
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -37,15 +45,6 @@ FORMULATION_RTOL = 1e-4
 SINGLE_MODE_RTOL = 1e-3
 #: Same data, same solver, different processes: identical up to rounding.
 PARALLEL_RTOL = 1e-9
-
-from conftest import IP02_A as A47
-from conftest import IP02_B as B47
-from conftest import IP02_E1 as E1
-from conftest import IP02_E2 as E2
-from conftest import IP02_F1 as F1
-from conftest import IP02_F2 as F2
-from conftest import IP02_X0 as X0
-from conftest import PLANTS_DIR
 
 T_SAMPLE = 0.1
 P81 = np.array([

@@ -276,7 +276,6 @@ def test_a_valley_next_to_the_decoupled_point_is_found():
     (13.7223 there, 12.6493 at (0, 4)); from the corners alone the search ended at 8.2733 (1.4 %
     above), the cover's probes out of Pi = 0 find the valley."""
     from benchmarks.search import conflicting_plant
-
     from synth.synthesis.lm_h2 import problem_data
 
     model, outs, x0 = conflicting_plant(1, 3)
