@@ -142,7 +142,9 @@ def test_dynamic_controller_matches_its_exact_limit():
 
 def test_disturbance_pulse_moves_the_state():
     """A 0.1 s input pulse of the double integrator at rest: velocity jumps by amplitude x duration."""
-    pulse = lambda t: np.array([10.0 if t < 0.1 else 0.0])
+    def pulse(t):
+        return np.array([10.0 if t < 0.1 else 0.0])
+
     tr = simulate(DOUBLE_INT, StateFeedback([[0.0, 0.0]]), np.zeros(2), t_final=0.5, period=0.01,
                   disturbance=pulse)
     assert tr.x[-1, 1] == pytest.approx(1.0, rel=1e-6)

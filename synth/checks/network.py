@@ -502,7 +502,6 @@ def _periodic_settings(art: dict, net: NetworkModel) -> tuple[int, int, list[Che
 
 
 def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -> tuple[list[Check], dict]:
-    net = rb.network
     rr = refs.round_robin
     rows = []
     ded = refs.dedicated

@@ -81,11 +81,14 @@ def closed_loop_matrix(model: LinearModel, pid: ReactionWheelPID, *, angle_index
     idx = {s: n + i for i, s in enumerate(names)}
     N = n + len(names)
     # Each new value is a row over xi[k] = [x[k]; controller states at k-1] (y = C x[k]).
-    th = np.zeros(N); th[angle_index] = 1.0
-    r = np.zeros(N); r[wheel_index] = 1.0
+    th = np.zeros(N)
+    th[angle_index] = 1.0
+    r = np.zeros(N)
+    r[wheel_index] = 1.0
 
     def state(s: str) -> np.ndarray:
-        v = np.zeros(N); v[idx[s]] = 1.0
+        v = np.zeros(N)
+        v[idx[s]] = 1.0
         return v
 
     new: dict[str, np.ndarray] = {"e1_prev": th}
