@@ -94,8 +94,8 @@ def network_data(M: int):
 
 def cyclic(schedule: tuple[int, ...], N: int) -> np.ndarray:
     Pi = np.zeros((N, N))
-    for l, i in enumerate(schedule):
-        Pi[schedule[(l + 1) % len(schedule)], i] = 1.0
+    for ph, i in enumerate(schedule):
+        Pi[schedule[(ph + 1) % len(schedule)], i] = 1.0
     return Pi
 
 

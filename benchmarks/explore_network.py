@@ -192,13 +192,13 @@ def sdp_cyclic(net: NetworkModel, name: str, rr_all: sc.ScheduleSearch) -> None:
     print(f"\n== {name}: Lyapunov-Metzler SDP at the cyclic permutations")
     for order, _ in rr_all.evaluated:
         sol = sc.periodic_riccati(net.A, net.B, net.costs, order)
-        nxt = {order[l]: order[(l + 1) % N] for l in range(N)}
+        nxt = {order[ph]: order[(ph + 1) % N] for ph in range(N)}
         Pi = np.zeros((N, N))
         for i, j in nxt.items():
             Pi[j, i] = 1.0
         P_by_mode = [None] * N
-        for l, i in enumerate(order):
-            P_by_mode[i] = sol.P[l]
+        for ph, i in enumerate(order):
+            P_by_mode[i] = sol.P[ph]
         for label, bal in (("literal", None), ("balanced", P_by_mode)):
             data = sdp_data(net, bal)
             probs, _ = gridmod.compiled_problems(data, "compact")
@@ -210,7 +210,7 @@ def sdp_cyclic(net: NetworkModel, name: str, rr_all: sc.ScheduleSearch) -> None:
             shown = ", ".join(f"{v:.6f}{m}" for v, m in zip(vals, marks))
             finite = [v for v in vals if np.isfinite(v)]
             guarantee = min(finite) if finite else math.nan
-            rr_cost = min(sol.cost_from(net.x0, l) for l in range(N))
+            rr_cost = min(sol.cost_from(net.x0, ph) for ph in range(N))
             print(f"  order {letters(order)}, {label}: per objective mode {shown} (* refined); "
                   f"guarantee {guarantee:.6f}; round robin {rr_cost:.6f}")
 

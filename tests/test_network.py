@@ -181,11 +181,11 @@ def test_tight_lyapunov_matrices_are_singular_on_the_overwritten_input(pair, rou
     def negligible(block, whole):
         return np.abs(block).max() <= 1e-12 * np.abs(whole).max()
 
-    for l in range(2):
-        a, b = pair.inputs[l]
-        assert negligible(rr.P[l][a:b, :], rr.P[l])
-        assert negligible(rr.K[l][:, a:b], rr.K[l])
-        assert negligible(cert.unlifted[l][a:b, :], cert.unlifted[l])
+    for ph in range(2):
+        a, b = pair.inputs[ph]
+        assert negligible(rr.P[ph][a:b, :], rr.P[ph])
+        assert negligible(rr.K[ph][:, a:b], rr.K[ph])
+        assert negligible(cert.unlifted[ph][a:b, :], cert.unlifted[ph])
     # The literal certificate fails the check on P_i > 0, though every inequality holds.
     chk = check_lm_h2_lmi(np.array(cert.A), np.array(cert.B), cert.outputs, cert.gains, cert.unlifted, Pi,
                           discrete=True, x0=pair.x0)

@@ -521,7 +521,7 @@ def test_references_of_many_carts(M):
     assert rr.method == ("exhaustive" if M <= sc.ROUND_ROBIN_EXACT else "local search")
     assert len(rr.evaluated) == (6 if M == 4 else sc.ROUND_ROBIN_BUDGET)
     natural = sc.periodic_riccati(net.A, net.B, net.costs, tuple(range(M)))
-    nat = min(natural.cost_from(net.x0, l) for l in range(M))
+    nat = min(natural.cost_from(net.x0, ph) for ph in range(M))
     # 4 carts: the natural order is the best (started at cart 4); 8 carts: 11 % below it
     assert rr.cost <= nat * (1 + 1e-12) and (M == 4 or rr.cost < 0.9 * nat)
     assert bp.cost < rr.cost and len(bp.evaluated) - bp.seeded <= r.budget

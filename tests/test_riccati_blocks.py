@@ -152,13 +152,13 @@ def test_a_periodic_schedule_solved_member_by_member_is_the_whole_solution(rng, 
             continue
         assert abs(sum(p.cost for p in split) / whole.cost - 1) < MATCH
         assert abs(max(p.monodromy_radius for p in split) / whole.monodromy_radius - 1) < MATCH
-        for l in range(len(s)):
+        for ph in range(len(s)):
             for (idx, _), p in zip(parts, split):
-                assert _rel(p.P[l], whole.P[l][np.ix_(idx, idx)]) < MATCH
+                assert _rel(p.P[ph], whole.P[ph][np.ix_(idx, idx)]) < MATCH
                 # relative to the whole gain: a block the phase does not serve has zero gain, the whole
                 # rounding-level entries there
-                gap = np.abs(p.K[l] - whole.K[l][:, list(idx)]).max()
-                assert gap <= MATCH * np.abs(whole.K[l]).max()
+                gap = np.abs(p.K[ph] - whole.K[ph][:, list(idx)]).max()
+                assert gap <= MATCH * np.abs(whole.K[ph]).max()
         # the public route gives the same (the whole's lifted DARE here, the blocks when it fails)
         pub = sc.periodic_riccati(net.A, net.B, net.costs, s, x0=net.x0)
         assert abs(pub.cost / whole.cost - 1) < MATCH

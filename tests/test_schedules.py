@@ -78,15 +78,15 @@ def test_periodic_cost_is_the_simulated_cost(rng):
     sol = sc.periodic_riccati(A, B, W, s, x0=x0)
     x, J = x0.copy(), 0.0
     for k in range(4000):
-        l = k % len(s)
-        u = -sol.K[l] @ x
-        J += W[s[l]].stage(x, u)
-        x = A[s[l]] @ x + B[s[l]] @ u
+        ph = k % len(s)
+        u = -sol.K[ph] @ x
+        J += W[s[ph]].stage(x, u)
+        x = A[s[ph]] @ x + B[s[ph]] @ u
     assert sol.cost == pytest.approx(J, rel=1e-10)
     assert sol.cost_from(x0, 0) == sol.cost
-    for l in range(len(s)):
-        nxt = sc.riccati_step(A[s[l]], B[s[l]], W[s[l]], sol.P[(l + 1) % len(s)]).P
-        assert np.abs(nxt - sol.P[l]).max() <= 1e-10 * np.abs(sol.P[l]).max()
+    for ph in range(len(s)):
+        nxt = sc.riccati_step(A[s[ph]], B[s[ph]], W[s[ph]], sol.P[(ph + 1) % len(s)]).P
+        assert np.abs(nxt - sol.P[ph]).max() <= 1e-10 * np.abs(sol.P[ph]).max()
 
 
 def test_a_schedule_that_leaves_an_unstable_member_alone_is_infeasible(pair):
@@ -160,7 +160,7 @@ def test_dedicated_below_round_robin_below_every_periodic_schedule(pair_costs, t
     assert ded3.total < rr3.cost
     for s in [(0, 1, 2), (0, 2, 1), (0, 0, 1, 2), (0, 1, 1, 2, 2)]:
         sol = sc.periodic_riccati(trio.A, trio.B, trio.costs, s)
-        assert min(sol.cost_from(trio.x0, l) for l in range(len(s))) > ded3.total
+        assert min(sol.cost_from(trio.x0, ph) for ph in range(len(s))) > ded3.total
 
 
 def test_relaxed_dp_certificate_passes_the_check(pair, pair_costs):
@@ -250,7 +250,7 @@ def four():
 
 def _order_cost(net, order) -> float:
     sol = sc.periodic_riccati(net.A, net.B, net.costs, order)
-    return min(sol.cost_from(net.x0, l) for l in range(len(order)))
+    return min(sol.cost_from(net.x0, ph) for ph in range(len(order)))
 
 
 def test_best_round_robin_enumerates_every_cyclic_order(four):

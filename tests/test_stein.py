@@ -95,11 +95,11 @@ def test_unstable_loop_is_refused_by_both_routes(discrete):
         A -= (np.linalg.eigvals(A).real.max() - 0.3) * np.eye(n)
     Acl = np.stack([A] * N)
     Pi = random_metzler(rng, N, discrete=discrete)
-    I = np.broadcast_to(np.eye(n), (N, n, n))
+    eye = np.broadcast_to(np.eye(n), (N, n, n))
     for du in (None, 0):
         op = stein.CoupledOperator(Acl, Pi, discrete=discrete, dense_unknowns=du)
         assert stein.coupled_radius(Acl, Pi, discrete=discrete, dense_unknowns=du) > (1.0 if discrete else 0.0)
-        Y = op.solve(I, fallback=False)
+        Y = op.solve(eye, fallback=False)
         assert Y is None or not op.certifies(Y)
 
 

@@ -107,7 +107,7 @@ class ReactionWheel(Plant):
 
     m: float = _TABLE2["m"]
     g: float = _TABLE2["g"]
-    l: float = _TABLE2["l"]
+    l: float = _TABLE2["l"]  # noqa: E741 -- the pendulum length, named as in the paper and the parameter sets
     B_p: float = _TABLE2["B_p"]
     J: float = _TABLE2["J"]
     J_eq: float = _TABLE2["J_eq"]

@@ -1202,9 +1202,9 @@ def _care_sweep(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q: n
     P = P.copy()
     m = prob._B.shape[2]
     K = np.zeros((N, m, n))
-    I = np.eye(n)
+    eye = np.eye(n)
     for i in range(N):
-        Ah = prob._A[i] + 0.5 * (Pi[i, i] + prob.margin) * I
+        Ah = prob._A[i] + 0.5 * (Pi[i, i] + prob.margin) * eye
         W = Q[i] + sum(Pi[j, i] * P[j] for j in range(N) if j != i)
         mi = prob.inputs[i]
         try:
@@ -1281,9 +1281,9 @@ def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarra
     N, n = prob.modes, prob.n
     Acl, QK = _closed_loop(prob, K)
     op = _operator(prob, Pi, Acl)
-    I = np.broadcast_to(np.eye(n), (N, n, n))
+    eyes = np.broadcast_to(np.eye(n), (N, n, n))
     if op.dense:
-        sol = op.solve(np.stack([QK, I]))
+        sol = op.solve(np.stack([QK, eyes]))
         if sol is None:
             return None
         P, Y = sol
@@ -1302,7 +1302,7 @@ def _stabilizing_solve(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarra
                 failures.append(op.failure)
             return out
 
-        Y = solved(I, y0)
+        Y = solved(eyes, y0)
         if Y is None or not op.certifies(Y):
             return None
         P = solved(QK, x0)

@@ -643,7 +643,7 @@ def _build_discrete(data: LMData, k: int, formulation: str) -> LMProblem:
             Gs = [G(j, i) for j in range(N)]
             rows = [[(1.0 - delta) * S[i]] + [r[j, i] * Gs[j].T for j in range(N)] + [H.T]]
             for j in range(N):
-                rows.append([r[j, i] * Gs[j]] + [S[j] if l == j else np.zeros((n, n)) for l in range(N)]
+                rows.append([r[j, i] * Gs[j]] + [S[j] if col == j else np.zeros((n, n)) for col in range(N)]
                             + [np.zeros((n, p))])
             rows.append([H] + [np.zeros((p, n))] * N + [np.eye(p)])
             cons.append(_psd(cp.bmat(rows)))
@@ -666,9 +666,9 @@ def _build_discrete(data: LMData, k: int, formulation: str) -> LMProblem:
             ])))
             for j in range(N):
                 # T_j^{-1} J_i T_i^{-T} = R_ji J~_i (text variant: S_i in place of S_j).
-                l = i if formulation == "text" else j
-                Jij = w.R[l][i] @ J[i]
-                cons.append(_psd(cp.bmat([[T[i, j], Jij.T], [Jij, S[l]]])))
+                h = i if formulation == "text" else j
+                Jij = w.R[h][i] @ J[i]
+                cons.append(_psd(cp.bmat([[T[i, j], Jij.T], [Jij, S[h]]])))
     problem = cp.Problem(cp.Minimize(q), cons)
     return LMProblem(problem, data, formulation, k, S, Y, q, params)
 

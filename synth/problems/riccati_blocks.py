@@ -101,9 +101,9 @@ def weight_blocks(A: Sequence[np.ndarray], B: Sequence[np.ndarray], Q: Sequence[
         reach = [np.flatnonzero((Bi[:, j] != 0) | (Si[:, j] != 0)) for j in range(m)]
         for j in range(m):
             join(reach[j])
-        for j, l in zip(*np.nonzero(Ri)):
-            if len(reach[j]) and len(reach[l]):
-                join((reach[j][0], reach[l][0]))
+        for j, j2 in zip(*np.nonzero(Ri)):
+            if len(reach[j]) and len(reach[j2]):
+                join((reach[j][0], reach[j2][0]))
     groups: dict[int, list[int]] = {}
     for k in range(n):
         groups.setdefault(root(k), []).append(k)

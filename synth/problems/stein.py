@@ -137,9 +137,9 @@ class Vech:
         """The matrices of ``X -> AT_i X + X AT_i'`` as ``vech -> vech`` maps."""
         N, n, _ = AT.shape
         a, b = self.iu
-        I = np.eye(n)
-        rows = (AT[:, a, :, None] * I[b][None, :, None, :]
-                + I[a][None, :, :, None] * AT[:, b, None, :]).reshape(N, self.s, n * n)
+        eye = np.eye(n)
+        rows = (AT[:, a, :, None] * eye[b][None, :, None, :]
+                + eye[a][None, :, :, None] * AT[:, b, None, :]).reshape(N, self.s, n * n)
         return rows @ self.dup
 
 

@@ -393,8 +393,8 @@ def balance(net: NetworkModel, round_robin: sc.ScheduleSearch) -> list[np.ndarra
     if sol is None:
         return None
     out: list[np.ndarray] = [np.zeros((net.n, net.n))] * net.modes
-    for l, i in enumerate(sol.schedule):
-        out[i] = sol.P[l]
+    for ph, i in enumerate(sol.schedule):
+        out[i] = sol.P[ph]
     return out
 
 
@@ -649,8 +649,8 @@ def cyclic_metzler(order, members: int) -> np.ndarray | None:
     if sorted(o) != list(range(members)):
         raise ArgumentError(f"expected an order of the {members} members but found {o}", argument="order")
     Pi = np.zeros((members, members))
-    for l, h in enumerate(o):
-        Pi[o[(l + 1) % members], h] = 1.0
+    for ph, h in enumerate(o):
+        Pi[o[(ph + 1) % members], h] = 1.0
     return Pi
 
 
@@ -660,8 +660,8 @@ def _order_gains(rr: sc.ScheduleSearch, members: int) -> tuple[np.ndarray, ...] 
     if sol is None:
         return None
     out: list[np.ndarray] = [None] * members  # type: ignore[list-item]
-    for l, i in enumerate(sol.schedule):
-        out[i] = sol.K[l]
+    for ph, i in enumerate(sol.schedule):
+        out[i] = sol.K[ph]
     return tuple(out)
 
 

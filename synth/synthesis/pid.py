@@ -74,7 +74,7 @@ def closed_loop_matrix(model: LinearModel, pid: ReactionWheelPID, *, angle_index
     n = Ad.shape[0]
     if Bd.shape[1] != 1:
         raise ArgumentError(f"expected one input (the motor voltage) but found {Bd.shape[1]}", argument="model")
-    l = pid.filter_weight
+    fw = pid.filter_weight
     g1, g2 = pid.pendulum, pid.wheel
     names = ["e1_prev"] + (["f1"] if g1.Kd else []) + ["r_prev", "e2"] + (["f2"] if g2.Kd else []) \
         + (["I"] if (g1.Ki or g2.Ki) else [])
@@ -93,13 +93,13 @@ def closed_loop_matrix(model: LinearModel, pid: ReactionWheelPID, *, angle_index
 
     new: dict[str, np.ndarray] = {"e1_prev": th}
     d1 = (th - state("e1_prev")) / Ts
-    f1 = ((1 - l) * state("f1") + l * d1) if g1.Kd else np.zeros(N)
+    f1 = ((1 - fw) * state("f1") + fw * d1) if g1.Kd else np.zeros(N)
     if g1.Kd:
         new["f1"] = f1
     new["r_prev"] = r
-    e2 = (1 - l) * state("e2") + l * (r - state("r_prev")) / Ts
+    e2 = (1 - fw) * state("e2") + fw * (r - state("r_prev")) / Ts
     new["e2"] = e2
-    f2 = ((1 - l) * state("f2") + l * (e2 - state("e2")) / Ts) if g2.Kd else np.zeros(N)
+    f2 = ((1 - fw) * state("f2") + fw * (e2 - state("e2")) / Ts) if g2.Kd else np.zeros(N)
     if g2.Kd:
         new["f2"] = f2
     integ = np.zeros(N)

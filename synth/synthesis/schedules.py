@@ -314,15 +314,15 @@ def _periodic_lyapunov(Acl: list[np.ndarray], S: list[np.ndarray]) -> list[np.nd
     n = Acl[0].shape[0]
     Phi = np.eye(n)
     Sig = np.zeros((n, n))
-    for l in range(L):
-        Sig = Sig + Phi.T @ S[l] @ Phi
-        Phi = Acl[l] @ Phi
+    for ph in range(L):
+        Sig = Sig + Phi.T @ S[ph] @ Phi
+        Phi = Acl[ph] @ Phi
     if np.abs(np.linalg.eigvals(Phi)).max() >= 1.0:
         return None
     P0 = _sym(scipy.linalg.solve_discrete_lyapunov(Phi.T, Sig))
     P = [P0] * (L + 1)
-    for l in range(L - 1, 0, -1):
-        P[l] = _sym(Acl[l].T @ P[l + 1] @ Acl[l] + S[l])
+    for ph in range(L - 1, 0, -1):
+        P[ph] = _sym(Acl[ph].T @ P[ph + 1] @ Acl[ph] + S[ph])
     return P[:L]
 
 
@@ -407,9 +407,9 @@ def _periodic_split(d: _Modes, parts: list[tuple[tuple[int, ...], _Modes]], s: t
     Ps = [np.zeros((n, n)) for _ in range(L)]
     Ks = [np.zeros((d.m, n)) for _ in range(L)]
     for (idx, _), sol in zip(parts, sols):
-        for l in range(L):
-            Ps[l][np.ix_(idx, idx)] = sol.P[l]
-            Ks[l][:, list(idx)] = sol.K[l]
+        for ph in range(L):
+            Ps[ph][np.ix_(idx, idx)] = sol.P[ph]
+            Ks[ph][:, list(idx)] = sol.K[ph]
     cost = None if x is None else float(sum(sol.cost for sol in sols))
     details = sorted({sol.detail for sol in sols})
     return PeriodicSolution(s, OPTIMAL, tuple(Ps), tuple(Ks), cost, max(sol.monodromy_radius for sol in sols),
@@ -469,10 +469,10 @@ def _periodic_riccati(d: _Modes, s: tuple[int, ...], x: np.ndarray | None, max_c
         # below polishes them (and the final sweep makes them exact Riccati images).
         Ps, Ks = [None] * L, [None] * L  # type: ignore[list-item]
         X = start
-        for l in range(L - 1, -1, -1):
-            X, K = _step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
-            Ps[l], Ks[l] = X, K
-        if _radius([_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]) < 1.0:
+        for ph in range(L - 1, -1, -1):
+            X, K = _step(d.A[s[ph]], d.B[s[ph]], d.W[s[ph]], X)
+            Ps[ph], Ks[ph] = X, K
+        if _radius([_closed(d.A[s[ph]], d.B[s[ph]], Ks[ph]) for ph in range(L)]) < 1.0:
             converged = True
             max_cycles = 0
             # The sweep closes the cycle to rounding: the DARE solution needs no polish.
@@ -487,9 +487,9 @@ def _periodic_riccati(d: _Modes, s: tuple[int, ...], x: np.ndarray | None, max_c
     for cycles in range(1, max_cycles + 1):
         X = P0
         Ps, Ks = [None] * L, [None] * L  # type: ignore[list-item]
-        for l in range(L - 1, -1, -1):
-            X, K = _step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
-            Ps[l], Ks[l] = X, K
+        for ph in range(L - 1, -1, -1):
+            X, K = _step(d.A[s[ph]], d.B[s[ph]], d.W[s[ph]], X)
+            Ps[ph], Ks[ph] = X, K
         nrm = float(np.linalg.norm(X, 2))
         if scale0 is None:
             scale0 = max(nrm, 1e-300)
@@ -501,7 +501,7 @@ def _periodic_riccati(d: _Modes, s: tuple[int, ...], x: np.ndarray | None, max_c
         if change <= tol:
             converged = True
             break
-    Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
+    Acl = [_closed(d.A[s[ph]], d.B[s[ph]], Ks[ph]) for ph in range(L)]
     rad = _radius(Acl)
     if rad >= 1.0:
         what = "does not converge" if not converged else "converges to a non-stabilizing solution"
@@ -509,28 +509,28 @@ def _periodic_riccati(d: _Modes, s: tuple[int, ...], x: np.ndarray | None, max_c
     steps = 0
     dK_prev = math.inf
     for steps in range(1, policy_steps + 1):
-        S = [_stage(d.W[s[l]], Ks[l]) for l in range(L)]
+        S = [_stage(d.W[s[ph]], Ks[ph]) for ph in range(L)]
         Pe = _periodic_lyapunov(Acl, S)
         if Pe is None:
             break
-        newK = [_step(d.A[s[l]], d.B[s[l]], d.W[s[l]], Pe[(l + 1) % L])[1] for l in range(L)]
+        newK = [_step(d.A[s[ph]], d.B[s[ph]], d.W[s[ph]], Pe[(ph + 1) % L])[1] for ph in range(L)]
         dK = max(float(np.abs(k1 - k0).max()) / max(1.0, float(np.abs(k0).max())) for k0, k1 in zip(Ks, newK))
         Ps, Ks = Pe, newK
-        Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
+        Acl = [_closed(d.A[s[ph]], d.B[s[ph]], Ks[ph]) for ph in range(L)]
         # Newton's method: the change falls quadratically until it reaches rounding, then wanders.
         if dK <= POLICY_TOL or dK >= dK_prev:
             break
         dK_prev = dK
     # The reported P_l are one Riccati sweep of the polished P: exact Riccati images, K their gains.
     X = Ps[0]
-    for l in range(L - 1, -1, -1):
-        X, K = _step(d.A[s[l]], d.B[s[l]], d.W[s[l]], X)
-        Ps[l], Ks[l] = X, K
-    Acl = [_closed(d.A[s[l]], d.B[s[l]], Ks[l]) for l in range(L)]
+    for ph in range(L - 1, -1, -1):
+        X, K = _step(d.A[s[ph]], d.B[s[ph]], d.W[s[ph]], X)
+        Ps[ph], Ks[ph] = X, K
+    Acl = [_closed(d.A[s[ph]], d.B[s[ph]], Ks[ph]) for ph in range(L)]
     rad = _radius(Acl)
     big = max(1.0, max(float(np.linalg.norm(P, 2)) for P in Ps))
-    res = max(float(np.linalg.norm(Ps[l] - _step(d.A[s[l]], d.B[s[l]], d.W[s[l]], Ps[(l + 1) % L])[0], 2))
-              for l in range(L)) / big
+    res = max(float(np.linalg.norm(Ps[ph] - _step(d.A[s[ph]], d.B[s[ph]], d.W[s[ph]], Ps[(ph + 1) % L])[0], 2))
+              for ph in range(L)) / big
     if rad >= 1.0:
         return _infeasible(s, cycles + steps, f"the periodic solution does not stabilize (monodromy radius "
                                                  f"{rad:.6g})")
@@ -555,13 +555,13 @@ def _lifted_solution(d: _Modes, s: tuple[int, ...]) -> np.ndarray | None:
     X = np.zeros((n, big))
     X[:, :n] = np.eye(n)
     W = np.zeros((big, big))
-    for l, i in enumerate(s):
+    for ph, i in enumerate(s):
         T[:n] = X
         T[n:] = 0.0
-        T[n:, n + l * m:n + (l + 1) * m] = np.eye(m)
+        T[n:, n + ph * m:n + (ph + 1) * m] = np.eye(m)
         W += T.T @ d.W[i].W @ T
         X = d.A[i] @ X
-        X[:, n + l * m:n + (l + 1) * m] += d.B[i]
+        X[:, n + ph * m:n + (ph + 1) * m] += d.B[i]
     W = _sym(W)
     try:
         with np.errstate(all="ignore"):
@@ -725,9 +725,9 @@ class SolutionCache:
         return len(self._store)
 
 
-def _rotated(sol: PeriodicSolution, l: int, cost: float) -> PeriodicSolution:
+def _rotated(sol: PeriodicSolution, ph: int, cost: float) -> PeriodicSolution:
     s = sol.schedule
-    return PeriodicSolution(s[l:] + s[:l], OPTIMAL, sol.P[l:] + sol.P[:l], sol.K[l:] + sol.K[:l], cost,
+    return PeriodicSolution(s[ph:] + s[:ph], OPTIMAL, sol.P[ph:] + sol.P[:ph], sol.K[ph:] + sol.K[:ph], cost,
                             sol.monodromy_radius, sol.residual, sol.cycles, sol.detail)
 
 
@@ -752,11 +752,11 @@ class _Best:
             self.evaluated.append((key, math.inf))
             return math.inf
         vals = _form(self.x0, np.array(sol.P))
-        l = int(np.argmin(vals))
-        c = float(vals[l])
+        ph = int(np.argmin(vals))
+        c = float(vals[ph])
         self.evaluated.append((key, c))
         if c < self.cost:
-            self.cost, self.sol = c, _rotated(sol, l, c)
+            self.cost, self.sol = c, _rotated(sol, ph, c)
         return c
 
     def result(self, pruned: int = 0, **kw) -> ScheduleSearch:
@@ -1893,7 +1893,7 @@ def relaxed_dp(
                                 argument=f"guides[{k}]")
     Hs = np.zeros((1, d.n, d.n))
     info: list[tuple[int, np.ndarray | None, int]] = [(-1, None, -1)]
-    tags: list[frozenset[tuple[int, int]]] = [frozenset((k, l) for k, g in enumerate(gs) for l in range(len(g)))]
+    tags: list[frozenset[tuple[int, int]]] = [frozenset((k, ph) for k, g in enumerate(gs) for ph in range(len(g)))]
     prevH = Hs
     sizes: list[int] = []
     n_dom = n_irr = calm = 0
@@ -1935,9 +1935,9 @@ def relaxed_dp(
         work += (S.shape[0] + pairs) * d.n ** 2
         n_dom += relevant.size - keep.size
         keep = relevant[keep]
-        # Candidate a continues guide k at phase l if its parent was at phase l + 1 and a used mode g_k[l].
-        ctags = [frozenset((k, l) for k, l1 in tags[cpar[a]] for l in [(l1 - 1) % len(gs[k])]
-                           if gs[k][l] == cmode[a]) for a in range(allP.shape[0])]
+        # Candidate a continues guide k at phase ph if its parent was at phase ph + 1 and a used mode g_k[ph].
+        ctags = [frozenset((k, ph) for k, ph1 in tags[cpar[a]] for ph in [(ph1 - 1) % len(gs[k])]
+                           if gs[k][ph] == cmode[a]) for a in range(allP.shape[0])]
         guided = [a for a in range(allP.shape[0]) if ctags[a]]
         keep = np.union1d(keep, np.array(guided, dtype=int)).astype(int)
         prevH = Hs
@@ -2179,11 +2179,11 @@ def rollout(
     Ps, Ks, modes, phases = [], [], [], []
     for i in range(d.N):
         P, K = _riccati_batch(d.A[i], d.B[i], d.W[i], Pl)
-        for l in range(L):
-            Ps.append(P[l])
-            Ks.append(K[l])
+        for ph in range(L):
+            Ps.append(P[ph])
+            Ks.append(K[ph])
             modes.append(i)
-            phases.append(l)
+            phases.append(ph)
     bound = base_cost = None
     if x0 is not None:
         x = _x0(x0, d.n)
