@@ -16,9 +16,9 @@ Both use the SDP's margin (``MARGIN``, or ``MARGIN * max(1, ||A||)`` in continuo
 time).  Cases: IP02 sampled at T = 0.1 s on the 11 x 11 grid of seed 002 (step
 0.1); IP02 in continuous time (``plants/ip02-continuous-h2.toml``: max 10, step 1);
 two constructed grids with infeasible points; seeded random plants (n = 3, 6, 10;
-N = 2, 3; discrete and continuous) at a few random Metzler matrices.  One process with one BLAS thread (set before numpy is
-imported, unless the environment says otherwise); the machine may be shared, so
-compare rows of one run only.
+N = 2, 3; discrete and continuous) at a few random Metzler matrices.  One process
+with one BLAS thread (set before numpy is imported, unless the environment says
+otherwise); the machine may be shared, so compare rows of one run only.
 
 "agree" is the largest relative difference of the per-mode costs where both
 certify the point (relative to at least 1e-3 of the point's largest cost: a mode

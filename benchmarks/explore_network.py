@@ -91,7 +91,8 @@ def reference_costs(name: str, net: NetworkModel, max_length: int) -> dict:
     sim = sc.simulate_coordinator(net.A, net.B, net.costs, c.lyapunov, c.modes, c.gains, net.x0, steps=800)
     unlifted = c.unlifted_bound
     print(f"\n== {name}: {len(net.members)} members, xi of dimension {net.n}")
-    print(f"  dedicated channels (lower bound)  {ded.total:.6f}   per member {', '.join(f'{v:.6f}' for v in ded.costs)}")
+    print(f"  dedicated channels (lower bound)  {ded.total:.6f}   "
+          f"per member {', '.join(f'{v:.6f}' for v in ded.costs)}")
     print(f"  best round robin                  {rr.cost:.6f}   {letters(rr.schedule)}")
     print(f"  best periodic, length <= {max_length}      {bp.cost:.6f}   {letters(bp.schedule)}   "
           f"({len(bp.evaluated)} schedules solved, {bp.pruned} pruned, {bp.infeasible} not stabilizing; "
@@ -101,7 +102,8 @@ def reference_costs(name: str, net: NetworkModel, max_length: int) -> dict:
     print(f"  relaxed DP: certified bound       {dp.bound:.6f}   check_lm_h2_lmi passed={chk.passed}, "
           f"min margin {min(chk.lmi_margin):.3g}, lift {c.lift.method} eps={c.lift.eps:.2g} "
           f"(+{c.lift.bound_increase:.2g}); unlifted {unlifted:.6f}")
-    print(f"  relaxed DP: simulated coordinator {sim.cost:.6f}   first 30 slots {''.join(str(i + 1) for i in sim.modes[:30])}")
+    print(f"  relaxed DP: simulated coordinator {sim.cost:.6f}   "
+          f"first 30 slots {''.join(str(i + 1) for i in sim.modes[:30])}")
     gain = (bp.cost - dp.bound) / bp.cost
     print(f"  coordinator vs best periodic: certified bound {100 * gain:+.3f} %, simulated "
           f"{100 * (bp.cost - sim.cost) / bp.cost:+.3f} %  ({'beats' if dp.bound < bp.cost else 'does not beat'} "
@@ -229,8 +231,8 @@ def main() -> None:
     pre = [0, 2, 0, 2, 1, 1, 0, 2, 0, 1]
     best = min((sc.schedule_cost(trio.A, trio.B, trio.costs, pre, cyc, trio.x0, phase=ph).cost, cyc, ph)
                for cyc in ((0, 1, 2), (0, 2, 1)) for ph in range(3))
-    print(f"\n== trio: the schedule 1,3,1,3,2,2,1,3,1,2 then the cycle {letters(best[1][best[2]:] + best[1][:best[2]])} "
-          f"with optimal inputs: {best[0]:.6f}")
+    print("\n== trio: the schedule 1,3,1,3,2,2,1,3,1,2 then the cycle "
+          f"{letters(best[1][best[2]:] + best[1][:best[2]])} with optimal inputs: {best[0]:.6f}")
     if not args.no_grid:
         sdp_grid(nets["pair"], out["pair"]["rr"].solution, args.jobs)
         sdp_cyclic(nets["trio"], "trio", out["trio"]["rr"])

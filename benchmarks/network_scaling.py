@@ -264,7 +264,8 @@ def markdown(families: dict[str, list[dict[str, Any]]], header: str, scaled: dic
                   "| M | n | solve [s] | verify [s] | peak MB (solve) | per point [ms] | dedicated | round robin | "
                   "best periodic (periods) | Lyapunov-Metzler | relaxed DP | rollout | LM / round robin - 1 | "
                   "best coordinator / best periodic - 1 | verify |",
-                  "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | --- |"]
+                  "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- "
+                  "| ---: | ---: | ---: | ---: | ---: | --- |"]
         for r in rows:
             s, v = r["solve"], r.get("verify") or {}
             st = ("timed out" if s["code"] is None else f"{s['seconds']:.1f}") if s["code"] in (0, 1, None) else \

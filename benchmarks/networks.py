@@ -70,7 +70,8 @@ def coordinators_table(results: dict[str, Any]) -> Table:
             "network": name, "members": d.network.modes, "lm": d.guaranteed, "lm_sim": d.simulated.cost,
             "dp": dp.bound, "dp_sim": r.relaxed_dp_simulated.cost, "bp": bp.cost, "bp_schedule": _names(d, bp.schedule),
             "rr": rr.cost, "dedicated": r.dedicated.total, "lm_vs_bp": _pct(d.guaranteed, bp.cost),
-            "bp_period": len(bp.schedule), "bp_search": f"<= {bp.complete_length} all, {bp.seeded} seeds ({bp.stopped_by})",
+            "bp_period": len(bp.schedule),
+            "bp_search": f"<= {bp.complete_length} all, {bp.seeded} seeds ({bp.stopped_by})",
             "ro": r.rollout.bound, "ro_sim": r.rollout_simulated.cost,
             "ro_sim_vs_bp": _pct(r.rollout_simulated.cost, bp.cost),
             "dp_vs_bp": _pct(dp.bound, bp.cost), "dp_sim_vs_bp": _pct(r.relaxed_dp_simulated.cost, bp.cost),
@@ -90,7 +91,8 @@ def coordinators_table(results: dict[str, Any]) -> Table:
             Column("bp_period", "its period"), Column("bp_search", "periods searched"),
             Column("ro", "rollout bound", "{:.6f}"), Column("ro_sim", "rollout simulated", "{:.6f}"),
             Column("rr", "round robin", "{:.6f}"),
-            Column("dedicated", "dedicated (lower bound)", "{:.6f}"), Column("lm_vs_bp", "LM vs periodic [%]", "{:+.3f}"),
+            Column("dedicated", "dedicated (lower bound)", "{:.6f}"),
+            Column("lm_vs_bp", "LM vs periodic [%]", "{:+.3f}"),
             Column("dp_vs_bp", "DP bound vs periodic [%]", "{:+.3f}"),
             Column("dp_sim_vs_bp", "DP simulated vs periodic [%]", "{:+.3f}"),
             Column("ro_sim_vs_bp", "rollout simulated vs periodic [%]", "{:+.3e}"), Column("runs", "runs")]
@@ -98,8 +100,8 @@ def coordinators_table(results: dict[str, Any]) -> Table:
                  "Each shipped network from its members' x0 (nothing held), T = 0.1 s. *LM*: the Lyapunov-Metzler "
                  "coordinator the spec designs (guarantee min_i xi0' P_i xi0; simulated: its closed loop on the "
                  "sampled model, exact sums); *relaxed DP*: the coordinator of synth.synthesis.schedules.relaxed_dp "
-                 "(certified bound, simulated cost); *best periodic*: the best schedule found (every schedule up to the "
-                 "period the count budget completes, then the first slots of the relaxed-DP coordinator's sequence "
+                 "(certified bound, simulated cost); *best periodic*: the best schedule found (every schedule up to "
+                 "the period the count budget completes, then the first slots of the relaxed-DP coordinator's sequence "
                  "repeated), best start (its cost is exact: optimal inputs on that schedule); *rollout*: the rollout "
                  "coordinator on it (Antunes and Heemels 2014; certified by the schedule's value function, so its "
                  "bound is at most the schedule's cost); percentages against the best periodic schedule "
@@ -158,7 +160,8 @@ def random_table(results: dict[str, Any], *, states: int) -> Table:
         dpr = next(rw for rw in rows if rw["network"] == name and rw["coordinator"] == "relaxed DP")
         summary.append(
             f"{name}: against each state's own best periodic schedule the Lyapunov-Metzler coordinator's median is "
-            f"{lm['median']:.4f} (below it from {lm['below']} of {states} states), the relaxed DP's {dpr['median']:.4f} "
+            f"{lm['median']:.4f} (below it from {lm['below']} of {states} states), "
+            f"the relaxed DP's {dpr['median']:.4f} "
             f"({dpr['below']} of {states}); {Ps.shape[0]} phase matrices of the {len(r.best_periodic.evaluated)} "
             "schedules the best-periodic search solved")
     cols = [Column("network", "network"), Column("coordinator", "coordinator"), Column("states", "states"),
@@ -168,9 +171,9 @@ def random_table(results: dict[str, Any], *, states: int) -> Table:
     return Table("random_states", "2. From many initial states",
                  f"Member states drawn from a standard normal (seed {SEED}), nothing held, scaled to |xi0|; each "
                  "coordinator's cost simulated on the sampled model (exact sums) divided by the best periodic "
-                 "schedule of that state (every stabilizing schedule the best-periodic search solved, best phase: a periodic "
-                 "scheduler that knows the state) and by the schedule chosen for x0 at its best phase (a fixed "
-                 "one). Below 1: the state-dependent coordinator beats the periodic one.", cols, rows, summary)
+                 "schedule of that state (every stabilizing schedule the best-periodic search solved, best phase: "
+                 "a periodic scheduler that knows the state) and by the schedule chosen for x0 at its best phase "
+                 "(a fixed one). Below 1: the state-dependent coordinator beats the periodic one.", cols, rows, summary)
 
 
 def _timed_command(args: list[str], env: dict[str, str]) -> tuple[float, int]:
@@ -267,9 +270,9 @@ def _findings(tables: list[Table]) -> str:
              + (f" and lies above it elsewhere: {', '.join(above)}" if above else "")
              + (f"; it beats it on {', '.join(r['network'] for r in below)}" if below else "; it beats it nowhere")
              + ". ")
-    text += (f"The relaxed-DP coordinator, whose virtual modes follow whole switching sequences, certifies a cost below "
-             f"the best periodic schedule on {dp_below} of {len(rows)} networks (by {min(-v for v in dp if v < 0):.2f} "
-             f"to {max(-v for v in dp if v < 0):.2f} %). " if dp_below else
+    text += ("The relaxed-DP coordinator, whose virtual modes follow whole switching sequences, certifies a cost "
+             f"below the best periodic schedule on {dp_below} of {len(rows)} networks "
+             f"(by {min(-v for v in dp if v < 0):.2f} to {max(-v for v in dp if v < 0):.2f} %). " if dp_below else
              "The relaxed-DP coordinator does not certify a cost below the best periodic schedule. ")
     text += ("From random initial states, against each state's own best periodic schedule, the medians are "
              + "; ".join(f"{n}: Lyapunov-Metzler {lm_rnd[n]['median']:.4f}, relaxed DP {dp_rnd[n]['median']:.4f}"

@@ -364,8 +364,9 @@ def random_data(n: int, m: int = 2):
     ``random_plant``), ``B`` standard normal; mode 1 weighs the input heavily
     (``z_1 = [0.1 x; 10 u]``), mode 2 the states (``z_2 = [x; 0.1 u]``); ``x0`` a random unit
     vector.  Two inputs: with one, plants of 10 states and more are so close to uncontrollable
-    (single-mode costs of 1e5 to 1e7) that Clarabel fails at every point.  The costs are sampled by Van Loan's method (seed 002 eq. (62)) and each mode is
-    solved in the coordinates of its Riccati solution, as :func:`synth.synthesis.lm_h2.lm_h2` does.
+    (single-mode costs of 1e5 to 1e7) that Clarabel fails at every point.  The costs are sampled
+    by Van Loan's method (seed 002 eq. (62)) and each mode is solved in the coordinates of its
+    Riccati solution, as :func:`synth.synthesis.lm_h2.lm_h2` does.
     """
     from synth.linear import LinearModel
     from synth.problems import lyapunov_metzler as lmp

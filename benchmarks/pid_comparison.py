@@ -88,8 +88,9 @@ def comparison_table(plant: Any, *, saturation: float | None = 12.0, offset_satu
         for r in runs:
             out.append({
                 "controller": name, "test": r.test, "saturation": r.saturation,
-                "peak_error": r.peak_error, "first_peak": r.first_peak, "settling_time": r.settling_time, "final_error": r.final_error,
-                "late_error": r.late_error, "late_from": r.late_from, "fell": r.fell, "t_end": r.t_end, "wheel_speed_end": r.wheel_speed_end,
+                "peak_error": r.peak_error, "first_peak": r.first_peak, "settling_time": r.settling_time,
+                "final_error": r.final_error, "late_error": r.late_error, "late_from": r.late_from, "fell": r.fell,
+                "t_end": r.t_end, "wheel_speed_end": r.wheel_speed_end,
                 "max_voltage": r.max_voltage, "seed": SEED_FIGURES.get((name, r.test), ""),
             })
     return out

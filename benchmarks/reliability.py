@@ -320,7 +320,8 @@ def solve_case(text: Callable[[Path], str], **kw: Any) -> Case:
     """``synth solve spec.toml --out a.json``: artifact written?"""
     def case(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
         (tmp / "spec.toml").write_text(text(after))
-        row = run(checkout, ["solve", "spec.toml", "--out", "a.json", *kw.get("extra", ["-q"])], tmp, **kw.get("run", {}))
+        row = run(checkout, ["solve", "spec.toml", "--out", "a.json", *kw.get("extra", ["-q"])], tmp,
+                  **kw.get("run", {}))
         row["artifact_written"] = _is_json_file(tmp / "a.json")
         return row
     return case
@@ -629,9 +630,9 @@ def markdown(results: list[dict[str, Any]], header: dict[str, str], issue: str =
         ("Each case ran once per version in a fresh temporary directory with `PYTHONWARNINGS=default`, "
          f"timeout {TIMEOUT:.0f} s. *exit*: exit code; *lines*: non-empty stderr lines; *tb*: a Python "
          "traceback on stderr; *time*: wall seconds; *MB*: the main process's peak resident memory (every "
-         f"case's address space is capped at {MEMORY_LIMIT / 1024 ** 3:.0f} GiB). Leftover workers are processes with `loky`, `joblib` "
-         "or `resource_tracker` in their arguments started by the case and alive after the main process "
-         "ended."),
+         f"case's address space is capped at {MEMORY_LIMIT / 1024 ** 3:.0f} GiB). Leftover workers are "
+         "processes with `loky`, `joblib` or `resource_tracker` in their arguments started by the case and "
+         "alive after the main process ended."),
         "",
     ]
     for title in dict.fromkeys(r["class"] for r in results):

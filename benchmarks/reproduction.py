@@ -349,8 +349,9 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
     rep.matrix("B_d, exact ZOH of (47), T = 0.1 s", "002 eq. (67)", P67_BD, disc["Bd"], atol=DEC4,
                tolerance="printed 4 decimals (|diff| <= 5e-5)")
     note_ef = ("The factor of the sampled cost (62) is unique up to the sign of each row (distinct eigenvalues) "
-               "and the PDF lost some signs, so the synth rows are aligned in sign with the printed ones and the magnitudes compared, as in tests/test_sampling.py. The outputs (65)-(66) and H are "
-               "missing from the text; they were recovered by inverting Theorem 2 on (68)-(69) (docs/references.md).")
+               "and the PDF lost some signs, so the synth rows are aligned in sign with the printed ones and the "
+               "magnitudes compared, as in tests/test_sampling.py. The outputs (65)-(66) and H are missing from the "
+               "text; they were recovered by inverting Theorem 2 on (68)-(69) (docs/references.md).")
     for k, (eq, printed) in enumerate((("(68)", P68_EF), ("(69)", P69_EF))):
         o = disc["outputs"][k]
         P = np.asarray(printed, float)
@@ -375,7 +376,8 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
                                   "tolerances (docs/references.md: 'mode 2 gives eq. (79) to 0.03 %').")
     per_mode = art["costs"]["per_mode"]
     swap = ("The report's text attaches 0.0802 to (78) and 0.1074 to (79); the two labels are swapped: mode 1 "
-            "costs 0.1074, mode 2 costs 0.0802, and the minimum 0.0802 (Figure 8's plane) is right (docs/references.md).")
+            "costs 0.1074, mode 2 costs 0.0802, and the minimum 0.0802 (Figure 8's plane) is right "
+            "(docs/references.md).")
     rep.scalar("single-mode H2 cost x0'P x0, mode 1", "002 section 3.3, (78)", P_COST_MODE1, per_mode[0],
                atol=DEC4, tolerance="printed 4 decimals", explanation=swap)
     rep.scalar("single-mode H2 cost x0'P x0, mode 2", "002 section 3.3, (79), Figure 8", P_COST_MODE2, per_mode[1],
@@ -643,7 +645,8 @@ def _seed000(rep: Report, *, jobs: int) -> None:
                P_CONDITIONS_DEG, cond["sign_change_deg"], atol=0.5, tolerance="|diff| <= 0.5 deg",
                explanation="K(theta_u) = k_e + k_a K_k + k_u K_k a^2 cos^2(theta_u) / J_u changes sign at 9.17 deg, "
                            "where (5.31) is singular; det M_d = k_e k_a k_u m_uu K, so M_d > 0 exactly where K < 0. "
-                           "At +-pi/2 the curvature of (5.36) also vanishes (docs/references.md; docs/furuta-control.md).")
+                           "At +-pi/2 the curvature of (5.36) also vanishes "
+                           "(docs/references.md; docs/furuta-control.md).")
     roa = sida["analysis"]["region_of_attraction"]
     why_roa = ("Simulated on the nonlinear model from rest, +-12 V, cut-off pi/4, dirty-derivative velocities, "
                "1 deg grid. The region is bounded by the sign change of K(theta_u) at 9.17 deg, where (5.31) is "
@@ -763,7 +766,8 @@ def _seed003(rep: Report, *, jobs: int) -> None:
     r4 = pulse_test(plant, pid4.with_saturation(sat), saturation=sat, t_final=10.0, late_from=2.2)
     rep.scalar("Table 4 PID, 10 V 0.1 s pulse: first excursion [rad]", "003 section 5.1, Figures 8, 10",
                P_PID_EXCURSION, r4.first_peak, atol=0.5e-4, tolerance="printed 4 decimals",
-               explanation=f"{1 - r4.first_peak / P_PID_EXCURSION:.0%} smaller, same sign. The model was identified with Theil H between 0.09 and 0.21; "
+               explanation=f"{1 - r4.first_peak / P_PID_EXCURSION:.0%} smaller, same sign. "
+                           "The model was identified with Theil H between 0.09 and 0.21; "
                            "the seed fixes neither the pulse polarity nor the start state (-10 V gives +0.0064 rad; "
                            "a start at the friction-shifted rest -0.0057 rad) (docs/pid.md section 3).")
     rep.claim("Table 4 PID, pulse: max |Theta| from 2.2 s [rad]", "003 section 5.1", f"<= {P_PID_LATE:g}",
@@ -789,8 +793,8 @@ def _seed003(rep: Report, *, jobs: int) -> None:
     rep.scalar("placement, pulse: first excursion [rad]", "003 section 5.1, Figures 9, 10", P_AAP_EXCURSION,
                rp.first_peak, atol=0.5e-4, tolerance="printed 4 decimals",
                explanation=diff_gains + f"Ours: {'opposite' if rp.first_peak * P_AAP_EXCURSION < 0 else 'the same'} "
-                                       f"sign (the seed fixes no polarity), {abs(rp.first_peak) / P_AAP_EXCURSION - 1:+.0%} "
-                                       "in size.")
+                                       "sign (the seed fixes no polarity), "
+                                       f"{abs(rp.first_peak) / P_AAP_EXCURSION - 1:+.0%} in size.")
     rep.claim("placement, pulse: max |Theta| from 1.8 s [rad]", "003 section 5.1", f"<= {P_AAP_LATE:g}",
               rp.late_error, rp.late_error <= P_AAP_LATE, tolerance="<= 0.0003 rad",
               explanation=diff_gains + "Without integral action ours rests at the friction-shifted "

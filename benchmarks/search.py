@@ -264,10 +264,13 @@ def unresolved_rows(*, quick: bool) -> list[dict[str, Any]]:
                 if key == "ric":
                     acc["fallback"].append(res.fallbacks / len(grid))
         rows.append({"family": label, "plants": len(pds), "points": points,
-                     "old_unres_mean": float(np.mean(acc["old_unres"])), "old_unres_max": float(np.max(acc["old_unres"])),
-                     "sdp_unres_mean": float(np.mean(acc["sdp_unres"])), "sdp_unres_max": float(np.max(acc["sdp_unres"])),
+                     "old_unres_mean": float(np.mean(acc["old_unres"])),
+                     "old_unres_max": float(np.max(acc["old_unres"])),
+                     "sdp_unres_mean": float(np.mean(acc["sdp_unres"])),
+                     "sdp_unres_max": float(np.max(acc["sdp_unres"])),
                      "sdp_err_max": float(np.max(acc["sdp_err"])),
-                     "ric_unres_mean": float(np.mean(acc["ric_unres"])), "ric_unres_max": float(np.max(acc["ric_unres"])),
+                     "ric_unres_mean": float(np.mean(acc["ric_unres"])),
+                     "ric_unres_max": float(np.max(acc["ric_unres"])),
                      "fallback_max": float(np.max(acc["fallback"])),
                      "old_dec": int(np.sum(acc["old_dec"])), "sdp_dec": int(np.sum(acc["sdp_dec"])),
                      "ric_dec": int(np.sum(acc["ric_dec"])), "runs": 1})
@@ -298,7 +301,8 @@ def margin_rows() -> list[dict[str, Any]]:
         old_res = gridmod.solve_grid(old, grid, evaluator="sdp", jobs=1, progress=False)
         new = lm_h2(mdl, outs, x0, period=period, step=step, max=vmax, jobs=1)
         slowest = min(-np.linalg.eigvals(pd.design_model.A - pd.design_model.B @ s[1]).real.max()
-                      if period is None else 1 - np.abs(np.linalg.eigvals(pd.design_model.A - pd.design_model.B @ s[1])).max()
+                      if period is None
+                      else 1 - np.abs(np.linalg.eigvals(pd.design_model.A - pd.design_model.B @ s[1])).max()
                       for s in pd.singles if s is not None)
         rows.append({"case": name, "norm_A": float(np.linalg.norm(pd.design_model.A, 2)), "slowest": float(slowest),
                      "old_margin": old.margin, "new_margin": new.margin,
