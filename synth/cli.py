@@ -169,9 +169,9 @@ def _parser() -> argparse.ArgumentParser:
                        "and which member held the channel. With --basin: the regions of attraction of any "
                        "artifacts whose spec has an [analysis] table (e.g. the Furuta LQR and SIDA-PBC specs). "
                        "For the trajectories of lqr/place artifacts use `synth simulate --plot`.",
-                       epilog="exit codes:\n  0  every picture asked for was drawn\n  2  bad input (nothing is drawn); or one "
-                       "picture could not be drawn (e.g. --grid of a design with more than two modes):\n     one line "
-                       "on stderr names it, the others are still drawn\n\n" + _EXAMPLES,
+                       epilog="exit codes:\n  0  every picture asked for was drawn\n  2  bad input (nothing is drawn); "
+                       "or one picture could not be drawn (e.g. --grid of a design with more than two modes):\n"
+                       "     one line on stderr names it, the others are still drawn\n\n" + _EXAMPLES,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     g.add_argument("artifact", metavar="ARTIFACT.json", nargs="+",
                    help="one lm-h2 artifact, or (with --basin) artifacts with a region-of-attraction analysis")
@@ -294,7 +294,8 @@ def _figure_format(path: str, flag: str) -> str | None:
     formats = FigureCanvasBase.get_supported_filetypes()
     if suffix not in formats:
         found = f"{suffix!r}" if suffix else "no suffix"
-        return f"{flag}: expected a figure file ending in one of {', '.join('.' + f for f in sorted(formats))}, found {found}"
+        return (f"{flag}: expected a figure file ending in one of {', '.join('.' + f for f in sorted(formats))}, "
+                f"found {found}")
     return None
 
 

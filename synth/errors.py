@@ -92,4 +92,5 @@ class ArtifactError(_Located):
     violates the format (``key`` is its JSON path, ``controller.gains[0]``)."""
 
 
-__all__ = ["ArgumentError", "ArtifactError", "DataError", "DimensionError", "MissingDependencyError", "SolverError", "SpecError", "SynthError"]
+__all__ = ["ArgumentError", "ArtifactError", "DataError", "DimensionError", "MissingDependencyError", "SolverError",
+           "SpecError", "SynthError"]

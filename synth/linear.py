@@ -34,7 +34,8 @@ def as_matrix(value: Any, name: str, *, shape: tuple[int | None, int | None] | N
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ArgumentError(f"expected a matrix of numbers (nested lists), found {value!r:.60}", argument=name) from None
+        raise ArgumentError(f"expected a matrix of numbers (nested lists), found {value!r:.60}",
+                            argument=name) from None
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:

@@ -110,11 +110,11 @@ def resolve_jobs(jobs: int | None, *, tasks: int | None = None, small: bool = Fa
             import warnings
 
             if oversubscribe:
-                warnings.warn(f"{n} workers on {cores} available core{'s' * (cores != 1)}: they share the cores, and each "
-                              "starts, imports and compiles on its own", OversubscriptionWarning, stacklevel=2)
+                warnings.warn(f"{n} workers on {cores} available core{'s' * (cores != 1)}: they share the cores, "
+                              "and each starts, imports and compiles on its own", OversubscriptionWarning, stacklevel=2)
             else:
-                warnings.warn(f"{n} workers asked for, {cores} core{'s' * (cores != 1)} available: using {cores} (more would "
-                              "only share the cores, each starting, importing and compiling on its own)",
+                warnings.warn(f"{n} workers asked for, {cores} core{'s' * (cores != 1)} available: using {cores} "
+                              "(more would only share the cores, each starting, importing and compiling on its own)",
                               OversubscriptionWarning, stacklevel=2)
                 n = cores
     if tasks is not None:

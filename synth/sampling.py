@@ -310,7 +310,8 @@ class SampledProblem:
     continuous_costs: tuple[QuadraticCost, ...]
 
 
-def sample(model: LinearModel, period: float, costs: list[QuadraticCost] | tuple[QuadraticCost, ...] = ()) -> SampledProblem:
+def sample(model: LinearModel, period: float,
+           costs: list[QuadraticCost] | tuple[QuadraticCost, ...] = ()) -> SampledProblem:
     """Discretize ``model`` and every cost in ``costs`` for the period ``period``."""
     d = discretize(model, period)
     return SampledProblem(model, d, tuple(discretize_cost(model, c, period) for c in costs), tuple(costs))

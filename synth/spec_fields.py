@@ -210,5 +210,6 @@ def spec_keys(mapping: Mapping[str, str], *, default: str | None = None) -> Iter
         raise SpecError(exc.detail, key=map_argument(exc.argument, mapping, default)) from None
 
 
-__all__ = ["MAX_SPEC_BYTES", "MAX_STATE", "boolean", "initial_state", "check_keys", "integer", "map_argument", "matrix", "names", "number", "poles",
-           "read_spec_file", "required", "spec_keys", "string", "table", "tables", "toml", "vector"]
+__all__ = ["MAX_SPEC_BYTES", "MAX_STATE", "boolean", "initial_state", "check_keys", "integer", "map_argument", "matrix",
+           "names", "number", "poles", "read_spec_file", "required", "spec_keys", "string", "table", "tables", "toml",
+           "vector"]

@@ -513,10 +513,11 @@ def sida_certificate(
     term >= 0), so ``c <= c_D`` keeps the origin's component of ``{H_d < c}`` inside ``D``.
     Inside, ``c`` is lowered to the smallest ``H_d`` at a ray sample (``x = r (scale * d)``,
     ``r`` log-spaced in ``[1e-4, 1]``) where ``dH_d/dt > 0`` beyond roundoff
-    (``1e-9`` times the sum of the magnitudes of the four terms of ``grad H_d . x'``).  On the ``"reduced"`` model ``dH_d/dt = -K_p z^2 <= 0`` and
-    the certificate reaches ``theta_K``; on the ``"full"`` model the pendulum friction (weighted
-    by ``k_e k_u < 0`` in ``H_d``) and the centrifugal term make ``dH_d/dt > 0`` at points
-    arbitrarily near the origin on ``z = 0``, so no sublevel set is certified (``c = 0``).
+    (``1e-9`` times the sum of the magnitudes of the four terms of ``grad H_d . x'``).  On the
+    ``"reduced"`` model ``dH_d/dt = -K_p z^2 <= 0`` and the certificate reaches ``theta_K``; on
+    the ``"full"`` model the pendulum friction (weighted by ``k_e k_u < 0`` in ``H_d``) and the
+    centrifugal term make ``dH_d/dt > 0`` at points arbitrarily near the origin on ``z = 0``, so
+    no sublevel set is certified (``c = 0``).
     """
     gains = SidaGains() if gains is None else gains
     thK = sign_change_angle(plant, gains)

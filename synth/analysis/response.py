@@ -140,5 +140,5 @@ def initial_response_info(A, B, K, x0, *, dt: float | None = None, t_final: floa
     return out
 
 
-__all__ = ["CONTINUOUS_POINTS", "HORIZON_DECAY", "MAX_SAMPLES", "SETTLING_THRESHOLD", "ResponseInfo", "initial_response_info",
-           "response_horizon"]
+__all__ = ["CONTINUOUS_POINTS", "HORIZON_DECAY", "MAX_SAMPLES", "SETTLING_THRESHOLD", "ResponseInfo",
+           "initial_response_info", "response_horizon"]

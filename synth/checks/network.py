@@ -363,8 +363,9 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
         err = max(float(np.abs(Ad - rb.design_model.A).max()), float(np.abs(Bd - rb.design_model.B).max()))
     except ArgumentError:
         err = np.inf
-    rows.append(Check("sampled model is the exact discretization, every member on its own channel [seed 002 eq. (59)]", err, f"<= {1e-10 * scale:.3g}",
-                      err <= 1e-10 * scale, f"T = {net.period:g} s; the shared channel's modes are checked next"))
+    rows.append(Check("sampled model is the exact discretization, every member on its own channel [seed 002 eq. (59)]",
+                      err, f"<= {1e-10 * scale:.3g}", err <= 1e-10 * scale,
+                      f"T = {net.period:g} s; the shared channel's modes are checked next"))
     rows.append(_modes_row(art, net))
 
     # --- the certificate ---------------------------------------------------------------
@@ -518,14 +519,17 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
     same = (bp_stored.get("schedule") is None and bp.schedule is None) or (
         bp.schedule is not None and list(bp.schedule) == bp_stored.get("schedule"))
     searched = (f"every period <= {bp.complete_length}, up to {bp.longest} ({len(bp.evaluated) - bp.seeded} solved, "
-                f"budget {refs.budget}, stopped by {bp.stopped_by}) and {bp.seeded} seeds from the {refs.seed_source} sequence")
+                f"budget {refs.budget}, stopped by {bp.stopped_by}) and {bp.seeded} seeds from the "
+                f"{refs.seed_source} sequence")
     seeds = f", then {bp.seeded} seeds" if bp.seeded else ""
     row = _match(f"best periodic schedule re-derived (periods enumerated up to {min(L, bp.longest)}{seeds}; "
                  "periodic Riccati)", bp_stored.get("cost"),
                  _cost(bp.cost), rtol=REFERENCE_MATCH,
-                 detail=f"period {0 if bp.schedule is None else len(bp.schedule)}: {_names(bp.schedule, rb)}; {searched}")
+                 detail=f"period {0 if bp.schedule is None else len(bp.schedule)}: {_names(bp.schedule, rb)}; "
+                        f"{searched}")
     if not same:
-        row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored schedule {bp_stored.get('schedule')}")
+        row = dataclasses.replace(row, passed=False,
+                                  detail=row.detail + f"; stored schedule {bp_stored.get('schedule')}")
     for key, again in (("stopped_by", bp.stopped_by), ("complete_length", bp.complete_length)):
         if key in bp_stored and bp_stored[key] != again:
             row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored {key} {bp_stored[key]!r}")
@@ -586,8 +590,9 @@ def _rollout_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -
     rows.append(Check("rollout bound <= best periodic schedule found", ro.bound / bp.cost if np.isfinite(bp.cost)
                       else np.inf, "<= 1 + 1e-9", bool(ok),
                       f"rollout {ro.bound:.8g}, its base {ro.base_cost:.8g}, best periodic {bp.cost:.8g}"))
-    steps = stored.get("steps") if isinstance(stored.get("steps"), int) and 0 < stored["steps"] <= nh.MAX_SIMULATION_STEPS \
-        else refs.steps
+    steps = (stored.get("steps")
+             if isinstance(stored.get("steps"), int) and 0 < stored["steps"] <= nh.MAX_SIMULATION_STEPS
+             else refs.steps)
     sim = sc.simulate_coordinator(net.A, net.B, net.costs, ro.lyapunov, ro.modes, ro.gains, net.x0, steps=steps)
     row = _match("rollout coordinator: simulated cost re-derived (exact sampled sum)", stored.get("simulated"),
                  sim.cost, rtol=REFERENCE_MATCH, detail=f"{steps} steps; bound {ro.bound:.8g}")
@@ -655,7 +660,8 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
                                     "served": [int(v) for v in np.bincount(lin.served, minlength=N)]}))
     slack = tolerances.COST_BOUND
     rows.append(Check("linear models: simulated cost <= guarantee [Theorem 3]", tr.cost / guaranteed, "<= 1",
-                      bool(tr.cost <= guaranteed * (1 + slack)), f"simulated {tr.cost:.6g}, guaranteed {guaranteed:.6g}",
+                      bool(tr.cost <= guaranteed * (1 + slack)),
+                      f"simulated {tr.cost:.6g}, guaranteed {guaranteed:.6g}",
                       {"simulated_cost": float(tr.cost), "guaranteed": float(guaranteed)}))
     rows.append(Check("linear models: simulated cost against the round robin", tr.cost / rr.cost, "reported", True,
                       f"simulated {tr.cost:.6g}, round robin {rr.cost:.6g}, best periodic "
@@ -664,8 +670,9 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
     simulated["coordinator (linear models)"] = tr.cost
     if tr.sampled_cost is not None and tr.status != "diverged":
         rel = abs(tr.cost - tr.sampled_cost) / max(abs(tr.sampled_cost), 1e-300)
-        rows.append(Check("integral of z'z equals the discrete sum, per member [seed 002 Theorem 2]", rel, f"<= {SAMPLED_COST_MATCH:g}",
-                          rel <= SAMPLED_COST_MATCH, f"integral {tr.cost:.8g}, sum {tr.sampled_cost:.8g}"))
+        rows.append(Check("integral of z'z equals the discrete sum, per member [seed 002 Theorem 2]", rel,
+                          f"<= {SAMPLED_COST_MATCH:g}", rel <= SAMPLED_COST_MATCH,
+                          f"integral {tr.cost:.8g}, sum {tr.sampled_cost:.8g}"))
 
     k = int(sim.get("random_initial_states", 20) or 0)
     if k:

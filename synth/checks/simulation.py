@@ -76,7 +76,8 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
         stored += [(md["Ad"], md["Bd"], f"discretization.modes[{i}]") for i, md in enumerate(disc.get("modes") or [])]
         fresh = [(rb.design_model.A[0], rb.design_model.B[0])] + list(zip(rb.design_model.A, rb.design_model.B))
         if len(stored) != rb.model.modes + 1:
-            return [Check("sampled model is the exact discretization [seed 002 eq. (59)]", "missing modes", f"{rb.model.modes} modes", False,
+            return [Check("sampled model is the exact discretization [seed 002 eq. (59)]", "missing modes",
+                          f"{rb.model.modes} modes", False,
                           f"discretization.modes holds {len(stored) - 1} modes, the plant {rb.model.modes}")]
     else:
         stored = [(disc["Ad"], disc["Bd"], "discretization")]
@@ -88,14 +89,15 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
         err = max(err, np.abs(Ad - Af).max(), np.abs(Bd - Bf).max() if Bd.size else 0.0)
     scale = max(1.0, max(np.abs(Af).max() for Af, _ in fresh))
     what = f"each of the {rb.model.modes} modes" if switched else "model.A, model.B"
-    rows = [Check("sampled model is the exact discretization [seed 002 eq. (59)]", err, f"<= {_fmt(1e-10 * scale)}", err <= 1e-10 * scale,
-                  f"T = {rb.period:g} s, re-discretized from {what}")]
+    rows = [Check("sampled model is the exact discretization [seed 002 eq. (59)]", err, f"<= {_fmt(1e-10 * scale)}",
+                  err <= 1e-10 * scale, f"T = {rb.period:g} s, re-discretized from {what}")]
     if continuous_costs:
         for i, (c, s) in enumerate(zip(continuous_costs, rb.sampled_costs)):
             Wd = discretize_cost(rb.model, c, rb.period, mode=i if switched else None).W
             rel = np.linalg.norm(s.W - Wd) / max(np.linalg.norm(Wd), 1e-300)
-            rows.append(Check(f"sampled cost factor reproduces the exact sampled cost, output {i + 1} [seed 002 eq. (62)]", rel, "<= 1e-09",
-                              rel <= 1e-9, "Van Loan integral recomputed"))
+            rows.append(Check("sampled cost factor reproduces the exact sampled cost, "
+                              f"output {i + 1} [seed 002 eq. (62)]", rel, "<= 1e-09", rel <= 1e-9,
+                              "Van Loan integral recomputed"))
     return rows
 
 
@@ -138,12 +140,13 @@ def response_rows(rb: Rebuilt, input_units: tuple[str, ...] = ()) -> list[Check]
     rows = []
     for r in infos:
         name = names[r.state] if r.state < len(names) else f"x{r.state + 1}"
-        detail = (f"from {name}(0) = {r.x0:.4g}: settling {r.settling_time:.3g}{tu} ({100 * SETTLING_THRESHOLD:g} % band), "
+        detail = (f"from {name}(0) = {r.x0:.4g}: settling {r.settling_time:.3g}{tu} "
+                  f"({100 * SETTLING_THRESHOLD:g} % band), "
                   f"rise {r.rise_time:.3g}{tu}, overshoot past 0 {r.overshoot:.3g} % of x0, peak |u| {r.peak_input:.4g}"
                   f"{unit} at {r.peak_input_time:.3g}{tu} ({where}; control.step_info of 1 - x/x(0) over "
                   f"{r.t_final:.3g}{tu})")
-        rows.append(Check(f"step-response figures from x0: {name} settling time [{tag}]", r.settling_time, "reported", True,
-                          detail, {"state": name, "x0": r.x0, "settling_time": r.settling_time,
+        rows.append(Check(f"step-response figures from x0: {name} settling time [{tag}]", r.settling_time, "reported",
+                          True, detail, {"state": name, "x0": r.x0, "settling_time": r.settling_time,
                                    "rise_time": r.rise_time, "overshoot_percent": r.overshoot,
                                    "peak_input": r.peak_input, "peak_input_time": r.peak_input_time,
                                    "t_final": r.t_final}))
@@ -232,8 +235,8 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
             rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost, f"<= {guaranteed:.6g}", ok))
     if Wd is not None and lin.sampled_cost is not None and lin.status != "diverged":
         rel = abs(lin.cost - lin.sampled_cost) / max(abs(lin.sampled_cost), 1e-300)
-        rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel, f"<= {_fmt(SAMPLED_COST_MATCH)}",
-                          rel <= SAMPLED_COST_MATCH,
+        rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel,
+                          f"<= {_fmt(SAMPLED_COST_MATCH)}", rel <= SAMPLED_COST_MATCH,
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
     if noise is not None:
         ln = linear(noise)

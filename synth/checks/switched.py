@@ -204,8 +204,8 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                           f"guarantee {guaranteed:.6g} is the noise-free loop's)"))
     if sampled is not None:
         rel = abs(lin.cost - lin.sampled_cost) / max(lin.sampled_cost, 1e-300)
-        rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel, f"<= {SAMPLED_COST_MATCH:.3g}",
-                          rel <= SAMPLED_COST_MATCH,
+        rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel,
+                          f"<= {SAMPLED_COST_MATCH:.3g}", rel <= SAMPLED_COST_MATCH,
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
 
     if k:
@@ -314,8 +314,8 @@ def _per_mode_row(per_mode: list, singles: list, x0: np.ndarray) -> Check:
             rel = abs(c - again) / max(abs(again), 1e-300)
             worst = max(worst, rel)
     ok = ok and worst <= SINGLE_MODE_MATCH
-    return Check("single-mode costs are the Riccati optima [seed 002 eqs. (78)-(79)]", worst, f"<= {SINGLE_MODE_MATCH:g}", bool(ok),
-                 "; ".join(parts))
+    return Check("single-mode costs are the Riccati optima [seed 002 eqs. (78)-(79)]", worst,
+                 f"<= {SINGLE_MODE_MATCH:g}", bool(ok), "; ".join(parts))
 
 
 def _stored_points(art: dict) -> tuple[str, list[tuple[np.ndarray, float | None, str | None, str | None]]] | None:

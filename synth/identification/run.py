@@ -349,7 +349,8 @@ def run_identification(spec_path: str | Path, *, data_root: str | Path | None = 
                            "H": H, "verdict": theil_verdict(H)})
         records.append({"file": str(path), "alpha_first_extremum": float(fd.values[0]), "m": fd.m,
                         "omega_d": fd.omega_d, "omega_d_small_angle": fd.omega_d_small_angle,
-                        "tan_phi": fd.tan_phi, "xi": fd.xi, "zero_offset": fd.offset, "omega_n": fd.omega_n, "J_p": Jr, "B_p": Br,
+                        "tan_phi": fd.tan_phi, "xi": fd.xi, "zero_offset": fd.offset, "omega_n": fd.omega_n,
+                        "J_p": Jr, "B_p": Br,
                         "extrema_times": fd.times, "extrema_values": fd.values})
 
     params = {"A_eq": A_eq, "B_eq": B_eq, "M_eq": M_eq, "B_p": B_p, "J_p": J_p}

@@ -131,13 +131,15 @@ class LQR(Method):
         # every mode); stability itself is checked on the closed-loop eigenvalues below
         lam, s = scaled_eigvalsh(P)
         rows.append(Check("P >= 0 (min eigenvalue)", float(lam.min() * s),
-                          f">= -{tolerances.PSD_RANK:g} * max eigenvalue", lam.min() >= -tolerances.PSD_RANK * abs(lam).max(),
+                          f">= -{tolerances.PSD_RANK:g} * max eigenvalue",
+                          lam.min() >= -tolerances.PSD_RANK * abs(lam).max(),
                           f"largest eigenvalue {lam.max() * s:.4g}"))
         Kopt = lqr_gain(scaled, cost, P)
         rel = np.linalg.norm(K - Kopt) / max(np.linalg.norm(Kopt), 1e-300)
         rows.append(Check("K = optimal gain of P", rel, "<= 1e-08", rel <= 1e-8,
                           ("K = (R + B'PB)^-1 (B'PA + N')" if rb.period is not None else "K = R^-1 (B'P + N')")
-                          + (f"; with sqrt(beta) A, sqrt(beta) B, beta = {beta:g} (discounted)" if beta != 1.0 else "")))
+                          + (f"; with sqrt(beta) A, sqrt(beta) B, beta = {beta:g} (discounted)"
+                             if beta != 1.0 else "")))
         rows.append(stability_check(rb))
         rows.append(stored_matches("stored closed-loop eigenvalues = recomputed",
                                    art["certificates"].get("closed_loop_eigenvalues"),

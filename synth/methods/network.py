@@ -157,7 +157,8 @@ def entries(section: NetworkSection, design) -> Entries:
     if design.controller is not None:
         c = design.controller
         ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
-                "metzler": mat(design.metzler), "switching": "argmin_i xi' P_i xi",  # the law acts on the augmented state
+                "metzler": mat(design.metzler),
+                "switching": "argmin_i xi' P_i xi",  # the law acts on the augmented state
                 "law": "member i = argmin_i xi' P_i xi receives u_i = u_eq_i + w, w = -K_i xi; the others hold theirs"}
         chk = design.check
         lift = design.lift
@@ -316,7 +317,8 @@ def summary_lines(art: dict[str, Any]) -> list[str]:
     if sim:
         per = art.get("sampling_period")
         span = f" of {per:g} s, {sim['steps'] * per:.4g} s" if per else ""
-        lines.append(f"coordinator simulated from x0 ({sim['steps']} steps{span}): cost {sim['cost']:.{COMPARE_DIGITS}g}; "
+        lines.append(f"coordinator simulated from x0 ({sim['steps']} steps{span}): "
+                     f"cost {sim['cost']:.{COMPARE_DIGITS}g}; "
                      "channel share " + ", ".join(f"{n} {100 * s:.1f} %" for n, s in zip(names, sim["share"])))
     return lines + search_lines(art)
 

@@ -282,9 +282,9 @@ def lm_data(
     Raises
     ------
     ArgumentError
-        Naming the argument (``outputs[1].F``, ``x0``, ``A[0]``): fewer than two outputs; ``x0`` all zero; in continuous time a
-        singular ``F_i'F_i`` (a cheap-control problem, whose H2 optimum is not
-        attained).
+        Naming the argument (``outputs[1].F``, ``x0``, ``A[0]``): fewer than two outputs; ``x0``
+        all zero; in continuous time a singular ``F_i'F_i`` (a cheap-control problem, whose H2
+        optimum is not attained).
     DimensionError
         A matrix whose size does not match the plant.
     """

@@ -345,7 +345,8 @@ def lm_h2(
                          if evaluator == "riccati" else SOLVER_NAME)}
     final = None
     for ev in candidates[:FINAL_CANDIDATES]:
-        final = _certified(data, formulation, ev, design_model, factors, x0v, discrete, cross=cross_check and evaluator == "riccati")
+        final = _certified(data, formulation, ev, design_model, factors, x0v, discrete,
+                           cross=cross_check and evaluator == "riccati")
         if final is not None:
             break
     if final is None:

@@ -82,10 +82,9 @@ from synth.synthesis.lm_h2 import single_mode_solution
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
-__all__ = ["NetworkH2Design", "NetworkReferences", "RolloutStarts", "balance", "block_model", "cyclic_metzler", "margin_rate",
-           "network_h2",
-           "network_references", "periodic_length", "random_starts", "rollout_starts", "sequence_seeds",
-           "simulation_steps"]
+__all__ = ["NetworkH2Design", "NetworkReferences", "RolloutStarts", "balance", "block_model", "cyclic_metzler",
+           "margin_rate", "network_h2", "network_references", "periodic_length", "random_starts", "rollout_starts",
+           "sequence_seeds", "simulation_steps"]
 
 #: What computed the design (Riccati evaluator / SDP evaluator).
 RICCATI_SOLVER_NAME = ("coupled Riccati (numpy/scipy) on the networked model, lifted certificate{}; "
@@ -586,7 +585,8 @@ def network_h2(
     common = {"method": "lm-h2", "model": model, "design_model": discretize(model, net.period), "x0": net.x0.copy(),
               "network": net, "references": refs, "per_mode": per_mode, "grid": res, "search": found,
               "formulation": formulation, "evaluator": evaluator, "margin": data.margin, "margin_rate": rate,
-              "steps": steps, "solver": (RICCATI_SOLVER_NAME.format(", cross-checked by cvxpy/CLARABEL" if cross_check else "")
+              "steps": steps,
+              "solver": (RICCATI_SOLVER_NAME.format(", cross-checked by cvxpy/CLARABEL" if cross_check else "")
                          if evaluator == "riccati" else SOLVER_NAME)}
     final = None
     for ev in candidates[:FINAL_CANDIDATES]:

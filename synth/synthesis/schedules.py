@@ -932,8 +932,9 @@ def best_periodic(
     that omits a mode of ``required`` is skipped unsolved (``pruned``); for a network,
     :func:`required_members` gives the members that cannot be left unserved.  The
     enumeration stops at ``max_length``, after ``budget`` schedules considered (solved or
-    pruned: at most :data:`WORDS_PER_SOLVE` per budgeted solve), or after ``seconds``, whichever comes first (``stopped_by``,
-    ``complete_length``: every schedule up to that period was considered; ``longest``).
+    pruned: at most :data:`WORDS_PER_SOLVE` per budgeted solve), or after ``seconds``,
+    whichever comes first (``stopped_by``, ``complete_length``: every schedule up to that
+    period was considered; ``longest``).
     Then each schedule of ``seeds`` (any length up to :data:`MAX_PERIOD`: e.g. the cycle
     of a coordinator's closed-loop sequence) is evaluated as well (``seeded``), beyond the
     budget (each is one solve).
@@ -1610,7 +1611,8 @@ def certify_switching(
     bound = None if x is None else float(min(x @ P @ x for P in lifted.lyapunov))
     status = OPTIMAL if lifted.passed else INFEASIBLE
     return Certificate(status, lyapunov=lifted.lyapunov, unlifted=unlifted, lift=lifted, bound=bound,
-                       unlifted_bound=ub, detail="certified" if lifted.passed else "margins below target after the lift", **base)
+                       unlifted_bound=ub,
+                       detail="certified" if lifted.passed else "margins below target after the lift", **base)
 
 
 # --------------------------------------------------------------------------------------------
