@@ -38,7 +38,8 @@ def test_solve_json_is_the_summary_for_a_program(tmp_path, capsys):
     assert got["references"] == {"per_mode": [art["costs"]["guaranteed"]]}
     assert got["gains"] == art["controller"]["gains"]
     lam = sorted((complex(*v) for v in got["closed_loop_eigenvalues"]), key=lambda z: z.imag)
-    assert lam[0] == pytest.approx(0.82936 - 0.13585j, abs=1e-5) and lam[1] == pytest.approx(0.82936 + 0.13585j, abs=1e-5)
+    assert lam[0] == pytest.approx(0.82936 - 0.13585j, abs=1e-5)
+    assert lam[1] == pytest.approx(0.82936 + 0.13585j, abs=1e-5)
     assert any(line.startswith("guaranteed cost = 1.23479") for line in got["lines"])
 
 

@@ -145,7 +145,8 @@ def test_collocated_pfl_arm_follows_the_pd_exactly(plant):
         acc = plant.dynamics(x, law(x))[1]
         assert acc == pytest.approx(-10.0 * x[0] - 4.0 * x[1], rel=1e-10, abs=1e-10)
     v = np.linspace(-5, 5, X.shape[1])
-    np.testing.assert_allclose(plant.dynamics(X, collocated_voltage(plant, X, v)[None, :])[1], v, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(plant.dynamics(X, collocated_voltage(plant, X, v)[None, :])[1], v,
+                               rtol=1e-10, atol=1e-10)
 
 
 def test_noncollocated_pfl_pendulum_follows_the_pd_and_coupling_check(plant):

@@ -237,7 +237,8 @@ def _copy_example(tmp_path: Path) -> Path:
 def test_unknown_spec_key(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC.read_text().replace("added_mass = 0.25", "added_mas = 0.25"))
-    with pytest.raises(SpecError, match=r"s\.toml: identification\.cart\.added_mas: unknown key \(did you mean 'added_mass'\?\)"):
+    with pytest.raises(SpecError, match=r"s\.toml: identification\.cart\.added_mas: "
+                                        r"unknown key \(did you mean 'added_mass'\?\)"):
         load_identification_spec(spec)
 
 

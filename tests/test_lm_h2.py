@@ -417,7 +417,7 @@ def test_progress_on_a_terminal_redraws_one_line():
     assert quiet.getvalue() == ""
 
 
-# --- bad input: one ArgumentError each, naming the argument ------------------------------------------------------------
+# --- bad input: one ArgumentError each, naming the argument ------------------------------------
 
 
 def _raises(argument: str, match: str | None = None, **kw):

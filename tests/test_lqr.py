@@ -149,7 +149,8 @@ discount = {beta}
 
 
 def _scalar_discounted(a: float, q: float, r: float, beta: float) -> tuple[float, float]:
-    """QuantEcon's discounted LQ, scalar: p = q + beta a^2 p - beta^2 a^2 p^2 / (r + beta p), k = beta a p / (r + beta p)."""
+    """QuantEcon's discounted LQ, scalar: p = q + beta a^2 p - beta^2 a^2 p^2 / (r + beta p),
+    k = beta a p / (r + beta p)."""
     from scipy.optimize import brentq
 
     p = brentq(lambda p: q + beta * a * a * p - beta ** 2 * a * a * p * p / (r + beta * p) - p, q, 1e6)
@@ -191,8 +192,8 @@ def test_a_discount_that_leaves_the_loop_unstable_says_so(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("text, fragment", [
-    ('name = "c"\n[plant]\nmodel = "cartpole"\n[design]\nmethod = "lqr"\nQ = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]\n'
-     'R = [[1.0]]\ndiscount = 0.9\n', "discrete-time design"),
+    ('name = "c"\n[plant]\nmodel = "cartpole"\n[design]\nmethod = "lqr"\n'
+     'Q = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]\nR = [[1.0]]\ndiscount = 0.9\n', "discrete-time design"),
     (DISCOUNTED.format(a=0.9, q=1.0, beta=1.5), "(0, 1]"),
     (DISCOUNTED.format(a=0.9, q=1.0, beta=0.0), "design.discount"),
 ])

@@ -112,4 +112,5 @@ def test_verify_fails_on_a_tampered_discretization(tmp_path, capsys):
     art["discretization"]["Ad"][0][1] += 1e-6
     out.write_text(json.dumps(art))
     assert main(["verify", str(out)]) == 1
-    assert "FAIL" in next(li for li in capsys.readouterr().out.splitlines() if li.startswith("sampled model is the exact discretization"))
+    assert "FAIL" in next(li for li in capsys.readouterr().out.splitlines()
+                          if li.startswith("sampled model is the exact discretization"))

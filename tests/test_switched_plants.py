@@ -256,7 +256,8 @@ def test_every_lm_h2_artifact_states_each_mode_alone(tmp_path):
     assert art["certificates"]["stable_alone"] == [r < 1 for r in radius]
     assert all(c.passed for c in closed_loop_rows(rebuild(art)))
     for mutate in (lambda a: a["certificates"]["closed_loop_spectral_radius"].__setitem__(0, radius[0] * 1.01),
-                   lambda a: a["certificates"]["stable_alone"].__setitem__(1, not a["certificates"]["stable_alone"][1])):
+                   lambda a: a["certificates"]["stable_alone"].__setitem__(
+                       1, not a["certificates"]["stable_alone"][1])):
         bad = copy.deepcopy(art)
         mutate(bad)
         failed = [c.name for c in closed_loop_rows(rebuild(bad)) if not c.passed]
@@ -342,11 +343,13 @@ def test_verify_catches_a_tampered_switched_plant():
     art = _tamper_base()
     bad = copy.deepcopy(art)
     bad["discretization"]["modes"][1]["Ad"][0][0] += 1e-6
-    assert [c.name for c in verify_artifact(bad) if not c.passed] == ["sampled model is the exact discretization [seed 002 eq. (59)]"]
+    assert [c.name for c in verify_artifact(bad) if not c.passed] == [
+        "sampled model is the exact discretization [seed 002 eq. (59)]"]
     bad = copy.deepcopy(art)
     bad["model"]["modes"][1]["A"][0][0] += 0.1
     failed = {c.name for c in verify_artifact(bad) if not c.passed}
-    assert {"sampled model is the exact discretization [seed 002 eq. (59)]", "Lyapunov-Metzler inequality, mode 2"} <= failed
+    assert {"sampled model is the exact discretization [seed 002 eq. (59)]",
+            "Lyapunov-Metzler inequality, mode 2"} <= failed
 
 
 # Issue 16 section 2: a Markov-jump problem in the manner of QuantEcon's LQMarkov tests: two discrete

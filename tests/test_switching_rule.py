@@ -75,8 +75,8 @@ def test_ip02_switches_far_less_and_verify_passes(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("text, key", [
-    (IP02.replace("[sampling]\nperiod = 0.1\n", "").replace('method = "lm-h2"', 'method = "lm-h2"\nswitching = "hysteresis"'),
-     "design.switching"),
+    (IP02.replace("[sampling]\nperiod = 0.1\n", "")
+     .replace('method = "lm-h2"', 'method = "lm-h2"\nswitching = "hysteresis"'), "design.switching"),
     (IP02.replace('method = "lm-h2"', 'method = "lm-h2"\nhysteresis = 0.5'), "design.hysteresis"),
     (IP02.replace('method = "lm-h2"', 'method = "lm-h2"\nswitching = "hysteresis"\nhysteresis = -1.0'),
      "design.hysteresis"),
