@@ -314,9 +314,11 @@ def _tampered(tmp_path, art, edit) -> str:
      "round robin re-derived"),
     ("guarantee", lambda a: a["costs"].__setitem__("guaranteed", a["costs"]["guaranteed"] * 0.99),
      "guaranteed cost = min_i xi0' P_i xi0"),
-    pytest.param("relaxed DP", lambda a: a["costs"]["relaxed_dp"].__setitem__("bound", a["costs"]["relaxed_dp"]["bound"] * 0.9),
-     "relaxed-DP coordinator: certified bound re-derived", marks=pytest.mark.slow),
-    pytest.param("mode", lambda a: a["discretization"]["modes"][1]["A"][0].__setitem__(0, 1.5), "augmented model re-derived", marks=pytest.mark.slow),
+    pytest.param("relaxed DP",
+                 lambda a: a["costs"]["relaxed_dp"].__setitem__("bound", a["costs"]["relaxed_dp"]["bound"] * 0.9),
+                 "relaxed-DP coordinator: certified bound re-derived", marks=pytest.mark.slow),
+    pytest.param("mode", lambda a: a["discretization"]["modes"][1]["A"][0].__setitem__(0, 1.5),
+                 "augmented model re-derived", marks=pytest.mark.slow),
     ("rollout", lambda a: a["costs"]["rollout"].__setitem__("bound", a["costs"]["rollout"]["bound"] * 0.999),
      "rollout coordinator: bound re-derived"),
     pytest.param("rollout base", lambda a: a["costs"]["rollout"].__setitem__("base_schedule", [0, 1, 1]),
@@ -521,7 +523,7 @@ def test_references_of_many_carts(M):
     assert rr.method == ("exhaustive" if M <= sc.ROUND_ROBIN_EXACT else "local search")
     assert len(rr.evaluated) == (6 if M == 4 else sc.ROUND_ROBIN_BUDGET)
     natural = sc.periodic_riccati(net.A, net.B, net.costs, tuple(range(M)))
-    nat = min(natural.cost_from(net.x0, l) for l in range(M))
+    nat = min(natural.cost_from(net.x0, ph) for ph in range(M))
     # 4 carts: the natural order is the best (started at cart 4); 8 carts: 11 % below it
     assert rr.cost <= nat * (1 + 1e-12) and (M == 4 or rr.cost < 0.9 * nat)
     assert bp.cost < rr.cost and len(bp.evaluated) - bp.seeded <= r.budget
