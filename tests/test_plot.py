@@ -128,8 +128,9 @@ def test_the_cost_grid_puts_p_on_x_in_both_panels_and_spreads_a_wide_range_on_a_
     explained; the pair network's 5.8 next to 0.255 made a linear colour scale one colour."""
     import json
 
-    import synth.plot as plot
     from conftest import PLANTS_DIR
+
+    import synth.plot as plot
 
     out = tmp_path / "pair.json"
     assert main(["solve", str(PLANTS_DIR / "ip02-pair-network.toml"), "--out", str(out), "-q"]) == 0

@@ -391,7 +391,34 @@ class CoupledRiccatiProblem:
 
 
 @dataclass(frozen=True, eq=False)
-class CoupledRiccati:
+class RiccatiOutcome:
+    """The attributes every outcome of the coupled Riccati equations at one ``Pi`` has (documented on
+    :class:`CoupledRiccati`; :class:`synth.problems.riccati_blocks.BlockRiccati` has them too)."""
+
+    status: str
+    P: tuple[np.ndarray, ...]
+    K: tuple[np.ndarray, ...]
+    costs: tuple[float, ...] | None
+    guaranteed: float | None
+    objective_mode: int | None
+    iterations: int
+    newton_iterations: int
+    residual: float
+    reason: str
+    seconds: float
+    discrete: bool
+    margin: float
+    Pi: np.ndarray = field(repr=False)
+    certificate: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    problem: Any = field(default=None, repr=False)
+
+    @property
+    def feasible(self) -> bool:
+        return self.status == FEASIBLE
+
+
+@dataclass(frozen=True, eq=False)
+class CoupledRiccati(RiccatiOutcome):
     """Outcome of :func:`coupled_riccati` at one Metzler matrix.
 
     Attributes
@@ -440,22 +467,6 @@ class CoupledRiccati:
         The data (for :func:`coupled_riccati_gradient`).
     """
 
-    status: str
-    P: tuple[np.ndarray, ...]
-    K: tuple[np.ndarray, ...]
-    costs: tuple[float, ...] | None
-    guaranteed: float | None
-    objective_mode: int | None
-    iterations: int
-    newton_iterations: int
-    residual: float
-    reason: str
-    seconds: float
-    discrete: bool
-    margin: float
-    Pi: np.ndarray = field(repr=False)
-    certificate: tuple[np.ndarray, ...] = field(default=(), repr=False)
-    problem: CoupledRiccatiProblem | None = field(default=None, repr=False)
     # The radius, or _LAZY: computed on first access (a feasible result, whose stability is
     # certified by Y and whose radius is an eigenvalue problem of its own).
     _radius_value: Any = field(default=None, repr=False)
@@ -472,10 +483,6 @@ class CoupledRiccati:
                 r = _radius(prob, self.Pi, prob._K_in(K))
             object.__setattr__(self, "_radius_value", r)
         return self._radius_value
-
-    @property
-    def feasible(self) -> bool:
-        return self.status == FEASIBLE
 
     def gradient(self, x0: np.ndarray, *, mode: int | None = None) -> CostGradient:
         """:func:`coupled_riccati_gradient` of this result."""
@@ -853,23 +860,31 @@ def coupled_riccati_gradient(
     ArgumentError
         ``result`` not feasible, ``x0`` or ``mode`` out of range.
     """
-    if not isinstance(result, CoupledRiccati) or result.problem is None:
-        raise ArgumentError(f"expected a CoupledRiccati result but found {type(result).__name__}",
+    _require_feasible(result, CoupledRiccati)
+    x = _vector(x0, result.problem.n, "x0")
+    costs = [float(x @ P @ x) for P in result.P]
+    k = objective_index(mode, costs)
+    return CostGradient(_adjoint_gradients(result, x, (k,))[0], costs[k], k)
+
+
+def _require_feasible(result: Any, kind: type) -> None:
+    """``ArgumentError`` unless ``result`` is a feasible ``kind`` with its problem."""
+    if not isinstance(result, kind) or result.problem is None:
+        raise ArgumentError(f"expected a {kind.__name__} result but found {type(result).__name__}",
                             argument="result")
     if result.status != FEASIBLE:
         raise ArgumentError(f"expected a feasible result but found status {result.status!r}",
                             argument="result")
-    prob = result.problem
-    x = _vector(x0, prob.n, "x0")
-    N = prob.modes
-    costs = [float(x @ P @ x) for P in result.P]
+
+
+def objective_index(mode: Any, costs: Sequence[float]) -> int:
+    """The objective mode: ``mode`` checked against the ``N = len(costs)`` modes, or the cheapest."""
+    N = len(costs)
     if mode is None:
-        k = int(np.argmin(costs))
-    else:
-        if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < N:
-            raise ArgumentError(f"expected a mode in 0..{N - 1} but found {mode!r}", argument="mode")
-        k = int(mode)
-    return CostGradient(_adjoint_gradients(result, x, (k,))[0], costs[k], k)
+        return int(np.argmin(costs))
+    if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < N:
+        raise ArgumentError(f"expected a mode in 0..{N - 1} but found {mode!r}", argument="mode")
+    return int(mode)
 
 
 def coupled_riccati_gradients(result: CoupledRiccati, x0: np.ndarray) -> np.ndarray:
@@ -882,12 +897,7 @@ def coupled_riccati_gradients(result: CoupledRiccati, x0: np.ndarray) -> np.ndar
     ArgumentError
         ``result`` not feasible, ``x0`` out of range.
     """
-    if not isinstance(result, CoupledRiccati) or result.problem is None:
-        raise ArgumentError(f"expected a CoupledRiccati result but found {type(result).__name__}",
-                            argument="result")
-    if result.status != FEASIBLE:
-        raise ArgumentError(f"expected a feasible result but found status {result.status!r}",
-                            argument="result")
+    _require_feasible(result, CoupledRiccati)
     x = _vector(x0, result.problem.n, "x0")
     return _adjoint_gradients(result, x, tuple(range(result.problem.modes)))
 

@@ -243,32 +243,13 @@ class BlockRiccatiProblem:
 
 
 @dataclass(frozen=True, eq=False)
-class BlockRiccati:
+class BlockRiccati(crmod.RiccatiOutcome):
     """Outcome of :meth:`BlockRiccatiProblem.solve`: the attributes of
-    :class:`~synth.problems.coupled_riccati.CoupledRiccati`, in the full coordinates, and ``parts``
-    (one result per block solved; fewer than the blocks when one was certified infeasible)."""
+    :class:`~synth.problems.coupled_riccati.CoupledRiccati`, in the full coordinates (``problem`` is the
+    :class:`BlockRiccatiProblem`), and ``parts`` (one result per block solved; fewer than the blocks when
+    one was certified infeasible)."""
 
-    status: str
-    P: tuple[np.ndarray, ...]
-    K: tuple[np.ndarray, ...]
-    costs: tuple[float, ...] | None
-    guaranteed: float | None
-    objective_mode: int | None
-    iterations: int
-    newton_iterations: int
-    residual: float
-    reason: str
-    seconds: float
-    discrete: bool
-    margin: float
-    Pi: np.ndarray = field(repr=False)
-    certificate: tuple[np.ndarray, ...] = field(default=(), repr=False)
-    problem: BlockRiccatiProblem | None = field(default=None, repr=False)
     parts: tuple[crmod.CoupledRiccati, ...] = field(default=(), repr=False)
-
-    @property
-    def feasible(self) -> bool:
-        return self.status == crmod.FEASIBLE
 
     @property
     def spectral_radius(self) -> float | None:
@@ -281,17 +262,11 @@ class BlockRiccati:
     def gradient(self, x0: np.ndarray, *, mode: int | None = None) -> crmod.CostGradient:
         """Gradient of ``x0' P_k x0`` with respect to ``Pi``: the sum of the blocks' gradients
         (:func:`~synth.problems.coupled_riccati.coupled_riccati_gradient`, same parameters)."""
-        if not self.feasible or self.problem is None:
-            raise ArgumentError(f"expected a feasible result but found status {self.status!r}", argument="result")
+        crmod._require_feasible(self, BlockRiccati)
         prob = self.problem
         x = crmod._vector(x0, prob.n, "x0")
         costs = [float(x @ P @ x) for P in self.P]
-        if mode is None:
-            k = int(np.argmin(costs))
-        else:
-            if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < prob.modes:
-                raise ArgumentError(f"expected a mode in 0..{prob.modes - 1} but found {mode!r}", argument="mode")
-            k = int(mode)
+        k = crmod.objective_index(mode, costs)
         grad = np.zeros((prob.modes, prob.modes))
         for idx, part in zip(prob.blocks, self.parts):
             xc = x[list(idx)]
@@ -303,8 +278,7 @@ class BlockRiccati:
     def gradients(self, x0: np.ndarray) -> np.ndarray:
         """Every mode's gradient, ``(N, N, N)``: the sum of the blocks'
         (:func:`~synth.problems.coupled_riccati.coupled_riccati_gradients`)."""
-        if not self.feasible or self.problem is None:
-            raise ArgumentError(f"expected a feasible result but found status {self.status!r}", argument="result")
+        crmod._require_feasible(self, BlockRiccati)
         prob = self.problem
         x = crmod._vector(x0, prob.n, "x0")
         grad = np.zeros((prob.modes, prob.modes, prob.modes))
@@ -317,8 +291,7 @@ class BlockRiccati:
     def strict_lyapunov(self, eps: float = 1e-9) -> tuple[np.ndarray, ...]:
         """Each block's :meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov` (slack
         ``eps`` times that block's own scale), side by side."""
-        if not self.feasible or self.problem is None:
-            raise ArgumentError(f"expected a feasible result but found status {self.status!r}", argument="result")
+        crmod._require_feasible(self, BlockRiccati)
         prob = self.problem
         out = [np.zeros((prob.n, prob.n)) for _ in range(prob.modes)]
         for idx, part in zip(prob.blocks, self.parts):

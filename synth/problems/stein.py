@@ -397,8 +397,8 @@ class CoupledOperator:
         for _ in range(restarts):
             try:
                 with np.errstate(all="ignore"):
-                    x, info = spla.bicgstab(op, b, x0=x, **{_BICGSTAB_RTOL: KRYLOV_RTOL}, atol=0.0, maxiter=maxiter, M=M,
-                                            callback=callback)
+                    x, info = spla.bicgstab(op, b, x0=x, **{_BICGSTAB_RTOL: KRYLOV_RTOL}, atol=0.0,
+                                            maxiter=maxiter, M=M, callback=callback)
             except _Stalled as exc:
                 self.failure = f"BiCGSTAB stalled ({exc})"
                 return None
