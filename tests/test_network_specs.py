@@ -125,17 +125,22 @@ def test_a_search_reports_the_evaluations_it_left_undecided(tmp_path, capsys):
     summary = capsys.readouterr().out
     art = json.loads(out.read_text())
     assert art["extra"]["unresolved_points"] == 0
-    assert "search: 8 Metzler matrices evaluated" in summary and "unresolved" not in summary
-    assert all(e["status"] != "unresolved" for e in art["search"]["evaluations"])
+    evs = art["search"]["evaluations"]
+    n = len(evs)
+    # the cover's infeasible points are refuted before any iteration by the per-member necessary condition
+    # (a member left unserved too long: synth.problems.riccati_blocks), so only decided points are evaluated
+    assert art["search"]["pruned"] and n >= 2
+    assert f"search: {n} Metzler matrices evaluated" in summary and "unresolved" not in summary
+    assert all(e["status"] != "unresolved" for e in evs)
     # An artifact holding an undecided evaluation says so (as the design's summary would).
-    ev = next(e for e in art["search"]["evaluations"] if e["status"] == "infeasible")
-    ev["status"] = "unresolved"
+    worst = max((e for e in evs if e["status"] == "feasible"), key=lambda e: e["cost"])
+    worst.update(status="unresolved", cost=None, cost_by_mode=[None] * len(worst["cost_by_mode"]))
     out.write_text(json.dumps(art))
     assert main(["verify", str(out)]) == 0
     row = next(li for li in capsys.readouterr().out.splitlines() if "re-derived by coupled Riccati" in li)
     assert "1 stored as unresolved" in row
     from synth.methods.common import search_lines
-    assert any("1 of 8 evaluations unresolved" in li for li in search_lines(art))
+    assert any(f"1 of {n} evaluations unresolved" in li for li in search_lines(art))
 
 
 def test_periodic_length_is_four_members_capped():

@@ -318,7 +318,7 @@ def test_plot_draws_a_switched_artifact(tmp_path, capsys):
         assert main(["plot", str(out), "--grid", str(tmp_path / f"{name}-g.png"),
                      "--trajectories", str(tmp_path / f"{name}-t.png")]) == 0
         assert (tmp_path / f"{name}-g.png").stat().st_size and (tmp_path / f"{name}-t.png").stat().st_size
-    assert "mode 1 alone: cost 2," in capsys.readouterr().out
+    assert "mode 1 own LQR: cost 2," in capsys.readouterr().out
 
 
 def _tamper_base() -> dict:
