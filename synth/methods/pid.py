@@ -126,7 +126,7 @@ class PID(Method):
         lines = [f"{loop} loop: Kp = {law[loop]['Kp']:.6g}, Ki = {law[loop]['Ki']:.6g}, Kd = {law[loop]['Kd']:.6g}"
                  for loop in ("pendulum", "wheel")]
         lines.append(f"T_s = {law['period']:g} s, T_f = {law['filter_time']:g} s, k_b = {law['antiwindup']:g}, "
-                     f"saturation = {law['saturation']}")
+                     "saturation = " + ("none" if law["saturation"] is None else f"{law['saturation']:g} V"))
         return lines + eigenvalue_line(art.get("certificates") or {})
 
 
