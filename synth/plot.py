@@ -201,8 +201,8 @@ def _mode_panel(ax, tr, modes: int, *, label: str = "mode (sigma)") -> None:
     text = f"switching signal: {above} switches"
     if t_floor is not None:
         ax.axvline(t_floor, color="0.5", lw=0.8, ls=":")
-        text += (f"; from {t_floor:.3g} s |x - x_eq| < {SWITCH_FLOOR:g} |x0 - x_eq|: "
-                 f"its {tr.switches - above} switches are rounding, not drawn")
+        text += (f" while |x - x_eq| > {SWITCH_FLOOR:g} |x0 - x_eq| (until {t_floor:.3g} s); "
+                 f"the {tr.switches - above} after it are rounding, not drawn")
     ax.set_title(text, fontsize=8)
 
 
@@ -393,7 +393,12 @@ def plot_network(tr, rb, path: str | Path, *, title: str = "",
         axes[2 * m + 1].set_ylabel(f"{mb.name}\n{', '.join(inputs) or 'input'} (held)", fontsize=8)
         axes[2 * m + 1].grid(alpha=0.3)
     ax = axes[-1]
-    ax.step(tr.t, tr.mode + 1, where="post", color="k", lw=0.8)
+    # the schedule up to where the state is numerically zero (afterwards the argmin is rounding)
+    t_floor = mode_floor_time(tr)
+    keep = np.ones(len(tr.t), bool) if t_floor is None else tr.t <= t_floor
+    ax.step(tr.t[keep], tr.mode[keep] + 1, where="post", color="k", lw=0.8)
+    if t_floor is not None:
+        ax.axvline(t_floor, color="0.5", lw=0.8, ls=":")
     ax.set_yticks(np.arange(1, len(members) + 1), [mb.name for mb in members], fontsize=7)
     # who was served at each sample (the recorded points include points inside the periods)
     T = net.period
