@@ -415,7 +415,8 @@ def _informational(c) -> bool:
 
 def _figure(v) -> str:
     """A row's value to 4 digits, or to 8 where 4 would round it onto a different number within
-    0.1 % (a ratio of 1.0000014 must not print as 1 next to a limit of 1)."""
+    0.1 % (a ratio of 1.0000014 must not print as 1 next to a limit of 1).  Residuals and other
+    values below 1e-6 keep 4 digits: their last digits are rounding (2.25e-16, not 2.2502812e-16)."""
     if not isinstance(v, float):
         return str(v)
     short = f"{v:.4g}"
@@ -424,7 +425,7 @@ def _figure(v) -> str:
     except ValueError:
         return short
     mantissa = short.lower().split("e")[0].lstrip("-").replace(".", "").lstrip("0")
-    if back != v and len(mantissa) < 4:  # rounded onto a number that looks exact (1, 0.5, 2e-06)
+    if back != v and len(mantissa) < 4 and abs(v) >= 1e-6:  # rounded onto a number that looks exact (1, 0.5)
         return f"{v:.8g}"
     return short
 

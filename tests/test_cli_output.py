@@ -204,3 +204,13 @@ def test_readme_and_spec_md_list_every_shipped_spec():
     for name in names:
         assert f"`{name}`" in "\n".join(table), name
         assert re.search(rf"`{re.escape(name)}`", readme), name
+
+
+def test_verify_figures_keep_digits_that_decide_and_drop_rounding():
+    """Issue 19: 1.0000014 must not print as 1 next to a limit of 1; a residual of 2.2502812e-16 is 2.25e-16
+    (its last digits are rounding), as 2.309e-16 next to it."""
+    from synth.cli import _figure
+
+    assert _figure(1.0000014) == "1.0000014" and _figure(0.99999809) == "0.99999809"
+    assert _figure(2.2502812e-16) == "2.25e-16" and _figure(2.309e-16) == "2.309e-16"
+    assert _figure(1.234567) == "1.235"
