@@ -535,9 +535,14 @@ def plot_basins(
         a2 = fig.add_subplot(grid[1, k])
         a2.pcolormesh(s.theta_u_deg, s.dtheta_u, s.converged.astype(float), cmap="RdYlGn", vmin=0, vmax=1,
                       shading="nearest")
-        a2.set_title(f"{s.label}: {100 * s.fraction:.0f}% converge (green)", fontsize=9)
+        a2.set_title(f"{s.label}: {100 * s.fraction:.0f}% converge", fontsize=9)
         a2.set_xlabel("theta_u(0) [deg]")
         a2.set_ylabel("theta_u'(0) [rad/s]")
+        from matplotlib.patches import Patch
+
+        cmap = plt.get_cmap("RdYlGn")
+        a2.legend(handles=[Patch(color=cmap(1.0), label="converges"), Patch(color=cmap(0.0), label="does not")],
+                  fontsize=7, loc="upper right")
     as_written(fig)
     if path is not None:
         write_figure(fig, path)

@@ -105,6 +105,9 @@ def test_the_basin_figure_keeps_its_labels_inside(tmp_path):
             if text.get_text():
                 e = text.get_window_extent(renderer)
                 assert e.x0 >= box.x0 - 1 and e.x1 <= box.x1 + 1, text.get_text()
+    # the slice says which colour converges (its title said "(green)")
+    labels = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    assert labels == ["converges", "does not"]
     plt.close(fig)
 
 
