@@ -447,6 +447,9 @@ def plot_identification(result: dict[str, Any], spec_path: str | Path, path: str
         ax.plot(t, a, lw=0.6, label="data")
         ax.plot(t[sel], am, "k--", lw=0.6, label="identified model")
         ax.plot(rec["extrema_times"], rec["extrema_values"], "r.", ms=3, label=f"extrema (m = {rec['m']})")
-        ax.set(title=f"pendulum decay ({Path(f).name})", xlabel="t [s]", ylabel="alpha [rad]")
-        ax.legend(fontsize=8)
+        # theta as in every other figure (the record's column is seed 002's alpha); the legend below the
+        # axes, where it hides no peak of the decay
+        ax.set(title=f"pendulum decay ({Path(f).name})", xlabel="t [s]", ylabel="theta (pendulum angle) [rad]")
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, frameon=False)
+    fig.subplots_adjust(hspace=0.55)
     return save_figure(fig, path, title=result["name"])
