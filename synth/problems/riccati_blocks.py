@@ -130,7 +130,7 @@ def coordinates_for(reference: np.ndarray) -> np.ndarray | None:
 class BlockRiccatiProblem:
     """Coupled Riccati equations solved as independent blocks of states (module docstring).
 
-    Build with :func:`riccati_problem`; same ``solve`` / ``necessary_condition`` / ``sweep`` as
+    Build with :func:`riccati_problem`; same ``solve`` / ``necessary_condition`` as
     :class:`~synth.problems.coupled_riccati.CoupledRiccatiProblem`, results assembled in the
     full coordinates.
 
@@ -221,19 +221,6 @@ class BlockRiccatiProblem:
             if why is not None:
                 return f"{self._label(c)}: {why}"
         return None
-
-    def sweep(self, points, *, x0=None, warm_start: bool = True, tol: float = 1e-12, max_iter: int = 500,
-              max_newton: int = 50) -> tuple[BlockRiccati, ...]:
-        """Solve at every Metzler matrix of ``points``, in order, each from the last feasible gains."""
-        out = []
-        gains = None
-        for Pi in points:
-            r = self.solve(Pi, x0=x0, start=gains if warm_start else None, tol=tol, max_iter=max_iter,
-                           max_newton=max_newton)
-            if r.feasible:
-                gains = r.K
-            out.append(r)
-        return tuple(out)
 
     def _label(self, c: int) -> str:
         idx = self.blocks[c]
@@ -371,21 +358,20 @@ def riccati_problem(
     ArgumentError
         As ``coupled_riccati_problem``; a ``reference`` of the wrong size.
     """
-    full = crmod.coupled_riccati_problem(A, B, E, F, modes=modes, discrete=discrete, margin=margin,
-                                         dense_unknowns=dense_unknowns)
-    n = full.n
     ref = None
     if reference is not None:
         ref = np.asarray(reference, float)
-        if ref.shape != (n, n) or not np.all(np.isfinite(ref)):
-            raise ArgumentError(f"expected a finite {n} x {n} matrix but found shape {ref.shape}", argument="reference")
+        if ref.ndim != 2 or ref.shape[0] != ref.shape[1] or not np.all(np.isfinite(ref)):
+            raise ArgumentError(f"expected a finite square matrix but found shape {ref.shape}", argument="reference")
+    # the whole in the reference's coordinates (its given data, A etc., are what the blocks are read from)
+    full = _problem(A, B, E, F, modes, discrete, margin, None if ref is None else coordinates_for(ref),
+                    dense_unknowns)
+    n = full.n
+    if ref is not None and ref.shape != (n, n):
+        raise ArgumentError(f"expected a finite {n} x {n} matrix but found shape {ref.shape}", argument="reference")
     blocks = state_blocks(full.A, full.B, full.E, full.F) if split else (tuple(range(n)),)
     if len(blocks) == 1:
-        T = None if ref is None else coordinates_for(ref)
-        if T is None:
-            return full
-        return crmod.coupled_riccati_problem(A, B, E, F, modes=modes, discrete=discrete, margin=margin,
-                                             coordinates=T, dense_unknowns=dense_unknowns)
+        return full
     columns = []
     parts = []
     for idx in blocks:
@@ -404,16 +390,21 @@ def riccati_problem(
             Ec.append(e[rows])
             Fc.append(f[rows])
         T = None if ref is None else coordinates_for(ref[np.ix_(ix, ix)])
-        try:
-            part = crmod.coupled_riccati_problem(Ac, Bc, Ec, Fc, modes=full.modes, discrete=discrete, margin=margin,
-                                                 coordinates=T, dense_unknowns=dense_unknowns)
-        except ArgumentError:
-            if T is None:
-                raise
-            part = crmod.coupled_riccati_problem(Ac, Bc, Ec, Fc, modes=full.modes, discrete=discrete, margin=margin,
-                                                 dense_unknowns=dense_unknowns)
-        parts.append(part)
+        parts.append(_problem(Ac, Bc, Ec, Fc, full.modes, discrete, margin, T, dense_unknowns))
     return BlockRiccatiProblem(full, blocks, tuple(columns), tuple(parts))
+
+
+def _problem(A, B, E, F, modes, discrete, margin, T, dense_unknowns) -> crmod.CoupledRiccatiProblem:
+    """``coupled_riccati_problem`` in the coordinates ``T``, or as given when ``T`` is refused (too badly
+    conditioned a congruence: the coordinates only help Newton, they never change the answer)."""
+    try:
+        return crmod.coupled_riccati_problem(A, B, E, F, modes=modes, discrete=discrete, margin=margin,
+                                             coordinates=T, dense_unknowns=dense_unknowns)
+    except ArgumentError as exc:
+        if T is None or exc.argument != "coordinates":
+            raise
+    return crmod.coupled_riccati_problem(A, B, E, F, modes=modes, discrete=discrete, margin=margin,
+                                         dense_unknowns=dense_unknowns)
 
 
 __all__ = ["BlockRiccati", "BlockRiccatiProblem", "coordinates_for", "reaching", "riccati_problem", "state_blocks",

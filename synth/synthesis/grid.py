@@ -468,12 +468,6 @@ def reference_scale(data: lmp.LMData) -> np.ndarray | None:
     return sum(np.linalg.inv(T @ T.T) for T in Ts) / len(Ts)
 
 
-def common_coordinates(data: lmp.LMData) -> np.ndarray | None:
-    """``T`` with ``T' Pbar T = I`` for the mean ``Pbar`` of :func:`reference_scale`, or ``None``."""
-    Pbar = reference_scale(data)
-    return None if Pbar is None else blocks.coordinates_for(Pbar)
-
-
 def _sdp_point(data: lmp.LMData, formulation: str, probs, Pi: np.ndarray, solver_options, path: str):
     """The ``N`` SDPs at ``Pi``, certified (:func:`solve_point`); skips the others once the first is infeasible."""
     N = data.modes
