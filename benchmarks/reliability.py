@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.common import machine
+from benchmarks.network_scaling import cart_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 TIMEOUT = 60.0
@@ -477,21 +478,6 @@ def linear_members(k: int, *, step: str = "0.5", tiny: bool = False) -> str:
     return "".join(parts)
 
 
-def carts(M: int, period: float) -> str:
-    """``M`` IP02 carts on one channel (the network issue's case: starts 4, -2, 3, -3, 1, 2, -1, 5 deg)."""
-    import math
-
-    angles = [4, -2, 3, -3, 1, 2, -1, 5]
-    parts = ['[plant]\nmodel = "network"\n']
-    for k in range(M):
-        x0 = [0.01 * k, math.radians(angles[k]), 0.0, 0.0]
-        parts.append(f'[[plant.members]]\nname = "cart {k + 1}"\nmodel = "cartpole"\nparam_set = "identified"\n'
-                     'linearization = "printed"\nE = [[10.0, -6.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]\n'
-                     f'F = [[0.0], [0.1]]\nx0 = {x0!r}\n')
-    parts.append(f'[sampling]\nperiod = {period!r}\n[design]\nmethod = "lm-h2"\n')
-    return "".join(parts)
-
-
 def solve_verify_case(text: Callable[[Path], str]) -> Case:
     """``synth solve`` then, when it wrote an artifact, ``synth verify`` of it."""
     def case(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
@@ -519,8 +505,8 @@ CLASSES_16: list[tuple[str, list[tuple[str, Case]]]] = [
         ("a member with E, F = 1e-300", solve_case(lambda a: linear_members(2, tiny=True))),
     ]),
     ("9. Networks at scale: IP02 carts on one channel (issue 15)", [
-        ("4 carts, T = 0.05 s: solve, verify", solve_verify_case(lambda a: carts(4, 0.05))),
-        ("8 carts, T = 0.02 s: solve, verify", solve_verify_case(lambda a: carts(8, 0.02))),
+        ("4 carts, T = 0.05 s: solve, verify", solve_verify_case(lambda a: cart_spec(4, 0.05))),
+        ("8 carts, T = 0.02 s: solve, verify", solve_verify_case(lambda a: cart_spec(8, 0.02))),
     ]),
 ]
 

@@ -19,7 +19,7 @@ from synth import spec_fields as sf
 from synth.errors import SpecError
 from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel
 from synth.plants import MemberModel, PlantModel, build_plant
-from synth.spec import PlantSpec, Spec
+from synth.spec import PlantSpec, Spec, sweep_settings
 from synth.synthesis.result import OPTIMAL, Design
 
 
@@ -163,21 +163,18 @@ def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: met
         raise SpecError("the region-of-attraction sweep needs a continuous-time controller", key="analysis")
     cutoff = spec.simulation.cutoff if spec.simulation.cutoff is not None else math.pi / 4
     sat = spec.simulation.saturation
-    a = spec.analysis
+    a = sweep_settings(spec.analysis)
     ctrl = method.sweep_controller(design, filter_time=a.get("filter_time"))
-    t_final = float(a.get("t_final", 10.0))
-    roa = furuta_roa.sweep_theta_u(pm.plant, ctrl, label=spec.name,
-                                   theta_u_max_deg=float(a.get("theta_u_max_deg", 44.0)),
-                                   step_deg=float(a.get("theta_u_step_deg", 1.0)), t_final=t_final,
+    t_final = float(a["t_final"])
+    roa = furuta_roa.sweep_theta_u(pm.plant, ctrl, label=spec.name, theta_u_max_deg=float(a["theta_u_max_deg"]),
+                                   step_deg=float(a["theta_u_step_deg"]), t_final=t_final,
                                    saturation=sat, cutoff=cutoff, jobs=jobs, progress=progress)
     out: dict[str, Any] = {"region_of_attraction": roa.as_dict()}
     # what a re-check needs to rebuild the swept controller
     out["region_of_attraction"]["settings"]["filter_time"] = a.get("filter_time")
     if "slice_dtheta_u_max" in a:
-        th_max = float(a.get("slice_theta_u_max_deg", a.get("theta_u_max_deg", 44.0)))
-        th_step = float(a.get("slice_theta_u_step_deg", 2 * a.get("theta_u_step_deg", 1.0)))
-        om_max = float(a["slice_dtheta_u_max"])
-        om_step = float(a.get("slice_dtheta_u_step", om_max / 10))
+        th_max, th_step = float(a["slice_theta_u_max_deg"]), float(a["slice_theta_u_step_deg"])
+        om_max, om_step = float(a["slice_dtheta_u_max"]), float(a["slice_dtheta_u_step"])
         nt, no = int(round(th_max / th_step)), int(round(om_max / om_step))
         basin = furuta_roa.sweep_slice(pm.plant, ctrl, label=spec.name, theta_u_deg=th_step * np.arange(-nt, nt + 1),
                                        dtheta_u=om_step * np.arange(-no, no + 1), t_final=t_final,

@@ -218,20 +218,31 @@ MAX_SLICE_STATES = 40_000
 MAX_SWEEP_SECONDS = 1000.0
 
 
+def sweep_settings(a: dict[str, float]) -> dict[str, float]:
+    """``[analysis]`` with its defaults filled in (the one place they are written): the 1-D sweep of
+    theta_u(0) up to 44 deg in 1 deg steps, 10 s a run; the slice, when asked for, over the sweep's range
+    in twice its step and over ``dtheta_u`` in tenths of its range."""
+    out = {"theta_u_max_deg": 44.0, "theta_u_step_deg": 1.0, "t_final": 10.0, **a}
+    if "slice_dtheta_u_max" in a:
+        out.setdefault("slice_theta_u_max_deg", out["theta_u_max_deg"])
+        out.setdefault("slice_theta_u_step_deg", 2 * out["theta_u_step_deg"])
+        out.setdefault("slice_dtheta_u_step", out["slice_dtheta_u_max"] / 10)
+    return out
+
+
 def _check_sweep_sizes(a: dict[str, float]) -> None:
     """The sweep counts of ``[analysis]``, before anything is allocated (one line, the key and the limit)."""
-    th_max, th_step = a.get("theta_u_max_deg", 44.0), a.get("theta_u_step_deg", 1.0)
+    a = sweep_settings(a)
+    th_max, th_step = a["theta_u_max_deg"], a["theta_u_step_deg"]
     if th_max / th_step > MAX_SWEEP_STATES:
         raise SpecError(f"expected at most {MAX_SWEEP_STATES} swept states (theta_u_max_deg / theta_u_step_deg) but "
                         f"found {th_max / th_step:.3g}", key="analysis.theta_u_step_deg")
-    if a.get("t_final", 10.0) > MAX_SWEEP_SECONDS:
+    if a["t_final"] > MAX_SWEEP_SECONDS:
         raise SpecError(f"expected a run of at most {MAX_SWEEP_SECONDS:g} s per swept state but found "
                         f"{a['t_final']:g}", key="analysis.t_final")
     if "slice_dtheta_u_max" in a:
-        sl_max = a.get("slice_theta_u_max_deg", th_max)
-        sl_step = a.get("slice_theta_u_step_deg", 2 * th_step)
-        om_max = a["slice_dtheta_u_max"]
-        om_step = a.get("slice_dtheta_u_step", om_max / 10)
+        sl_max, sl_step = a["slice_theta_u_max_deg"], a["slice_theta_u_step_deg"]
+        om_max, om_step = a["slice_dtheta_u_max"], a["slice_dtheta_u_step"]
         count = (2 * sl_max / sl_step + 1) * (2 * om_max / om_step + 1)
         if count > MAX_SLICE_STATES:
             key = "analysis.slice_dtheta_u_step" if om_max / om_step > sl_max / sl_step else \
