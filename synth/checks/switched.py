@@ -463,15 +463,13 @@ def _round_robin_order(art: dict) -> np.ndarray | None:
     (``extra.chosen``), else ``None``."""
     if (art.get("extra") or {}).get("chosen") != "round robin order":
         return None
+    from synth.synthesis.network_h2 import cyclic_metzler
+
     sched = ((art.get("network") or {}).get("round_robin") or {}).get("schedule")
     N = len(np.asarray(art["controller"]["metzler"]))
     if not sched or sorted(sched) != list(range(N)):  # 0-based member indices, one slot each
         return None
-    s = [int(i) for i in sched]
-    Pi = np.zeros((N, N))
-    for a, i in enumerate(s):
-        Pi[s[(a + 1) % len(s)], i] = 1.0
-    return Pi
+    return cyclic_metzler(sched, N)
 
 
 def _absurd(ctrl) -> str:

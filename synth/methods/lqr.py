@@ -29,6 +29,16 @@ class LQRSpec:
     discount: float = 1.0
 
 
+def _discount(table: dict[str, Any]) -> float:
+    """``[design] discount``: in (0, 1], default 1 (the time base is the library's to check)."""
+    if "discount" not in table:
+        return 1.0
+    beta = sf.number(table["discount"], "design.discount", positive=True)
+    if beta > 1.0:
+        raise SpecError(f"expected a discount factor in (0, 1] but found {beta:g}", key="design.discount")
+    return beta
+
+
 class LQR(Method):
     name = "lqr"
     summary = "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"
@@ -44,7 +54,7 @@ class LQR(Method):
             R=sf.matrix(sf.required(table, "R", "design", why), "design.R"),
             N=sf.matrix(table["N"], "design.N") if "N" in table else None,
             x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None,
-            discount=sf.number(table["discount"], "design.discount", positive=True) if "discount" in table else 1.0,
+            discount=_discount(table),
         )
 
     def solve(self, section: LQRSpec, plant, *, period, jobs, progress):
@@ -63,11 +73,6 @@ class LQR(Method):
                 return lqr(model, cost, x0=x0, discount=section.discount)
             dm, dcost = discretize(model, period), discretize_cost(model, cost, period)
         try:
-            with sf.spec_keys({"discount": "design.discount"}, default="design"):
-                if section.discount != 1.0:
-                    from synth.synthesis.lqr import check_discount
-
-                    check_discount(section.discount, dm)
             return lqr(dm, dcost, x0=x0, continuous_model=model, continuous_cost=cost, discount=section.discount)
         except ArgumentError as exc:
             # well posed in continuous time but not at this period: the period is the cause
