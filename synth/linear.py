@@ -348,3 +348,19 @@ class SwitchedModel:
     def __repr__(self) -> str:
         base = "continuous" if self.period is None else f"period={self.period:g}"
         return f"SwitchedModel(N={self.modes}, n={self.n}, m={self.m}, {base})"
+
+
+def discounted(model: LinearModel | SwitchedModel, discount: float) -> LinearModel | SwitchedModel:
+    """``(sqrt(beta) A, sqrt(beta) B)``: the model whose undiscounted cost is ``model``'s discounted one
+    (``beta^k |z_k|^2`` along ``x_{k+1} = A x_k + B u_k`` is ``|z~_k|^2`` along the scaled model, with
+    ``x~_k = beta^(k/2) x_k``).  A :class:`SwitchedModel` has every mode scaled: a rule
+    that picks the mode from ``x`` by a homogeneous criterion (``argmin_i x'P_i x``) picks the same
+    modes along both."""
+    if discount == 1.0:
+        return model
+    r = float(np.sqrt(discount))
+    if isinstance(model, SwitchedModel):
+        return SwitchedModel(tuple(r * A for A in model.A), tuple(r * B for B in model.B), model.period,
+                             state_names=model.state_names, input_names=model.input_names)
+    return LinearModel(r * model.A, r * model.B, model.period, state_names=model.state_names,
+                       input_names=model.input_names)

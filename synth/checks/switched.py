@@ -15,7 +15,7 @@ from synth.checks.rows import Check
 from synth.checks.simulation import MAX_SIMULATED_SAMPLES, SAMPLED_COST_MATCH, discretization_checks
 from synth.controllers.state_feedback import BudgetedSwitchedFeedback
 from synth.errors import ArgumentError, SolverError
-from synth.linear import SwitchedModel, as_matrix
+from synth.linear import SwitchedModel, as_matrix, discounted
 from synth.problems import coupled_riccati as crmod
 from synth.problems import riccati_blocks
 from synth.problems.lmi_check import check_lm_h2_lmi
@@ -79,10 +79,26 @@ def _finite_figure(c: Check) -> Check:
     return c
 
 
+def _discount(rb: Rebuilt) -> float:
+    """``design.discount`` of the artifact (1 when absent), checked: a number in (0, 1] on a plant
+    given in discrete time."""
+    beta = (rb.art.get("design") or {}).get("discount", 1.0)
+    if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not 0.0 < beta <= 1.0:
+        raise ArgumentError(f"expected a discount factor in (0, 1] but found {beta!r}", argument="design.discount")
+    if beta != 1.0 and not rb.discrete_plant:
+        raise ArgumentError("expected a plant given in discrete time for a discount factor", argument="design.discount")
+    return float(beta)
+
+
 def _switched_checks(rb: Rebuilt) -> list[Check]:
     art = rb.art
     n = rb.model.n
     cont = [QuadraticCost.from_output(o["E"], o["F"]) for o in art["design"]["outputs"]]
+    beta, own = _discount(rb), rb
+    if beta != 1.0:
+        # every certificate and the simulated cost are the scaled modes' (sqrt(beta) A_i, sqrt(beta) B_i):
+        # their undiscounted cost is the plant's discounted one, under the same rule and gains
+        rb = dataclasses.replace(rb, model=discounted(rb.model, beta), design_model=discounted(rb.design_model, beta))
     rows = discretization_checks(rb, cont)
     ctrl = rb.controller
     Pi = as_matrix(art["controller"]["metzler"], "controller.metzler", shape=(ctrl.n_modes, ctrl.n_modes))
@@ -98,7 +114,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     A, B = _plant_matrices(rb.design_model)
     lmi = check_lm_h2_lmi(A, B, factors, ctrl.gains, ctrl.lyapunov, Pi, discrete=discrete, margin=margin)
     rows += lmi_rows(lmi)
-    rows += closed_loop_rows(rb)
+    rows += closed_loop_rows(own)
 
     x0 = rb.x0 - rb.x_eq
     with np.errstate(all="ignore"):
@@ -185,8 +201,15 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
                        "t_final": float(t_final)}))
     rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost / guaranteed, "<= 1",
                       lin.cost <= guaranteed * (1 + slack),
-                      f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}",
+                      f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}"
+                      + (f" (sum_k beta^k |z_k|^2, beta = {beta:g}: the run of sqrt(beta) A_i, sqrt(beta) B_i)"
+                         if beta != 1.0 else ""),
                       {"simulated_cost": float(lin.cost), "guaranteed": float(guaranteed)}))
+    if beta != 1.0:
+        mine = simulate_discrete(own.model, ctrl, x0, steps=steps, cost=cont, saturation=sat, seed=seed)
+        rows.append(Check("plant's own loop (undiscounted), reported", mine.final_deviation, "reported", True,
+                          f"{mine.status}; {mine.switches} switches in {steps} steps; the guarantee bounds the "
+                          f"discounted cost only, so the loop need not converge (a constant state stays)"))
     if isinstance(ctrl, BudgetedSwitchedFeedback):
         ref = linear(x0, law=ctrl.law)
         rows.append(Check(f"switching rule with memory (hysteresis {ctrl.hysteresis:g}) against the argmin rule",

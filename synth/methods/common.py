@@ -36,6 +36,16 @@ def design_x0(x0: np.ndarray | None, n: int, *, required: bool = False, nonzero:
     return x
 
 
+def discount_factor(table: dict[str, Any]) -> float:
+    """``[design] discount``: in (0, 1], default 1 (the time base is the library's to check)."""
+    if "discount" not in table:
+        return 1.0
+    beta = sf.number(table["discount"], "design.discount", positive=True)
+    if beta > 1.0:
+        raise SpecError(f"expected a discount factor in (0, 1] but found {beta:g}", key="design.discount")
+    return beta
+
+
 def sampled_outputs(costs: Sequence[Any]) -> list[dict[str, list]]:
     """``discretization.outputs``: the rank-trimmed factor ``{Ed, Fd}`` of each sampled cost."""
     out = []

@@ -21,6 +21,7 @@ from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import (
     cross_check_entry,
     design_x0,
+    discount_factor,
     gain_lines,
     mat,
     matrix_str,
@@ -66,6 +67,8 @@ class LMH2Spec:
     #: :class:`synth.controllers.state_feedback.BudgetedSwitchedFeedback`, ``hysteresis = eta``).
     switching: str = "argmin"
     hysteresis: float | None = None
+    #: ``discount = beta``: the discounted cost ``sum_k beta^k |z_k|^2`` (a plant given in discrete time).
+    discount: float = 1.0
 
 
 #: ``[design] switching``: the argmin rule of seed 002, or the budgeted rule with hysteresis.
@@ -79,7 +82,7 @@ class LMH2(Method):
     name = "lm-h2"
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
     keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator", "cross_check",
-                      "metzler", "switching", "hysteresis"})
+                      "metzler", "switching", "hysteresis", "discount"})
     kinds = ("single", "switched", "network")
     #: re-derived and compared by the rows of :func:`synth.checks.switched.switched_checks` (the grid
     #: costs only up to a sample on big grids, so they stay listed)
@@ -100,10 +103,14 @@ class LMH2(Method):
             eta = sf.number(table.get("hysteresis", DEFAULT_HYSTERESIS), "design.hysteresis", nonnegative=True)
         elif "hysteresis" in table:
             raise SpecError('hysteresis applies to switching = "hysteresis"', key="design.hysteresis")
+        beta = discount_factor(table)
+        if beta != 1.0 and (ctx.kind == "network" or not ctx.discrete_plant):
+            raise SpecError("a discount factor needs a plant given in discrete time ([plant] discrete = true; "
+                            "not a network)", key="design.discount")
         section = self._parse(table, ctx)
         if ctx.kind == "network":  # the coordinator switches by the argmin rule (checked above)
             return replace(section, cross_check=cross)
-        return replace(section, cross_check=cross, switching=rule, hysteresis=eta)
+        return replace(section, cross_check=cross, switching=rule, hysteresis=eta, discount=beta)
 
     def _parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
         if ctx.kind == "network":  # several plants on one channel: synth.methods.network
@@ -200,7 +207,7 @@ class LMH2(Method):
                 "max": "design.search.max" if section.search is not None else "design.grid.max",
                 "formulation": "design.formulation", "evaluator": "design.evaluator", "search": "design.search",
                 "model": "plant", "period": "sampling.period", "metzler": "design.metzler", "Pi": "design.metzler",
-                **plant_keys}
+                "discount": "design.discount", **plant_keys}
         search = None
         vmax = section.grid_max
         if section.search is not None:
@@ -210,7 +217,8 @@ class LMH2(Method):
         with sf.spec_keys(keys, default="design"):
             return lm_h2(model, outputs, x0, period=None if model.is_discrete else period, step=section.grid_step,
                          max=vmax, search=search, evaluator=section.evaluator, formulation=section.formulation,
-                         cross_check=section.cross_check, jobs=jobs, progress=progress, metzler=section.metzler)
+                         cross_check=section.cross_check, jobs=jobs, progress=progress, metzler=section.metzler,
+                         discount=section.discount)
 
     def entries(self, section: LMH2Spec, design) -> Entries:
         if getattr(design, "network", None) is not None:
@@ -281,6 +289,8 @@ class LMH2(Method):
                               "batch": o.batch, "max": found.max}
         dsec["formulation"] = section.formulation
         dsec["evaluator"] = section.evaluator
+        if design.discount != 1.0:
+            dsec["discount"] = design.discount
         return Entries(
             controller=ctrl,
             costs={"guaranteed": design.guaranteed, "per_mode": [None if v is None else float(v)
@@ -318,7 +328,9 @@ class LMH2(Method):
             lines.append(f"Pi = {matrix_str(ctrl['metzler'])}")
         costs = art.get("costs") or {}
         if costs.get("guaranteed") is not None:
-            lines.append(f"guaranteed cost = {costs['guaranteed']:.8g}")  # enough digits to compare runs
+            beta = (art.get("design") or {}).get("discount")
+            lines.append(f"guaranteed cost = {costs['guaranteed']:.8g}"  # enough digits to compare runs
+                         + (f"   (discounted: sum_k {beta:g}^k |z_k|^2)" if beta is not None else ""))
         if costs.get("per_mode"):
             lines.append("single-mode costs = " + ", ".join(
                 "none (no stabilizing solution)" if c is None else f"{c:.8g}" for c in costs["per_mode"]))

@@ -10,7 +10,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth.errors import ArgumentError, SpecError
 from synth.methods.base import Entries, Method, SpecContext
-from synth.methods.common import design_x0, eigenvalue_line, gain_lines, mat, sampled_outputs
+from synth.methods.common import design_x0, discount_factor, eigenvalue_line, gain_lines, mat, sampled_outputs
 
 #: Library arguments of the LQR call, by the spec key they come from.
 _KEYS = {"Q": "design.Q", "R": "design.R", "N": "design.N", "cost.Q": "design.Q", "cost.R": "design.R",
@@ -29,16 +29,6 @@ class LQRSpec:
     discount: float = 1.0
 
 
-def _discount(table: dict[str, Any]) -> float:
-    """``[design] discount``: in (0, 1], default 1 (the time base is the library's to check)."""
-    if "discount" not in table:
-        return 1.0
-    beta = sf.number(table["discount"], "design.discount", positive=True)
-    if beta > 1.0:
-        raise SpecError(f"expected a discount factor in (0, 1] but found {beta:g}", key="design.discount")
-    return beta
-
-
 class LQR(Method):
     name = "lqr"
     summary = "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"
@@ -54,7 +44,7 @@ class LQR(Method):
             R=sf.matrix(sf.required(table, "R", "design", why), "design.R"),
             N=sf.matrix(table["N"], "design.N") if "N" in table else None,
             x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None,
-            discount=_discount(table),
+            discount=discount_factor(table),
         )
 
     def solve(self, section: LQRSpec, plant, *, period, jobs, progress):
@@ -105,9 +95,9 @@ class LQR(Method):
             simulation_checks,
             stability_check,
         )
-        from synth.linear import as_matrix
+        from synth.linear import as_matrix, discounted
         from synth.sampling import QuadraticCost, scaled_eigvalsh
-        from synth.synthesis.lqr import discounted, lqr_gain, riccati_residual
+        from synth.synthesis.lqr import lqr_gain, riccati_residual
 
         art = rb.art
         d = art["design"]

@@ -37,14 +37,14 @@ import scipy.linalg
 from synth import tolerances
 from synth.controllers.state_feedback import SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
-from synth.linear import LinearModel, SwitchedModel
+from synth.linear import LinearModel, SwitchedModel, discounted
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, closed_loop_rate, margin_rate
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
 from synth.synthesis import search as searchmod
-from synth.synthesis.lqr import solve_riccati
+from synth.synthesis.lqr import check_discount, solve_riccati
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
@@ -121,6 +121,11 @@ class SwitchedH2Design(Design):
         (:func:`mode_closed_loops`): the spectral radius ``max |eig(Ad_i - Bd_i K_i)|``
         on a discrete-time design model, the spectral abscissa
         ``max Re eig(A_i - B_i K_i)`` on a continuous-time one (empty when infeasible).
+    discount : float
+        ``beta`` of the discounted cost ``sum_k beta^k |z_k|^2`` (1: none).  The costs,
+        ``per_mode``, ``check``, ``S``, ``Y`` and the guarantee are those of the scaled modes
+        ``(sqrt(beta) A_i, sqrt(beta) B_i)`` (:func:`synth.synthesis.lqr.discounted`);
+        ``model``, ``design_model`` and ``closed_loop`` are the plant's own.
     """
 
     costs: tuple[QuadraticCost, ...]
@@ -146,6 +151,7 @@ class SwitchedH2Design(Design):
     solver_path: str = "direct"
     total_time: float = 0.0
     closed_loop: tuple[float, ...] = ()
+    discount: float = 1.0
 
     @property
     def stable_alone(self) -> tuple[bool, ...]:
@@ -170,6 +176,7 @@ def lm_h2(
     scheduler: str | None = None,
     progress: bool | None = None,
     metzler: np.ndarray | None = None,
+    discount: float = 1.0,
 ) -> SwitchedH2Design:
     """Switched H2 state feedback by the Lyapunov-Metzler inequalities.
 
@@ -235,6 +242,13 @@ def lm_h2(
         rates): no grid and no search, the design at that point (the coupled Riccati
         equations of a Markov-jump linear system, certified like a grid's best point);
         ``"infeasible"`` when the point has a certificate of infeasibility.
+    discount : float
+        ``beta`` in ``(0, 1]`` of the discounted cost ``sum_k beta^k |z_k|^2`` (a Markov-jump
+        problem in QuantEcon's ``LQMarkov(..., beta=beta)`` form), for a model given in discrete time
+        (``period=None``).  The design runs on the scaled modes ``(sqrt(beta) A_i, sqrt(beta) B_i)``,
+        whose undiscounted cost is the discounted one; the gains and the rule are those of the plant
+        (the argmin of ``x'P_i x`` is the same along ``x_k`` and ``beta^(k/2) x_k``), and the guarantee
+        bounds the discounted cost.  The plant's own loop need not converge (a constant state).
 
     Returns
     -------
@@ -293,6 +307,11 @@ def lm_h2(
     if metzler is not None and (step is not None or search is not None):
         raise ArgumentError("a given Metzler matrix is the design's point: no grid step or search options",
                             argument="metzler")
+    beta = check_discount(discount, model)
+    if beta != 1.0 and not model.is_discrete:
+        raise ArgumentError("expected a plant given in discrete time for a discount factor (a sampled design "
+                            "discounts per sample of a continuous plant: not supported)", argument="discount")
+    plant, model = model, discounted(model, beta)
     pd = problem_data(model, outputs, x0, period=period)
     if metzler is not None:
         pass
@@ -337,15 +356,17 @@ def lm_h2(
                                          scheduler=scheduler, progress=progress)
         candidates = [found.evaluations[k] for k in found.ranked()]
         solver_path = found.solver_path
+    if beta != 1.0:  # the design ran on the scaled modes; the artifact and the simulator see the plant
+        continuous = design_model = plant
     common = {"method": "lm-h2", "model": continuous, "design_model": design_model, "costs": costs,
               "continuous_costs": ccosts, "factors": tuple((np.asarray(E), np.asarray(F)) for E, F in factors),
               "per_mode": per_mode, "grid": res, "search": found, "x0": x0v, "formulation": formulation,
-              "margin": data.margin, "margin_rate": rate, "evaluator": evaluator,
+              "margin": data.margin, "margin_rate": rate, "evaluator": evaluator, "discount": beta,
               "solver": (RICCATI_SOLVER_NAME + (CROSS_CHECK_NAME if cross_check else "")
                          if evaluator == "riccati" else SOLVER_NAME)}
     final = None
     for ev in candidates[:FINAL_CANDIDATES]:
-        final = _certified(data, formulation, ev, design_model, factors, x0v, discrete,
+        final = _certified(data, formulation, ev, pd.design_model, factors, x0v, discrete,
                            cross=cross_check and evaluator == "riccati")
         if final is not None:
             break

@@ -17,7 +17,7 @@ import scipy.linalg
 
 from synth.controllers.state_feedback import StateFeedback
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, discounted
 from synth.sampling import QuadraticCost, require_input_weight
 from synth.synthesis.result import OPTIMAL, UNSTABLE, Design
 
@@ -165,17 +165,6 @@ def solve_riccati(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, 
             argument="cost.Q",
         )
     return P, K
-
-
-def discounted(model: LinearModel, discount: float) -> LinearModel:
-    """``(sqrt(beta) A, sqrt(beta) B)``: the model whose undiscounted cost is ``model``'s discounted one
-    (``beta^k |z_k|^2`` along ``x_{k+1} = A x_k + B u_k`` is ``|z~_k|^2`` along the scaled model, with
-    ``x~_k = beta^(k/2) x_k``)."""
-    if discount == 1.0:
-        return model
-    r = float(np.sqrt(discount))
-    return LinearModel(r * model.A, r * model.B, model.period, state_names=model.state_names,
-                       input_names=model.input_names)
 
 
 def check_discount(discount, model: LinearModel) -> float:
