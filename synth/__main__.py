@@ -1,5 +1,3 @@
-import sys
+from synth.cli import run
 
-from synth.cli import main
-
-sys.exit(main())
+run()

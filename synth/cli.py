@@ -343,6 +343,7 @@ def cmd_solve(args) -> int:
         write_artifact(art, out)
     except ArgumentError as exc:
         return _err(_flag(exc, "--out"))
+    _WRITTEN.append(str(out))
     code = EXIT_OK if solved.design.status == "optimal" else EXIT_FAIL
     if args.json:
         import json
@@ -994,6 +995,10 @@ def _name(art: dict) -> str:
     return _UNSAFE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), name)
 
 
+#: The files this command has written whole (atomically), for the message of a late Ctrl-C.
+_WRITTEN: list[str] = []
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``synth`` console script."""
     import signal
@@ -1003,6 +1008,7 @@ def main(argv: list[str] | None = None) -> int:
 
     _one_blas_thread()
     _quiet_resource_tracker()
+    _WRITTEN.clear()
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -1029,7 +1035,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return handler[args.command](args)
     except KeyboardInterrupt:
-        print("synth: interrupted; nothing was written", file=sys.stderr)
+        done = f"{', '.join(_WRITTEN)} was written whole" if _WRITTEN else "nothing was written"
+        print(f"synth: interrupted; {done}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except _Terminated:
         print("synth: terminated; nothing was written", file=sys.stderr)
@@ -1047,6 +1054,27 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+def run() -> None:
+    """The ``synth`` console script: :func:`main`, then the interpreter's exit with its code.
+
+    Once the command is done (its files written, its summary printed), the interpreter still joins
+    the worker pools' threads; a Ctrl-C there used to print ``Exception ignored in: <module
+    'threading'>`` and a traceback.  The default action of SIGINT is restored first, so such a
+    Ctrl-C ends the process at once and quietly, as it ends any Unix tool (exit status 130 in a
+    shell); the command's output is already complete.
+    """
+    import signal
+
+    try:
+        code = main()
+    except KeyboardInterrupt:  # between the command's own handler and here: its work is done
+        code = EXIT_INTERRUPTED
+    finally:
+        if _main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+    sys.exit(code)
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A warning as one line on stderr, ``synth: warning: ...`` (no source line)."""
     print(f"synth: warning: {message}", file=sys.stderr)
@@ -1059,4 +1087,4 @@ def _main_thread() -> bool:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

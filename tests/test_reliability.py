@@ -314,6 +314,44 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path):
     assert err.strip().splitlines()[-1] == "synth: interrupted; nothing was written"
 
 
+@pytest.mark.slow  # five runs of a small grid with two workers (about 10 s)
+def test_ctrl_c_while_the_interpreter_shuts_down_is_quiet(tmp_path):
+    """Issue 16 section 4: a Ctrl-C after the summary, while the interpreter joins the worker pools'
+    threads, printed "Exception ignored in: <module 'threading'>" and a traceback; now it ends the
+    process quietly (the default action of SIGINT), or the process has already exited 0."""
+    out = tmp_path / "a.json"
+    for _ in range(5):
+        p = subprocess.Popen([*SYNTH, "solve", str(PLANTS_DIR / "ip02-networked-h2.toml"), "--out", str(out),
+                              "--jobs", "2"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.default_int_handler))
+        for line in p.stdout:
+            if "written to" in line:
+                p.send_signal(signal.SIGINT)
+                break
+        _, err = p.communicate(timeout=60)
+        assert "Traceback" not in err and "Exception ignored" not in err
+        # done, or killed quietly while shutting down, or interrupted in the summary's last lines
+        assert p.returncode in (0, -signal.SIGINT, 130)
+        if p.returncode == 130 and err.strip():  # (130 and nothing said: after the command returned)
+            assert err.strip().splitlines()[-1] == f"synth: interrupted; {out} was written whole"
+        assert json.loads(out.read_text())["status"] == "optimal"   # written whole before the summary
+
+
+def test_the_console_script_restores_the_default_ctrl_c_before_exiting(monkeypatch):
+    """``synth.cli.run`` (the console script) exits with main()'s code, SIGINT at its default action."""
+    from synth import cli
+
+    monkeypatch.setattr(cli, "main", lambda: 3)
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        with pytest.raises(SystemExit) as stop:
+            cli.run()
+        assert stop.value.code == 3 and signal.getsignal(signal.SIGINT) is signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 # -- 5. methods on plants they are not for ------------------------------------------------------------
 
 @pytest.mark.parametrize("method, plant, extra", [
