@@ -49,7 +49,7 @@ __all__ = ["Check", "Rebuilt", "rebuild", "verify_artifact"]
 
 
 #: The artifact's entries of results (as opposed to inputs, which verify rebuilds from).
-RESULT_ENTRIES = ("costs", "certificates", "grid", "search", "analysis", "extra")
+RESULT_ENTRIES = ("costs", "certificates", "grid", "search", "analysis", "extra", "network")
 
 
 def _passed_claim(art: dict[str, Any]) -> list[Check]:

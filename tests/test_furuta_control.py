@@ -328,3 +328,26 @@ def test_sublevel_certificate_follows_the_designed_gain(plant):
     assert cert["details"]["K"] == pytest.approx(K.ravel().tolist(), rel=1e-12)
     assert not np.allclose(K, APPENDIX_C_K, atol=1e-2)   # another design than the seed's
     assert cert["details"]["lyapunov_of_linearization_negative"] and cert["theta_u_deg"] > 0
+
+
+def test_an_edited_region_of_attraction_fails_verify(tmp_path, capsys):
+    """Issue 16 section 5: a region edited beyond its sweep passed as "as stored, 0 runs"; its extent is
+    now re-derived from the stored outcomes (and must be a point of the sweep)."""
+    import json
+
+    from synth.cli import main
+
+    text = (PLANTS_DIR / "furuta-lqr.toml").read_text()
+    text += "\n[analysis]\ntheta_u_max_deg = 10.0\ntheta_u_step_deg = 10.0\nt_final = 3.0\n"
+    spec, out = tmp_path / "roa.toml", tmp_path / "roa.json"
+    spec.write_text(text)
+    assert main(["solve", str(spec), "--out", str(out), "-q"]) == 0
+    art = json.loads(out.read_text())
+    assert art["analysis"]["region_of_attraction"]["theta_u_deg"] == 10.0
+    art["analysis"]["region_of_attraction"]["theta_u_deg"] = 80.0
+    out.write_text(json.dumps(art))
+    assert main(["verify", str(out)]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    extent = next(li for li in lines if li.startswith("region of attraction: extent re-derived"))
+    assert "FAIL" in extent and "theta_u_deg stored 80.0, re-derived 10" in extent
+    assert "not a point of the sweep" in next(li for li in lines if li.startswith("region of attraction: its boundary"))

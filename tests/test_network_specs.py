@@ -346,6 +346,35 @@ def test_tampered_artifact_fails_its_row_without_a_traceback(pair_artifact, tmp_
     assert "FAIL" in line, (what, line)
 
 
+def test_every_stored_reference_field_is_compared(pair_artifact, tmp_path, capsys):
+    """Issue 16 section 5: fields that verify passed without comparing (each edit fails the row that
+    re-derives its entry; one verify for all of them, each in a different row)."""
+    _, art = pair_artifact
+
+    def edit(a):
+        c, n = a["costs"], a["network"]
+        c["relaxed_dp"]["value"] *= 1.1
+        c["best_periodic"]["max_length"] += 1
+        c["per_mode"] = [1.0] * len(c["per_mode"])
+        n["dedicated"]["per_member"][0] *= 1.5
+        n["round_robin"]["monodromy_radius"] *= 1.1
+        n["simulated"]["share"] = n["simulated"]["share"][::-1] if n["simulated"]["share"][0] != \
+            n["simulated"]["share"][-1] else [0.9, 0.1]
+        n["members"][0]["states"] = [0, 5]
+
+    assert main(["verify", _tampered(tmp_path, art, edit)]) == 1
+    out = capsys.readouterr().out.splitlines()
+    for row, field in [("relaxed-DP coordinator: certified bound re-derived", "costs.relaxed_dp.value"),
+                       ("best periodic schedule re-derived", "costs.best_periodic.max_length"),
+                       ("single-mode costs re-derived", "costs.per_mode"),
+                       ("dedicated channels re-derived", "network.dedicated.per_member"),
+                       ("round robin re-derived", "network.round_robin.monodromy_radius"),
+                       ("coordinator on the sampled model from xi0", "network.simulated.share"),
+                       ("members' state and held-input slices", "network.members[0].states")]:
+        line = next(li for li in out if li.startswith(row))
+        assert "FAIL" in line and field in line, (row, line)
+
+
 def test_plot_and_simulate_a_network_artifact(pair_artifact, tmp_path, capsys):
     """Also: a member's name is drawn as written ("$\\frac$" made matplotlib's mathtext parser raise,
     issue 16 section 4)."""

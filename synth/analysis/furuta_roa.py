@@ -255,13 +255,21 @@ def sweep_theta_u(
                      chunk=chunk, rtol=rtol, atol=atol, progress=bar)
     finally:
         bar.close()
-    ok = np.array([o == CONVERGED for o in out])
-    pos, neg = _contiguous(grid, ok)
-    inside = (grid <= pos) & (grid >= -neg)
-    islands = int(np.count_nonzero(ok & ~inside))
+    theta, pos, neg, islands = extent(grid, out)
     settings = {"t_final": t_final, "saturation": saturation, "cutoff": cutoff, "step_deg": step_deg,
                 "criterion": dict(CRITERION)}
-    return RegionOfAttraction(label, grid, tuple(out), min(pos, neg), pos, neg, islands, settings)
+    return RegionOfAttraction(label, grid, tuple(out), theta, pos, neg, islands, settings)
+
+
+def extent(grid_deg: np.ndarray, outcomes: Sequence[str]) -> tuple[float, float, float, int]:
+    """``(theta_u_deg, positive_deg, negative_deg, islands)`` of a sweep's outcomes
+    (:class:`RegionOfAttraction`): the contiguous converged extent on each side of 0, its smaller
+    side, and the converged points outside it."""
+    grid = np.asarray(grid_deg, float)
+    ok = np.array([o == CONVERGED for o in outcomes], dtype=bool)
+    pos, neg = _contiguous(grid, ok)
+    inside = (grid <= pos) & (grid >= -neg)
+    return min(pos, neg), pos, neg, int(np.count_nonzero(ok & ~inside))
 
 
 def sweep_slice(

@@ -33,7 +33,7 @@ def analysis_rows(rb: Rebuilt, controller_for: Callable[[float | None], Any],
     converged) and the next grid points beyond them (stored as not converged, when swept); every
     other run of the sweep, and the 2-D slice, are listed as not re-checked.
     """
-    from synth.analysis.furuta_roa import outcome
+    from synth.analysis.furuta_roa import extent, outcome
 
     a = rb.art.get("analysis") or {}
     rows: list[Check] = []
@@ -49,9 +49,10 @@ def analysis_rows(rb: Rebuilt, controller_for: Callable[[float | None], Any],
         grid = np.asarray(roa["grid_deg"], float)
         outcomes = list(roa["outcomes"])
         edge = float(roa["theta_u_deg"])
+        rows.append(_extent_row(roa, extent(grid, outcomes) if len(outcomes) == grid.size else None))
         step = float(s.get("step_deg") or (np.min(np.diff(np.sort(grid))) if grid.size > 1 else 1.0))
         picks = [g for g in (edge, -edge, edge + step, -edge - step) if np.any(np.isclose(grid, g))]
-        wrong = []
+        wrong = [] if np.any(np.isclose(grid, edge)) else [f"theta_u_deg {edge:g} is not a point of the sweep"]
         for g in dict.fromkeys(picks):
             k = int(np.argmin(np.abs(grid - g)))
             x0 = np.array([0.0, 0.0, math.radians(g), 0.0])
@@ -71,3 +72,17 @@ def analysis_rows(rb: Rebuilt, controller_for: Callable[[float | None], Any],
                           f"= {float(stored['theta_u_deg']):.6g} deg (stored)", ok,
                           f"{stored.get('label', '')}: bounded by {getattr(cert, 'limiting', '-')}"))
     return rows
+
+
+def _extent_row(roa: dict, again: tuple[float, float, float, int] | None) -> Check:
+    """``theta_u_deg``, ``positive_deg``, ``negative_deg`` and ``islands`` of the sweep re-derived from its
+    stored outcomes (the boundary runs above then check the outcomes themselves)."""
+    keys = ("theta_u_deg", "positive_deg", "negative_deg", "islands")
+    if again is None:
+        return Check("region of attraction: extent re-derived from the sweep's outcomes", "malformed",
+                     "one outcome per grid point", False, "analysis.region_of_attraction.outcomes")
+    bad = [f"{k} stored {roa.get(k)!r}, re-derived {v:g}" for k, v in zip(keys, again)
+           if not isinstance(roa.get(k), (int, float)) or isinstance(roa.get(k), bool) or abs(roa[k] - v) > 1e-9]
+    return Check("region of attraction: extent re-derived from the sweep's outcomes", len(bad), "0 mismatches",
+                 not bad, "; ".join(bad) or f"{again[0]:g} deg (+{again[1]:g} / -{again[2]:g}), "
+                 f"{again[3]} converged points outside it")

@@ -331,6 +331,33 @@ def _match(name: str, stored, again, *, rtol: float, detail: str = "") -> Check:
     return Check(name, rel, f"<= {rtol:g} (relative)", bool(rel <= rtol), shown + (f"; {detail}" if detail else ""))
 
 
+def _same(stored: Any, again: Any, rtol: float) -> bool:
+    """A stored field equals its re-derived value: numbers to ``rtol`` (integers and flags exactly),
+    lists element by element, anything else exactly."""
+    if isinstance(again, (list, tuple)):
+        return (isinstance(stored, list) and len(stored) == len(again)
+                and all(_same(a, b, rtol) for a, b in zip(stored, again)))
+    if isinstance(again, bool) or isinstance(stored, bool) or again is None or isinstance(again, str):
+        return stored == again and type(stored) is type(again)
+    if isinstance(again, (int, np.integer)):
+        return isinstance(stored, int) and not isinstance(stored, bool) and stored == int(again)
+    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
+        return False
+    return _rel(float(stored), float(again)) <= rtol
+
+
+def _fields(row: Check, stored: Any, again: dict[str, Any], where: str, *, rtol: float = REFERENCE_MATCH) -> Check:
+    """``row``, failed when a field of the stored entry ``where`` differs from its re-derived value
+    (:func:`_same`): every field the artifact states there is compared, not only the row's figure."""
+    if not isinstance(stored, dict):
+        return row
+    bad = [k for k, v in again.items() if k in stored and not _same(stored[k], v, rtol)]
+    if not bad:
+        return row
+    said = "; ".join(f"stored {where}.{k} = {str(stored[k])[:40]}, re-derived {str(again[k])[:40]}" for k in bad)
+    return dataclasses.replace(row, passed=False, detail=f"{row.detail}; {said}")
+
+
 def _cost(v) -> float | None:
     return None if v is None or not np.isfinite(v) else float(v)
 
@@ -367,6 +394,7 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
                       err, f"<= {1e-10 * scale:.3g}", err <= 1e-10 * scale,
                       f"T = {net.period:g} s; the shared channel's modes are checked next"))
     rows.append(_modes_row(art, net))
+    rows.append(_layout_row(art, net))
 
     # --- the certificate ---------------------------------------------------------------
     ctrl = rb.controller
@@ -394,6 +422,7 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
     stored_g = costs.get("guaranteed")
     rows.append(_match("guaranteed cost = min_i xi0' P_i xi0 [(76)]", stored_g, guaranteed, rtol=1e-9,
                        detail="xi0: the members' initial deviations, no input held yet"))
+    rows.append(_per_mode_row(costs, net))
 
     # --- the references ------------------------------------------------------------------
     refs_rows, refs = _reference_rows(rb, refs, costs)
@@ -460,6 +489,36 @@ def _modes_row(art: dict, net: NetworkModel) -> Check:
                  f"<= {MODEL_MATCH:g} (relative)", bool(worst <= MODEL_MATCH), "; ".join(parts))
 
 
+def _layout_row(art: dict, net: NetworkModel) -> Check:
+    """``network.members[i].states`` / ``.inputs``: each member's slices of the augmented state, as the
+    network model lays them out again."""
+    stored = (art.get("network") or {}).get("members") or []
+    row = Check("members' state and held-input slices as the network model lays them out", 0.0, "equal", True,
+                ", ".join(f"{m.name} states {net.states[i][0]}..{net.states[i][1] - 1}, input "
+                          f"{net.inputs[i][0]}..{net.inputs[i][1] - 1}" for i, m in enumerate(net.members)))
+    for i in range(net.modes):
+        entry = stored[i] if i < len(stored) else None
+        row = _fields(row, entry, {"states": list(net.states[i]), "inputs": list(net.inputs[i]),
+                                   "name": net.members[i].name}, f"network.members[{i}]")
+    return dataclasses.replace(row, value=0.0 if row.passed else 1.0)
+
+
+def _per_mode_row(costs: dict, net: NetworkModel) -> Check:
+    """``costs.per_mode``: each member served for ever, its sampled LQR cost from xi0 (none without a
+    stabilizing solution: the others' held inputs stay)."""
+    from synth.synthesis.lm_h2 import single_mode_solution
+
+    again = []
+    for i in range(net.modes):
+        with np.errstate(all="ignore"):
+            sol = single_mode_solution(LinearModel(net.A[i], net.B[i], net.period), net.costs[i])
+        again.append(None if sol is None else float(net.x0 @ sol[0] @ net.x0))
+    row = Check("single-mode costs re-derived (each member served for ever)", 0.0, f"<= {REFERENCE_MATCH:g}", True,
+                ", ".join("none" if c is None else f"{c:.8g}" for c in again))
+    row = _fields(row, costs, {"per_mode": again}, "costs")
+    return dataclasses.replace(row, value=0.0 if row.passed else 1.0)
+
+
 def _modes_radius_row(art: dict, net: NetworkModel, ctrl: NetworkCoordinator) -> Check:
     """``network.modes``: each mode's closed-loop spectral radius and "stable alone"."""
     stored = (art.get("network") or {}).get("modes") or []
@@ -506,13 +565,20 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
     rr = refs.round_robin
     rows = []
     ded = refs.dedicated
-    rows.append(_match("dedicated channels re-derived (sampled LQR per member, a lower bound)", costs.get("dedicated"),
-                       ded.total, rtol=REFERENCE_MATCH,
-                       detail="per member " + ", ".join(f"{c:.6g}" for c in ded.costs)))
+    net_entry = rb.art.get("network") or {}
+    rows.append(_fields(_match("dedicated channels re-derived (sampled LQR per member, a lower bound)",
+                               costs.get("dedicated"), ded.total, rtol=REFERENCE_MATCH,
+                               detail="per member " + ", ".join(f"{c:.6g}" for c in ded.costs)),
+                        net_entry.get("dedicated"), {"per_member": [float(c) for c in ded.costs]}, "network.dedicated"))
     how = (f"every cyclic order ({len(rr.evaluated)})" if rr.method == "exhaustive" else
            f"local search, {len(rr.evaluated)} orders tried, stopped by {rr.stopped_by}")
-    rows.append(_match("round robin re-derived (periodic Riccati, best start)", costs.get("round_robin"),
-                       _cost(rr.cost), rtol=REFERENCE_MATCH, detail=f"schedule {_names(rr.schedule, rb)}; {how}"))
+    rr_again = {"schedule": None if rr.schedule is None else list(rr.schedule),
+                "monodromy_radius": None if rr.solution is None else float(rr.solution.monodromy_radius),
+                "search": rr.method, "orders_tried": len(rr.evaluated), "stopped_by": rr.stopped_by}
+    rows.append(_fields(_match("round robin re-derived (periodic Riccati, best start)", costs.get("round_robin"),
+                               _cost(rr.cost), rtol=REFERENCE_MATCH,
+                               detail=f"schedule {_names(rr.schedule, rb)}; {how}"),
+                        net_entry.get("round_robin"), rr_again, "network.round_robin"))
     bp_stored = costs.get("best_periodic") or {}
     bp = refs.best_periodic
     L = refs.max_length
@@ -530,16 +596,22 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
     if not same:
         row = dataclasses.replace(row, passed=False,
                                   detail=row.detail + f"; stored schedule {bp_stored.get('schedule')}")
-    for key, again in (("stopped_by", bp.stopped_by), ("complete_length", bp.complete_length)):
-        if key in bp_stored and bp_stored[key] != again:
-            row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored {key} {bp_stored[key]!r}")
-    rows.append(row)
+    rows.append(_fields(row, bp_stored, {
+        "max_length": refs.max_length, "budget": refs.budget,
+        "period": None if bp.schedule is None else len(bp.schedule), "complete_length": bp.complete_length,
+        "longest": bp.longest, "considered": bp.considered, "solved": len(bp.evaluated) - bp.seeded,
+        "seeded": bp.seeded, "seed_source": refs.seed_source, "stopped_by": bp.stopped_by}, "costs.best_periodic"))
     dp = refs.relaxed_dp
     dp_stored = costs.get("relaxed_dp") or {}
-    rows.append(_match("relaxed-DP coordinator: certified bound re-derived [Zhang, Hu, Abate 2009]",
-                       dp_stored.get("bound"), _cost(dp.bound), rtol=REFERENCE_MATCH,
-                       detail=f"{len(dp.modes)} virtual modes, {dp.iterations} iterations, stopped: {dp.stopped_by} "
-                              f"(at most {dp.max_set} quadratics)"))
+    rows.append(_fields(_match("relaxed-DP coordinator: certified bound re-derived [Zhang, Hu, Abate 2009]",
+                               dp_stored.get("bound"), _cost(dp.bound), rtol=REFERENCE_MATCH,
+                               detail=f"{len(dp.modes)} virtual modes, {dp.iterations} iterations, stopped: "
+                                      f"{dp.stopped_by} (at most {dp.max_set} quadratics); value "
+                                      f"{'none' if _cost(dp.value) is None else f'{dp.value:.8g}'}, "
+                                      f"status {dp.status}"),
+                        dp_stored, {"value": _cost(dp.value), "status": dp.status, "virtual_modes": len(dp.modes),
+                                    "iterations": dp.iterations, "steps": refs.steps, "stopped_by": dp.stopped_by,
+                                    "max_set": dp.max_set}, "costs.relaxed_dp"))
     cert = dp.certificate
     dp_sim = None
     if cert is not None and cert.lyapunov:
@@ -641,9 +713,12 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
     row = _match("coordinator on the sampled model from xi0: cost re-derived", stored.get("cost"), disc.cost,
                  rtol=REFERENCE_MATCH, detail=f"{steps} steps; served " + ", ".join(
                      f"{n} {int(c)}" for n, c in zip(names, served)))
-    if stored.get("served") is not None and list(stored["served"]) != [int(v) for v in served]:
-        row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored served {stored['served']}")
-    rows.append(row)
+    head = stored.get("schedule_head")
+    rows.append(_fields(row, stored, {
+        "steps": steps, "served": [int(v) for v in served],
+        "share": [float(v) / max(1, len(disc.modes)) for v in served],
+        "schedule_head": [int(i) for i in disc.modes[:len(head)]] if isinstance(head, list) else None},
+        "network.simulated"))
     simulated["coordinator (sampled)"] = disc.cost
 
     sim = art.get("simulation") or {}

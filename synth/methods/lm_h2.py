@@ -87,7 +87,11 @@ class LMH2(Method):
     #: re-derived and compared by the rows of :func:`synth.checks.switched.switched_checks` (the grid
     #: costs only up to a sample on big grids, so they stay listed)
     rechecked = frozenset({"costs", "certificates.closed_loop_spectral_radius",
-                           "certificates.closed_loop_spectral_abscissa"})
+                           "certificates.closed_loop_spectral_abscissa",
+                           # a network's entries, compared by synth.checks.network (its members' E, F, x0
+                           # are the design's data, rebuilt into the network model)
+                           "network.members", "network.round_robin", "network.dedicated", "network.modes",
+                           "network.simulated"})
 
     def parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
         cross = sf.boolean(table.get("cross_check", False), "design.cross_check")
