@@ -492,6 +492,95 @@ def solve_verify_case(text: Callable[[Path], str]) -> Case:
     return case
 
 
+#: QuantEcon's LQMarkov test problems (``quantecon/tests/test_lqcontrol.py``, ``TestLQMarkov``): beta = 0.95
+#: and a given transition matrix; the matrix case has a constant state and a rank-one loss.
+MARKOV_SCALAR = """\
+[plant]
+model = "switched"
+discrete = true
+[[plant.modes]]
+A = [[0.95]]
+B = [[-1.0]]
+[[plant.modes]]
+A = [[0.9]]
+B = [[-0.5]]
+[design]
+method = "lm-h2"
+x0 = [2.0]
+discount = 0.95
+metzler = [[0.8, 0.2], [0.2, 0.8]]
+[[design.outputs]]
+E = [[1.0], [0.0]]
+F = [[0.0], [1.0]]
+[[design.outputs]]
+E = [[0.7071067811865476], [0.0]]
+F = [[0.0], [0.7071067811865476]]
+"""
+MARKOV_MATRIX = """\
+[plant]
+model = "switched"
+discrete = true
+[[plant.modes]]
+A = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 5.0, 0.8]]
+B = [[1.0], [0.0], [0.0]]
+[[plant.modes]]
+A = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 5.0, 0.8]]
+B = [[1.0], [0.0], [0.0]]
+[design]
+method = "lm-h2"
+x0 = [1000.0, 1.0, 25.0]
+discount = 0.95
+metzler = [[0.8, 0.2], [0.2, 0.8]]
+[[design.outputs]]
+E = [[1.0, 0.0, 1.0]]
+F = [[-0.97]]
+[[design.outputs]]
+E = [[1.0, 0.0, 1.0]]
+F = [[-0.933]]
+"""
+
+
+def markov_case(text: str, F: list[float]) -> Case:
+    """Solve and verify a QuantEcon Markov-jump problem; the note compares the gains with theirs."""
+    def case(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
+        row = solve_verify_case(lambda a: text)(checkout, tmp, after)
+        if row.get("artifact_written"):
+            gains = [g for K in json.loads((tmp / "a.json").read_text())["controller"]["gains"] for g in K[0]]
+            row["note"] = f"largest gain deviation from QuantEcon's {max(abs(a - b) for a, b in zip(gains, F)):.1e}"
+        return row
+    return case
+
+
+def tampered_case(spec: str, path: tuple, value: Any) -> Case:
+    """Solve a shipped spec, set one stored field of its artifact, and verify it (exit 0: unnoticed)."""
+    def case(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
+        row = solve_case(lambda a: (a / "plants" / spec).read_text())(checkout, tmp, after)
+        art = json.loads((tmp / "a.json").read_text())
+        where = art
+        for key in path[:-1]:
+            where = where[key]
+        where[path[-1]] = value
+        (tmp / "a.json").write_text(json.dumps(art))
+        row = run(checkout, ["verify", "a.json"], tmp)
+        row["note"] = "unnoticed" if row["exit"] == 0 else "a row fails"
+        return row
+    return case
+
+
+ROA_SMALL = "\n[analysis]\ntheta_u_max_deg = 10.0\ntheta_u_step_deg = 10.0\nt_final = 3.0\n"
+
+
+def roa_tampered(checkout: Path, tmp: Path, after: Path) -> dict[str, Any]:
+    """A Furuta LQR with a small region sweep, its region edited from 10 to 80 degrees, verified."""
+    solve_case(lambda a: (a / "plants" / "furuta-lqr.toml").read_text() + ROA_SMALL)(checkout, tmp, after)
+    art = json.loads((tmp / "a.json").read_text())
+    art["analysis"]["region_of_attraction"]["theta_u_deg"] = 80.0
+    (tmp / "a.json").write_text(json.dumps(art))
+    row = run(checkout, ["verify", "a.json"], tmp)
+    row["note"] = "unnoticed" if row["exit"] == 0 else "a row fails"
+    return row
+
+
 #: The classes of issue 16 (bounded work, tracebacks, networks at scale), compared with the checkout
 #: before the session that took them on (``--classes 8,9``).
 CLASSES_16: list[tuple[str, list[tuple[str, Case]]]] = [
@@ -507,6 +596,27 @@ CLASSES_16: list[tuple[str, list[tuple[str, Case]]]] = [
     ("9. Networks at scale: IP02 carts on one channel (issue 15)", [
         ("4 carts, T = 0.05 s: solve, verify", solve_verify_case(lambda a: cart_spec(4, 0.05))),
         ("8 carts, T = 0.02 s: solve, verify", solve_verify_case(lambda a: cart_spec(8, 0.02))),
+    ]),
+    ("10. Published cases and claims verify must compare (issue 16 sections 2 and 5)", [
+        ("QuantEcon LQMarkov scalar, beta 0.95: solve, verify",
+         markov_case(MARKOV_SCALAR, [-0.54745226, -0.64156734])),
+        ("QuantEcon LQMarkov matrix (constant state): solve, verify",
+         markov_case(MARKOV_MATRIX, [-0.98417975, 19.23774624, -0.83061122, -1.01410488, 21.6197524, -0.83758363])),
+        ("trio: costs.relaxed_dp.value x 1.1", tampered_case("ip02-trio-network.toml", ("costs", "relaxed_dp", "value"),
+                                                              0.44)),
+        ("trio: costs.relaxed_dp.virtual_modes + 3",
+         tampered_case("ip02-trio-network.toml", ("costs", "relaxed_dp", "virtual_modes"), 89)),
+        ("trio: network.dedicated.per_member edited",
+         tampered_case("ip02-trio-network.toml", ("network", "dedicated", "per_member"), [0.2, 0.1, 0.03])),
+        ("trio: costs.best_periodic.max_length + 1",
+         tampered_case("ip02-trio-network.toml", ("costs", "best_periodic", "max_length"), 13)),
+        ("trio: network.simulated.share edited",
+         tampered_case("ip02-trio-network.toml", ("network", "simulated", "share"), [0.5, 0.25, 0.25])),
+        ("trio: network.round_robin.monodromy_radius = 0.9",
+         tampered_case("ip02-trio-network.toml", ("network", "round_robin", "monodromy_radius"), 0.9)),
+        ("trio: costs.per_mode = [1, 1, 1]",
+         tampered_case("ip02-trio-network.toml", ("costs", "per_mode"), [1.0, 1.0, 1.0])),
+        ("Furuta region of attraction 10 -> 80 deg", roa_tampered),
     ]),
 ]
 
@@ -608,7 +718,7 @@ def markdown(results: list[dict[str, Any]], header: dict[str, str], issue: str =
         f"# Reliability: before and after (issue {issue})",
         "",
         (f"Generated by `PYTHONPATH=. python benchmarks/reliability.py --before DIR"
-         f"{' --classes 8,9' if issue == '16' else ''}`; "
+         f"{header.get('classes', '')}`; "
          f"before = commit {header['before']}, after = commit {header['after']}."),
         "",
         f"Machine: {header['machine']}. Date: {header['date']}. Total run time {header['total_s']} s.",
@@ -653,13 +763,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--after", type=Path, default=ROOT, help="checkout to compare (default: this repository)")
     p.add_argument("--out", type=Path, default=ROOT / "docs", help="folder for reliability.md and .json")
     p.add_argument("--only", help="run only the cases whose name contains this text")
-    p.add_argument("--classes", help="comma-separated class numbers (1-7: issue 10, the default; 8-9: issue 16 "
+    p.add_argument("--classes", help="comma-separated class numbers (1-7: issue 10, the default; 8-10: issue 16 "
                    "and the networks of issue 15, written to reliability-16.md)")
     args = p.parse_args(argv)
     wanted = None if not args.classes else {int(c) for c in args.classes.split(",")}
     classes = [c for c in CLASSES + CLASSES_16 if (wanted is None and c in CLASSES)
                or (wanted is not None and int(c[0].split(".")[0]) in wanted)]
-    stem = "reliability" if all(c in CLASSES for c in classes) else "reliability-16"
+    numbers = {int(c[0].split(".")[0]) for c in classes}
+    # class 10 was measured against the start of a later session than 8 and 9: a page of its own
+    stem = ("reliability" if all(c in CLASSES for c in classes) else
+            "reliability-16-claims" if numbers == {10} else "reliability-16")
     before, after = args.before.resolve(), args.after.resolve()
     t0 = time.perf_counter()
     results = []
@@ -683,6 +796,7 @@ def main(argv: list[str] | None = None) -> int:
         "machine": machine(),
         "date": datetime.date.today().isoformat(),
         "total_s": f"{time.perf_counter() - t0:.0f}",
+        "classes": f" --classes {args.classes}" if args.classes else "",
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"{stem}.json").write_text(json.dumps({**header, "timeout_s": TIMEOUT, "cases": results},
