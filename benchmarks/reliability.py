@@ -617,6 +617,9 @@ CLASSES_16: list[tuple[str, list[tuple[str, Case]]]] = [
         ("trio: costs.per_mode = [1, 1, 1]",
          tampered_case("ip02-trio-network.toml", ("costs", "per_mode"), [1.0, 1.0, 1.0])),
         ("Furuta region of attraction 10 -> 80 deg", roa_tampered),
+        ("pair network sampled every 1e-9 s (section 7)",
+         solve_case(lambda a: (a / "plants" / "ip02-pair-network.toml").read_text().replace("period = 0.1",
+                                                                                           "period = 1e-9"))),
     ]),
 ]
 

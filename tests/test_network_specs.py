@@ -346,6 +346,18 @@ def test_tampered_artifact_fails_its_row_without_a_traceback(pair_artifact, tmp_
     assert "FAIL" in line, (what, line)
 
 
+def test_a_period_no_member_resolves_is_refused_at_once(tmp_path, capsys):
+    """Issue 16 section 7: a network sampled every 1e-9 s ran its references and its grid (187 s on the
+    reporter's machine) and answered "infeasible"; as for one plant, the period is refused in one line
+    before any work, naming the key and the shortest period the fastest member's loop resolves."""
+    spec, out = tmp_path / "p.toml", tmp_path / "p.json"
+    spec.write_text((PLANTS_DIR / "ip02-pair-network.toml").read_text().replace("period = 0.1", "period = 1e-9"))
+    assert main(["solve", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sampling.period: the sampling period 1e-09 s is too short" in err[0]
+    assert "use a period of at least" in err[0] and not out.exists()
+
+
 def test_every_stored_reference_field_is_compared(pair_artifact, tmp_path, capsys):
     """Issue 16 section 5: fields that verify passed without comparing (each edit fails the row that
     re-derives its entry; one verify for all of them, each in a different row)."""

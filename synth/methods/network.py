@@ -92,7 +92,7 @@ def solve(section: NetworkSection, plant, *, period: float | None, jobs: int | N
     search = None if section.search is None else SearchOptions(**section.search)
     keys = {"step": "design.grid.step", "search": "design.search", "evaluator": "design.evaluator",
             "formulation": "design.formulation", "sampled": "plant.members", "x0": "plant.members",
-            "costs": "plant.members", "network": "plant"}
+            "period": "sampling.period", "costs": "plant.members", "network": "plant"}
     with sf.spec_keys(keys, default="design"):
         return network_h2(net, step=section.grid_step, search=search, evaluator=section.evaluator,
                           formulation=section.formulation, cross_check=section.cross_check, jobs=jobs,

@@ -548,19 +548,32 @@ def _output_cost(E: np.ndarray, F: np.ndarray, i: int) -> QuadraticCost:
 
 
 def _check_period_resolves(model: LinearModel | SwitchedModel, singles: Sequence, period: float) -> None:
-    """Refuse a sampling period so short that no mode's optimal loop decays measurably in a period.
-
-    The strict inequalities ask ``x' P x`` to decay by the margin in every period; when the fastest
-    single-mode closed loop decays by less than :data:`synth.tolerances.LM_STEP_RESOLUTION` of it per
-    period (a period some seven decades below the closed loop's time constant), that decay is at the
-    rounding level of the check and no point can be certified.  Modes without a stabilizing
-    single-mode solution (a plant stabilized by switching alone) are not judged.
-    """
+    """Refuse a sampling period so short that no mode's optimal loop decays measurably in a period
+    (:func:`check_period_resolves` on the modes of ``model`` and their single-mode solutions)."""
     A, B = plant_matrices(model)
     N = len(singles)
     As = A if isinstance(A, list) else [A] * N
     Bs = B if isinstance(B, list) else [B] * N
-    rates = [closed_loop_rate(Ai, Bi, [s[1]], discrete=True) for Ai, Bi, s in zip(As, Bs, singles) if s is not None]
+    check_period_resolves([(Ai, Bi, None if s is None else s[1]) for Ai, Bi, s in zip(As, Bs, singles)], period)
+
+
+def check_period_resolves(loops: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None]], period: float) -> None:
+    """Refuse a sampling period so short that no loop decays measurably in a period.
+
+    The strict inequalities ask ``x' P x`` to decay by the margin in every period; when the fastest
+    of the given closed loops ``(Ad_i, Bd_i, K_i)`` (each mode's, or each network member's, optimal
+    single-mode loop) decays by less than :data:`synth.tolerances.LM_STEP_RESOLUTION` of it per
+    period (a period some seven decades below the closed loop's time constant), that decay is at the
+    rounding level of the check and no point can be certified.  Loops without a gain (``K_i``
+    ``None``: no stabilizing single-mode solution, a plant stabilized by switching alone) are not
+    judged.
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``period``, with the shortest period the fastest loop resolves.
+    """
+    rates = [closed_loop_rate(Ai, Bi, [K], discrete=True) for Ai, Bi, K in loops if K is not None]
     rates = [r for r in rates if r is not None]
     if not rates:
         return

@@ -78,7 +78,7 @@ from synth.sampling import discretize
 from synth.synthesis import grid as gridmod
 from synth.synthesis import schedules as sc
 from synth.synthesis import search as searchmod
-from synth.synthesis.lm_h2 import single_mode_solution
+from synth.synthesis.lm_h2 import check_period_resolves, single_mode_solution
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
@@ -564,6 +564,10 @@ def network_h2(
         searchmod.check_options(search)
     # the grid (and its size cap) before the references, which take seconds to minutes on many members
     grid = metzler_grid(N, discrete=True, step=step) if search is None else None
+    # a period no member's own sampled LQR loop resolves (as for one plant): refused before any work
+    own = [single_mode_solution(Ad, c) for Ad, c in zip(net.sampled, net.member_costs)]
+    check_period_resolves([(Ad.A, Ad.B, None if s is None else s[1]) for Ad, s in zip(net.sampled, own)],
+                          net.period)
     refs = network_references(net, max_length=max_length, budget=periodic_budget)
     rate = margin_rate(refs.round_robin)
     data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
