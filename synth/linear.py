@@ -86,6 +86,12 @@ def frozen_array(arr: np.ndarray) -> np.ndarray:
     return out
 
 
+def sym(M: Any) -> np.ndarray:
+    """``(M + M')/2`` over the last two axes: the symmetric part of a matrix, or of each matrix of a stack."""
+    M = np.asarray(M, dtype=float)
+    return 0.5 * (M + np.swapaxes(M, -1, -2))
+
+
 @dataclass(frozen=True, eq=False)
 class LinearModel:
     """A linear time-invariant state-space model without outputs.

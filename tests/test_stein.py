@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from synth.linear import sym
 from synth.problems import coupled_riccati as cr
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems import stein
@@ -75,7 +76,7 @@ def test_krylov_and_dense_solves_agree(seed, discrete, N):
     assert Y is not None and krylov.certifies(Y)
     # its residual is far below the slack the certificate allows
     R = np.eye(n) - krylov.apply(Y)
-    assert np.abs(np.linalg.eigvalsh(stein.sym_stack(R))).max() < 1e-9
+    assert np.abs(np.linalg.eigvalsh(sym(R))).max() < 1e-9
     rd = stein.coupled_radius(Acl, Pi, discrete=discrete)
     rk = stein.coupled_radius(Acl, Pi, discrete=discrete, dense_unknowns=0)
     assert rk == pytest.approx(rd, rel=1e-8)

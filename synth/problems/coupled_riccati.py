@@ -208,6 +208,7 @@ import numpy as np
 import scipy.linalg
 
 from synth.errors import ArgumentError, SolverError
+from synth.linear import sym
 from synth.problems.stein import CoupledOperator, Vech, couple, coupled_radius
 
 #: Result statuses.
@@ -526,7 +527,7 @@ class CoupledRiccati(RiccatiOutcome):
         top = max(float(np.abs(Pw).max()), 1e-300)
         # The working data of discrete time are scaled by 1/sqrt(1 - delta); Y solves the scaled
         # equation, whose slack is (1 - delta) I in the data as given: still strictly positive.
-        return tuple(_frozen(_sym(prob._P_out(P + eps * top * Y[i]))) for i, P in enumerate(Pw))
+        return tuple(_frozen(sym(prob._P_out(P + eps * top * Y[i]))) for i, P in enumerate(Pw))
 
 
 @dataclass(frozen=True, eq=False)
@@ -692,9 +693,9 @@ def coupled_riccati_problem(
         mi = inputs[i]
         Bw[i, :, :mi] = s * Bs_w[i]
         Ei, Fi = s * Es_w[i], s * Fs[i]
-        Qw[i] = _sym(Ei.T @ Ei)
+        Qw[i] = sym(Ei.T @ Ei)
         Sw[i, :, :mi] = Ei.T @ Fi
-        Rw[i, :mi, :mi] = _sym(Fi.T @ Fi)
+        Rw[i, :mi, :mi] = sym(Fi.T @ Fi)
     unc = []
     for i in range(N):
         unc.append(_uncontrollable(Aw[i], Bw[i, :, :inputs[i]]))
@@ -970,14 +971,14 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
         Pt: tuple[np.ndarray, ...] = ()
         Kt: tuple[np.ndarray, ...] = ()
         if status == FEASIBLE:
-            Pt = tuple(_frozen(_sym(prob._P_out(Pk))) for Pk in P)
+            Pt = tuple(_frozen(sym(prob._P_out(Pk))) for Pk in P)
             Ko = prob._K_out(K)
             Kt = tuple(_frozen(Ko[i, :prob.inputs[i]]) for i in range(prob.modes))
             if x is not None:
                 costs = tuple(float(x @ Pk @ x) for Pk in Pt)
                 mode = int(np.argmin(costs))
                 guaranteed = costs[mode]
-        cert = tuple(_frozen(_sym(prob._P_out(np.asarray(Z)))) for Z in cert)
+        cert = tuple(_frozen(sym(prob._P_out(np.asarray(Z)))) for Z in cert)
         return CoupledRiccati(status, Pt, Kt, costs, guaranteed, mode, st.value_steps + st.newton_steps,
                               st.newton_steps, float(residual), reason, time.perf_counter() - t0,
                               prob.discrete, prob.margin, _frozen(Pi), cert, prob, _radius_value=radius)
@@ -1187,7 +1188,7 @@ def _riccati_step(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q:
     scale = prob._bnorm * np.abs(X).max(axis=(1, 2)) + np.abs(prob._R).max(axis=(1, 2), initial=0.0)
     K = _gains(G, H, scale)
     Pn = np.swapaxes(A, 1, 2) @ X @ A + Q - np.swapaxes(H, 1, 2) @ K
-    return 0.5 * (Pn + np.swapaxes(Pn, 1, 2)), K
+    return sym(Pn), K
 
 
 def _gains(G: np.ndarray, H: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -1228,7 +1229,7 @@ def _care_sweep(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q: n
                 K[i, :mi] = np.linalg.solve(Ri, Bi.T @ Pi_new + Si.T)
         except (np.linalg.LinAlgError, ValueError):
             return None
-        P[i] = _sym(Pi_new)
+        P[i] = sym(Pi_new)
     return P, K
 
 
@@ -1253,7 +1254,7 @@ def _care(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, S: np.ndar
         P = np.linalg.solve(U[:n, :n].T, U[n:, :n].T).T
     except np.linalg.LinAlgError:
         return None
-    return _sym(P) if np.all(np.isfinite(P)) else None
+    return sym(P) if np.all(np.isfinite(P)) else None
 
 
 # --- Newton ---------------------------------------------------------------------------------
@@ -1264,7 +1265,7 @@ def _closed_loop(prob: CoupledRiccatiProblem, K: np.ndarray):
     KT = np.swapaxes(K, 1, 2)
     SK = prob._S @ K
     QK = prob._Q - SK - np.swapaxes(SK, 1, 2) + KT @ prob._R @ K
-    return Acl, _sym_stack(QK)
+    return Acl, sym(QK)
 
 
 def _operator(prob: CoupledRiccatiProblem, Pi: np.ndarray, Acl: np.ndarray) -> CoupledOperator:
@@ -1357,7 +1358,7 @@ def _polished(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.
     linear solve would otherwise turn into errors far above ``delta lambda_min(P_i)``.  A solve
     that fails leaves ``P`` as it is (its certificate was checked already).
     """
-    lam, V = np.linalg.eigh(_sym(P.mean(axis=0)))
+    lam, V = np.linalg.eigh(sym(P.mean(axis=0)))
     top = float(lam.max())
     if not (np.isfinite(top) and top > 0):
         return P, K
@@ -1367,7 +1368,7 @@ def _polished(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.
     Ah = Ti @ Acl @ T
     Qh = np.swapaxes(T, 0, 1) @ QK @ T
     op = _operator(prob, Pi, Ah)
-    ph = op.solve(_sym_stack(Qh), x0=T.T @ P @ T)
+    ph = op.solve(sym(Qh), x0=T.T @ P @ T)
     if ph is None:
         if op.failure:
             st.failures.append(op.failure)
@@ -1375,7 +1376,7 @@ def _polished(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.
     Pn = Ti.T @ ph @ Ti
     if not np.all(np.isfinite(Pn)):
         return P, K
-    return _sym_stack(Pn), K
+    return sym(Pn), K
 
 
 def _gain_of(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -1497,7 +1498,7 @@ def _eigen_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray) -> str | Non
 def _r0_lower(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z: np.ndarray) -> np.ndarray:
     """A lower bound of ``R0_i(X_i) = min_K Acl_i' X_i Acl_i`` without inverses (module docstring, 2)."""
     X = couple(Pi, Z)
-    lam, V = np.linalg.eigh(_sym_stack(X))
+    lam, V = np.linalg.eigh(sym(X))
     L = V * np.sqrt(np.clip(lam, 0.0, None))[:, None, :]
     out = np.empty_like(X)
     for i in range(prob.modes):
@@ -1508,7 +1509,7 @@ def _r0_lower(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z: np.ndarray) -> np.
             U, sv, _ = np.linalg.svd(L[i].T @ prob._B[i, :, :mi], full_matrices=False)
             U = U[:, sv > 0]
             C1 = C1 - U @ (U.T @ C1)
-        out[i] = _sym(C1.T @ C1)
+        out[i] = sym(C1.T @ C1)
     return out
 
 
@@ -1518,7 +1519,7 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
     Returns ``(reason, Z)`` or ``None``.
     """
     if prob.discrete:
-        Z = _sym_stack(Z0)
+        Z = sym(Z0)
         for t in range(CERTIFICATE_ITER):
             RZ = _r0_lower(prob, Pi, Z)
             top = float(np.abs(RZ).max())
@@ -1541,13 +1542,13 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
             Z = Z / float(np.abs(Z).max())
         return None
     # Continuous time: project on ker B_i' and test the dual inequality with a positive rate.
-    Z = _sym_stack(Z0).copy()
+    Z = sym(Z0).copy()
     for i in range(prob.modes):
         mi = prob.inputs[i]
         if mi:
             U = _orth(prob._B[i, :, :mi], RANK_RTOL * max(float(np.abs(prob._B[i]).max()), 1e-300))
             Pr = np.eye(prob.n) - U @ U.T
-            Z[i] = _sym(Pr @ Z[i] @ Pr)
+            Z[i] = sym(Pr @ Z[i] @ Pr)
     top = float(np.abs(Z).max())
     if not np.isfinite(top) or top <= 0 or not _psd_stack(Z, CERTIFICATE_RTOL * top):
         return None
@@ -1565,7 +1566,7 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
 
 
 def _psd_stack(M: np.ndarray, atol: float) -> bool:
-    lam = np.linalg.eigvalsh(_sym_stack(M))
+    lam = np.linalg.eigvalsh(sym(M))
     return bool(np.all(np.isfinite(lam)) and lam.min() >= -atol)
 
 
@@ -1682,14 +1683,6 @@ def _vector(x: Any, n: int, name: str) -> np.ndarray:
     if v.size != n or not np.all(np.isfinite(v)):
         raise ArgumentError(f"expected {n} finite numbers but found {v.size}", argument=name)
     return v
-
-
-def _sym(M: np.ndarray) -> np.ndarray:
-    return 0.5 * (M + M.T)
-
-
-def _sym_stack(M: np.ndarray) -> np.ndarray:
-    return 0.5 * (M + np.swapaxes(M, -1, -2))
 
 
 def _frozen(M: np.ndarray) -> np.ndarray:

@@ -108,7 +108,7 @@ import numpy as np
 
 from synth import tolerances
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import as_matrix, as_vector
+from synth.linear import as_matrix, as_vector, sym
 
 if TYPE_CHECKING:
     import cvxpy as cp
@@ -348,7 +348,7 @@ def _coordinates(balance, N: int, n: int) -> tuple[np.ndarray, ...]:
     arr = balance if isinstance(balance, (list, tuple)) else [balance] * N
     if len(arr) != N:
         raise DimensionError(f"expected one balancing matrix per mode ({N}), found {len(arr)}", argument="balance")
-    given = [None if b is None else _sym(as_matrix(b, "balance", shape=(n, n))) for b in arr]
+    given = [None if b is None else sym(as_matrix(b, "balance", shape=(n, n))) for b in arr]
     known = [b for b in given if b is not None]
     fill = sum(known) / len(known) if known else np.eye(n)
     out = []
@@ -547,17 +547,11 @@ class LMProblem:
     def _original(self, S_w, Y_w) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
         """``S_i, Y_i`` in the original coordinates from the working ones."""
         T = self.data.coordinates
-        S = tuple(_sym(T[i] @ _sym(v) @ T[i].T) for i, v in enumerate(S_w))
+        S = tuple(sym(T[i] @ sym(v) @ T[i].T) for i, v in enumerate(S_w))
         if not self.data.m:  # no input: Y_i is the empty (0, n) matrix
             return S, tuple(np.zeros((0, self.data.n)) for _ in S)
         Y = tuple(np.array(v, dtype=float) @ T[i].T for i, v in enumerate(Y_w))
         return S, Y
-
-
-#: Clarabel statuses as cvxpy maps them (``cvxpy.reductions.solvers.conic_solvers.clarabel_conif``).
-def _sym(M) -> np.ndarray:
-    M = np.array(M, dtype=float)
-    return 0.5 * (M + M.T)
 
 
 def _psd(M: cp.Expression) -> cp.Constraint:

@@ -58,6 +58,8 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg as spla
 
+from synth.linear import sym
+
 #: The relative tolerance keyword of ``scipy.sparse.linalg.bicgstab``: ``rtol`` since scipy 1.12, ``tol``
 #: before (pyproject.toml allows scipy 1.11; tests/test_stein.py pins which one is used).
 _BICGSTAB_RTOL = "rtol" if "rtol" in inspect.signature(spla.bicgstab).parameters else "tol"
@@ -173,11 +175,6 @@ def dense_route(unknowns: int, dense_unknowns: int | None = None) -> bool:
     """Whether a system of ``unknowns`` unknowns is solved densely (threshold ``dense_unknowns``,
     default :data:`DENSE_UNKNOWNS`)."""
     return unknowns <= (DENSE_UNKNOWNS if dense_unknowns is None else dense_unknowns)
-
-
-def sym_stack(M: np.ndarray) -> np.ndarray:
-    """``(M + M')/2`` over the last two axes."""
-    return 0.5 * (M + np.swapaxes(M, -1, -2))
 
 
 def couple(Pi: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -407,7 +404,7 @@ class CoupledOperator:
                 break
             if not np.all(np.isfinite(x)):
                 break
-            X = sym_stack(x.reshape(shape))
+            X = sym(x.reshape(shape))
             r = float(np.linalg.norm(Q - self.apply(X, adjoint=adjoint))) / bnorm
             if not r < 0.5 * res:
                 break  # no longer improving
@@ -451,7 +448,7 @@ class CoupledOperator:
             np.linalg.cholesky(Y)
         except np.linalg.LinAlgError:
             return False
-        R = np.eye(self.n) - sym_stack(self.apply(Y))
+        R = np.eye(self.n) - sym(self.apply(Y))
         if not np.all(np.isfinite(R)):
             return False
         return float(np.abs(np.linalg.eigvalsh(R)).max()) <= CERTIFICATE_SLACK
@@ -500,7 +497,7 @@ def coupled_radius(Acl: np.ndarray, Pi: np.ndarray, *, discrete: bool, dense_unk
         stable = Y is not None and op.certifies(Y)
     if stable:
         def inverse(v: np.ndarray) -> np.ndarray:
-            X = op.solve(sym_stack(v.reshape(shape)), fallback=False)  # the skew part maps to 0
+            X = op.solve(sym(v.reshape(shape)), fallback=False)  # the skew part maps to 0
             if X is None:
                 raise _SolveFailed(op.failure)
             return X.ravel()
@@ -514,7 +511,7 @@ def coupled_radius(Acl: np.ndarray, Pi: np.ndarray, *, discrete: bool, dense_unk
         return None
 
     def forward(v: np.ndarray) -> np.ndarray:
-        P = sym_stack(v.reshape(shape))
+        P = sym(v.reshape(shape))
         return (P - op.apply(P)).ravel()  # L(sym P)
 
     # k = N: a cyclic Pi has N eigenvalues of modulus rho, among which one alone does not converge.

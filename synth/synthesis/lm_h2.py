@@ -37,7 +37,7 @@ import scipy.linalg
 from synth import tolerances
 from synth.controllers.state_feedback import SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
-from synth.linear import LinearModel, SwitchedModel
+from synth.linear import LinearModel, SwitchedModel, sym
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, closed_loop_rate, margin_rate
@@ -639,7 +639,7 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation,
     if ev.evaluator == "riccati":
         r = gridmod.riccati_problem(data).solve(Pi, x0=x0v, start=ev.gains or None)
         if r.status == crmod.FEASIBLE:
-            lyap = [_sym(P) for P in r.P]
+            lyap = [sym(P) for P in r.P]
             gains = [np.asarray(K, float) for K in r.K]
             chk = check(gains, lyap)
             if not chk.passed:
@@ -650,7 +650,7 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation,
                 # uncontrollable constant state) has a Riccati P_i singular there, and the small strict
                 # lift may stay below the check's P > 0 floor: the Lyapunov lift of a network's
                 # held input raises every P_i to the floor at a cost of order the floor.
-                lifted = _lifted(data, factors, gains, [_sym(P) for P in r.P], Pi, x0v)
+                lifted = _lifted(data, factors, gains, [sym(P) for P in r.P], Pi, x0v)
                 if lifted is not None:
                     lyap, chk = lifted, check(gains, lifted)
             if chk is not None and chk.passed:
@@ -697,17 +697,12 @@ def _strict(r: crmod.CoupledRiccati, x0v: np.ndarray) -> list[np.ndarray] | None
         one = r.strict_lyapunov(1.0)
     except (ArgumentError, SolverError):
         return None
-    add = [_sym(S1) - _sym(P) for S1, P in zip(one, r.P)]
+    add = [sym(S1) - sym(P) for S1, P in zip(one, r.P)]
     grow = max(float(x0v @ A @ x0v) for A in add)
     if not (np.isfinite(grow) and grow > 0):
         return None
     c = STRICT_EPS * float(r.guaranteed) / grow
-    return [_sym(P) + c * A for P, A in zip(r.P, add)]
-
-
-def _sym(M) -> np.ndarray:
-    M = np.asarray(M, float)
-    return 0.5 * (M + M.T)
+    return [sym(P) + c * A for P, A in zip(r.P, add)]
 
 
 def cost_factor(cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray]:

@@ -69,7 +69,7 @@ import numpy as np
 from synth import tolerances
 from synth.controllers.network import NetworkCoordinator
 from synth.errors import ArgumentError, SolverError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, sym
 from synth.network import NetworkModel
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
@@ -700,7 +700,7 @@ def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmo
     if ev.evaluator == "riccati":
         r = gridmod.riccati_problem(data).solve(Pi, x0=x0, start=ev.gains or None)
         if r.status == crmod.FEASIBLE:
-            P = [_sym(X) for X in r.P]
+            P = [sym(X) for X in r.P]
             K = [np.asarray(G, float) for G in r.K]
             kernels = [net.overwritten(i) for i in range(N)]
             for method in LIFTS:
@@ -733,8 +733,3 @@ def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmo
     return {"controller": NetworkCoordinator(gains, lyap, net.states, net.inputs), "guaranteed": g,
             "metzler": Pi.copy(), "check": chk, "lift": None, "unlifted_guaranteed": g, "objective_mode": int(k),
             "objective_value": float(sol.cost), "best_evaluator": "sdp"}
-
-
-def _sym(M) -> np.ndarray:
-    M = np.asarray(M, float)
-    return 0.5 * (M + M.T)

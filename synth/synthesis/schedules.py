@@ -39,7 +39,7 @@ import numpy as np
 import scipy.linalg
 
 from synth.errors import ArgumentError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, sym
 from synth.problems.riccati_blocks import reaching, weight_blocks
 from synth.sampling import QuadraticCost
 
@@ -191,10 +191,6 @@ def _modes(A: Sequence[np.ndarray], B: Sequence[np.ndarray], costs: Sequence[Qua
     return _Modes(tuple(As), tuple(Bs), tuple(costs))
 
 
-def _sym(M: np.ndarray) -> np.ndarray:
-    return 0.5 * (M + M.T)
-
-
 def _forms(X: np.ndarray, Ps: np.ndarray) -> np.ndarray:
     """``x_s' P_h x_s`` for states ``X`` (``(S, n)``) and matrices ``Ps`` (``(H, n, n)``): shape ``(S, H)``.
 
@@ -236,7 +232,7 @@ def _step(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndarray) -> t
     G = cost.R + B.T @ PB
     H = A.T @ PB + cost.N
     K = np.linalg.solve(G, H.T)
-    return _sym(cost.Q + A.T @ P @ A - H @ K), K
+    return sym(cost.Q + A.T @ P @ A - H @ K), K
 
 
 def _closed(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -246,7 +242,7 @@ def _closed(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
 def _stage(cost: QuadraticCost, K: np.ndarray) -> np.ndarray:
     """``[I; -K]' W [I; -K]``: the stage cost of ``u = -K x`` as a form in ``x``."""
     T = np.vstack([np.eye(cost.n), -K])
-    return _sym(T.T @ cost.W @ T)
+    return sym(T.T @ cost.W @ T)
 
 
 # --------------------------------------------------------------------------------------------
@@ -319,10 +315,10 @@ def _periodic_lyapunov(Acl: list[np.ndarray], S: list[np.ndarray]) -> list[np.nd
         Phi = Acl[ph] @ Phi
     if np.abs(np.linalg.eigvals(Phi)).max() >= 1.0:
         return None
-    P0 = _sym(scipy.linalg.solve_discrete_lyapunov(Phi.T, Sig))
+    P0 = sym(scipy.linalg.solve_discrete_lyapunov(Phi.T, Sig))
     P = [P0] * (L + 1)
     for ph in range(L - 1, 0, -1):
-        P[ph] = _sym(Acl[ph].T @ P[ph + 1] @ Acl[ph] + S[ph])
+        P[ph] = sym(Acl[ph].T @ P[ph + 1] @ Acl[ph] + S[ph])
     return P[:L]
 
 
@@ -562,7 +558,7 @@ def _lifted_solution(d: _Modes, s: tuple[int, ...]) -> np.ndarray | None:
         W += T.T @ d.W[i].W @ T
         X = d.A[i] @ X
         X[:, n + ph * m:n + (ph + 1) * m] += d.B[i]
-    W = _sym(W)
+    W = sym(W)
     try:
         with np.errstate(all="ignore"):
             P = scipy.linalg.solve_discrete_are(X[:, :n], X[:, n:], W[:n, :n], W[n:, n:], s=W[:n, n:])
@@ -570,7 +566,7 @@ def _lifted_solution(d: _Modes, s: tuple[int, ...]) -> np.ndarray | None:
         return None
     if not np.all(np.isfinite(P)):
         return None
-    return _sym(P)
+    return sym(P)
 
 
 def _infeasible(s: tuple[int, ...], cycles: int, detail: str) -> PeriodicSolution:
@@ -1144,7 +1140,7 @@ def dedicated_channels(
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise ArgumentError(f"expected a stabilizable, detectable member but the Riccati equation has "
                                 f"no stabilizing solution ({exc})", argument=f"sampled[{m}]") from None
-        P = _sym(P)
+        P = sym(P)
         K = np.linalg.solve(c.R + mod.B.T @ P @ mod.B, mod.B.T @ P @ mod.A + c.N.T)
         Ps.append(P)
         Ks.append(K)
@@ -1204,17 +1200,17 @@ def _per(X, H: int) -> list[np.ndarray]:
 
 def _lm_residual(Acl: np.ndarray, Ecl: np.ndarray, P: list[np.ndarray], Pi: np.ndarray, h: int) -> np.ndarray:
     Pbar = sum(Pi[g, h] * P[g] for g in range(len(P)) if Pi[g, h] != 0.0)
-    return _sym(P[h] - Acl.T @ Pbar @ Acl - Ecl.T @ Ecl)
+    return sym(P[h] - Acl.T @ Pbar @ Acl - Ecl.T @ Ecl)
 
 
 def _relative_margin(M: np.ndarray, P: np.ndarray) -> float:
     """``lambda_min(M, P)`` as :mod:`synth.problems.lmi_check` computes it (``-inf`` unless ``P > 0``)."""
     try:
-        L = np.linalg.cholesky(_sym(P))
+        L = np.linalg.cholesky(sym(P))
     except np.linalg.LinAlgError:
         return -math.inf
     Li = np.linalg.inv(L)
-    return float(np.linalg.eigvalsh(_sym(Li @ M @ Li.T)).min())
+    return float(np.linalg.eigvalsh(sym(Li @ M @ Li.T)).min())
 
 
 def _null_basis(M: np.ndarray, rtol: float = 1e-12) -> np.ndarray:
@@ -1250,12 +1246,12 @@ def _chain_lyapunov(Acl: np.ndarray, S: np.ndarray, succ: Sequence[int], s: floa
             F = math.sqrt(w) * Phi
             if np.abs(np.linalg.eigvals(F)).max() ** 2 >= 1.0:
                 return None
-            X[cyc[0]] = _sym(scipy.linalg.solve_discrete_lyapunov(F.T, Sig))
+            X[cyc[0]] = sym(scipy.linalg.solve_discrete_lyapunov(F.T, Sig))
             for g in reversed(cyc[1:]):
-                X[g] = _sym(s * (Acl[g].T @ X[succ[g]] @ Acl[g] + S[g]))
+                X[g] = sym(s * (Acl[g].T @ X[succ[g]] @ Acl[g] + S[g]))
             path = path[:path.index(h)]
         for g in reversed(path):
-            X[g] = _sym(s * (Acl[g].T @ X[succ[g]] @ Acl[g] + S[g]))
+            X[g] = sym(s * (Acl[g].T @ X[succ[g]] @ Acl[g] + S[g]))
     return np.array(X)
 
 
@@ -1278,7 +1274,7 @@ def _coupled_lyapunov(Acl: np.ndarray, S: np.ndarray, Pi: np.ndarray, s: float, 
     for it in range(1, max_iterations + 1):
         Y = np.einsum("gh,gab->hab", Pi, X)
         Xn = s * (AclT @ Y @ Acl + S)
-        Xn = 0.5 * (Xn + np.transpose(Xn, (0, 2, 1)))
+        Xn = sym(Xn)
         nrm = float(np.abs(Xn).max())
         if first is None:
             first = max(nrm, 1e-300)
@@ -1392,7 +1388,7 @@ def lift_certificate(
         raise ArgumentError(f"expected 'auto', 'projector' or 'lyapunov' but found {method!r}", argument="method")
     H = len(outputs)
     As, Bs = _per(A, H), _per(B, H)
-    Ps = [_sym(np.asarray(P, float)) for P in lyapunov]
+    Ps = [sym(np.asarray(P, float)) for P in lyapunov]
     Ks = [np.asarray(K, float) for K in gains]
     Pi = np.asarray(metzler, float)
     if not (len(Ps) == len(Ks) == len(As) == H) or Pi.shape != (H, H):
@@ -1414,7 +1410,7 @@ def lift_certificate(
     Ecl = [Es[h] - Fs[h] @ Ks[h] for h in range(H)]
     Cs = [scipy.linalg.null_space(V.T) if V.shape[1] else np.eye(n) for V in Vs]
     Ms = [_lm_residual(Acl[h], Ecl[h], Ps, Pi, h) for h in range(H)]
-    delta = min(_relative_margin(_sym(Cs[h].T @ Ms[h] @ Cs[h]), _sym(Cs[h].T @ Ps[h] @ Cs[h]))
+    delta = min(_relative_margin(sym(Cs[h].T @ Ms[h] @ Cs[h]), sym(Cs[h].T @ Ps[h] @ Cs[h]))
                 for h in range(H))
     if not delta > target:
         raise ArgumentError(f"expected Lyapunov-Metzler inequalities with a margin above {target:g} on the "
@@ -1438,14 +1434,14 @@ def lift_certificate(
         eps_h = []
         for h in range(H):
             C = Cs[h]
-            X = _sym(C.T @ (Ms[h] - dp * Ps[h]) @ C)
+            X = sym(C.T @ (Ms[h] - dp * Ps[h]) @ C)
             Pibar = sum(Pi[g, h] * Proj[g] for g in range(H) if Pi[g, h] != 0.0)
-            Y = _sym(C.T @ ((1.0 - dp) * Proj[h] - Acl[h].T @ Pibar @ Acl[h]) @ C)
+            Y = sym(C.T @ ((1.0 - dp) * Proj[h] - Acl[h].T @ Pibar @ Acl[h]) @ C)
             Li = np.linalg.inv(np.linalg.cholesky(X))
-            top = float(np.linalg.eigvalsh(_sym(Li @ (-Y) @ Li.T)).max())
+            top = float(np.linalg.eigvalsh(sym(Li @ (-Y) @ Li.T)).max())
             eps_h.append(math.inf if top <= 0 else 1.0 / top)
         eps = min(0.5 * min(eps_h), max(norms))
-        out = finish([_sym(Ps[h] + eps * Proj[h]) for h in range(H)], eps, "projector")
+        out = finish([sym(Ps[h] + eps * Proj[h]) for h in range(H)], eps, "projector")
         if method == "projector" or min(out.min_eig) >= floor:
             return out
     # Stage ||P_h|| D_h D_h' on the deficient eigenvectors D_h of P_h (lambda <= 10 floor ||P_h||, V_h among
@@ -1462,7 +1458,7 @@ def lift_certificate(
         raise ArgumentError("expected gains under which the coupled Lyapunov equation of the lift has a "
                             "solution but found the iteration diverging", argument="gains")
     eps = floor
-    return finish([_sym(Ps[h] + eps * Z[h]) for h in range(H)], eps, "lyapunov")
+    return finish([sym(Ps[h] + eps * Z[h]) for h in range(H)], eps, "lyapunov")
 
 
 @dataclass(frozen=True, eq=False)
@@ -1591,7 +1587,7 @@ def certify_switching(
     factors = [c.factor() for c in d.W]
     Acl = np.array([d.A[ms[h]] - d.B[ms[h]] @ Ks[h] for h in range(H)])
     S = np.array([_stage(d.W[ms[h]], Ks[h]) for h in range(H)])
-    X0 = None if start is None else np.array([_sym(np.asarray(P, float)) for P in start])
+    X0 = None if start is None else np.array([sym(np.asarray(P, float)) for P in start])
     X, it = _coupled_lyapunov(Acl, S, Pi, 1.0 + scale, start=X0)
     base = {"modes": ms, "A": tuple(d.A[i] for i in ms), "B": tuple(d.B[i] for i in ms),
             "outputs": tuple(factors[i] for i in ms), "gains": tuple(Ks), "metzler": Pi.copy(),
@@ -1709,7 +1705,7 @@ def _riccati_batch(A: np.ndarray, B: np.ndarray, cost: QuadraticCost, P: np.ndar
     Hm = A.T[None] @ PB + cost.N[None]
     K = np.linalg.solve(G, np.transpose(Hm, (0, 2, 1)))
     Pn = cost.Q[None] + A.T[None] @ P @ A[None] - Hm @ K
-    return 0.5 * (Pn + np.transpose(Pn, (0, 2, 1))), K
+    return sym(Pn), K
 
 
 def _undominated(Ps: np.ndarray, relax: float) -> tuple[np.ndarray, int]:
