@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from synth import tolerances
 from synth.checks.network import rebuild_artifact
 from synth.controllers.network import NetworkCoordinator
 from synth.controllers.state_feedback import BudgetedSwitchedFeedback, StateFeedback, SwitchedStateFeedback
@@ -409,9 +410,6 @@ def python_source(art: dict[str, Any], *, artifact_bytes: bytes | None = None) -
 
 #: Samples of the closed loop :func:`float_deviation` runs.
 DEVIATION_STEPS = 1000
-#: Modes are compared only while ``|x - x_eq|`` is above this fraction of its initial size: below
-#: it the quadratic forms are rounding noise and the argmin rule's choice is arbitrary.
-MODE_FLOOR = 1e-9
 
 
 def reference_run(art: dict[str, Any], steps: int = DEVIATION_STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -473,7 +471,7 @@ def float_deviation(art: dict[str, Any]) -> dict[str, Any] | None:
     network = isinstance(ctrl, NetworkCoordinator)
     held = np.zeros(len(u_eq), f)
     dev, modes, counted = 0.0, 0, 0
-    floor = MODE_FLOOR * float(np.linalg.norm(X[0] - x_eq))
+    floor = tolerances.MODE_FLOOR * float(np.linalg.norm(X[0] - x_eq))
     for x, u, s in zip(X, U, S):
         dx = (x.astype(f) - x_eq.astype(f))
         z = np.concatenate([dx, held]) if network else dx
@@ -496,6 +494,5 @@ def float_deviation(art: dict[str, Any]) -> dict[str, Any] | None:
     return {"input": dev / scale if scale > 0 else dev, "modes": modes, "steps": counted}
 
 
-__all__ = ["DEVIATION_STEPS", "MODE_FLOOR", "REALS", "CExport", "c_source", "float_deviation", "mat_dict", "prefix_of",
-           "python_source",
-           "reference_run"]
+__all__ = ["DEVIATION_STEPS", "REALS", "CExport", "c_source", "float_deviation", "mat_dict", "prefix_of",
+           "python_source", "reference_run"]

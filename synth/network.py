@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from synth import tolerances
 from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.sampling import QuadraticCost, discretize, discretize_cost
@@ -277,8 +278,6 @@ class NetworkModel:
         return int(m)
 
 
-#: Smallest eigenvalue of a member's sampled input weight R, relative to its largest weight, accepted.
-INPUT_WEIGHT_RTOL = 1e-12
 
 
 def network_model(members: Sequence[Member], period: float) -> NetworkModel:
@@ -346,7 +345,7 @@ def network_model(members: Sequence[Member], period: float) -> NetworkModel:
         # small that F'F underflows, leaves the member's Riccati equations without a solution.
         lam = np.linalg.eigvalsh(c.R)
         scale = max(float(np.abs(c.W).max()), 1e-300)
-        if not (np.all(np.isfinite(lam)) and lam.min() > INPUT_WEIGHT_RTOL * scale):
+        if not (np.all(np.isfinite(lam)) and lam.min() > tolerances.INPUT_WEIGHT * scale):
             label = f"member {m + 1}" + (f" ('{mem.name}')" if mem.name else "")
             raise ArgumentError(f"expected the sampled cost of {label} to weigh its input (R > 0) but found smallest "
                                 f"eigenvalue {lam.min():.3g} of R (largest weight {float(np.abs(c.W).max()):.3g}): F "

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from synth import tolerances
 from synth.errors import ArgumentError, ArtifactError, MissingDependencyError
 
 if TYPE_CHECKING:
@@ -174,11 +175,9 @@ def _autoscale_y(axes, t1: float | None) -> None:
 
 def mode_floor_time(tr, floor: float | None = None) -> float | None:
     """The first time ``|x - x_eq|`` falls under ``floor`` times its initial value (default
-    :data:`synth.simulate.SWITCH_FLOOR`): from there an argmin rule's mode is rounding noise.
+    :data:`synth.tolerances.MODE_FLOOR`): from there an argmin rule's mode is rounding noise.
     ``None`` if it never does."""
-    from synth.simulate import SWITCH_FLOOR
-
-    floor = SWITCH_FLOOR if floor is None else floor
+    floor = tolerances.MODE_FLOOR if floor is None else floor
     x_eq = 0.0 if tr.x_eq is None else tr.x_eq
     d = np.linalg.norm(np.asarray(tr.x, float) - x_eq, axis=1)
     if d.size < 2 or d[0] == 0:
@@ -189,8 +188,6 @@ def mode_floor_time(tr, floor: float | None = None) -> float | None:
 
 def _mode_panel(ax, tr, modes: int, *, label: str = "mode (sigma)") -> None:
     """The switching signal up to where the state is numerically zero (:func:`mode_floor_time`)."""
-    from synth.simulate import SWITCH_FLOOR
-
     t_floor = mode_floor_time(tr)
     keep = np.ones(len(tr.t), bool) if t_floor is None else tr.t <= t_floor
     ax.step(tr.t[keep], tr.mode[keep] + 1, where="post", lw=0.8, color="k")
@@ -201,7 +198,7 @@ def _mode_panel(ax, tr, modes: int, *, label: str = "mode (sigma)") -> None:
     text = f"switching signal: {above} switches"
     if t_floor is not None:
         ax.axvline(t_floor, color="0.5", lw=0.8, ls=":")
-        text += (f" while |x - x_eq| > {SWITCH_FLOOR:g} |x0 - x_eq| (until {t_floor:.3g} s); "
+        text += (f" while |x - x_eq| > {tolerances.MODE_FLOOR:g} |x0 - x_eq| (until {t_floor:.3g} s); "
                  f"the {tr.switches - above} after it are rounding, not drawn")
     ax.set_title(text, fontsize=8)
 

@@ -35,9 +35,6 @@ CONVERGED, SETTLED, RUNNING, DIVERGED, FELL, TIMEOUT = "converged", "settled", "
 STATIC, SAMPLED_MEMORY, DYNAMIC = "static", "sampled-memory", "dynamic"
 #: Largest ODE step when a disturbance acts, so that short pulses are not stepped over.
 DISTURBANCE_MAX_STEP = 1e-3
-#: Switches are counted by :meth:`Trajectory.switches_above` while the deviation exceeds this
-#: fraction of its initial size.
-SWITCH_FLOOR = 1e-9
 #: Largest run :func:`simulate_fast_hold` stores (steps x batch x states, about 400 MB).
 FAST_HOLD_MAX_VALUES = 50_000_000
 #: Most periods a sample-and-hold run of a nonlinear plant waits before trying fixed RK4 steps
@@ -96,7 +93,7 @@ class Trajectory:
         d = np.linalg.norm(self.x - self.x_eq, axis=1)
         return float(d[-1] / d.max()) if d.max() > 0 else 0.0
 
-    def switches_above(self, floor: float = SWITCH_FLOOR) -> int:
+    def switches_above(self, floor: float = tolerances.MODE_FLOOR) -> int:
         """Mode changes made while ``||x - x_eq||`` is above ``floor`` times its initial value: below
         it the quadratic forms of an argmin rule are rounding noise, and a change there is not the
         rule's decision (the IP02 design made 124 of its 167 switches in 30 s under 1e-10)."""

@@ -23,6 +23,7 @@ from conftest import IP02_A, IP02_B, IP02_E1, IP02_E2, IP02_F1, IP02_F2, IP02_X0
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from synth import tolerances
 from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.problems import coupled_riccati as cr
@@ -476,7 +477,7 @@ def test_common_plant_is_feasible_at_every_pi_by_newton_alone(seed, n, modes, di
     assert r.status == "feasible", r.reason
     # Newton alone (no value iteration); usually under 30 steps, 50 seen on a badly conditioned draw
     assert r.iterations == r.newton_iterations <= 100
-    assert r.residual <= cr.RESIDUAL_TOL
+    assert r.residual <= tolerances.RICCATI_RESIDUAL
     assert r.spectral_radius < (1.0 - prob.margin if discrete else -prob.margin)
 
 

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from conftest import PLANTS_DIR
 
+from synth import tolerances
 from synth.cli import main
-from synth.export import MODE_FLOOR, c_source, float_deviation, reference_run
+from synth.export import c_source, float_deviation, reference_run
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc, gcc or clang) on this machine")
@@ -98,7 +99,7 @@ def test_the_compiled_law_is_the_simulated_law(name, tmp_path):
         scale = max(float(np.abs(U).max()), 1e-300)
         assert np.abs(inputs - U.reshape(inputs.shape)).max() <= INPUT_RTOL * scale
     dev = np.linalg.norm(X - _x_eq(art), axis=1)
-    above = dev > MODE_FLOOR * dev[0]  # below it the argmin of the quadratic forms is rounding
+    above = dev > tolerances.MODE_FLOOR * dev[0]  # below it the argmin of the quadratic forms is rounding
     assert above.sum() >= 2 and np.array_equal(modes[above], S[above]), name  # a deadbeat loop: 2 samples
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from conftest import IP02_A, IP02_B, IP02_E1, IP02_F1, random_plant
 
+from synth import tolerances
 from synth.linear import LinearModel
 from synth.network import Member, network_model
 from synth.problems import coupled_riccati as crmod
@@ -145,8 +146,9 @@ def test_a_periodic_schedule_solved_member_by_member_is_the_whole_solution(rng, 
     parts = sc._split_modes(d)
     assert len(parts) == net.modes
     for s in ((0, 1, 2), (0, 1, 0, 2), (2, 0, 1, 1, 0)):
-        whole = sc._periodic_riccati(d, s, net.x0, 20000, sc.PERIODIC_TOL, 8)
-        split = [sc._periodic_riccati(dc, s, net.x0[list(idx)], 20000, sc.PERIODIC_TOL, 8) for idx, dc in parts]
+        whole = sc._periodic_riccati(d, s, net.x0, 20000, tolerances.PERIODIC_RICCATI, 8)
+        split = [sc._periodic_riccati(dc, s, net.x0[list(idx)], 20000, tolerances.PERIODIC_RICCATI, 8)
+                 for idx, dc in parts]
         assert all(p.status == whole.status for p in split)
         if whole.status != sc.OPTIMAL:
             continue

@@ -17,6 +17,7 @@ import pytest
 import scipy.linalg
 from conftest import IP02_A, IP02_B, IP02_E1, IP02_F1, random_plant
 
+from synth import tolerances
 from synth.errors import ArgumentError
 from synth.linear import LinearModel
 from synth.network import Member, network_model
@@ -340,7 +341,7 @@ def test_rollout_never_costs_more_than_its_base_and_its_certificate_holds(four, 
     X = rng.standard_normal((40, four.n))
     runs = sc.simulate_rollout(four.A, four.B, four.costs, ro, X)
     assert np.all(runs.costs <= runs.bounds * (1 + 1e-12)) and np.all(runs.bounds <= runs.base * (1 + 1e-12))
-    assert np.all(runs.tails <= sc.ROLLOUT_TAIL * runs.costs * (1 + 1e-9))
+    assert np.all(runs.tails <= tolerances.ROLLOUT_TAIL * runs.costs * (1 + 1e-9))
     one = sc.simulate_coordinator(four.A, four.B, four.costs, ro.lyapunov, ro.modes, ro.gains, X[0], steps=400)
     assert runs.costs[0] == pytest.approx(one.cost, rel=1e-9)
     with pytest.raises(ArgumentError) as e:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from synth import tolerances
 from synth.linear import sym
 from synth.problems import coupled_riccati as cr
 from synth.problems import lyapunov_metzler as lmp
@@ -71,7 +72,7 @@ def test_krylov_and_dense_solves_agree(seed, discrete, N):
         assert Pd is not None and Pk is not None, krylov.failure
         np.testing.assert_allclose(Pk, Pd, rtol=0, atol=ROUTE_RTOL * np.abs(Pd).max())
         # both solve the equation (the Krylov one to KRYLOV_ACCEPT, checked on its own residual)
-        assert np.linalg.norm(Q - krylov.apply(Pk, adjoint=adjoint)) <= stein.KRYLOV_ACCEPT * np.linalg.norm(Q)
+        assert np.linalg.norm(Q - krylov.apply(Pk, adjoint=adjoint)) <= tolerances.KRYLOV_ACCEPT * np.linalg.norm(Q)
     Y = krylov.solve(np.broadcast_to(np.eye(n), (N, n, n)))
     assert Y is not None and krylov.certifies(Y)
     # its residual is far below the slack the certificate allows
@@ -147,7 +148,7 @@ def test_coupled_riccati_same_on_both_routes(discrete, N):
         prob = cr.coupled_riccati_problem(As, Bs, Es, Fs, discrete=discrete, margin=margin, dense_unknowns=du)
         r = prob.solve(Pi, x0=x0)
         assert r.status == "feasible", r.reason
-        assert r.residual <= cr.RESIDUAL_TOL
+        assert r.residual <= tolerances.RICCATI_RESIDUAL
         out.append((r, r.gradient(x0).gradient))
     (rd, gd), (rk, gk) = out
     np.testing.assert_allclose(rk.costs, rd.costs, rtol=ROUTE_RTOL)

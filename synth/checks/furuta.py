@@ -9,12 +9,10 @@ from typing import Any
 
 import numpy as np
 
+from synth import tolerances
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.checks.simulation import SIMULATION_BUDGET, stiffness_check
-
-#: The certified extent [deg] must be recomputed to this (the sample is seeded: it is the same).
-CERTIFICATE_MATCH_DEG = 1e-6
 
 
 def analysis_rows(rb: Rebuilt, controller_for: Callable[[float | None], Any],
@@ -66,7 +64,7 @@ def analysis_rows(rb: Rebuilt, controller_for: Callable[[float | None], Any],
     if stored and certificate is not None and rb.plant is not None:
         cert = certificate()
         now = None if cert is None else float(cert.theta_u_deg)
-        ok = now is not None and abs(now - float(stored["theta_u_deg"])) <= CERTIFICATE_MATCH_DEG
+        ok = now is not None and abs(now - float(stored["theta_u_deg"])) <= tolerances.ROA_EXTENT_DEG
         rows.append(Check("certified sublevel set recomputed", now if now is not None else "none",
                           f"= {float(stored['theta_u_deg']):.6g} deg (stored)", ok,
                           f"{stored.get('label', '')}: bounded by {getattr(cert, 'limiting', '-')}"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from synth import tolerances
 from synth.checks.rows import Check
-from synth.problems.lmi_check import METZLER_TOL, LMICheck
+from synth.problems.lmi_check import LMICheck
 
 
 def lmi_rows(check: LMICheck) -> list[Check]:
@@ -24,6 +24,7 @@ def lmi_rows(check: LMICheck) -> list[Check]:
         rows.append(Check(f"Lyapunov-Metzler inequality, mode {i + 1}", rel,
                           f">= {need:.3g} (lambda_min(M_{i + 1}, P_{i + 1}))", ok,
                           f"{what}; lambda_min(M_{i + 1}) = {ev:.4g}"))
-    rows.append(Check("Metzler matrix class", check.metzler_violation, f"<= {METZLER_TOL:g}", check.metzler_passed,
+    rows.append(Check("Metzler matrix class", check.metzler_violation, f"<= {tolerances.METZLER_STRUCTURE:g}",
+                      check.metzler_passed,
                       "entries >= 0, columns sum to 1" if check.discrete else "off-diagonal >= 0, columns sum to 0"))
     return rows

@@ -43,12 +43,6 @@ from synth.simulate import CONVERGED, SETTLED, Trajectory, simulate
 from synth.synthesis import network_h2 as nh
 from synth.synthesis import schedules as sc
 
-#: A stored reference cost against its value re-derived now (periodic Riccati, relaxed DP).
-REFERENCE_MATCH = 1e-6
-#: The stored augmented model against the one re-derived from the members.
-MODEL_MATCH = 1e-10
-#: Integral of z'z along the members' continuous plants against the discrete sum (ODE accuracy).
-SAMPLED_COST_MATCH = 1e-7
 #: Seconds of computation a verification simulation may take.
 SIMULATION_BUDGET = 60.0
 #: Largest design.periodic_budget verify re-derives (schedules solved; a larger stored budget fails its row).
@@ -437,7 +431,7 @@ def _modes_row(art: dict, net: NetworkModel) -> Check:
     modes = (art.get("discretization") or {}).get("modes")
     if not isinstance(modes, list) or len(modes) != net.modes:
         return Check("augmented model re-derived from the members [network model]", "missing",
-                     f"<= {MODEL_MATCH:g}", False, f"expected {net.modes} entries in discretization.modes")
+                     f"<= {tolerances.NETWORK_MODEL:g}", False, f"expected {net.modes} entries in discretization.modes")
     worst = 0.0
     parts = []
     for i, md in enumerate(modes):
@@ -448,7 +442,7 @@ def _modes_row(art: dict, net: NetworkModel) -> Check:
             Fi = as_matrix(md.get("F"), f"discretization.modes[{i}].F", shape=(Ei.shape[0], net.q))
         except (ArgumentError, AttributeError) as exc:
             return Check("augmented model re-derived from the members [network model]", "malformed",
-                         f"<= {MODEL_MATCH:g}", False, str(exc))
+                         f"<= {tolerances.NETWORK_MODEL:g}", False, str(exc))
         scale = max(1.0, float(np.abs(net.A[i]).max()))
         e_ab = max(float(np.abs(Ai - net.A[i]).max()), float(np.abs(Bi - net.B[i]).max())) / scale
         L = np.hstack([Ei, Fi])
@@ -457,7 +451,8 @@ def _modes_row(art: dict, net: NetworkModel) -> Check:
         worst = max(worst, e_ab, e_w)
         parts.append(f"mode {i + 1}: A_i, B_i {e_ab:.2g}, [E_i F_i]'[E_i F_i] {e_w:.2g}")
     return Check("augmented model re-derived from the members [network model, Theorem 2 per member]", worst,
-                 f"<= {MODEL_MATCH:g} (relative)", bool(worst <= MODEL_MATCH), "; ".join(parts))
+                 f"<= {tolerances.NETWORK_MODEL:g} (relative)", bool(worst <= tolerances.NETWORK_MODEL),
+                 "; ".join(parts))
 
 
 def _modes_radius_row(art: dict, net: NetworkModel, ctrl: NetworkCoordinator) -> Check:
@@ -507,12 +502,13 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
     rows = []
     ded = refs.dedicated
     rows.append(_match("dedicated channels re-derived (sampled LQR per member, a lower bound)", costs.get("dedicated"),
-                       ded.total, rtol=REFERENCE_MATCH,
+                       ded.total, rtol=tolerances.REDERIVED_COST,
                        detail="per member " + ", ".join(f"{c:.6g}" for c in ded.costs)))
     how = (f"every cyclic order ({len(rr.evaluated)})" if rr.method == "exhaustive" else
            f"local search, {len(rr.evaluated)} orders tried, stopped by {rr.stopped_by}")
     rows.append(_match("round robin re-derived (periodic Riccati, best start)", costs.get("round_robin"),
-                       _cost(rr.cost), rtol=REFERENCE_MATCH, detail=f"schedule {_names(rr.schedule, rb)}; {how}"))
+                       _cost(rr.cost), rtol=tolerances.REDERIVED_COST,
+                       detail=f"schedule {_names(rr.schedule, rb)}; {how}"))
     bp_stored = costs.get("best_periodic") or {}
     bp = refs.best_periodic
     L = refs.max_length
@@ -524,7 +520,7 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
     seeds = f", then {bp.seeded} seeds" if bp.seeded else ""
     row = _match(f"best periodic schedule re-derived (periods enumerated up to {min(L, bp.longest)}{seeds}; "
                  "periodic Riccati)", bp_stored.get("cost"),
-                 _cost(bp.cost), rtol=REFERENCE_MATCH,
+                 _cost(bp.cost), rtol=tolerances.REDERIVED_COST,
                  detail=f"period {0 if bp.schedule is None else len(bp.schedule)}: {_names(bp.schedule, rb)}; "
                         f"{searched}")
     if not same:
@@ -537,7 +533,7 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
     dp = refs.relaxed_dp
     dp_stored = costs.get("relaxed_dp") or {}
     rows.append(_match("relaxed-DP coordinator: certified bound re-derived [Zhang, Hu, Abate 2009]",
-                       dp_stored.get("bound"), _cost(dp.bound), rtol=REFERENCE_MATCH,
+                       dp_stored.get("bound"), _cost(dp.bound), rtol=tolerances.REDERIVED_COST,
                        detail=f"{len(dp.modes)} virtual modes, {dp.iterations} iterations, stopped: {dp.stopped_by} "
                               f"(at most {dp.max_set} quadratics)"))
     cert = dp.certificate
@@ -550,7 +546,7 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
                           f"P_h > 0: {all(chk.lyapunov_positive)}; {len(cert.lyapunov)} virtual modes"))
         dp_sim = refs.relaxed_dp_simulated.cost
         rows.append(_match("relaxed-DP coordinator: simulated cost re-derived (exact sampled sum)",
-                           dp_stored.get("simulated"), dp_sim, rtol=REFERENCE_MATCH,
+                           dp_stored.get("simulated"), dp_sim, rtol=tolerances.REDERIVED_COST,
                            detail=f"{refs.steps} steps; bound {dp.bound:.6g}"))
     rows += _rollout_rows(rb, refs, costs)
     return rows, {"dedicated": ded, "best_periodic": bp, "relaxed_dp": dp, "relaxed_dp_simulated": dp_sim}
@@ -583,7 +579,7 @@ def _rollout_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -
         return [Check("rollout bound re-derived from its base schedule", "malformed", "a stabilizing schedule",
                       False, f"{exc.argument}: {exc.detail}")]
     rows.append(_match("rollout coordinator: bound re-derived from its base schedule [Antunes, Heemels 2014]",
-                       stored.get("bound"), _cost(ro.bound), rtol=REFERENCE_MATCH,
+                       stored.get("bound"), _cost(ro.bound), rtol=tolerances.REDERIVED_COST,
                        detail=f"base period {len(sched)}, base cost {ro.base_cost:.8g}; {len(ro.modes)} virtual modes "
                               "(member, base phase); certificate: the base schedule's value function"))
     ok = ro.bound <= ro.base_cost * (1 + 1e-12) and ro.bound <= bp.cost * (1 + 1e-9)
@@ -595,7 +591,7 @@ def _rollout_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -
              else refs.steps)
     sim = sc.simulate_coordinator(net.A, net.B, net.costs, ro.lyapunov, ro.modes, ro.gains, net.x0, steps=steps)
     row = _match("rollout coordinator: simulated cost re-derived (exact sampled sum)", stored.get("simulated"),
-                 sim.cost, rtol=REFERENCE_MATCH, detail=f"{steps} steps; bound {ro.bound:.8g}")
+                 sim.cost, rtol=tolerances.REDERIVED_COST, detail=f"{steps} steps; bound {ro.bound:.8g}")
     if sim.cost > ro.bound * (1 + 1e-9):
         row = dataclasses.replace(row, passed=False, detail=row.detail + "; above its bound")
     rows.append(row)
@@ -608,7 +604,7 @@ def _rollout_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -
             ok = st.worst_vs_base <= 1 + 1e-9 and st.worst_vs_bound <= 1 + 1e-9
             rel = _rel(rs.get("worst_vs_base"), st.worst_vs_base)
             rows.append(Check(f"rollout from {count} random starts: cost <= base schedule's from each start",
-                              st.worst_vs_base, "<= 1 + 1e-9, as stored", bool(ok and rel <= REFERENCE_MATCH),
+                              st.worst_vs_base, "<= 1 + 1e-9, as stored", bool(ok and rel <= tolerances.REDERIVED_COST),
                               f"worst {st.worst_vs_base:.8g} (stored {rs.get('worst_vs_base')}), median "
                               f"{st.median_vs_base:.6g}, {st.below_base} of {count} strictly below; worst / bound "
                               f"{st.worst_vs_bound:.8g}; tails <= {st.max_tail:.2g} of the costs"))
@@ -639,7 +635,7 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
                                    steps=steps)
     served = np.bincount(np.asarray(disc.modes, int), minlength=N)
     row = _match("coordinator on the sampled model from xi0: cost re-derived", stored.get("cost"), disc.cost,
-                 rtol=REFERENCE_MATCH, detail=f"{steps} steps; served " + ", ".join(
+                 rtol=tolerances.REDERIVED_COST, detail=f"{steps} steps; served " + ", ".join(
                      f"{n} {int(c)}" for n, c in zip(names, served)))
     if stored.get("served") is not None and list(stored["served"]) != [int(v) for v in served]:
         row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored served {stored['served']}")
@@ -671,7 +667,7 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
     if tr.sampled_cost is not None and tr.status != "diverged":
         rel = abs(tr.cost - tr.sampled_cost) / max(abs(tr.sampled_cost), 1e-300)
         rows.append(Check("integral of z'z equals the discrete sum, per member [seed 002 Theorem 2]", rel,
-                          f"<= {SAMPLED_COST_MATCH:g}", rel <= SAMPLED_COST_MATCH,
+                          f"<= {tolerances.SAMPLED_COST:g}", rel <= tolerances.SAMPLED_COST,
                           f"integral {tr.cost:.8g}, sum {tr.sampled_cost:.8g}"))
 
     k = int(sim.get("random_initial_states", 20) or 0)

@@ -21,10 +21,6 @@ from synth.simulate import (
     simulate_discrete,
 )
 
-#: Simulated cost of an unsaturated linear LQR loop must equal x0' P x0 to this relative error.
-SIM_COST_MATCH = 1e-6
-#: Integral of z'z along the continuous plant versus the discrete sum (ODE accuracy bound).
-SAMPLED_COST_MATCH = 1e-7
 #: Seconds of computation a verification simulation may take before it stops as "timeout".
 SIMULATION_BUDGET = 60.0
 #: A sampled loop with more samples than this over the horizon is not simulated (the
@@ -228,15 +224,16 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
     if W is not None and guaranteed is not None:
         if exact_cost and not lin.saturated:
             rel = abs(lin.cost - guaranteed) / max(abs(guaranteed), 1e-300)
-            rows.append(Check("linear plant: simulated cost = x0'Px0", rel, f"<= {_fmt(SIM_COST_MATCH)}",
-                              rel <= SIM_COST_MATCH, f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}"))
+            rows.append(Check("linear plant: simulated cost = x0'Px0", rel, f"<= {_fmt(tolerances.SIMULATED_COST)}",
+                              rel <= tolerances.SIMULATED_COST,
+                              f"simulated {lin.cost:.6g}, guaranteed {guaranteed:.6g}"))
         else:
             ok = lin.cost <= guaranteed * (1 + tolerances.COST_BOUND)
             rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost, f"<= {guaranteed:.6g}", ok))
     if Wd is not None and lin.sampled_cost is not None and lin.status != "diverged":
         rel = abs(lin.cost - lin.sampled_cost) / max(abs(lin.sampled_cost), 1e-300)
         rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel,
-                          f"<= {_fmt(SAMPLED_COST_MATCH)}", rel <= SAMPLED_COST_MATCH,
+                          f"<= {_fmt(tolerances.SAMPLED_COST)}", rel <= tolerances.SAMPLED_COST,
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
     if noise is not None:
         ln = linear(noise)

@@ -12,7 +12,7 @@ from synth import tolerances
 from synth.checks.lmi import lmi_rows
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
-from synth.checks.simulation import MAX_SIMULATED_SAMPLES, SAMPLED_COST_MATCH, discretization_checks
+from synth.checks.simulation import MAX_SIMULATED_SAMPLES, discretization_checks
 from synth.controllers.state_feedback import BudgetedSwitchedFeedback
 from synth.errors import ArgumentError, SolverError
 from synth.linear import SwitchedModel, as_matrix
@@ -25,7 +25,6 @@ from synth.simulate import (
     DIVERGED,
     FELL,
     SETTLED,
-    SWITCH_FLOOR,
     default_horizon,
     simulate,
     simulate_discrete,
@@ -36,16 +35,9 @@ from synth.simulate import (
 #: samples per time constant of the fastest closed-loop mode; the bound then holds only up
 #: to the hold's discretization error.
 CONTINUOUS_HOLD_PER_TAU = 50
-#: Relative slack of the cost bound for a continuous-time rule simulated with a fast hold.
-CONTINUOUS_BOUND_SLACK = 2e-2
 #: Longest default simulation horizon [s]: long enough for the slowest mode of a plant whose
 #: closed loop decays at about 0.02 1/s (12 time constants), e.g. an aircraft pitch model.
 HORIZON_CAP = 600.0
-#: Stored single-mode costs against the Riccati equations solved again (the stored factor of a
-#: sampled cost is rank-trimmed, so not bit-identical to the cost the design used).
-SINGLE_MODE_MATCH = 1e-6
-#: A stored Riccati-evaluated point cost against the Riccati equations solved again.
-EVALUATION_MATCH = 1e-6
 #: Grid points / search evaluations re-derived: all up to this many, else a seeded sample of it
 #: (plus the best point).
 REDERIVE_ALL = 200
@@ -57,8 +49,6 @@ REDERIVE_WORK = 10_000
 REDERIVE_MIN = 4
 #: Gains or Lyapunov matrices with entries beyond this are absurd: nothing is simulated.
 ABSURD = 1e150
-#: Stored closed-loop spectral radius / abscissa of each mode alone against the eigenvalues again.
-CLOSED_LOOP_MATCH = 1e-9
 #: A switched plant's default horizon: the loop from x0 settles below this fraction of its peak
 #: (ten times tighter than the convergence row asks, for the random initial states).
 SETTLE_TOL = 1e-4
@@ -180,7 +170,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
                       lin.status == CONVERGED,
                       f"{lin.status}; {lin.switches} switches in {span}{hold}, {above} of them while "
-                      f"|x - x_eq| > {SWITCH_FLOOR:g} |x0 - x_eq| (the others are rounding)",
+                      f"|x - x_eq| > {tolerances.MODE_FLOOR:g} |x0 - x_eq| (the others are rounding)",
                       {"status": lin.status, "switches": int(lin.switches), "switches_above_floor": above,
                        "t_final": float(t_final)}))
     rows.append(Check("linear plant: simulated cost <= guarantee", lin.cost / guaranteed, "<= 1",
@@ -205,7 +195,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     if sampled is not None:
         rel = abs(lin.cost - lin.sampled_cost) / max(lin.sampled_cost, 1e-300)
         rows.append(Check("integral of z'z equals the discrete sum [seed 002 Theorem 2]", rel,
-                          f"<= {SAMPLED_COST_MATCH:.3g}", rel <= SAMPLED_COST_MATCH,
+                          f"<= {tolerances.SAMPLED_COST:.3g}", rel <= tolerances.SAMPLED_COST,
                           f"integral {lin.cost:.8g}, sum {lin.sampled_cost:.8g}"))
 
     if k:
@@ -287,10 +277,11 @@ def closed_loop_rows(rb: Rebuilt) -> list[Check]:
         s_v = stored[i] if i < len(stored) else None
         s_alone = alone[i] if i < len(alone) else None
         rel = (abs(s_v - v) / max(1.0, abs(v)) if isinstance(s_v, (int, float)) and np.isfinite(v) else np.inf)
-        ok = rel <= CLOSED_LOOP_MATCH and s_alone is ok_alone and len(stored) == len(again)
+        ok = rel <= tolerances.CLOSED_LOOP_EIGENVALUES and s_alone is ok_alone and len(stored) == len(again)
         rows.append(Check(f"mode {i + 1} alone: closed-loop {what} as stored, "
                           f"{'stable' if ok_alone else 'unstable'} [K_{i + 1} of {eq}]",
-                          float(v) if np.isfinite(v) else str(v), f"= stored {s_v} (to {CLOSED_LOOP_MATCH:g})", ok,
+                          float(v) if np.isfinite(v) else str(v),
+                          f"= stored {s_v} (to {tolerances.CLOSED_LOOP_EIGENVALUES:g})", ok,
                           f"{'max |z|' if discrete else 'max Re s'} of the eigenvalues of {plant.format(i=i + 1)}; "
                           f"stored stable_alone = {s_alone}"
                           + ("" if ok_alone else "; the switching rule, not the gain, stabilizes it")))
@@ -313,9 +304,9 @@ def _per_mode_row(per_mode: list, singles: list, x0: np.ndarray) -> Check:
         if c is not None:
             rel = abs(c - again) / max(abs(again), 1e-300)
             worst = max(worst, rel)
-    ok = ok and worst <= SINGLE_MODE_MATCH
+    ok = ok and worst <= tolerances.REDERIVED_COST
     return Check("single-mode costs are the Riccati optima [seed 002 eqs. (78)-(79)]", worst,
-                 f"<= {SINGLE_MODE_MATCH:g}", bool(ok), "; ".join(parts))
+                 f"<= {tolerances.REDERIVED_COST:g}", bool(ok), "; ".join(parts))
 
 
 def _stored_points(art: dict) -> tuple[str, list[tuple[np.ndarray, float | None, str | None, str | None]]] | None:
@@ -349,7 +340,7 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
 
     All points up to :data:`REDERIVE_ALL`, else a seeded sample of :data:`REDERIVE_SAMPLE` and
     the stored best.  A point evaluated by the Riccati equations must agree to
-    :data:`EVALUATION_MATCH`; one evaluated by the SDPs (or stored without saying, as before the
+    :data:`synth.tolerances.REDERIVED_COST`; one evaluated by the SDPs (or stored without saying, as before the
     Riccati route) is a certified upper bound: it may not lie below the infimum of the
     inequalities with the check's margin (``delta / 10``: an SDP solution passes the check with
     that margin, not necessarily with ``delta``); a point stored as certified infeasible may not
@@ -417,11 +408,11 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
             floor = r_low.guaranteed if r_low.feasible else r.guaranteed
             below = c / floor - 1.0
             worst_below = min(worst_below, below)
-            if below < -EVALUATION_MATCH:
+            if below < -tolerances.REDERIVED_COST:
                 bad.append(f"point {k + 1}: SDP cost {c:.8g} below the Riccati infimum {floor:.8g} (margin / 10)")
         else:
             worst_match = max(worst_match, abs(rel))
-            if abs(rel) > EVALUATION_MATCH:
+            if abs(rel) > tolerances.REDERIVED_COST:
                 bad.append(f"point {k + 1}: stored {c:.8g}, Riccati {r.guaranteed:.8g}")
     value = max(worst_match, -worst_below)
     stored_unresolved = sum(status == "unresolved" for _, _, status, _ in pts)
@@ -430,7 +421,8 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
               f"the guarantee does not rest on them); {unresolved} left unresolved by this re-derivation")
     if bad:
         detail += "; " + "; ".join(bad[:3]) + (f"; and {len(bad) - 3} more" if len(bad) > 3 else "")
-    rows.append(Check(f"{what} re-derived by coupled Riccati", value, f"<= {EVALUATION_MATCH:g}", not bad, detail))
+    rows.append(Check(f"{what} re-derived by coupled Riccati", value, f"<= {tolerances.REDERIVED_COST:g}", not bad,
+                      detail))
     if best is not None:
         chosen = np.asarray(art["controller"]["metzler"], float)
         Pi_best, c_best = pts[best][0], costs[best]
@@ -501,7 +493,7 @@ def _hold(rb: Rebuilt) -> tuple[float, float]:
     if rb.period is not None:
         return rb.period, tolerances.COST_BOUND
     fastest = max(np.abs(_closed_loop_eigs(rb)).max(), 1e-3)
-    return 1.0 / (CONTINUOUS_HOLD_PER_TAU * fastest), CONTINUOUS_BOUND_SLACK
+    return 1.0 / (CONTINUOUS_HOLD_PER_TAU * fastest), tolerances.CONTINUOUS_BOUND
 
 
 def _random_states(k: int, n: int, x0: np.ndarray, seed: int) -> np.ndarray:

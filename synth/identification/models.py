@@ -20,8 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-_RTOL = 1e-10
-_ATOL = 1e-12
+from synth import tolerances
 
 
 def simulate_cart_step(
@@ -67,7 +66,8 @@ def simulate_cart_step(
 
     ts = t[after]
     span = (float(t_step), float(max(ts[-1], t_step)))
-    sol = solve_ivp(rhs, span, [0.0, 0.0], t_eval=ts, method="LSODA", rtol=_RTOL, atol=_ATOL)
+    sol = solve_ivp(rhs, span, [0.0, 0.0], t_eval=ts, method="LSODA", rtol=tolerances.ODE_RTOL,
+                    atol=tolerances.ODE_ATOL)
     x[after] = sol.y[0]
     v[after] = sol.y[1]
     return x, v
@@ -121,6 +121,6 @@ def simulate_pendulum_decay(
     ts = t[after]
     span = (float(t0), float(max(ts[-1], t0)))
     sol = solve_ivp(rhs, span, [float(alpha0), float(dalpha0)], t_eval=ts, method="DOP853",
-                    rtol=_RTOL, atol=_ATOL)
+                    rtol=tolerances.ODE_RTOL, atol=tolerances.ODE_ATOL)
     alpha[after] = sol.y[0]
     return alpha

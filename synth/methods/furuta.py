@@ -12,11 +12,10 @@ from typing import Any
 import numpy as np
 
 from synth import spec_fields as sf
+from synth import tolerances
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import design_x0
 
-#: (5.32) re-derived: dH_d/dt + K_p z^2 on the reduced dynamics, relative to K_p z^2.
-PASSIVITY_MATCH = 1e-8
 #: The rig's safety cut-off |theta_u| > pi/4 (seed 000, appendix B), when the spec gives none.
 DEFAULT_CUTOFF = math.pi / 4
 
@@ -131,7 +130,7 @@ class FurutaLaw(Method):
             rate = hamiltonian_rate(rb.plant, g, X, model="reduced")
             err = float(np.max(np.abs(rate + g.K_p * z**2)) / max(np.max(g.K_p * z**2), 1e-300))
             rows.append(Check("dH_d/dt = -K_p z^2 on the reduced dynamics (5.32)", err,
-                              f"<= {PASSIVITY_MATCH:g}", err <= PASSIVITY_MATCH,
+                              f"<= {tolerances.PASSIVITY:g}", err <= tolerances.PASSIVITY,
                               "200 random states, |theta_u| <= 0.15 rad; (5.27) re-derived"))
             cond = sida_conditions(rb.plant, g)
             K0 = cond.as_dict()["K_at_0"]

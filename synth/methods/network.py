@@ -216,15 +216,13 @@ def verify(rb, *, jobs: int | None) -> list:
     return network_checks(rb, jobs=jobs)
 
 
-#: A gain entry below this times the largest entry of its gain prints as 0 (rounding of the solve).
-ZERO_PRINT_RTOL = 1e-9
 #: Costs the summary compares are printed to this many significant digits.
 COMPARE_DIGITS = 8
 
 
 def _num_str(v: float, scale: float) -> str:
     """``v`` to six digits, ``0`` when it is rounding noise against ``scale``."""
-    return "0" if abs(v) <= ZERO_PRINT_RTOL * scale else f"{v:.6g}"
+    return "0" if abs(v) <= tolerances.ZERO_PRINT * scale else f"{v:.6g}"
 
 
 def gain_block_lines(ctrl: dict[str, Any], members: list[dict[str, Any]]) -> list[str]:
@@ -246,7 +244,7 @@ def gain_block_lines(ctrl: dict[str, Any], members: list[dict[str, Any]]) -> lis
             return "[" + "; ".join(", ".join(_num_str(v, scale) for v in row) for row in K[:, cols]) + "]"
 
         rest = float(np.abs(K[:, ~own]).max()) if (~own).any() else 0.0
-        others = "0" if rest <= ZERO_PRINT_RTOL * scale else f"up to {rest:.3g} in absolute value"
+        others = "0" if rest <= tolerances.ZERO_PRINT * scale else f"up to {rest:.3g} in absolute value"
         lines.append(f"K_{i + 1} ({mem['name']!r} served): own states {block(slice(a, b))}, own held input "
                      f"{block(slice(c, d))}; other members' columns {others}")
     return lines

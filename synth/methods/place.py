@@ -8,11 +8,9 @@ from typing import Any
 import numpy as np
 
 from synth import spec_fields as sf
+from synth import tolerances
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import cplx, design_x0, eigenvalue_line, gain_lines, mat
-
-#: Above this condition number of the controllability matrix the summary warns (Ackermann).
-ILL_CONDITIONED = 1e8
 
 
 @dataclass(frozen=True)
@@ -115,7 +113,7 @@ class Place(Method):
     def summary_lines(self, art: dict[str, Any]) -> list[str]:
         lines = gain_lines(art["controller"]) if art.get("controller") else []
         cond = (art.get("certificates") or {}).get("controllability_condition")
-        if cond is not None and cond > ILL_CONDITIONED:
+        if cond is not None and cond > tolerances.ILL_CONDITIONED:
             lines.append(f"warning: Ackermann's formula with cond([B, AB, ...]) = {cond:.3g}: the gain is "
                          "sensitive to the plant's data")
         return lines + eigenvalue_line(art.get("certificates") or {})

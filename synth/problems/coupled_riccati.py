@@ -89,7 +89,7 @@ modes where their mean is ``I`` (the certificate must be accurate relative to
 each ``delta lambda_min(P_i)``, and the ``P_i`` of IP02 span five decades).
 
 A gain ``K_i = G_i^+ H_i`` with a pseudo-inverse (eigenvalues of ``G_i`` below
-:data:`GAIN_RCOND` times its scale ``||B_i||^2 ||X_i|| + ||F_i'F_i||`` dropped:
+:data:`synth.tolerances.GAIN_RCOND` times its scale ``||B_i||^2 ||X_i|| + ||F_i'F_i||`` dropped:
 they are rounding noise of the sum) is the minimum-norm minimizer
 when ``G_i`` is singular (``range H_i`` lies in ``range G_i`` because
 ``[A B]'X[A B] + [E F]'[E F] >= 0``).  Its value ``A'XA + E'E - H'G^+H`` is
@@ -137,8 +137,8 @@ operator is fixed and its spectral radius (abscissa) decides exactly; else:
    is not near the iterate is missed, and the point is then "unresolved".
 
 Positive semidefiniteness in 2 and 3 is tested in floating point: an
-eigenvalue above ``-CERTIFICATE_RTOL`` times the scale counts as nonnegative,
-and the controllability rank in 1 is decided with :data:`RANK_RTOL`; in that
+eigenvalue above ``-CERTIFICATE_EIGENVALUE`` (:mod:`synth.tolerances`) times the scale counts as
+nonnegative, and the controllability rank in 1 is decided with ``CONTROLLABILITY_RANK``; in that
 sense the certificates are numerical, like every a-posteriori check.
 
 Everything else is ``"unresolved"``: the value iteration hit ``max_iter``,
@@ -172,7 +172,7 @@ The stability proof does not depend on the route: ``Y`` is accepted only with
 ``Y - L_K(Y) >= I/2 > 0`` (continuous: ``-Lambda_K(Y) >= I/2``), which proves
 ``rho(L_K) < 1`` (``alpha(Lambda_K) < 0``) whatever the solver's accuracy.  A
 Krylov solution is accepted only with a true relative residual below
-:data:`synth.problems.stein.KRYLOV_ACCEPT`.  A Krylov solve that does not get
+:data:`synth.tolerances.KRYLOV_ACCEPT`.  A Krylov solve that does not get
 there is not a verdict: it is repeated densely up to
 :data:`synth.problems.stein.FALLBACK_UNKNOWNS` unknowns; beyond, the gains are
 not used, and a point that ends without a verdict is ``"unresolved"`` with the
@@ -207,6 +207,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from synth import tolerances
 from synth.errors import ArgumentError, SolverError
 from synth.linear import sym
 from synth.problems.stein import CoupledOperator, Vech, couple, coupled_radius
@@ -215,21 +216,8 @@ from synth.problems.stein import CoupledOperator, Vech, couple, coupled_radius
 FEASIBLE = "feasible"
 INFEASIBLE = "infeasible"
 UNRESOLVED = "unresolved"
-#: Tolerance on the structure of a Metzler matrix (signs, column sums), as in the SDP path.
-METZLER_TOL = 1e-9
-#: Relative rank tolerance of the controllability decomposition (singular values of Krylov blocks).
-RANK_RTOL = 1e-10
-#: Eigenvalues of ``G_i = B_i'X B_i + F_i'F_i`` below this times ``||B_i||^2 ||X|| + ||F_i'F_i||``
-#: are dropped from its inverse (rounding noise of the sum).
-GAIN_RCOND = 1e-12
-#: Relative floor under which a computed eigenvalue of a certificate counts as zero (rounding).
-CERTIFICATE_RTOL = 1e-12
-#: Largest relative residual of the fixed-point equations accepted for ``"feasible"``.
-RESIDUAL_TOL = 1e-8
 #: ``eps`` of the regularized restart, relative to the largest state weight.
 REGULARIZATION = 1e-6
-#: Continuous time: relative floor on ``F_i'F_i`` for a mode with input (cheap control below it).
-CHEAP_CONTROL_RTOL = 1e-10
 #: Size of the value iterate (relative to the state weights) beyond which it is treated as diverging.
 DIVERGENCE_NORM = 1e12
 #: Power iterations of the certificate search.
@@ -661,7 +649,7 @@ def coupled_riccati_problem(
             if inputs[i] == 0:
                 continue
             lam = np.linalg.eigvalsh(Fs[i].T @ Fs[i]) if Fs[i].size else np.zeros(inputs[i])
-            if lam.min() <= CHEAP_CONTROL_RTOL * max(1.0, float(np.abs(lam).max())):
+            if lam.min() <= tolerances.CHEAP_CONTROL * max(1.0, float(np.abs(lam).max())):
                 raise ArgumentError(f"expected F_{i + 1}'F_{i + 1} positive definite for a mode with input "
                                     f"in continuous time (cheap control has no attained optimum) but found "
                                     f"smallest eigenvalue {lam.min():.3g}", argument="F")
@@ -799,7 +787,7 @@ def coupled_riccati(
     Pi : array_like, shape (N, N)
         ``pi_ji`` in row ``j``, column ``i``: discrete time entries ``>= 0``
         and columns summing to 1; continuous time off-diagonal ``>= 0`` and
-        columns summing to 0 (to :data:`METZLER_TOL`).
+        columns summing to 0 (to :data:`synth.tolerances.METZLER_STRUCTURE`).
     discrete : bool
     margin : float
         ``delta`` of ``M_i >= delta P_i``; a plain argument (the SDP's
@@ -1006,7 +994,7 @@ def _solve(prob: CoupledRiccatiProblem, Pi_in: Any, *, x0: Any, start: Any, tol:
             # the bound on the radius; the radius itself is an eigenvalue problem of its own (a dense
             # one of N n(n+1)/2 unknowns, or ARPACK), computed when asked for.
             radius = _LAZY
-            ok = (np.all(np.isfinite(P)) and np.isfinite(residual) and residual <= RESIDUAL_TOL
+            ok = (np.all(np.isfinite(P)) and np.isfinite(residual) and residual <= tolerances.RICCATI_RESIDUAL
                   and (radius is _LAZY or radius is not None and np.isfinite(radius)
                        and (radius < 1.0 - prob.margin if prob.discrete else radius < -prob.margin))
                   and all(np.linalg.eigvalsh(Pk).min() >= -1e-9 * max(1.0, np.abs(Pk).max()) for Pk in P))
@@ -1192,11 +1180,11 @@ def _riccati_step(prob: CoupledRiccatiProblem, Pi: np.ndarray, P: np.ndarray, Q:
 
 
 def _gains(G: np.ndarray, H: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """``K_i = G_i^+ H_i``, eigenvalues of ``G_i`` below ``GAIN_RCOND * scale_i`` dropped."""
+    """``K_i = G_i^+ H_i``, eigenvalues of ``G_i`` below ``GAIN_RCOND * scale_i`` dropped (:mod:`synth.tolerances`)."""
     N, m, n = H.shape
     if m == 0:
         return np.zeros((N, 0, n))
-    floor = GAIN_RCOND * np.maximum(scale, 1e-300)
+    floor = tolerances.GAIN_RCOND * np.maximum(scale, 1e-300)
     if m == 1:
         g = G[:, 0, 0]
         keep = g > floor
@@ -1342,7 +1330,7 @@ def _newton(prob: CoupledRiccatiProblem, Pi: np.ndarray, K: np.ndarray, P: np.nd
             return _polished(prob, Pi, K, P, st)
         prev = change
     # Quadratic convergence stalls at rounding level: accept if the residual says so.
-    if _residual(prob, Pi, P) <= RESIDUAL_TOL:
+    if _residual(prob, Pi, P) <= tolerances.RICCATI_RESIDUAL:
         return _polished(prob, Pi, K, P, st)
     return None
 
@@ -1420,14 +1408,14 @@ def _uncontrollable(A: np.ndarray, B: np.ndarray) -> tuple[tuple[complex, np.nda
     """Eigenvalues of ``A`` on the uncontrollable part of ``(A, B)`` with left eigenvectors ``w``.
 
     The controllable subspace is the span of the orthonormalized Krylov blocks
-    ``B, AB, ...`` (rank by singular values, :data:`RANK_RTOL`); its
+    ``B, AB, ...`` (rank by singular values, :data:`synth.tolerances.CONTROLLABILITY_RANK`); its
     orthogonal complement ``U2`` is ``A'``-invariant, and ``w = U2 v`` for a
     left eigenvector ``v`` of ``U2' A U2`` has ``w* A = lambda w*``, ``w* B = 0``.
     """
     n = A.shape[0]
     scale = max(float(np.linalg.norm(A, 2)), float(np.linalg.norm(B, 2)) if B.size else 0.0, 1e-300)
     basis = np.zeros((n, 0))
-    block = _orth(B, RANK_RTOL * scale) if B.size else np.zeros((n, 0))
+    block = _orth(B, tolerances.CONTROLLABILITY_RANK * scale) if B.size else np.zeros((n, 0))
     while block.shape[1]:
         basis = np.hstack([basis, block])
         if basis.shape[1] >= n:
@@ -1435,7 +1423,7 @@ def _uncontrollable(A: np.ndarray, B: np.ndarray) -> tuple[tuple[complex, np.nda
         W = A @ block
         for _ in range(2):
             W = W - basis @ (basis.T @ W)
-        block = _orth(W, RANK_RTOL * scale)
+        block = _orth(W, tolerances.CONTROLLABILITY_RANK * scale)
     if basis.shape[1] >= n:
         return ()
     U2 = scipy.linalg.null_space(basis.T) if basis.shape[1] else np.eye(n)
@@ -1529,7 +1517,7 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
             growth = top / zt
             if t % 10 == 9 or t == 0:
                 c = 0.5 * (1.0 + growth)
-                if growth > 1.0 + 1e-6 and _psd_stack(RZ - c * Z, CERTIFICATE_RTOL * top):
+                if growth > 1.0 + 1e-6 and _psd_stack(RZ - c * Z, tolerances.CERTIFICATE_EIGENVALUE * top):
                     reason = (f"infeasible: a cone certificate Z >= 0 has min_K L_K(Z) >= {c:.6g} Z, so "
                               f"the closed-loop spectral radius is >= {c * (1 - prob.margin):.6g} "
                               "(> 1 - margin) for every gain")
@@ -1546,11 +1534,12 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
     for i in range(prob.modes):
         mi = prob.inputs[i]
         if mi:
-            U = _orth(prob._B[i, :, :mi], RANK_RTOL * max(float(np.abs(prob._B[i]).max()), 1e-300))
+            U = _orth(prob._B[i, :, :mi],
+                      tolerances.CONTROLLABILITY_RANK * max(float(np.abs(prob._B[i]).max()), 1e-300))
             Pr = np.eye(prob.n) - U @ U.T
             Z[i] = sym(Pr @ Z[i] @ Pr)
     top = float(np.abs(Z).max())
-    if not np.isfinite(top) or top <= 0 or not _psd_stack(Z, CERTIFICATE_RTOL * top):
+    if not np.isfinite(top) or top <= 0 or not _psd_stack(Z, tolerances.CERTIFICATE_EIGENVALUE * top):
         return None
     Z = Z / top
     ZA = Z @ prob._A
@@ -1558,7 +1547,8 @@ def _cone_certificate(prob: CoupledRiccatiProblem, Pi: np.ndarray, Z0: np.ndarra
     scale = max(float(np.abs(LZ).max()), float(np.abs(prob._A).max()), 1e-300)
     # Lambda_0(Z) >= 0 with Z >= 0, Z != 0 gives alpha(Lambda_K) >= 0 for every K; a clearly
     # positive trace keeps an exact boundary case (Lambda_0(Z) = 0 up to rounding) out.
-    if _psd_stack(LZ, CERTIFICATE_RTOL * scale) and np.trace(LZ, axis1=1, axis2=2).sum() > 1e-8 * scale:
+    if (_psd_stack(LZ, tolerances.CERTIFICATE_EIGENVALUE * scale)
+            and np.trace(LZ, axis1=1, axis2=2).sum() > 1e-8 * scale):
         return (("infeasible: a cone certificate Z >= 0 with B_i'Z_i = 0 has Lambda(Z) >= 0 (the dual "
                  "inequality of Theorem 1), so the closed-loop spectral abscissa is >= 0 for every gain"),
                 tuple(_frozen(z) for z in Z))
@@ -1643,12 +1633,12 @@ def _check_metzler(Pi: Any, N: int, *, discrete: bool) -> np.ndarray:
         raise ArgumentError("expected finite entries but found inf or nan", argument="Pi")
     off = P[~np.eye(N, dtype=bool)]
     low = float(P.min()) if discrete else (float(off.min()) if off.size else 0.0)
-    if low < -METZLER_TOL:
+    if low < -tolerances.METZLER_STRUCTURE:
         raise ArgumentError(f"expected nonnegative {'entries' if discrete else 'off-diagonal entries'} but "
                             f"found {low:.6g}", argument="Pi")
     target = 1.0 if discrete else 0.0
     dev = float(np.abs(P.sum(axis=0) - target).max())
-    if dev > METZLER_TOL:
+    if dev > tolerances.METZLER_STRUCTURE:
         raise ArgumentError(f"expected columns summing to {target:g} but found a deviation of {dev:.3g}",
                             argument="Pi")
     if discrete:

@@ -50,9 +50,6 @@ import numpy as np
 from synth import tolerances
 from synth.errors import DimensionError
 
-#: Tolerance on the structure of the Metzler matrix (signs, column sums).
-METZLER_TOL = 1e-9
-
 
 @dataclass(frozen=True)
 class LMICheck:
@@ -102,8 +99,8 @@ class LMICheck:
 
     @property
     def metzler_passed(self) -> bool:
-        """The Metzler matrix is in its class to :data:`METZLER_TOL`."""
-        return bool(self.metzler_violation <= METZLER_TOL)
+        """The Metzler matrix is in its class to :data:`synth.tolerances.METZLER_STRUCTURE`."""
+        return bool(self.metzler_violation <= tolerances.METZLER_STRUCTURE)
 
     @property
     def passed(self) -> bool:

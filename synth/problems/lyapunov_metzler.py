@@ -129,10 +129,6 @@ OPTIMAL = "optimal"
 OPTIMAL_INACCURATE = "optimal_inaccurate"
 INFEASIBLE = "infeasible"
 UNRESOLVED = "unresolved"
-#: Relative floor on F_i'F_i in continuous time (below it: cheap control).
-_CHEAP_CONTROL_RTOL = 1e-10
-#: Tolerance on the structure of a Metzler matrix (signs, column sums).
-METZLER_TOL = 1e-9
 #: Relative floor added to a balancing matrix (bounds cond(T_i) by about 1/sqrt(BALANCE_FLOOR)).
 BALANCE_FLOOR = 1e-4
 
@@ -314,7 +310,7 @@ def lm_data(
         if not discrete and m:  # a plant without input (m = 0) has no control weight to check
             FtF = F.T @ F
             lam = np.linalg.eigvalsh(FtF)
-            if lam.min() <= _CHEAP_CONTROL_RTOL * max(1.0, float(np.abs(lam).max())):
+            if lam.min() <= tolerances.CHEAP_CONTROL * max(1.0, float(np.abs(lam).max())):
                 raise ArgumentError(
                     f"mode {i + 1}: F_{i + 1}'F_{i + 1} is singular, a cheap-control problem "
                     "(the continuous-time H2 optimum needs F_i'F_i > 0; penalize the input or "
@@ -378,7 +374,7 @@ def _per_mode(M, N: int, name: str) -> list[np.ndarray]:
     return [as_matrix(arr, name)] * N
 
 
-def check_metzler(Pi: np.ndarray, *, discrete: bool, tol: float = METZLER_TOL) -> np.ndarray:
+def check_metzler(Pi: np.ndarray, *, discrete: bool, tol: float = tolerances.METZLER_STRUCTURE) -> np.ndarray:
     """Validate a Metzler matrix of the class ``M_d`` (eq. (72)) or ``M_c`` (eq. (51)).
 
     ``M_d``: entries ``>= 0``, columns sum to 1.  ``M_c``: off-diagonal entries

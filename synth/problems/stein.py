@@ -28,7 +28,7 @@ the number of unknowns ``N n(n+1)/2`` against :data:`DENSE_UNKNOWNS`:
   has its spectrum in the disk of radius ``rho(L_K) < 1`` around 1 and needs none.  The true
   residual is computed afterwards (BiCGSTAB is restarted from its best iterate while that
   residual keeps halving, :data:`KRYLOV_RESTARTS`), and a solve is accepted only when it is
-  below :data:`KRYLOV_ACCEPT` relative to the right side.  A solve that does not get there is
+  below :data:`synth.tolerances.KRYLOV_ACCEPT` relative to the right side.  A solve that does not get there is
   not a verdict: it is repeated on the dense route when that has at most
   :data:`FALLBACK_UNKNOWNS` unknowns, else ``None`` is returned with
   :attr:`CoupledOperator.failure` saying why.  A caller for whom a failure means only "not
@@ -58,6 +58,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg as spla
 
+from synth import tolerances
 from synth.linear import sym
 
 #: The relative tolerance keyword of ``scipy.sparse.linalg.bicgstab``: ``rtol`` since scipy 1.12, ``tol``
@@ -71,11 +72,6 @@ DENSE_UNKNOWNS = 400
 #: Unknowns up to which a Krylov solve or eigenvalue search that fails falls back to dense
 #: (an LU of 3000 unknowns takes about a second; beyond it the failure is reported instead).
 FALLBACK_UNKNOWNS = 3000
-#: Relative residual BiCGSTAB iterates to (of ``||Q||_2``, the full space).
-KRYLOV_RTOL = 1e-13
-#: Largest true relative residual ``||Q - T(P)|| / ||Q||`` (Frobenius) at which a Krylov
-#: solution is accepted (the error is at most the condition number of ``T`` times this).
-KRYLOV_ACCEPT = 1e-11
 #: Budget of BiCGSTAB iterations per run (two products each).
 KRYLOV_MAXITER = 2000
 #: Budget of BiCGSTAB iterations of a solve without fallback (``fallback=False``: a test of gains
@@ -85,12 +81,10 @@ KRYLOV_TEST_MAXITER = 300
 #: A test is aborted when its true residual does not halve in this many iterations.
 KRYLOV_TEST_WINDOW = 25
 #: Runs of BiCGSTAB per solve, each restarted from the last iterate while the true residual
-#: keeps falling (at least halving) and is above :data:`KRYLOV_RTOL`.
+#: keeps falling (at least halving) and is above :data:`synth.tolerances.KRYLOV_RTOL`.
 KRYLOV_RESTARTS = 4
 #: Largest ``||I - T(Y)_i||_2`` at which ``Y > 0`` certifies stability (``T(Y) >= (1 - slack) I``).
 CERTIFICATE_SLACK = 0.5
-#: Relative accuracy of the ARPACK eigenvalues (the radius is reported, the certificate is ``Y``).
-ARPACK_TOL = 1e-10
 #: Budget of ARPACK restarts.
 ARPACK_MAXITER = 5000
 
@@ -260,7 +254,7 @@ class CoupledOperator:
         ``Q`` is stacked ``(N, n, n)`` symmetric, or ``(k, N, n, n)`` for several right sides
         (then the solutions are stacked alike).  ``x0`` (same shape) is a Krylov start.  ``None``:
         the dense matrix is singular, the solution is not finite, or the Krylov solve did not
-        reach :data:`KRYLOV_ACCEPT` and the dense fallback is not affordable or not wanted
+        reach :data:`synth.tolerances.KRYLOV_ACCEPT` and the dense fallback is not affordable or not wanted
         (``fallback=False``: a caller for whom a failure is no verdict, e.g. a stability test of
         gains that usually do not stabilize) (:attr:`failure`).
         """
@@ -394,7 +388,7 @@ class CoupledOperator:
         for _ in range(restarts):
             try:
                 with np.errstate(all="ignore"):
-                    x, info = spla.bicgstab(op, b, x0=x, **{_BICGSTAB_RTOL: KRYLOV_RTOL}, atol=0.0,
+                    x, info = spla.bicgstab(op, b, x0=x, **{_BICGSTAB_RTOL: tolerances.KRYLOV_RTOL}, atol=0.0,
                                             maxiter=maxiter, M=M, callback=callback)
             except _Stalled as exc:
                 self.failure = f"BiCGSTAB stalled ({exc})"
@@ -409,11 +403,11 @@ class CoupledOperator:
             if not r < 0.5 * res:
                 break  # no longer improving
             best, res = X, r
-            if res <= KRYLOV_RTOL:
+            if res <= tolerances.KRYLOV_RTOL:
                 break
             x = X.ravel()
-        if best is None or not res <= KRYLOV_ACCEPT:
-            self.failure = (f"BiCGSTAB did not converge (relative residual {res:.3g} > {KRYLOV_ACCEPT:g}"
+        if best is None or not res <= tolerances.KRYLOV_ACCEPT:
+            self.failure = (f"BiCGSTAB did not converge (relative residual {res:.3g} > {tolerances.KRYLOV_ACCEPT:g}"
                             f"{', breakdown' if info < 0 else ''}{', iteration budget spent' if info > 0 else ''}"
                             f"{', non-finite values' if x is not None and not np.all(np.isfinite(x)) else ''})")
             return None
@@ -525,7 +519,7 @@ def _arpack(lin: spla.LinearOperator, k: int, v0: np.ndarray, *, modulus: bool =
     size = lin.shape[0]
     try:
         with np.errstate(all="ignore"):
-            ev = spla.eigs(lin, k=k, which="LM", tol=ARPACK_TOL, maxiter=ARPACK_MAXITER,
+            ev = spla.eigs(lin, k=k, which="LM", tol=tolerances.ARPACK, maxiter=ARPACK_MAXITER,
                            ncv=min(size, max(2 * k + 1, 20)), v0=v0, return_eigenvectors=False)
     except (spla.ArpackNoConvergence, spla.ArpackError, ValueError, _SolveFailed):
         return None

@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from synth import parallel
+from synth import parallel, tolerances
 from synth.errors import ArgumentError, SolverError
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
@@ -84,8 +84,6 @@ GRID_SOLVER_OPTIONS: dict[str, Any] = {
 RICCATI_CHAIN = 32
 #: Compiled problem sets kept per process (keyed by the data and formulation).
 _CACHE_SIZE = 4
-#: A solution failing the a-posteriori check by less than this relative margin is refined.
-REFINE_WINDOW = 1e-2
 
 
 #: How a point is evaluated (module docstring).
@@ -343,7 +341,7 @@ class PointOutcome:
 
 def _loosely_feasible(data: lmp.LMData, Pi: np.ndarray, sol: lmp.PointSolution) -> bool:
     chk = _check(data, Pi, sol)
-    return chk is not None and min(chk.lyapunov_min_eig) > 0 and min(chk.lmi_margin) >= -REFINE_WINDOW
+    return chk is not None and min(chk.lyapunov_min_eig) > 0 and min(chk.lmi_margin) >= -tolerances.REFINE_WINDOW
 
 
 def _check(data: lmp.LMData, Pi: np.ndarray, sol: lmp.PointSolution):
@@ -372,7 +370,7 @@ def solve_point(data: lmp.LMData, formulation: str, problem: lmp.LMProblem, Pi: 
     """Solve ``problem`` at ``Pi`` and certify the solution, refining it if needed.
 
     A solution that fails the a-posteriori check by less than
-    :data:`REFINE_WINDOW` (relative margin), with every ``P_i > 0``, is solved
+    :data:`synth.tolerances.REFINE_WINDOW` (relative margin), with every ``P_i > 0``, is solved
     once more in its own coordinates (``balance`` = its ``P_i``, a fresh
     compile): the check amplifies the solver's absolute residual by the
     spread of ``S_i`` in the working coordinates, and a mode far from its

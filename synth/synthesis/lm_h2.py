@@ -57,10 +57,6 @@ CROSS_CHECK_NAME = ", cross-checked by cvxpy/CLARABEL"
 #: Candidates (least cost first) tried for the final certified design, at most (each a Riccati
 #: solve and the P-form check, about a millisecond; every feasible point of a grid is one).
 FINAL_CANDIDATES = 100_000
-#: Largest relative cost growth allowed to the strict version of the Riccati ``P_i``
-#: (:meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov`), used when the
-#: ``P_i`` (which meet the margin with equality) fail the check.
-STRICT_EPS = 1e-8
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -692,7 +688,7 @@ def _lifted(data: lmp.LMData, factors, gains, lyap, Pi: np.ndarray, x0v: np.ndar
 
 def _strict(r: crmod.CoupledRiccati, x0v: np.ndarray) -> list[np.ndarray] | None:
     """``P + c (strict_lyapunov(1) - P)``: strictly feasible, ``c`` raising no cost by more than
-    :data:`STRICT_EPS` relative (the Riccati ``P`` meet the margin with equality)."""
+    :data:`synth.tolerances.STRICT_LYAPUNOV` relative (the Riccati ``P`` meet the margin with equality)."""
     try:
         one = r.strict_lyapunov(1.0)
     except (ArgumentError, SolverError):
@@ -701,7 +697,7 @@ def _strict(r: crmod.CoupledRiccati, x0v: np.ndarray) -> list[np.ndarray] | None
     grow = max(float(x0v @ A @ x0v) for A in add)
     if not (np.isfinite(grow) and grow > 0):
         return None
-    c = STRICT_EPS * float(r.guaranteed) / grow
+    c = tolerances.STRICT_LYAPUNOV * float(r.guaranteed) / grow
     return [sym(P) + c * A for P, A in zip(r.P, add)]
 
 

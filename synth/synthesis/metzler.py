@@ -29,12 +29,11 @@ from typing import Any
 
 import numpy as np
 
+from synth import tolerances
 from synth.errors import ArgumentError
 
 #: Largest grid accepted (a guard against an accidental C(k + N - 1, N - 1)^N explosion).
 MAX_GRID_POINTS = 200_000
-#: Grid values closer than this (relative to the step) are merged when building the axes.
-_AXIS_TOL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,9 +80,9 @@ def pi_matrix(p: float, q: float, *, discrete: bool) -> np.ndarray:
 def _axis(step: float, top: float) -> np.ndarray:
     """``0, step, 2 step, ...`` up to ``top`` (and ``top``), each multiple snapped to 12 significant
     digits: ``3 * 0.3`` is 0.9, not 0.8999999999999999, in the grid and the artifact."""
-    k = math.floor(top / step + _AXIS_TOL)
+    k = math.floor(top / step + tolerances.GRID_AXIS)
     vals = [min(float(f"{i * step:.12g}"), top) for i in range(k + 1)]
-    if top - vals[-1] > _AXIS_TOL * step:
+    if top - vals[-1] > tolerances.GRID_AXIS * step:
         vals.append(top)
     return np.array(vals)
 
@@ -103,9 +102,9 @@ def _compositions(total: int, parts: int) -> Iterator[tuple[int, ...]]:
 def _axis_length(step: float, top: float) -> int:
     """``len(_axis(step, top))`` by arithmetic (a step of 1e-3 up to 1e6 is 1e9 values: never listed
     to be counted)."""
-    k = math.floor(top / step + _AXIS_TOL)
+    k = math.floor(top / step + tolerances.GRID_AXIS)
     last = min(float(f"{k * step:.12g}"), top)
-    return k + 1 + (1 if top - last > _AXIS_TOL * step else 0)
+    return k + 1 + (1 if top - last > tolerances.GRID_AXIS * step else 0)
 
 
 def grid_size(modes: int, *, discrete: bool, step: float, max: float | None = None) -> int:

@@ -149,7 +149,7 @@ class RolloutStarts:
         ``max`` of rollout cost / its certified bound ``Q(x)``: at most 1.
     max_tail : float
         Largest certified remainder ``Q(x_end)`` relative to a run's cost (the runs stop below
-        :data:`synth.synthesis.schedules.ROLLOUT_TAIL`).
+        :data:`synth.tolerances.ROLLOUT_TAIL`).
     """
 
     count: int

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from synth import tolerances
 from synth.errors import ArgumentError
 from synth.linear import LinearModel, sym
 from synth.problems.riccati_blocks import reaching, weight_blocks
@@ -80,24 +81,8 @@ __all__ = [
 #: Statuses, after :mod:`synth.synthesis.result`.
 OPTIMAL = "optimal"
 INFEASIBLE = "infeasible"
-#: Relative change of the cost-to-go per cycle at which the periodic value iteration stops.
-PERIODIC_TOL = 1e-13
-#: Relative change of the gains at which the policy iteration of :func:`periodic_riccati` stops
-#: (rounding: it also stops as soon as the change no longer decreases).
-POLICY_TOL = 1e-14
-#: The lifted DARE's P_0 is kept unpolished when one Riccati sweep around the cycle returns it to this
-#: relative accuracy (max entry).
-LIFTED_CLOSURE = 1e-12
 #: A cost-to-go this many times larger than after the first cycle: the schedule does not stabilize.
 DIVERGENCE = 1e12
-#: Margin required of a certificate after lifting (the tolerance of ``check_lm_h2_lmi``, twice).
-LIFT_TARGET = 2e-7
-#: Smallest eigenvalue sought of a lifted P, relative to ||P|| (three times CHECK_PSD_RANK).
-LIFT_FLOOR = 3e-10
-#: The P > 0 floor of synth.problems.lmi_check (synth.tolerances.PSD_RANK), relative to ||P||.
-CHECK_PSD_RANK = 1e-10
-#: Relative definiteness floor of the dominance tests of :func:`relaxed_dp`.
-PRUNE_TOL = 1e-12
 #: Most quadratic forms the relaxed-DP value function may hold (:func:`relaxed_dp`'s ``max_set``): past
 #: it the iteration stops, uncertified, and says so (``stopped_by="max_set"``).
 MAX_QUADRATICS = 2000
@@ -126,8 +111,6 @@ MAX_PERIOD = 64
 MAX_MODES = 64
 #: Largest count budget accepted (schedules considered by one search).
 MAX_BUDGET = 10**6
-#: A rollout run stops when the certified cost of the rest is below this share of the cost so far.
-ROLLOUT_TAIL = 1e-12
 #: Words a budgeted enumeration may consider (solved or pruned unsolved) per schedule of its budget.
 WORDS_PER_SOLVE = 20
 #: Most words :func:`lyndon_words` returns as a list (the count is computed before anything is built).
@@ -337,7 +320,7 @@ def periodic_riccati(
     *,
     x0: np.ndarray | None = None,
     max_cycles: int = 20000,
-    tol: float = PERIODIC_TOL,
+    tol: float = tolerances.PERIODIC_RICCATI,
     policy_steps: int = 8,
 ) -> PeriodicSolution:
     """Optimal gains and cost of a periodic schedule by the periodic Riccati equation.
@@ -380,7 +363,7 @@ def periodic_riccati(
 
 
 def _periodic_split(d: _Modes, parts: list[tuple[tuple[int, ...], _Modes]], s: tuple[int, ...],
-                    x: np.ndarray | None, max_cycles: int = 20000, tol: float = PERIODIC_TOL,
+                    x: np.ndarray | None, max_cycles: int = 20000, tol: float = tolerances.PERIODIC_RICCATI,
                     policy_steps: int = 8) -> PeriodicSolution:
     """:func:`periodic_riccati` of validated data split by :func:`_split_modes`."""
     if len(parts) == 1:
@@ -472,7 +455,8 @@ def _periodic_riccati(d: _Modes, s: tuple[int, ...], x: np.ndarray | None, max_c
             converged = True
             max_cycles = 0
             # The sweep closes the cycle to rounding: the DARE solution needs no polish.
-            if float(np.abs(Ps[0] - start).max()) <= LIFTED_CLOSURE * max(float(np.abs(start).max()), 1e-300):
+            closure = tolerances.LIFTED_CLOSURE * max(float(np.abs(start).max()), 1e-300)
+            if float(np.abs(Ps[0] - start).max()) <= closure:
                 policy_steps = 0
         else:
             Ps, Ks = [], []
@@ -514,7 +498,7 @@ def _periodic_riccati(d: _Modes, s: tuple[int, ...], x: np.ndarray | None, max_c
         Ps, Ks = Pe, newK
         Acl = [_closed(d.A[s[ph]], d.B[s[ph]], Ks[ph]) for ph in range(L)]
         # Newton's method: the change falls quadratically until it reaches rounding, then wanders.
-        if dK <= POLICY_TOL or dK >= dK_prev:
+        if dK <= tolerances.POLICY_ITERATION or dK >= dK_prev:
             break
         dK_prev = dK
     # The reported P_l are one Riccati sweep of the polished P: exact Riccati images, K their gains.
@@ -1297,8 +1281,8 @@ def lift_certificate(
     *,
     kernels: Sequence[np.ndarray] | None = None,
     method: str = "auto",
-    target: float = LIFT_TARGET,
-    floor: float = LIFT_FLOOR,
+    target: float = tolerances.LIFT_TARGET,
+    floor: float = tolerances.LIFT_FLOOR,
     x0: np.ndarray | None = None,
 ) -> LiftedCertificate:
     """Positive definite Lyapunov matrices from a certificate that is singular where modes forget.
@@ -1426,7 +1410,7 @@ def lift_certificate(
         pmin = tuple(float(lam[0]) / max(float(lam[-1]), 1e-300)
                      for lam in (np.linalg.eigvalsh(P) for P in lifted))
         inc = None if x is None else float(min(x @ P @ x for P in lifted) - min(x @ P @ x for P in Ps))
-        ok = min(margins) >= target and min(pmin) > CHECK_PSD_RANK
+        ok = min(margins) >= target and min(pmin) > tolerances.PSD_RANK
         return LiftedCertificate(tuple(lifted), float(eps), used, tuple(Vs), float(delta), margins, pmin,
                                  inc, bool(ok))
 
@@ -1726,10 +1710,10 @@ def _undominated(Ps: np.ndarray, relax: float) -> tuple[np.ndarray, int]:
             k = np.array(kept)
             pairs += k.size
             scale = max(float(np.abs(c).max()), 1e-300)
-            near = k[(diag[k] <= (1.0 + relax) * diag[a][None] + PRUNE_TOL * scale).all(axis=1)]
+            near = k[(diag[k] <= (1.0 + relax) * diag[a][None] + tolerances.DOMINANCE * scale).all(axis=1)]
             if near.size:
                 lam = np.linalg.eigvalsh((1.0 + relax) * c[None] - Ps[near])[:, 0]
-                if (lam >= -PRUNE_TOL * scale).any():
+                if (lam >= -tolerances.DOMINANCE * scale).any():
                     continue
         kept.append(int(a))
     return np.array(sorted(kept), dtype=int), pairs
@@ -1926,7 +1910,7 @@ def relaxed_dp(
             S = np.vstack([S, extra])
         vals = _forms(S, allP)
         best = vals.min(axis=1, keepdims=True)
-        relevant = np.flatnonzero((vals <= (1.0 + relevance) * best + PRUNE_TOL * np.abs(best)).any(axis=0))
+        relevant = np.flatnonzero((vals <= (1.0 + relevance) * best + tolerances.DOMINANCE * np.abs(best)).any(axis=0))
         n_irr += allP.shape[0] - relevant.size
         keep, pairs = _undominated(allP[relevant], relax)
         # the pruning's own cost: the forms at the states, and the pairs the dominance test compared
@@ -2224,7 +2208,7 @@ def simulate_rollout(
     x0: np.ndarray,
     *,
     max_steps: int = 20000,
-    rtol: float = ROLLOUT_TAIL,
+    rtol: float = tolerances.ROLLOUT_TAIL,
 ) -> RolloutRuns:
     """Run the rollout coordinator from each row of ``x0`` (``(S, n)`` or one state), vectorized over starts.
 

@@ -70,7 +70,7 @@ from typing import Any
 
 import numpy as np
 
-from synth import parallel
+from synth import parallel, tolerances
 from synth.errors import ArgumentError
 from synth.problems import lyapunov_metzler as lmp
 from synth.synthesis import grid as gridmod
@@ -98,12 +98,8 @@ START_GAP = 0.25
 #: A new descent starts only from a point at least this far (max-norm, relative to the scale)
 #: from every point a descent of the same mode passed through.
 START_SEPARATION = 0.05
-#: Steps (and segments) shorter than this, relative to the scale, are not taken.
-MIN_STEP = 1e-4
 #: Armijo constant of the backtracking line search.
 ARMIJO = 1e-4
-#: Points closer than this (max-norm, relative to the scale) are the same point (not evaluated twice).
-SAME_POINT = 1e-9
 #: The lattice a search result is compared with in the summary: step 0.1 (N = 2), 1/4 (N >= 3).
 REFERENCE_STEP_TWO = 0.1
 REFERENCE_STEP = 0.25
@@ -422,7 +418,7 @@ class _Search:
         return self.budget - len(self.points)
 
     def find(self, X: np.ndarray) -> _Point | None:
-        tol = SAME_POINT * self.sp.scale
+        tol = tolerances.SAME_POINT * self.sp.scale
         for p in self.points:
             if np.abs(p.X - X).max() <= tol:
                 return p
@@ -447,7 +443,7 @@ class _Search:
             if old is not None:
                 out[a] = old
                 continue
-            if any(np.abs(Y - X).max() <= SAME_POINT * self.sp.scale for _, Y, _ in todo):
+            if any(np.abs(Y - X).max() <= tolerances.SAME_POINT * self.sp.scale for _, Y, _ in todo):
                 continue
             Pi = self.sp.metzler(X)
             why = self.prob.necessary_condition(Pi)
@@ -507,7 +503,7 @@ class _Search:
         if pa.grads is None or pb.grads is None:
             return out
         D = pb.X - pa.X
-        if np.abs(D).max() < 2 * MIN_STEP * self.sp.scale:
+        if np.abs(D).max() < 2 * tolerances.SEARCH_STEP * self.sp.scale:
             return out
         for k in range(self.sp.N) if modes is None else modes:
             c0, c1 = pa.ev.mode_costs[k], pb.ev.mode_costs[k]
@@ -535,7 +531,7 @@ class _Search:
             for q in queue:
                 X = q[2].X + q[4] * (q[3].X - q[2].X)
                 if len(take) < min(self.batch, share - used) and not any(
-                        np.abs(X - Y).max() < MIN_STEP * self.sp.scale for Y in seen):
+                        np.abs(X - Y).max() < tolerances.SEARCH_STEP * self.sp.scale for Y in seen):
                     take.append(q)
                     seen.append(X)
                 else:
@@ -577,7 +573,7 @@ class _Search:
         """The next trial point of descent ``d`` (a new projected step or a backtrack), or ``None`` if done."""
         sc = self.sp.scale
         if d.direction is not None:  # backtracking
-            if d.lam * np.abs(d.direction).max() < MIN_STEP * sc:
+            if d.lam * np.abs(d.direction).max() < tolerances.SEARCH_STEP * sc:
                 d.done = True
                 return None
             return d.point.X + d.lam * d.direction
@@ -601,7 +597,7 @@ class _Search:
         t = min(t, 2.0 * sc / top)
         D = self.sp.project(X - t * g) - X
         slope = float(np.sum(g * D))
-        if -slope < self.opt.tol * d.cost or np.abs(D).max() < MIN_STEP * sc:
+        if -slope < self.opt.tol * d.cost or np.abs(D).max() < tolerances.SEARCH_STEP * sc:
             d.done = True
             return None
         d.direction, d.slope, d.lam = D, slope, 1.0
