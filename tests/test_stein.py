@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from synth import tolerances
+from synth.errors import ArgumentError
 from synth.linear import sym
 from synth.problems import coupled_riccati as cr
 from synth.problems import lyapunov_metzler as lmp
@@ -173,7 +174,7 @@ def test_non_stabilizing_start_is_refused(du):
 
 
 def test_dense_unknowns_is_validated():
-    with pytest.raises(cr.ArgumentError):
+    with pytest.raises(ArgumentError):
         cr.coupled_riccati_problem(np.eye(2), np.ones((2, 1)), np.eye(2), None, modes=2, discrete=True,
                                    dense_unknowns=-1)
 

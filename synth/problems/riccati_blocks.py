@@ -50,7 +50,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from synth.errors import ArgumentError
+from synth.linear import frozen_array
 from synth.problems import coupled_riccati as crmod
+from synth.problems.coupled_riccati.arguments import check_metzler, check_start, objective_index, vector
+from synth.problems.coupled_riccati.outcome import require_feasible
 
 
 def state_blocks(A: Sequence[np.ndarray], B: Sequence[np.ndarray], E: Sequence[np.ndarray],
@@ -195,10 +198,10 @@ class BlockRiccatiProblem:
         """Solve every block at ``Pi`` (see :func:`synth.problems.coupled_riccati.coupled_riccati`);
         stops at the first block certified infeasible."""
         t0 = time.perf_counter()
-        Pi = crmod._check_metzler(Pi, self.modes, discrete=self.discrete)
-        x = None if x0 is None else crmod._vector(x0, self.n, "x0")
-        K0 = None if start is None else crmod._check_start(self.full, start)
-        more = [crmod._check_start(self.full, s) for s in starts if s is not None]
+        Pi = check_metzler(Pi, self.modes, discrete=self.discrete)
+        x = None if x0 is None else vector(x0, self.n, "x0")
+        K0 = None if start is None else check_start(self.full, start)
+        more = [check_start(self.full, s) for s in starts if s is not None]
         out: list[crmod.CoupledRiccati] = []
         for c, (idx, part) in enumerate(zip(self.blocks, self.parts)):
             xc = None if x is None else x[list(idx)]
@@ -249,11 +252,11 @@ class BlockRiccati(crmod.RiccatiOutcome):
     def gradient(self, x0: np.ndarray, *, mode: int | None = None) -> crmod.CostGradient:
         """Gradient of ``x0' P_k x0`` with respect to ``Pi``: the sum of the blocks' gradients
         (:func:`~synth.problems.coupled_riccati.coupled_riccati_gradient`, same parameters)."""
-        crmod._require_feasible(self, BlockRiccati)
+        require_feasible(self, BlockRiccati)
         prob = self.problem
-        x = crmod._vector(x0, prob.n, "x0")
+        x = vector(x0, prob.n, "x0")
         costs = [float(x @ P @ x) for P in self.P]
-        k = crmod.objective_index(mode, costs)
+        k = objective_index(mode, costs)
         grad = np.zeros((prob.modes, prob.modes))
         for idx, part in zip(prob.blocks, self.parts):
             xc = x[list(idx)]
@@ -265,9 +268,9 @@ class BlockRiccati(crmod.RiccatiOutcome):
     def gradients(self, x0: np.ndarray) -> np.ndarray:
         """Every mode's gradient, ``(N, N, N)``: the sum of the blocks'
         (:func:`~synth.problems.coupled_riccati.coupled_riccati_gradients`)."""
-        crmod._require_feasible(self, BlockRiccati)
+        require_feasible(self, BlockRiccati)
         prob = self.problem
-        x = crmod._vector(x0, prob.n, "x0")
+        x = vector(x0, prob.n, "x0")
         grad = np.zeros((prob.modes, prob.modes, prob.modes))
         for idx, part in zip(prob.blocks, self.parts):
             xc = x[list(idx)]
@@ -278,13 +281,13 @@ class BlockRiccati(crmod.RiccatiOutcome):
     def strict_lyapunov(self, eps: float = 1e-9) -> tuple[np.ndarray, ...]:
         """Each block's :meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov` (slack
         ``eps`` times that block's own scale), side by side."""
-        crmod._require_feasible(self, BlockRiccati)
+        require_feasible(self, BlockRiccati)
         prob = self.problem
         out = [np.zeros((prob.n, prob.n)) for _ in range(prob.modes)]
         for idx, part in zip(prob.blocks, self.parts):
             for i, Pc in enumerate(part.strict_lyapunov(eps)):
                 out[i][np.ix_(idx, idx)] = Pc
-        return tuple(crmod._frozen(P) for P in out)
+        return tuple(frozen_array(P) for P in out)
 
 
 def _assemble(prob: BlockRiccatiProblem, Pi: np.ndarray, x: np.ndarray | None,
@@ -293,7 +296,7 @@ def _assemble(prob: BlockRiccatiProblem, Pi: np.ndarray, x: np.ndarray | None,
     iters = sum(p.iterations for p in parts)
     newton = sum(p.newton_iterations for p in parts)
     common = {"iterations": iters, "newton_iterations": newton, "seconds": seconds, "discrete": prob.discrete,
-                  "margin": prob.margin, "Pi": crmod._frozen(Pi), "problem": prob, "parts": parts}
+                  "margin": prob.margin, "Pi": frozen_array(Pi), "problem": prob, "parts": parts}
     bad = [(c, p) for c, p in enumerate(parts) if p.status != crmod.FEASIBLE]
     if bad:
         c, p = next(((c, p) for c, p in bad if p.status == crmod.INFEASIBLE), bad[0])
@@ -303,7 +306,7 @@ def _assemble(prob: BlockRiccatiProblem, Pi: np.ndarray, x: np.ndarray | None,
             Z = [np.zeros((n, n)) for _ in range(N)]
             for i, Zc in enumerate(p.certificate):
                 Z[i][np.ix_(idx, idx)] = Zc
-            cert = tuple(crmod._frozen(z) for z in Z)
+            cert = tuple(frozen_array(z) for z in Z)
         return BlockRiccati(p.status, (), (), None, None, None, residual=math.nan,
                             reason=f"{prob._label(c)}: {p.reason}", certificate=cert, **common)
     P = [np.zeros((n, n)) for _ in range(N)]
@@ -322,7 +325,7 @@ def _assemble(prob: BlockRiccatiProblem, Pi: np.ndarray, x: np.ndarray | None,
         guaranteed = costs[mode]
     notes = sorted({p.reason for p in parts} - {"converged"})
     reason = f"converged ({len(parts)} independent blocks of states" + (f"; {'; '.join(notes)})" if notes else ")")
-    return BlockRiccati(crmod.FEASIBLE, tuple(crmod._frozen(M) for M in P), tuple(crmod._frozen(M) for M in K),
+    return BlockRiccati(crmod.FEASIBLE, tuple(frozen_array(M) for M in P), tuple(frozen_array(M) for M in K),
                         costs, guaranteed, mode, residual=max(p.residual for p in parts), reason=reason, **common)
 
 
