@@ -137,17 +137,18 @@ def test_a_point_infeasible_for_one_member_is_certified_infeasible_for_the_whole
 
 @pytest.mark.parametrize("q", [1, 2])
 def test_a_periodic_schedule_solved_member_by_member_is_the_whole_solution(rng, q):
-    """The periodic Riccati equation of a schedule splits like the coupled one (schedules._split_modes):
+    """The periodic Riccati equation of a schedule splits like the coupled one (schedules.periodic.split_modes):
     the blocks' solutions side by side are the whole one, cost, gains and monodromy radius."""
-    from synth.synthesis import schedules as sc
+    from synth.synthesis.schedules import periodic
+    from synth.synthesis.schedules.modes import mode_data
 
     net = _network(rng, q)
-    d = sc._modes(net.A, net.B, net.costs)
-    parts = sc._split_modes(d)
+    d = mode_data(net.A, net.B, net.costs)
+    parts = periodic.split_modes(d)
     assert len(parts) == net.modes
     for s in ((0, 1, 2), (0, 1, 0, 2), (2, 0, 1, 1, 0)):
-        whole = sc._periodic_riccati(d, s, net.x0, 20000, tolerances.PERIODIC_RICCATI, 8)
-        split = [sc._periodic_riccati(dc, s, net.x0[list(idx)], 20000, tolerances.PERIODIC_RICCATI, 8)
+        whole = periodic._periodic_riccati(d, s, net.x0, 20000, tolerances.PERIODIC_RICCATI, 8)
+        split = [periodic._periodic_riccati(dc, s, net.x0[list(idx)], 20000, tolerances.PERIODIC_RICCATI, 8)
                  for idx, dc in parts]
         assert all(p.status == whole.status for p in split)
         if whole.status != sc.OPTIMAL:
