@@ -12,6 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from synth import tolerances
+from synth.errors import ArgumentError
+from synth.linear import sym
 from synth.problems import coupled_riccati as cr
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems import stein
@@ -70,12 +73,12 @@ def test_krylov_and_dense_solves_agree(seed, discrete, N):
         assert Pd is not None and Pk is not None, krylov.failure
         np.testing.assert_allclose(Pk, Pd, rtol=0, atol=ROUTE_RTOL * np.abs(Pd).max())
         # both solve the equation (the Krylov one to KRYLOV_ACCEPT, checked on its own residual)
-        assert np.linalg.norm(Q - krylov.apply(Pk, adjoint=adjoint)) <= stein.KRYLOV_ACCEPT * np.linalg.norm(Q)
+        assert np.linalg.norm(Q - krylov.apply(Pk, adjoint=adjoint)) <= tolerances.KRYLOV_ACCEPT * np.linalg.norm(Q)
     Y = krylov.solve(np.broadcast_to(np.eye(n), (N, n, n)))
     assert Y is not None and krylov.certifies(Y)
     # its residual is far below the slack the certificate allows
     R = np.eye(n) - krylov.apply(Y)
-    assert np.abs(np.linalg.eigvalsh(stein.sym_stack(R))).max() < 1e-9
+    assert np.abs(np.linalg.eigvalsh(sym(R))).max() < 1e-9
     rd = stein.coupled_radius(Acl, Pi, discrete=discrete)
     rk = stein.coupled_radius(Acl, Pi, discrete=discrete, dense_unknowns=0)
     assert rk == pytest.approx(rd, rel=1e-8)
@@ -146,7 +149,7 @@ def test_coupled_riccati_same_on_both_routes(discrete, N):
         prob = cr.coupled_riccati_problem(As, Bs, Es, Fs, discrete=discrete, margin=margin, dense_unknowns=du)
         r = prob.solve(Pi, x0=x0)
         assert r.status == "feasible", r.reason
-        assert r.residual <= cr.RESIDUAL_TOL
+        assert r.residual <= tolerances.RICCATI_RESIDUAL
         out.append((r, r.gradient(x0).gradient))
     (rd, gd), (rk, gk) = out
     np.testing.assert_allclose(rk.costs, rd.costs, rtol=ROUTE_RTOL)
@@ -171,7 +174,7 @@ def test_non_stabilizing_start_is_refused(du):
 
 
 def test_dense_unknowns_is_validated():
-    with pytest.raises(cr.ArgumentError):
+    with pytest.raises(ArgumentError):
         cr.coupled_riccati_problem(np.eye(2), np.ones((2, 1)), np.eye(2), None, modes=2, discrete=True,
                                    dense_unknowns=-1)
 
