@@ -46,7 +46,7 @@ def build_artifact(solved) -> dict[str, Any]:
     import synth
 
     spec, pm, design = solved.spec, solved.plant, solved.design
-    method = methods.get(design.method)
+    method = solved.method
     parts = method.entries(spec.design, design)
     model = design.model
     dm = design.design_model
@@ -57,6 +57,8 @@ def build_artifact(solved) -> dict[str, Any]:
         "schema": SCHEMA,
         "name": spec.name,
         "method": design.method,
+        # the registered method that wrote it: what synth verify, simulate and export dispatch on
+        methods.TAG_KEY: method.tag,
         "status": design.status,
         # a plant given in discrete time is not sampled: it has no period (model.discrete)
         "sampling_period": None if model.is_discrete else design.period,
@@ -229,8 +231,6 @@ def summary(art: dict[str, Any], path: str | Path | None = None) -> dict[str, An
     sampled design, as ``[re, im]`` pairs; else ``None``),
     ``lines`` (the text summary, one string a line) and ``artifact`` (``path`` as given).
     """
-    from synth.methods import get
-
     per = art.get("sampling_period")
     if (art.get("model") or {}).get("discrete"):
         time = "discrete"
@@ -252,7 +252,7 @@ def summary(art: dict[str, Any], path: str | Path | None = None) -> dict[str, An
     ctrl = art.get("controller") or {}
     gains = ctrl.get("gains")
     eig = (art.get("certificates") or {}).get("closed_loop_eigenvalues")  # lqr, place: [re, im] pairs
-    lines = get(art["method"]).summary_lines(art) if ctrl else []
+    lines = methods.for_artifact(art).summary_lines(art) if ctrl else []
     return {
         "schema": SUMMARY_SCHEMA, "name": art.get("name"), "method": art["method"], "status": art["status"],
         "time": time, "sampling_period": _number(per), "guaranteed_cost": _number(costs.get("guaranteed")),

@@ -83,7 +83,7 @@ _METHODS = "{methods}"
 def _methods_help() -> str:
     from synth import methods
 
-    return "\n".join(f"  {name:9s} {m.summary}" for name, m in methods.METHODS.items())
+    return "\n".join(f"  {name:9s} {methods.named(name)[0].summary}" for name in methods.names())
 
 
 class _Parser(argparse.ArgumentParser):
@@ -308,7 +308,6 @@ def _figure_format(path: str, flag: str) -> str | None:
 
 
 def cmd_solve(args) -> int:
-    from synth import methods
     from synth.artifact import build_artifact, write_artifact
     from synth.errors import ArgumentError
     from synth.pipeline import solve_spec
@@ -352,7 +351,7 @@ def cmd_solve(args) -> int:
 
         print(json.dumps({**summary(art, out), "exit_code": code}, allow_nan=False))
     elif not args.quiet:
-        _print_summary(art, out, methods.get(art["method"]))
+        _print_summary(art, out, solved.method)
     return code
 
 
@@ -496,77 +495,44 @@ def _table_width() -> int | None:
 
 
 def cmd_simulate(args) -> int:
-    import numpy as np
-
+    from synth import methods
     from synth.artifact import load_artifact
-    from synth.checks.network import NetworkRebuilt, rebuild_artifact
-    from synth.checks.simulation import horizon
     from synth.errors import ArtifactError
-    from synth.linear import SwitchedModel
-    from synth.simulate import simulate, simulate_discrete
 
     bad = (_target(args.plot, "--plot", args.artifact) or _target(args.csv, "--csv", args.artifact))
     if bad:
         return _err(bad)
     try:
         art = load_artifact(args.artifact)
-        rb = rebuild_artifact(art)
+        method = methods.for_artifact(art)
+        rb = method.rebuild(art)
         if rb.controller is None:
             raise ArtifactError(f"the artifact has no state-feedback controller to simulate (status "
                                 f"{art['status']}, method {art['method']})", key="controller")
-        if isinstance(rb, NetworkRebuilt):
-            return _simulate_network(args, art, rb)
         x0 = rb.x0 if args.x0 is None else args.x0
         if x0.size != rb.model.n:
-            return _err(f"--x0: expected {rb.model.n} values but found {x0.size}")
+            return _err(f"--x0: expected {rb.model.n} values{method.state_note} but found {x0.size}")
         if args.t_final is not None and args.t_final <= 0:
             return _err(f"--t-final: expected a horizon > 0 seconds, found {args.t_final}")
         if args.saturation is not None and args.saturation <= 0:
             return _err(f"--saturation: expected a limit > 0, found {args.saturation}")
     except _user_errors() as exc:
         return _err(_located(exc, args.artifact))
+    import numpy as np
+
     sim = art.get("simulation") or {}
-    switched_plant = isinstance(rb.model, SwitchedModel)
-    t_final = args.t_final or (None if switched_plant else horizon(rb))
     sat = args.saturation if args.saturation is not None else sim.get("saturation")
-    nonlinear = rb.plant is not None and not args.linear
-    if switched_plant:  # each mode with its own plant, as synth verify runs it
-        from synth.checks.switched import switched_plant_run
-
-        tr, t_final = switched_plant_run(rb, x0 - rb.x_eq, t_final=t_final, saturation=sat)
-        label = "discrete-time switched model" if rb.discrete_plant else "switched linear model"
-    elif nonlinear:
-        limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
-        tr = simulate(rb.plant.dynamics, rb.controller, x0, t_final=t_final, period=rb.period, x_eq=rb.x_eq,
-                      u_eq=rb.u_eq, saturation=sat, angle_limits=limits, converge_tol=1e-2)
-        label = f"nonlinear {art['plant']['model']}"
-    elif rb.discrete_plant:  # a plant given in discrete time is stepped as given
-
-        tr = simulate_discrete(rb.model, rb.controller, x0 - rb.x_eq, steps=max(1, round(t_final / rb.period)),
-                               saturation=sat)
-        label = "discrete-time model"
-    else:
-        tr = simulate(rb.model, rb.controller, x0 - rb.x_eq, t_final=t_final, period=rb.period, saturation=sat)
-        label = "linear model"
-    unit = ""
-    if rb.plant is not None and len(type(rb.plant).INPUT_UNITS) == 1:
-        unit = f" {type(rb.plant).INPUT_UNITS[0]}"
-    print(f"{_name(art)}: simulated on the {label} for {tr.t_end:.4g} s: {tr.status}, "
-          f"final |x - x_eq| / |x0 - x_eq| = {tr.final_deviation:.3g}"
-          + (f", max |u| = {np.abs(tr.u).max():.4g}{unit}" if tr.u.size else ", no input (switching only)")
-          + (f", {tr.switches} switches" if rb.controller.n_modes > 1 else ""))
+    run = method.run(rb, x0=x0, t_final=args.t_final, saturation=sat, linear=args.linear)
+    tr = run.trajectory
+    print(f"{_name(art)}: {run.line}")
     if args.csv:
         names = list(rb.model.state_names) + list(rb.model.input_names)
-        bad = _write_csv(args.csv, ["t", *names, "mode"], np.column_stack([tr.t, tr.x, tr.u]), tr.mode)
+        bad = _write_csv(args.csv, ["t", *names, run.column], np.column_stack([tr.t, tr.x, tr.u]), tr.mode)
         if bad:
             return _err(bad)
     if args.plot:
-        from synth.plot import axis_labels, plot_trajectory
-
-        states, inputs = axis_labels(rb.model, rb.plant)
         try:
-            plot_trajectory(tr, states, inputs, args.plot, title=f"{_name(art)} ({art['method']}, {label})",
-                            window=None if args.t_final else "settled")
+            run.draw(args.plot, _name(art), None if args.t_final else "settled")
         except _user_errors() as exc:
             return _err(f"--plot: {exc}")
         print(f"  plot written to {args.plot}")
@@ -594,55 +560,9 @@ def _write_csv(path: str, header: list[str], values, modes) -> str | None:
     return None
 
 
-def _channel_share(run, rb) -> str:
-    """Who held the channel, over how many samples: a share depends on the horizon (solve's
-    summary counts its own run from x0, verify's rows theirs)."""
-    shares = ", ".join(f"{mb.name} {100 * s:.1f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
-    return f"channel share over {len(run.served)} samples of {rb.network.period:g} s: {shares}"
-
-
-def _simulate_network(args, art: dict, rb) -> int:
-    """``synth simulate`` on a network artifact: the members' plants under the coordinator."""
-    import numpy as np
-
-    from synth.checks.network import horizon, simulate_network
-
-    x0 = rb.x0 if args.x0 is None else args.x0
-    if x0.size != rb.model.n:
-        return _err(f"--x0: expected {rb.model.n} values (the members' states side by side) but found {x0.size}")
-    if args.t_final is not None and args.t_final <= 0:
-        return _err(f"--t-final: expected a horizon > 0 seconds, found {args.t_final}")
-    if args.saturation is not None and args.saturation <= 0:
-        return _err(f"--saturation: expected a limit > 0, found {args.saturation}")
-    sim = art.get("simulation") or {}
-    t_final = args.t_final or horizon(rb)
-    sat = args.saturation if args.saturation is not None else sim.get("saturation")
-    nonlinear = any(mb.plant is not None for mb in rb.members) and not args.linear
-    run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=sat, x0=x0)
-    tr = run.trajectory
-    label = "members' nonlinear plants" if nonlinear else "members' linear models"
-    print(f"{_name(art)}: simulated on the {label} for {tr.t_end:g} s: {tr.status}, cost {tr.cost:.6g}, "
-          f"max |u| = {np.abs(tr.u).max():.4g}; {_channel_share(run, rb)}")
-    if args.csv:
-        names = list(rb.model.state_names) + list(rb.model.input_names)
-        bad = _write_csv(args.csv, ["t", *names, "served"], np.column_stack([tr.t, tr.x, tr.u]), tr.mode)
-        if bad:
-            return _err(bad)
-    if args.plot:
-        from synth.plot import plot_network
-
-        try:
-            plot_network(run.trajectory, rb, args.plot, title=f"{_name(art)} ({label})",
-                         window=None if args.t_final else "settled")
-        except _user_errors() as exc:
-            return _err(f"--plot: {exc}")
-        print(f"  plot written to {args.plot}")
-    return EXIT_OK
-
-
 def cmd_plot(args) -> int:
+    from synth import methods
     from synth.artifact import load_artifact
-    from synth.checks.network import rebuild_artifact
     from synth.errors import ArtifactError
 
     if not (args.grid or args.trajectories or args.basin):
@@ -661,12 +581,13 @@ def cmd_plot(args) -> int:
     path = args.artifact[0]
     try:
         art = load_artifact(path)
-        if "switching" not in (art.get("controller") or {"switching": None}):
-            raise ArtifactError(f"expected a switched design (a controller with a switching rule), found method "
-                                f"{art.get('method')!r} (use synth simulate --plot)", key="controller")
+        method = methods.for_artifact(art)
         if art.get("controller") is None:
             raise ArtifactError(f"the artifact has no controller (status {art['status']})", key="controller")
-        rb = rebuild_artifact(art)
+        if not isinstance(method, methods.SwitchingPlots):
+            raise ArtifactError(f"expected a switched design (a controller with a switching rule), found method "
+                                f"{art.get('method')!r} (use synth simulate --plot)", key="controller")
+        rb = method.rebuild(art)
     except _user_errors() as exc:
         return _err(_located(exc, path))
     # each picture on its own: one that cannot be drawn (a grid of a 3-mode design) is one error
@@ -683,49 +604,20 @@ def cmd_plot(args) -> int:
             failed = True
     if args.trajectories:
         try:
-            _plot_trajectories(args, art, rb)
+            _plot_trajectories(args, art, rb, method)
         except _user_errors() as exc:
             _err(f"--trajectories: {_located(exc, path)}; not drawn")
             failed = True
     return EXIT_INPUT if failed else EXIT_OK
 
 
-def _plot_trajectories(args, art: dict, rb) -> None:
-    """``synth plot --trajectories``: a network's members and schedule, or switched vs single-mode."""
-    from synth.checks.network import NetworkRebuilt
-
-    window = None if args.t_final else "settled"
-    if isinstance(rb, NetworkRebuilt):
-        from synth.checks.network import horizon, simulate_network
-        from synth.plot import plot_network
-
-        t_final = args.t_final or horizon(rb)
-        nonlinear = args.nonlinear and any(mb.plant is not None for mb in rb.members)
-        sat = (art.get("simulation") or {}).get("saturation")
-        run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=sat)
-        where = "nonlinear members" if nonlinear else "linear members"
-        if sat is not None:
-            # the spec's saturation applies here, as in verify's own-plant row: say so next to the guarantee
-            where += f", inputs saturated at {sat:g}"
-        plot_network(run.trajectory, rb, args.trajectories,
-                     title=f"{_name(art)}: the coordinator on one channel ({where})", window=window)
-        g = (art.get("costs") or {}).get("guaranteed")
-        against = f" (guarantee {g:.6g}, for the unsaturated linear members)" if g is not None else ""
-        print(f"  coordinator ({where}): cost {run.trajectory.cost:.6g}{against}, {run.trajectory.status}; "
-              f"{_channel_share(run, rb)}")
-    else:
-        from synth.checks.switched import switched_vs_single_of
-        from synth.plot import axis_labels, plot_switched_vs_single
-
-        t_final = args.t_final or (art.get("simulation") or {}).get("t_final") or 10.0
-        nonlinear = args.nonlinear and rb.plant is not None
-        trs = switched_vs_single_of(rb, t_final=t_final, nonlinear=nonlinear, period=1e-3)
-        where = f"nonlinear {art['plant']['model']}" if nonlinear else "linear model"
-        states, inputs = axis_labels(rb.model, rb.plant)
-        plot_switched_vs_single(trs, states, args.trajectories, input_names=inputs, window=window,
-                                title=f"{_name(art)}: switched vs single-mode H2 ({where})")
-        for label, tr in trs.items():
-            print(f"  {label}: cost {tr.cost:.6g}, {tr.status}")
+def _plot_trajectories(args, art: dict, rb, method) -> None:
+    """``synth plot --trajectories``: what the method draws (a network's members and schedule, a switched
+    design against its single-mode designs)."""
+    lines = method.plot_trajectories(rb, args.trajectories, t_final=args.t_final, nonlinear=args.nonlinear,
+                                     window=None if args.t_final else "settled", name=_name(art))
+    for line in lines:
+        print(line)
     print(f"trajectory plot written to {args.trajectories}")
 
 

@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
-from synth.checks.network import rebuild_artifact
 from synth.controllers.network import NetworkCoordinator
 from synth.controllers.state_feedback import BudgetedSwitchedFeedback, StateFeedback, SwitchedStateFeedback
 from synth.errors import ArgumentError, ArtifactError
+from synth.methods import rebuild_artifact
 
 #: C types a law may be written in.
 REALS = ("double", "float")
@@ -87,8 +87,8 @@ def _law(art: dict[str, Any]):
         raise ArtifactError(f"the artifact has no controller to export (status {art.get('status')})", key="controller")
     rb = rebuild_artifact(art)
     ctrl = rb.controller
-    laws = (StateFeedback, SwitchedStateFeedback, BudgetedSwitchedFeedback)
-    if ctrl is None or (not isinstance(ctrl, laws) and not hasattr(rb, "members")):
+    laws = (StateFeedback, SwitchedStateFeedback, BudgetedSwitchedFeedback, NetworkCoordinator)
+    if ctrl is None or not isinstance(ctrl, laws):
         raise ArtifactError(f"method {art.get('method')!r} has a law synth does not export to C (state feedback, "
                             "switched and network laws are)", key="method")
     sat = (art.get("simulation") or {}).get("saturation")

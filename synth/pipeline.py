@@ -46,8 +46,8 @@ class Solved:
 
     @property
     def method(self) -> methods.Method:
-        """The method that made the design."""
-        return methods.get(self.design.method)
+        """The method that made the design (the spec's, :attr:`synth.spec.Spec.method`)."""
+        return self.spec.method
 
 
 def build_model(spec: Spec) -> PlantModel:
@@ -134,7 +134,7 @@ def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = N
     """
     jobs = parallel.check_jobs(jobs)
     pm = build_model(spec)
-    method = methods.get(spec.design.method)
+    method = spec.method
     design = method.solve(spec.design, pm, period=spec.period, jobs=jobs, progress=progress)
     analysis = None
     if spec.analysis is not None and design.status == OPTIMAL:

@@ -117,6 +117,12 @@ class Spec:
     sha256: str = ""
     raw: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def method(self) -> methods.Method:
+        """The registered method that designs this spec: its ``[design] method`` for its plant's
+        kind (:func:`synth.methods.resolve`)."""
+        return methods.resolve(self.design.method, methods.plant_kind(self.plant.model))
+
 
 def load_spec(path: str | Path) -> Spec:
     """Read and validate a spec file (a regular file of at most
@@ -370,14 +376,14 @@ def _parse_members(t: dict) -> tuple[MemberSpec, ...]:
 
 
 def _parse_design(t: dict, ctx: methods.SpecContext) -> Any:
-    names = tuple(methods.METHODS)
+    names = methods.names()
     if "method" not in t:
         import difflib
 
         close = [k for k in t if difflib.get_close_matches(str(k), ["method"], n=1, cutoff=0.6)]
         hint = f" (found {close[0]!r}: did you mean 'method'?)" if close else ""
         raise SpecError(f"missing key; expected one of: {', '.join(names)}{hint}", key="design.method")
-    method = methods.get(sf.string(t["method"], "design.method", names))
+    method = methods.resolve(sf.string(t["method"], "design.method", names), ctx.kind)
     sf.check_keys(t, method.keys, "design")
     method.check_context(ctx)
     return method.parse(t, ctx)

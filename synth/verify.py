@@ -14,26 +14,24 @@ from typing import Any
 import numpy as np
 
 from synth import methods
-from synth.checks.network import rebuild_artifact
 from synth.checks.rebuild import Rebuilt, rebuild
 from synth.checks.rows import Check
-from synth.errors import ArgumentError, ArtifactError, SolverError, SpecError
+from synth.errors import ArgumentError, SolverError
 
 
 def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Check]:
-    """Every check that applies to the artifact's method.
+    """Every check that applies to the artifact's method (the one its tag names,
+    :func:`synth.methods.for_artifact`), on the artifact as that method rebuilds it.
 
     Raises
     ------
     ArtifactError
-        If the artifact is malformed (missing keys, wrong shapes), naming the key.
+        If the artifact is malformed (missing keys, wrong shapes), naming the key, or its method
+        is not registered.
     """
-    rb = rebuild_artifact(art)  # a network artifact (gains on the augmented state) has its own rebuild
-    try:
-        method = methods.get(art["method"])
-    except SpecError:
-        raise ArtifactError(f"no verifier for method {art['method']!r}", key="method") from None
-    if art["status"] == "infeasible" or (rb.controller is None and "gains" in (art.get("controller") or {})):
+    method = methods.for_artifact(art)
+    rb = method.rebuild(art)
+    if art["status"] == "infeasible":
         return [Check("design status", art["status"], "optimal", False, "nothing to verify")]
     try:
         rows = method.verify(rb, jobs=jobs)

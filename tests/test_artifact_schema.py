@@ -115,6 +115,21 @@ def test_the_artifacts_cover_every_method_status_and_time_base(written):
     assert all(c is None for row in infeasible["grid"]["cost"] for c in row)
 
 
+def test_every_artifact_names_the_method_that_wrote_it(written):
+    """``method_tag`` is the registered method (its variant for a network), and the migration of an
+    artifact written without it infers the same tag from the artifact alone."""
+    from synth import methods
+
+    tags = set()
+    for _, art in written.values():
+        tag = art["method_tag"]
+        assert methods.get(tag).name == art["method"]
+        untagged = {k: v for k, v in art.items() if k != "method_tag"}
+        assert methods.artifact_tag(untagged) == tag
+        tags.add(tag)
+    assert tags == {"lqr", "place", "lm-h2", "lm-h2/network", "pid", "pfl", "sida-pbc"}
+
+
 def _set(path: list, value):
     def mutate(art):
         node = art
@@ -153,6 +168,8 @@ MUTATIONS = {
     "discretization without sampling": ("lqr-without-x0", _set(["discretization"], {"Ad": [[1.0]], "Bd": [[1.0]]}),
                                         "discretization: unexpected key"),
     "unknown method": ("lqr-without-x0", _set(["method"], "hinf"), "method: no verifier for method 'hinf'"),
+    "tag of another method": ("lqr-without-x0", _set(["method_tag"], "lm-h2"),
+                              "method_tag: expected a tag of method 'lqr' (lqr), found 'lm-h2'"),
     "status not in the enum": ("lqr-without-x0", _set(["status"], "solved"), "status: expected one of 'optimal'"),
     "optimal without controller": ("lqr-without-x0", _set(["controller"], None),
                                    "controller: expected an object but found null"),

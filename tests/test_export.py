@@ -103,7 +103,7 @@ def test_the_compiled_law_is_the_simulated_law(name, tmp_path):
 
 
 def _x_eq(art: dict) -> np.ndarray:
-    from synth.checks.network import rebuild_artifact
+    from synth.methods import rebuild_artifact
 
     return np.asarray(rebuild_artifact(art).x_eq, float)
 

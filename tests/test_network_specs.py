@@ -224,6 +224,19 @@ def test_pair_spec_solves_verifies_and_keeps_its_promises(pair_artifact, capsys)
     assert np.shape(art["discretization"]["Ad"]) == (8, 8)  # the members side by side (own channels)
 
 
+def test_a_network_artifact_written_before_its_tag_is_read_as_one(pair_artifact):
+    """The network's lm-h2 is its own registered method: its artifact says so (``method_tag``), and one
+    written before the tag is known by its ``network`` entry (the one migration, methods.artifact_tag)."""
+    from synth.checks.network import NetworkRebuilt
+    from synth.methods import for_artifact, rebuild_artifact
+
+    _, art = pair_artifact
+    assert art["method"] == "lm-h2" and art["method_tag"] == "lm-h2/network"
+    old = {k: v for k, v in art.items() if k != "method_tag"}
+    assert for_artifact(old) is for_artifact(art) and for_artifact(art).tag == "lm-h2/network"
+    assert isinstance(rebuild_artifact(old), NetworkRebuilt)
+
+
 def test_summary_prints_each_member_s_gain_block_and_comparable_costs(pair_artifact):
     """Issue 15 item 5: per-member gain blocks (own states, own held input), rounding zeros as 0,
     the guarantee and the references to 8 digits, a tie within the margin said to be one."""

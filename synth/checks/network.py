@@ -13,8 +13,8 @@ spec's saturation) under the coordinator with held inputs: each member's continu
 between samples, the member served at each sample counted.
 
 :func:`rebuild_network` is this module's counterpart of :func:`synth.checks.rebuild.rebuild`
-(whose gains are ``m x n`` of one plant; here they are ``q x n_xi``): callers dispatch on the
-artifact's ``network`` entry (:func:`rebuild_artifact`).
+(whose gains are ``m x n`` of one plant; here they are ``q x n_xi``): the network method's
+rebuild (:mod:`synth.methods.network`), found by the artifact's ``method_tag``.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import scipy.linalg
 
 from synth import tolerances
 from synth.checks.lmi import lmi_rows
-from synth.checks.rebuild import Rebuilt, rebuild
+from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.checks.switched import evaluation_rows
 from synth.controllers.network import NetworkCoordinator
@@ -91,14 +91,6 @@ class NetworkRebuilt(Rebuilt):
     members: tuple[MemberRebuilt, ...]
     network: NetworkModel
     xi0: np.ndarray
-
-
-def rebuild_artifact(art: dict[str, Any]) -> Rebuilt:
-    """:func:`rebuild_network` for a network artifact (one with a ``network`` entry), else
-    :func:`synth.checks.rebuild.rebuild`."""
-    if isinstance(art, dict) and "network" in art:
-        return rebuild_network(art)
-    return rebuild(art)
 
 
 def _get(d: Any, key: str, where: str):
@@ -734,4 +726,4 @@ def _random_row(rb: NetworkRebuilt, k: int, seed: int, bp: sc.ScheduleSearch, st
 
 
 __all__ = ["MemberRebuilt", "NetworkRebuilt", "NetworkRun", "continuous_cost", "horizon", "network_checks",
-           "rebuild_artifact", "rebuild_network", "sampled_cost", "simulate_network"]
+           "rebuild_network", "sampled_cost", "simulate_network"]

@@ -1,60 +1,45 @@
 """The design methods of synth, one module each, and their registry.
 
-================  ====================================  =========================================
+================  ====================================  ==========================================
 ``method``        module                                what
-================  ====================================  =========================================
+================  ====================================  ==========================================
 ``lqr``           :mod:`synth.methods.lqr`              linear-quadratic regulator
 ``place``         :mod:`synth.methods.place`            pole placement
 ``lm-h2``         :mod:`synth.methods.lm_h2`            Lyapunov-Metzler switched H2 (seed 002)
+``lm-h2``         :mod:`synth.methods.network`          the same on a network: plants on one channel
 ``pid``           :mod:`synth.methods.pid`              reaction-wheel PID (seed 003)
 ``pfl``           :mod:`synth.methods.furuta`           partial feedback linearization (seed 000)
 ``sida-pbc``      :mod:`synth.methods.furuta`           SIDA-PBC (seed 000)
-================  ====================================  =========================================
+================  ====================================  ==========================================
 
-Each is a :class:`~synth.methods.base.Method`; the spec, pipeline, artifact, verify and
-command-line layers find it here by name and know no method otherwise.  A new method is one
-module and its :func:`register` call (``docs/architecture.md``).
+Each is a :class:`~synth.methods.base.Method` that its module registers at import
+(:func:`register`, as a method of one's own would be); this package only imports them.  The spec,
+pipeline, artifact, verify and command-line layers find a method through the registry
+(:mod:`synth.methods.registry`: by the spec's ``method`` and plant kind, or by an artifact's
+``method_tag``) and know no method otherwise (``docs/architecture.md``).
 """
 
 from __future__ import annotations
 
-from synth.errors import ArgumentError, SpecError
-from synth.methods import furuta, lm_h2, lqr, pid, place
-from synth.methods.base import Entries, Method, SpecContext
+from synth.methods.base import Entries, Method, Run, SpecContext, SwitchingPlots, plant_kind
+from synth.methods.registry import (
+    METHODS,
+    TAG_KEY,
+    artifact_tag,
+    for_artifact,
+    get,
+    named,
+    names,
+    rebuild_artifact,
+    register,
+    resolve,
+)
 
-#: Every method by its ``[design] method`` name, in the order the docs list them.
-METHODS: dict[str, Method] = {m.name: m for m in (lqr.METHOD, place.METHOD, lm_h2.METHOD, pid.METHOD,
-                                                  furuta.PFL, furuta.SIDA_PBC)}
+# isort: off
+# the built-in methods, in the order the docs list them (and the registry keeps): each registers itself
+from synth.methods import lqr, place, lm_h2, network, pid, furuta  # noqa: F401
+# isort: on
 
-
-def register(method: Method) -> Method:
-    """Add a method to the registry (``docs/architecture.md``, "How to add a method").
-
-    Raises
-    ------
-    ArgumentError
-        If the name is empty or already taken.
-    """
-    if not method.name or method.name in METHODS:
-        raise ArgumentError(f"expected a new method name, found {method.name!r} (taken: "
-                            f"{', '.join(METHODS)})", argument="method.name")
-    METHODS[method.name] = method
-    return method
-
-
-def get(name: str) -> Method:
-    """The method called ``name``.
-
-    Raises
-    ------
-    SpecError
-        Naming ``design.method`` when there is none of that name.
-    """
-    try:
-        return METHODS[name]
-    except KeyError:
-        raise SpecError(f"unknown method {name!r}; expected one of: {', '.join(METHODS)}",
-                        key="design.method") from None
-
-
-__all__ = ["METHODS", "Entries", "Method", "SpecContext", "get", "register"]
+__all__ = ["METHODS", "TAG_KEY", "Entries", "Method", "Run", "SpecContext", "SwitchingPlots",
+           "artifact_tag", "for_artifact", "get", "named", "names", "plant_kind", "rebuild_artifact", "register",
+           "resolve"]

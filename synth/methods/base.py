@@ -1,23 +1,34 @@
 """What a design method is to synth: one class that owns the method's spec section, its solve,
-its artifact entries, its verification rows and its summary lines.
+its artifact entries, its rebuild and verification rows, its runs and its summary lines.
 
 :mod:`synth.spec`, :mod:`synth.pipeline`, :mod:`synth.artifact`, :mod:`synth.verify` and
-:mod:`synth.cli` dispatch through the registry (:mod:`synth.methods`) and know no method by
-name.  ``docs/architecture.md`` shows how to add one.
+:mod:`synth.cli` find a method in the registry (:mod:`synth.methods.registry`), by the spec's
+``method`` and plant kind or by an artifact's ``method_tag``, and know no method by name.  Steps
+that only some methods have are opt-in capabilities, found by type: :class:`SwitchingPlots`
+(``synth plot``).  ``docs/architecture.md`` shows how to add a method.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from synth.errors import SpecError
 
 if TYPE_CHECKING:  # types only: the method modules are imported by the layers that use them
+    from pathlib import Path
+
     from synth.checks.rebuild import Rebuilt
     from synth.checks.rows import Check
     from synth.plants.model import PlantModel
+    from synth.simulate import Trajectory
     from synth.synthesis.result import Design
+
+
+def plant_kind(plant_model: str) -> str:
+    """The structure of a ``[plant] model``: ``"switched"``, ``"network"``, else ``"single"``."""
+    return plant_model if plant_model in ("switched", "network") else "single"
 
 
 @dataclass(frozen=True)
@@ -47,8 +58,8 @@ class SpecContext:
 
     @property
     def kind(self) -> str:
-        """``"single"`` (one plant), ``"switched"`` or ``"network"``."""
-        return self.plant_model if self.plant_model in ("switched", "network") else "single"
+        """``"single"`` (one plant), ``"switched"`` or ``"network"`` (:func:`plant_kind`)."""
+        return plant_kind(self.plant_model)
 
     @property
     def sampled(self) -> bool:
@@ -97,14 +108,42 @@ class Entries:
     discretization: dict[str, Any] | None = None
 
 
+@dataclass(frozen=True, eq=False)
+class Run:
+    """A closed-loop run of an artifact's law, as ``synth simulate`` prints, saves and draws it.
+
+    Attributes
+    ----------
+    trajectory : Trajectory
+    line : str
+        What the run did, one line (``simulated on the linear model for 4.2 s: converged, ...``).
+    column : str
+        The name of the trajectory's ``mode`` column in a CSV (``"mode"``; a network: ``"served"``).
+    draw : callable
+        ``draw(path, name, window)`` plots the run for the artifact called ``name``.
+    """
+
+    trajectory: Trajectory
+    line: str
+    column: str
+    draw: Callable[[str | Path, str, str | None], Any]
+
+
 class Method:
-    """Base class of a design method.  Subclass it, set the class attributes, implement the
-    five methods, and register an instance in :mod:`synth.methods`.
+    """Base class of a design method.  Subclass it, set the class attributes, implement
+    :meth:`parse`, :meth:`solve`, :meth:`entries` and :meth:`verify` (and :meth:`summary_lines`),
+    and register an instance (:func:`synth.methods.register`).
 
     Class attributes
     ----------------
     name : str
-        The ``[design] method`` value.
+        The ``[design] method`` value (the artifact's ``method``).
+    variant : str or None
+        Set when the method shares its name with another that designs for other plant kinds:
+        the artifact's ``method_tag`` is then ``name/variant`` (:attr:`tag`).
+    legacy_key : str or None
+        A variant's top-level artifact key by which an artifact written before ``method_tag``
+        existed is known as its own (:func:`synth.methods.registry.artifact_tag`).
     summary : str
         One line for ``synth --help`` and the docs.
     keys : frozenset of str
@@ -116,31 +155,35 @@ class Method:
         The plant models the method is for (``None``: any single plant).
     kinds : tuple of str
         The plant structures it designs for: ``"single"``, ``"switched"`` (``[[plant.modes]]``),
-        ``"network"`` (``[[plant.members]]``).
+        ``"network"`` (``[[plant.members]]``).  The registry picks, among the methods of a name,
+        the one for the spec's plant (:func:`synth.methods.registry.resolve`).
+    state_note : str
+        How messages describe the state vector of the law (after ``expected n values``).
     """
 
     name: ClassVar[str] = ""
+    variant: ClassVar[str | None] = None
+    legacy_key: ClassVar[str | None] = None
     summary: ClassVar[str] = ""
     keys: ClassVar[frozenset[str]] = frozenset({"method"})
     sampling: ClassVar[str] = "either"
     plants: ClassVar[tuple[str, ...] | None] = None
     kinds: ClassVar[tuple[str, ...]] = ("single",)
     sampling_hint: ClassVar[str] = ""
+    state_note: ClassVar[str] = ""
     #: The artifact's result entries (``costs``, ``certificates``, ``grid``, ``analysis``,
     #: ``extra``, ``search``, or dotted keys below them) that :meth:`verify` re-derives and
     #: compares; ``synth verify`` lists every other stored number as not re-checked.
     rechecked: ClassVar[frozenset[str]] = frozenset()
 
-    def check_context(self, ctx: SpecContext) -> None:
-        """Refuse a spec whose plant or time base the method is not for (exit 2)."""
-        if ctx.kind not in self.kinds:
-            what = {"switched": "a switched plant ([[plant.modes]])",
-                    "network": "a network of plants on one channel ([[plant.members]])"}[ctx.kind]
-            from synth.methods import METHODS
+    @property
+    def tag(self) -> str:
+        """The key of the method in the registry and the artifact's ``method_tag``."""
+        return self.name if self.variant is None else f"{self.name}/{self.variant}"
 
-            able = [m.name for m in METHODS.values() if ctx.kind in m.kinds]
-            hint = f"; use method = {' or '.join(repr(a) for a in able)}" if able else ""
-            raise SpecError(f"method {self.name!r} designs for one plant, not for {what}{hint}", key="plant.model")
+    def check_context(self, ctx: SpecContext) -> None:
+        """Refuse a spec whose plant model or time base the method is not for (exit 2); the plant
+        kind was matched when the registry resolved the method."""
         if self.plants is not None and ctx.plant_model not in self.plants:
             raise SpecError(f"method {self.name!r} is for the {' or '.join(self.plants)} plant"
                             f"{'s' if len(self.plants) > 1 else ''}, found plant model {ctx.plant_model!r}",
@@ -171,6 +214,13 @@ class Method:
         """The artifact entries of ``design`` (JSON types or numpy arrays)."""
         raise NotImplementedError
 
+    def rebuild(self, art: dict[str, Any]) -> Rebuilt:
+        """An artifact of this method turned back into objects (:func:`synth.checks.rebuild.rebuild`:
+        one plant, or a switched one, and the state feedback of ``controller.gains``)."""
+        from synth.checks.rebuild import rebuild
+
+        return rebuild(art)
+
     def verify(self, rb: Rebuilt, *, jobs: int | None) -> list[Check]:
         """Every check of an artifact of this method (read from ``rb.art``, never the spec)."""
         raise NotImplementedError
@@ -178,6 +228,31 @@ class Method:
     def summary_lines(self, art: dict[str, Any]) -> list[str]:
         """Lines ``synth solve`` prints about the designed law (gains, Pi, costs)."""
         return []
+
+    def run(self, rb: Rebuilt, *, x0, t_final: float | None, saturation: float | None, linear: bool) -> Run:
+        """The closed loop of ``synth simulate`` from ``x0`` (absolute): the nonlinear plant where built in
+        (unless ``linear``), a plant given in discrete time stepped as given, else the linear model;
+        ``t_final`` ``None``: :func:`synth.checks.simulation.horizon`."""
+        import numpy as np
+
+        from synth.checks.simulation import horizon
+        from synth.simulate import simulate, simulate_discrete
+
+        t_final = t_final or horizon(rb)
+        if rb.plant is not None and not linear:
+            limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
+            tr = simulate(rb.plant.dynamics, rb.controller, x0, t_final=t_final, period=rb.period, x_eq=rb.x_eq,
+                          u_eq=rb.u_eq, saturation=saturation, angle_limits=limits, converge_tol=1e-2)
+            label = f"nonlinear {rb.art['plant']['model']}"
+        elif rb.discrete_plant:  # a plant given in discrete time is stepped as given
+            tr = simulate_discrete(rb.model, rb.controller, x0 - rb.x_eq, steps=max(1, round(t_final / rb.period)),
+                                   saturation=saturation)
+            label = "discrete-time model"
+        else:
+            tr = simulate(rb.model, rb.controller, x0 - rb.x_eq, t_final=t_final, period=rb.period,
+                          saturation=saturation)
+            label = "linear model"
+        return state_feedback_run(rb, tr, label)
 
     def region_certificate(self, design: Design, plant: Any, *, saturation: float | None) -> Any:
         """The sublevel-set certificate of the design's Lyapunov function on a Furuta plant
@@ -190,4 +265,39 @@ class Method:
         raise SpecError(f"no region-of-attraction sweep for method {self.name!r}", key="analysis")
 
 
-__all__ = ["Entries", "Method", "SpecContext"]
+def state_feedback_run(rb: Rebuilt, tr: Trajectory, label: str) -> Run:
+    """The :class:`Run` of a state-feedback law on ``rb``'s plant: the deviation from the operating
+    point, the largest input, the switches of a switched law; drawn by
+    :func:`synth.plot.plot_trajectory`."""
+    import numpy as np
+
+    unit = ""
+    if rb.plant is not None and len(type(rb.plant).INPUT_UNITS) == 1:
+        unit = f" {type(rb.plant).INPUT_UNITS[0]}"
+    line = (f"simulated on the {label} for {tr.t_end:.4g} s: {tr.status}, "
+            f"final |x - x_eq| / |x0 - x_eq| = {tr.final_deviation:.3g}"
+            + (f", max |u| = {np.abs(tr.u).max():.4g}{unit}" if tr.u.size else ", no input (switching only)")
+            + (f", {tr.switches} switches" if rb.controller.n_modes > 1 else ""))
+
+    def draw(path, name: str, window: str | None):
+        from synth.plot import axis_labels, plot_trajectory
+
+        states, inputs = axis_labels(rb.model, rb.plant)
+        return plot_trajectory(tr, states, inputs, path, title=f"{name} ({rb.art['method']}, {label})", window=window)
+
+    return Run(tr, line, "mode", draw)
+
+
+class SwitchingPlots:
+    """Opt-in capability of a method whose law switches: ``synth plot`` draws its Metzler grid
+    (:func:`synth.plot.plot_cost_grid`) and its trajectories (:meth:`plot_trajectories`)."""
+
+    def plot_trajectories(self, rb: Rebuilt, path: str | Path, *, t_final: float | None, nonlinear: bool,
+                          window: str | None, name: str) -> list[str]:
+        """Draw the trajectories of ``synth plot --trajectories`` into ``path``; the lines to print
+        about them (``t_final`` ``None``: the method's default horizon)."""
+        raise NotImplementedError
+
+
+__all__ = ["Entries", "Method", "Run", "SpecContext", "SwitchingPlots", "plant_kind",
+           "state_feedback_run"]

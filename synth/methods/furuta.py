@@ -14,6 +14,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import design_x0
+from synth.methods.registry import register
 
 #: (5.32) re-derived: dH_d/dt + K_p z^2 on the reduced dynamics, relative to K_p z^2.
 PASSIVITY_MATCH = 1e-8
@@ -196,3 +197,5 @@ PFL = FurutaLaw("pfl", "partial feedback linearization of the Furuta pendulum (s
                 ("collocated", "Kp", "Kd"))
 SIDA_PBC = FurutaLaw("sida-pbc", "SIDA-PBC, passivity-based control of the Furuta pendulum (seed 000, ch. 5)",
                      ("k_e", "k_a", "K_k", "k_u", "K_p", "K_I"))
+register(PFL)
+register(SIDA_PBC)

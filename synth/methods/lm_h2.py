@@ -5,7 +5,9 @@ continuous (Theorem 1) or sampled (Theorems 2-3), with the Metzler matrix taken 
 On one plant (``model = "linear"`` or a built-in) every mode shares ``(A, B)``; on a switched
 plant (``model = "switched"``) mode ``i`` is ``[[plant.modes]]`` number ``i`` with its own
 ``(A_i, B_i)`` and output ``[[design.outputs]]`` number ``i``; without ``B`` the switching rule
-alone stabilizes it and the outputs have ``E`` only (Geromel and Colaneri 2006)."""
+alone stabilizes it and the outputs have ``E`` only (Geromel and Colaneri 2006).  On a network
+(``model = "network"``) lm-h2 is its own registered method, :mod:`synth.methods.network`, which
+uses this module's search, grid and artifact helpers."""
 
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth.errors import SpecError
 from synth.linear import SwitchedModel
-from synth.methods.base import Entries, Method, SpecContext
+from synth.methods.base import Entries, Method, SpecContext, SwitchingPlots, state_feedback_run
 from synth.methods.common import (
     cross_check_entry,
     design_x0,
@@ -27,6 +29,7 @@ from synth.methods.common import (
     matrix_str,
     search_lines,
 )
+from synth.methods.registry import register
 
 #: The formulations of the LMIs (:mod:`synth.problems.lyapunov_metzler`) a spec may ask for.
 FORMULATIONS = ("compact", "printed")
@@ -78,12 +81,12 @@ SWITCHING_RULES = ("argmin", "hysteresis")
 DEFAULT_HYSTERESIS = 1.0
 
 
-class LMH2(Method):
+class LMH2(SwitchingPlots, Method):
     name = "lm-h2"
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
     keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator", "cross_check",
                       "metzler", "switching", "hysteresis", "discount"})
-    kinds = ("single", "switched", "network")
+    kinds = ("single", "switched")
     #: re-derived and compared by the rows of :func:`synth.checks.switched.switched_checks` (the grid
     #: costs only up to a sample on big grids, so they stay listed)
     rechecked = frozenset({"costs", "certificates.closed_loop_spectral_radius",
@@ -94,9 +97,6 @@ class LMH2(Method):
         rule = sf.string(table.get("switching", "argmin"), "design.switching", SWITCHING_RULES)
         eta = None
         if rule == "hysteresis":
-            if ctx.kind == "network":
-                raise SpecError("a network's coordinator switches by the argmin rule (seed 002 section 4)",
-                                key="design.switching")
             if not (ctx.sampled or ctx.discrete_plant):
                 raise SpecError("the hysteresis rule acts at sampling instants (its budget loses each sample's "
                                 "cost): give [sampling] period, or a plant in discrete time", key="design.switching")
@@ -104,19 +104,13 @@ class LMH2(Method):
         elif "hysteresis" in table:
             raise SpecError('hysteresis applies to switching = "hysteresis"', key="design.hysteresis")
         beta = discount_factor(table)
-        if beta != 1.0 and (ctx.kind == "network" or not ctx.discrete_plant):
+        if beta != 1.0 and not ctx.discrete_plant:
             raise SpecError("a discount factor needs a plant given in discrete time ([plant] discrete = true; "
                             "not a network)", key="design.discount")
         section = self._parse(table, ctx)
-        if ctx.kind == "network":  # the coordinator switches by the argmin rule (checked above)
-            return replace(section, cross_check=cross)
         return replace(section, cross_check=cross, switching=rule, hysteresis=eta, discount=beta)
 
     def _parse(self, table: dict[str, Any], ctx: SpecContext) -> LMH2Spec:
-        if ctx.kind == "network":  # several plants on one channel: synth.methods.network
-            from synth.methods import network
-
-            return network.parse(self.name, table, ctx, _parse_search)
         x0 = sf.vector(sf.required(table, "x0", "design",
                                    'method "lm-h2" needs the initial state x0 (the H of the H2 problem)'),
                        "design.x0")
@@ -154,11 +148,11 @@ class LMH2(Method):
                             formulation=formulation, evaluator=evaluator, metzler=Pi)
         if "search" in table:
             return LMH2Spec(method=self.name, x0=x0, outputs=tuple(outputs), grid_step=None,
-                            formulation=formulation, evaluator=evaluator, search=_parse_search(table["search"], ctx))
+                            formulation=formulation, evaluator=evaluator, search=parse_search(table["search"], ctx))
         if "grid" not in table:
             if len(outputs) >= 3:  # the search is the default for three modes or more
                 return LMH2Spec(method=self.name, x0=x0, outputs=tuple(outputs), grid_step=None,
-                                formulation=formulation, evaluator=evaluator, search=_parse_search({}, ctx))
+                                formulation=formulation, evaluator=evaluator, search=parse_search({}, ctx))
             raise SpecError("missing table [design.grid] with the Metzler grid step (or [design.search])",
                             key="design.grid")
         g = sf.table(table["grid"], "design.grid")
@@ -183,10 +177,6 @@ class LMH2(Method):
         from synth.synthesis.lm_h2 import lm_h2
         from synth.synthesis.search import SearchOptions
 
-        if plant.members:
-            from synth.methods import network
-
-            return network.solve(section, plant, period=period, jobs=jobs, progress=progress)
         model = plant.model
         n, m = model.n, model.m
         switched = isinstance(model, SwitchedModel)
@@ -221,13 +211,6 @@ class LMH2(Method):
                          discount=section.discount)
 
     def entries(self, section: LMH2Spec, design) -> Entries:
-        if getattr(design, "network", None) is not None:
-            from synth.methods import network
-
-            parts = network.entries(section, design)
-            parts.grid = None if design.grid is None else grid_entry(design.grid)
-            parts.search = None if design.search is None else search_entry(design.search)
-            return parts
         res = design.grid
         found = design.search
         ctrl = None
@@ -307,17 +290,9 @@ class LMH2(Method):
     def verify(self, rb, *, jobs):
         from synth.checks.switched import switched_checks
 
-        if "network" in rb.art:
-            from synth.methods import network
-
-            return network.verify(rb, jobs=jobs)
         return switched_checks(rb)
 
     def summary_lines(self, art: dict[str, Any]) -> list[str]:
-        if "network" in art:
-            from synth.methods import network
-
-            return network.summary_lines(art)
         ctrl = art.get("controller")
         lines = []
         if ctrl and all(K == [] for K in ctrl["gains"]):
@@ -336,6 +311,30 @@ class LMH2(Method):
                 "none (no stabilizing solution)" if c is None else f"{c:.8g}" for c in costs["per_mode"]))
         lines += closed_loop_lines(art.get("certificates") or {})
         return lines + search_lines(art)
+
+    def run(self, rb, *, x0, t_final, saturation, linear):
+        if not isinstance(rb.model, SwitchedModel):
+            return super().run(rb, x0=x0, t_final=t_final, saturation=saturation, linear=linear)
+        from synth.checks.switched import switched_plant_run
+
+        # each mode with its own plant, as synth verify runs it (t_final None: until it has settled)
+        tr, _ = switched_plant_run(rb, x0 - rb.x_eq, t_final=t_final, saturation=saturation)
+        return state_feedback_run(rb, tr, "discrete-time switched model" if rb.discrete_plant
+                                  else "switched linear model")
+
+    def plot_trajectories(self, rb, path, *, t_final, nonlinear, window, name):
+        """The switched design against each mode's single-mode design (seed 002, Figure 9)."""
+        from synth.checks.switched import switched_vs_single_of
+        from synth.plot import axis_labels, plot_switched_vs_single
+
+        t_final = t_final or (rb.art.get("simulation") or {}).get("t_final") or 10.0
+        nonlinear = nonlinear and rb.plant is not None
+        trs = switched_vs_single_of(rb, t_final=t_final, nonlinear=nonlinear, period=1e-3)
+        where = f"nonlinear {rb.art['plant']['model']}" if nonlinear else "linear model"
+        states, inputs = axis_labels(rb.model, rb.plant)
+        plot_switched_vs_single(trs, states, path, input_names=inputs, window=window,
+                                title=f"{name}: switched vs single-mode H2 ({where})")
+        return [f"  {label}: cost {tr.cost:.6g}, {tr.status}" for label, tr in trs.items()]
 
 
 
@@ -435,7 +434,7 @@ def search_entry(found) -> dict[str, Any]:
             "reference_step": step}
 
 
-def _parse_search(value: Any, ctx: SpecContext) -> dict[str, Any]:
+def parse_search(value: Any, ctx: SpecContext) -> dict[str, Any]:
     """``[design.search]``: its keys checked (the library checks their ranges)."""
     t = sf.table(value, "design.search")
     sf.check_keys(t, SEARCH_KEYS, "design.search")
@@ -461,4 +460,4 @@ def _parse_search(value: Any, ctx: SpecContext) -> dict[str, Any]:
 
 
 METHOD = LMH2()
-
+register(METHOD)

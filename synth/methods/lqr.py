@@ -11,6 +11,7 @@ from synth import spec_fields as sf
 from synth.errors import ArgumentError, SpecError
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import design_x0, discount_factor, eigenvalue_line, gain_lines, mat, sampled_outputs
+from synth.methods.registry import register
 
 #: Library arguments of the LQR call, by the spec key they come from.
 _KEYS = {"Q": "design.Q", "R": "design.R", "N": "design.N", "cost.Q": "design.Q", "cost.R": "design.R",
@@ -214,3 +215,4 @@ def _discounted_cost_row(rb, cost, K: np.ndarray, P: np.ndarray, beta: float, dx
 
 
 METHOD = LQR()
+register(METHOD)

@@ -1,17 +1,17 @@
 """``method = "lm-h2"`` on a network (``[plant] model = "network"``): several plants on one
 channel, the switching rule as the coordinator (seed 002 section 4).
 
-The spec side of :mod:`synth.synthesis.network_h2`; :mod:`synth.methods.lm_h2` delegates here
-when the plant is a network.  The members give the costs and the initial state (``E``, ``F``,
-``x0`` in each ``[[plant.members]]`` table), so ``[design]`` has neither ``x0`` nor
-``[[design.outputs]]``; it has the Metzler grid (two members) or search (the default for three
-or more), ``formulation`` and ``evaluator`` as for one plant.
+The spec side of :mod:`synth.synthesis.network_h2`, registered as its own method: the name
+``lm-h2`` for the plant kind ``network``, the artifact's ``method_tag`` ``lm-h2/network``
+(an artifact written before that tag is known by its ``network`` entry).  The members give
+the costs and the initial state (``E``, ``F``, ``x0`` in each ``[[plant.members]]`` table), so
+``[design]`` has neither ``x0`` nor ``[[design.outputs]]``; it has the Metzler grid (two members)
+or search (the default for three or more), ``formulation`` and ``evaluator`` as for one plant.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -19,8 +19,10 @@ import numpy as np
 from synth import spec_fields as sf
 from synth import tolerances
 from synth.errors import SpecError
-from synth.methods.base import Entries, SpecContext
-from synth.methods.common import cross_check_entry, mat, matrix_str, search_lines
+from synth.methods.base import Entries, Method, Run, SpecContext, SwitchingPlots
+from synth.methods.common import cross_check_entry, discount_factor, mat, matrix_str, search_lines
+from synth.methods.lm_h2 import LMH2, SWITCHING_RULES, grid_entry, parse_search, search_entry
+from synth.methods.registry import register
 
 #: The formulations and evaluators a network spec may ask for (as for one plant).
 FORMULATIONS = ("compact", "printed")
@@ -43,10 +45,9 @@ class NetworkSection:
     cross_check: bool = False
 
 
-def parse(name: str, table: dict[str, Any], ctx: SpecContext,
-          parse_search: Callable[[Any, SpecContext], dict[str, Any]]) -> NetworkSection:
-    """The ``[design]`` table of lm-h2 on a network (``parse_search``: the ``[design.search]`` reader
-    of :mod:`synth.methods.lm_h2`)."""
+def parse(name: str, table: dict[str, Any], ctx: SpecContext) -> NetworkSection:
+    """The ``[design]`` table of lm-h2 on a network, but for ``cross_check`` (``[design.search]`` as
+    :func:`synth.methods.lm_h2.parse_search` reads it)."""
     why = {"x0": "the initial state follows from the members (x0 in each [[plant.members]] table)",
            "outputs": "the costs follow from the members (E and F in each [[plant.members]] table)",
            "metzler": "a network's Metzler matrix is searched (a given one is for a single plant's modes)",
@@ -120,7 +121,7 @@ def _rollout_entry(refs) -> dict[str, Any] | None:
 
 
 def entries(section: NetworkSection, design) -> Entries:
-    """The artifact entries of a network design (``grid`` / ``search`` are filled in by the caller)."""
+    """The artifact entries of a network design."""
     net = design.network
     refs = design.references
     rr, bp, dp = refs.round_robin, refs.best_periodic, refs.relaxed_dp
@@ -207,13 +208,9 @@ def entries(section: NetworkSection, design) -> Entries:
                      unresolved_points=sum(e.status == "unresolved" for e in found.evaluations),
                      jobs=found.jobs, backend=found.backend)
     return Entries(controller=ctrl, costs=costs, design=dsec, certificates=certificates, extra=extra,
-                   network=network, discretization={"modes": modes})
-
-
-def verify(rb, *, jobs: int | None) -> list:
-    from synth.checks.network import network_checks
-
-    return network_checks(rb, jobs=jobs)
+                   network=network, discretization={"modes": modes},
+                   grid=None if design.grid is None else grid_entry(design.grid),
+                   search=None if design.search is None else search_entry(design.search))
 
 
 #: A gain entry below this times the largest entry of its gain prints as 0 (rounding of the solve).
@@ -323,4 +320,102 @@ def summary_lines(art: dict[str, Any]) -> list[str]:
     return lines + search_lines(art)
 
 
-__all__ = ["NetworkSection", "entries", "parse", "solve", "summary_lines", "verify"]
+def channel_share(run, rb) -> str:
+    """Who held the channel, over how many samples: a share depends on the horizon (solve's
+    summary counts its own run from x0, verify's rows theirs)."""
+    shares = ", ".join(f"{mb.name} {100 * s:.1f} %" for mb, s in zip(rb.members, run.shares(len(rb.members))))
+    return f"channel share over {len(run.served)} samples of {rb.network.period:g} s: {shares}"
+
+
+class NetworkLMH2(SwitchingPlots, Method):
+    """lm-h2 on several plants sharing one channel: the coordinator serves one member a sample."""
+
+    name = "lm-h2"
+    variant = "network"
+    legacy_key = "network"
+    summary = "switched H2 coordinator of several plants on one channel (seed 002 section 4)"
+    #: the single-plant keys too, so that x0, outputs, metzler, hysteresis are refused by name
+    keys = LMH2.keys
+    kinds = ("network",)
+    state_note = " (the members' states side by side)"
+    #: re-derived and compared by the rows of :func:`synth.checks.network.network_checks`
+    rechecked = frozenset({"costs"})
+
+    def parse(self, table: dict[str, Any], ctx: SpecContext) -> NetworkSection:
+        cross = sf.boolean(table.get("cross_check", False), "design.cross_check")
+        rule = sf.string(table.get("switching", "argmin"), "design.switching", SWITCHING_RULES)
+        if rule == "hysteresis":
+            raise SpecError("a network's coordinator switches by the argmin rule (seed 002 section 4)",
+                            key="design.switching")
+        if "hysteresis" in table:
+            raise SpecError('hysteresis applies to switching = "hysteresis"', key="design.hysteresis")
+        if discount_factor(table) != 1.0:
+            raise SpecError("a discount factor needs a plant given in discrete time ([plant] discrete = true; "
+                            "not a network)", key="design.discount")
+        return replace(parse(self.name, table, ctx), cross_check=cross)
+
+    def solve(self, section: NetworkSection, plant, *, period, jobs, progress):
+        return solve(section, plant, period=period, jobs=jobs, progress=progress)
+
+    def entries(self, section: NetworkSection, design) -> Entries:
+        return entries(section, design)
+
+    def rebuild(self, art: dict[str, Any]):
+        """Members, network and coordinator (:func:`synth.checks.network.rebuild_network`): the gains
+        act on the augmented state of every member and held input."""
+        from synth.checks.network import rebuild_network
+
+        return rebuild_network(art)
+
+    def verify(self, rb, *, jobs):
+        from synth.checks.network import network_checks
+
+        return network_checks(rb, jobs=jobs)
+
+    def summary_lines(self, art: dict[str, Any]) -> list[str]:
+        return summary_lines(art)
+
+    def run(self, rb, *, x0, t_final, saturation, linear):
+        """The members' plants (nonlinear where built in, unless ``linear``) under the coordinator."""
+        from synth.checks.network import horizon, simulate_network
+
+        t_final = t_final or horizon(rb)
+        nonlinear = any(mb.plant is not None for mb in rb.members) and not linear
+        net_run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=saturation, x0=x0)
+        tr = net_run.trajectory
+        label = "members' nonlinear plants" if nonlinear else "members' linear models"
+        line = (f"simulated on the {label} for {tr.t_end:g} s: {tr.status}, cost {tr.cost:.6g}, "
+                f"max |u| = {np.abs(tr.u).max():.4g}; {channel_share(net_run, rb)}")
+
+        def draw(path, name: str, window: str | None):
+            from synth.plot import plot_network
+
+            return plot_network(tr, rb, path, title=f"{name} ({label})", window=window)
+
+        return Run(tr, line, "served", draw)
+
+    def plot_trajectories(self, rb, path, *, t_final, nonlinear, window, name):
+        """Each member's states and held input, and the schedule of the coordinator."""
+        from synth.checks.network import horizon, simulate_network
+        from synth.plot import plot_network
+
+        t_final = t_final or horizon(rb)
+        nonlinear = nonlinear and any(mb.plant is not None for mb in rb.members)
+        sat = (rb.art.get("simulation") or {}).get("saturation")
+        net_run = simulate_network(rb, t_final=t_final, nonlinear=nonlinear, saturation=sat)
+        where = "nonlinear members" if nonlinear else "linear members"
+        if sat is not None:
+            # the spec's saturation applies here, as in verify's own-plant row: say so next to the guarantee
+            where += f", inputs saturated at {sat:g}"
+        plot_network(net_run.trajectory, rb, path, title=f"{name}: the coordinator on one channel ({where})",
+                     window=window)
+        g = (rb.art.get("costs") or {}).get("guaranteed")
+        against = f" (guarantee {g:.6g}, for the unsaturated linear members)" if g is not None else ""
+        return [f"  coordinator ({where}): cost {net_run.trajectory.cost:.6g}{against}, "
+                f"{net_run.trajectory.status}; {channel_share(net_run, rb)}"]
+
+
+METHOD = NetworkLMH2()
+register(METHOD)
+
+__all__ = ["METHOD", "NetworkLMH2", "NetworkSection", "channel_share", "entries", "parse", "solve", "summary_lines"]

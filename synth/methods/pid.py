@@ -14,6 +14,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import cplx, design_x0, eigenvalue_line
+from synth.methods.registry import register
 
 _LOOP_KEYS = {"Kp", "Ki", "Kd"}
 
@@ -139,3 +140,4 @@ def _detail(r) -> str:
 
 
 METHOD = PID()
+register(METHOD)

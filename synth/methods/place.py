@@ -10,6 +10,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import cplx, design_x0, eigenvalue_line, gain_lines, mat
+from synth.methods.registry import register
 
 #: Above this condition number of the controllability matrix the summary warns (Ackermann).
 ILL_CONDITIONED = 1e8
@@ -122,3 +123,4 @@ class Place(Method):
 
 
 METHOD = Place()
+register(METHOD)
