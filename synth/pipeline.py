@@ -147,23 +147,24 @@ def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: met
     """The spec's ``[analysis]`` sweep of ``theta_u(0)`` from rest on the nonlinear Furuta pendulum.
 
     The controller is the design's (its method's
-    :meth:`~synth.methods.base.Method.sweep_controller`); ``[analysis] filter_time`` (default:
+    :meth:`~synth.methods.base.RegionSweep.sweep_controller`: a method without that capability
+    refuses the sweep); ``[analysis] filter_time`` (default:
     the design's own, else exact velocities) feeds it velocities from the dirty derivative
     ``s / (T s + 1)``, as on the rig.  Returns ``{"region_of_attraction": ..., "basin_slice":
     ..., "sublevel_certificate": ...}`` (the slice only when the table asks for one; the
     certificate for SIDA-PBC and for an LQR gain).
     """
     from synth.analysis import furuta_roa
-    from synth.plants import Furuta
 
-    if not isinstance(pm.plant, Furuta):
-        raise SpecError("the region-of-attraction sweep is defined for the Furuta pendulum (theta_u)",
-                        key="analysis")
+    with sf.spec_keys({}, default="analysis"):
+        furuta_roa.require_furuta(pm.plant)
     if design.period is not None:
         raise SpecError("the region-of-attraction sweep needs a continuous-time controller", key="analysis")
     cutoff = spec.simulation.cutoff if spec.simulation.cutoff is not None else math.pi / 4
     sat = spec.simulation.saturation
     a = sweep_settings(spec.analysis)
+    if not isinstance(method, methods.RegionSweep):
+        raise SpecError(f"no region-of-attraction sweep for method {method.name!r}", key="analysis")
     ctrl = method.sweep_controller(design, filter_time=a.get("filter_time"))
     t_final = float(a["t_final"])
     roa = furuta_roa.sweep_theta_u(pm.plant, ctrl, label=spec.name, theta_u_max_deg=float(a["theta_u_max_deg"]),

@@ -99,3 +99,24 @@ def test_the_spec_knows_its_method_and_the_pipeline_uses_it():
                       '[[design.outputs]]\nE = [[1.0]]\nF = [[0.1]]\n[[design.outputs]]\nE = [[1.0]]\nF = [[0.1]]\n'
                       '[design.grid]\nstep = 0.5\n')
     assert spec.method is methods.get("lm-h2")
+
+
+def test_the_furuta_steps_are_a_capability_found_by_type():
+    """The region-of-attraction sweep is for methods that have it (RegionSweep), not a hook of every
+    method: place on the Furuta pendulum with [analysis] is refused naming the key."""
+    from synth.pipeline import solve_spec
+
+    assert [m.name for m in methods.METHODS.values() if isinstance(m, methods.RegionSweep)] == \
+        ["lqr", "pfl", "sida-pbc"]
+    assert [m.tag for m in methods.METHODS.values() if isinstance(m, methods.SwitchingPlots)] == \
+        ["lm-h2", "lm-h2/network"]
+    spec = parse_spec('[plant]\nmodel = "furuta"\n[design]\nmethod = "place"\n'
+                      'poles = [[-2.0, 0.0], [-3.0, 0.0], [-4.0, 0.0], [-5.0, 0.0]]\n[analysis]\nt_final = 1.0\n')
+    with pytest.raises(SpecError, match="no region-of-attraction sweep for method 'place'") as e:
+        solve_spec(spec, jobs=1)
+    assert e.value.key == "analysis"
+    spec = parse_spec(LINEAR + '[design]\nmethod = "lqr"\nQ = [[1.0, 0.0], [0.0, 1.0]]\nR = [[1.0]]\n'
+                      '[analysis]\nt_final = 1.0\n')
+    with pytest.raises(SpecError, match="defined for the Furuta pendulum") as e:
+        solve_spec(spec, jobs=1)
+    assert e.value.key == "analysis"

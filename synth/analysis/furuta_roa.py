@@ -43,6 +43,7 @@ from synth.controllers.furuta import (
     sida_outer,
     sign_change_angle,
 )
+from synth.errors import ArgumentError
 from synth.plants.furuta import Furuta
 from synth.simulate import CONVERGED, DIVERGED, FELL, RUNNING, TIMEOUT, simulate
 
@@ -206,6 +207,21 @@ class BasinSlice:
                    np.asarray(d["outcomes"], dtype=str), dict(d["settings"]))
 
 
+def require_furuta(plant: Any) -> Furuta:
+    """``plant`` itself when it is the Furuta pendulum, the plant these sweeps are defined for
+    (they start from ``theta_u(0)``).
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``plant`` otherwise.
+    """
+    if not isinstance(plant, Furuta):
+        raise ArgumentError("the region-of-attraction sweep is defined for the Furuta pendulum (theta_u)",
+                            argument="plant")
+    return plant
+
+
 def sweep_theta_u(
     plant: Furuta,
     controller: Any,
@@ -244,6 +260,7 @@ def sweep_theta_u(
     progress : bool, optional
         Progress on stderr (default: on; a sweep takes seconds to minutes).
     """
+    require_furuta(plant)
     n = int(round(theta_u_max_deg / step_deg))
     grid = step_deg * np.arange(-n, n + 1, dtype=float)
     X0 = np.zeros((grid.size, 4))
@@ -586,6 +603,7 @@ __all__ = [
     "lqr_certificate",
     "outcome",
     "quadratic_certificate",
+    "require_furuta",
     "sida_certificate",
     "sweep_slice",
     "sweep_theta_u",

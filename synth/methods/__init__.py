@@ -21,7 +21,7 @@ pipeline, artifact, verify and command-line layers find a method through the reg
 
 from __future__ import annotations
 
-from synth.methods.base import Entries, Method, Run, SpecContext, SwitchingPlots, plant_kind
+from synth.methods.base import Entries, Method, RegionSweep, Run, SpecContext, SwitchingPlots, plant_kind
 from synth.methods.registry import (
     METHODS,
     TAG_KEY,
@@ -40,6 +40,6 @@ from synth.methods.registry import (
 from synth.methods import lqr, place, lm_h2, network, pid, furuta  # noqa: F401
 # isort: on
 
-__all__ = ["METHODS", "TAG_KEY", "Entries", "Method", "Run", "SpecContext", "SwitchingPlots",
+__all__ = ["METHODS", "TAG_KEY", "Entries", "Method", "RegionSweep", "Run", "SpecContext", "SwitchingPlots",
            "artifact_tag", "for_artifact", "get", "named", "names", "plant_kind", "rebuild_artifact", "register",
            "resolve"]

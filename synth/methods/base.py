@@ -4,8 +4,9 @@ its artifact entries, its rebuild and verification rows, its runs and its summar
 :mod:`synth.spec`, :mod:`synth.pipeline`, :mod:`synth.artifact`, :mod:`synth.verify` and
 :mod:`synth.cli` find a method in the registry (:mod:`synth.methods.registry`), by the spec's
 ``method`` and plant kind or by an artifact's ``method_tag``, and know no method by name.  Steps
-that only some methods have are opt-in capabilities, found by type: :class:`SwitchingPlots`
-(``synth plot``).  ``docs/architecture.md`` shows how to add a method.
+that only some methods have are opt-in capabilities, found by type: :class:`RegionSweep` (the
+region-of-attraction sweep of ``[analysis]``) and :class:`SwitchingPlots` (``synth plot``).
+``docs/architecture.md`` shows how to add a method.
 """
 
 from __future__ import annotations
@@ -254,16 +255,6 @@ class Method:
             label = "linear model"
         return state_feedback_run(rb, tr, label)
 
-    def region_certificate(self, design: Design, plant: Any, *, saturation: float | None) -> Any:
-        """The sublevel-set certificate of the design's Lyapunov function on a Furuta plant
-        (:mod:`synth.analysis.furuta_roa`), or ``None`` when the method has none."""
-        return None
-
-    def sweep_controller(self, design: Design, *, filter_time: float | None) -> Any:
-        """The controller a region-of-attraction sweep runs (``[analysis]``); ``filter_time``
-        overrides the velocity filter.  Methods without one refuse."""
-        raise SpecError(f"no region-of-attraction sweep for method {self.name!r}", key="analysis")
-
 
 def state_feedback_run(rb: Rebuilt, tr: Trajectory, label: str) -> Run:
     """The :class:`Run` of a state-feedback law on ``rb``'s plant: the deviation from the operating
@@ -288,6 +279,22 @@ def state_feedback_run(rb: Rebuilt, tr: Trajectory, label: str) -> Run:
     return Run(tr, line, "mode", draw)
 
 
+class RegionSweep:
+    """Opt-in capability of a method: the region-of-attraction sweep of ``[analysis]`` on the
+    nonlinear Furuta pendulum (:func:`synth.pipeline.region_of_attraction`).  Mix it into the
+    method's class and implement :meth:`sweep_controller`."""
+
+    def sweep_controller(self, design: Design, *, filter_time: float | None) -> Any:
+        """The controller a region-of-attraction sweep runs; ``filter_time`` overrides the
+        velocity filter."""
+        raise NotImplementedError
+
+    def region_certificate(self, design: Design, plant: Any, *, saturation: float | None) -> Any:
+        """The sublevel-set certificate of the design's Lyapunov function on the Furuta plant
+        (:mod:`synth.analysis.furuta_roa`), or ``None`` when the method has none."""
+        return None
+
+
 class SwitchingPlots:
     """Opt-in capability of a method whose law switches: ``synth plot`` draws its Metzler grid
     (:func:`synth.plot.plot_cost_grid`) and its trajectories (:meth:`plot_trajectories`)."""
@@ -299,5 +306,5 @@ class SwitchingPlots:
         raise NotImplementedError
 
 
-__all__ = ["Entries", "Method", "Run", "SpecContext", "SwitchingPlots", "plant_kind",
+__all__ = ["Entries", "Method", "RegionSweep", "Run", "SpecContext", "SwitchingPlots", "plant_kind",
            "state_feedback_run"]

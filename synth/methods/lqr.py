@@ -9,7 +9,7 @@ import numpy as np
 
 from synth import spec_fields as sf
 from synth.errors import ArgumentError, SpecError
-from synth.methods.base import Entries, Method, SpecContext
+from synth.methods.base import Entries, Method, RegionSweep, SpecContext
 from synth.methods.common import design_x0, discount_factor, eigenvalue_line, gain_lines, mat, sampled_outputs
 from synth.methods.registry import register
 
@@ -30,7 +30,7 @@ class LQRSpec:
     discount: float = 1.0
 
 
-class LQR(Method):
+class LQR(RegionSweep, Method):
     name = "lqr"
     summary = "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"
     keys = frozenset({"method", "Q", "R", "N", "x0", "discount"})

@@ -23,13 +23,10 @@ from synth.linear import LinearModel
 from synth.plants.furuta import Furuta
 from synth.synthesis.result import OPTIMAL, Design
 
-#: The laws of this module, by method name.
-LAWS = ("pfl", "sida-pbc")
-
 
 @dataclass(frozen=True, eq=False, kw_only=True)
 class FurutaLawDesign(Design):
-    """A validated Furuta law (:func:`furuta_law`); ``controller`` is the law itself (a static
+    """A validated Furuta law (:func:`pfl_law`, :func:`sida_pbc_law`); ``controller`` is the law itself (a static
     map with exact velocities, a dynamic controller with the dirty-derivative filter).
 
     Attributes
@@ -51,48 +48,71 @@ class FurutaLawDesign(Design):
     conditions: SidaConditions | None = None
 
 
-def furuta_law(plant: Furuta, model: LinearModel, law: str, gains: PFLGains | SidaGains, *,
-               filter_time: float = 0.05, cutoff: float | None = math.pi / 4,
-               x0: np.ndarray | None = None) -> FurutaLawDesign:
-    """Build and validate a ``pfl`` or ``sida-pbc`` controller (:mod:`synth.controllers.furuta`).
+def pfl_law(plant: Furuta, model: LinearModel, gains: PFLGains, *, filter_time: float = 0.05,
+            cutoff: float | None = math.pi / 4, x0: np.ndarray | None = None) -> FurutaLawDesign:
+    """Build and validate the partial feedback linearization of seed 000, chapter 4
+    (:func:`synth.controllers.furuta.pfl_controller`): ``method="pfl"``.
 
     Parameters
     ----------
     plant : Furuta
     model : LinearModel
         Its linearization (recorded in the design).
-    law : {"pfl", "sida-pbc"}
-    gains : PFLGains or SidaGains
+    gains : PFLGains
     filter_time : float
         0 for exact velocities.
     cutoff : float or None
         The range ``|theta_u| <= cutoff`` the law must be defined on (``None``: all angles).
+    x0 : ndarray, optional
+        The design's initial state (recorded).
 
     Raises
     ------
     ArgumentError
-        If the plant is not the Furuta pendulum (argument ``plant``), the gains violate the
-        sign conditions (5.33)-(5.38) at upright (the message names the inequality and the
-        gain), or the non-collocated law is undefined on the range (``collocated``).
+        If the plant is not the Furuta pendulum (argument ``plant``), the gains are not
+        :class:`PFLGains`, or the non-collocated law is undefined on the range (``collocated``).
     """
+    _check(plant, gains, PFLGains, "pfl")
+    ctrl = pfl_controller(plant, collocated=gains.collocated, Kp=gains.Kp, Kd=gains.Kd, filter_time=filter_time,
+                          velocity=_velocity(filter_time), theta_u_max=cutoff)
+    return _design("pfl", plant, model, gains, ctrl, filter_time, cutoff, x0)
+
+
+def sida_pbc_law(plant: Furuta, model: LinearModel, gains: SidaGains, *, filter_time: float = 0.05,
+                 cutoff: float | None = math.pi / 4, x0: np.ndarray | None = None) -> FurutaLawDesign:
+    """Build and validate the SIDA-PBC law of seed 000, chapter 5
+    (:func:`synth.controllers.furuta.sida_pbc_controller`): ``method="sida-pbc"``, with where the
+    conditions (5.33)-(5.38) hold.
+
+    Parameters are those of :func:`pfl_law`, with ``gains`` a :class:`SidaGains`.
+
+    Raises
+    ------
+    ArgumentError
+        If the plant is not the Furuta pendulum (argument ``plant``), the gains are not
+        :class:`SidaGains`, or they violate the sign conditions (5.33)-(5.38) at upright (the
+        message names the inequality and the gain).
+    """
+    _check(plant, gains, SidaGains, "sida-pbc")
+    check_sida_gains(plant, gains)
+    ctrl = sida_pbc_controller(plant, gains, filter_time=filter_time, velocity=_velocity(filter_time))
+    return _design("sida-pbc", plant, model, gains, ctrl, filter_time, cutoff, x0,
+                   conditions=sida_conditions(plant, gains))
+
+
+def _check(plant, gains, cls: type, law: str) -> None:
     if not isinstance(plant, Furuta):
         raise ArgumentError(f"the {law} law of seed 000 is the Furuta pendulum's; found "
                             f"{type(plant).__name__}", argument="plant")
-    if law not in LAWS:
-        raise ArgumentError(f"expected one of {', '.join(LAWS)}, found {law!r}", argument="law")
-    velocity = "exact" if filter_time == 0 else "filtered"
-    conditions = None
-    if law == "pfl":
-        if not isinstance(gains, PFLGains):
-            raise ArgumentError(f"expected PFLGains, found {type(gains).__name__}", argument="gains")
-        ctrl = pfl_controller(plant, collocated=gains.collocated, Kp=gains.Kp, Kd=gains.Kd,
-                              filter_time=filter_time, velocity=velocity, theta_u_max=cutoff)
-    else:
-        if not isinstance(gains, SidaGains):
-            raise ArgumentError(f"expected SidaGains, found {type(gains).__name__}", argument="gains")
-        check_sida_gains(plant, gains)
-        ctrl = sida_pbc_controller(plant, gains, filter_time=filter_time, velocity=velocity)
-        conditions = sida_conditions(plant, gains)
+    if not isinstance(gains, cls):
+        raise ArgumentError(f"expected {cls.__name__}, found {type(gains).__name__}", argument="gains")
+
+
+def _velocity(filter_time: float) -> str:
+    return "exact" if filter_time == 0 else "filtered"
+
+
+def _design(law: str, plant, model, gains, ctrl, filter_time, cutoff, x0, conditions=None) -> FurutaLawDesign:
     return FurutaLawDesign(method=law, status=OPTIMAL, model=model, design_model=model, controller=ctrl,
                            solver="given gains", x0=x0, plant=plant, gains=gains, filter_time=float(filter_time),
                            cutoff=None if cutoff is None else float(cutoff), conditions=conditions)
