@@ -12,14 +12,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from synth import methods, parallel
 from synth import spec_fields as sf
 from synth.errors import SpecError
-from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel
-from synth.plants import MemberModel, PlantModel, build_plant
-from synth.spec import PlantSpec, Spec, sweep_settings
+from synth.plants import PlantModel
+from synth.spec import Spec, plant_model, sweep_settings
 from synth.synthesis.result import OPTIMAL, Design
 
 
@@ -52,61 +50,8 @@ class Solved:
 
 def build_model(spec: Spec) -> PlantModel:
     """Build the plant and its design model from ``spec.plant``: continuous-time unless the
-    plant is given in discrete time; for a network, each member's."""
+    plant is given in discrete time; for a network, each member's (:func:`synth.spec.plant_model`)."""
     return plant_model(spec.plant)
-
-
-def plant_model(p: PlantSpec, where: str = "plant") -> PlantModel:
-    """The :class:`PlantModel` of a ``[plant]`` (or ``[[plant.members]]``) table."""
-    step = DISCRETE_STEP if p.discrete else None
-    names = {"state_names": f"{where}.state_names", "input_names": f"{where}.input_names"}
-    if p.model == "network":
-        members = []
-        for i, ms in enumerate(p.members):
-            at = f"{where}.members[{i}]"
-            pm = plant_model(ms.plant, at)
-            n, m = pm.model.n, pm.model.m
-            E = sf.matrix(ms.E, f"{at}.E", shape=(None, n))
-            F = sf.matrix(ms.F, f"{at}.F", shape=(E.shape[0], m))
-            x0 = sf.vector(ms.x0, f"{at}.x0", length=n)
-            members.append(MemberModel(ms.name, pm, E, F, x0))
-        blocks = [mm.plant.model for mm in members]
-        model = LinearModel(scipy.linalg.block_diag(*[b.A for b in blocks]),
-                            scipy.linalg.block_diag(*[b.B for b in blocks]), None,
-                            tuple(f"{mm.name}: {s}" for mm in members for s in mm.plant.model.state_names),
-                            tuple(f"{mm.name}: {s}" for mm in members for s in mm.plant.model.input_names))
-        return PlantModel(None, model, np.zeros(model.n), np.zeros(model.m), tuple(members))
-    if p.model == "switched":
-        with sf.spec_keys({**names, "A": f"{where}.modes", "B": f"{where}.modes"}, default=where):
-            model = SwitchedModel(tuple(md.A for md in p.modes),
-                                  None if p.modes[0].B is None else tuple(md.B for md in p.modes),
-                                  step, p.state_names, p.input_names)
-        return PlantModel(None, model, np.zeros(model.n), np.zeros(model.m))
-    if p.model == "linear":
-        A = p.A
-        if A.shape[0] != A.shape[1]:
-            raise SpecError(f"expected a square matrix but found shape {A.shape}", key=f"{where}.A")
-        if p.B.shape[0] != A.shape[0]:
-            raise SpecError(f"expected shape ({A.shape[0]}, m) but found {p.B.shape}", key=f"{where}.B")
-        with sf.spec_keys({**names, "A": f"{where}.A", "B": f"{where}.B"}, default=where):
-            model = LinearModel(A, p.B, step, p.state_names, p.input_names)
-        return PlantModel(None, model, np.zeros(model.n), np.zeros(model.m))
-    with sf.spec_keys({"model": f"{where}.model", "param_set": f"{where}.param_set", "params": f"{where}.params"},
-                      default=where):
-        plant = build_plant(p.model, p.param_set, p.params)
-    if p.linearization == "printed":
-        model = plant.printed_model()
-        if model is None:
-            raise SpecError(f"model {p.model!r} has no printed linear model in its seed; use "
-                            "linearization = \"derived\"", key=f"{where}.linearization")
-    else:
-        model = plant.linearize()
-    x_eq, u_eq = plant.equilibrium()
-    if p.state_names or p.input_names:
-        with sf.spec_keys(names, default=where):
-            model = LinearModel(model.A, model.B, None, p.state_names or model.state_names,
-                                p.input_names or model.input_names)
-    return PlantModel(plant, model, np.asarray(x_eq, float), np.atleast_1d(np.asarray(u_eq, float)))
 
 
 def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = None) -> Solved:
