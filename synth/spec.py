@@ -12,13 +12,16 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from synth import methods
 from synth import spec_fields as sf
 from synth.errors import SpecError
+
+if TYPE_CHECKING:  # types only
+    from synth.plants import PlantModel
 
 BUILTIN_MODELS = ("cartpole", "furuta", "reaction_wheel")
 #: Largest ``[simulation] random_initial_states`` (each start is a closed-loop simulation in verify).
@@ -116,6 +119,12 @@ class Spec:
     source: str = "<string>"
     sha256: str = ""
     raw: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def method(self) -> methods.Method:
+        """The registered method that designs this spec: its ``[design] method`` for its plant's
+        kind (:func:`synth.methods.resolve`)."""
+        return methods.resolve(self.design.method, methods.plant_kind(self.plant.model))
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -311,6 +320,66 @@ def _parse_plant(t: dict, where: str = "plant", keys: set[str] = _PLANT_KEYS) ->
     return PlantSpec(model=model, param_set=param_set, params=params, linearization=lin, **names)
 
 
+def plant_model(p: PlantSpec, where: str = "plant") -> PlantModel:
+    """The :class:`~synth.plants.PlantModel` of a ``[plant]`` (or ``[[plant.members]]``) table: the
+    plant (built-in) and its design model, continuous-time unless given in discrete time; a switched
+    plant's modes; a network's members, side by side.  Errors name the key below ``where``."""
+    import scipy.linalg
+
+    from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel
+    from synth.plants import MemberModel, PlantModel, build_plant
+
+    step = DISCRETE_STEP if p.discrete else None
+    names = {"state_names": f"{where}.state_names", "input_names": f"{where}.input_names"}
+    if p.model == "network":
+        members = []
+        for i, ms in enumerate(p.members):
+            at = f"{where}.members[{i}]"
+            pm = plant_model(ms.plant, at)
+            n, m = pm.model.n, pm.model.m
+            E = sf.matrix(ms.E, f"{at}.E", shape=(None, n))
+            F = sf.matrix(ms.F, f"{at}.F", shape=(E.shape[0], m))
+            x0 = sf.vector(ms.x0, f"{at}.x0", length=n)
+            members.append(MemberModel(ms.name, pm, E, F, x0))
+        blocks = [mm.plant.model for mm in members]
+        model = LinearModel(scipy.linalg.block_diag(*[b.A for b in blocks]),
+                            scipy.linalg.block_diag(*[b.B for b in blocks]), None,
+                            tuple(f"{mm.name}: {s}" for mm in members for s in mm.plant.model.state_names),
+                            tuple(f"{mm.name}: {s}" for mm in members for s in mm.plant.model.input_names))
+        return PlantModel(None, model, np.zeros(model.n), np.zeros(model.m), tuple(members))
+    if p.model == "switched":
+        with sf.spec_keys({**names, "A": f"{where}.modes", "B": f"{where}.modes"}, default=where):
+            model = SwitchedModel(tuple(md.A for md in p.modes),
+                                  None if p.modes[0].B is None else tuple(md.B for md in p.modes),
+                                  step, p.state_names, p.input_names)
+        return PlantModel(None, model, np.zeros(model.n), np.zeros(model.m))
+    if p.model == "linear":
+        A = p.A
+        if A.shape[0] != A.shape[1]:
+            raise SpecError(f"expected a square matrix but found shape {A.shape}", key=f"{where}.A")
+        if p.B.shape[0] != A.shape[0]:
+            raise SpecError(f"expected shape ({A.shape[0]}, m) but found {p.B.shape}", key=f"{where}.B")
+        with sf.spec_keys({**names, "A": f"{where}.A", "B": f"{where}.B"}, default=where):
+            model = LinearModel(A, p.B, step, p.state_names, p.input_names)
+        return PlantModel(None, model, np.zeros(model.n), np.zeros(model.m))
+    with sf.spec_keys({"model": f"{where}.model", "param_set": f"{where}.param_set", "params": f"{where}.params"},
+                      default=where):
+        plant = build_plant(p.model, p.param_set, p.params)
+    if p.linearization == "printed":
+        model = plant.printed_model()
+        if model is None:
+            raise SpecError(f"model {p.model!r} has no printed linear model in its seed; use "
+                            "linearization = \"derived\"", key=f"{where}.linearization")
+    else:
+        model = plant.linearize()
+    x_eq, u_eq = plant.equilibrium()
+    if p.state_names or p.input_names:
+        with sf.spec_keys(names, default=where):
+            model = LinearModel(model.A, model.B, None, p.state_names or model.state_names,
+                                p.input_names or model.input_names)
+    return PlantModel(plant, model, np.asarray(x_eq, float), np.atleast_1d(np.asarray(u_eq, float)))
+
+
 def _parse_modes(t: dict) -> tuple[ModeSpec, ...]:
     """``[[plant.modes]]``: at least two, square ``A`` of one size, ``B`` in every mode or in none."""
     modes = sf.tables(sf.required(t, "modes", "plant", 'model = "switched" needs one [[plant.modes]] table per '
@@ -370,14 +439,14 @@ def _parse_members(t: dict) -> tuple[MemberSpec, ...]:
 
 
 def _parse_design(t: dict, ctx: methods.SpecContext) -> Any:
-    names = tuple(methods.METHODS)
+    names = methods.names()
     if "method" not in t:
         import difflib
 
         close = [k for k in t if difflib.get_close_matches(str(k), ["method"], n=1, cutoff=0.6)]
         hint = f" (found {close[0]!r}: did you mean 'method'?)" if close else ""
         raise SpecError(f"missing key; expected one of: {', '.join(names)}{hint}", key="design.method")
-    method = methods.get(sf.string(t["method"], "design.method", names))
+    method = methods.resolve(sf.string(t["method"], "design.method", names), ctx.kind)
     sf.check_keys(t, method.keys, "design")
     method.check_context(ctx)
     return method.parse(t, ctx)

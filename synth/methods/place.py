@@ -11,6 +11,7 @@ from synth import spec_fields as sf
 from synth import tolerances
 from synth.methods.base import Entries, Method, SpecContext
 from synth.methods.common import cplx, design_x0, eigenvalue_line, gain_lines, mat
+from synth.methods.registry import register
 
 
 @dataclass(frozen=True)
@@ -120,3 +121,4 @@ class Place(Method):
 
 
 METHOD = Place()
+register(METHOD)
