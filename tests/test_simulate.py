@@ -7,6 +7,8 @@ import pytest
 from conftest import PLANTS_DIR
 
 import synth.simulate as simulate_mod
+import synth.simulate.hold as hold_mod
+import synth.simulate.interconnect as interconnect_mod
 from synth.cli import main
 from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
 from synth.linear import LinearModel, SwitchedModel
@@ -176,8 +178,8 @@ def test_fast_hold_stops_a_diverging_run_where_it_leaves_the_bound():
 
 
 def _forced_ode(monkeypatch):
-    monkeypatch.setattr(simulate_mod._HeldLinear, "step", lambda self, *a: None)
-    monkeypatch.setattr(simulate_mod._RK4Hold, "step", lambda self, *a: None)
+    monkeypatch.setattr(hold_mod.ExactHold, "step", lambda self, *a: None)
+    monkeypatch.setattr(hold_mod.RK4Hold, "step", lambda self, *a: None)
 
 
 def _random_loop(rng, n, m, shift):
@@ -254,8 +256,8 @@ def test_nonlinear_held_plant_by_checked_rk4(monkeypatch):
     x0 = x_eq + np.array([0.0, 0.0, 0.1, 0.0])
     kw = dict(t_final=0.25, period=T, x_eq=x_eq, u_eq=u_eq, cost=c, angle_limits={2: np.pi / 2})
     calls = []
-    real = simulate_mod.solve_ivp
-    monkeypatch.setattr(simulate_mod, "solve_ivp", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = interconnect_mod.solve_ivp
+    monkeypatch.setattr(interconnect_mod, "solve_ivp", lambda *a, **k: calls.append(1) or real(*a, **k))
     fast = simulate(plant.dynamics, ctrl, x0, **kw)
     assert len(calls) < 0.1 * 250
     _forced_ode(monkeypatch)
