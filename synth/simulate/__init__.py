@@ -18,13 +18,12 @@ The blocks, each in its module:
 
 :mod:`~synth.simulate.interconnect` wires them and runs the loop: ``solve_ivp`` between samples
 (or through them, for a continuous controller), the cheaper propagation of a held period where it
-is as accurate.  :func:`simulate` builds the interconnection from plain arguments.  The simulator
-knows nothing of how the controller was designed.
+is as accurate.  :func:`simulate` and :func:`simulate_discrete` build the interconnection from plain arguments.
+The simulator knows nothing of how the controller was designed.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -32,6 +31,7 @@ import numpy as np
 from synth.errors import ArgumentError
 from synth.linear import LinearModel, SwitchedModel
 from synth.sampling import QuadraticCost
+from synth.simulate.discrete import simulate_discrete
 from synth.simulate.events import DIVERGENCE_BOUND
 from synth.simulate.hold import RK4_MAX_SKIP
 from synth.simulate.horizon import HORIZON_MAX_STEPS, default_horizon
@@ -47,122 +47,8 @@ from synth.simulate.trajectory import (
     Trajectory,
 )
 
-#: Controller kinds (:func:`controller_kind`).
-STATIC, SAMPLED_MEMORY, DYNAMIC = "static", "sampled-memory", "dynamic"
 #: Largest run :func:`simulate_fast_hold` stores (steps x batch x states, about 400 MB).
 FAST_HOLD_MAX_VALUES = 50_000_000
-
-
-def simulate_discrete(
-    model: LinearModel | SwitchedModel,
-    controller,
-    x0: np.ndarray,
-    *,
-    steps: int,
-    cost: QuadraticCost | Sequence[QuadraticCost] | None = None,
-    saturation: float | None = None,
-    noise_std: np.ndarray | float | None = None,
-    seed: int = 0,
-    converge_tol: float = 1e-3,
-    time_budget: float | None = None,
-) -> Trajectory:
-    """Step a discrete-time plant ``x[k+1] = A_i x[k] + B_i u[k]`` under state feedback.
-
-    For a plant given in discrete time (no continuous model behind it).  The mode ``i`` of
-    a switched model is the controller's ``mode(x[k])`` (0 for one plant); ``cost`` (one per
-    mode, or one) is summed over the steps, so ``Trajectory.cost`` and
-    ``Trajectory.sampled_cost`` are that sum.  Times are ``k`` times the model's step.
-
-    Parameters
-    ----------
-    model : LinearModel or SwitchedModel
-        Discrete-time.
-    controller : controller object
-        ``controller(x) -> u`` (and ``mode(x)`` when switched), or one with memory: ``reset(x0)``
-        once, ``step(x) -> u`` per step (its ``last_mode`` is the mode).
-    steps : int
-        Number of steps.
-    saturation, noise_std, seed, converge_tol, time_budget
-        As :func:`simulate`.
-    """
-    if not model.is_discrete:
-        raise ArgumentError("expected a discrete-time model (simulate a continuous one with simulate)",
-                            argument="model")
-    if isinstance(model, SwitchedModel):
-        As, Bs = np.stack(model.A), np.stack(model.B)
-    else:
-        As, Bs = np.asarray(model.A)[None], np.asarray(model.B)[None]
-    n, m = As.shape[1], Bs.shape[2]
-    x = np.asarray(x0, float).copy()
-    Wd = _per_mode_weights(cost)
-    memory = controller_kind(controller) == SAMPLED_MEMORY
-    mode_of = getattr(controller, "mode", None)
-    if memory:
-        controller.reset(x)
-    rng = np.random.default_rng(seed)
-    noise = None
-    if noise_std is not None and np.any(np.asarray(noise_std) > 0):
-        noise = np.broadcast_to(np.asarray(noise_std, float), (n,))
-    blowup = DIVERGENCE_BOUND * max(1.0, np.linalg.norm(x))
-    started = time.perf_counter()
-    xs, us, modes = [], [], []
-    total = 0.0
-    clipped = False
-    status = RUNNING
-    k = 0
-    for k in range(int(steps)):
-        if time_budget is not None and time.perf_counter() - started > time_budget:
-            status = TIMEOUT
-            break
-        meas = x if noise is None else x + noise * rng.standard_normal(n)
-        u = np.asarray(controller.step(meas) if memory else controller(meas), float).ravel()
-        if saturation is not None and np.any(np.abs(u) > saturation):
-            clipped = True
-            u = np.clip(u, -saturation, saturation)
-        if memory:
-            i = int(getattr(controller, "last_mode", None) or 0)
-        else:
-            i = 0 if mode_of is None else int(mode_of(meas))
-        if Wd is not None:
-            xu = np.concatenate([x, u])
-            total += float(xu @ Wd[i if len(Wd) > 1 else 0] @ xu)
-        xs.append(x)
-        us.append(u)
-        modes.append(i)
-        x = As[i if len(As) > 1 else 0] @ x + Bs[i if len(Bs) > 1 else 0] @ u
-        if not np.all(np.isfinite(x)) or np.linalg.norm(x) > blowup:
-            status = DIVERGED
-            break
-    xs.append(x if np.all(np.isfinite(x)) else xs[-1])
-    us.append(us[-1] if us else np.zeros(m))
-    modes.append(modes[-1] if modes else 0)
-    X = np.array(xs)
-    dt = model.period
-    if status == RUNNING:
-        dev = np.linalg.norm(X, axis=1)
-        status = CONVERGED if dev.max() == 0 or dev[-1] <= converge_tol * dev.max() else RUNNING
-    mode_arr = np.array(modes, int)
-    return Trajectory(t=dt * np.arange(len(X)), x=X, u=np.array(us).reshape(len(us), m), mode=mode_arr,
-                      cost=total, sampled_cost=total if Wd is not None else None,
-                      switches=int(np.count_nonzero(np.diff(mode_arr[:-1]))) if len(mode_arr) > 2 else 0,
-                      status=status, t_end=dt * (len(X) - 1), x_eq=np.zeros(n), saturated=clipped)
-
-
-def controller_kind(controller) -> str:
-    """``"static"``, ``"sampled-memory"`` or ``"dynamic"`` (see :func:`simulate`)."""
-    if all(hasattr(controller, a) for a in ("n_states", "initial_state", "output", "derivative")):
-        return DYNAMIC
-    if hasattr(controller, "reset") and hasattr(controller, "step"):
-        return SAMPLED_MEMORY
-    return STATIC
-
-
-def _per_mode_weights(cost) -> list[np.ndarray] | None:
-    if cost is None:
-        return None
-    if isinstance(cost, QuadraticCost):
-        return [np.asarray(cost.W)]
-    return [np.asarray(c.W) for c in cost]
 
 
 def simulate_fast_hold(
