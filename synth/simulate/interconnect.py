@@ -55,6 +55,21 @@ class Interconnection:
 
     The controller sees the deviation ``x - x_eq`` and returns ``du``; the plant receives
     ``saturation(u_eq + du)`` plus the disturbance.  A subclass runs it in time.
+
+    Parameters
+    ----------
+    plant : ContinuousPlant
+    controller : ControllerSystem
+    x_eq, u_eq : ndarray
+        The operating point.
+    saturation : Saturation
+    disturbance : InputDisturbance
+    cost, sampled_cost : StageCost or None
+        The running cost (integrated with the state) and the cost summed at the samples.
+    stop : Termination
+    integrator : Integrator
+    converge_tol : float
+        Of :func:`synth.simulate.events.final_status`.
     """
 
     plant: ContinuousPlant
