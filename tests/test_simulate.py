@@ -10,7 +10,7 @@ import synth.simulate as simulate_mod
 import synth.simulate.hold as hold_mod
 import synth.simulate.interconnect as interconnect_mod
 from synth.cli import main
-from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
+from synth.controllers.state_feedback import BudgetedSwitchedFeedback, StateFeedback, SwitchedStateFeedback
 from synth.linear import LinearModel, SwitchedModel
 from synth.plants import CartPole, Furuta
 from synth.sampling import QuadraticCost, sample
@@ -131,6 +131,19 @@ def test_sampled_controller_with_memory_is_stepped_once_per_sample():
     tr = simulate(plant, pi, np.array([1.0]), t_final=20.0, period=0.1)
     assert pi.calls == 200
     assert tr.status == CONVERGED
+
+
+def test_a_rule_with_memory_keeps_its_last_mode_at_the_horizon():
+    """The point at t_final holds the last sample's input and mode (it used to be recorded in mode 0,
+    a switch the rule never made, counted in Trajectory.switches)."""
+    model = SwitchedModel(([[-0.2, 2.0], [-2.0, -0.2]], [[-0.1, 3.0], [-1.5, 0.0]]), ([[0.0], [1.0]], [[1.0], [0.5]]))
+    outs = [(np.eye(2), np.zeros((2, 1))), (np.eye(2), np.ones((2, 1)))]
+    rule = BudgetedSwitchedFeedback((np.array([[1.0, 2.0]]), np.array([[0.5, 1.0]])),
+                                    (np.diag([1.0, 2.0]), np.diag([2.0, 1.0])), outs, hysteresis=0.5)
+    tr = simulate(model, rule, np.array([1.0, -1.0]), t_final=3.0, period=0.1)
+    assert tr.mode[-2] == rule.last_mode == 1
+    assert tr.mode[-1] == tr.mode[-2]
+    assert tr.switches == np.count_nonzero(np.diff(tr.mode[::4]))
 
 
 def test_dynamic_controller_matches_its_exact_limit():

@@ -190,10 +190,8 @@ class SampledLoop(Interconnection):
                 break
             x = p.x_next
         else:
-            if not self.controller.memory:  # (with memory: not advanced by an extra step, mode 0)
+            if not self.controller.memory:  # (with memory: not advanced by an extra step; its last input holds)
                 u, md = self.applied(self.controller.sample(x - x_eq))
-            else:
-                md = 0
             rec.add(steps * T, x, u, md)
             t_end = steps * T
         return self.trajectory(rec, total, dsum, status, t_end, stride=self.hold.points)
