@@ -43,12 +43,6 @@ from synth.simulate import CONVERGED, SETTLED, Trajectory, simulate
 from synth.synthesis import network_h2 as nh
 from synth.synthesis import schedules as sc
 
-#: A stored reference cost against its value re-derived now (periodic Riccati, relaxed DP).
-REFERENCE_MATCH = 1e-6
-#: The stored augmented model against the one re-derived from the members.
-MODEL_MATCH = 1e-10
-#: Integral of z'z along the members' continuous plants against the discrete sum (ODE accuracy).
-SAMPLED_COST_MATCH = 1e-7
 #: Seconds of computation a verification simulation may take.
 SIMULATION_BUDGET = 60.0
 #: Largest design.periodic_budget verify re-derives (schedules solved; a larger stored budget fails its row).
@@ -331,6 +325,34 @@ def _match(name: str, stored, again, *, rtol: float, detail: str = "") -> Check:
     return Check(name, rel, f"<= {rtol:g} (relative)", bool(rel <= rtol), shown + (f"; {detail}" if detail else ""))
 
 
+def _same(stored: Any, again: Any, rtol: float) -> bool:
+    """A stored field equals its re-derived value: numbers to ``rtol`` (integers and flags exactly),
+    lists element by element, anything else exactly."""
+    if isinstance(again, (list, tuple)):
+        return (isinstance(stored, list) and len(stored) == len(again)
+                and all(_same(a, b, rtol) for a, b in zip(stored, again)))
+    if isinstance(again, bool) or isinstance(stored, bool) or again is None or isinstance(again, str):
+        return stored == again and type(stored) is type(again)
+    if isinstance(again, (int, np.integer)):
+        return isinstance(stored, int) and not isinstance(stored, bool) and stored == int(again)
+    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
+        return False
+    return _rel(float(stored), float(again)) <= rtol
+
+
+def _fields(row: Check, stored: Any, again: dict[str, Any], where: str, *,
+            rtol: float = tolerances.REDERIVED_COST) -> Check:
+    """``row``, failed when a field of the stored entry ``where`` differs from its re-derived value
+    (:func:`_same`): every field the artifact states there is compared, not only the row's figure."""
+    if not isinstance(stored, dict):
+        return row
+    bad = [k for k, v in again.items() if k in stored and not _same(stored[k], v, rtol)]
+    if not bad:
+        return row
+    said = "; ".join(f"stored {where}.{k} = {str(stored[k])[:40]}, re-derived {str(again[k])[:40]}" for k in bad)
+    return dataclasses.replace(row, passed=False, detail=f"{row.detail}; {said}")
+
+
 def _cost(v) -> float | None:
     return None if v is None or not np.isfinite(v) else float(v)
 
@@ -367,6 +389,7 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
                       err, f"<= {1e-10 * scale:.3g}", err <= 1e-10 * scale,
                       f"T = {net.period:g} s; the shared channel's modes are checked next"))
     rows.append(_modes_row(art, net))
+    rows.append(_layout_row(art, net))
 
     # --- the certificate ---------------------------------------------------------------
     ctrl = rb.controller
@@ -394,6 +417,7 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
     stored_g = costs.get("guaranteed")
     rows.append(_match("guaranteed cost = min_i xi0' P_i xi0 [(76)]", stored_g, guaranteed, rtol=1e-9,
                        detail="xi0: the members' initial deviations, no input held yet"))
+    rows.append(_per_mode_row(costs, net))
 
     # --- the references ------------------------------------------------------------------
     refs_rows, refs = _reference_rows(rb, refs, costs)
@@ -437,7 +461,7 @@ def _modes_row(art: dict, net: NetworkModel) -> Check:
     modes = (art.get("discretization") or {}).get("modes")
     if not isinstance(modes, list) or len(modes) != net.modes:
         return Check("augmented model re-derived from the members [network model]", "missing",
-                     f"<= {MODEL_MATCH:g}", False, f"expected {net.modes} entries in discretization.modes")
+                     f"<= {tolerances.NETWORK_MODEL:g}", False, f"expected {net.modes} entries in discretization.modes")
     worst = 0.0
     parts = []
     for i, md in enumerate(modes):
@@ -448,7 +472,7 @@ def _modes_row(art: dict, net: NetworkModel) -> Check:
             Fi = as_matrix(md.get("F"), f"discretization.modes[{i}].F", shape=(Ei.shape[0], net.q))
         except (ArgumentError, AttributeError) as exc:
             return Check("augmented model re-derived from the members [network model]", "malformed",
-                         f"<= {MODEL_MATCH:g}", False, str(exc))
+                         f"<= {tolerances.NETWORK_MODEL:g}", False, str(exc))
         scale = max(1.0, float(np.abs(net.A[i]).max()))
         e_ab = max(float(np.abs(Ai - net.A[i]).max()), float(np.abs(Bi - net.B[i]).max())) / scale
         L = np.hstack([Ei, Fi])
@@ -457,7 +481,39 @@ def _modes_row(art: dict, net: NetworkModel) -> Check:
         worst = max(worst, e_ab, e_w)
         parts.append(f"mode {i + 1}: A_i, B_i {e_ab:.2g}, [E_i F_i]'[E_i F_i] {e_w:.2g}")
     return Check("augmented model re-derived from the members [network model, Theorem 2 per member]", worst,
-                 f"<= {MODEL_MATCH:g} (relative)", bool(worst <= MODEL_MATCH), "; ".join(parts))
+                 f"<= {tolerances.NETWORK_MODEL:g} (relative)", bool(worst <= tolerances.NETWORK_MODEL),
+                 "; ".join(parts))
+
+
+def _layout_row(art: dict, net: NetworkModel) -> Check:
+    """``network.members[i].states`` / ``.inputs``: each member's slices of the augmented state, as the
+    network model lays them out again."""
+    stored = (art.get("network") or {}).get("members") or []
+    row = Check("members' state and held-input slices as the network model lays them out", 0.0, "equal", True,
+                ", ".join(f"{m.name} states {net.states[i][0]}..{net.states[i][1] - 1}, input "
+                          f"{net.inputs[i][0]}..{net.inputs[i][1] - 1}" for i, m in enumerate(net.members)))
+    for i in range(net.modes):
+        entry = stored[i] if i < len(stored) else None
+        row = _fields(row, entry, {"states": list(net.states[i]), "inputs": list(net.inputs[i]),
+                                   "name": net.members[i].name}, f"network.members[{i}]")
+    return dataclasses.replace(row, value=0.0 if row.passed else 1.0)
+
+
+def _per_mode_row(costs: dict, net: NetworkModel) -> Check:
+    """``costs.per_mode``: each member served for ever, its sampled LQR cost from xi0 (none without a
+    stabilizing solution: the others' held inputs stay)."""
+    from synth.synthesis.lm_h2 import single_mode_solution
+
+    again = []
+    for i in range(net.modes):
+        with np.errstate(all="ignore"):
+            sol = single_mode_solution(LinearModel(net.A[i], net.B[i], net.period), net.costs[i])
+        again.append(None if sol is None else float(net.x0 @ sol[0] @ net.x0))
+    row = Check("single-mode costs re-derived (each member served for ever)", 0.0,
+                f"<= {tolerances.REDERIVED_COST:g}", True,
+                ", ".join("none" if c is None else f"{c:.8g}" for c in again))
+    row = _fields(row, costs, {"per_mode": again}, "costs")
+    return dataclasses.replace(row, value=0.0 if row.passed else 1.0)
 
 
 def _modes_radius_row(art: dict, net: NetworkModel, ctrl: NetworkCoordinator) -> Check:
@@ -506,13 +562,20 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
     rr = refs.round_robin
     rows = []
     ded = refs.dedicated
-    rows.append(_match("dedicated channels re-derived (sampled LQR per member, a lower bound)", costs.get("dedicated"),
-                       ded.total, rtol=REFERENCE_MATCH,
-                       detail="per member " + ", ".join(f"{c:.6g}" for c in ded.costs)))
+    net_entry = rb.art.get("network") or {}
+    rows.append(_fields(_match("dedicated channels re-derived (sampled LQR per member, a lower bound)",
+                               costs.get("dedicated"), ded.total, rtol=tolerances.REDERIVED_COST,
+                               detail="per member " + ", ".join(f"{c:.6g}" for c in ded.costs)),
+                        net_entry.get("dedicated"), {"per_member": [float(c) for c in ded.costs]}, "network.dedicated"))
     how = (f"every cyclic order ({len(rr.evaluated)})" if rr.method == "exhaustive" else
            f"local search, {len(rr.evaluated)} orders tried, stopped by {rr.stopped_by}")
-    rows.append(_match("round robin re-derived (periodic Riccati, best start)", costs.get("round_robin"),
-                       _cost(rr.cost), rtol=REFERENCE_MATCH, detail=f"schedule {_names(rr.schedule, rb)}; {how}"))
+    rr_again = {"schedule": None if rr.schedule is None else list(rr.schedule),
+                "monodromy_radius": None if rr.solution is None else float(rr.solution.monodromy_radius),
+                "search": rr.method, "orders_tried": len(rr.evaluated), "stopped_by": rr.stopped_by}
+    rows.append(_fields(_match("round robin re-derived (periodic Riccati, best start)", costs.get("round_robin"),
+                               _cost(rr.cost), rtol=tolerances.REDERIVED_COST,
+                               detail=f"schedule {_names(rr.schedule, rb)}; {how}"),
+                        net_entry.get("round_robin"), rr_again, "network.round_robin"))
     bp_stored = costs.get("best_periodic") or {}
     bp = refs.best_periodic
     L = refs.max_length
@@ -524,22 +587,28 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
     seeds = f", then {bp.seeded} seeds" if bp.seeded else ""
     row = _match(f"best periodic schedule re-derived (periods enumerated up to {min(L, bp.longest)}{seeds}; "
                  "periodic Riccati)", bp_stored.get("cost"),
-                 _cost(bp.cost), rtol=REFERENCE_MATCH,
+                 _cost(bp.cost), rtol=tolerances.REDERIVED_COST,
                  detail=f"period {0 if bp.schedule is None else len(bp.schedule)}: {_names(bp.schedule, rb)}; "
                         f"{searched}")
     if not same:
         row = dataclasses.replace(row, passed=False,
                                   detail=row.detail + f"; stored schedule {bp_stored.get('schedule')}")
-    for key, again in (("stopped_by", bp.stopped_by), ("complete_length", bp.complete_length)):
-        if key in bp_stored and bp_stored[key] != again:
-            row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored {key} {bp_stored[key]!r}")
-    rows.append(row)
+    rows.append(_fields(row, bp_stored, {
+        "max_length": refs.max_length, "budget": refs.budget,
+        "period": None if bp.schedule is None else len(bp.schedule), "complete_length": bp.complete_length,
+        "longest": bp.longest, "considered": bp.considered, "solved": len(bp.evaluated) - bp.seeded,
+        "seeded": bp.seeded, "seed_source": refs.seed_source, "stopped_by": bp.stopped_by}, "costs.best_periodic"))
     dp = refs.relaxed_dp
     dp_stored = costs.get("relaxed_dp") or {}
-    rows.append(_match("relaxed-DP coordinator: certified bound re-derived [Zhang, Hu, Abate 2009]",
-                       dp_stored.get("bound"), _cost(dp.bound), rtol=REFERENCE_MATCH,
-                       detail=f"{len(dp.modes)} virtual modes, {dp.iterations} iterations, stopped: {dp.stopped_by} "
-                              f"(at most {dp.max_set} quadratics)"))
+    rows.append(_fields(_match("relaxed-DP coordinator: certified bound re-derived [Zhang, Hu, Abate 2009]",
+                               dp_stored.get("bound"), _cost(dp.bound), rtol=tolerances.REDERIVED_COST,
+                               detail=f"{len(dp.modes)} virtual modes, {dp.iterations} iterations, stopped: "
+                                      f"{dp.stopped_by} (at most {dp.max_set} quadratics); value "
+                                      f"{'none' if _cost(dp.value) is None else f'{dp.value:.8g}'}, "
+                                      f"status {dp.status}"),
+                        dp_stored, {"value": _cost(dp.value), "status": dp.status, "virtual_modes": len(dp.modes),
+                                    "iterations": dp.iterations, "steps": refs.steps, "stopped_by": dp.stopped_by,
+                                    "max_set": dp.max_set}, "costs.relaxed_dp"))
     cert = dp.certificate
     dp_sim = None
     if cert is not None and cert.lyapunov:
@@ -550,7 +619,7 @@ def _reference_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict)
                           f"P_h > 0: {all(chk.lyapunov_positive)}; {len(cert.lyapunov)} virtual modes"))
         dp_sim = refs.relaxed_dp_simulated.cost
         rows.append(_match("relaxed-DP coordinator: simulated cost re-derived (exact sampled sum)",
-                           dp_stored.get("simulated"), dp_sim, rtol=REFERENCE_MATCH,
+                           dp_stored.get("simulated"), dp_sim, rtol=tolerances.REDERIVED_COST,
                            detail=f"{refs.steps} steps; bound {dp.bound:.6g}"))
     rows += _rollout_rows(rb, refs, costs)
     return rows, {"dedicated": ded, "best_periodic": bp, "relaxed_dp": dp, "relaxed_dp_simulated": dp_sim}
@@ -583,7 +652,7 @@ def _rollout_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -
         return [Check("rollout bound re-derived from its base schedule", "malformed", "a stabilizing schedule",
                       False, f"{exc.argument}: {exc.detail}")]
     rows.append(_match("rollout coordinator: bound re-derived from its base schedule [Antunes, Heemels 2014]",
-                       stored.get("bound"), _cost(ro.bound), rtol=REFERENCE_MATCH,
+                       stored.get("bound"), _cost(ro.bound), rtol=tolerances.REDERIVED_COST,
                        detail=f"base period {len(sched)}, base cost {ro.base_cost:.8g}; {len(ro.modes)} virtual modes "
                               "(member, base phase); certificate: the base schedule's value function"))
     ok = ro.bound <= ro.base_cost * (1 + 1e-12) and ro.bound <= bp.cost * (1 + 1e-9)
@@ -595,7 +664,7 @@ def _rollout_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -
              else refs.steps)
     sim = sc.simulate_coordinator(net.A, net.B, net.costs, ro.lyapunov, ro.modes, ro.gains, net.x0, steps=steps)
     row = _match("rollout coordinator: simulated cost re-derived (exact sampled sum)", stored.get("simulated"),
-                 sim.cost, rtol=REFERENCE_MATCH, detail=f"{steps} steps; bound {ro.bound:.8g}")
+                 sim.cost, rtol=tolerances.REDERIVED_COST, detail=f"{steps} steps; bound {ro.bound:.8g}")
     if sim.cost > ro.bound * (1 + 1e-9):
         row = dataclasses.replace(row, passed=False, detail=row.detail + "; above its bound")
     rows.append(row)
@@ -608,7 +677,7 @@ def _rollout_rows(rb: NetworkRebuilt, refs: nh.NetworkReferences, costs: dict) -
             ok = st.worst_vs_base <= 1 + 1e-9 and st.worst_vs_bound <= 1 + 1e-9
             rel = _rel(rs.get("worst_vs_base"), st.worst_vs_base)
             rows.append(Check(f"rollout from {count} random starts: cost <= base schedule's from each start",
-                              st.worst_vs_base, "<= 1 + 1e-9, as stored", bool(ok and rel <= REFERENCE_MATCH),
+                              st.worst_vs_base, "<= 1 + 1e-9, as stored", bool(ok and rel <= tolerances.REDERIVED_COST),
                               f"worst {st.worst_vs_base:.8g} (stored {rs.get('worst_vs_base')}), median "
                               f"{st.median_vs_base:.6g}, {st.below_base} of {count} strictly below; worst / bound "
                               f"{st.worst_vs_bound:.8g}; tails <= {st.max_tail:.2g} of the costs"))
@@ -639,11 +708,14 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
                                    steps=steps)
     served = np.bincount(np.asarray(disc.modes, int), minlength=N)
     row = _match("coordinator on the sampled model from xi0: cost re-derived", stored.get("cost"), disc.cost,
-                 rtol=REFERENCE_MATCH, detail=f"{steps} steps; served " + ", ".join(
+                 rtol=tolerances.REDERIVED_COST, detail=f"{steps} steps; served " + ", ".join(
                      f"{n} {int(c)}" for n, c in zip(names, served)))
-    if stored.get("served") is not None and list(stored["served"]) != [int(v) for v in served]:
-        row = dataclasses.replace(row, passed=False, detail=row.detail + f"; stored served {stored['served']}")
-    rows.append(row)
+    head = stored.get("schedule_head")
+    rows.append(_fields(row, stored, {
+        "steps": steps, "served": [int(v) for v in served],
+        "share": [float(v) / max(1, len(disc.modes)) for v in served],
+        "schedule_head": [int(i) for i in disc.modes[:len(head)]] if isinstance(head, list) else None},
+        "network.simulated"))
     simulated["coordinator (sampled)"] = disc.cost
 
     sim = art.get("simulation") or {}
@@ -671,7 +743,7 @@ def _simulation_rows(rb: NetworkRebuilt, rr: sc.ScheduleSearch, refs: dict, guar
     if tr.sampled_cost is not None and tr.status != "diverged":
         rel = abs(tr.cost - tr.sampled_cost) / max(abs(tr.sampled_cost), 1e-300)
         rows.append(Check("integral of z'z equals the discrete sum, per member [seed 002 Theorem 2]", rel,
-                          f"<= {SAMPLED_COST_MATCH:g}", rel <= SAMPLED_COST_MATCH,
+                          f"<= {tolerances.SAMPLED_COST:g}", rel <= tolerances.SAMPLED_COST,
                           f"integral {tr.cost:.8g}, sum {tr.sampled_cost:.8g}"))
 
     k = int(sim.get("random_initial_states", 20) or 0)

@@ -108,7 +108,7 @@ import numpy as np
 
 from synth import tolerances
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import as_matrix, as_vector
+from synth.linear import as_matrix, as_vector, sym
 
 if TYPE_CHECKING:
     import cvxpy as cp
@@ -129,10 +129,6 @@ OPTIMAL = "optimal"
 OPTIMAL_INACCURATE = "optimal_inaccurate"
 INFEASIBLE = "infeasible"
 UNRESOLVED = "unresolved"
-#: Relative floor on F_i'F_i in continuous time (below it: cheap control).
-_CHEAP_CONTROL_RTOL = 1e-10
-#: Tolerance on the structure of a Metzler matrix (signs, column sums).
-METZLER_TOL = 1e-9
 #: Relative floor added to a balancing matrix (bounds cond(T_i) by about 1/sqrt(BALANCE_FLOOR)).
 BALANCE_FLOOR = 1e-4
 
@@ -314,7 +310,7 @@ def lm_data(
         if not discrete and m:  # a plant without input (m = 0) has no control weight to check
             FtF = F.T @ F
             lam = np.linalg.eigvalsh(FtF)
-            if lam.min() <= _CHEAP_CONTROL_RTOL * max(1.0, float(np.abs(lam).max())):
+            if lam.min() <= tolerances.CHEAP_CONTROL * max(1.0, float(np.abs(lam).max())):
                 raise ArgumentError(
                     f"mode {i + 1}: F_{i + 1}'F_{i + 1} is singular, a cheap-control problem "
                     "(the continuous-time H2 optimum needs F_i'F_i > 0; penalize the input or "
@@ -348,7 +344,7 @@ def _coordinates(balance, N: int, n: int) -> tuple[np.ndarray, ...]:
     arr = balance if isinstance(balance, (list, tuple)) else [balance] * N
     if len(arr) != N:
         raise DimensionError(f"expected one balancing matrix per mode ({N}), found {len(arr)}", argument="balance")
-    given = [None if b is None else _sym(as_matrix(b, "balance", shape=(n, n))) for b in arr]
+    given = [None if b is None else sym(as_matrix(b, "balance", shape=(n, n))) for b in arr]
     known = [b for b in given if b is not None]
     fill = sum(known) / len(known) if known else np.eye(n)
     out = []
@@ -378,7 +374,7 @@ def _per_mode(M, N: int, name: str) -> list[np.ndarray]:
     return [as_matrix(arr, name)] * N
 
 
-def check_metzler(Pi: np.ndarray, *, discrete: bool, tol: float = METZLER_TOL) -> np.ndarray:
+def check_metzler(Pi: np.ndarray, *, discrete: bool, tol: float = tolerances.METZLER_STRUCTURE) -> np.ndarray:
     """Validate a Metzler matrix of the class ``M_d`` (eq. (72)) or ``M_c`` (eq. (51)).
 
     ``M_d``: entries ``>= 0``, columns sum to 1.  ``M_c``: off-diagonal entries
@@ -547,17 +543,11 @@ class LMProblem:
     def _original(self, S_w, Y_w) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
         """``S_i, Y_i`` in the original coordinates from the working ones."""
         T = self.data.coordinates
-        S = tuple(_sym(T[i] @ _sym(v) @ T[i].T) for i, v in enumerate(S_w))
+        S = tuple(sym(T[i] @ sym(v) @ T[i].T) for i, v in enumerate(S_w))
         if not self.data.m:  # no input: Y_i is the empty (0, n) matrix
             return S, tuple(np.zeros((0, self.data.n)) for _ in S)
         Y = tuple(np.array(v, dtype=float) @ T[i].T for i, v in enumerate(Y_w))
         return S, Y
-
-
-#: Clarabel statuses as cvxpy maps them (``cvxpy.reductions.solvers.conic_solvers.clarabel_conif``).
-def _sym(M) -> np.ndarray:
-    M = np.array(M, dtype=float)
-    return 0.5 * (M + M.T)
 
 
 def _psd(M: cp.Expression) -> cp.Constraint:

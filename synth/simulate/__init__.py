@@ -35,7 +35,6 @@ from synth.simulate.trajectory import (
     FELL,
     RUNNING,
     SETTLED,
-    SWITCH_FLOOR,
     TIMEOUT,
     Trajectory,
 )
@@ -51,7 +50,6 @@ __all__ = [
     "RK4_MAX_SKIP",
     "RUNNING",
     "SETTLED",
-    "SWITCH_FLOOR",
     "TIMEOUT",
     "Trajectory",
     "default_horizon",

@@ -6,12 +6,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from synth import tolerances
+
 #: Simulation outcomes. "settled": at rest (x' ~ 0) at an equilibrium other than x_eq, as a
 #: nonlinear plant with a static friction bias does; "timeout": stopped by the time budget.
 CONVERGED, SETTLED, RUNNING, DIVERGED, FELL, TIMEOUT = "converged", "settled", "running", "diverged", "fell", "timeout"
-#: Switches are counted by :meth:`Trajectory.switches_above` while the deviation exceeds this
-#: fraction of its initial size.
-SWITCH_FLOOR = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,7 +62,7 @@ class Trajectory:
         d = np.linalg.norm(self.x - self.x_eq, axis=1)
         return float(d[-1] / d.max()) if d.max() > 0 else 0.0
 
-    def switches_above(self, floor: float = SWITCH_FLOOR) -> int:
+    def switches_above(self, floor: float = tolerances.MODE_FLOOR) -> int:
         """Mode changes made while ``||x - x_eq||`` is above ``floor`` times its initial value: below
         it the quadratic forms of an argmin rule are rounding noise, and a change there is not the
         rule's decision (the IP02 design made 124 of its 167 switches in 30 s under 1e-10)."""
@@ -103,4 +102,4 @@ class Recorder:
         return t, x, np.repeat(held, counts, axis=0), np.repeat(modes, counts)
 
 
-__all__ = ["CONVERGED", "DIVERGED", "FELL", "RUNNING", "SETTLED", "SWITCH_FLOOR", "TIMEOUT", "Recorder", "Trajectory"]
+__all__ = ["CONVERGED", "DIVERGED", "FELL", "RUNNING", "SETTLED", "TIMEOUT", "Recorder", "Trajectory"]

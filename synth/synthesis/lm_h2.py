@@ -37,14 +37,14 @@ import scipy.linalg
 from synth import tolerances
 from synth.controllers.state_feedback import SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
-from synth.linear import LinearModel, SwitchedModel
+from synth.linear import LinearModel, SwitchedModel, discounted, sym
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, closed_loop_rate, margin_rate
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
 from synth.synthesis import search as searchmod
-from synth.synthesis.lqr import solve_riccati
+from synth.synthesis.lqr import check_discount, solve_riccati
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
@@ -57,10 +57,6 @@ CROSS_CHECK_NAME = ", cross-checked by cvxpy/CLARABEL"
 #: Candidates (least cost first) tried for the final certified design, at most (each a Riccati
 #: solve and the P-form check, about a millisecond; every feasible point of a grid is one).
 FINAL_CANDIDATES = 100_000
-#: Largest relative cost growth allowed to the strict version of the Riccati ``P_i``
-#: (:meth:`~synth.problems.coupled_riccati.CoupledRiccati.strict_lyapunov`), used when the
-#: ``P_i`` (which meet the margin with equality) fail the check.
-STRICT_EPS = 1e-8
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -121,6 +117,11 @@ class SwitchedH2Design(Design):
         (:func:`mode_closed_loops`): the spectral radius ``max |eig(Ad_i - Bd_i K_i)|``
         on a discrete-time design model, the spectral abscissa
         ``max Re eig(A_i - B_i K_i)`` on a continuous-time one (empty when infeasible).
+    discount : float
+        ``beta`` of the discounted cost ``sum_k beta^k |z_k|^2`` (1: none).  The costs,
+        ``per_mode``, ``check``, ``S``, ``Y`` and the guarantee are those of the scaled modes
+        ``(sqrt(beta) A_i, sqrt(beta) B_i)`` (:func:`synth.synthesis.lqr.discounted`);
+        ``model``, ``design_model`` and ``closed_loop`` are the plant's own.
     """
 
     costs: tuple[QuadraticCost, ...]
@@ -146,6 +147,7 @@ class SwitchedH2Design(Design):
     solver_path: str = "direct"
     total_time: float = 0.0
     closed_loop: tuple[float, ...] = ()
+    discount: float = 1.0
 
     @property
     def stable_alone(self) -> tuple[bool, ...]:
@@ -170,6 +172,7 @@ def lm_h2(
     scheduler: str | None = None,
     progress: bool | None = None,
     metzler: np.ndarray | None = None,
+    discount: float = 1.0,
 ) -> SwitchedH2Design:
     """Switched H2 state feedback by the Lyapunov-Metzler inequalities.
 
@@ -235,6 +238,13 @@ def lm_h2(
         rates): no grid and no search, the design at that point (the coupled Riccati
         equations of a Markov-jump linear system, certified like a grid's best point);
         ``"infeasible"`` when the point has a certificate of infeasibility.
+    discount : float
+        ``beta`` in ``(0, 1]`` of the discounted cost ``sum_k beta^k |z_k|^2`` (a Markov-jump
+        problem in QuantEcon's ``LQMarkov(..., beta=beta)`` form), for a model given in discrete time
+        (``period=None``).  The design runs on the scaled modes ``(sqrt(beta) A_i, sqrt(beta) B_i)``,
+        whose undiscounted cost is the discounted one; the gains and the rule are those of the plant
+        (the argmin of ``x'P_i x`` is the same along ``x_k`` and ``beta^(k/2) x_k``), and the guarantee
+        bounds the discounted cost.  The plant's own loop need not converge (a constant state).
 
     Returns
     -------
@@ -293,6 +303,11 @@ def lm_h2(
     if metzler is not None and (step is not None or search is not None):
         raise ArgumentError("a given Metzler matrix is the design's point: no grid step or search options",
                             argument="metzler")
+    beta = check_discount(discount, model)
+    if beta != 1.0 and not model.is_discrete:
+        raise ArgumentError("expected a plant given in discrete time for a discount factor (a sampled design "
+                            "discounts per sample of a continuous plant: not supported)", argument="discount")
+    plant, model = model, discounted(model, beta)
     pd = problem_data(model, outputs, x0, period=period)
     if metzler is not None:
         pass
@@ -337,15 +352,17 @@ def lm_h2(
                                          scheduler=scheduler, progress=progress)
         candidates = [found.evaluations[k] for k in found.ranked()]
         solver_path = found.solver_path
+    if beta != 1.0:  # the design ran on the scaled modes; the artifact and the simulator see the plant
+        continuous = design_model = plant
     common = {"method": "lm-h2", "model": continuous, "design_model": design_model, "costs": costs,
               "continuous_costs": ccosts, "factors": tuple((np.asarray(E), np.asarray(F)) for E, F in factors),
               "per_mode": per_mode, "grid": res, "search": found, "x0": x0v, "formulation": formulation,
-              "margin": data.margin, "margin_rate": rate, "evaluator": evaluator,
+              "margin": data.margin, "margin_rate": rate, "evaluator": evaluator, "discount": beta,
               "solver": (RICCATI_SOLVER_NAME + (CROSS_CHECK_NAME if cross_check else "")
                          if evaluator == "riccati" else SOLVER_NAME)}
     final = None
     for ev in candidates[:FINAL_CANDIDATES]:
-        final = _certified(data, formulation, ev, design_model, factors, x0v, discrete,
+        final = _certified(data, formulation, ev, pd.design_model, factors, x0v, discrete,
                            cross=cross_check and evaluator == "riccati")
         if final is not None:
             break
@@ -527,19 +544,32 @@ def _output_cost(E: np.ndarray, F: np.ndarray, i: int) -> QuadraticCost:
 
 
 def _check_period_resolves(model: LinearModel | SwitchedModel, singles: Sequence, period: float) -> None:
-    """Refuse a sampling period so short that no mode's optimal loop decays measurably in a period.
-
-    The strict inequalities ask ``x' P x`` to decay by the margin in every period; when the fastest
-    single-mode closed loop decays by less than :data:`synth.tolerances.LM_STEP_RESOLUTION` of it per
-    period (a period some seven decades below the closed loop's time constant), that decay is at the
-    rounding level of the check and no point can be certified.  Modes without a stabilizing
-    single-mode solution (a plant stabilized by switching alone) are not judged.
-    """
+    """Refuse a sampling period so short that no mode's optimal loop decays measurably in a period
+    (:func:`check_period_resolves` on the modes of ``model`` and their single-mode solutions)."""
     A, B = plant_matrices(model)
     N = len(singles)
     As = A if isinstance(A, list) else [A] * N
     Bs = B if isinstance(B, list) else [B] * N
-    rates = [closed_loop_rate(Ai, Bi, [s[1]], discrete=True) for Ai, Bi, s in zip(As, Bs, singles) if s is not None]
+    check_period_resolves([(Ai, Bi, None if s is None else s[1]) for Ai, Bi, s in zip(As, Bs, singles)], period)
+
+
+def check_period_resolves(loops: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None]], period: float) -> None:
+    """Refuse a sampling period so short that no loop decays measurably in a period.
+
+    The strict inequalities ask ``x' P x`` to decay by the margin in every period; when the fastest
+    of the given closed loops ``(Ad_i, Bd_i, K_i)`` (each mode's, or each network member's, optimal
+    single-mode loop) decays by less than :data:`synth.tolerances.LM_STEP_RESOLUTION` of it per
+    period (a period some seven decades below the closed loop's time constant), that decay is at the
+    rounding level of the check and no point can be certified.  Loops without a gain (``K_i``
+    ``None``: no stabilizing single-mode solution, a plant stabilized by switching alone) are not
+    judged.
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``period``, with the shortest period the fastest loop resolves.
+    """
+    rates = [closed_loop_rate(Ai, Bi, [K], discrete=True) for Ai, Bi, K in loops if K is not None]
     rates = [r for r in rates if r is not None]
     if not rates:
         return
@@ -639,7 +669,7 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation,
     if ev.evaluator == "riccati":
         r = gridmod.riccati_problem(data).solve(Pi, x0=x0v, start=ev.gains or None)
         if r.status == crmod.FEASIBLE:
-            lyap = [_sym(P) for P in r.P]
+            lyap = [sym(P) for P in r.P]
             gains = [np.asarray(K, float) for K in r.K]
             chk = check(gains, lyap)
             if not chk.passed:
@@ -650,7 +680,7 @@ def _certified(data: lmp.LMData, formulation: str, ev: gridmod.PointEvaluation,
                 # uncontrollable constant state) has a Riccati P_i singular there, and the small strict
                 # lift may stay below the check's P > 0 floor: the Lyapunov lift of a network's
                 # held input raises every P_i to the floor at a cost of order the floor.
-                lifted = _lifted(data, factors, gains, [_sym(P) for P in r.P], Pi, x0v)
+                lifted = _lifted(data, factors, gains, [sym(P) for P in r.P], Pi, x0v)
                 if lifted is not None:
                     lyap, chk = lifted, check(gains, lifted)
             if chk is not None and chk.passed:
@@ -692,22 +722,17 @@ def _lifted(data: lmp.LMData, factors, gains, lyap, Pi: np.ndarray, x0v: np.ndar
 
 def _strict(r: crmod.CoupledRiccati, x0v: np.ndarray) -> list[np.ndarray] | None:
     """``P + c (strict_lyapunov(1) - P)``: strictly feasible, ``c`` raising no cost by more than
-    :data:`STRICT_EPS` relative (the Riccati ``P`` meet the margin with equality)."""
+    :data:`synth.tolerances.STRICT_LYAPUNOV` relative (the Riccati ``P`` meet the margin with equality)."""
     try:
         one = r.strict_lyapunov(1.0)
     except (ArgumentError, SolverError):
         return None
-    add = [_sym(S1) - _sym(P) for S1, P in zip(one, r.P)]
+    add = [sym(S1) - sym(P) for S1, P in zip(one, r.P)]
     grow = max(float(x0v @ A @ x0v) for A in add)
     if not (np.isfinite(grow) and grow > 0):
         return None
-    c = STRICT_EPS * float(r.guaranteed) / grow
-    return [_sym(P) + c * A for P, A in zip(r.P, add)]
-
-
-def _sym(M) -> np.ndarray:
-    M = np.asarray(M, float)
-    return 0.5 * (M + M.T)
+    c = tolerances.STRICT_LYAPUNOV * float(r.guaranteed) / grow
+    return [sym(P) + c * A for P, A in zip(r.P, add)]
 
 
 def cost_factor(cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray]:

@@ -69,7 +69,7 @@ import numpy as np
 from synth import tolerances
 from synth.controllers.network import NetworkCoordinator
 from synth.errors import ArgumentError, SolverError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, sym
 from synth.network import NetworkModel
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
@@ -78,7 +78,7 @@ from synth.sampling import discretize
 from synth.synthesis import grid as gridmod
 from synth.synthesis import schedules as sc
 from synth.synthesis import search as searchmod
-from synth.synthesis.lm_h2 import single_mode_solution
+from synth.synthesis.lm_h2 import check_period_resolves, single_mode_solution
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
@@ -149,7 +149,7 @@ class RolloutStarts:
         ``max`` of rollout cost / its certified bound ``Q(x)``: at most 1.
     max_tail : float
         Largest certified remainder ``Q(x_end)`` relative to a run's cost (the runs stop below
-        :data:`synth.synthesis.schedules.ROLLOUT_TAIL`).
+        :data:`synth.tolerances.ROLLOUT_TAIL`).
     """
 
     count: int
@@ -564,6 +564,10 @@ def network_h2(
         searchmod.check_options(search)
     # the grid (and its size cap) before the references, which take seconds to minutes on many members
     grid = metzler_grid(N, discrete=True, step=step) if search is None else None
+    # a period no member's own sampled LQR loop resolves (as for one plant): refused before any work
+    own = [single_mode_solution(Ad, c) for Ad, c in zip(net.sampled, net.member_costs)]
+    check_period_resolves([(Ad.A, Ad.B, None if s is None else s[1]) for Ad, s in zip(net.sampled, own)],
+                          net.period)
     refs = network_references(net, max_length=max_length, budget=periodic_budget)
     rate = margin_rate(refs.round_robin)
     data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
@@ -700,7 +704,7 @@ def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmo
     if ev.evaluator == "riccati":
         r = gridmod.riccati_problem(data).solve(Pi, x0=x0, start=ev.gains or None)
         if r.status == crmod.FEASIBLE:
-            P = [_sym(X) for X in r.P]
+            P = [sym(X) for X in r.P]
             K = [np.asarray(G, float) for G in r.K]
             kernels = [net.overwritten(i) for i in range(N)]
             for method in LIFTS:
@@ -733,8 +737,3 @@ def _certified(net: NetworkModel, data: lmp.LMData, formulation: str, ev: gridmo
     return {"controller": NetworkCoordinator(gains, lyap, net.states, net.inputs), "guaranteed": g,
             "metzler": Pi.copy(), "check": chk, "lift": None, "unlifted_guaranteed": g, "objective_mode": int(k),
             "objective_value": float(sol.cost), "best_evaluator": "sdp"}
-
-
-def _sym(M) -> np.ndarray:
-    M = np.asarray(M, float)
-    return 0.5 * (M + M.T)
