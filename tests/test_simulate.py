@@ -7,8 +7,10 @@ import pytest
 from conftest import PLANTS_DIR
 
 import synth.simulate as simulate_mod
+import synth.simulate.hold as hold_mod
+import synth.simulate.interconnect as interconnect_mod
 from synth.cli import main
-from synth.controllers.state_feedback import StateFeedback, SwitchedStateFeedback
+from synth.controllers.state_feedback import BudgetedSwitchedFeedback, StateFeedback, SwitchedStateFeedback
 from synth.linear import LinearModel, SwitchedModel
 from synth.plants import CartPole, Furuta
 from synth.sampling import QuadraticCost, sample
@@ -131,6 +133,19 @@ def test_sampled_controller_with_memory_is_stepped_once_per_sample():
     assert tr.status == CONVERGED
 
 
+def test_a_rule_with_memory_keeps_its_last_mode_at_the_horizon():
+    """The point at t_final holds the last sample's input and mode (it used to be recorded in mode 0,
+    a switch the rule never made, counted in Trajectory.switches)."""
+    model = SwitchedModel(([[-0.2, 2.0], [-2.0, -0.2]], [[-0.1, 3.0], [-1.5, 0.0]]), ([[0.0], [1.0]], [[1.0], [0.5]]))
+    outs = [(np.eye(2), np.zeros((2, 1))), (np.eye(2), np.ones((2, 1)))]
+    rule = BudgetedSwitchedFeedback((np.array([[1.0, 2.0]]), np.array([[0.5, 1.0]])),
+                                    (np.diag([1.0, 2.0]), np.diag([2.0, 1.0])), outs, hysteresis=0.5)
+    tr = simulate(model, rule, np.array([1.0, -1.0]), t_final=3.0, period=0.1)
+    assert tr.mode[-2] == rule.last_mode == 1
+    assert tr.mode[-1] == tr.mode[-2]
+    assert tr.switches == np.count_nonzero(np.diff(tr.mode[::4]))
+
+
 def test_dynamic_controller_matches_its_exact_limit():
     """A dirty-derivative PD with a fast filter approaches the PD on the exact velocity."""
     plant = DOUBLE_INT
@@ -176,8 +191,8 @@ def test_fast_hold_stops_a_diverging_run_where_it_leaves_the_bound():
 
 
 def _forced_ode(monkeypatch):
-    monkeypatch.setattr(simulate_mod._HeldLinear, "step", lambda self, *a: None)
-    monkeypatch.setattr(simulate_mod._RK4Hold, "step", lambda self, *a: None)
+    monkeypatch.setattr(hold_mod.ExactHold, "step", lambda self, *a: None)
+    monkeypatch.setattr(hold_mod.RK4Hold, "step", lambda self, *a: None)
 
 
 def _random_loop(rng, n, m, shift):
@@ -254,8 +269,8 @@ def test_nonlinear_held_plant_by_checked_rk4(monkeypatch):
     x0 = x_eq + np.array([0.0, 0.0, 0.1, 0.0])
     kw = dict(t_final=0.25, period=T, x_eq=x_eq, u_eq=u_eq, cost=c, angle_limits={2: np.pi / 2})
     calls = []
-    real = simulate_mod.solve_ivp
-    monkeypatch.setattr(simulate_mod, "solve_ivp", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = interconnect_mod.solve_ivp
+    monkeypatch.setattr(interconnect_mod, "solve_ivp", lambda *a, **k: calls.append(1) or real(*a, **k))
     fast = simulate(plant.dynamics, ctrl, x0, **kw)
     assert len(calls) < 0.1 * 250
     _forced_ode(monkeypatch)
