@@ -9,6 +9,8 @@ was validated.
 
 from __future__ import annotations
 
+import re
+import sys
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -213,17 +215,35 @@ class LinearModel:
         return control.ss(self.A, self.B, np.eye(self.n), np.zeros((self.n, self.m)), dt)
 
     @classmethod
-    def from_control(cls, sys) -> LinearModel:
+    def from_control(cls, sys, *, argument: str = "sys") -> LinearModel:
         """Build from a :class:`control.StateSpace` (its ``C``, ``D`` are ignored).
 
-        ``dt = 0`` is continuous time; ``dt = True`` (unspecified period) is
-        rejected, because an exact discretization needs the period.
+        ``dt = 0`` (and ``None``, python-control's unspecified time base) is continuous time,
+        a number ``dt > 0`` the period of a discrete-time model; ``dt = True`` (discrete, period
+        unspecified) is rejected, because an exact discretization and a simulation need the
+        period.  State and input labels the user gave (not python-control's ``x[0]``, ``u[0]``)
+        become the names.
+
+        Raises
+        ------
+        ArgumentError
+            ``dt = True``, or entries that are not finite (naming ``argument``).
         """
         dt = sys.dt
         if dt is True:
-            raise ArgumentError("a discrete-time system needs a numeric sampling period, found dt=True", argument="sys")
+            raise ArgumentError("expected a discrete-time system with a numeric sampling period (control.ss(..., "
+                                "dt=0.1)) but found dt=True (period unspecified)", argument=argument)
         period = None if (dt is None or dt == 0) else float(dt)
-        return cls(np.asarray(sys.A), np.asarray(sys.B), period)
+        names = {}
+        for key, labels, generic in (("state_names", "state_labels", "x"), ("input_names", "input_labels", "u")):
+            given = tuple(str(v) for v in getattr(sys, labels, ()) or ())
+            if given and not all(re.fullmatch(rf"{generic}\[\d+\]", v) for v in given):
+                names[key] = given
+        try:
+            return cls(np.asarray(sys.A), np.asarray(sys.B), period, **names)
+        except ArgumentError as exc:
+            raise ArgumentError(f"{exc.argument}: {exc.detail}" if exc.argument else exc.detail,
+                                argument=argument) from None
 
     def __repr__(self) -> str:
         base = "continuous" if self.period is None else f"period={self.period:g}"
@@ -348,6 +368,34 @@ class SwitchedModel:
     def __repr__(self) -> str:
         base = "continuous" if self.period is None else f"period={self.period:g}"
         return f"SwitchedModel(N={self.modes}, n={self.n}, m={self.m}, {base})"
+
+
+def as_model(value: Any, argument: str = "model", *, switched: bool = False) -> LinearModel | SwitchedModel:
+    """The plant ``value`` as synth's state-space type: where the library takes a linear plant.
+
+    A :class:`LinearModel` (and, with ``switched=True``, a :class:`SwitchedModel`) is returned
+    as it is; a :class:`control.StateSpace` (python-control) becomes a :class:`LinearModel` by
+    :meth:`LinearModel.from_control` (a discrete one: a discrete-time model of its ``dt``).
+    python-control is not imported here: a value can only be one of its systems if the caller
+    imported it.
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``argument``: another type (a transfer function: convert it with ``control.ss``
+        first), or a StateSpace with ``dt=True``.
+    """
+    kinds = (LinearModel, SwitchedModel) if switched else (LinearModel,)
+    if isinstance(value, kinds):
+        return value
+    control = sys.modules.get("control")
+    if control is not None and isinstance(value, control.StateSpace):
+        return LinearModel.from_control(value, argument=argument)
+    if control is not None and isinstance(value, getattr(control, "LTI", ())):
+        raise ArgumentError(f"expected a state-space model but found a {type(value).__name__}; convert it with "
+                            "control.ss(sys) first", argument=argument)
+    expected = "a LinearModel" + (", a SwitchedModel" if switched else "") + " or a control.StateSpace"
+    raise ArgumentError(f"expected {expected} but found {type(value).__name__}", argument=argument)
 
 
 def discounted(model: LinearModel | SwitchedModel, discount: float) -> LinearModel | SwitchedModel:

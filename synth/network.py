@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from synth.errors import ArgumentError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, as_model
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 
 __all__ = ["Member", "NetworkModel", "NetworkState", "network_model"]
@@ -105,7 +105,7 @@ class Member:
 
     Parameters
     ----------
-    model : LinearModel
+    model : LinearModel or control.StateSpace
         Continuous-time plant ``(A_m, B_m)``.
     E, F : array_like, shapes (p, n_m) and (p, q)
         Continuous cost output ``z_m = E_m x_m + F_m u_m``.
@@ -127,9 +127,7 @@ class Member:
     name: str = ""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.model, LinearModel):
-            raise ArgumentError(f"expected a LinearModel but found {type(self.model).__name__}",
-                                argument="model")
+        object.__setattr__(self, "model", as_model(self.model))
         if self.model.is_discrete:
             raise ArgumentError(f"expected a continuous-time model but found one sampled with period "
                                 f"{self.model.period:g} (the network samples every member itself)",

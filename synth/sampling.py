@@ -25,7 +25,7 @@ from scipy.linalg import expm
 
 from synth import tolerances
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import LinearModel, SwitchedModel, as_matrix, frozen_array
+from synth.linear import LinearModel, SwitchedModel, as_matrix, as_model, frozen_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,7 +194,10 @@ def discretize(model: LinearModel | SwitchedModel, period: float) -> LinearModel
         ``(A_i, B_i)`` (a plant without input, ``m = 0``: ``Ad_i = expm(A_i T)``).
     period : float
         Sampling period ``T > 0`` in seconds.
+
+    A :class:`control.StateSpace` is accepted for ``model`` (:func:`synth.linear.as_model`).
     """
+    model = as_model(model, switched=True)
     if model.is_discrete:
         raise ArgumentError("expected a continuous-time model, found a discrete-time one (period "
                             f"{model.period:g} s); discretize its continuous model", argument="model")
@@ -249,6 +252,7 @@ def discretize_cost(model: LinearModel | SwitchedModel, cost: QuadraticCost, per
     mode : int, optional
         Required for (and only for) a switched model, ``0 <= mode < N``.
     """
+    model = as_model(model, switched=True)
     if model.is_discrete:
         raise ArgumentError("expected a continuous-time model: the cost of a discrete-time model cannot be "
                             "sampled again", argument="model")

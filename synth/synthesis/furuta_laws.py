@@ -19,7 +19,7 @@ from synth.controllers.furuta import (
     sida_pbc_controller,
 )
 from synth.errors import ArgumentError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, as_model
 from synth.plants.furuta import Furuta
 from synth.synthesis.result import OPTIMAL, Design
 
@@ -75,6 +75,7 @@ def furuta_law(plant: Furuta, model: LinearModel, law: str, gains: PFLGains | Si
         sign conditions (5.33)-(5.38) at upright (the message names the inequality and the
         gain), or the non-collocated law is undefined on the range (``collocated``).
     """
+    model = as_model(model)
     if not isinstance(plant, Furuta):
         raise ArgumentError(f"the {law} law of seed 000 is the Furuta pendulum's; found "
                             f"{type(plant).__name__}", argument="plant")

@@ -37,7 +37,7 @@ import scipy.linalg
 from synth import tolerances
 from synth.controllers.state_feedback import SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
-from synth.linear import LinearModel, SwitchedModel, discounted
+from synth.linear import LinearModel, SwitchedModel, as_model, discounted
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, closed_loop_rate, margin_rate
@@ -189,7 +189,7 @@ def lm_h2(
 
     Parameters
     ----------
-    model : LinearModel or SwitchedModel
+    model : LinearModel, SwitchedModel or control.StateSpace
         Continuous-time plant ``(A, B)``, or a switched plant with one
         ``(A_i, B_i)`` per mode (its modes are the design's modes; ``m = 0``: the
         switching rule alone).  A discrete-time model is accepted
@@ -292,7 +292,7 @@ def lm_h2(
     only the conditioning.
     """
     t_start = time.perf_counter()
-    _check_model(model)
+    model = as_model(model, switched=True)
     if evaluator is None:
         evaluator = "sdp" if formulation == "text" else "riccati"
     if evaluator not in gridmod.EVALUATORS:
@@ -426,7 +426,7 @@ def problem_data(model: LinearModel | SwitchedModel, outputs: Sequence[tuple[np.
     ArgumentError
         As :func:`lm_h2` for the plant, the outputs, ``x0`` and ``period``.
     """
-    _check_model(model)
+    model = as_model(model, switched=True)
     outputs = _outputs(model, outputs)
     if model.is_discrete:
         if period is not None and abs(float(period) - model.period) > 1e-12 * model.period:
@@ -461,12 +461,6 @@ def problem_data(model: LinearModel | SwitchedModel, outputs: Sequence[tuple[np.
     Ad, Bd = plant_matrices(design_model)
     data = lmp.lm_data(Ad, Bd, factors, x0v, discrete=discrete, balance=balance, rate=rate)
     return ProblemData(continuous, design_model, costs, ccosts, factors, singles, per_mode, rate, data)
-
-
-def _check_model(model) -> None:
-    if not isinstance(model, (LinearModel, SwitchedModel)):
-        raise ArgumentError(f"expected a LinearModel or a SwitchedModel, found {type(model).__name__}",
-                            argument="model")
 
 
 def _outputs(model: LinearModel | SwitchedModel, outputs) -> list:

@@ -17,7 +17,7 @@ import scipy.linalg
 
 from synth.controllers.state_feedback import StateFeedback
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import LinearModel, discounted
+from synth.linear import LinearModel, as_model, discounted
 from synth.sampling import QuadraticCost, require_input_weight
 from synth.synthesis.result import OPTIMAL, UNSTABLE, Design
 
@@ -184,8 +184,9 @@ def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None
 
     Parameters
     ----------
-    model : LinearModel
-        The design model; its ``period`` decides continuous or discrete.
+    model : LinearModel or control.StateSpace
+        The design model; its ``period`` decides continuous or discrete (a python-control
+        system: its ``dt``, :func:`synth.linear.as_model`).
     cost : QuadraticCost
         Stage cost on the same time base (for a sampled design, the exact
         sampled cost).
@@ -212,6 +213,8 @@ def lqr(model: LinearModel, cost: QuadraticCost, *, x0: np.ndarray | None = None
     Preconditions: ``R > 0``, ``(A, B)`` stabilizable (checked, with the
     offending eigenvalue named), and the cost detecting every unstable mode.
     """
+    model = as_model(model)
+    continuous_model = None if continuous_model is None else as_model(continuous_model, "continuous_model")
     beta = check_discount(discount, model)
     scaled = discounted(model, beta)
     P, K = solve_riccati(scaled, cost)

@@ -10,7 +10,7 @@ import numpy as np
 
 from synth.controllers.reaction_wheel_pid import ReactionWheelPID
 from synth.errors import ArgumentError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, as_model
 from synth.sampling import discretize
 from synth.synthesis.result import OPTIMAL, UNSTABLE, Design
 from synth.tolerances import STABILITY_MARGIN
@@ -163,7 +163,7 @@ def pid(model: LinearModel, gains: ReactionWheelPID, *, x0: np.ndarray | None = 
 
     Parameters
     ----------
-    model : LinearModel
+    model : LinearModel or control.StateSpace
         Continuous-time linearization, state ``[Theta, dTheta, Theta_r, dTheta_r]``, one input.
     gains : ReactionWheelPID
         The law (gains, ``T_s``, filter, anti-windup, saturation).
@@ -182,6 +182,7 @@ def pid(model: LinearModel, gains: ReactionWheelPID, *, x0: np.ndarray | None = 
     ArgumentError
         If the model does not have the reaction-wheel structure (argument ``model``).
     """
+    model = as_model(model)
     if model.n != 4 or model.m != 1:
         raise ArgumentError("the two-loop PID of seed 003 needs the reaction-wheel state "
                             f"[Theta, dTheta, Theta_r, dTheta_r] and one input, found n={model.n}, m={model.m}",

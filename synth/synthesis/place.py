@@ -17,7 +17,7 @@ from scipy.optimize import linear_sum_assignment
 from synth import tolerances
 from synth.controllers.state_feedback import StateFeedback
 from synth.errors import ArgumentError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, as_model
 from synth.synthesis.lqr import format_complex
 from synth.synthesis.result import OPTIMAL, UNSTABLE, Design
 
@@ -83,7 +83,7 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
 
     Parameters
     ----------
-    model : LinearModel
+    model : LinearModel or control.StateSpace
         Design model; for a discrete one the s-plane ``poles`` are mapped
         by ``z = exp(s T)``.
     poles : array_like of complex
@@ -100,6 +100,8 @@ def place(model: LinearModel, poles, *, continuous_model: LinearModel | None = N
         uncontrollable mode (named; argument ``model``), or a pole's multiplicity exceeds
         ``rank B``.
     """
+    model = as_model(model)
+    continuous_model = None if continuous_model is None else as_model(continuous_model, "continuous_model")
     if plane not in ("s", "z"):
         raise ArgumentError(f"expected 's' or 'z', found {plane!r}", argument="plane")
     if plane == "z" and not model.is_discrete:
