@@ -47,7 +47,7 @@ def build_artifact(solved) -> dict[str, Any]:
 
     spec, pm, design = solved.spec, solved.plant, solved.design
     method = methods.get(design.method)
-    parts = method.entries(spec.design, design)
+    parts = method.entries(design)
     model = design.model
     dm = design.design_model
     switched = isinstance(model, SwitchedModel)

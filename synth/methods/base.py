@@ -167,8 +167,10 @@ class Method:
         argument errors to spec keys (:func:`synth.spec_fields.spec_keys`), return the result."""
         raise NotImplementedError
 
-    def entries(self, section: Any, design: Design) -> Entries:
-        """The artifact entries of ``design`` (JSON types or numpy arrays)."""
+    def entries(self, design: Design) -> Entries:
+        """The artifact entries of ``design`` (JSON types or numpy arrays), the ``design`` entry
+        included: read from the design alone, which records the inputs it was made from (a design
+        made in Python has no spec section)."""
         raise NotImplementedError
 
     def verify(self, rb: Rebuilt, *, jobs: int | None) -> list[Check]:

@@ -5,6 +5,7 @@ and re-simulates the nonlinear closed loop."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -78,7 +79,7 @@ class FurutaLaw(Method):
             return furuta_law(plant.plant, plant.model, self.name, self._gains(section.params),
                               filter_time=section.filter_time, cutoff=section.cutoff, x0=x0)
 
-    def entries(self, section: FurutaLawSpec, design) -> Entries:
+    def entries(self, design) -> Entries:
         g = design.gains
         law: dict[str, Any] = {"type": self.name, "filter_time": design.filter_time}
         certificates: dict[str, Any] = {}
@@ -91,7 +92,9 @@ class FurutaLaw(Method):
                        structure="collocated linearization (4.9) + outer law (5.31) with a PI on the passive output")
             certificates["sida_conditions"] = design.conditions.as_dict()
         law["cutoff"] = design.cutoff
-        return Entries(controller=law, costs={"guaranteed": None}, design={"method": self.name, **section.params},
+        # the gains with the defaults filled in: what verify builds the law from
+        inputs = {**dataclasses.asdict(g), "filter_time": design.filter_time}
+        return Entries(controller=law, costs={"guaranteed": None}, design={"method": self.name, **inputs},
                        certificates=certificates)
 
     def region_certificate(self, design, plant, *, saturation):

@@ -218,13 +218,15 @@ class LMH2(Method):
             return lm_h2(model, outputs, x0, period=None if model.is_discrete else period, step=section.grid_step,
                          max=vmax, search=search, evaluator=section.evaluator, formulation=section.formulation,
                          cross_check=section.cross_check, jobs=jobs, progress=progress, metzler=section.metzler,
-                         discount=section.discount)
+                         discount=section.discount, hysteresis=section.hysteresis)
 
-    def entries(self, section: LMH2Spec, design) -> Entries:
+    def entries(self, design) -> Entries:
+        from synth.controllers.state_feedback import BudgetedSwitchedFeedback
+
         if getattr(design, "network", None) is not None:
             from synth.methods import network
 
-            parts = network.entries(section, design)
+            parts = network.entries(design)
             parts.grid = None if design.grid is None else grid_entry(design.grid)
             parts.search = None if design.search is None else search_entry(design.search)
             return parts
@@ -255,12 +257,12 @@ class LMH2(Method):
             ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
                     "metzler": mat(design.metzler), "switching": "argmin_i x' P_i x",
                     "law": "u = u_eq - K (x - x_eq)"}
-            if section.switching == "hysteresis":
+            if isinstance(c, BudgetedSwitchedFeedback):
                 # controller.switching stays the argmin rule (the contract; a reader that ignores the
                 # rule runs a law with the same guarantee); the rule with memory is described here
-                ctrl["rule"] = {"kind": "hysteresis", "hysteresis": section.hysteresis,
+                ctrl["rule"] = {"kind": "hysteresis", "hysteresis": c.hysteresis,
                                 "text": (f"sigma_k = sigma_(k-1) while x' P_sigma x <= min((1 + "
-                                         f"{section.hysteresis:g}) min_i x' P_i x, b_k), else argmin_i x' P_i x; "
+                                         f"{c.hysteresis:g}) min_i x' P_i x, b_k), else argmin_i x' P_i x; "
                                          "b_0 = min_i x0' P_i x0, b_(k+1) = b_k - z_k' z_k")}
             chk = design.check
             certificates = {
@@ -277,18 +279,17 @@ class LMH2(Method):
             extra.update(objective_mode=design.objective_mode, best_status=design.best_status,
                          best_refined=design.best_refined)
         extra["total_time_s"] = design.total_time
-        dsec: dict[str, Any] = {"outputs": [{"E": mat(o.E), "F": mat(np.zeros((o.E.shape[0], 0)) if o.F is None
-                                                                  else o.F)} for o in section.outputs]}
-        if section.metzler is not None:
-            dsec["metzler"] = mat(section.metzler)
+        dsec: dict[str, Any] = {"outputs": [{"E": mat(E), "F": mat(F)} for E, F in design.outputs]}
+        if design.given_metzler is not None:
+            dsec["metzler"] = mat(design.given_metzler)
         elif res is not None:
-            dsec["grid"] = {"step": section.grid_step, "max": section.grid_max}
+            dsec["grid"] = {"step": res.grid.step, "max": res.grid.max}
         else:
             o = found.options
             dsec["search"] = {"budget": found.budget, "starts": o.starts, "seed": o.seed, "tol": o.tol,
                               "batch": o.batch, "max": found.max}
-        dsec["formulation"] = section.formulation
-        dsec["evaluator"] = section.evaluator
+        dsec["formulation"] = design.formulation
+        dsec["evaluator"] = design.evaluator
         if design.discount != 1.0:
             dsec["discount"] = design.discount
         return Entries(

@@ -72,7 +72,7 @@ class LQR(Method):
                             f"{exc.detail} (on the sampled plant; the period is far from the plant's time "
                             "scales)", key="sampling.period") from None
 
-    def entries(self, section: LQRSpec, design) -> Entries:
+    def entries(self, design) -> Entries:
         c = design.continuous_cost
         g = design.guaranteed
         return Entries(

@@ -119,7 +119,7 @@ def _rollout_entry(refs) -> dict[str, Any] | None:
                 "worst_vs_bound": st.worst_vs_bound, "max_tail": st.max_tail}}
 
 
-def entries(section: NetworkSection, design) -> Entries:
+def entries(design) -> Entries:
     """The artifact entries of a network design (``grid`` / ``search`` are filled in by the caller)."""
     net = design.network
     refs = design.references
@@ -184,12 +184,12 @@ def entries(section: NetworkSection, design) -> Entries:
              for i in range(net.modes)]
     dsec: dict[str, Any] = {}
     if design.grid is not None:
-        dsec["grid"] = {"step": section.grid_step, "max": None}
+        dsec["grid"] = {"step": design.grid.grid.step, "max": None}
     else:
         o = design.search.options
         dsec["search"] = {"budget": design.search.budget, "starts": o.starts, "seed": o.seed, "tol": o.tol,
                           "batch": o.batch, "max": None}
-    dsec.update(formulation=section.formulation, evaluator=section.evaluator, periodic_max_length=refs.max_length,
+    dsec.update(formulation=design.formulation, evaluator=design.evaluator, periodic_max_length=refs.max_length,
                 periodic_budget=refs.budget)
     extra: dict[str, Any] = {"formulation": design.formulation, "evaluator": design.evaluator, "margin": design.margin,
                              "margin_rate": design.margin_rate, "solver_path": design.solver_path,

@@ -66,15 +66,12 @@ class PID(Method):
                                       if (v := getattr(section, k)) is not None})
             return pid(model, law, x0=x0)
 
-    def entries(self, section: PIDSpec, design) -> Entries:
+    def entries(self, design) -> Entries:
         law = {"type": "pid",
                "structure": "V = C1(e1) + C2(e2), e1 = Theta, e2 = dTheta_r from the wheel angle by (33)-(34)",
                **design.pid.as_dict()}
-        design_entry = {"pendulum": dict(zip(("Kp", "Ki", "Kd"), section.pendulum)),
-                        "wheel": dict(zip(("Kp", "Ki", "Kd"), section.wheel))}
-        for k in ("filter_time", "antiwindup", "saturation"):
-            if getattr(section, k) is not None:
-                design_entry[k] = getattr(section, k)
+        # the law's inputs with the defaults filled in (a saturation only when there is one)
+        design_entry = {k: v for k, v in design.pid.as_dict().items() if k != "period" and v is not None}
         return Entries(
             controller=law,
             costs={"guaranteed": None},

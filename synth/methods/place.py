@@ -50,11 +50,15 @@ class Place(Method):
             dm = model if period is None or model.is_discrete else discretize(model, period)
             return place(dm, section.poles, continuous_model=model, x0=x0, plane=section.plane)
 
-    def entries(self, section: PlaceSpec, design) -> Entries:
+    def entries(self, design) -> Entries:
+        # a plant given in discrete time has its poles in the z-plane (its step is no period to map s-plane
+        # poles with); a continuous or sampled design keeps them as asked, in the s-plane
+        z_plane = design.model.is_discrete or design.requested_s_poles is None
         return Entries(
             controller={"gains": [mat(design.controller.K)], "law": "u = u_eq - K (x - x_eq)"},
             costs={"guaranteed": None},
-            design={"poles": cplx(section.poles), "plane": section.plane},
+            design={"poles": cplx(design.requested_poles if z_plane else design.requested_s_poles),
+                    "plane": "z" if z_plane else "s"},
             certificates={"requested_poles": cplx(design.requested_poles),
                           **({} if design.requested_s_poles is None else
                              {"requested_s_poles": cplx(design.requested_s_poles)}),

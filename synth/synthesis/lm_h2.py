@@ -35,7 +35,7 @@ import numpy as np
 import scipy.linalg
 
 from synth import tolerances
-from synth.controllers.state_feedback import SwitchedStateFeedback
+from synth.controllers.state_feedback import BudgetedSwitchedFeedback, SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel, SwitchedModel, as_model, discounted
 from synth.problems import coupled_riccati as crmod
@@ -126,6 +126,12 @@ class SwitchedH2Design(Design):
         ``per_mode``, ``check``, ``S``, ``Y`` and the guarantee are those of the scaled modes
         ``(sqrt(beta) A_i, sqrt(beta) B_i)`` (:func:`synth.synthesis.lqr.discounted`);
         ``model``, ``design_model`` and ``closed_loop`` are the plant's own.
+    outputs : tuple of (ndarray, ndarray)
+        The outputs ``(E_i, F_i)`` as given to :func:`lm_h2` (continuous time, or those of a plant
+        given in discrete time; ``F_i`` with no columns without input), validated.
+    given_metzler : ndarray or None
+        The Metzler matrix given to :func:`lm_h2` (``metzler=``), kept when it is infeasible;
+        ``None`` when a grid or a search chose it.
     """
 
     costs: tuple[QuadraticCost, ...]
@@ -152,6 +158,8 @@ class SwitchedH2Design(Design):
     total_time: float = 0.0
     closed_loop: tuple[float, ...] = ()
     discount: float = 1.0
+    outputs: tuple[tuple[np.ndarray, np.ndarray], ...] = ()
+    given_metzler: np.ndarray | None = None
 
     @property
     def stable_alone(self) -> tuple[bool, ...]:
@@ -177,6 +185,7 @@ def lm_h2(
     progress: bool | None = None,
     metzler: np.ndarray | None = None,
     discount: float = 1.0,
+    hysteresis: float | None = None,
 ) -> SwitchedH2Design:
     """Switched H2 state feedback by the Lyapunov-Metzler inequalities.
 
@@ -249,6 +258,11 @@ def lm_h2(
         whose undiscounted cost is the discounted one; the gains and the rule are those of the plant
         (the argmin of ``x'P_i x`` is the same along ``x_k`` and ``beta^(k/2) x_k``), and the guarantee
         bounds the discounted cost.  The plant's own loop need not converge (a constant state).
+    hysteresis : float, optional
+        ``eta >= 0``: the controller is the budgeted rule with hysteresis
+        (:class:`~synth.controllers.state_feedback.BudgetedSwitchedFeedback`, on the design's
+        sampled outputs) instead of the argmin rule, with the same guarantee; a discrete-time
+        design only (it acts at the samples).
 
     Returns
     -------
@@ -307,6 +321,12 @@ def lm_h2(
     if metzler is not None and (step is not None or search is not None):
         raise ArgumentError("a given Metzler matrix is the design's point: no grid step or search options",
                             argument="metzler")
+    if hysteresis is not None:
+        if isinstance(hysteresis, bool) or not isinstance(hysteresis, (int, float)) or not 0 <= hysteresis < np.inf:
+            raise ArgumentError(f"expected a hysteresis >= 0, found {hysteresis!r}", argument="hysteresis")
+        if period is None and not model.is_discrete:
+            raise ArgumentError("the hysteresis rule acts at sampling instants (its budget loses each sample's "
+                                "cost): give a period, or a model in discrete time", argument="hysteresis")
     beta = check_discount(discount, model)
     if beta != 1.0 and not model.is_discrete:
         raise ArgumentError("expected a plant given in discrete time for a discount factor (a sampled design "
@@ -362,6 +382,7 @@ def lm_h2(
               "continuous_costs": ccosts, "factors": tuple((np.asarray(E), np.asarray(F)) for E, F in factors),
               "per_mode": per_mode, "grid": res, "search": found, "x0": x0v, "formulation": formulation,
               "margin": data.margin, "margin_rate": rate, "evaluator": evaluator, "discount": beta,
+              "outputs": pd.outputs, "given_metzler": None if metzler is None else Pi.copy(),
               "solver": (RICCATI_SOLVER_NAME + (CROSS_CHECK_NAME if cross_check else "")
                          if evaluator == "riccati" else SOLVER_NAME)}
     final = None
@@ -378,6 +399,10 @@ def lm_h2(
         return SwitchedH2Design(status=INFEASIBLE, controller=None, metzler=None,
                                 solver_path=solver_path, total_time=time.perf_counter() - t_start, **common)
     loops = mode_closed_loops(design_model, final["controller"].gains)
+    if hysteresis is not None:
+        c = final["controller"]
+        final["controller"] = BudgetedSwitchedFeedback(c.gains, c.lyapunov, common["factors"],
+                                                       hysteresis=float(hysteresis))
     return SwitchedH2Design(status=OPTIMAL, solver_path=solver_path, total_time=time.perf_counter() - t_start,
                             closed_loop=loops, **final, **common)
 
@@ -403,6 +428,8 @@ class ProblemData:
         The closed-loop rate of the margin (:func:`synth.problems.lmi_check.margin_rate`).
     data : LMData
         The validated problem, balanced per mode, with that margin.
+    outputs : tuple of (ndarray, ndarray)
+        The outputs as given, validated (``F_i`` with no columns without input).
     """
 
     model: LinearModel | SwitchedModel
@@ -414,6 +441,7 @@ class ProblemData:
     per_mode: tuple[float | None, ...]
     rate: float
     data: lmp.LMData
+    outputs: tuple[tuple[np.ndarray, np.ndarray], ...] = ()
 
 
 def problem_data(model: LinearModel | SwitchedModel, outputs: Sequence[tuple[np.ndarray, np.ndarray]],
@@ -460,7 +488,8 @@ def problem_data(model: LinearModel | SwitchedModel, outputs: Sequence[tuple[np.
     balance = riccati if any(P is not None for P in riccati) else None
     Ad, Bd = plant_matrices(design_model)
     data = lmp.lm_data(Ad, Bd, factors, x0v, discrete=discrete, balance=balance, rate=rate)
-    return ProblemData(continuous, design_model, costs, ccosts, factors, singles, per_mode, rate, data)
+    given = tuple((np.asarray(E, float), np.asarray(F, float)) for E, F in zip(checked.E, checked.F))
+    return ProblemData(continuous, design_model, costs, ccosts, factors, singles, per_mode, rate, data, given)
 
 
 def _outputs(model: LinearModel | SwitchedModel, outputs) -> list:
