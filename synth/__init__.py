@@ -7,9 +7,14 @@ The package's folders follow the pipeline::
 
 The names most users need are here (``synth.lqr``, ``synth.LinearModel``,
 ``synth.solve_spec``, ...), imported on first use so that ``import synth`` stays light;
-everything the ``synth`` command line does is available from Python
-(:func:`synth.pipeline.solve_spec` is the one-call entry point).  ``docs/architecture.md``
-describes the layers.
+everything the ``synth`` command line does is available from Python: from a spec
+(:func:`synth.pipeline.solve_spec` is the one-call entry point), or object first, without one::
+
+    design = synth.lqr(model, cost)          # model: a LinearModel or a control.StateSpace
+    checks = synth.verify(design)            # synth verify's rows, from the artifact built in memory
+    synth.write(design, "design.json")       # the artifact synth verify reads
+
+``docs/architecture.md`` describes the layers.
 """
 
 from importlib import import_module
@@ -34,6 +39,7 @@ from synth.errors import (
 #: Public names and the module that defines each (PEP 562 lazy attributes).
 _LAZY = {
     "LinearModel": "synth.linear",
+    "SwitchedModel": "synth.linear",
     "QuadraticCost": "synth.sampling",
     "discretize": "synth.sampling",
     "discretize_cost": "synth.sampling",
@@ -42,7 +48,12 @@ _LAZY = {
     "lqr": "synth.synthesis.lqr",
     "place": "synth.synthesis.place",
     "lm_h2": "synth.synthesis.lm_h2",
+    "SearchOptions": "synth.synthesis.search",
     "metzler_grid": "synth.synthesis.metzler",
+    "Member": "synth.network",
+    "NetworkModel": "synth.network",
+    "network_model": "synth.network",
+    "network_h2": "synth.synthesis.network_h2",
     "check_lm_h2_lmi": "synth.problems.lmi_check",
     "simulate": "synth.simulate",
     "build_plant": "synth.plants",
@@ -50,8 +61,11 @@ _LAZY = {
     "parse_spec": "synth.spec",
     "solve_spec": "synth.pipeline",
     "build_artifact": "synth.artifact",
+    "to_artifact": "synth.artifact",
+    "write": "synth.artifact",
     "write_artifact": "synth.artifact",
     "load_artifact": "synth.artifact",
+    "verify": "synth.verify",
     "verify_artifact": "synth.verify",
 }
 

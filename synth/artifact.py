@@ -3,8 +3,11 @@
 The part other tools rely on is fixed (schema ``synth-artifact/1``, ``docs/artifact.md``);
 this module adds provenance (package version, spec hash, solver), the plant description needed
 to rebuild the nonlinear model, the design inputs, the simulation settings and the
-certificates.  The method's own entries come from its module (:mod:`synth.methods`).  Files are
-written atomically (:mod:`synth.jsonfile`).
+certificates.  The method's own entries come from its module (:mod:`synth.methods`), read from
+the design alone.  One builder makes every artifact: :func:`build_artifact` gives it what a spec
+says (name, plant, ``[simulation]``, ``[analysis]``), :func:`to_artifact` and :func:`write` what
+Python arguments say of a design made without a spec.  Files are written atomically
+(:mod:`synth.jsonfile`).
 
 Every artifact is checked against the JSON Schema (:mod:`synth.schema`): when it is read
 (:func:`load_artifact`, hence ``synth verify``, ``simulate`` and ``plot``) and before it is
@@ -16,16 +19,20 @@ from __future__ import annotations
 import datetime as dt
 import json
 import platform
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from synth import methods
-from synth.errors import ArtifactError
+from synth.errors import ArgumentError, ArtifactError, DimensionError, SpecError
 from synth.jsonfile import jsonable, read_json, write_json
 from synth.linear import SwitchedModel
+from synth.plants import PLANTS, Plant
 from synth.schema import SCHEMA_FILE, validate_artifact
+from synth.spec import SimulationSpec, parse_simulation
+from synth.synthesis.result import Design
 
 SCHEMA = "synth-artifact/1"
 
@@ -34,18 +41,97 @@ def _mat(M) -> list:
     return np.asarray(M, float).tolist()
 
 
+#: ``provenance.spec_path`` of an artifact made from a design in Python (``spec_sha256`` is then empty).
+PYTHON_SOURCE = "<python>"
+
+
 def build_artifact(solved) -> dict[str, Any]:
-    """Assemble the artifact dict of a solved spec.
+    """Assemble the artifact dict of a solved spec: :func:`to_artifact`'s builder, with the name,
+    the plant, the simulation settings and the analysis the spec gave.
 
     Parameters
     ----------
     solved : synth.pipeline.Solved
     """
+    spec, pm = solved.spec, solved.plant
+    plant = _plant_entry(spec.plant, pm)
+    return _assemble(solved.design, name=spec.name, plant=plant, simulation=_simulation_entry(spec.simulation),
+                     analysis=solved.analysis, spec_sha256=spec.sha256, spec_path=spec.source)
+
+
+def to_artifact(design: Design, *, name: str = "unnamed", plant: Plant | None = None,
+                simulation: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The artifact dict of a design made in Python, without a spec (``synth-artifact/1``).
+
+    The same builder as :func:`build_artifact`'s: the method's entries come from the design
+    itself, so the artifact validates against the schema and ``synth verify`` checks it as one a
+    spec made.  What a spec would add is given here, or takes its default.
+
+    Parameters
+    ----------
+    design : Design
+        What a synthesis function returned (:func:`synth.lqr`, :func:`synth.lm_h2`,
+        :func:`synth.network_h2`, ...).
+    name : str
+        The artifact's ``name``.
+    plant : Plant, optional
+        The built-in nonlinear plant the design model linearizes (:func:`synth.build_plant`):
+        ``synth verify`` then also simulates it, around its operating point.  Default: the
+        design's own (a Furuta law's), else none: a plant given by its matrices, at the origin.
+    simulation : mapping, optional
+        The ``[simulation]`` settings of ``synth verify`` by their spec names (``t_final``,
+        ``x0``, ``saturation``, ``noise_std``, ``seed``, ``nonlinear``,
+        ``random_initial_states``, ``cutoff``; ``docs/spec.md``); the spec's defaults otherwise.
+
+    Returns
+    -------
+    dict
+        JSON types only; ``provenance.spec_path`` is :data:`PYTHON_SOURCE`.
+
+    Raises
+    ------
+    ArgumentError
+        ``design`` is not a design, ``plant`` is not a built-in plant of the design model's
+        size, or a ``simulation`` setting is bad (argument ``simulation.<key>``).
+    """
+    if not isinstance(design, Design):
+        raise ArgumentError(f"expected a design (the result of synth.lqr, synth.lm_h2, ...) but found "
+                            f"{type(design).__name__}", argument="design")
+    if not isinstance(name, str):
+        raise ArgumentError(f"expected a string but found {type(name).__name__}", argument="name")
+    entry = _design_plant_entry(design, design.plant if plant is None else plant)
+    return _assemble(design, name=name, plant=entry, simulation=_simulation_entry(_settings(design, simulation)),
+                     analysis=None, spec_sha256="", spec_path=PYTHON_SOURCE)
+
+
+def write(design: Design | Mapping[str, Any], path: str | Path, *, name: str = "unnamed",
+          plant: Plant | None = None, simulation: Mapping[str, Any] | None = None) -> Path:
+    """Write a design (or an artifact dict) as an artifact file: :func:`to_artifact`, then
+    :func:`write_artifact` (validated, atomic).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    ArgumentError
+        As :func:`to_artifact`, or a target folder that does not exist or is not writable
+        (argument ``path``).
+    """
+    art = dict(design) if isinstance(design, Mapping) else to_artifact(design, name=name, plant=plant,
+                                                                        simulation=simulation)
+    return write_artifact(art, path)
+
+
+def _assemble(design: Design, *, name: str, plant: dict[str, Any], simulation: dict[str, Any],
+              analysis: dict[str, Any] | None, spec_sha256: str, spec_path: str) -> dict[str, Any]:
+    """The one builder: the design's own entries (through its method) and the given rest."""
     import scipy
 
     import synth
 
-    spec, pm, design = solved.spec, solved.plant, solved.design
     method = methods.get(design.method)
     parts = method.entries(design)
     model = design.model
@@ -55,7 +141,7 @@ def build_artifact(solved) -> dict[str, Any]:
     A, B = (model.A[0], model.B[0]) if switched else (model.A, model.B)
     art: dict[str, Any] = {
         "schema": SCHEMA,
-        "name": spec.name,
+        "name": name,
         "method": design.method,
         "status": design.status,
         # a plant given in discrete time is not sampled: it has no period (model.discrete)
@@ -90,18 +176,18 @@ def build_artifact(solved) -> dict[str, Any]:
     if parts.network is not None:
         art["network"] = parts.network
     art["x0"] = None if design.x0 is None else _mat(design.x0)
-    art["plant"] = _plant_entry(spec, pm)
+    art["plant"] = plant
     art["design"] = {"method": design.method, **parts.design}
-    art["simulation"] = _simulation_entry(spec)
+    art["simulation"] = simulation
     art["certificates"] = parts.certificates
-    if solved.analysis is not None:
-        art["analysis"] = solved.analysis
+    if analysis is not None:
+        art["analysis"] = analysis
     if parts.extra:
         art["extra"] = parts.extra
     art["provenance"] = {
         "synth_version": synth.__version__,
-        "spec_sha256": spec.sha256,
-        "spec_path": spec.source,
+        "spec_sha256": spec_sha256,
+        "spec_path": spec_path,
         "solver": design.solver,
         "created_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "python": platform.python_version(),
@@ -111,32 +197,93 @@ def build_artifact(solved) -> dict[str, Any]:
     return jsonable(art)
 
 
-def _plant_entry(spec, pm) -> dict[str, Any]:
-    entry = _one_plant(spec.plant, pm)
+def _plant_entry(p, pm) -> dict[str, Any]:
+    """The ``plant`` entry of a spec's ``[plant]`` table and its built plant."""
+    entry = _one_plant(p.model, pm.plant, pm.x_eq, pm.u_eq, param_set=p.param_set, linearization=p.linearization)
     if pm.members:
         # a network: each member's own description, enough to rebuild its (nonlinear) plant
         entry["members"] = []
-        for ms, mm in zip(spec.plant.members, pm.members):
-            one = {"name": mm.name, **_one_plant(ms.plant, mm.plant)}
-            if mm.plant.plant is None:
-                one.update(A=_mat(mm.plant.model.A), B=_mat(mm.plant.model.B))
-            one.update(state_names=list(mm.plant.model.state_names), input_names=list(mm.plant.model.input_names))
-            entry["members"].append(one)
+        for ms, mm in zip(p.members, pm.members):
+            one = _one_plant(ms.plant.model, mm.plant.plant, mm.plant.x_eq, mm.plant.u_eq,
+                             param_set=ms.plant.param_set, linearization=ms.plant.linearization)
+            entry["members"].append(_member_entry(mm.name, one, mm.plant.model))
     return entry
 
 
-def _one_plant(p, pm) -> dict[str, Any]:
-    entry: dict[str, Any] = {"model": p.model}
-    if pm.plant is not None:
-        entry["param_set"] = p.param_set or type(pm.plant).DEFAULT_SET
-        entry["params"] = pm.plant.params()
-        entry["linearization"] = p.linearization
-    entry["operating_point"] = {"x": _mat(pm.x_eq), "u": _mat(pm.u_eq)}
+def _member_entry(name: str, entry: dict[str, Any], model) -> dict[str, Any]:
+    """A network member's ``plant.members`` item: its plant entry, the matrices of a linear one, its names."""
+    one = {"name": name, **entry}
+    if "params" not in entry:
+        one.update(A=_mat(model.A), B=_mat(model.B))
+    one.update(state_names=list(model.state_names), input_names=list(model.input_names))
+    return one
+
+
+def _one_plant(model: str, plant: Plant | None, x_eq, u_eq, *, param_set: str | None,
+               linearization: str) -> dict[str, Any]:
+    entry: dict[str, Any] = {"model": model}
+    if plant is not None:
+        entry["param_set"] = param_set or type(plant).DEFAULT_SET
+        entry["params"] = plant.params()
+        entry["linearization"] = linearization
+    entry["operating_point"] = {"x": _mat(x_eq), "u": _mat(u_eq)}
     return entry
 
 
-def _simulation_entry(spec) -> dict[str, Any]:
-    s = spec.simulation
+def _design_plant_entry(design: Design, plant: Plant | None) -> dict[str, Any]:
+    """The ``plant`` entry of a design made in Python: its built-in plant, else its matrices at the origin."""
+    from synth.synthesis.network_h2 import NetworkH2Design
+
+    model = design.model
+    if isinstance(design, NetworkH2Design):
+        if plant is not None:
+            raise ArgumentError("a network's members are its plants (synth.Member): expected no plant",
+                                argument="plant")
+        entry = _one_plant("network", None, np.zeros(model.n), np.zeros(model.m), param_set=None,
+                           linearization="derived")
+        entry["members"] = [_member_entry(mem.name or f"member {i + 1}",
+                                          _one_plant("linear", None, np.zeros(mem.n), np.zeros(mem.q),
+                                                     param_set=None, linearization="derived"), mem.model)
+                            for i, mem in enumerate(design.network.members)]
+        return entry
+    if plant is None:
+        kind = "switched" if isinstance(model, SwitchedModel) else "linear"
+        return _one_plant(kind, None, np.zeros(model.n), np.zeros(model.m), param_set=None, linearization="derived")
+    if not isinstance(plant, Plant) or type(plant).NAME not in PLANTS:
+        raise ArgumentError(f"expected a built-in plant (synth.build_plant: {', '.join(PLANTS)}) but found "
+                            f"{type(plant).__name__}", argument="plant")
+    cls = type(plant)
+    if (len(cls.STATE_NAMES), len(cls.INPUT_NAMES)) != (model.n, model.m) or isinstance(model, SwitchedModel):
+        raise DimensionError(f"expected a plant of the design model's {model.n} states and {model.m} inputs but "
+                             f"found the {cls.NAME} plant's {len(cls.STATE_NAMES)} and {len(cls.INPUT_NAMES)}",
+                             argument="plant")
+    params = plant.params()
+    named = [k for k, values in cls.PARAM_SETS.items() if cls.from_params(k).params() == params]
+    printed = plant.printed_model()
+    same = printed is not None and np.array_equal(printed.A, model.A) and np.array_equal(printed.B, model.B)
+    x_eq, u_eq = plant.equilibrium()
+    return _one_plant(cls.NAME, plant, np.asarray(x_eq, float), np.atleast_1d(np.asarray(u_eq, float)),
+                      param_set=cls.DEFAULT_SET if cls.DEFAULT_SET in named or not named else named[0],
+                      linearization="printed" if same else "derived")
+
+
+def _settings(design: Design, simulation: Mapping[str, Any] | None) -> SimulationSpec:
+    """The ``simulation`` argument read as a spec's ``[simulation]`` table, its errors named by argument."""
+    if simulation is None:
+        return SimulationSpec()
+    if not isinstance(simulation, Mapping):
+        raise ArgumentError(f"expected a mapping of [simulation] settings but found {type(simulation).__name__}",
+                            argument="simulation")
+    try:
+        out = parse_simulation(dict(simulation), period=design.period, discrete=design.model.is_discrete)
+    except SpecError as exc:
+        raise ArgumentError(exc.detail, argument=exc.key) from None
+    if out.x0 is not None and len(out.x0) != design.model.n:
+        raise DimensionError(f"expected length {design.model.n} but found {len(out.x0)}", argument="simulation.x0")
+    return out
+
+
+def _simulation_entry(s: SimulationSpec) -> dict[str, Any]:
     return {
         "t_final": s.t_final,
         "x0": None if s.x0 is None else _mat(s.x0),
@@ -162,13 +309,26 @@ def write_artifact(art: dict[str, Any], path: str | Path) -> Path:
         If ``art`` violates the artifact's JSON Schema: synth built an artifact
         its own readers would reject, which is a bug in synth, not bad input.
     """
+    check_schema(art)
+    return write_json(art, path)
+
+
+def check_schema(art: dict[str, Any]) -> None:
+    """Check an artifact synth built against the JSON Schema, as its file would be read.
+
+    Raises
+    ------
+    ValueError
+        If ``art`` holds NaN or infinity (the format forbids them).
+    RuntimeError
+        If ``art`` violates the schema: a bug in synth, not bad input.
+    """
     text = json.dumps(art, indent=1, allow_nan=False)
     try:
         validate_artifact(json.loads(text))
     except ArtifactError as exc:
         raise RuntimeError(f"internal error: synth built an artifact that violates its own schema "
-                           f"({SCHEMA_FILE}): {exc}. Nothing was written; please report this.") from None
-    return write_json(art, path)
+                           f"({SCHEMA_FILE}): {exc}. Please report this (no file was written).") from None
 
 
 def load_artifact(path: str | Path) -> dict[str, Any]:
@@ -261,4 +421,5 @@ def summary(art: dict[str, Any], path: str | Path | None = None) -> dict[str, An
     }
 
 
-__all__ = ["SCHEMA", "SUMMARY_SCHEMA", "build_artifact", "jsonable", "load_artifact", "summary", "write_artifact"]
+__all__ = ["PYTHON_SOURCE", "SCHEMA", "SUMMARY_SCHEMA", "build_artifact", "check_schema", "jsonable",
+           "load_artifact", "summary", "to_artifact", "write", "write_artifact"]

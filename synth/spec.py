@@ -256,6 +256,14 @@ def parse_plant(table: dict) -> PlantSpec:
     return _parse_plant(sf.table(table, "plant"))
 
 
+def parse_simulation(table: dict, *, period: float | None = None, discrete: bool = False) -> SimulationSpec:
+    """Validate a ``[simulation]`` table alone, its horizon for a design of that time base
+    (``period``; ``discrete``: a plant given in discrete time, ``t_final`` in steps)."""
+    sim = _parse_simulation(sf.table(table, "simulation"))
+    _check_horizon(sim.t_final, period, discrete)
+    return sim
+
+
 def _parse_plant(t: dict, where: str = "plant", keys: set[str] = _PLANT_KEYS) -> PlantSpec:
     sf.check_keys(t, keys, where)
     models = MODELS if where == "plant" else MODELS[:-2]

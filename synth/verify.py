@@ -2,22 +2,32 @@
 
 :func:`verify_artifact` returns one :class:`~synth.checks.rows.Check` per
 property with its measured figure; the command line prints them as a table
-and exits 0 when all pass, 1 otherwise.  The rows of each method come from its
+and exits 0 when all pass, 1 otherwise.  :func:`verify` does the same for a design made in
+Python: its artifact is built in memory (:func:`synth.artifact.to_artifact`, no file) and
+checked by the same code.  The rows of each method come from its
 module (:meth:`synth.methods.base.Method.verify`); the rows they share are in
 :mod:`synth.checks.simulation`, :mod:`synth.checks.lmi` and :mod:`synth.checks.switched`.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import sys
+import types
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from synth import methods
+from synth.artifact import check_schema, to_artifact
 from synth.checks.network import rebuild_artifact
 from synth.checks.rebuild import Rebuilt, rebuild
 from synth.checks.rows import Check
 from synth.errors import ArgumentError, ArtifactError, SolverError, SpecError
+
+if TYPE_CHECKING:
+    from synth.plants import Plant
+    from synth.synthesis.result import Design
 
 
 def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Check]:
@@ -45,7 +55,55 @@ def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Che
                       f"stopped: {exc}; the artifact's numbers are out of any usable range")]
 
 
-__all__ = ["Check", "Rebuilt", "rebuild", "verify_artifact"]
+def verify(design: Design | Mapping[str, Any], *, jobs: int | None = None, name: str = "unnamed",
+           plant: Plant | None = None, simulation: Mapping[str, Any] | None = None) -> list[Check]:
+    """Every check of a design, or of an artifact dict, as ``synth verify`` runs them.
+
+    Parameters
+    ----------
+    design : Design or dict
+        What a synthesis function returned (:func:`synth.lqr`, :func:`synth.lm_h2`, ...), or an
+        artifact dict (:func:`synth.artifact.load_artifact`).  A design becomes its artifact in
+        memory (:func:`synth.artifact.to_artifact` with ``name``, ``plant``, ``simulation``),
+        checked against the schema as a file would be, then verified from it alone.
+    jobs : int, optional
+        Parallel workers (:mod:`synth.parallel`).
+    name, plant, simulation
+        As :func:`synth.artifact.to_artifact` (for a design only).
+
+    Returns
+    -------
+    list of Check
+        ``all(c.passed for c in checks)`` is what ``synth verify``'s exit code 0 says.
+
+    Raises
+    ------
+    ArgumentError
+        As :func:`synth.artifact.to_artifact`.
+    ArtifactError
+        A malformed artifact dict, naming the key.
+    """
+    if isinstance(design, Mapping):
+        return verify_artifact(dict(design), jobs=jobs)
+    art = to_artifact(design, name=name, plant=plant, simulation=simulation)
+    check_schema(art)
+    return verify_artifact(art, jobs=jobs)
+
+
+class _CallableModule(types.ModuleType):
+    """This module calls as its function :func:`verify` does.  ``synth.verify`` is the function
+    (``synth.__getattr__``), but Python makes a package's attribute its submodule when that is
+    imported first (``from synth.verify import verify_artifact`` before any ``synth.verify``):
+    ``synth.verify(design)`` then still runs :func:`verify`."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> list[Check]:
+        return verify(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
+
+
+__all__ = ["Check", "Rebuilt", "rebuild", "verify", "verify_artifact"]
 
 
 #: The artifact's entries of results (as opposed to inputs, which verify rebuilds from).

@@ -10,11 +10,14 @@ them into JSON through the method's own module of :mod:`synth.methods`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from synth.linear import LinearModel
+
+if TYPE_CHECKING:
+    from synth.plants import Plant
 
 #: Status vocabulary, after cvxpy's; "unstable": a controller given by its gains (a PID), or placed at poles
 #: asked for outside the stability region, whose linear closed loop is not asymptotically stable.
@@ -50,6 +53,9 @@ class Design:
         The cost the design guarantees from ``x0`` (``x0' P x0``, ``min_i x0' P_i x0``).
     solver : str
         What computed the result (``"scipy.linalg.solve_continuous_are"``, ...).
+    plant : Plant or None
+        The built-in nonlinear plant the design is for, when the synthesis was given it (a Furuta
+        law); the artifact then describes it (:func:`synth.artifact.to_artifact`).
     """
 
     method: str
@@ -60,6 +66,7 @@ class Design:
     x0: np.ndarray | None = None
     guaranteed: float | None = None
     solver: str = ""
+    plant: Plant | None = None
 
     @property
     def sampled(self) -> bool:
