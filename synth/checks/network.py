@@ -32,6 +32,7 @@ from synth.checks.lmi import lmi_rows
 from synth.checks.rebuild import Rebuilt, rebuild
 from synth.checks.rows import Check
 from synth.checks.switched import evaluation_rows
+from synth.controllers import codec
 from synth.controllers.network import NetworkCoordinator
 from synth.errors import ArgumentError, ArtifactError
 from synth.linear import LinearModel, as_matrix, as_vector
@@ -121,6 +122,20 @@ def rebuild_network(art: dict[str, Any]) -> NetworkRebuilt:
         raise ArtifactError(exc.detail, key=exc.argument) from None
 
 
+def _coordinator(c: Any, net: NetworkModel, saturation: float | None, u_eq: np.ndarray) -> NetworkCoordinator:
+    """``controller`` of a network: the coordinator, by the code that wrote it (:mod:`synth.controllers.codec`)."""
+    if not isinstance(c, dict):
+        raise ArtifactError(f"expected an object, found {c!r:.60}", key="controller")
+    try:
+        kind = codec.controller_type(c)
+        if kind != NetworkCoordinator.TAG:
+            raise ArtifactError(f"expected the network's coordinator ({NetworkCoordinator.TAG!r}), found {kind!r}",
+                                key="controller.type")
+        return NetworkCoordinator.from_json(c, states=net.states, inputs=net.inputs, saturation=saturation, u_eq=u_eq)
+    except ArgumentError as exc:
+        raise ArtifactError(exc.detail, key=f"controller.{exc.argument}") from None
+
+
 def _member(desc: Any, nm: Any, i: int) -> MemberRebuilt:
     where, at = f"plant.members[{i}]", f"network.members[{i}]"
     kind = _get(desc, "model", where)
@@ -183,16 +198,8 @@ def _rebuild(art: dict[str, Any]) -> NetworkRebuilt:
     u_eq = np.concatenate([mb.u_eq for mb in members])
     ctrl = None
     c = art["controller"]
-    if c is not None and "gains" in c:
-        gains = [as_matrix(K, f"controller.gains[{i}]", shape=(net.q, net.n))
-                 for i, K in enumerate(_get(c, "gains", "controller"))]
-        Ps = [as_matrix(P, f"controller.lyapunov[{i}]", shape=(net.n, net.n))
-              for i, P in enumerate(_get(c, "lyapunov", "controller"))]
-        if len(gains) != net.modes or len(Ps) != net.modes:
-            raise ArtifactError(f"expected {net.modes} gains and Lyapunov matrices (one per member), found "
-                                f"{len(gains)} and {len(Ps)}", key="controller.gains")
-        sat = (art.get("simulation") or {}).get("saturation")
-        ctrl = NetworkCoordinator(gains, Ps, net.states, net.inputs, saturation=sat, u_eq=u_eq)
+    if c is not None:
+        ctrl = _coordinator(c, net, (art.get("simulation") or {}).get("saturation"), u_eq)
     x0 = np.concatenate([mb.x0 for mb in members])
     return NetworkRebuilt(art, model, discretize(model, T), None, x_eq, u_eq, ctrl, x0, (), members, net,
                           net.x0.copy())

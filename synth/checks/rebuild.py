@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from synth.controllers import codec
+from synth.controllers.network import NetworkCoordinator
 from synth.controllers.state_feedback import (
     BudgetedSwitchedFeedback,
     StateFeedback,
@@ -60,9 +62,10 @@ def _get(d: dict, key: str, where: str):
 def rebuild(art: dict[str, Any]) -> Rebuilt:
     """Turn a loaded artifact into models, plant and controller.
 
-    The controller is rebuilt from ``controller.gains`` (with ``controller.switching``:
-    the switched rule on ``controller.lyapunov``); a law given by its gains (no
-    ``gains``) is left to its method (``controller`` is then ``None``).
+    The controller is rebuilt by its type (``controller.type``, inferred from the keys in an
+    artifact without it: :mod:`synth.controllers.codec`), by the code that wrote it; a law
+    given by its gains (pid, pfl, sida-pbc) is left to its method (``controller`` is then
+    ``None``).
 
     Raises
     ------
@@ -128,43 +131,45 @@ def _rebuild(art: dict[str, Any]) -> Rebuilt:
             x_eq = as_vector(op["x"], "plant.operating_point.x", length=model.n)
         if "u" in op:
             u_eq = as_vector(op["u"], "plant.operating_point.u", length=model.m)
-    ctrl = None
-    c = art["controller"]
-    if c is not None and "gains" in c:
-        gains = [_gain(K, f"controller.gains[{i}]", model.m, model.n)
-                 for i, K in enumerate(_get(c, "gains", "controller"))]
-        if not gains:
-            raise ArtifactError("expected at least one gain", key="controller.gains")
-        if "switching" in c:
-            Ps = [as_matrix(P, f"controller.lyapunov[{i}]", shape=(model.n, model.n))
-                  for i, P in enumerate(_get(c, "lyapunov", "controller"))]
-            ctrl = SwitchedStateFeedback(tuple(gains), tuple(Ps))
-            rule = c.get("rule")
-            if rule is not None:
-                ctrl = _rule(rule, ctrl, art, sampled, model)
-        else:
-            ctrl = StateFeedback(gains[0])
     x0 = _initial_state(art, model.n, plant)
-    return Rebuilt(art, model, dmodel, plant, x_eq, u_eq, ctrl, x0, sampled)
+    return Rebuilt(art, model, dmodel, plant, x_eq, u_eq, _controller(art, model, sampled), x0, sampled)
 
 
-def _rule(rule: Any, ctrl: SwitchedStateFeedback, art: dict[str, Any], sampled, model) -> BudgetedSwitchedFeedback:
-    """``controller.rule``: the budgeted hysteresis rule, with the per-sample costs it spends."""
-    if not isinstance(rule, dict) or rule.get("kind") != "hysteresis":
-        raise ArtifactError(f"expected a rule of kind 'hysteresis', found {rule!r:.60}", key="controller.rule")
-    eta = rule.get("hysteresis")
-    if isinstance(eta, bool) or not isinstance(eta, (int, float)) or not eta >= 0:
-        raise ArtifactError(f"expected a number >= 0, found {eta!r}", key="controller.rule.hysteresis")
+def _controller(art: dict[str, Any], model, sampled) -> StateFeedback | SwitchedStateFeedback | None:
+    """``controller`` by its type (:func:`synth.controllers.codec.controller_type`): the state-feedback
+    laws are rebuilt here, a law given by its gains (no ``gains``: pid, pfl, sida-pbc) by its method."""
+    c = art["controller"]
+    if c is None:
+        return None
+    if not isinstance(c, dict):
+        raise ArtifactError(f"expected an object, found {c!r:.60}", key="controller")
+    try:
+        kind = codec.controller_type(c)
+        if kind not in codec.GAIN_TYPES:
+            return None
+        if kind == NetworkCoordinator.TAG:
+            raise ArtifactError("a network coordinator acts on the augmented state of a network (the artifact has "
+                                "no network entry)", key="controller.type")
+        context: dict[str, Any] = {"n": model.n, "m": model.m}
+        if kind == BudgetedSwitchedFeedback.TAG:
+            context["outputs"] = _rule_outputs(art, sampled, model)
+            gains = c.get("gains")
+            if isinstance(gains, list) and len(gains) != len(context["outputs"]):
+                raise ArtifactError(f"expected one output per mode ({len(gains)}), found {len(context['outputs'])}",
+                                    key="controller.rule")
+        return codec.from_json(c, **context)
+    except ArgumentError as exc:
+        raise ArtifactError(exc.detail, key=f"controller.{exc.argument}") from None
+
+
+def _rule_outputs(art: dict[str, Any], sampled, model) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The per-sample costs ``(E_i, F_i)`` the budgeted rule spends: the sampled costs' factors (a plant
+    given in discrete time: its outputs as given)."""
     if sampled:
-        outs = [c.factor() for c in sampled]
-    else:
-        outs = [(as_matrix(o["E"], f"design.outputs[{i}].E", shape=(None, model.n)),
-                 as_matrix(o["F"], f"design.outputs[{i}].F", shape=(None, model.m)))
-                for i, o in enumerate(_get(_get(art, "design", ""), "outputs", "design"))]
-    if len(outs) != ctrl.n_modes:
-        raise ArtifactError(f"expected one output per mode ({ctrl.n_modes}), found {len(outs)}",
-                            key="controller.rule")
-    return BudgetedSwitchedFeedback(ctrl.gains, ctrl.lyapunov, outs, hysteresis=float(eta))
+        return [c.factor() for c in sampled]
+    return [(as_matrix(o["E"], f"design.outputs[{i}].E", shape=(None, model.n)),
+             as_matrix(o["F"], f"design.outputs[{i}].F", shape=(None, model.m)))
+            for i, o in enumerate(_get(_get(art, "design", ""), "outputs", "design"))]
 
 
 def _switched_model(mdl: dict, A: np.ndarray, B: np.ndarray, step: float | None, names: dict) -> SwitchedModel:
@@ -182,13 +187,6 @@ def _switched_model(mdl: dict, A: np.ndarray, B: np.ndarray, step: float | None,
         return SwitchedModel(tuple(As), tuple(Bs) if B.shape[1] else None, step, **names)
     except ArgumentError as exc:
         raise ArtifactError(exc.detail, key="model.modes") from None
-
-
-def _gain(K: Any, key: str, m: int, n: int) -> np.ndarray:
-    """A gain ``K`` (m x n); a plant without input has the gain ``[]`` (no rows)."""
-    if m == 0 and isinstance(K, list) and not K:
-        return np.zeros((0, n))
-    return as_matrix(K, key, shape=(m, n))
 
 
 def _initial_state(art: dict, n: int, plant: Plant | None) -> np.ndarray:

@@ -14,12 +14,17 @@ as any sampled controller with memory (:func:`synth.simulate.simulate`:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
-from synth.errors import DimensionError
+from synth.controllers.state_feedback import read_matrices
+from synth.errors import ArgumentError, DimensionError
 from synth.linear import as_matrix, frozen_array
+
+#: ``controller.switching`` of a network: the argmin rule on the augmented state.
+ARGMIN_XI = "argmin_i xi' P_i xi"
 
 
 class NetworkCoordinator:
@@ -50,6 +55,8 @@ class NetworkCoordinator:
         Whether an input was clipped since the last :meth:`reset`.
     """
 
+    TAG: ClassVar[str] = "network-coordinator"
+
     def __init__(self, gains: Sequence[np.ndarray], lyapunov: Sequence[np.ndarray],
                  states: Sequence[tuple[int, int]], inputs: Sequence[tuple[int, int]], *,
                  saturation: float | None = None, u_eq: np.ndarray | None = None):
@@ -77,6 +84,37 @@ class NetworkCoordinator:
         self.served: list[int] = []
         self.saturated = False
         self._held = np.zeros(M * self.q)
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``controller`` entry: ``{"type", "gains", "lyapunov", "switching"}`` (the blocks, the
+        saturation and the operating point are the network's and the simulation's, not in it)."""
+        return {"type": self.TAG, "gains": [np.asarray(K, float).tolist() for K in self.gains],
+                "lyapunov": [np.asarray(P, float).tolist() for P in self.lyapunov], "switching": ARGMIN_XI}
+
+    @classmethod
+    def from_json(cls, entry: Mapping[str, Any], *, states: Sequence[tuple[int, int]],
+                  inputs: Sequence[tuple[int, int]], saturation: float | None = None,
+                  u_eq: np.ndarray | None = None) -> NetworkCoordinator:
+        """Read :meth:`to_json`'s entry for the members' blocks ``states``, ``inputs``
+        (:attr:`synth.network.NetworkModel.states`, ``inputs``).
+
+        Raises
+        ------
+        ArgumentError
+            Naming the key below the entry (``gains[1]``, ``lyapunov``).
+        """
+        M = len(states)
+        q = inputs[0][1] - inputs[0][0]
+        n = states[-1][1] + M * q
+        gains = entry.get("gains") if isinstance(entry, Mapping) else None
+        if not isinstance(gains, Sequence) or isinstance(gains, str):
+            raise ArgumentError(f"expected a list of gains, found {gains!r:.60}", argument="gains")
+        Ks = [as_matrix(K, f"gains[{i}]", shape=(q, n)) for i, K in enumerate(gains)]
+        Ps = read_matrices(entry, "lyapunov", n)
+        if len(Ks) != M or len(Ps) != M:
+            raise DimensionError(f"expected {M} gains and Lyapunov matrices (one per member), found {len(Ks)} "
+                                 f"and {len(Ps)}", argument="gains")
+        return cls(Ks, Ps, states, inputs, saturation=saturation, u_eq=u_eq)
 
     @property
     def n_modes(self) -> int:

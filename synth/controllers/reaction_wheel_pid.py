@@ -33,7 +33,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -189,6 +189,18 @@ class ReactionWheelPID:
             loops[name] = PIDGains(*(_finite(g[k], f"{name}.{k}") for k in ("Kp", "Ki", "Kd")))
         opt = {k: d[k] for k in ("filter_time", "antiwindup", "saturation") if d.get(k) is not None}
         return cls(loops["pendulum"], loops["wheel"], period=period, **opt)
+
+    #: The artifact's ``controller.type`` of this law.
+    TAG: ClassVar[str] = "pid"
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``controller`` entry: ``{"type": "pid"}`` and :meth:`as_dict`."""
+        return {"type": self.TAG, **self.as_dict()}
+
+    @classmethod
+    def from_json(cls, entry: Mapping[str, Any], *, period: float) -> ReactionWheelPID:
+        """Read :meth:`to_json`'s entry (:meth:`from_dict`; ``period`` is the design's)."""
+        return cls.from_dict(entry, period=period)
 
     def as_dict(self) -> dict[str, Any]:
         """The gains and settings as plain numbers (:meth:`from_dict` reads them back)."""

@@ -2,17 +2,61 @@
 switched state feedback with the rule ``sigma(x) = argmin_i x' P_i x``.
 
 A controller knows nothing of how it was designed; it maps a state to an
-input (and, when switched, to the active mode).
+input (and, when switched, to the active mode).  Each writes itself as the artifact's
+``controller`` entry (``to_json``, tagged by its ``TAG`` in ``type``) and reads itself back
+(``from_json``); :mod:`synth.controllers.codec` dispatches on the tag.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
 from synth.errors import ArgumentError, DimensionError
 from synth.linear import as_matrix, frozen_array
+
+#: ``controller.switching``: the rule every switched law of synth runs (or, with a rule with memory, falls back on).
+ARGMIN = "argmin_i x' P_i x"
+
+
+def _mat(M: np.ndarray) -> list:
+    return np.asarray(M, float).tolist()
+
+
+def read_gains(entry: Mapping[str, Any], n: int, m: int) -> list[np.ndarray]:
+    """``entry["gains"]``: at least one ``K_i`` of shape ``(m, n)``; a plant without input (``m = 0``)
+    has the gain ``[]`` (no rows).
+
+    Raises
+    ------
+    ArgumentError
+        Naming the key below the entry (``gains``, ``gains[1]``).
+    """
+    gains = _key(entry, "gains")
+    if not isinstance(gains, Sequence) or isinstance(gains, str):
+        raise ArgumentError(f"expected a list of gains, found {gains!r:.60}", argument="gains")
+    out = [np.zeros((0, n)) if m == 0 and isinstance(K, list) and not K else as_matrix(K, f"gains[{i}]", shape=(m, n))
+           for i, K in enumerate(gains)]
+    if not out:
+        raise ArgumentError("expected at least one gain", argument="gains")
+    return out
+
+
+def read_matrices(entry: Mapping[str, Any], key: str, n: int) -> list[np.ndarray]:
+    """``entry[key]``: a list of ``(n, n)`` matrices (the Lyapunov matrices ``P_i``)."""
+    values = _key(entry, key)
+    if not isinstance(values, Sequence) or isinstance(values, str):
+        raise ArgumentError(f"expected a list of matrices, found {values!r:.60}", argument=key)
+    return [as_matrix(P, f"{key}[{i}]", shape=(n, n)) for i, P in enumerate(values)]
+
+
+def _key(entry: Mapping[str, Any], key: str) -> Any:
+    if not isinstance(entry, Mapping) or key not in entry:
+        raise ArgumentError("missing key in the artifact", argument=key)
+    return entry[key]
 
 
 @dataclass(frozen=True, eq=False)
@@ -25,9 +69,28 @@ class StateFeedback:
     """
 
     K: np.ndarray
+    TAG: ClassVar[str] = "state-feedback"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "K", frozen_array(as_matrix(self.K, "K")))
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``controller`` entry: ``{"type", "gains": [K]}``."""
+        return {"type": self.TAG, "gains": [_mat(self.K)]}
+
+    @classmethod
+    def from_json(cls, entry: Mapping[str, Any], *, n: int, m: int) -> StateFeedback:
+        """Read :meth:`to_json`'s entry for a plant of ``n`` states and ``m`` inputs.
+
+        Raises
+        ------
+        ArgumentError
+            Naming the key below the entry (``gains[0]``).
+        """
+        gains = read_gains(entry, n, m)
+        if len(gains) != 1:
+            raise DimensionError(f"expected one gain (u = -K x) but found {len(gains)}", argument="gains")
+        return cls(gains[0])
 
     @property
     def gains(self) -> tuple[np.ndarray, ...]:
@@ -58,6 +121,23 @@ class SwitchedStateFeedback:
 
     gains: tuple[np.ndarray, ...]
     lyapunov: tuple[np.ndarray, ...]
+    TAG: ClassVar[str] = "switched-state-feedback"
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``controller`` entry: ``{"type", "gains", "lyapunov", "switching"}``."""
+        return {"type": self.TAG, "gains": [_mat(K) for K in self.gains],
+                "lyapunov": [_mat(P) for P in self.lyapunov], "switching": ARGMIN}
+
+    @classmethod
+    def from_json(cls, entry: Mapping[str, Any], *, n: int, m: int) -> SwitchedStateFeedback:
+        """Read :meth:`to_json`'s entry (``m = 0``: gains ``[]``, a plant without input).
+
+        Raises
+        ------
+        ArgumentError
+            Naming the key below the entry (``gains[1]``, ``lyapunov[0]``).
+        """
+        return cls(tuple(read_gains(entry, n, m)), tuple(read_matrices(entry, "lyapunov", n)))
 
     def __post_init__(self) -> None:
         Ks = tuple(frozen_array(as_matrix(K, f"gains[{i}]")) for i, K in enumerate(self.gains))
@@ -121,6 +201,8 @@ class BudgetedSwitchedFeedback:
         ``eta >= 0``: how much larger than the smallest the current mode's ``V`` may be.
     """
 
+    TAG: ClassVar[str] = "budgeted-switched-feedback"
+
     def __init__(self, gains, lyapunov, outputs, *, hysteresis: float):
         self.law = SwitchedStateFeedback(tuple(gains), tuple(lyapunov))
         eta = float(hysteresis)
@@ -134,6 +216,34 @@ class BudgetedSwitchedFeedback:
         self.hysteresis = eta
         self.budget = 0.0
         self.last_mode: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``controller`` entry: the argmin law's (``switching`` stays the argmin rule: a reader
+        that ignores ``rule`` runs a law with the same guarantee) and the ``rule`` with memory.
+        The outputs are not in it: they are the design's sampled costs (``discretization.outputs``)."""
+        eta = self.hysteresis
+        text = (f"sigma_k = sigma_(k-1) while x' P_sigma x <= min((1 + {eta:g}) min_i x' P_i x, b_k), else "
+                "argmin_i x' P_i x; b_0 = min_i x0' P_i x0, b_(k+1) = b_k - z_k' z_k")
+        return {**self.law.to_json(), "type": self.TAG, "rule": {"kind": "hysteresis", "hysteresis": eta, "text": text}}
+
+    @classmethod
+    def from_json(cls, entry: Mapping[str, Any], *, n: int, m: int,
+                  outputs: Sequence[tuple[np.ndarray, np.ndarray]]) -> BudgetedSwitchedFeedback:
+        """Read :meth:`to_json`'s entry; ``outputs`` are the per-sample costs ``(E_i, F_i)`` of the modes.
+
+        Raises
+        ------
+        ArgumentError
+            Naming the key below the entry (``rule.hysteresis``, ``gains[0]``), or ``outputs``.
+        """
+        law = SwitchedStateFeedback.from_json(entry, n=n, m=m)
+        rule = _key(entry, "rule")
+        if not isinstance(rule, Mapping) or rule.get("kind") != "hysteresis":
+            raise ArgumentError(f"expected a rule of kind 'hysteresis', found {rule!r:.60}", argument="rule")
+        eta = rule.get("hysteresis")
+        if isinstance(eta, bool) or not isinstance(eta, (int, float)) or not eta >= 0:
+            raise ArgumentError(f"expected a number >= 0, found {eta!r}", argument="rule.hysteresis")
+        return cls(law.gains, law.lyapunov, outputs, hysteresis=float(eta))
 
     @property
     def gains(self) -> tuple[np.ndarray, ...]:

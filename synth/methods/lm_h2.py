@@ -221,8 +221,6 @@ class LMH2(Method):
                          discount=section.discount, hysteresis=section.hysteresis)
 
     def entries(self, design) -> Entries:
-        from synth.controllers.state_feedback import BudgetedSwitchedFeedback
-
         if getattr(design, "network", None) is not None:
             from synth.methods import network
 
@@ -253,17 +251,8 @@ class LMH2(Method):
                           "unresolved_points": sum(e.status == "unresolved" for e in found.evaluations),
                           "solves": found.solves, "jobs": found.jobs, "backend": found.backend})
         if design.controller is not None:
-            c = design.controller
-            ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
-                    "metzler": mat(design.metzler), "switching": "argmin_i x' P_i x",
-                    "law": "u = u_eq - K (x - x_eq)"}
-            if isinstance(c, BudgetedSwitchedFeedback):
-                # controller.switching stays the argmin rule (the contract; a reader that ignores the
-                # rule runs a law with the same guarantee); the rule with memory is described here
-                ctrl["rule"] = {"kind": "hysteresis", "hysteresis": c.hysteresis,
-                                "text": (f"sigma_k = sigma_(k-1) while x' P_sigma x <= min((1 + "
-                                         f"{c.hysteresis:g}) min_i x' P_i x, b_k), else argmin_i x' P_i x; "
-                                         "b_0 = min_i x0' P_i x0, b_(k+1) = b_k - z_k' z_k")}
+            # the argmin rule or the budgeted rule with memory (controller.rule), as the controller writes itself
+            ctrl = {**design.controller.to_json(), "metzler": mat(design.metzler), "law": "u = u_eq - K (x - x_eq)"}
             chk = design.check
             certificates = {
                 "lmi_min_eig": list(chk.lmi_min_eig), "lmi_margin": list(chk.lmi_margin),

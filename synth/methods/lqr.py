@@ -76,7 +76,7 @@ class LQR(Method):
         c = design.continuous_cost
         g = design.guaranteed
         return Entries(
-            controller={"gains": [mat(design.controller.K)], "lyapunov": [mat(design.P)],
+            controller={**design.controller.to_json(), "lyapunov": [mat(design.P)],
                         "law": "u = u_eq - K (x - x_eq)"},
             costs={"guaranteed": g, **({"per_mode": [g]} if g is not None else {})},
             design={"Q": mat(c.Q), "R": mat(c.R), "N": mat(c.N),

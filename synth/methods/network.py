@@ -155,10 +155,8 @@ def entries(design) -> Entries:
     ctrl = None
     certificates: dict[str, Any] = {}
     if design.controller is not None:
-        c = design.controller
-        ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
-                "metzler": mat(design.metzler),
-                "switching": "argmin_i xi' P_i xi",  # the law acts on the augmented state
+        # the law acts on the augmented state: controller.switching is argmin_i xi' P_i xi
+        ctrl = {**design.controller.to_json(), "metzler": mat(design.metzler),
                 "law": "member i = argmin_i xi' P_i xi receives u_i = u_eq_i + w, w = -K_i xi; the others hold theirs"}
         chk = design.check
         lift = design.lift

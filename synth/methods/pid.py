@@ -67,9 +67,8 @@ class PID(Method):
             return pid(model, law, x0=x0)
 
     def entries(self, design) -> Entries:
-        law = {"type": "pid",
-               "structure": "V = C1(e1) + C2(e2), e1 = Theta, e2 = dTheta_r from the wheel angle by (33)-(34)",
-               **design.pid.as_dict()}
+        law = {**design.pid.to_json(),
+               "structure": "V = C1(e1) + C2(e2), e1 = Theta, e2 = dTheta_r from the wheel angle by (33)-(34)"}
         # the law's inputs with the defaults filled in (a saturation only when there is one)
         design_entry = {k: v for k, v in design.pid.as_dict().items() if k != "period" and v is not None}
         return Entries(
@@ -89,7 +88,7 @@ class PID(Method):
 
         art = rb.art
         law = art["controller"]
-        ctrl = ReactionWheelPID.from_dict(law, period=rb.period)
+        ctrl = ReactionWheelPID.from_json(law, period=rb.period)
         ev = linear_closed_loop(rb.model, ctrl, include_wheel_angle=False)
         zmax = float(np.max(np.abs(ev)))
         rows = []

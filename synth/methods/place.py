@@ -9,7 +9,7 @@ import numpy as np
 
 from synth import spec_fields as sf
 from synth.methods.base import Entries, Method, SpecContext
-from synth.methods.common import cplx, design_x0, eigenvalue_line, gain_lines, mat
+from synth.methods.common import cplx, design_x0, eigenvalue_line, gain_lines
 
 #: Above this condition number of the controllability matrix the summary warns (Ackermann).
 ILL_CONDITIONED = 1e8
@@ -55,7 +55,7 @@ class Place(Method):
         # poles with); a continuous or sampled design keeps them as asked, in the s-plane
         z_plane = design.model.is_discrete or design.requested_s_poles is None
         return Entries(
-            controller={"gains": [mat(design.controller.K)], "law": "u = u_eq - K (x - x_eq)"},
+            controller={**design.controller.to_json(), "law": "u = u_eq - K (x - x_eq)"},
             costs={"guaranteed": None},
             design={"poles": cplx(design.requested_poles if z_plane else design.requested_s_poles),
                     "plane": "z" if z_plane else "s"},
