@@ -91,12 +91,15 @@ def to_artifact(design: Design, *, name: str = "unnamed", plant: Plant | None = 
     Raises
     ------
     ArgumentError
-        ``design`` is not a design, ``plant`` is not a built-in plant of the design model's
-        size, or a ``simulation`` setting is bad (argument ``simulation.<key>``).
+        ``design`` is not a design of a registered method, ``plant`` is not a built-in plant of
+        the design model's size, or a ``simulation`` setting is bad (argument ``simulation.<key>``).
     """
     if not isinstance(design, Design):
         raise ArgumentError(f"expected a design (the result of synth.lqr, synth.lm_h2, ...) but found "
                             f"{type(design).__name__}", argument="design")
+    if design.method not in methods.METHODS:
+        raise ArgumentError(f"expected a design of a registered method ({', '.join(methods.METHODS)}) but found "
+                            f"method {design.method!r}", argument="design")
     if not isinstance(name, str):
         raise ArgumentError(f"expected a string but found {type(name).__name__}", argument="name")
     entry = _design_plant_entry(design, design.plant if plant is None else plant)

@@ -3,6 +3,7 @@ linear plant is, designs written and verified without a spec, the names exported
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -214,6 +215,7 @@ def test_an_infeasible_given_metzler_matrix_is_still_written():
 
 @pytest.mark.parametrize("call, argument", [
     (lambda d: synth.to_artifact("lqr"), "design"),
+    (lambda d: synth.to_artifact(dataclasses.replace(d, method="nobody")), "design"),
     (lambda d: synth.to_artifact(d, name=3), "name"),
     (lambda d: synth.to_artifact(d, plant=synth.build_plant("furuta")), "plant"),
     (lambda d: synth.to_artifact(d, plant="furuta"), "plant"),
