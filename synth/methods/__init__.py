@@ -27,6 +27,7 @@ from synth.methods.registry import (
     TAG_KEY,
     artifact_tag,
     for_artifact,
+    for_design,
     get,
     named,
     names,
@@ -41,5 +42,5 @@ from synth.methods import lqr, place, lm_h2, network, pid, furuta  # noqa: F401
 # isort: on
 
 __all__ = ["METHODS", "TAG_KEY", "Entries", "Method", "RegionSweep", "Run", "SpecContext", "SwitchingPlots",
-           "artifact_tag", "for_artifact", "get", "named", "names", "plant_kind", "rebuild_artifact", "register",
-           "resolve"]
+           "artifact_tag", "for_artifact", "for_design", "get", "named", "names", "plant_kind", "rebuild_artifact",
+           "register", "resolve"]

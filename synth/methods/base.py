@@ -145,6 +145,7 @@ class Method:
     legacy_key : str or None
         A variant's top-level artifact key by which an artifact written before ``method_tag``
         existed is known as its own (:func:`synth.methods.registry.artifact_tag`).
+
     summary : str
         One line for ``synth --help`` and the docs.
     keys : frozenset of str
@@ -211,8 +212,16 @@ class Method:
         argument errors to spec keys (:func:`synth.spec_fields.spec_keys`), return the result."""
         raise NotImplementedError
 
-    def entries(self, section: Any, design: Design) -> Entries:
-        """The artifact entries of ``design`` (JSON types or numpy arrays)."""
+    @classmethod
+    def made(cls, design: Design) -> bool:
+        """A variant's test that ``design`` (made in Python, without a spec) is of its own type
+        (:func:`synth.methods.registry.for_design`); the method without a variant takes the rest."""
+        return False
+
+    def entries(self, design: Design) -> Entries:
+        """The artifact entries of ``design`` (JSON types or numpy arrays), the ``design`` entry
+        included: read from the design alone, which records the inputs it was made from (a design
+        made in Python has no spec section)."""
         raise NotImplementedError
 
     def rebuild(self, art: dict[str, Any]) -> Rebuilt:

@@ -6,6 +6,7 @@ nonlinear closed loop."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -82,12 +83,15 @@ class FurutaLaw(RegionSweep, Method):
         """The law's gains and structure in ``controller``, and its ``certificates``."""
         raise NotImplementedError
 
-    def entries(self, section: FurutaLawSpec, design) -> Entries:
+    def entries(self, design) -> Entries:
+        g = design.gains
         law: dict[str, Any] = {"type": self.name, "filter_time": design.filter_time}
         gains, certificates = self.law_entries(design)
         law.update(gains)
         law["cutoff"] = design.cutoff
-        return Entries(controller=law, costs={"guaranteed": None}, design={"method": self.name, **section.params},
+        # the gains with the defaults filled in: what verify builds the law from
+        inputs = {**dataclasses.asdict(g), "filter_time": design.filter_time}
+        return Entries(controller=law, costs={"guaranteed": None}, design={"method": self.name, **inputs},
                        certificates=certificates)
 
     def sweep_controller(self, design, *, filter_time: float | None):

@@ -73,11 +73,11 @@ class LQR(RegionSweep, Method):
                             f"{exc.detail} (on the sampled plant; the period is far from the plant's time "
                             "scales)", key="sampling.period") from None
 
-    def entries(self, section: LQRSpec, design) -> Entries:
+    def entries(self, design) -> Entries:
         c = design.continuous_cost
         g = design.guaranteed
         return Entries(
-            controller={"gains": [mat(design.controller.K)], "lyapunov": [mat(design.P)],
+            controller={**design.controller.to_json(), "lyapunov": [mat(design.P)],
                         "law": "u = u_eq - K (x - x_eq)"},
             costs={"guaranteed": g, **({"per_mode": [g]} if g is not None else {})},
             design={"Q": mat(c.Q), "R": mat(c.R), "N": mat(c.N),

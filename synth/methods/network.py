@@ -120,7 +120,7 @@ def _rollout_entry(refs) -> dict[str, Any] | None:
                 "worst_vs_bound": st.worst_vs_bound, "max_tail": st.max_tail}}
 
 
-def entries(section: NetworkSection, design) -> Entries:
+def entries(design) -> Entries:
     """The artifact entries of a network design."""
     net = design.network
     refs = design.references
@@ -156,10 +156,8 @@ def entries(section: NetworkSection, design) -> Entries:
     ctrl = None
     certificates: dict[str, Any] = {}
     if design.controller is not None:
-        c = design.controller
-        ctrl = {"gains": [mat(K) for K in c.gains], "lyapunov": [mat(P) for P in c.lyapunov],
-                "metzler": mat(design.metzler),
-                "switching": "argmin_i xi' P_i xi",  # the law acts on the augmented state
+        # the law acts on the augmented state: controller.switching is argmin_i xi' P_i xi
+        ctrl = {**design.controller.to_json(), "metzler": mat(design.metzler),
                 "law": "member i = argmin_i xi' P_i xi receives u_i = u_eq_i + w, w = -K_i xi; the others hold theirs"}
         chk = design.check
         lift = design.lift
@@ -185,12 +183,12 @@ def entries(section: NetworkSection, design) -> Entries:
              for i in range(net.modes)]
     dsec: dict[str, Any] = {}
     if design.grid is not None:
-        dsec["grid"] = {"step": section.grid_step, "max": None}
+        dsec["grid"] = {"step": design.grid.grid.step, "max": None}
     else:
         o = design.search.options
         dsec["search"] = {"budget": design.search.budget, "starts": o.starts, "seed": o.seed, "tol": o.tol,
                           "batch": o.batch, "max": None}
-    dsec.update(formulation=section.formulation, evaluator=section.evaluator, periodic_max_length=refs.max_length,
+    dsec.update(formulation=design.formulation, evaluator=design.evaluator, periodic_max_length=refs.max_length,
                 periodic_budget=refs.budget)
     extra: dict[str, Any] = {"formulation": design.formulation, "evaluator": design.evaluator, "margin": design.margin,
                              "margin_rate": design.margin_rate, "solver_path": design.solver_path,
@@ -358,8 +356,14 @@ class NetworkLMH2(SwitchingPlots, Method):
     def solve(self, section: NetworkSection, plant, *, period, jobs, progress):
         return solve(section, plant, period=period, jobs=jobs, progress=progress)
 
-    def entries(self, section: NetworkSection, design) -> Entries:
-        return entries(section, design)
+    @classmethod
+    def made(cls, design) -> bool:
+        from synth.synthesis.network_h2 import NetworkH2Design
+
+        return isinstance(design, NetworkH2Design)
+
+    def entries(self, design) -> Entries:
+        return entries(design)
 
     def rebuild(self, art: dict[str, Any]):
         """Members, network and coordinator (:func:`synth.checks.network.rebuild_network`): the gains

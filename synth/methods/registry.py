@@ -95,6 +95,25 @@ def resolve(name: str, kind: str) -> Method:
                     f"{KIND_TEXT.get(kind, kind)}{hint}", key="plant.model")
 
 
+def for_design(design: Any) -> Method:
+    """The registered method that made ``design`` (a design made in Python, without a spec): among
+    the methods of its name, the variant whose :meth:`~synth.methods.base.Method.made` accepts it,
+    else the one without a variant.
+
+    Raises
+    ------
+    SpecError
+        Naming ``design.method`` when no method has that name.
+    """
+    variants = named(design.method)
+    if not variants:
+        get(design.method)  # raises, naming the methods there are
+    for m in variants:
+        if m.variant is not None and m.made(design):
+            return m
+    return next((m for m in variants if m.variant is None), variants[0])
+
+
 #: The artifact's top-level key that names the registered method which wrote it.
 TAG_KEY = "method_tag"
 

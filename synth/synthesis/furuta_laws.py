@@ -19,7 +19,7 @@ from synth.controllers.furuta import (
     sida_pbc_controller,
 )
 from synth.errors import ArgumentError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, as_model
 from synth.plants.furuta import Furuta
 from synth.synthesis.result import OPTIMAL, Design
 
@@ -72,6 +72,7 @@ def pfl_law(plant: Furuta, model: LinearModel, gains: PFLGains, *, filter_time: 
         If the plant is not the Furuta pendulum (argument ``plant``), the gains are not
         :class:`PFLGains`, or the non-collocated law is undefined on the range (``collocated``).
     """
+    model = as_model(model)
     _check(plant, gains, PFLGains, "pfl")
     ctrl = pfl_controller(plant, collocated=gains.collocated, Kp=gains.Kp, Kd=gains.Kd, filter_time=filter_time,
                           velocity=_velocity(filter_time), theta_u_max=cutoff)
@@ -93,6 +94,7 @@ def sida_pbc_law(plant: Furuta, model: LinearModel, gains: SidaGains, *, filter_
         :class:`SidaGains`, or they violate the sign conditions (5.33)-(5.38) at upright (the
         message names the inequality and the gain).
     """
+    model = as_model(model)
     _check(plant, gains, SidaGains, "sida-pbc")
     check_sida_gains(plant, gains)
     ctrl = sida_pbc_controller(plant, gains, filter_time=filter_time, velocity=_velocity(filter_time))
