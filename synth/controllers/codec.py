@@ -14,7 +14,8 @@ the entry does not hold: the plant's size, the network's blocks, the sampled cos
 
 ``"pfl"`` and ``"sida-pbc"`` are laws of the Furuta pendulum that their method rebuilds from the
 plant and the gains.  An artifact written before the tag has none: :func:`controller_type`
-infers it from the keys, in this one place.
+infers it from the keys, in this one place.  A controller type of one's own joins with
+:func:`register`.
 """
 
 from __future__ import annotations
@@ -32,6 +33,33 @@ CODECS: dict[str, type] = {cls.TAG: cls for cls in (StateFeedback, SwitchedState
                                                      NetworkCoordinator, ReactionWheelPID)}
 #: The tags of the state-feedback laws, whose entry holds the gains (``controller.gains``).
 GAIN_TYPES = (StateFeedback.TAG, SwitchedStateFeedback.TAG, BudgetedSwitchedFeedback.TAG, NetworkCoordinator.TAG)
+
+
+def register(cls: type) -> type:
+    """Add a controller type to :data:`CODECS` under its ``TAG`` (a controller of one's own, as
+    ``docs/architecture.md`` shows); usable as a class decorator.
+
+    The type writes its entry (``to_json()``, with ``"type": TAG``) and reads it back
+    (``from_json(entry, **context)``, a classmethod).
+
+    Raises
+    ------
+    ArgumentError
+        If the type has no string ``TAG``, the tag is taken, or ``to_json`` / ``from_json`` is missing
+        (argument ``cls``).
+    """
+    tag = getattr(cls, "TAG", None)
+    if not isinstance(tag, str) or not tag:
+        raise ArgumentError(f"expected a controller type with a string TAG, found {tag!r:.60}", argument="cls")
+    if tag in CODECS:
+        raise ArgumentError(f"expected a new controller tag, found {tag!r} (taken: {', '.join(CODECS)})",
+                            argument="cls")
+    missing = [name for name in ("to_json", "from_json") if not callable(getattr(cls, name, None))]
+    if missing:
+        raise ArgumentError(f"expected a controller type with to_json and from_json, {cls.__name__} lacks "
+                            f"{', '.join(missing)}", argument="cls")
+    CODECS[tag] = cls
+    return cls
 
 
 def controller_type(entry: Mapping[str, Any]) -> str | None:
@@ -88,4 +116,4 @@ def from_json(entry: Mapping[str, Any], **context: Any) -> Any:
     return CODECS[tag].from_json(entry, **context)
 
 
-__all__ = ["CODECS", "GAIN_TYPES", "controller_type", "from_json", "to_json"]
+__all__ = ["CODECS", "GAIN_TYPES", "controller_type", "from_json", "register", "to_json"]
