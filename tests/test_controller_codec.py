@@ -162,3 +162,29 @@ def test_a_network_artifact_reads_its_coordinator_by_its_tag():
     with pytest.raises(ArtifactError) as exc:
         rebuild_network(art)
     assert exc.value.key == "controller.type"
+
+
+def test_register_adds_a_controller_type_of_ones_own():
+    """codec.register: a new tag joins CODECS (docs/architecture.md, the dwell-time example); a taken
+    tag, a type without TAG or without from_json is refused, naming ``cls``."""
+
+    class Own:
+        TAG = "own-feedback-test"
+
+        def to_json(self):
+            return {"type": self.TAG, "gains": [[[1.0, 2.0]]]}
+
+        @classmethod
+        def from_json(cls, entry, **context):
+            return cls()
+
+    try:
+        assert codec.register(Own) is Own and codec.CODECS["own-feedback-test"] is Own
+        assert codec.to_json(Own())["type"] == Own.TAG and type(codec.from_json(Own().to_json())) is Own
+        for bad in (Own, type("NoTag", (), {}), type("NoReader", (), {"TAG": "no-reader", "to_json": Own.to_json})):
+            with pytest.raises(ArgumentError) as err:
+                codec.register(bad)
+            assert err.value.argument == "cls"
+        assert "no-reader" not in codec.CODECS
+    finally:
+        codec.CODECS.pop("own-feedback-test", None)
