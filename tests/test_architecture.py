@@ -258,3 +258,60 @@ def test_a_new_method_is_one_module(tmp_path):
         assert load_artifact(path)["design"]["K"] == [[6.0, 4.0]]
     finally:
         methods.METHODS.pop("given-gain", None)
+
+
+def test_a_method_with_a_rule_with_memory(tmp_path):
+    """The second worked example of docs/architecture.md: a method whose controller is a dwell-time
+    rule (a rule with memory), with its codec and the simulator's system object registered by the block
+    alone; lm-h2's certificate passes, the dwell-time loop converges, keeps each mode at least ``dwell``
+    samples and switches less than the argmin rule, and the page states the figures it prints."""
+    from itertools import groupby
+
+    import numpy as np
+
+    from synth import methods
+    from synth.artifact import load_artifact, write_artifact
+    from synth.controllers import codec
+    from synth.simulate import simulate_discrete
+    from synth.simulate.controller import controller_system
+    from synth.verify import verify_artifact
+
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    block = re.findall(r"```python\n(.*?)```", text.split("### A method with a new controller structure")[1], re.S)[0]
+    before, codecs = set(methods.METHODS), set(codec.CODECS)
+    namespace: dict = {}
+    try:
+        exec(compile(block, "docs/architecture.md", "exec"), namespace)
+        own = block[:block.index("# Solved from a spec")].rstrip()
+        body = own[own.index("class DwellTimeFeedback"):own.index("controller_system.register(")].rstrip()
+        counts = re.search(r"The example's code is (\d+) lines: its classes \((\d+) with the imports", text)
+        assert (len(body.splitlines()), len(own.splitlines())) == (int(counts.group(1)), int(counts.group(2)))
+        # the block's own registrations, and no other
+        assert set(methods.METHODS) - before == {"lm-h2-dwell"} and set(codec.CODECS) - codecs == {"dwell-time-feedback"}
+        law_type = namespace["DwellTimeFeedback"]
+        assert law_type in controller_system.registry
+        art, checks, row = namespace["art"], namespace["checks"], namespace["row"]
+        assert art["status"] == "optimal" and art["method_tag"] == "lm-h2-dwell"
+        assert art["controller"]["type"] == law_type.TAG and art["design"]["dwell"] == 3
+        assert checks and all(c.passed for c in checks)
+        assert row.limit == "reported" and 0 < row.data["switches"] < row.data["argmin_switches"]
+        assert (f"({row.data['argmin_switches']} switches in" in text and f"switches {row.data['switches']} times"
+                in text and f"{row.value:.2f} times" in text)
+        # the rule: each mode held at least `dwell` samples (the last run may be cut by the horizon);
+        # dwell = 1 is the argmin rule
+        rb = methods.for_artifact(art).rebuild(art)
+        law = rb.controller
+        runs = [len(list(g)) for _, g in groupby(simulate_discrete(rb.model, law, rb.x0, steps=35).mode)]
+        assert len(runs) > 2 and min(runs[:-1]) >= law.dwell
+        one = law_type(law.gains, law.argmin.lyapunov, dwell=1)
+        assert np.array_equal(simulate_discrete(rb.model, one, rb.x0, steps=35).mode,
+                              simulate_discrete(rb.model, law.argmin, rb.x0, steps=35).mode)
+        # written (the schema accepts it) and read back by the method's own codec
+        loaded = load_artifact(write_artifact(art, tmp_path / "dwell.json"))
+        assert type(methods.for_artifact(loaded).rebuild(loaded).controller) is law_type
+        assert [c.name for c in verify_artifact(loaded) if not c.passed] == []
+    finally:
+        # the simulator's entry stays (singledispatch cannot unregister): it is keyed by a class that
+        # only this block's namespace holds, so no other object dispatches to it
+        methods.METHODS.pop("lm-h2-dwell", None)
+        codec.CODECS.pop("dwell-time-feedback", None)
