@@ -287,7 +287,8 @@ def test_a_method_with_a_rule_with_memory(tmp_path):
         counts = re.search(r"The example's code is (\d+) lines: its classes \((\d+) with the imports", text)
         assert (len(body.splitlines()), len(own.splitlines())) == (int(counts.group(1)), int(counts.group(2)))
         # the block's own registrations, and no other
-        assert set(methods.METHODS) - before == {"lm-h2-dwell"} and set(codec.CODECS) - codecs == {"dwell-time-feedback"}
+        assert set(methods.METHODS) - before == {"lm-h2-dwell"}
+        assert set(codec.CODECS) - codecs == {"dwell-time-feedback"}
         law_type = namespace["DwellTimeFeedback"]
         assert law_type in controller_system.registry
         art, checks, row = namespace["art"], namespace["checks"], namespace["row"]
