@@ -556,7 +556,12 @@ def _switched_horizon(rb: Rebuilt, starts: np.ndarray | None = None) -> float:
     hold = _hold(rb)[0]
     T = 2.0
     while True:
-        if rb.discrete_plant:
+        if rb.discrete_plant and isinstance(ctrl, BudgetedSwitchedFeedback):
+            # the rule with memory keeps a mode longer than the argmin rule would: its own runs
+            runs = [simulate_discrete(rb.model, ctrl, x, steps=max(1, round(T / rb.period))) for x in X0]
+            devs = [np.linalg.norm(tr.x, axis=1) for tr in runs]
+            diverged = any(tr.status == DIVERGED for tr in runs)
+        elif rb.discrete_plant:
             devs, diverged = _stepped_norms(rb, X0, max(1, round(T / rb.period)))
         else:
             runs = simulate_fast_hold(rb.model, ctrl, X0, t_final=T, hold=hold)
