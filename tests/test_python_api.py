@@ -246,16 +246,17 @@ def test_simulation_settings_reach_the_artifact_and_verify():
 
 def test_import_synth_stays_light_and_exports_the_python_api():
     """``import synth`` loads neither numpy nor python-control; the names of the object-first API are
-    there; ``synth.verify`` calls even when its module was imported first (the package attribute
-    is then the module)."""
+    there; ``synth.verify`` and ``synth.simulate`` call even when their module was imported first
+    (the package attribute is then the module: verify imports the simulator's package)."""
     code = ("import sys, synth; heavy = sorted(m for m in sys.modules if m.split('.')[0] in "
             "('numpy', 'scipy', 'control', 'cvxpy')); print(heavy); "
             "from synth.verify import verify_artifact; import numpy as np; "
             "d = synth.lqr(synth.LinearModel([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]]), "
             "synth.QuadraticCost.from_weights(np.eye(2), [[1.0]], n=2, m=1)); "
-            "print(all(c.passed for c in synth.verify(d)))")
+            "print(all(c.passed for c in synth.verify(d))); "
+            "print(synth.simulate(d.model, d.controller, [1.0, 0.0], t_final=20.0).status)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
-    assert out[:2] == ["[]", "True"]
+    assert out[:3] == ["[]", "True", "converged"]
     for name in ("SwitchedModel", "NetworkModel", "Member", "network_model", "network_h2", "SearchOptions", "verify",
                  "write", "to_artifact"):
         assert name in synth.__all__ and callable(getattr(synth, name)), name

@@ -23,6 +23,10 @@ the interconnection from plain arguments.  The simulator knows nothing of how th
 designed.
 """
 
+import sys
+import types
+from typing import Any
+
 from synth.simulate.discrete import simulate_discrete
 from synth.simulate.events import DIVERGENCE_BOUND
 from synth.simulate.fast_hold import FAST_HOLD_MAX_VALUES, simulate_fast_hold
@@ -57,3 +61,16 @@ __all__ = [
     "simulate_discrete",
     "simulate_fast_hold",
 ]
+
+
+class _CallableModule(types.ModuleType):
+    """This package calls as its function :func:`simulate` does.  ``synth.simulate`` is the function
+    (``synth.__getattr__``), but Python makes a package's attribute its subpackage once that is
+    imported (by ``synth.verify``, say): ``synth.simulate(...)`` then still runs :func:`simulate`,
+    as ``synth.verify(...)`` does (:mod:`synth.verify`)."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Trajectory:
+        return simulate(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
