@@ -6,7 +6,8 @@ and exits 0 when all pass, 1 otherwise.  :func:`verify` does the same for a desi
 Python: its artifact is built in memory (:func:`synth.artifact.to_artifact`, no file) and
 checked by the same code.  The rows of each method come from its
 module (:meth:`synth.methods.base.Method.verify`); the rows they share are in
-:mod:`synth.checks.simulation`, :mod:`synth.checks.lmi` and :mod:`synth.checks.switched`.
+:mod:`synth.checks.simulation` and :mod:`synth.checks.switched`, the certificates' own in
+:mod:`synth.certificates`.
 """
 
 from __future__ import annotations

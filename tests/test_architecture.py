@@ -31,6 +31,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("plants", "network"),
     ("controllers",),
     ("problems",),
+    ("certificates",),
     ("simulate",),
     ("synthesis",),
     ("analysis",),

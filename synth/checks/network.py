@@ -28,7 +28,8 @@ import numpy as np
 import scipy.linalg
 
 from synth import tolerances
-from synth.checks.lmi import lmi_rows
+from synth.certificates.lyapunov_metzler import lmi_rows
+from synth.certificates.riccati import single_mode_solution
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.checks.switched import evaluation_rows
@@ -501,8 +502,6 @@ def _layout_row(art: dict, net: NetworkModel) -> Check:
 def _per_mode_row(costs: dict, net: NetworkModel) -> Check:
     """``costs.per_mode``: each member served for ever, its sampled LQR cost from xi0 (none without a
     stabilizing solution: the others' held inputs stay)."""
-    from synth.synthesis.lm_h2 import single_mode_solution
-
     again = []
     for i in range(net.modes):
         with np.errstate(all="ignore"):

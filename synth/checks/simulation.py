@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from synth import tolerances
+from synth.certificates.riccati import stability_row
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.linear import SwitchedModel, as_matrix
@@ -98,15 +99,9 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
 
 
 def stability_check(rb: Rebuilt) -> Check:
-    """Every closed-loop eigenvalue of a single-gain design is inside the stability region."""
-    with np.errstate(all="ignore"):
-        M = rb.design_model.A - rb.design_model.B @ rb.controller.K
-        cl = np.linalg.eigvals(M) if np.all(np.isfinite(M)) else np.array([np.inf])
-    if rb.period is not None:
-        v = float(np.max(np.abs(cl)))
-        return Check("closed loop stable: max |z|", v, "< 1", v < 1.0)
-    v = float(np.max(cl.real))
-    return Check("closed loop stable: max Re(s)", v, "< 0", v < 0.0)
+    """Every closed-loop eigenvalue of a single-gain design is inside the stability region
+    (:func:`synth.certificates.riccati.stability_row` on the design model)."""
+    return stability_row(rb.design_model, rb.controller.K)
 
 
 def response_rows(rb: Rebuilt, input_units: tuple[str, ...] = ()) -> list[Check]:

@@ -9,7 +9,13 @@ import dataclasses
 import numpy as np
 
 from synth import tolerances
-from synth.checks.lmi import lmi_rows
+from synth.certificates.lyapunov_metzler import (
+    LyapunovMetzlerCertificate,
+    cyclic_metzler,
+    design_margin_rate,
+    plant_matrices,
+)
+from synth.certificates.riccati import single_mode_solutions
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
 from synth.checks.simulation import MAX_SIMULATED_SAMPLES, discretization_checks
@@ -18,7 +24,6 @@ from synth.errors import ArgumentError, SolverError
 from synth.linear import SwitchedModel, as_matrix, discounted
 from synth.problems import coupled_riccati as crmod
 from synth.problems import riccati_blocks
-from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost
 from synth.simulate import (
     CONVERGED,
@@ -91,7 +96,6 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
         rb = dataclasses.replace(rb, model=discounted(rb.model, beta), design_model=discounted(rb.design_model, beta))
     rows = discretization_checks(rb, cont)
     ctrl = rb.controller
-    Pi = as_matrix(art["controller"]["metzler"], "controller.metzler", shape=(ctrl.n_modes, ctrl.n_modes))
     if rb.period is not None:
         factors = [(np.asarray(o["Ed"], float), np.asarray(o["Fd"], float))
                    for o in art["discretization"]["outputs"]]
@@ -99,12 +103,10 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
         factors = [(np.asarray(o["E"], float), np.asarray(o["F"], float)) for o in art["design"]["outputs"]]
     discrete = rb.period is not None
     design_costs = list(rb.sampled_costs) if discrete else cont
-    singles = _single_modes(rb.design_model, design_costs)
+    singles = single_mode_solutions(rb.design_model, design_costs)
     margin = _margin(rb.design_model, singles)
-    A, B = _plant_matrices(rb.design_model)
-    lmi = check_lm_h2_lmi(A, B, factors, ctrl.gains, ctrl.lyapunov, Pi, discrete=discrete, margin=margin)
-    rows += lmi_rows(lmi)
-    rows += closed_loop_rows(own)
+    # the certificate re-checks itself: its inequalities on the (scaled) design model, its loops on the own
+    rows += certificate_of(own).recheck(rb.design_model, factors, margin=margin, loop_model=own.design_model)
 
     x0 = rb.x0 - rb.x_eq
     with np.errstate(all="ignore"):
@@ -255,60 +257,38 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     return rows
 
 
-def _single_modes(model, costs) -> list:
-    """``(P, K)`` of each mode's single-mode H2 problem, ``None`` without a stabilizing solution (each
-    mode with its own plant when switched)."""
-    from synth.synthesis.lm_h2 import single_mode_solutions
-
-    return single_mode_solutions(model, costs)
-
-
 def _margin(model, singles) -> float:
     """The design's margin ``delta``, from the single-mode designs of the artifact's own model and costs
-    (:func:`synth.synthesis.lm_h2.design_margin_rate`)."""
-    from synth.synthesis.lm_h2 import design_margin_rate
-
+    (:func:`synth.certificates.lyapunov_metzler.design_margin_rate`)."""
     return tolerances.LM_MARGIN * design_margin_rate(model, singles)
 
 
-def _plant_matrices(model) -> tuple:
-    from synth.synthesis.lm_h2 import plant_matrices
+def certificate_of(rb: Rebuilt) -> LyapunovMetzlerCertificate:
+    """The artifact's Lyapunov-Metzler certificate: its ``certificates`` entry read back with the
+    controller's gains, Lyapunov matrices and ``controller.metzler``.
 
-    return plant_matrices(model)
+    Raises
+    ------
+    ArgumentError
+        Naming the artifact's key (``controller.metzler``, ``certificates.stable_alone``) on bad content
+        (``synth verify`` reports it as a failing row).
+    """
+    ctrl = rb.controller
+    Pi = as_matrix(rb.art["controller"]["metzler"], "controller.metzler", shape=(ctrl.n_modes, ctrl.n_modes))
+    try:
+        return LyapunovMetzlerCertificate.from_json(rb.art.get("certificates") or {}, gains=ctrl.gains,
+                                                    lyapunov=ctrl.lyapunov, metzler=Pi,
+                                                    discrete=rb.period is not None)
+    except ArgumentError as exc:
+        raise ArgumentError(exc.detail, argument=f"certificates.{exc.argument}") from None
 
 
 def closed_loop_rows(rb: Rebuilt) -> list[Check]:
     """Each mode's gain alone on its own plant: the stored spectral radius (discrete) or abscissa
-    (continuous) and ``stable_alone`` against the eigenvalues of ``A_i - B_i K_i`` again.  Artifacts
-    written before these certificates have no row."""
-    from synth.synthesis.lm_h2 import mode_closed_loops, stable_alone
-
-    cert = rb.art.get("certificates") or {}
-    discrete = rb.period is not None
-    key, what = (("closed_loop_spectral_radius", "spectral radius") if discrete else
-                 ("closed_loop_spectral_abscissa", "spectral abscissa"))
-    stored = cert.get(key)
-    if stored is None:
-        return []
-    again = mode_closed_loops(rb.design_model, rb.controller.gains)
-    alone = cert.get("stable_alone") or []
-    eq = "(75)" if discrete else "(54)"
-    rows = []
-    plant = "Ad_{i} - Bd_{i} K_{i}" if discrete else "A_{i} - B_{i} K_{i}"
-    for i, v in enumerate(again):
-        ok_alone = stable_alone(v, discrete=discrete)
-        s_v = stored[i] if i < len(stored) else None
-        s_alone = alone[i] if i < len(alone) else None
-        rel = (abs(s_v - v) / max(1.0, abs(v)) if isinstance(s_v, (int, float)) and np.isfinite(v) else np.inf)
-        ok = rel <= tolerances.CLOSED_LOOP_EIGENVALUES and s_alone is ok_alone and len(stored) == len(again)
-        rows.append(Check(f"mode {i + 1} alone: closed-loop {what} as stored, "
-                          f"{'stable' if ok_alone else 'unstable'} [K_{i + 1} of {eq}]",
-                          float(v) if np.isfinite(v) else str(v),
-                          f"= stored {s_v} (to {tolerances.CLOSED_LOOP_EIGENVALUES:g})", ok,
-                          f"{'max |z|' if discrete else 'max Re s'} of the eigenvalues of {plant.format(i=i + 1)}; "
-                          f"stored stable_alone = {s_alone}"
-                          + ("" if ok_alone else "; the switching rule, not the gain, stabilizes it")))
-    return rows
+    (continuous) and ``stable_alone`` against the eigenvalues of ``A_i - B_i K_i`` again
+    (:meth:`~synth.certificates.lyapunov_metzler.LyapunovMetzlerCertificate.closed_loop_rows`).
+    Artifacts written before these certificates have no row."""
+    return certificate_of(rb).closed_loop_rows(rb.design_model)
 
 
 def _per_mode_row(per_mode: list, singles: list, x0: np.ndarray) -> Check:
@@ -377,7 +357,7 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
     what, pts = found
     rows: list[Check] = []
     discrete = rb.period is not None
-    A, B = _plant_matrices(rb.design_model)
+    A, B = plant_matrices(rb.design_model)
     try:
         prob = riccati_blocks.riccati_problem(A, B, [f[0] for f in factors],
                                              [f[1] for f in factors], modes=len(factors), discrete=discrete,
@@ -478,8 +458,6 @@ def _round_robin_order(art: dict) -> np.ndarray | None:
     (``extra.chosen``), else ``None``."""
     if (art.get("extra") or {}).get("chosen") != "round robin order":
         return None
-    from synth.synthesis.network_h2 import cyclic_metzler
-
     sched = ((art.get("network") or {}).get("round_robin") or {}).get("schedule")
     N = len(np.asarray(art["controller"]["metzler"]))
     if not sched or sorted(sched) != list(range(N)):  # 0-based member indices, one slot each
@@ -501,7 +479,7 @@ def _absurd(ctrl) -> str:
 
 def _closed_loop_eigs(rb: Rebuilt) -> np.ndarray:
     """Eigenvalues of every mode's closed loop ``A_i - B_i K_i`` (each on its own plant when switched)."""
-    A, B = _plant_matrices(rb.design_model)
+    A, B = plant_matrices(rb.design_model)
     N = len(rb.controller.gains)
     As = A if isinstance(A, list) else [A] * N
     Bs = B if isinstance(B, list) else [B] * N
@@ -579,7 +557,7 @@ def _stepped_norms(rb: Rebuilt, X0: np.ndarray, steps: int) -> tuple[list[np.nda
     """``||x[k]||`` of the discrete switched loop ``x[k+1] = (A_s - B_s K_s) x[k]``, ``s = argmin_i
     x[k]'P_i x[k]``, from every row of ``X0`` at once, and whether one left the divergence bound."""
     ctrl = rb.controller
-    A, B = _plant_matrices(rb.design_model)
+    A, B = plant_matrices(rb.design_model)
     N = ctrl.n_modes
     As = np.stack(A if isinstance(A, list) else [A] * N)
     Bs = np.stack(B if isinstance(B, list) else [B] * N)

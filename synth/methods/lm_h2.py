@@ -236,18 +236,8 @@ class LMH2(SwitchingPlots, Method):
         if design.controller is not None:
             # the argmin rule or the budgeted rule with memory (controller.rule), as the controller writes itself
             ctrl = {**design.controller.to_json(), "metzler": mat(design.metzler), "law": "u = u_eq - K (x - x_eq)"}
-            chk = design.check
-            certificates = {
-                "lmi_min_eig": list(chk.lmi_min_eig), "lmi_margin": list(chk.lmi_margin),
-                "lyapunov_min_eig": list(chk.lyapunov_min_eig), "passed": bool(chk.passed),
-                "objective_mode": design.objective_mode, "objective_value": design.objective_value,
-                "S": [mat(S) for S in design.S], "Y": [mat(Y) for Y in design.Y],
-                "margin": design.margin, "margin_rate": design.margin_rate, "evaluator": design.best_evaluator,
-                "cross_check": cross_check_entry(design.cross_check),
-                # each mode's gain alone on its own plant: a switched loop may be stable with none stable alone
-                closed_loop_key(design.sampled): [float(v) for v in design.closed_loop],
-                "stable_alone": [bool(v) for v in design.stable_alone],
-            }
+            # the certificate writes itself; a cross-check not run is said so in the spec's terms
+            certificates = {**design.certificate.to_json(), "cross_check": cross_check_entry(design.cross_check)}
             extra.update(objective_mode=design.objective_mode, best_status=design.best_status,
                          best_refined=design.best_refined)
         extra["total_time_s"] = design.total_time
@@ -326,13 +316,6 @@ class LMH2(SwitchingPlots, Method):
                                 title=f"{name}: switched vs single-mode H2 ({where})")
         return [f"  {label}: cost {tr.cost:.6g}, {tr.status}" for label, tr in trs.items()]
 
-
-
-def closed_loop_key(discrete: bool) -> str:
-    """The certificate of each mode's closed loop alone: ``closed_loop_spectral_radius`` (max |z| of
-    ``Ad_i - Bd_i K_i``) on a discrete-time design model, ``closed_loop_spectral_abscissa`` (max Re s of
-    ``A_i - B_i K_i``) on a continuous-time one."""
-    return "closed_loop_spectral_radius" if discrete else "closed_loop_spectral_abscissa"
 
 
 def closed_loop_lines(certificates: dict[str, Any]) -> list[str]:

@@ -82,23 +82,20 @@ class LQR(RegionSweep, Method):
             costs={"guaranteed": g, **({"per_mode": [g]} if g is not None else {})},
             design={"Q": mat(c.Q), "R": mat(c.R), "N": mat(c.N),
                     **({"discount": design.discount} if design.discount != 1.0 else {})},
-            certificates={"riccati_residual": design.riccati_residual,
-                          "closed_loop_eigenvalues": design.closed_loop_eigenvalues},
+            certificates=design.certificate.to_json(),
             outputs=sampled_outputs([design.cost]) if design.sampled else None,
         )
 
     def verify(self, rb, *, jobs):
-        from synth import tolerances
+        from synth.certificates.riccati import RiccatiCertificate
         from synth.checks.rows import Check, stored_matches
         from synth.checks.simulation import (
             discretization_checks,
             response_rows,
             simulation_checks,
-            stability_check,
         )
-        from synth.linear import as_matrix, discounted
-        from synth.sampling import QuadraticCost, scaled_eigvalsh
-        from synth.synthesis.lqr import lqr_gain, riccati_residual
+        from synth.linear import as_matrix
+        from synth.sampling import QuadraticCost
 
         art = rb.art
         d = art["design"]
@@ -114,32 +111,14 @@ class LQR(RegionSweep, Method):
         if beta != 1.0 and rb.period is None:
             raise SpecError("expected a discrete-time design for a discount factor but found a continuous one",
                             key="design.discount")
-        scaled = discounted(rb.design_model, beta)
-        res = riccati_residual(scaled, cost, P)
-        stored = art["certificates"].get("riccati_residual")
-        agrees = isinstance(stored, (int, float)) and abs(stored - res) <= tolerances.RICCATI_RESIDUAL
-        rows.append(Check("Riccati residual", res, f"<= {tolerances.RICCATI_RESIDUAL:.3g}",
-                          res <= tolerances.RICCATI_RESIDUAL and agrees,
-                          ("discrete ARE" if rb.period is not None else "continuous ARE (C.4)")
-                          + f"; stored {stored if stored is None else f'{stored:.3g}'}"
-                          + ("" if agrees else " does not match the recomputed residual")))
-        # the stabilizing Riccati solution is positive semidefinite (definite when the cost observes
-        # every mode); stability itself is checked on the closed-loop eigenvalues below
-        lam, s = scaled_eigvalsh(P)
-        rows.append(Check("P >= 0 (min eigenvalue)", float(lam.min() * s),
-                          f">= -{tolerances.PSD_RANK:g} * max eigenvalue",
-                          lam.min() >= -tolerances.PSD_RANK * abs(lam).max(),
-                          f"largest eigenvalue {lam.max() * s:.4g}"))
-        Kopt = lqr_gain(scaled, cost, P)
-        rel = np.linalg.norm(K - Kopt) / max(np.linalg.norm(Kopt), 1e-300)
-        rows.append(Check("K = optimal gain of P", rel, "<= 1e-08", rel <= 1e-8,
-                          ("K = (R + B'PB)^-1 (B'PA + N')" if rb.period is not None else "K = R^-1 (B'P + N')")
-                          + (f"; with sqrt(beta) A, sqrt(beta) B, beta = {beta:g} (discounted)"
-                             if beta != 1.0 else "")))
-        rows.append(stability_check(rb))
-        rows.append(stored_matches("stored closed-loop eigenvalues = recomputed",
-                                   art["certificates"].get("closed_loop_eigenvalues"),
-                                   np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ K), rtol=1e-8))
+        try:
+            cert = RiccatiCertificate.from_json(art["certificates"], P=P, K=K, discrete=rb.period is not None,
+                                                discount=beta)
+        except ArgumentError as exc:
+            # named as the artifact's key; synth verify reports it as a failing row
+            raise ArgumentError(exc.detail, argument=f"certificates.{exc.argument}") from None
+        # the certificate's rows: Riccati residual, P >= 0, K optimal, the closed loop stable, its eigenvalues
+        rows += cert.recheck(rb.design_model, cost)
         costs = art.get("costs") or {}
         if art.get("x0") is not None:
             x0 = np.asarray(art["x0"], float) - rb.x_eq

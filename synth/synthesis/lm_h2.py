@@ -29,22 +29,29 @@ from __future__ import annotations
 import builtins
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.linalg
 
 from synth import tolerances
+from synth.certificates.lyapunov_metzler import (
+    LyapunovMetzlerCertificate,
+    design_margin_rate,
+    mode_closed_loops,
+    plant_matrices,
+)
+from synth.certificates.riccati import open_loop_solution as open_loop_solution
+from synth.certificates.riccati import single_mode_solution, single_mode_solutions, stable_alone
 from synth.controllers.state_feedback import BudgetedSwitchedFeedback, SwitchedStateFeedback
 from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel, SwitchedModel, as_model, discounted, sym
 from synth.problems import coupled_riccati as crmod
 from synth.problems import lyapunov_metzler as lmp
-from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, closed_loop_rate, margin_rate
+from synth.problems.lmi_check import LMICheck, check_lm_h2_lmi, closed_loop_rate
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
 from synth.synthesis import search as searchmod
-from synth.synthesis.lqr import check_discount, solve_riccati
+from synth.synthesis.lqr import check_discount
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
@@ -128,6 +135,11 @@ class SwitchedH2Design(Design):
     given_metzler : ndarray or None
         The Metzler matrix given to :func:`lm_h2` (``metzler=``), kept when it is infeasible;
         ``None`` when a grid or a search chose it.
+    certificate : LyapunovMetzlerCertificate or None
+        What the design certifies (:mod:`synth.certificates.lyapunov_metzler`; ``None`` when
+        infeasible): it writes the artifact's ``certificates`` entry and re-checks itself against a
+        model and its cost factors.  It keeps the argmin law's ``P_i``, ``K_i`` whatever rule the
+        controller runs them under.
     """
 
     costs: tuple[QuadraticCost, ...]
@@ -156,11 +168,24 @@ class SwitchedH2Design(Design):
     discount: float = 1.0
     outputs: tuple[tuple[np.ndarray, np.ndarray], ...] = ()
     given_metzler: np.ndarray | None = None
+    certificate: LyapunovMetzlerCertificate | None = None
 
     @property
     def stable_alone(self) -> tuple[bool, ...]:
         """Per mode: its gain alone stabilizes its plant (``closed_loop`` inside the stability region)."""
         return tuple(stable_alone(v, discrete=self.sampled) for v in self.closed_loop)
+
+
+
+def _certificate(d: SwitchedH2Design, law: SwitchedStateFeedback) -> LyapunovMetzlerCertificate:
+    """The certificate of a feasible design ``d`` whose argmin law (its ``P_i``, ``K_i``) is ``law``."""
+    chk = d.check
+    return LyapunovMetzlerCertificate(
+        gains=law.gains, lyapunov=law.lyapunov, metzler=d.metzler, discrete=d.sampled, margin=d.margin,
+        margin_rate=d.margin_rate, lmi_min_eig=chk.lmi_min_eig, lmi_margin=chk.lmi_margin,
+        lyapunov_min_eig=chk.lyapunov_min_eig, passed=chk.passed, closed_loop=d.closed_loop,
+        stable_alone=d.stable_alone, objective_mode=d.objective_mode, objective_value=d.objective_value,
+        S=d.S, Y=d.Y, evaluator=d.best_evaluator, cross_check=d.cross_check)
 
 
 def lm_h2(
@@ -395,12 +420,13 @@ def lm_h2(
         return SwitchedH2Design(status=INFEASIBLE, controller=None, metzler=None,
                                 solver_path=solver_path, total_time=time.perf_counter() - t_start, **common)
     loops = mode_closed_loops(design_model, final["controller"].gains)
+    law = final["controller"]
     if hysteresis is not None:
-        c = final["controller"]
-        final["controller"] = BudgetedSwitchedFeedback(c.gains, c.lyapunov, common["factors"],
+        final["controller"] = BudgetedSwitchedFeedback(law.gains, law.lyapunov, common["factors"],
                                                        hysteresis=float(hysteresis))
-    return SwitchedH2Design(status=OPTIMAL, solver_path=solver_path, total_time=time.perf_counter() - t_start,
-                            closed_loop=loops, **final, **common)
+    d = SwitchedH2Design(status=OPTIMAL, solver_path=solver_path, total_time=time.perf_counter() - t_start,
+                         closed_loop=loops, **final, **common)
+    return replace(d, certificate=_certificate(d, law))
 
 
 @dataclass(frozen=True, eq=False)
@@ -510,54 +536,6 @@ def _outputs(model: LinearModel | SwitchedModel, outputs) -> list:
     return outputs
 
 
-def plant_matrices(model: LinearModel | SwitchedModel) -> tuple:
-    """``(A, B)`` as :func:`synth.problems.lyapunov_metzler.lm_data` takes them: one common pair for a
-    :class:`~synth.linear.LinearModel`, the lists ``[A_i]``, ``[B_i]`` for a switched model."""
-    if isinstance(model, SwitchedModel):
-        return list(model.A), list(model.B)
-    return model.A, model.B
-
-
-def single_mode_solutions(model: LinearModel | SwitchedModel, costs: Sequence[QuadraticCost]) -> list:
-    """``(P_i, K_i)`` of each mode's single-mode H2 problem on ``model`` (its design model), or ``None``.
-
-    A common plant: :func:`single_mode_solution` for each cost.  A switched plant: mode ``i``
-    with its own ``(A_i, B_i)``; without input (``m = 0``) a mode alone is its open loop,
-    whose cost is the Lyapunov solution when ``A_i`` is stable (``K_i`` the empty ``(0, n)``
-    gain) and ``None`` otherwise.
-    """
-    if isinstance(model, LinearModel):
-        return [single_mode_solution(model, c) for c in costs]
-    if model.m:
-        return [single_mode_solution(model.mode(i), c) for i, c in enumerate(costs)]
-    return [open_loop_solution(model.A[i], c.Q, discrete=model.is_discrete) for i, c in enumerate(costs)]
-
-
-def open_loop_solution(A: np.ndarray, Q: np.ndarray, *, discrete: bool) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(P, K)`` of a mode without input: ``P = A'PA + Q`` (discrete) or ``A'P + PA + Q = 0``
-    (continuous) when ``A`` is stable, ``K`` the ``(0, n)`` gain; ``None`` when it is not stable
-    (no finite cost from every ``x0``)."""
-    A = np.asarray(A, float)
-    n = A.shape[0]
-    with np.errstate(all="ignore"):
-        try:
-            ev = np.linalg.eigvals(A)
-        except np.linalg.LinAlgError:
-            return None
-        if not stable_alone(float(np.abs(ev).max()) if discrete else float(ev.real.max()), discrete=discrete):
-            return None
-        try:
-            if discrete:
-                P = scipy.linalg.solve_discrete_lyapunov(A.T, np.asarray(Q, float))
-            else:
-                P = scipy.linalg.solve_continuous_lyapunov(A.T, -np.asarray(Q, float))
-        except (np.linalg.LinAlgError, ValueError):
-            return None
-    if not np.all(np.isfinite(P)):
-        return None
-    return 0.5 * (P + P.T), np.zeros((0, n))
-
-
 def _output_cost(E: np.ndarray, F: np.ndarray, i: int) -> QuadraticCost:
     """``QuadraticCost.from_output`` of output ``i``, its errors naming ``outputs[i].E`` / ``.F``."""
     try:
@@ -606,64 +584,6 @@ def check_period_resolves(loops: Sequence[tuple[np.ndarray, np.ndarray, np.ndarr
             f"{tolerances.LM_STEP_RESOLUTION:g} the strict LMIs can resolve in double precision; use a "
             f"period of at least {shortest:.2g} s (this plant's closed loop), or design in continuous time",
             argument="period")
-
-
-def design_margin_rate(model: LinearModel | SwitchedModel, singles: Sequence) -> float:
-    """The closed-loop rate of the margin (:func:`synth.problems.lmi_check.margin_rate`) on the design
-    model, from the single-mode solutions ``singles`` (``(P, K)`` or ``None`` per mode).
-
-    A switched plant: each single-mode gain on its own mode's plant
-    (:func:`synth.problems.lmi_check.closed_loop_rate` per mode), the slowest of them, clipped
-    to ``[LM_RATE_FLOOR, 1] * scale`` with ``scale = 1`` (discrete) or ``max(1, max_i ||A_i||_2)``
-    (continuous), as :func:`~synth.problems.lmi_check.margin_rate` does for one plant.  When no
-    mode is stable alone (a plant stabilized by the switching rule alone), ``scale``.
-    """
-    gains = [None if s is None else s[1] for s in singles]
-    discrete = model.is_discrete
-    if isinstance(model, LinearModel):
-        return margin_rate(model.A, model.B, gains, discrete=discrete)
-    with np.errstate(all="ignore"):
-        norms = [float(np.linalg.norm(A, 2)) if np.all(np.isfinite(A)) else float("inf") for A in model.A]
-    scale = 1.0 if discrete else max(1.0, *norms)
-    rates = [closed_loop_rate(A, B, [K], discrete=discrete) for A, B, K in zip(model.A, model.B, gains)
-             if K is not None]
-    rates = [r for r in rates if r is not None]
-    if not rates:
-        return scale
-    return float(min(scale, max(min(rates), tolerances.LM_RATE_FLOOR * scale)))
-
-
-def mode_closed_loops(model: LinearModel | SwitchedModel, gains: Sequence[np.ndarray]) -> tuple[float, ...]:
-    """Per mode, the closed loop of gain ``K_i`` alone on mode ``i``'s plant: the spectral radius
-    ``max |eig(A_i - B_i K_i)|`` on a discrete-time model, the spectral abscissa
-    ``max Re eig(A_i - B_i K_i)`` on a continuous-time one (``inf`` where not computable).
-
-    A switched loop may be stable with every mode unstable alone (the switching rule stabilizes
-    it); :func:`stable_alone` says which are.
-    """
-    A, B = plant_matrices(model)
-    N = len(gains)
-    As = A if isinstance(A, list) else [A] * N
-    Bs = B if isinstance(B, list) else [B] * N
-    out = []
-    for Ai, Bi, K in zip(As, Bs, gains):
-        with np.errstate(all="ignore"):
-            M = np.asarray(Ai, float) - np.asarray(Bi, float) @ np.asarray(K, float)
-            try:
-                ev = np.linalg.eigvals(M) if np.all(np.isfinite(M)) else None
-            except np.linalg.LinAlgError:
-                ev = None
-        if ev is None:
-            out.append(float("inf"))
-        else:
-            out.append(float(np.abs(ev).max()) if model.is_discrete else float(ev.real.max()))
-    return tuple(out)
-
-
-def stable_alone(value: float, *, discrete: bool) -> bool:
-    """Whether a figure of :func:`mode_closed_loops` is inside the stability region
-    (spectral radius ``< 1``, spectral abscissa ``< 0``)."""
-    return bool(np.isfinite(value) and (value < 1.0 if discrete else value < 0.0))
 
 
 def _grid_candidates(res: gridmod.GridResult) -> list[gridmod.PointEvaluation]:
@@ -800,31 +720,3 @@ def single_mode_riccati(model: LinearModel, cost: QuadraticCost) -> np.ndarray |
     return None if sol is None else sol[0]
 
 
-def single_mode_solution(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(P, K)`` of the single-mode H2 (LQR) problem, or ``None`` without a stabilizing solution.
-
-    :func:`synth.synthesis.lqr.solve_riccati`; when it refuses the plant (its controllability
-    test is a rank decision in the given coordinates, which a plant scaled over several decades
-    fails while being stabilizable), scipy's Riccati solver directly, accepted only if the gain
-    it gives stabilizes the plant.
-    """
-    try:
-        return solve_riccati(model, cost)
-    except (ArgumentError, SolverError):
-        pass
-    solver = scipy.linalg.solve_discrete_are if model.is_discrete else scipy.linalg.solve_continuous_are
-    try:
-        with np.errstate(all="ignore"):
-            P = solver(model.A, model.B, cost.Q, cost.R, s=cost.N)
-            P = 0.5 * (P + P.T)
-            if model.is_discrete:
-                K = np.linalg.solve(cost.R + model.B.T @ P @ model.B, model.B.T @ P @ model.A + cost.N.T)
-            else:
-                K = np.linalg.solve(cost.R, model.B.T @ P + cost.N.T)
-            ev = np.linalg.eigvals(model.A - model.B @ K)
-    except (np.linalg.LinAlgError, ValueError):
-        return None
-    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(K))):
-        return None
-    stable = np.abs(ev).max() < 1.0 if model.is_discrete else ev.real.max() < 0.0
-    return (P, K) if stable else None

@@ -67,6 +67,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from synth import tolerances
+from synth.certificates.lyapunov_metzler import cyclic_metzler
+from synth.certificates.riccati import single_mode_solution
 from synth.controllers.network import NetworkCoordinator
 from synth.errors import ArgumentError, SolverError
 from synth.linear import LinearModel, sym
@@ -78,7 +80,7 @@ from synth.sampling import discretize
 from synth.synthesis import grid as gridmod
 from synth.synthesis import schedules as sc
 from synth.synthesis import search as searchmod
-from synth.synthesis.lm_h2 import check_period_resolves, single_mode_solution
+from synth.synthesis.lm_h2 import check_period_resolves
 from synth.synthesis.metzler import metzler_grid
 from synth.synthesis.result import INFEASIBLE, OPTIMAL, Design
 
@@ -641,21 +643,6 @@ def network_h2(
     radius = tuple(float(np.abs(np.linalg.eigvals(net.A[i] - net.B[i] @ ctrl.gains[i])).max()) for i in range(N))
     return NetworkH2Design(status=OPTIMAL, controller=ctrl, mode_radius=radius, simulated=simulated,
                            solver_path=solver_path, total_time=time.perf_counter() - t_start, **final, **common)
-
-
-def cyclic_metzler(order, members: int) -> np.ndarray | None:
-    """The cyclic permutation ``Pi`` of a cyclic order: ``pi_gh = 1`` for ``g`` the member served after ``h``
-    (``None`` for no order).  At this ``Pi`` the coupled Riccati equations of the design are the periodic
-    Riccati equations of the order (module docstring)."""
-    if order is None:
-        return None
-    o = [int(i) for i in order]
-    if sorted(o) != list(range(members)):
-        raise ArgumentError(f"expected an order of the {members} members but found {o}", argument="order")
-    Pi = np.zeros((members, members))
-    for ph, h in enumerate(o):
-        Pi[o[(ph + 1) % members], h] = 1.0
-    return Pi
 
 
 def _order_gains(rr: sc.ScheduleSearch, members: int) -> tuple[np.ndarray, ...] | None:
