@@ -205,6 +205,39 @@ def test_no_private_name_crosses_a_module():
     assert not bad, "\n".join(bad)
 
 
+#: The synthesis modules the verification layer (``synth/checks/``) still imports, by module, and why.
+#: A certificate re-checks itself from :mod:`synth.certificates` (numpy only); what is left are the
+#: network's references: the round robin, the periodic schedules, the relaxed DP bound and the
+#: rollout (:mod:`synth.synthesis.schedules`, :func:`synth.synthesis.network_h2.network_references`,
+#: the margin rate of the round robin), which verify re-derives and compares with the stored figures.
+#: They are comparisons, not certificates: a bug there would show as a disagreement with the design's
+#: own numbers, not as a certificate passing its own check.  Nothing else may creep in.
+CHECKS_IMPORT_FROM_SYNTHESIS = {
+    "synth.checks.network": {"synth.synthesis.network_h2", "synth.synthesis.schedules"},
+}
+
+
+def _imported_modules(mod: str, names: list[str]) -> list[str]:
+    """``from synth.synthesis import schedules as sc`` imports the module ``synth.synthesis.schedules``."""
+    base = PKG.joinpath(*mod.split(".")[1:])
+    subs = [f"{mod}.{n}" for n in names if (base / f"{n}.py").exists() or (base / n).is_dir()]
+    return subs or [mod]
+
+
+def test_checks_import_from_synthesis_only_the_network_references():
+    """``synth/checks/`` imports no synthesis module for certificates (they re-check themselves from
+    :mod:`synth.certificates`); the network's re-derived references are the pinned exception."""
+    found: dict[str, set[str]] = defaultdict(set)
+    for path in sorted((PKG / "checks").rglob("*.py")):
+        for mod, names, _ in imports(path):
+            for target in _imported_modules(mod, names):
+                if unit_of(target) == "synthesis":
+                    found[module_name(path)].add(target)
+    assert dict(found) == CHECKS_IMPORT_FROM_SYNTHESIS
+    # and the certificates' own unit is below synthesis (the layer test), so it never imports it
+    assert LEVEL["certificates"] < LEVEL["simulate"] < LEVEL["synthesis"] < LEVEL["checks"]
+
+
 def test_the_library_speaks_python():
     """Below the spec layer: no SpecError, no spec key (``design.``, ``plant.``), no CLI flag."""
     pattern = re.compile(r"SpecError|key=\"(design|plant|sampling|simulation|analysis)\.|\"--[a-z]")
