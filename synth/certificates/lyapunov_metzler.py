@@ -36,7 +36,7 @@ def mode_closed_loops(model: LinearModel | SwitchedModel, gains: Sequence[np.nda
     ``max Re eig(A_i - B_i K_i)`` on a continuous-time one (``inf`` where not computable).
 
     A switched loop may be stable with every mode unstable alone (the switching rule stabilizes
-    it); :func:`stable_alone` says which are.
+    it); :func:`synth.certificates.riccati.stable_alone` says which are.
     """
     A, B = plant_matrices(model)
     N = len(gains)

@@ -138,7 +138,7 @@ def solve_riccati(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, 
 def single_mode_solution(model: LinearModel, cost: QuadraticCost) -> tuple[np.ndarray, np.ndarray] | None:
     """``(P, K)`` of the single-mode H2 (LQR) problem, or ``None`` without a stabilizing solution.
 
-    :func:`synth.synthesis.lqr.solve_riccati`; when it refuses the plant (its controllability
+    :func:`solve_riccati`; when it refuses the plant (its controllability
     test is a rank decision in the given coordinates, which a plant scaled over several decades
     fails while being stabilizable), scipy's Riccati solver directly, accepted only if the gain
     it gives stabilizes the plant.
@@ -206,7 +206,7 @@ def open_loop_solution(A: np.ndarray, Q: np.ndarray, *, discrete: bool) -> tuple
 
 
 def stable_alone(value: float, *, discrete: bool) -> bool:
-    """Whether a figure of :func:`mode_closed_loops` is inside the stability region
+    """Whether a figure of :func:`synth.certificates.lyapunov_metzler.mode_closed_loops` is inside the stability region
     (spectral radius ``< 1``, spectral abscissa ``< 0``)."""
     return bool(np.isfinite(value) and (value < 1.0 if discrete else value < 0.0))
 

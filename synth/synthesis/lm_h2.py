@@ -176,7 +176,6 @@ class SwitchedH2Design(Design):
         return tuple(stable_alone(v, discrete=self.sampled) for v in self.closed_loop)
 
 
-
 def _certificate(d: SwitchedH2Design, law: SwitchedStateFeedback) -> LyapunovMetzlerCertificate:
     """The certificate of a feasible design ``d`` whose argmin law (its ``P_i``, ``K_i``) is ``law``."""
     chk = d.check
