@@ -19,13 +19,14 @@ from __future__ import annotations
 import datetime as dt
 import json
 import platform
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from synth import methods
+from synth.controllers import codec
 from synth.errors import ArgumentError, ArtifactError, DimensionError, SpecError
 from synth.jsonfile import jsonable, read_json, write_json
 from synth.linear import SwitchedModel
@@ -35,6 +36,11 @@ from synth.spec import SimulationSpec, parse_simulation
 from synth.synthesis.result import Design
 
 SCHEMA = "synth-artifact/1"
+#: The key of the additive revision within :data:`SCHEMA`.
+REVISION_KEY = "schema_revision"
+#: The revision synth writes: 2 added ``method_tag`` and ``controller.type``; an artifact without
+#: ``schema_revision`` is revision 1 (written before them), read through :data:`MIGRATIONS`.
+SCHEMA_REVISION = 2
 
 
 def _mat(M) -> list:
@@ -144,6 +150,7 @@ def _assemble(design: Design, *, name: str, plant: dict[str, Any], simulation: d
     A, B = (model.A[0], model.B[0]) if switched else (model.A, model.B)
     art: dict[str, Any] = {
         "schema": SCHEMA,
+        REVISION_KEY: SCHEMA_REVISION,
         "name": name,
         "method": design.method,
         # the registered method that wrote it: what synth verify, simulate and export dispatch on
@@ -336,14 +343,76 @@ def check_schema(art: dict[str, Any]) -> None:
                            f"({SCHEMA_FILE}): {exc}. Please report this (no file was written).") from None
 
 
-def load_artifact(path: str | Path) -> dict[str, Any]:
-    """Read an artifact and check it against the JSON Schema.
+def _revision_1_to_2(art: dict[str, Any]) -> dict[str, Any]:
+    """Revision 1 -> 2: the tags a revision-1 artifact lacks, inferred from its keys once, here:
+    ``method_tag`` (:func:`synth.methods.artifact_tag`) and ``controller.type``
+    (:func:`synth.controllers.codec.controller_type`; a law its method reads has none to infer).
+    A method no registered one has is refused as the reader would (naming ``method``); what else
+    cannot be inferred is left for the schema check to report, naming the key."""
+    out = dict(art)
+    if methods.TAG_KEY not in out and isinstance(out.get("method"), str):
+        out[methods.TAG_KEY] = methods.artifact_tag(out)
+    ctrl = out.get("controller")
+    if isinstance(ctrl, Mapping) and "type" not in ctrl:
+        try:
+            tag = codec.controller_type(ctrl)
+        except ArgumentError:
+            tag = None
+        if tag is not None:
+            out["controller"] = {"type": tag, **ctrl}
+    out[REVISION_KEY] = 2
+    return out
+
+
+#: The migration chain: revision k -> the function that turns a revision-k artifact into revision k + 1.
+MIGRATIONS: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {1: _revision_1_to_2}
+
+
+def schema_revision(art: Mapping[str, Any]) -> int:
+    """The revision of ``art`` within :data:`SCHEMA` (1 when it has no ``schema_revision``).
 
     Raises
     ------
     ArtifactError
-        If the file is unreadable, not JSON, of another ``schema``, or violates
-        the JSON Schema (``key`` is the offending key's JSON path).
+        Naming ``schema_revision`` when it is not one this synth reads (a newer revision, or not
+        an integer), with the revisions it reads.
+    """
+    rev = art.get(REVISION_KEY, 1)
+    known = range(1, SCHEMA_REVISION + 1)
+    if isinstance(rev, bool) or not isinstance(rev, int) or rev not in known:
+        newer = isinstance(rev, int) and not isinstance(rev, bool) and rev > SCHEMA_REVISION
+        which = " or ".join(map(str, known))
+        raise ArtifactError(f"expected {which} (the revisions of {SCHEMA} this synth reads) but found {rev!r:.40}"
+                            + ("; a newer synth wrote it" if newer else ""), key=REVISION_KEY)
+    return rev
+
+
+def migrate(art: dict[str, Any]) -> dict[str, Any]:
+    """``art`` at the current revision (:data:`SCHEMA_REVISION`): the one place where an artifact of an
+    earlier revision of :data:`SCHEMA` is read, through :data:`MIGRATIONS`, one step per revision.
+    A current artifact is returned as it is.
+
+    Raises
+    ------
+    ArtifactError
+        As :func:`schema_revision`.
+    """
+    rev = schema_revision(art)
+    while rev < SCHEMA_REVISION:
+        art = MIGRATIONS[rev](art)
+        rev += 1
+    return art
+
+
+def load_artifact(path: str | Path) -> dict[str, Any]:
+    """Read an artifact, bring it to the current revision (:func:`migrate`) and check it against
+    the JSON Schema.
+
+    Raises
+    ------
+    ArtifactError
+        If the file is unreadable, not JSON, of another ``schema`` or of a ``schema_revision`` this
+        synth does not read, or violates the JSON Schema (``key`` is the offending key's JSON path).
     """
     path = Path(path)
     if path.is_dir():
@@ -365,6 +434,7 @@ def load_artifact(path: str | Path) -> dict[str, Any]:
     if schema != SCHEMA:
         raise ArtifactError(f"expected schema {SCHEMA!r} but found {schema!r}", source=str(path), key="schema")
     try:
+        art = migrate(art)
         validate_artifact(art)
     except ArtifactError as exc:
         raise exc.located(str(path)) from None
@@ -424,5 +494,6 @@ def summary(art: dict[str, Any], path: str | Path | None = None) -> dict[str, An
     }
 
 
-__all__ = ["PYTHON_SOURCE", "SCHEMA", "SUMMARY_SCHEMA", "build_artifact", "check_schema", "jsonable",
-           "load_artifact", "summary", "to_artifact", "write", "write_artifact"]
+__all__ = ["MIGRATIONS", "PYTHON_SOURCE", "REVISION_KEY", "SCHEMA", "SCHEMA_REVISION", "SUMMARY_SCHEMA",
+           "build_artifact", "check_schema", "jsonable", "load_artifact", "migrate", "schema_revision", "summary",
+           "to_artifact", "write", "write_artifact"]

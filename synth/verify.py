@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from synth import methods
-from synth.artifact import check_schema, to_artifact
+from synth.artifact import check_schema, migrate, to_artifact
 from synth.checks.rebuild import Rebuilt, rebuild
 from synth.checks.rows import Check
 from synth.errors import ArgumentError, SolverError
@@ -61,7 +61,8 @@ def verify(design: Design | Mapping[str, Any], *, jobs: int | None = None, name:
     ----------
     design : Design or dict
         What a synthesis function returned (:func:`synth.lqr`, :func:`synth.lm_h2`, ...), or an
-        artifact dict (:func:`synth.artifact.load_artifact`).  A design becomes its artifact in
+        artifact dict (:func:`synth.artifact.load_artifact`; one of an earlier ``schema_revision`` is
+        migrated first, :func:`synth.artifact.migrate`).  A design becomes its artifact in
         memory (:func:`synth.artifact.to_artifact` with ``name``, ``plant``, ``simulation``),
         checked against the schema as a file would be, then verified from it alone.
     jobs : int, optional
@@ -82,7 +83,7 @@ def verify(design: Design | Mapping[str, Any], *, jobs: int | None = None, name:
         A malformed artifact dict, naming the key.
     """
     if isinstance(design, Mapping):
-        return verify_artifact(dict(design), jobs=jobs)
+        return verify_artifact(migrate(dict(design)), jobs=jobs)
     art = to_artifact(design, name=name, plant=plant, simulation=simulation)
     check_schema(art)
     return verify_artifact(art, jobs=jobs)
