@@ -14,8 +14,10 @@ the entry does not hold: the plant's size, the network's blocks, the sampled cos
 
 ``"pfl"`` and ``"sida-pbc"`` are laws of the Furuta pendulum that their method rebuilds from the
 plant and the gains.  An artifact written before the tag has none: :func:`controller_type`
-infers it from the keys, in this one place.  A controller type of one's own joins with
-:func:`register`.
+infers it from the keys, in this one place (called by the artifact's migration,
+:func:`synth.artifact.migrate`).  Each type carries the JSON Schema of its entry (``JSON_SCHEMA``),
+from which the artifact schema's ``controller`` part is generated (:mod:`synth.methods.schema`).
+A controller type of one's own joins with :func:`register`.
 """
 
 from __future__ import annotations
@@ -40,13 +42,16 @@ def register(cls: type) -> type:
     ``docs/architecture.md`` shows); usable as a class decorator.
 
     The type writes its entry (``to_json()``, with ``"type": TAG``) and reads it back
-    (``from_json(entry, **context)``, a classmethod).
+    (``from_json(entry, **context)``, a classmethod).  It may carry the JSON Schema of its entry
+    (``JSON_SCHEMA``, a dict, as the built-in types do): the schema generated from the registered
+    types (:func:`synth.methods.schema.generate`) then checks an entry of its tag against it; without
+    one, its entry is any object.
 
     Raises
     ------
     ArgumentError
-        If the type has no string ``TAG``, the tag is taken, or ``to_json`` / ``from_json`` is missing
-        (argument ``cls``).
+        If the type has no string ``TAG``, the tag is taken, ``to_json`` / ``from_json`` is missing, or
+        ``JSON_SCHEMA`` is not a dict (argument ``cls``).
     """
     tag = getattr(cls, "TAG", None)
     if not isinstance(tag, str) or not tag:
@@ -58,6 +63,10 @@ def register(cls: type) -> type:
     if missing:
         raise ArgumentError(f"expected a controller type with to_json and from_json, {cls.__name__} lacks "
                             f"{', '.join(missing)}", argument="cls")
+    fragment = getattr(cls, "JSON_SCHEMA", None)
+    if fragment is not None and not isinstance(fragment, dict):
+        raise ArgumentError(f"expected a JSON Schema (a dict) as {cls.__name__}.JSON_SCHEMA, found "
+                            f"{type(fragment).__name__}", argument="cls")
     CODECS[tag] = cls
     return cls
 

@@ -56,6 +56,19 @@ class NetworkCoordinator:
     """
 
     TAG: ClassVar[str] = "network-coordinator"
+    #: The JSON Schema of :meth:`to_json`'s entry (the artifact schema adds ``type``).
+    JSON_SCHEMA: ClassVar[dict[str, Any]] = {
+        "title": "the coordinator of several plants on one channel: member sigma(xi) = argmin_i xi' P_i xi is served",
+        "type": "object",
+        "required": ["gains", "lyapunov", "switching"],
+        "properties": {
+            "gains": {"description": "K_i (q x n_xi): the fresh input of member i when served, on the augmented "
+                                     "state xi", "$ref": "#/$defs/gains", "minItems": 2},
+            "lyapunov": {"description": "the Lyapunov matrices P_i (n_xi x n_xi)", "$ref": "#/$defs/matrices",
+                         "minItems": 2},
+            "switching": {"description": "the switching rule on the augmented state xi", "const": ARGMIN_XI},
+        },
+    }
 
     def __init__(self, gains: Sequence[np.ndarray], lyapunov: Sequence[np.ndarray],
                  states: Sequence[tuple[int, int]], inputs: Sequence[tuple[int, int]], *,

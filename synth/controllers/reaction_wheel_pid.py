@@ -192,6 +192,25 @@ class ReactionWheelPID:
 
     #: The artifact's ``controller.type`` of this law.
     TAG: ClassVar[str] = "pid"
+    #: The JSON Schema of :meth:`to_json`'s entry (the artifact schema adds ``type``).
+    JSON_SCHEMA: ClassVar[dict[str, Any]] = {
+        "title": "the two-loop discrete PID of seed 003",
+        "type": "object",
+        "required": ["pendulum", "wheel", "period", "filter_time", "antiwindup", "saturation"],
+        "properties": {
+            **{loop: {"description": f"the {what} loop's PID gains", "type": "object", "required": ["Kp", "Ki", "Kd"],
+                      "properties": {"Kp": {"description": "proportional gain", "type": "number"},
+                                     "Ki": {"description": "integral gain", "type": "number"},
+                                     "Kd": {"description": "derivative gain", "type": "number"}}}
+               for loop, what in (("pendulum", "pendulum-angle"), ("wheel", "wheel-speed"))},
+            "period": {"description": "sample time [s]", "type": "number", "exclusiveMinimum": 0},
+            "filter_time": {"description": "the velocity filter's time constant [s] (0: exact velocities)",
+                            "type": "number", "minimum": 0},
+            "antiwindup": {"description": "anti-windup gain", "type": "number", "minimum": 0},
+            "saturation": {"description": "the input limit [V] (null: none)", "type": ["number", "null"],
+                           "exclusiveMinimum": 0},
+        },
+    }
 
     def to_json(self) -> dict[str, Any]:
         """The ``controller`` entry: ``{"type": "pid"}`` and :meth:`as_dict`."""

@@ -70,6 +70,15 @@ class StateFeedback:
 
     K: np.ndarray
     TAG: ClassVar[str] = "state-feedback"
+    #: The JSON Schema of :meth:`to_json`'s entry (the artifact schema adds ``type``, the tag:
+    #: :func:`synth.schema.assemble`).
+    JSON_SCHEMA: ClassVar[dict[str, Any]] = {
+        "title": "state feedback u = -K x",
+        "type": "object",
+        "required": ["gains"],
+        "properties": {"gains": {"description": "the gain K (m x n), u = -K x", "$ref": "#/$defs/gains",
+                                 "maxItems": 1}},
+    }
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "K", frozen_array(as_matrix(self.K, "K")))
@@ -122,6 +131,17 @@ class SwitchedStateFeedback:
     gains: tuple[np.ndarray, ...]
     lyapunov: tuple[np.ndarray, ...]
     TAG: ClassVar[str] = "switched-state-feedback"
+    #: The JSON Schema of :meth:`to_json`'s entry (the artifact schema adds ``type``).
+    JSON_SCHEMA: ClassVar[dict[str, Any]] = {
+        "title": "switched state feedback u = -K_sigma x, sigma(x) = argmin_i x' P_i x",
+        "type": "object",
+        "required": ["gains", "lyapunov", "switching"],
+        "properties": {
+            "gains": {"description": "the gains K_i (m x n), u = -K_i x", "$ref": "#/$defs/gains"},
+            "lyapunov": {"description": "the Lyapunov matrices P_i (n x n)", "$ref": "#/$defs/matrices"},
+            "switching": {"description": "the switching rule sigma(x) = argmin_i x' P_i x", "const": ARGMIN},
+        },
+    }
 
     def to_json(self) -> dict[str, Any]:
         """The ``controller`` entry: ``{"type", "gains", "lyapunov", "switching"}``."""
@@ -202,6 +222,27 @@ class BudgetedSwitchedFeedback:
     """
 
     TAG: ClassVar[str] = "budgeted-switched-feedback"
+    #: The JSON Schema of :meth:`to_json`'s entry: the argmin law's and the ``rule`` (the schema adds ``type``).
+    JSON_SCHEMA: ClassVar[dict[str, Any]] = {
+        "title": "the argmin law's gains under the budgeted hysteresis rule (a rule with memory, same guarantee)",
+        "type": "object",
+        "required": [*SwitchedStateFeedback.JSON_SCHEMA["required"], "rule"],
+        "properties": {
+            **SwitchedStateFeedback.JSON_SCHEMA["properties"],
+            "rule": {
+                "description": "lm-h2 with switching = \"hysteresis\": the rule with memory that replaces the "
+                               "argmin at run time (same guarantee)",
+                "type": "object",
+                "required": ["kind", "hysteresis"],
+                "properties": {
+                    "kind": {"description": "the rule", "const": "hysteresis"},
+                    "hysteresis": {"description": "eta: the mode is kept while x'P_sigma x <= (1 + eta) min_i x'P_i x "
+                                                  "and within the budget", "type": "number", "minimum": 0},
+                    "text": {"description": "the rule in words", "type": "string"},
+                },
+            },
+        },
+    }
 
     def __init__(self, gains, lyapunov, outputs, *, hysteresis: float):
         self.law = SwitchedStateFeedback(tuple(gains), tuple(lyapunov))

@@ -177,6 +177,11 @@ class Method:
     #: ``extra``, ``search``, or dotted keys below them) that :meth:`verify` re-derives and
     #: compares; ``synth verify`` lists every other stored number as not re-checked.
     rechecked: ClassVar[frozenset[str]] = frozenset()
+    #: The JSON Schema of what this method's artifacts hold beyond the common part: the ``then`` of the
+    #: artifact schema's block ``if method is <name>`` (a variant: ``if method_tag is <tag>``), assembled
+    #: into ``synth/schema/artifact.schema.json`` by :mod:`synth.methods.schema`; ``None``: the schema
+    #: checks the common part only.
+    artifact_schema: ClassVar[dict[str, Any] | None] = None
 
     @property
     def tag(self) -> str:

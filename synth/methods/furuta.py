@@ -37,6 +37,28 @@ class FurutaLawSpec:
         return float(self.params.get("filter_time", 0.05))
 
 
+def _law_schema(method: str, title: str, gains: dict[str, str]) -> dict[str, Any]:
+    """A Furuta law's block of the artifact schema (:attr:`Method.artifact_schema`): its controller entry
+    (``type`` the method, the law in words, its gains), on the Furuta pendulum."""
+    number = {"type": ["number", "null"], "exclusiveMinimum": 0}
+    law = {
+        "title": title,
+        "type": ["object", "null"],
+        "required": ["type", "structure", "filter_time", *gains, "cutoff"],
+        "properties": {
+            "type": {"description": "the method", "const": method},
+            "structure": {"description": "the law in words, with its equation numbers", "type": "string"},
+            "filter_time": {"description": "the velocity filter's time constant [s] (0: exact velocities)",
+                            "type": "number", "minimum": 0},
+            **{k: ({"description": d, "type": "boolean"} if k == "collocated" else {"description": d, "type": "number"})
+               for k, d in gains.items()},
+            "cutoff": {"description": "angle [rad] past which a run stops (null: none)", **number},
+        },
+    }
+    return {"properties": {"controller": law, "plant": {"properties": {"model": {"const": "furuta"}}},
+                           "design": {"properties": {"method": {"const": method}}}}}
+
+
 class FurutaLaw(RegionSweep, Method):
     """What the two laws share: the spec section of gains by name, the solve, the sweep's
     controller, the summary lines and the nonlinear run of ``synth verify``.  A law sets
@@ -149,6 +171,9 @@ class PFL(FurutaLaw):
     """Partial feedback linearization (seed 000, chapter 4): collocated or not."""
 
     name = "pfl"
+    artifact_schema = _law_schema("pfl", "partial feedback linearization with a PD (seed 000 chapter 4)",
+                                  {"collocated": "collocated (true) or non-collocated linearization",
+                                   "Kp": "proportional gain", "Kd": "derivative gain"})
     summary = "partial feedback linearization of the Furuta pendulum (seed 000, ch. 4)"
     gain_keys = ("collocated", "Kp", "Kd")
     keys = frozenset({"method", "x0", "filter_time", *gain_keys})
@@ -190,6 +215,11 @@ class SidaPBC(FurutaLaw):
     with a PI on the passive output; its Hamiltonian gives a sublevel-set certificate."""
 
     name = "sida-pbc"
+    artifact_schema = _law_schema("sida-pbc", "SIDA-PBC (seed 000 chapter 5)",
+                                  {"k_e": "SIDA-PBC gain k_e of (5.31)", "k_a": "SIDA-PBC gain k_a",
+                                   "K_k": "SIDA-PBC gain K_k", "k_u": "SIDA-PBC gain k_u",
+                                   "K_p": "the PI's proportional gain on the passive output",
+                                   "K_I": "the PI's integral gain on the passive output"})
     summary = "SIDA-PBC, passivity-based control of the Furuta pendulum (seed 000, ch. 5)"
     gain_keys = ("k_e", "k_a", "K_k", "k_u", "K_p", "K_I")
     keys = frozenset({"method", "x0", "filter_time", *gain_keys})

@@ -83,6 +83,51 @@ DEFAULT_HYSTERESIS = 1.0
 
 class LMH2(SwitchingPlots, Method):
     name = "lm-h2"
+    artifact_schema = {
+        "$comment": "the Metzler matrix comes from a grid, from a search, or is given (design.metzler): one of "
+                    "the three",
+        "if": {"required": ["search"]},
+        "then": {"not": {"required": ["grid"]}, "properties": {"design": {"required": ["search"]}}},
+        "else": {
+            "if": {"properties": {"design": {"required": ["metzler"]}}, "required": ["design"]},
+            "then": {"not": {"required": ["grid"]}},
+            "else": {"required": ["grid"], "properties": {"design": {"required": ["grid"]}}},
+        },
+        "properties": {
+            "controller": {"$ref": "#/$defs/gain_controller", "required": ["lyapunov", "metzler", "switching"]},
+            "costs": {"required": ["per_mode"]},
+            "x0": {"$ref": "#/$defs/vector"},
+            "design": {"properties": {"method": {"const": "lm-h2"}}},
+        },
+        "allOf": [
+            {
+                "$comment": "a network (several plants on one channel) takes its costs from its members: no "
+                            "design.outputs; its modes are in discretization.modes",
+                "if": {"required": ["network"]},
+                "then": {
+                    "required": ["discretization"],
+                    "properties": {
+                        "sampling_period": {"type": "number"},
+                        "plant": {"required": ["members"], "properties": {"model": {"const": "network"}}},
+                        "discretization": {"required": ["modes"]},
+                        "costs": {"required": ["round_robin", "dedicated", "best_periodic", "relaxed_dp"]},
+                        "network": {"required": ["members", "round_robin", "dedicated"]},
+                    },
+                },
+                "else": {"properties": {"design": {"required": ["outputs"]}}},
+            },
+            {
+                "if": {"properties": {"sampling_period": {"type": "number"}}, "required": ["sampling_period"],
+                       "not": {"required": ["network"]}},
+                "then": {"properties": {"discretization": {"required": ["outputs"],
+                                                           "properties": {"outputs": {"minItems": 2}}}}},
+            },
+            {
+                "if": {"properties": {"status": {"const": "optimal"}}, "required": ["status"]},
+                "then": {"properties": {"costs": {"properties": {"guaranteed": {"type": "number"}}}}},
+            },
+        ],
+    }
     summary = "switched H2 state feedback by the Lyapunov-Metzler inequalities (seed 002)"
     keys = frozenset({"method", "x0", "outputs", "grid", "search", "formulation", "evaluator", "cross_check",
                       "metzler", "switching", "hysteresis", "discount"})

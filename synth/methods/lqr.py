@@ -32,6 +32,15 @@ class LQRSpec:
 
 class LQR(RegionSweep, Method):
     name = "lqr"
+    artifact_schema = {
+        "properties": {
+            "controller": {"$ref": "#/$defs/gain_controller", "required": ["lyapunov"],
+                           "properties": {"gains": {"maxItems": 1}, "lyapunov": {"maxItems": 1}}},
+            "costs": {"properties": {"per_mode": {"maxItems": 1}}},
+            "design": {"required": ["Q", "R", "N"], "properties": {"method": {"const": "lqr"}}},
+            "certificates": {"required": ["riccati_residual", "closed_loop_eigenvalues"]},
+        },
+    }
     summary = "linear-quadratic regulator u = -K x (continuous, or sampled with the exact sampled cost)"
     keys = frozenset({"method", "Q", "R", "N", "x0", "discount"})
     rechecked = frozenset({"costs", "certificates", "analysis.region_of_attraction.theta_u_deg",

@@ -328,6 +328,8 @@ class NetworkLMH2(SwitchingPlots, Method):
 
     name = "lm-h2"
     variant = "network"
+    artifact_schema = {"$comment": "docs/artifact.md: the tag of lm-h2 on a network names the variant that writes the "
+                                   "network entry", "required": ["network"]}
     legacy_key = "network"
     summary = "switched H2 coordinator of several plants on one channel (seed 002 section 4)"
     #: the single-plant keys too, so that x0, outputs, metzler, hysteresis are refused by name

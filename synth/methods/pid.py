@@ -34,6 +34,17 @@ class PIDSpec:
 
 class PID(Method):
     name = "pid"
+    artifact_schema = {
+        "properties": {
+            "sampling_period": {"type": "number"},
+            "controller": {"required": ["type", "structure"],
+                           "properties": {"type": {"const": "pid"},
+                                          "structure": {"description": "the law in words, with its equation numbers",
+                                                        "type": "string"}}},
+            "design": {"properties": {"method": {"const": "pid"}}},
+            "certificates": {"required": ["closed_loop_eigenvalues"]},
+        },
+    }
     summary = "the two-loop discrete PID of seed 003 (reaction-wheel pendulum)"
     keys = frozenset({"method", "x0", "filter_time", "antiwindup", "saturation", "pendulum", "wheel"})
     sampling = "required"

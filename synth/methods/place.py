@@ -27,6 +27,13 @@ class PlaceSpec:
 
 class Place(Method):
     name = "place"
+    artifact_schema = {
+        "properties": {
+            "controller": {"$ref": "#/$defs/gain_controller", "properties": {"gains": {"maxItems": 1}}},
+            "design": {"required": ["poles"], "properties": {"method": {"const": "place"}}},
+            "certificates": {"required": ["requested_poles", "closed_loop_eigenvalues"]},
+        },
+    }
     summary = "pole placement u = -K x (s-plane poles; sampled: z = exp(s T))"
     keys = frozenset({"method", "poles", "x0"})
     rechecked = frozenset({"costs", "certificates.requested_poles", "certificates.requested_s_poles",
