@@ -130,6 +130,25 @@ def test_every_artifact_names_the_method_that_wrote_it(written):
     assert tags == {"lqr", "place", "lm-h2", "lm-h2/network", "pid", "pfl", "sida-pbc"}
 
 
+def test_every_artifact_written_as_revision_1_is_migrated_back_to_itself(written):
+    """Without what revision 2 added (schema_revision, method_tag, and the tag of a gain controller:
+    the laws' entries always named their type), each artifact is migrated back to itself
+    (synth.artifact.migrate), the network's tag and coordinator included, and validates."""
+    from synth.artifact import migrate
+    from synth.controllers.codec import GAIN_TYPES
+
+    types = set()
+    for _, art in written.values():
+        old = {k: v for k, v in copy.deepcopy(art).items() if k not in ("schema_revision", "method_tag")}
+        if (old["controller"] or {}).get("type") in GAIN_TYPES:
+            del old["controller"]["type"]
+        new = migrate(old)
+        assert new == art
+        validate_artifact(new)
+        types.add((art["controller"] or {}).get("type"))
+    assert types >= {"state-feedback", "switched-state-feedback", "network-coordinator", "pid", "pfl", "sida-pbc"}
+
+
 def _set(path: list, value):
     def mutate(art):
         node = art

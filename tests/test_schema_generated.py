@@ -127,7 +127,7 @@ def test_a_controller_type_of_ones_own_without_a_fragment_is_any_object():
         codec.register(_Own)
         art = {**_minimal_artifact(), "controller": {"type": _Own.TAG, "anything": [1, "two"]}}
         validate_artifact(art)  # the shipped schema
-        jsonschema.validate(art, generated.generate(builtin=False), cls=jsonschema.Draft202012Validator)
+        jsonschema.Draft202012Validator(generated.generate(builtin=False)).validate(art)
         assert controller_def(_Own.TAG) not in generated.generate(builtin=False)["$defs"]
     finally:
         codec.CODECS.pop(_Own.TAG, None)
@@ -145,11 +145,11 @@ def test_a_controller_type_of_ones_own_with_a_fragment_joins_the_generated_schem
         assert controller_def(WithFragment.TAG) in schema["$defs"]
         assert controller_def(WithFragment.TAG) not in generated.generate()["$defs"]  # synth's own file: unchanged
         good = {**_minimal_artifact(), "controller": WithFragment().to_json()}
-        jsonschema.validate(good, schema, cls=jsonschema.Draft202012Validator)
+        jsonschema.Draft202012Validator(schema).validate(good)
         bad = copy.deepcopy(good)
         bad["controller"]["gains"] = 3.0
         with pytest.raises(jsonschema.ValidationError):
-            jsonschema.validate(bad, schema, cls=jsonschema.Draft202012Validator)
+            jsonschema.Draft202012Validator(schema).validate(bad)
     finally:
         codec.CODECS.pop(WithFragment.TAG, None)
 
