@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import re
 import sys
-from contextlib import nullcontext
 from pathlib import Path
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
@@ -317,21 +316,19 @@ def cmd_solve(args) -> int:
     bad = _target(args.out, "--out", args.spec)
     if bad:
         return _err(bad)
+    from synth import parallel
     from synth.errors import SolverError
 
-    where = nullcontext()
     if args.scheduler is not None:
-        from synth import parallel
-
         try:
             parallel.check_scheduler(args.scheduler)
         except ArgumentError as exc:
             return _err(_flag(exc, "--scheduler"))
-        where = parallel.execution(backend="dask", scheduler=args.scheduler)
+    ex = parallel.Execution(jobs=args.jobs, scheduler=args.scheduler,
+                            progress=False if args.quiet and not args.json else None)
     try:
         spec = load_spec(args.spec)
-        with where:
-            solved = solve_spec(spec, jobs=args.jobs, progress=False if args.quiet and not args.json else None)
+        solved = solve_spec(spec, execution=ex)
         art = build_artifact(solved)
     except _user_errors() as exc:
         return _err(_located(exc, args.spec))
@@ -380,6 +377,7 @@ def cmd_verify(args) -> int:
     from synth.artifact import load_artifact
     from synth.errors import ArgumentError
     from synth.jsonfile import write_json
+    from synth.parallel import Execution
     from synth.verify import verify_artifact
 
     bad = _target(args.json, "--json", args.artifact)
@@ -389,7 +387,7 @@ def cmd_verify(args) -> int:
 
     try:
         art = load_artifact(args.artifact)
-        checks = verify_artifact(art, jobs=args.jobs)
+        checks = verify_artifact(art, execution=Execution(jobs=args.jobs))
     except _user_errors() as exc:
         return _err(_located(exc, args.artifact))
     except SolverError as exc:

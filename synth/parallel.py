@@ -1,8 +1,23 @@
 """Parallel execution shared by every batch computation of synth: the Metzler grid and search,
 and the region-of-attraction sweeps.
 
-One meaning of ``jobs`` everywhere (the ``--jobs`` of every command and the ``jobs=``
-argument of every function):
+How a computation runs is one object, :class:`Execution` (``jobs``, ``backend``, ``scheduler``,
+``progress``, ``oversubscribe``), never a keyword of the maths: ``lm_h2``, ``solve_grid``,
+``search_metzler``, ``network_h2`` and the sweeps take the problem's arguments and one
+``execution=`` (an :class:`Execution`, or ``None``).  The options of a run are, in this order:
+
+* the ``execution=`` of the call (the whole object: it replaces the enclosing block's);
+* else those of the enclosing ``with execution(...)`` block (:func:`execution`, as
+  ``joblib.parallel_config`` sets joblib's), which reach every batch inside it, through
+  functions that do not know of them: a method's ``solve`` and ``verify`` run inside the block
+  :func:`synth.pipeline.solve_spec` and :func:`synth.verify.verify_artifact` open;
+* else ``Execution()``: automatic workers, ``"loky"``, progress for long runs.
+
+``with execution(scheduler="tcp://host:8786"): solve_spec(spec)`` runs every grid, search and
+sweep of the design on that existing cluster; ``solve_grid(data, grid,
+execution=Execution(jobs=1))`` runs one grid in this process.
+
+One meaning of ``jobs`` everywhere (the ``--jobs`` of every command and ``Execution.jobs``):
 
 * ``None``: automatic, up to every available core (:func:`available_cores`); a caller
   that knows its work is small may stay in this process (``small=True``);
@@ -16,16 +31,12 @@ Work is split into chunks (:func:`split`, several per worker, so the load balanc
 progress line moves), and the chunks run in this process (one worker) or with joblib
 (``"loky"``, ``"multiprocessing"``, ``"threading"``) or on a ``dask.distributed`` cluster
 (``"dask"``; imported lazily, ``pip install 'synth[distributed]'``).
-
-Which backend: the ``backend=`` of a function, else the one of the enclosing
-:func:`execution` block (as ``joblib.parallel_config`` sets joblib's), else ``"loky"``.
-``with execution(scheduler="tcp://host:8786"): solve_spec(spec)`` runs every grid, search
-and sweep of the design on that existing cluster.
 """
 
 from __future__ import annotations
 
 import contextvars
+import dataclasses
 import os
 import sys
 import time
@@ -48,9 +59,8 @@ LOG_INTERVAL = 5.0
 #: Seconds to wait for a dask scheduler given by address before giving up.
 SCHEDULER_TIMEOUT = 10.0
 
-# (backend, scheduler) set by :func:`execution` for the runs inside it.
-_EXECUTION: contextvars.ContextVar[tuple[str, str | None] | None] = contextvars.ContextVar("synth_execution",
-                                                                                           default=None)
+# The options set by :func:`execution` for the runs inside it.
+_EXECUTION: contextvars.ContextVar[Execution | None] = contextvars.ContextVar("synth_execution", default=None)
 
 
 def available_cores() -> int:
@@ -122,38 +132,115 @@ def resolve_jobs(jobs: int | None, *, tasks: int | None = None, small: bool = Fa
     return max(1, n)
 
 
-@contextmanager
-def execution(*, backend: str = "dask", scheduler: str | None = None) -> Iterator[None]:
-    """Run every parallel computation inside on ``backend`` (module docstring).
+@dataclasses.dataclass(frozen=True)
+class Execution:
+    """How batch computations run (module docstring); validated on construction.
 
     Parameters
     ----------
-    backend : str
-        One of :data:`BACKENDS`.
-    scheduler : str, optional
+    jobs : int or None
+        Workers: ``None`` automatic, ``-1`` every core, ``n >= 1`` (:func:`check_jobs`).
+    backend : {"loky", "multiprocessing", "threading", "dask"} or None
+        ``None``: ``"dask"`` when a ``scheduler`` is given, else ``"loky"`` (the attribute is
+        always the name).
+    scheduler : str or None
         Address of an existing ``dask.distributed`` scheduler (``backend="dask"``); without
-        it each run starts a temporary local cluster.
+        it a dask run starts a temporary local cluster of ``jobs`` workers.
+    progress : bool or None
+        A progress line on stderr; ``None``: for runs expected to be long.
+    oversubscribe : bool
+        Start ``jobs`` workers even beyond the available cores (:func:`resolve_jobs`).
+
+    Raises
+    ------
+    ArgumentError
+        A bad field, naming it (``jobs``, ``backend``, ``scheduler``, ``progress``,
+        ``oversubscribe``).
     """
-    check_backend(backend, scheduler)
-    token = _EXECUTION.set((backend, scheduler))
+
+    jobs: int | None = None
+    backend: str | None = None
+    scheduler: str | None = None
+    progress: bool | None = None
+    oversubscribe: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "jobs", check_jobs(self.jobs))
+        if self.scheduler is not None and not isinstance(self.scheduler, str):
+            raise ArgumentError(f"expected a scheduler address (a string) or None, found {self.scheduler!r}",
+                                argument="scheduler")
+        backend = self.backend
+        if backend is None:
+            backend = "dask" if self.scheduler is not None else "loky"
+        object.__setattr__(self, "backend", check_backend(backend, self.scheduler))
+        for name in ("progress", "oversubscribe"):
+            value = getattr(self, name)
+            if not (isinstance(value, (bool, np.bool_)) or (name == "progress" and value is None)):
+                wanted = "True, False or None" if name == "progress" else "True or False"
+                raise ArgumentError(f"expected {wanted}, found {value!r}", argument=name)
+            if value is not None:
+                object.__setattr__(self, name, bool(value))
+
+    def workers(self, *, tasks: int | None = None, small: bool = False) -> int:
+        """Workers to start for ``tasks`` independent pieces of work (:func:`resolve_jobs`)."""
+        return resolve_jobs(self.jobs, tasks=tasks, small=small, oversubscribe=self.oversubscribe,
+                            backend=self.backend)
+
+    def shows_progress(self, *, long: bool) -> bool:
+        """``progress`` if given, else whether the work is expected to be long."""
+        return want_progress(self.progress, long=long)
+
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(Execution))
+
+
+def current(execution: Execution | None = None) -> Execution:
+    """The options of a run: ``execution`` if given, else the enclosing :func:`execution`
+    block's, else :data:`DEFAULT` (module docstring).
+
+    Raises
+    ------
+    ArgumentError
+        ``execution`` is neither ``None`` nor an :class:`Execution`.
+    """
+    if execution is None:
+        return _EXECUTION.get() or DEFAULT
+    if not isinstance(execution, Execution):
+        raise ArgumentError(f"expected a synth.parallel.Execution or None, found {type(execution).__name__}",
+                            argument="execution")
+    return execution
+
+
+@contextmanager
+def execution(options: Execution | None = None, /, **fields: Any) -> Iterator[Execution]:
+    """Run every parallel computation inside with these options (module docstring).
+
+    ``with execution(Execution(jobs=2, progress=False)):`` sets them; ``with
+    execution(backend="threading"):`` changes the given fields of the enclosing block's
+    (a ``scheduler`` without a ``backend`` means ``"dask"``).  Yields the options in force.
+
+    Raises
+    ------
+    ArgumentError
+        Both an :class:`Execution` and fields, an unknown field, or a bad value (naming the field).
+    """
+    if options is not None:
+        if fields:
+            raise ArgumentError("expected an Execution or its fields, not both", argument="options")
+        options = current(options)
+    else:
+        unknown = sorted(set(fields) - set(_FIELDS))
+        if unknown:
+            raise ArgumentError(f"expected fields of Execution ({', '.join(_FIELDS)}), found {', '.join(unknown)}",
+                                argument=unknown[0])
+        if "scheduler" in fields and "backend" not in fields:
+            fields["backend"] = None
+        options = dataclasses.replace(current(), **fields)
+    token = _EXECUTION.set(options)
     try:
-        yield
+        yield options
     finally:
         _EXECUTION.reset(token)
-
-
-def resolve_backend(backend: str | None, scheduler: str | None = None) -> tuple[str, str | None]:
-    """``(backend, scheduler)`` of a run: as given, else the enclosing :func:`execution`'s, else
-    ``("loky", None)``; validated (:func:`check_backend`)."""
-    if backend is None:
-        ctx = _EXECUTION.get()
-        if ctx is None:
-            backend = "loky"
-        else:
-            backend = ctx[0]
-            scheduler = ctx[1] if scheduler is None else scheduler
-    check_backend(backend, scheduler)
-    return backend, scheduler
 
 
 def check_backend(backend: str, scheduler: str | None = None) -> str:
@@ -163,6 +250,10 @@ def check_backend(backend: str, scheduler: str | None = None) -> str:
     if scheduler is not None and backend != "dask":
         raise ArgumentError("a scheduler address is only used with backend='dask'", argument="scheduler")
     return backend
+
+
+#: The options of a run given none (module docstring).
+DEFAULT = Execution()
 
 
 #: Large parallel batches are cut into at least this many chunks (each at most 2 % of the work,
@@ -314,11 +405,14 @@ def run_tasks(func: Callable[..., Any], tasks: Sequence[tuple], *, jobs: int, ba
     jobs : int
         Workers (already resolved, :func:`resolve_jobs`); ``1`` runs in this process
         without joblib.
-    backend, scheduler : see :func:`check_backend` (``None``: :func:`resolve_backend`).
+    backend, scheduler : see :class:`Execution` (``None``: those of :func:`current`).
     on_result : callable, optional
         Called with ``(k, result)`` as each task finishes (in completion order).
     """
-    backend, scheduler = resolve_backend(backend, scheduler)
+    if backend is None:
+        ex = current()
+        backend, scheduler = ex.backend, ex.scheduler if scheduler is None else scheduler
+    check_backend(backend, scheduler)
     results: list[Any] = [None] * len(tasks)
     if jobs <= 1 and backend != "dask":
         for k, args in enumerate(tasks):

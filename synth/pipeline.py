@@ -54,17 +54,16 @@ def build_model(spec: Spec) -> PlantModel:
     return plant_model(spec.plant)
 
 
-def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = None) -> Solved:
+def solve_spec(spec: Spec, *, execution: parallel.Execution | None = None) -> Solved:
     """Run the design a spec asks for, then its ``[analysis]`` if any.
 
     Parameters
     ----------
     spec : Spec
-    jobs : int, optional
-        Parallel workers of grids and sweeps (:mod:`synth.parallel`: ``None`` automatic,
-        ``-1`` every core).
-    progress : bool, optional
-        Progress on stderr for long runs (default: when the run is long).
+    execution : synth.parallel.Execution, optional
+        How the grids, searches and sweeps run (workers, backend, progress); ``None``:
+        :func:`synth.parallel.current`.  The method runs inside a
+        :func:`synth.parallel.execution` block of these options.
 
     Returns
     -------
@@ -75,20 +74,21 @@ def solve_spec(spec: Spec, *, jobs: int | None = None, progress: bool | None = N
     SpecError
         Bad input, naming the spec key.
     ArgumentError
-        A bad ``jobs``.
+        ``execution`` is not an :class:`~synth.parallel.Execution`.
     """
-    jobs = parallel.check_jobs(jobs)
+    ex = parallel.current(execution)
     pm = build_model(spec)
     method = spec.method
-    design = method.solve(spec.design, pm, period=spec.period, jobs=jobs, progress=progress)
     analysis = None
-    if spec.analysis is not None and design.status == OPTIMAL:
-        analysis = region_of_attraction(spec, pm, design, method, jobs=jobs, progress=progress)
+    with parallel.execution(ex):
+        design = method.solve(spec.design, pm, period=spec.period)
+        if spec.analysis is not None and design.status == OPTIMAL:
+            analysis = region_of_attraction(spec, pm, design, method, execution=ex)
     return Solved(spec, pm, design, analysis)
 
 
 def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: methods.Method, *,
-                         jobs: int | None = None, progress: bool | None = None) -> dict[str, Any]:
+                         execution: parallel.Execution | None = None) -> dict[str, Any]:
     """The spec's ``[analysis]`` sweep of ``theta_u(0)`` from rest on the nonlinear Furuta pendulum.
 
     The controller is the design's (its method's
@@ -114,7 +114,7 @@ def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: met
     t_final = float(a["t_final"])
     roa = furuta_roa.sweep_theta_u(pm.plant, ctrl, label=spec.name, theta_u_max_deg=float(a["theta_u_max_deg"]),
                                    step_deg=float(a["theta_u_step_deg"]), t_final=t_final,
-                                   saturation=sat, cutoff=cutoff, jobs=jobs, progress=progress)
+                                   saturation=sat, cutoff=cutoff, execution=execution)
     out: dict[str, Any] = {"region_of_attraction": roa.as_dict()}
     # what a re-check needs to rebuild the swept controller
     out["region_of_attraction"]["settings"]["filter_time"] = a.get("filter_time")
@@ -124,7 +124,7 @@ def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: met
         nt, no = int(round(th_max / th_step)), int(round(om_max / om_step))
         basin = furuta_roa.sweep_slice(pm.plant, ctrl, label=spec.name, theta_u_deg=th_step * np.arange(-nt, nt + 1),
                                        dtheta_u=om_step * np.arange(-no, no + 1), t_final=t_final,
-                                       saturation=sat, cutoff=cutoff, jobs=jobs, progress=progress)
+                                       saturation=sat, cutoff=cutoff, execution=execution)
         out["basin_slice"] = basin.as_dict()
     cert = method.region_certificate(design, pm.plant, saturation=sat)
     if cert is not None:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from synth import methods
+from synth import methods, parallel
 from synth.artifact import check_schema, migrate, to_artifact
 from synth.checks.rebuild import Rebuilt, rebuild
 from synth.checks.rows import Check
@@ -30,22 +30,28 @@ if TYPE_CHECKING:
     from synth.synthesis.result import Design
 
 
-def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Check]:
+def verify_artifact(art: dict[str, Any], *, execution: parallel.Execution | None = None) -> list[Check]:
     """Every check that applies to the artifact's method (the one its tag names,
-    :func:`synth.methods.for_artifact`), on the artifact as that method rebuilds it.
+    :func:`synth.methods.for_artifact`), on the artifact as that method rebuilds it; the
+    method's checks run inside a :func:`synth.parallel.execution` block of ``execution``
+    (``None``: :func:`synth.parallel.current`).
 
     Raises
     ------
     ArtifactError
         If the artifact is malformed (missing keys, wrong shapes), naming the key, or its method
         is not registered.
+    ArgumentError
+        ``execution`` is not an :class:`~synth.parallel.Execution`.
     """
+    ex = parallel.current(execution)
     method = methods.for_artifact(art)
     rb = method.rebuild(art)
     if art["status"] == "infeasible":
         return [Check("design status", art["status"], "optimal", False, "nothing to verify")]
     try:
-        rows = method.verify(rb, jobs=jobs)
+        with parallel.execution(ex):
+            rows = method.verify(rb)
         return rows + _passed_claim(art) + not_rechecked(art, method.rechecked | {"certificates.passed"})
     except (ArgumentError, SolverError, ArithmeticError, np.linalg.LinAlgError, MemoryError) as exc:
         # numbers the checks cannot even compute with (gains scaled by 1e300, say): a failing
@@ -54,7 +60,7 @@ def verify_artifact(art: dict[str, Any], *, jobs: int | None = None) -> list[Che
                       f"stopped: {exc}; the artifact's numbers are out of any usable range")]
 
 
-def verify(design: Design | Mapping[str, Any], *, jobs: int | None = None, name: str = "unnamed",
+def verify(design: Design | Mapping[str, Any], *, execution: parallel.Execution | None = None, name: str = "unnamed",
            plant: Plant | None = None, simulation: Mapping[str, Any] | None = None) -> list[Check]:
     """Every check of a design, or of an artifact dict, as ``synth verify`` runs them.
 
@@ -66,8 +72,8 @@ def verify(design: Design | Mapping[str, Any], *, jobs: int | None = None, name:
         migrated first, :func:`synth.artifact.migrate`).  A design becomes its artifact in
         memory (:func:`synth.artifact.to_artifact` with ``name``, ``plant``, ``simulation``),
         checked against the schema as a file would be, then verified from it alone.
-    jobs : int, optional
-        Parallel workers (:mod:`synth.parallel`).
+    execution : synth.parallel.Execution, optional
+        As :func:`verify_artifact`.
     name, plant, simulation
         As :func:`synth.artifact.to_artifact` (for a design only).
 
@@ -84,10 +90,10 @@ def verify(design: Design | Mapping[str, Any], *, jobs: int | None = None, name:
         A malformed artifact dict, naming the key.
     """
     if isinstance(design, Mapping):
-        return verify_artifact(migrate(dict(design)), jobs=jobs)
+        return verify_artifact(migrate(dict(design)), execution=execution)
     art = to_artifact(design, name=name, plant=plant, simulation=simulation)
     check_schema(art)
-    return verify_artifact(art, jobs=jobs)
+    return verify_artifact(art, execution=execution)
 
 
 class _CallableModule(types.ModuleType):

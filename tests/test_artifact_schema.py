@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from synth.artifact import build_artifact, load_artifact, write_artifact
 from synth.cli import main
 from synth.errors import ArtifactError
+from synth.parallel import Execution
 from synth.pipeline import solve_spec
 from synth.schema import artifact_schema, validate_artifact
 from synth.spec import parse_spec
@@ -84,7 +85,7 @@ def written(tmp_path_factory) -> dict[str, tuple]:
     out = {}
     for name, text in texts.items():
         spec = parse_spec(text, source=name)
-        path = write_artifact(build_artifact(solve_spec(spec, jobs=1)), folder / f"{name}.json")
+        path = write_artifact(build_artifact(solve_spec(spec, execution=Execution(jobs=1))), folder / f"{name}.json")
         out[name] = (path, json.loads(path.read_text()))
     return out
 

@@ -17,6 +17,7 @@ from synth.controllers.network import NetworkCoordinator
 from synth.controllers.reaction_wheel_pid import TABLE4_PENDULUM, TABLE4_WHEEL, ReactionWheelPID
 from synth.controllers.state_feedback import BudgetedSwitchedFeedback, StateFeedback, SwitchedStateFeedback
 from synth.errors import ArgumentError, ArtifactError
+from synth.parallel import Execution
 from synth.verify import verify_artifact
 
 RNG = np.random.default_rng(17)
@@ -91,7 +92,7 @@ def _artifact(text: str) -> dict:
     from synth.pipeline import solve_spec
     from synth.spec import parse_spec
 
-    return build_artifact(solve_spec(parse_spec(text), jobs=1))
+    return build_artifact(solve_spec(parse_spec(text), execution=Execution(jobs=1)))
 
 
 SAMPLED = """

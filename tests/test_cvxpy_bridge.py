@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from conftest import random_plant
 
+from synth.parallel import Execution
 from synth.problems import cvxpy_bridge as bridge
 from synth.problems import lyapunov_metzler as lmp
 from synth.sampling import QuadraticCost, discretize, discretize_cost
@@ -167,7 +168,7 @@ def test_fallback_is_visible(monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("error", bridge.BridgeFallbackWarning)  # announced once per process
         gridmod._PROBLEMS.clear()
-        res = gridmod.solve_grid(data, metzler_grid(2, discrete=True, step=1.0), jobs=1)
+        res = gridmod.solve_grid(data, metzler_grid(2, discrete=True, step=1.0), execution=Execution(jobs=1))
     assert res.solver_path == "cvxpy (LayoutError: layout)"
 
 
@@ -177,7 +178,7 @@ def test_direct_path_is_taken_and_recorded():
     data = lmp.lm_data(A, B, [(np.eye(2), np.ones((2, 1))), (np.eye(2), 0.5 * np.ones((2, 1)))], np.ones(2),
                        discrete=True)
     gridmod._PROBLEMS.clear()
-    res = gridmod.solve_grid(data, metzler_grid(2, discrete=True, step=1.0), jobs=1)
+    res = gridmod.solve_grid(data, metzler_grid(2, discrete=True, step=1.0), execution=Execution(jobs=1))
     assert res.solver_path == "direct"
 
 

@@ -45,6 +45,7 @@ from synth.controllers.furuta import (
 )
 from synth.controllers.state_feedback import StateFeedback
 from synth.errors import ArgumentError
+from synth.parallel import Execution
 from synth.plants.furuta import Furuta
 from synth.simulate import simulate
 
@@ -194,9 +195,9 @@ def test_stabilizes_small_angle_with_saturation_and_filter(plant, gains, name):
 @pytest.fixture(scope="module")
 def sweeps(plant, gains):
     sida = sweep_theta_u(plant, sida_pbc_controller(plant, gains), label="sida-pbc", theta_u_max_deg=12.0,
-                         step_deg=1.0, jobs=2)
+                         step_deg=1.0, execution=Execution(jobs=2))
     lqr = sweep_theta_u(plant, filtered(StateFeedback(APPENDIX_C_K)), label="lqr-appendix-c",
-                        theta_u_max_deg=44.0, step_deg=2.0, jobs=1)
+                        theta_u_max_deg=44.0, step_deg=2.0, execution=Execution(jobs=1))
     return sida, lqr
 
 
@@ -226,7 +227,7 @@ def test_roa_lqr_exceeds_30_deg_bounded_by_the_cutoff(sweeps):
 @pytest.mark.slow
 def test_basin_slice_and_plot(plant, gains, sweeps, tmp_path):
     sl = sweep_slice(plant, sida_pbc_controller(plant, gains), label="sida-pbc",
-                     theta_u_deg=[-12.0, -6.0, 0.0, 6.0, 12.0], dtheta_u=[-1.0, 0.0, 1.0], jobs=2)
+                     theta_u_deg=[-12.0, -6.0, 0.0, 6.0, 12.0], dtheta_u=[-1.0, 0.0, 1.0], execution=Execution(jobs=2))
     assert sl.outcomes.shape == (3, 5)
     assert sl.converged[1, 1:4].all() and not sl.converged[:, [0, 4]].any()
     assert sl.theta_u_extent_deg(0.0) == 6.0
@@ -322,7 +323,7 @@ def test_sublevel_certificate_follows_the_designed_gain(plant):
 
     text = (PLANTS_DIR / "furuta-lqr.toml").read_text().replace("R = [[5.0]]", "R = [[2.0]]")
     text += "\n[analysis]\ntheta_u_max_deg = 10.0\ntheta_u_step_deg = 10.0\nt_final = 3.0\n"
-    solved = solve_spec(parse_spec(text), jobs=1, progress=False)
+    solved = solve_spec(parse_spec(text), execution=Execution(jobs=1, progress=False))
     cert = build_artifact(solved)["analysis"]["sublevel_certificate"]
     K = solved.design.controller.K
     assert cert["details"]["K"] == pytest.approx(K.ravel().tolist(), rel=1e-12)

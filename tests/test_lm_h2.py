@@ -24,8 +24,10 @@ from conftest import PLANTS_DIR
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from synth import parallel
 from synth.errors import ArgumentError, DimensionError
 from synth.linear import LinearModel
+from synth.parallel import Execution
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost, discretize, discretize_cost
@@ -57,7 +59,7 @@ K83 = np.array([[63.5859, -106.8128, 32.7673, -20.5192]])
 
 
 def ip02(**kw):
-    opts = {"period": T_SAMPLE, "step": 0.1, "jobs": 1}
+    opts = {"period": T_SAMPLE, "step": 0.1, "execution": Execution(jobs=1)}
     opts.update(kw)
     return lm_h2(LinearModel(A47, B47), [(E1, F1), (E2, F2)], X0, **opts)
 
@@ -227,7 +229,7 @@ def test_random_plants_never_worse_than_single_mode(seed, n, m, modes, discrete,
     problems (seed 002, remark after Theorem 1), so guaranteed <= min per_mode."""
     rng = np.random.default_rng(seed)
     model, outputs, x0 = random_case(rng, n=n, m=m, modes=modes, discrete=discrete)
-    d = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, jobs=1)
+    d = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, execution=Execution(jobs=1))
     assert d.status == "optimal"
     assert d.guaranteed <= min(d.per_mode) * (1 + SINGLE_MODE_RTOL)
     assert d.check.passed, d.check
@@ -240,8 +242,10 @@ def test_random_continuous_formulations_agree():
     """Theorem 1 printed (slacks T_ij) and compact: same costs on a small grid."""
     rng = np.random.default_rng(11)
     model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=False)
-    a = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="compact", evaluator="sdp")
-    b = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0, jobs=1, formulation="printed", evaluator="sdp")
+    a = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0,
+              execution=Execution(jobs=1), formulation="compact", evaluator="sdp")
+    b = lm_h2(model, outputs, x0, period=None, step=1.0, max=2.0,
+              execution=Execution(jobs=1), formulation="printed", evaluator="sdp")
     np.testing.assert_allclose(np.array(a.grid.cost_table(), float), np.array(b.grid.cost_table(), float),
                                rtol=10 * FORMULATION_RTOL)
 
@@ -250,7 +254,7 @@ def test_sampled_random_plant():
     """A continuous random plant with period: the design model is its exact discretization."""
     rng = np.random.default_rng(21)
     model, outputs, x0 = random_case(rng, n=2, m=1, modes=2, discrete=False)
-    d = lm_h2(model, outputs, x0, period=0.2, step=0.5, jobs=1)
+    d = lm_h2(model, outputs, x0, period=0.2, step=0.5, execution=Execution(jobs=1))
     assert d.design_model.period == 0.2 and d.model is model
     assert d.guaranteed <= min(d.per_mode) * (1 + SINGLE_MODE_RTOL)
     assert d.check.passed
@@ -260,7 +264,7 @@ def test_infeasible_plant():
     """An unstable mode no input reaches: every grid point infeasible, status 'infeasible'."""
     model = LinearModel(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), period=1.0)
     outs = [(np.eye(2), np.zeros((2, 1))), (np.array([[1.0, 1.0]]), np.array([[1.0]]))]
-    d = lm_h2(model, outs, np.array([1.0, 1.0]), period=None, step=0.5, jobs=1)
+    d = lm_h2(model, outs, np.array([1.0, 1.0]), period=None, step=0.5, execution=Execution(jobs=1))
     assert d.status == "infeasible"
     assert d.controller is None and d.guaranteed is None and d.metzler is None
     assert all(c is None for row in d.grid.cost_table() for c in row)
@@ -331,14 +335,14 @@ def small_discrete():
     model, outputs, x0 = random_case(rng, n=3, m=1, modes=2, discrete=True)
     data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
     grid = metzler_grid(2, discrete=True, step=0.25)
-    return data, grid, gridmod.solve_grid(data, grid, jobs=1)
+    return data, grid, gridmod.solve_grid(data, grid, execution=Execution(jobs=1))
 
 
 @pytest.mark.slow  # starts loky workers; the Riccati grid's jobs test keeps the fast tier's
 def test_two_jobs_same_grid(small_discrete):
     """joblib with 2 loky workers, chunked, each compiling once: the same grid as in-process."""
     data, grid, ref = small_discrete
-    par = gridmod.solve_grid(data, grid, jobs=2)
+    par = gridmod.solve_grid(data, grid, execution=Execution(jobs=2))
     assert par.jobs == 2 and par.backend == "loky"
     np.testing.assert_allclose(par.mode_costs, ref.mode_costs, rtol=PARALLEL_RTOL)
     assert par.best == ref.best
@@ -352,44 +356,47 @@ def test_riccati_grid_is_the_same_for_every_number_of_workers():
     model, outputs, x0 = random_case(rng, n=3, m=1, modes=2, discrete=True)
     data = lmp.lm_data(model.A, model.B, outputs, x0, discrete=True)
     grid = metzler_grid(2, discrete=True, step=0.1)  # 121 points: 4 chains of at most 32
-    one = gridmod.solve_grid(data, grid, jobs=1, evaluator="riccati")
-    two = gridmod.solve_grid(data, grid, jobs=2, evaluator="riccati")
-    assert two.backend == "loky" and one.backend == "in-process"
+    # the options of the enclosing block, and those of the call, which replace the block's
+    with parallel.execution(Execution(jobs=1)):
+        one = gridmod.solve_grid(data, grid, evaluator="riccati")
+        two = gridmod.solve_grid(data, grid, evaluator="riccati", execution=Execution(jobs=2))
+    assert (two.backend, two.jobs) == ("loky", 2) and (one.backend, one.jobs) == ("in-process", 1)
     np.testing.assert_array_equal(one.mode_costs, two.mode_costs)
     assert list(one.status) == list(two.status) and one.fallbacks == two.fallbacks
 
 
 @pytest.mark.slow
 def test_dask_local_cluster_same_grid(small_discrete):
-    """backend='dask' with a temporary local cluster (2 workers): the same grid."""
+    """Execution(backend='dask') with a temporary local cluster (2 workers): the same grid."""
     pytest.importorskip("dask.distributed")
     data, grid, ref = small_discrete
     sub = MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[::3])
-    res = gridmod.solve_grid(data, sub, jobs=2, backend="dask")
+    res = gridmod.solve_grid(data, sub, execution=Execution(jobs=2, backend="dask"))
     assert res.backend == "dask"
     np.testing.assert_allclose(res.mode_costs, ref.mode_costs[::3], rtol=PARALLEL_RTOL)
 
 
 @pytest.mark.slow
 def test_dask_scheduler_address_same_grid(small_discrete):
-    """backend='dask' with scheduler='tcp://...': an already running cluster is used."""
+    """Execution(scheduler='tcp://...') (backend 'dask'): an already running cluster is used."""
     distributed = pytest.importorskip("dask.distributed")
     data, grid, ref = small_discrete
     sub = MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[1::4])
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        res = gridmod.solve_grid(data, sub, jobs=2, backend="dask", scheduler=cluster.scheduler_address)
+        res = gridmod.solve_grid(data, sub,
+                                 execution=Execution(jobs=2, backend="dask", scheduler=cluster.scheduler_address))
     np.testing.assert_allclose(res.mode_costs, ref.mode_costs[1::4], rtol=PARALLEL_RTOL)
 
 
 def test_progress_line(small_discrete, capsys, monkeypatch):
-    """progress=True reports on stderr (a log gets a line per interval); stdout stays clean."""
+    """Execution(progress=True) reports on stderr (a log gets a line per interval); stdout stays clean."""
     from synth import parallel
 
     data, grid, _ = small_discrete
     sub = MetzlerGrid(grid.discrete, grid.modes, grid.step, grid.max, grid.points[:3])
     monkeypatch.setattr(parallel, "LOG_INTERVAL", 0.0)
-    gridmod.solve_grid(data, sub, jobs=1, progress=True)
+    gridmod.solve_grid(data, sub, execution=Execution(jobs=1, progress=True))
     out, err = capsys.readouterr()
     assert out == "" and "lm-h2 grid: 3/3 points (100%)" in err and "\r" not in err
 
@@ -422,7 +429,7 @@ def test_progress_on_a_terminal_redraws_one_line():
 
 def _raises(argument: str, match: str | None = None, **kw):
     args = {"model": LinearModel(A47, B47), "outputs": [(E1, F1), (E2, F2)], "x0": X0,
-            "period": T_SAMPLE, "step": 0.5, "jobs": 1}
+            "period": T_SAMPLE, "step": 0.5, "execution": Execution(jobs=1)}
     args.update(kw)
     model, outputs, x0 = args.pop("model"), args.pop("outputs"), args.pop("x0")
     with pytest.raises(ArgumentError, match=match) as exc:
@@ -475,9 +482,8 @@ def test_bad_simplex_step():
 
 def test_bad_options():
     _raises("formulation", formulation="sparse")
-    _raises("jobs", jobs=0)
-    _raises("scheduler", scheduler="tcp://127.0.0.1:8786")
-    _raises("backend", backend="spark")
+    _raises("execution", execution=2)               # the options are an Execution (its own tests: test_parallel)
+    _raises("execution", execution={"jobs": 1})
 
 
 # --- the Riccati evaluator against the SDPs; the decoupled point; the margin ----------------------
@@ -517,8 +523,9 @@ def test_ip02_continuous_riccati_and_sdp_agree():
     from synth.spec import load_spec
 
     spec = load_spec(PLANTS_DIR / "ip02-continuous-h2.toml")
-    ric = solve_spec(spec, jobs=1, progress=False).design
-    sdp = lm_h2(ric.model, list(ric.factors), ric.x0, period=None, step=2.0, max=10.0, evaluator="sdp", jobs=1)
+    ric = solve_spec(spec, execution=Execution(jobs=1, progress=False)).design
+    sdp = lm_h2(ric.model, list(ric.factors), ric.x0, period=None, step=2.0, max=10.0, evaluator="sdp",
+                execution=Execution(jobs=1))
     ric_modes = every_other(ric.grid)
     np.testing.assert_allclose(np.asarray(sdp.grid.grid.p), np.asarray(ric.grid.grid.p)[::2], atol=1e-12)
     np.testing.assert_allclose(sdp.grid.costs, ric_modes.min(axis=1), rtol=EVALUATOR_RTOL)
@@ -532,8 +539,8 @@ def test_random_plants_riccati_and_sdp_agree(seed, n, m, modes, discrete, step, 
     below the Riccati infimum; the Riccati route certifies at least every point the SDPs certify."""
     rng = np.random.default_rng(seed)
     model, outputs, x0 = random_case(rng, n=n, m=m, modes=modes, discrete=discrete)
-    ric = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, jobs=1)
-    sdp = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, jobs=1, evaluator="sdp")
+    ric = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, execution=Execution(jobs=1))
+    sdp = lm_h2(model, outputs, x0, period=None, step=step, max=vmax, execution=Execution(jobs=1), evaluator="sdp")
     a, b = ric.grid.costs, sdp.grid.costs
     assert np.all(np.isfinite(a) | ~np.isfinite(b))
     both = np.isfinite(a) & np.isfinite(b)
@@ -601,7 +608,7 @@ def test_aircraft_margin_is_scale_free():
     from synth.problems import coupled_riccati as cr
 
     model = LinearModel(AIRCRAFT_A, AIRCRAFT_B)
-    d = lm_h2(model, AIRCRAFT_OUTPUTS, AIRCRAFT_X0, period=None, step=1.0, max=4.0, jobs=1)
+    d = lm_h2(model, AIRCRAFT_OUTPUTS, AIRCRAFT_X0, period=None, step=1.0, max=4.0, execution=Execution(jobs=1))
     best = min(d.per_mode)
     assert d.guaranteed <= best * (1 + 1e-5)
     assert d.check.passed
@@ -624,7 +631,7 @@ def test_badly_scaled_plant_decoupled_point_is_certified():
     Di = np.linalg.inv(D)
     model = LinearModel(D @ A47 @ Di, D @ B47)
     outs = [(E1 @ Di, F1), (E2 @ Di, F2)]
-    d = lm_h2(model, outs, D @ X0, period=T_SAMPLE, step=0.5, jobs=1)
+    d = lm_h2(model, outs, D @ X0, period=T_SAMPLE, step=0.5, execution=Execution(jobs=1))
     assert max(np.abs(P).max() for P in d.controller.lyapunov) > 1e7
     assert d.per_mode == pytest.approx((0.1074, 0.0802), abs=COST_ATOL)
     assert set(d.grid.status) == {"feasible"}

@@ -12,6 +12,7 @@ from conftest import PLANTS_DIR, matrix_toml
 from synth import tolerances
 from synth.artifact import build_artifact
 from synth.cli import main
+from synth.parallel import Execution
 from synth.pipeline import solve_spec
 from synth.spec import parse_spec
 from synth.verify import verify_artifact
@@ -52,7 +53,7 @@ def test_random_plant_guarantee_holds_in_simulation(seed, n, modes, period, step
     A, B, outs, x0 = _random(seed, n, modes)
     spec = parse_spec(_spec(A, B, outs, x0, period=period, step=step, vmax=vmax,
                             sim="[simulation]\nrandom_initial_states = 8\n"))
-    solved = solve_spec(spec, jobs=1)
+    solved = solve_spec(spec, execution=Execution(jobs=1))
     design = solved.design
     assert design.status == "optimal"
     assert design.guaranteed <= min(design.per_mode) * (1 + tolerances.SDP_COST)
@@ -182,7 +183,7 @@ def test_ordinary_plants_fresh_artifact_verifies(seed, n, modes, period, step, v
     A, B, outs, x0 = _family(seed, n, modes, decades)
     spec = parse_spec(_spec(A, B, outs, x0, period=period, step=step, vmax=vmax,
                             sim="[simulation]\nrandom_initial_states = 4\nt_final = 30.0\n"))
-    solved = solve_spec(spec, jobs=1)
+    solved = solve_spec(spec, execution=Execution(jobs=1))
     d = solved.design
     assert d.status == "optimal"
     assert set(d.grid.status) <= {"feasible", "infeasible", "unresolved"}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import PLANTS_DIR
@@ -9,6 +11,7 @@ from conftest import PLANTS_DIR
 from synth import parallel
 from synth.cli import main
 from synth.errors import ArgumentError
+from synth.parallel import Execution
 
 
 @pytest.mark.parametrize("jobs, tasks, small, expected", [
@@ -84,20 +87,105 @@ def test_jobs_minus_one_in_every_command(tmp_path, capsys):
     assert exc.value.code == 2 and "expected N >= 1 (or -1 for every core)" in capsys.readouterr().err
 
 
-def test_execution_sets_the_backend_of_the_runs_inside():
-    """``with parallel.execution(...)`` is the default of every run inside it; an explicit backend wins."""
-    assert parallel.resolve_backend(None) == ("loky", None)
-    with parallel.execution(backend="threading"):
-        assert parallel.resolve_backend(None) == ("threading", None)
-        assert parallel.resolve_backend("loky") == ("loky", None)
+def test_execution_sets_the_options_of_the_runs_inside():
+    """``with parallel.execution(...)`` gives the options of every run inside it; a call's own wins."""
+    assert parallel.current() == parallel.DEFAULT == Execution()
+    assert (parallel.DEFAULT.backend, parallel.DEFAULT.jobs, parallel.DEFAULT.progress) == ("loky", None, None)
+    with parallel.execution(backend="threading") as ex:
+        assert parallel.current() is ex and ex.backend == "threading" and ex.scheduler is None
+        assert parallel.current(Execution(jobs=3)) == Execution(jobs=3, backend="loky")
         assert parallel.run_tasks(pow, [(2, 3), (3, 2)], jobs=2) == [8, 9]
-    with parallel.execution(scheduler="tcp://127.0.0.1:8786"):
-        assert parallel.resolve_backend(None) == ("dask", "tcp://127.0.0.1:8786")
-    assert parallel.resolve_backend(None) == ("loky", None)
+        with parallel.execution(progress=False):           # fields change the enclosing block's
+            assert parallel.current() == Execution(backend="threading", progress=False)
+        with parallel.execution(Execution(jobs=2)):          # an Execution replaces them
+            assert parallel.current() == Execution(jobs=2)
+    with parallel.execution(scheduler="tcp://127.0.0.1:8786"):  # a scheduler means dask
+        assert (parallel.current().backend, parallel.current().scheduler) == ("dask", "tcp://127.0.0.1:8786")
+    assert parallel.current() is parallel.DEFAULT
     with pytest.raises(ArgumentError) as e:
         with parallel.execution(backend="loky", scheduler="tcp://127.0.0.1:8786"):
             pass
     assert e.value.argument == "scheduler"
+    for bad, argument in (({"workers": 2}, "workers"), ({"jobs": 0}, "jobs")):
+        with pytest.raises(ArgumentError) as e:
+            with parallel.execution(**bad):
+                pass
+        assert e.value.argument == argument
+    with pytest.raises(ArgumentError) as e:
+        with parallel.execution(Execution(), jobs=2):
+            pass
+    assert e.value.argument == "options"
+    with pytest.raises(ArgumentError) as e:
+        parallel.current({"jobs": 2})
+    assert e.value.argument == "execution"
+
+
+@pytest.mark.parametrize("fields, argument", [
+    ({"jobs": 0}, "jobs"), ({"jobs": -2}, "jobs"), ({"jobs": 1.5}, "jobs"), ({"jobs": True}, "jobs"),
+    ({"backend": "spark"}, "backend"), ({"backend": "loky", "scheduler": "tcp://127.0.0.1:8786"}, "scheduler"),
+    ({"scheduler": 8786}, "scheduler"), ({"progress": 1}, "progress"), ({"progress": "yes"}, "progress"),
+    ({"oversubscribe": None}, "oversubscribe"),
+])
+def test_bad_execution_fields_name_the_field(fields, argument):
+    with pytest.raises(ArgumentError) as err:
+        Execution(**fields)
+    assert err.value.argument == argument
+
+
+def test_execution_resolves_its_workers_and_progress(monkeypatch):
+    monkeypatch.setattr(parallel, "available_cores", lambda: 2)
+    ex = Execution(jobs=np.int64(3), progress=np.bool_(True), oversubscribe=True)
+    assert type(ex.jobs) is int and ex.progress is True and ex.shows_progress(long=False)
+    with pytest.warns(parallel.OversubscriptionWarning, match="share the cores"):
+        assert ex.workers(tasks=100) == 3
+    with pytest.warns(parallel.OversubscriptionWarning, match="using 2"):
+        assert Execution(jobs=3).workers(tasks=100) == 2
+    assert Execution().workers(tasks=100, small=True) == 1 and Execution().workers(tasks=100) == 2
+    assert Execution(jobs=3, scheduler="tcp://127.0.0.1:8786").workers(tasks=100) == 3   # a cluster's own
+    assert not Execution().shows_progress(long=False) and Execution().shows_progress(long=True)
+    assert not Execution(progress=False).shows_progress(long=True)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ex.jobs = 1
+
+
+#: Names of execution options that only an Execution carries.
+EXECUTION_OPTIONS = {"jobs", "backend", "scheduler", "progress", "oversubscribe"}
+
+
+def test_no_maths_function_takes_an_execution_option():
+    """The maths take one ``execution=`` (or run inside an ``execution`` block), never the options one by one:
+    no public function or method of synth.synthesis, synth.problems or synth.analysis, nor the pipeline's,
+    verify's and the methods' entry points, has a parameter named jobs, backend, scheduler, progress or
+    oversubscribe."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import synth
+
+    names = ["synth.pipeline", "synth.verify", "synth.checks.network", "synth.methods.base"]
+    for pkg in ("synth.synthesis", "synth.problems", "synth.analysis", "synth.methods"):
+        mod = importlib.import_module(pkg)
+        names += [pkg] + [f"{pkg}.{m.name}" for m in pkgutil.walk_packages(mod.__path__) if not m.ispkg]
+        names += [f"{pkg}.{m.name}" for m in pkgutil.walk_packages(mod.__path__) if m.ispkg]
+    found, seen = [], 0
+    for name in sorted(set(names)):
+        mod = importlib.import_module(name)
+        for attr, obj in vars(mod).items():
+            if attr.startswith("_") or getattr(obj, "__module__", None) != name:
+                continue
+            funcs = [(attr, obj)] if inspect.isfunction(obj) else []
+            if inspect.isclass(obj):   # its methods (a result's fields, as GridResult.jobs, are records)
+                funcs += [(f"{attr}.{k}", v) for k, v in vars(obj).items()
+                          if inspect.isfunction(v) and not k.startswith("_")]
+            for label, f in funcs:
+                seen += 1
+                bad = EXECUTION_OPTIONS & set(inspect.signature(f).parameters)
+                if bad:
+                    found.append(f"{name}.{label}: {sorted(bad)}")
+    assert seen > 200 and found == [], found
+    assert "execution" in inspect.signature(synth.lm_h2).parameters
+    assert "execution" in inspect.signature(synth.solve_spec).parameters
 
 
 def test_solve_with_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):

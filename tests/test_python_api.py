@@ -18,6 +18,7 @@ from synth.controllers.state_feedback import BudgetedSwitchedFeedback
 from synth.errors import ArgumentError
 from synth.linear import LinearModel, as_model
 from synth.network import Member, NetworkModel
+from synth.parallel import Execution
 from synth.pipeline import solve_spec
 from synth.spec import parse_spec
 from synth.synthesis.search import SearchOptions
@@ -92,8 +93,8 @@ def _rows(checks) -> list[tuple]:
 
 def _spec_made(text: str):
     """The artifact of spec text and synth verify's rows of it."""
-    art = build_artifact(solve_spec(parse_spec(text), jobs=1))
-    return art, verify_artifact(art, jobs=1)
+    art = build_artifact(solve_spec(parse_spec(text), execution=Execution(jobs=1)))
+    return art, verify_artifact(art, execution=Execution(jobs=1))
 
 
 def test_a_python_lqr_verifies_as_the_same_design_made_from_a_spec():
@@ -131,10 +132,10 @@ def test_a_python_lm_h2_on_a_built_in_plant_verifies_as_the_spec_made_one(hyster
     outputs = [([[10.0, -6.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]], [[0.0], [0.1]]),
                ([[10.0, -6.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]], [[0.0], [0.0]])]
     d = synth.lm_h2(plant.printed_model(), outputs, [0.0, 0.06981317007977318, 0.0, 0.0], period=0.1, step=0.5,
-                    jobs=1, hysteresis=hysteresis)
+                    execution=Execution(jobs=1), hysteresis=hysteresis)
     assert isinstance(d.controller, BudgetedSwitchedFeedback) == (hysteresis is not None)
     settings = {"t_final": 30.0}
-    rows = synth.verify(d, plant=plant, simulation=settings, jobs=1)
+    rows = synth.verify(d, plant=plant, simulation=settings, execution=Execution(jobs=1))
     assert all(c.passed for c in rows) and any("nonlinear" in c.name for c in rows)
     assert _rows(rows) == _rows(rows_s)
     art = synth.to_artifact(d, plant=plant, simulation=settings)
@@ -300,12 +301,12 @@ def test_a_python_network_design_verifies_as_the_spec_made_one():
     m = synth.LinearModel(A2, B2)
     net = synth.network_model([synth.Member(m, [[1.0, 0.0], [0.0, 0.0]], [[0.0], [1.0]], [1.0, 0.0], name="a"),
                                synth.Member(m, [[1.0, 0.0], [0.0, 0.0]], [[0.0], [1.0]], [0.0, 1.0], name="b")], 0.2)
-    d = synth.network_h2(net, step=0.5, jobs=1)
+    d = synth.network_h2(net, step=0.5, execution=Execution(jobs=1))
     art = synth.to_artifact(d, name="double-integrator-pair")
     for key in set(art) | set(art_s):
         if key not in ("provenance", "extra"):
             assert art[key] == art_s[key], key
-    rows = synth.verify(d, jobs=1)
+    rows = synth.verify(d, execution=Execution(jobs=1))
     assert all(c.passed for c in rows) and _rows(rows) == _rows(rows_s)
     with pytest.raises(ArgumentError) as exc:
         synth.to_artifact(d, plant=synth.build_plant("cartpole"))

@@ -9,6 +9,7 @@ import pytest
 from synth import methods
 from synth.errors import ArgumentError, ArtifactError, SpecError
 from synth.methods.base import Method
+from synth.parallel import Execution
 from synth.spec import parse_spec
 
 LINEAR = '[plant]\nmodel = "linear"\nA = [[0.0, 1.0], [2.0, 0.0]]\nB = [[0.0], [1.0]]\n'
@@ -113,10 +114,10 @@ def test_the_furuta_steps_are_a_capability_found_by_type():
     spec = parse_spec('[plant]\nmodel = "furuta"\n[design]\nmethod = "place"\n'
                       'poles = [[-2.0, 0.0], [-3.0, 0.0], [-4.0, 0.0], [-5.0, 0.0]]\n[analysis]\nt_final = 1.0\n')
     with pytest.raises(SpecError, match="no region-of-attraction sweep for method 'place'") as e:
-        solve_spec(spec, jobs=1)
+        solve_spec(spec, execution=Execution(jobs=1))
     assert e.value.key == "analysis"
     spec = parse_spec(LINEAR + '[design]\nmethod = "lqr"\nQ = [[1.0, 0.0], [0.0, 1.0]]\nR = [[1.0]]\n'
                       '[analysis]\nt_final = 1.0\n')
     with pytest.raises(SpecError, match="defined for the Furuta pendulum") as e:
-        solve_spec(spec, jobs=1)
+        solve_spec(spec, execution=Execution(jobs=1))
     assert e.value.key == "analysis"

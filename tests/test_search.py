@@ -19,6 +19,7 @@ from conftest import IP02_A, IP02_B, IP02_E1, IP02_E2, IP02_F1, IP02_F2, IP02_X0
 from synth.cli import main
 from synth.errors import ArgumentError
 from synth.linear import LinearModel
+from synth.parallel import Execution
 from synth.problems import lyapunov_metzler as lmp
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
@@ -93,8 +94,8 @@ def test_ip02_continuous_search_reaches_the_grid_best():
     """plants/ip02-continuous-h2.toml: the step-1 grid's best 0.0670249 (this project's grid), or lower."""
     model = LinearModel(IP02_A, IP02_B)
     outs = [(IP02_E1, IP02_F1), (IP02C_E2, IP02C_F2)]
-    grid = lm_h2(model, outs, IP02_X0, period=None, step=1.0, max=10.0, jobs=1)
-    found = lm_h2(model, outs, IP02_X0, period=None, max=10.0, search=sm.SearchOptions(), jobs=1)
+    grid = lm_h2(model, outs, IP02_X0, period=None, step=1.0, max=10.0, execution=Execution(jobs=1))
+    found = lm_h2(model, outs, IP02_X0, period=None, max=10.0, search=sm.SearchOptions(), execution=Execution(jobs=1))
     assert grid.guaranteed == pytest.approx(0.0670249, rel=1e-6)
     assert found.guaranteed <= grid.guaranteed * (1 + 1e-6)
     assert found.grid is None and len(found.search.evaluations) <= 12
@@ -106,7 +107,7 @@ def test_three_modes_default_to_a_search():
     (mode 3 need not be used: 0.0619 of seed 002 is reachable)."""
     model = LinearModel(IP02_A, IP02_B)
     outs = [(IP02_E1, IP02_F1), (IP02_E2, IP02_F2), MODE3]
-    d = lm_h2(model, outs, IP02_X0, period=T, jobs=1, cross_check=True)
+    d = lm_h2(model, outs, IP02_X0, period=T, execution=Execution(jobs=1), cross_check=True)
     assert d.search is not None and d.grid is None
     assert d.search.budget == sm.DEFAULT_BUDGET == 100
     assert len(d.search.evaluations) <= 100 and d.search.phases[:3] == ("cover",) * 3
@@ -133,7 +134,7 @@ def test_random_plants_properties(seed, n, modes, period):
     assert np.allclose(decoupled.metzler, np.eye(modes) if period else np.zeros((modes, modes)))
     assert res.best_cost <= decoupled.cost
     grid = gridmod.solve_grid(data, metzler_grid(modes, discrete=period is not None, step=vmax or 1.0,
-                                                 max=vmax), evaluator="riccati", jobs=1)
+                                                 max=vmax), evaluator="riccati", execution=Execution(jobs=1))
     assert np.all(grid.status == "feasible")  # a common plant: feasible at every Pi (module docstring)
     for e in res.evaluations:
         assert e.status == "feasible" and np.all(np.isfinite(e.mode_costs)), e.detail
@@ -149,7 +150,8 @@ def test_unreachable_eigenvalue_prunes_every_candidate():
     without a solve; nothing is evaluated and the design is infeasible."""
     model = LinearModel(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), period=1.0)
     outs = [(np.eye(2), np.zeros((2, 1))), (np.array([[1.0, 1.0]]), np.array([[1.0]]))]
-    d = lm_h2(model, outs, np.array([1.0, 1.0]), period=None, search=sm.SearchOptions(budget=8), jobs=1)
+    d = lm_h2(model, outs, np.array([1.0, 1.0]), period=None, search=sm.SearchOptions(budget=8),
+              execution=Execution(jobs=1))
     assert d.status == "infeasible" and d.controller is None
     assert d.search.evaluations == () and d.search.stopped == sm.STOP_NO_FEASIBLE
     # the cover of a discrete-time plant: the 2^2 column-state combinations
@@ -262,8 +264,8 @@ def test_continuous_search_needs_max(write_spec, tmp_path, capsys):
 def test_search_on_a_local_dask_cluster(ip02d):
     """Batches of candidates through synth.parallel.run_tasks on a local dask.distributed cluster:
     the same costs as in-process (a batch of 2 changes the order, not the cover)."""
-    local = sm.search_metzler(ip02d, options=sm.SearchOptions(batch=2), jobs=1)
-    dask = sm.search_metzler(ip02d, options=sm.SearchOptions(batch=2), jobs=2, backend="dask")
+    local = sm.search_metzler(ip02d, options=sm.SearchOptions(batch=2), execution=Execution(jobs=1))
+    dask = sm.search_metzler(ip02d, options=sm.SearchOptions(batch=2), execution=Execution(jobs=2, backend="dask"))
     assert dask.backend == "dask" and dask.jobs == 2
     assert [e.metzler.tolist() for e in dask.evaluations] == [e.metzler.tolist() for e in local.evaluations]
     np.testing.assert_allclose(dask.costs, local.costs, rtol=1e-10)
@@ -281,8 +283,8 @@ def test_a_valley_next_to_the_decoupled_point_is_found():
     model, outs, x0 = conflicting_plant(1, 3)
     data = problem_data(model, outs, x0, period=None).data
     grid = gridmod.solve_grid(data, metzler_grid(2, discrete=False, step=0.4, max=4.0), evaluator="riccati",
-                              jobs=1, progress=False)
+                              execution=Execution(jobs=1, progress=False))
     best = float(np.nanmin(grid.costs))
     assert best == pytest.approx(8.1608, abs=1e-4)
-    found = sm.search_metzler(data, max=4.0, jobs=1)
+    found = sm.search_metzler(data, max=4.0, execution=Execution(jobs=1))
     assert found.best_cost <= best * (1 + 1e-3) and len(found.evaluations) <= 12

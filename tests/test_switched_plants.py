@@ -17,6 +17,7 @@ from synth.checks.rebuild import rebuild
 from synth.checks.switched import closed_loop_rows
 from synth.cli import main
 from synth.linear import SwitchedModel
+from synth.parallel import Execution
 from synth.pipeline import solve_spec
 from synth.sampling import QuadraticCost
 from synth.schema import validate_artifact
@@ -66,11 +67,11 @@ def test_spec_reproduces_the_python_api(case):
     discrete, period = case == "discrete", 0.1 if case == "sampled" else None
     grid = "step = 1.0\nmax = 4.0\n" if case == "continuous" else "step = 0.25\n"
     solved = solve_spec(parse_spec(_spec((A1, A2), (B1, B2), OUTS, X0, discrete=discrete, period=period,
-                                         grid=grid)), jobs=1)
+                                         grid=grid)), execution=Execution(jobs=1))
     art = json.loads(json.dumps(build_artifact(solved)))
     model = SwitchedModel((A1, A2), (B1, B2), period=1.0 if discrete else None)
     api = lm_h2(model, OUTS, X0, period=period, step=1.0 if case == "continuous" else 0.25,
-                max=4.0 if case == "continuous" else None, jobs=1)
+                max=4.0 if case == "continuous" else None, execution=Execution(jobs=1))
     assert api.status == solved.design.status == art["status"] == "optimal"
     for spec_K, art_K, K in zip(solved.design.controller.gains, art["controller"]["gains"], api.controller.gains):
         np.testing.assert_allclose(spec_K, K, rtol=1e-10, atol=1e-12)
@@ -205,7 +206,7 @@ def _random_artifact_passes_verify(seed, kind, m):
     grid = "step = 1.0\nmax = 4.0\n" if kind == "continuous" else "step = 0.25\n"
     spec = parse_spec(_spec(As, Bs, outs, x0, discrete=kind == "discrete", period=0.5 if kind == "sampled" else None,
                             grid=grid, sim="[simulation]\nrandom_initial_states = 6\n"))
-    solved = solve_spec(spec, jobs=1)
+    solved = solve_spec(spec, execution=Execution(jobs=1))
     art = json.loads(json.dumps(build_artifact(solved)))
     validate_artifact(art)
     if art["status"] == "infeasible":       # a switching-only plant no rule stabilizes: nothing to verify
@@ -234,7 +235,7 @@ def test_sdp_evaluator_without_input(formulation):
     """The SDPs without Y (m = 0) give the coupled Lyapunov infimum of the hand case."""
     model = SwitchedModel(HAND_A, None, period=1.0)
     d = lm_h2(model, [(np.eye(2), None)] * 2, np.ones(2), period=None, step=1.0, evaluator="sdp",
-              formulation=formulation, jobs=1)
+              formulation=formulation, execution=Execution(jobs=1))
     assert d.status == "optimal" and d.guaranteed == pytest.approx(97 / 12, rel=1e-4)
     assert all(K.shape == (0, 2) for K in d.controller.gains) and d.check.passed
 
@@ -247,7 +248,7 @@ def test_every_lm_h2_artifact_states_each_mode_alone(tmp_path):
             '[[design.outputs]]\nE = [[1.0, 0.0], [0.0, 0.0]]\nF = [[0.0], [1.0]]\n'
             '[[design.outputs]]\nE = [[0.0, 1.0], [0.0, 0.0]]\nF = [[0.0], [0.3]]\n'
             '[design.grid]\nstep = 0.5\n')
-    art = build_artifact(solve_spec(parse_spec(text), jobs=1))
+    art = build_artifact(solve_spec(parse_spec(text), execution=Execution(jobs=1)))
     radius = art["certificates"]["closed_loop_spectral_radius"]
     d = art["discretization"]
     for i, K in enumerate(art["controller"]["gains"]):
@@ -323,12 +324,12 @@ def test_plot_draws_a_switched_artifact(tmp_path, capsys):
 
 def _tamper_base() -> dict:
     solved = solve_spec(parse_spec(_spec((A1, A2), (B1, B2), OUTS, X0, period=0.1, grid="step = 0.5\n",
-                                         sim="[simulation]\nrandom_initial_states = 0\n")), jobs=1)
+                                         sim="[simulation]\nrandom_initial_states = 0\n")), execution=Execution(jobs=1))
     return json.loads(json.dumps(build_artifact(solved)))
 
 
 def test_verify_refuses_a_model_a_that_is_not_mode_1(tmp_path, capsys):
-    bad = json.loads(json.dumps(build_artifact(solve_spec(parse_spec(HAND), jobs=1))))
+    bad = json.loads(json.dumps(build_artifact(solve_spec(parse_spec(HAND), execution=Execution(jobs=1)))))
     bad["model"]["A"][0][0] += 0.5
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(bad))
@@ -386,10 +387,10 @@ def test_a_singular_mode_is_lifted_and_the_design_goes_down_its_candidates(monke
     from synth.synthesis import lm_h2 as lmmod
 
     spec = parse_spec(MARKOV_JUMP)
-    ref = solve_spec(spec, jobs=1).design
+    ref = solve_spec(spec, execution=Execution(jobs=1)).design
     assert ref.status == "optimal" and ref.metzler[0, 0] == 1.0
     monkeypatch.setattr(lmmod, "_strict", lambda r, x0v: None)
-    lifted = solve_spec(spec, jobs=1).design
+    lifted = solve_spec(spec, execution=Execution(jobs=1)).design
     assert lifted.status == "optimal" and lifted.check.passed and lifted.metzler[0, 0] == 1.0
     P1 = lifted.controller.lyapunov[0]
     assert np.linalg.eigvalsh(P1).min() >= 1e-10 * np.linalg.eigvalsh(P1).max()
@@ -403,7 +404,7 @@ def test_a_singular_mode_is_lifted_and_the_design_goes_down_its_candidates(monke
         return real(*args, **kw) if len(seen) > 8 else None
 
     monkeypatch.setattr(lmmod, "_certified", refuse_the_first_eight)
-    late = solve_spec(spec, jobs=1).design
+    late = solve_spec(spec, execution=Execution(jobs=1)).design
     assert late.status == "optimal" and len(seen) == 9 and late.guaranteed >= ref.guaranteed
 
 
@@ -420,7 +421,7 @@ def test_a_given_metzler_matrix_is_the_markov_jump_design(tmp_path, capsys):
     assert "grid" not in art and "search" not in art and art["extra"]["given_metzler"] is True
     assert art["controller"]["metzler"] == [[0.9, 0.2], [0.1, 0.8]]
     # the coupled Riccati equations of the Markov-jump system at that Pi, solved directly
-    d = solve_spec(parse_spec(text), jobs=1).design
+    d = solve_spec(parse_spec(text), execution=Execution(jobs=1)).design
     r = gridmod.riccati_problem(problem_data(d.model, list(d.factors), d.x0, period=None).data).solve(
         np.array([[0.9, 0.2], [0.1, 0.8]]), x0=d.x0)
     assert art["costs"]["guaranteed"] == pytest.approx(float(r.guaranteed), rel=1e-6)

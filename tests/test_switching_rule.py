@@ -16,6 +16,7 @@ from conftest import PLANTS_DIR
 from synth.cli import main
 from synth.controllers.state_feedback import BudgetedSwitchedFeedback
 from synth.linear import LinearModel
+from synth.parallel import Execution
 from synth.synthesis.lm_h2 import lm_h2
 
 IP02 = (PLANTS_DIR / "ip02-networked-h2.toml").read_text()
@@ -47,7 +48,7 @@ def test_random_three_mode_designs_keep_their_guarantee(seed):
     B = rng.standard_normal((3, 1))
     outs = [(np.vstack([rng.standard_normal((1, 3)), np.zeros((1, 3))]), np.array([[0.0], [rng.uniform(0.2, 1)]]))
             for _ in range(3)]
-    d = lm_h2(LinearModel(A, B, period=0.1), outs, np.ones(3), period=None, jobs=1)
+    d = lm_h2(LinearModel(A, B, period=0.1), outs, np.ones(3), period=None, execution=Execution(jobs=1))
     assert d.status == "optimal"
     starts = rng.standard_normal((8, 3))
     for eta in (0.0, 0.3, 3.0):

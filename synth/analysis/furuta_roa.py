@@ -84,16 +84,17 @@ def _run_chunk(plant: Furuta, controller: Any, x0s: np.ndarray, t_final: float, 
 
 
 def _sweep(plant: Furuta, controller: Any, X0: np.ndarray, *, t_final: float, saturation: float | None,
-           cutoff: float | None, jobs: int | None, chunk: int | None, rtol: float, atol: float,
+           cutoff: float | None, execution: parallel.Execution, chunk: int | None, rtol: float, atol: float,
            progress: parallel.Progress | None = None) -> list[str]:
-    n_jobs = parallel.resolve_jobs(jobs, tasks=len(X0))
+    n_jobs = execution.workers(tasks=len(X0))
     if chunk:
         chunks = [np.arange(i, min(i + chunk, len(X0))) for i in range(0, len(X0), chunk)]
     else:
         chunks = parallel.split(len(X0), n_jobs)
     tasks = [(plant, controller, X0[idx], t_final, saturation, cutoff, rtol, atol) for idx in chunks]
     report = None if progress is None else (lambda k, r: progress.advance(len(r)))
-    parts = parallel.run_tasks(_run_chunk, tasks, jobs=n_jobs, on_result=report)
+    parts = parallel.run_tasks(_run_chunk, tasks, jobs=n_jobs, backend=execution.backend,
+                               scheduler=execution.scheduler, on_result=report)
     return [o for p in parts for o in p]
 
 
@@ -232,11 +233,10 @@ def sweep_theta_u(
     t_final: float = 10.0,
     saturation: float | None = 12.0,
     cutoff: float | None = math.pi / 4,
-    jobs: int | None = None,
     chunk: int | None = None,
     rtol: float = 1e-7,
     atol: float = 1e-9,
-    progress: bool | None = None,
+    execution: parallel.Execution | None = None,
 ) -> RegionOfAttraction:
     """1-D region of attraction: runs from ``[0, 0, theta_u(0), 0]`` on a symmetric grid.
 
@@ -253,22 +253,22 @@ def sweep_theta_u(
         Input limit [V] (12 on the rig).
     cutoff : float or None
         Safety cut-off on ``|theta_u|`` [rad] (pi/4 on the rig, appendix B).
-    jobs : int, optional
-        Parallel workers (:mod:`synth.parallel`; default: all cores).
     chunk : int, optional
         Initial conditions per task (default: about four tasks per worker).
-    progress : bool, optional
-        Progress on stderr (default: on; a sweep takes seconds to minutes).
+    execution : synth.parallel.Execution, optional
+        How the runs run (``None``: :func:`synth.parallel.current`; by default on all cores,
+        with a progress line: a sweep takes seconds to minutes).
     """
     require_furuta(plant)
     n = int(round(theta_u_max_deg / step_deg))
     grid = step_deg * np.arange(-n, n + 1, dtype=float)
     X0 = np.zeros((grid.size, 4))
     X0[:, 2] = np.radians(grid)
-    bar = parallel.Progress(len(X0), parallel.want_progress(progress, long=True),
+    ex = parallel.current(execution)
+    bar = parallel.Progress(len(X0), ex.shows_progress(long=True),
                             label=f"{label or 'furuta'}: region of attraction", unit="runs")
     try:
-        out = _sweep(plant, controller, X0, t_final=t_final, saturation=saturation, cutoff=cutoff, jobs=jobs,
+        out = _sweep(plant, controller, X0, t_final=t_final, saturation=saturation, cutoff=cutoff, execution=ex,
                      chunk=chunk, rtol=rtol, atol=atol, progress=bar)
     finally:
         bar.close()
@@ -299,11 +299,10 @@ def sweep_slice(
     t_final: float = 10.0,
     saturation: float | None = 12.0,
     cutoff: float | None = math.pi / 4,
-    jobs: int | None = None,
     chunk: int | None = None,
     rtol: float = 1e-7,
     atol: float = 1e-9,
-    progress: bool | None = None,
+    execution: parallel.Execution | None = None,
 ) -> BasinSlice:
     """2-D slice of the basin: runs from ``[0, 0, theta_u(0), theta_u'(0)]`` on a grid.
 
@@ -316,10 +315,11 @@ def sweep_slice(
     X0 = np.zeros((TH.size, 4))
     X0[:, 2] = np.radians(TH.ravel())
     X0[:, 3] = OM.ravel()
-    bar = parallel.Progress(len(X0), parallel.want_progress(progress, long=True),
+    ex = parallel.current(execution)
+    bar = parallel.Progress(len(X0), ex.shows_progress(long=True),
                             label=f"{label or 'furuta'}: basin slice", unit="runs")
     try:
-        out = _sweep(plant, controller, X0, t_final=t_final, saturation=saturation, cutoff=cutoff, jobs=jobs,
+        out = _sweep(plant, controller, X0, t_final=t_final, saturation=saturation, cutoff=cutoff, execution=ex,
                      chunk=chunk, rtol=rtol, atol=atol, progress=bar)
     finally:
         bar.close()

@@ -357,7 +357,7 @@ def _cost(v) -> float | None:
     return None if v is None or not np.isfinite(v) else float(v)
 
 
-def network_checks(rb: NetworkRebuilt, *, jobs: int | None = None) -> list[Check]:
+def network_checks(rb: NetworkRebuilt) -> list[Check]:
     """Every row of a network artifact (module docstring); absurd content gives failing rows, a figure
     that is not finite is reported as text."""
     return [_finite_figure(c) for c in _rows(rb)]

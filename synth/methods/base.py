@@ -211,10 +211,13 @@ class Method:
         """
         raise NotImplementedError
 
-    def solve(self, section: Any, plant: PlantModel, *, period: float | None, jobs: int | None,
-              progress: bool | None) -> Design:
+    def solve(self, section: Any, plant: PlantModel, *, period: float | None) -> Design:
         """Design: build the method's library call from ``section`` and the plant, map its
-        argument errors to spec keys (:func:`synth.spec_fields.spec_keys`), return the result."""
+        argument errors to spec keys (:func:`synth.spec_fields.spec_keys`), return the result.
+
+        It runs inside the :func:`synth.parallel.execution` block of
+        :func:`synth.pipeline.solve_spec`: its grids, searches and sweeps take their workers,
+        backend and progress from there, and the method passes none of them."""
         raise NotImplementedError
 
     @classmethod
@@ -236,8 +239,9 @@ class Method:
 
         return rebuild(art)
 
-    def verify(self, rb: Rebuilt, *, jobs: int | None) -> list[Check]:
-        """Every check of an artifact of this method (read from ``rb.art``, never the spec)."""
+    def verify(self, rb: Rebuilt) -> list[Check]:
+        """Every check of an artifact of this method (read from ``rb.art``, never the spec); inside
+        the :func:`synth.parallel.execution` block of :func:`synth.verify.verify_artifact`."""
         raise NotImplementedError
 
     def summary_lines(self, art: dict[str, Any]) -> list[str]:

@@ -94,7 +94,7 @@ class FurutaLaw(RegionSweep, Method):
         """The library call (:mod:`synth.synthesis.furuta_laws`): the validated law as a design."""
         raise NotImplementedError
 
-    def solve(self, section: FurutaLawSpec, plant, *, period, jobs, progress):
+    def solve(self, section: FurutaLawSpec, plant, *, period):
         x0 = design_x0(section.x0, plant.model.n)
         keys = {k: f"design.{k}" for k in (*self.gain_keys, "filter_time")} | {"plant": "plant.model"}
         with sf.spec_keys(keys, default="design"):
@@ -130,7 +130,7 @@ class FurutaLaw(RegionSweep, Method):
         """Rows the law's identities give before any simulation (none by default)."""
         return []
 
-    def verify(self, rb, *, jobs):
+    def verify(self, rb):
         from synth.simulate import simulate
 
         art = rb.art

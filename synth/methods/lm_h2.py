@@ -218,7 +218,7 @@ class LMH2(SwitchingPlots, Method):
         return LMH2Spec(method=self.name, x0=x0, outputs=tuple(outputs), grid_step=step, grid_max=gmax,
                         formulation=formulation, evaluator=evaluator)
 
-    def solve(self, section: LMH2Spec, plant, *, period, jobs, progress):
+    def solve(self, section: LMH2Spec, plant, *, period):
         from synth.synthesis.lm_h2 import lm_h2
         from synth.synthesis.search import SearchOptions
 
@@ -252,7 +252,7 @@ class LMH2(SwitchingPlots, Method):
         with sf.spec_keys(keys, default="design"):
             return lm_h2(model, outputs, x0, period=None if model.is_discrete else period, step=section.grid_step,
                          max=vmax, search=search, evaluator=section.evaluator, formulation=section.formulation,
-                         cross_check=section.cross_check, jobs=jobs, progress=progress, metzler=section.metzler,
+                         cross_check=section.cross_check, metzler=section.metzler,
                          discount=section.discount, hysteresis=section.hysteresis)
 
     def entries(self, design) -> Entries:
@@ -312,7 +312,7 @@ class LMH2(SwitchingPlots, Method):
             extra=extra,
         )
 
-    def verify(self, rb, *, jobs):
+    def verify(self, rb):
         from synth.checks.switched import switched_checks
 
         return switched_checks(rb)

@@ -57,7 +57,7 @@ class LQR(RegionSweep, Method):
             discount=discount_factor(table),
         )
 
-    def solve(self, section: LQRSpec, plant, *, period, jobs, progress):
+    def solve(self, section: LQRSpec, plant, *, period):
         from synth.sampling import QuadraticCost, discretize, discretize_cost
         from synth.synthesis.lqr import lqr
 
@@ -95,7 +95,7 @@ class LQR(RegionSweep, Method):
             outputs=sampled_outputs([design.cost]) if design.sampled else None,
         )
 
-    def verify(self, rb, *, jobs):
+    def verify(self, rb):
         from synth.certificates.riccati import RiccatiCertificate
         from synth.checks.rows import Check, stored_matches
         from synth.checks.simulation import (

@@ -76,7 +76,7 @@ def parse(name: str, table: dict[str, Any], ctx: SpecContext) -> NetworkSection:
     return NetworkSection(name, step, None, formulation, evaluator)
 
 
-def solve(section: NetworkSection, plant, *, period: float | None, jobs: int | None, progress: bool | None):
+def solve(section: NetworkSection, plant, *, period: float | None):
     """The members as :class:`~synth.network.Member` (deviation states), their network, the design."""
     from synth.network import Member, network_model
     from synth.synthesis.network_h2 import network_h2
@@ -96,8 +96,7 @@ def solve(section: NetworkSection, plant, *, period: float | None, jobs: int | N
             "period": "sampling.period", "costs": "plant.members", "network": "plant"}
     with sf.spec_keys(keys, default="design"):
         return network_h2(net, step=section.grid_step, search=search, evaluator=section.evaluator,
-                          formulation=section.formulation, cross_check=section.cross_check, jobs=jobs,
-                          progress=progress)
+                          formulation=section.formulation, cross_check=section.cross_check)
 
 
 def _num(v) -> float | None:
@@ -355,8 +354,8 @@ class NetworkLMH2(SwitchingPlots, Method):
                             "not a network)", key="design.discount")
         return replace(parse(self.name, table, ctx), cross_check=cross)
 
-    def solve(self, section: NetworkSection, plant, *, period, jobs, progress):
-        return solve(section, plant, period=period, jobs=jobs, progress=progress)
+    def solve(self, section: NetworkSection, plant, *, period):
+        return solve(section, plant, period=period)
 
     @classmethod
     def made(cls, design) -> bool:
@@ -374,10 +373,10 @@ class NetworkLMH2(SwitchingPlots, Method):
 
         return rebuild_network(art)
 
-    def verify(self, rb, *, jobs):
+    def verify(self, rb):
         from synth.checks.network import network_checks
 
-        return network_checks(rb, jobs=jobs)
+        return network_checks(rb)
 
     def summary_lines(self, art: dict[str, Any]) -> list[str]:
         return summary_lines(art)

@@ -64,7 +64,7 @@ class PID(Method):
         return PIDSpec(method=self.name, x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None,
                        **loops, **opt)
 
-    def solve(self, section: PIDSpec, plant, *, period, jobs, progress):
+    def solve(self, section: PIDSpec, plant, *, period):
         from synth.controllers.reaction_wheel_pid import PIDGains, ReactionWheelPID
         from synth.synthesis.pid import pid
 
@@ -91,7 +91,7 @@ class PID(Method):
                           "max_abs_eigenvalue": design.max_abs_eigenvalue, "wheel_angle_eigenvalue_removed": True},
         )
 
-    def verify(self, rb, *, jobs):
+    def verify(self, rb):
         from synth.analysis.reaction_wheel import offset_test, pulse_test
         from synth.checks.rows import Check, stored_matches
         from synth.controllers.reaction_wheel_pid import ReactionWheelPID

@@ -45,7 +45,7 @@ class Place(Method):
                          x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None,
                          plane="z" if ctx.discrete_plant else "s")
 
-    def solve(self, section: PlaceSpec, plant, *, period, jobs, progress):
+    def solve(self, section: PlaceSpec, plant, *, period):
         from synth.sampling import discretize
         from synth.synthesis.place import place
 
@@ -74,7 +74,7 @@ class Place(Method):
                              {"controllability_condition": design.controllability_condition})},
         )
 
-    def verify(self, rb, *, jobs):
+    def verify(self, rb):
         from scipy.optimize import linear_sum_assignment
 
         from synth import tolerances

@@ -10,7 +10,7 @@ Each worker compiles the ``N`` DPP problems of
 :mod:`synth.problems.lyapunov_metzler` once (a per-process cache keyed by the
 data) and re-solves them at every point of its chunks
 (:mod:`synth.problems.cvxpy_bridge`).  Chunks run through :mod:`synth.parallel`
-(``jobs=1``: in this process).  At a point where the first objective is
+(``Execution(jobs=1)``: in this process).  At a point where the first objective is
 certified infeasible the other ``N - 1`` solves are skipped: feasibility does
 not depend on the objective.
 
@@ -667,13 +667,10 @@ def solve_grid(
     grid: MetzlerGrid,
     *,
     formulation: str = "compact",
-    jobs: int | None = None,
-    backend: str | None = None,
-    scheduler: str | None = None,
-    progress: bool | None = None,
     solver_options: dict[str, Any] | None = None,
     path: str = "direct",
     evaluator: str = "sdp",
+    execution: parallel.Execution | None = None,
 ) -> GridResult:
     """Evaluate the Lyapunov-Metzler conditions at every point of ``grid``.
 
@@ -684,20 +681,6 @@ def solve_grid(
     grid : MetzlerGrid
         From :func:`synth.synthesis.metzler.metzler_grid`, same time base and number of modes.
     formulation : {"compact", "printed", "text"}
-    jobs : int, optional
-        Parallel workers (:mod:`synth.parallel`): ``None`` all cores, in-process for
-        grids of fewer than :data:`MIN_PARALLEL_POINTS` points; ``-1`` all cores;
-        ``1`` in this process without joblib.
-    backend : {"loky", "multiprocessing", "threading", "dask"}, optional
-        ``None``: that of the enclosing :func:`synth.parallel.execution`, else ``"loky"``.
-        The joblib backend.  ``"dask"`` imports dask lazily.
-    scheduler : str, optional
-        With ``backend="dask"``: the address of a running scheduler
-        (``"tcp://host:8786"``); ``None`` starts a local cluster of ``jobs``
-        worker processes for this search.
-    progress : bool, optional
-        Progress on stderr; default: for grids of at least :data:`PROGRESS_MIN_POINTS`
-        points.
     solver_options : dict, optional
         Clarabel settings for every solve (default :data:`GRID_SOLVER_OPTIONS`).
     path : {"direct", "cvxpy"}
@@ -707,6 +690,12 @@ def solve_grid(
     evaluator : {"sdp", "riccati"}
         How each point is evaluated (module docstring); the design
         (:func:`synth.synthesis.lm_h2.lm_h2`) defaults to ``"riccati"``.
+    execution : synth.parallel.Execution, optional
+        How the grid runs (``None``: :func:`synth.parallel.current`).  ``jobs=None``
+        stays in this process for grids of fewer than :data:`MIN_PARALLEL_POINTS` points
+        (:data:`MIN_PARALLEL_RICCATI_POINTS` for Riccati ones), unless on dask;
+        ``jobs=1`` runs in this process without joblib; ``progress=None`` shows a line
+        for grids of at least :data:`PROGRESS_MIN_POINTS` points.
 
     Returns
     -------
@@ -722,13 +711,14 @@ def solve_grid(
         raise ArgumentError(f"expected one of {lmp.PATHS}, found {path!r}", argument="path")
     if evaluator not in EVALUATORS:
         raise ArgumentError(f"expected one of {EVALUATORS}, found {evaluator!r}", argument="evaluator")
-    backend, scheduler = parallel.resolve_backend(backend, scheduler)
+    ex = parallel.current(execution)
+    backend, scheduler = ex.backend, ex.scheduler
     P = len(grid)
     # A Riccati point costs about a millisecond: worker start-up (about 1.5 s) pays only for big grids.
     threshold = MIN_PARALLEL_POINTS if evaluator == "sdp" else MIN_PARALLEL_RICCATI_POINTS
     small = P < threshold and backend != "dask"
-    jobs = parallel.resolve_jobs(jobs, tasks=P, small=small)
-    bar = parallel.Progress(P, parallel.want_progress(progress, long=P >= PROGRESS_MIN_POINTS),
+    jobs = ex.workers(tasks=P, small=small)
+    bar = parallel.Progress(P, ex.shows_progress(long=P >= PROGRESS_MIN_POINTS),
                             label="lm-h2 grid", unit="points")
     t0 = time.perf_counter()
     if evaluator == "riccati":

@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from synth import tolerances
+from synth import parallel, tolerances
 from synth.certificates.lyapunov_metzler import (
     LyapunovMetzlerCertificate,
     design_margin_rate,
@@ -199,13 +199,10 @@ def lm_h2(
     evaluator: str | None = None,
     formulation: str = "compact",
     cross_check: bool = False,
-    jobs: int | None = None,
-    backend: str | None = None,
-    scheduler: str | None = None,
-    progress: bool | None = None,
     metzler: np.ndarray | None = None,
     discount: float = 1.0,
     hysteresis: float | None = None,
+    execution: parallel.Execution | None = None,
 ) -> SwitchedH2Design:
     """Switched H2 state feedback by the Lyapunov-Metzler inequalities.
 
@@ -256,15 +253,6 @@ def lm_h2(
         chosen point and record it against the Riccati value (``cross_check`` of the
         result; it imports and compiles cvxpy, which a Riccati design otherwise does
         not need).  The design is certified by the a-posteriori check either way.
-    jobs : int, optional
-        Parallel workers (default: all cores for a big grid; in-process otherwise).
-    backend : {"loky", "multiprocessing", "threading", "dask"}, optional
-        ``None``: that of the enclosing :func:`synth.parallel.execution`, else ``"loky"``.
-    scheduler : str, optional
-        Dask scheduler address, with ``backend="dask"`` (``None``: a local
-        cluster).
-    progress : bool, optional
-        Progress line on stderr (default: on a terminal, for long grids).
     metzler : ndarray, shape (N, N), optional
         A given Metzler matrix (a Markov-jump system's transition matrix, ``pi_ji`` from mode
         ``i`` to ``j``: discrete time, entries >= 0 and columns summing to 1; continuous time,
@@ -283,6 +271,9 @@ def lm_h2(
         (:class:`~synth.controllers.state_feedback.BudgetedSwitchedFeedback`, on the design's
         sampled outputs) instead of the argmin rule, with the same guarantee; a discrete-time
         design only (it acts at the samples).
+    execution : synth.parallel.Execution, optional
+        How the grid or the search runs (``None``: :func:`synth.parallel.current`, by default
+        all cores for a big grid, in this process otherwise).
 
     Returns
     -------
@@ -386,14 +377,12 @@ def lm_h2(
         solver_path = "direct"
     elif search is None:
         grid = metzler_grid(N, discrete=discrete, step=step, max=max)
-        res = gridmod.solve_grid(data, grid, formulation=formulation, jobs=jobs, backend=backend,
-                                 scheduler=scheduler, progress=progress, evaluator=evaluator)
+        res = gridmod.solve_grid(data, grid, formulation=formulation, evaluator=evaluator, execution=execution)
         candidates = _grid_candidates(res)
         solver_path = res.solver_path
     else:
         found = searchmod.search_metzler(data, max=max, options=search, evaluator=evaluator,
-                                         formulation=formulation, jobs=jobs, backend=backend,
-                                         scheduler=scheduler, progress=progress)
+                                         formulation=formulation, execution=execution)
         candidates = [found.evaluations[k] for k in found.ranked()]
         solver_path = found.solver_path
     if beta != 1.0:  # the design ran on the scaled modes; the artifact and the simulator see the plant

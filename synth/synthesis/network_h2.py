@@ -66,7 +66,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth import tolerances
+from synth import parallel, tolerances
 from synth.certificates.lyapunov_metzler import cyclic_metzler
 from synth.certificates.riccati import single_mode_solution
 from synth.controllers.network import NetworkCoordinator
@@ -501,10 +501,7 @@ def network_h2(
     max_length: int | None = None,
     periodic_budget: int | None = None,
     cross_check: bool = False,
-    jobs: int | None = None,
-    backend: str | None = None,
-    scheduler: str | None = None,
-    progress: bool | None = None,
+    execution: parallel.Execution | None = None,
 ) -> NetworkH2Design:
     """The Lyapunov-Metzler coordinator of a network, with its references (module docstring).
 
@@ -528,7 +525,7 @@ def network_h2(
         Longest period of the best-periodic reference (:func:`periodic_length`).
     periodic_budget : int, optional
         Schedules its enumeration may solve (default :data:`PERIODIC_BUDGET`).
-    cross_check, jobs, backend, scheduler, progress
+    cross_check, execution
         As :func:`synth.synthesis.lm_h2.lm_h2`.
 
     Returns
@@ -576,13 +573,12 @@ def network_h2(
                        balance=balance(net, refs.round_robin), rate=rate)
     res = found = None
     if search is None:
-        res = gridmod.solve_grid(data, grid, formulation=formulation, jobs=jobs, backend=backend,
-                                 scheduler=scheduler, progress=progress, evaluator=evaluator)
+        res = gridmod.solve_grid(data, grid, formulation=formulation, evaluator=evaluator, execution=execution)
         candidates = _grid_candidates(res)
         solver_path = res.solver_path
     else:
         found = searchmod.search_metzler(data, options=search, evaluator=evaluator, formulation=formulation,
-                                         jobs=jobs, backend=backend, scheduler=scheduler, progress=progress)
+                                         execution=execution)
         candidates = [found.evaluations[k] for k in found.ranked()]
         solver_path = found.solver_path
     model = block_model(net)

@@ -652,11 +652,8 @@ def search_metzler(
     options: SearchOptions | None = None,
     evaluator: str = "riccati",
     formulation: str = "compact",
-    jobs: int | None = None,
-    backend: str | None = None,
-    scheduler: str | None = None,
-    progress: bool | None = None,
     solver_options: dict[str, Any] | None = None,
+    execution: parallel.Execution | None = None,
 ) -> SearchResult:
     """Search the Metzler matrix of least guaranteed cost (module docstring).
 
@@ -673,18 +670,13 @@ def search_metzler(
         evaluates the cover only.
     formulation : {"compact", "printed", "text"}
         Of the SDPs.
-    jobs : int, optional
-        Workers evaluating a batch (:mod:`synth.parallel`); default 1 here (a
-        candidate takes about a millisecond), unless ``backend="dask"``.
-    backend : {"loky", "multiprocessing", "threading", "dask"}, optional
-        ``None``: that of the enclosing :func:`synth.parallel.execution`, else ``"loky"``.
-    scheduler : str, optional
-        With ``backend="dask"``: a running scheduler's address; ``None`` starts
-        one local cluster of ``jobs`` workers for the whole search.
-    progress : bool, optional
-        A progress line on stderr (default off).
     solver_options : dict, optional
         Clarabel settings of the SDP solves.
+    execution : synth.parallel.Execution, optional
+        How the batches run (``None``: :func:`synth.parallel.current`).  ``jobs``: the
+        workers evaluating a batch, ``None`` meaning 1 here (a candidate takes about a
+        millisecond) unless on dask; on dask without a ``scheduler``, one local cluster of
+        ``jobs`` workers for the whole search; ``progress=None``: no progress line.
 
     Returns
     -------
@@ -717,10 +709,11 @@ def search_metzler(
     if formulation not in lmp.FORMULATIONS:
         raise ArgumentError(f"expected one of {lmp.FORMULATIONS}, found {formulation!r}",
                             argument="formulation")
-    backend, scheduler = parallel.resolve_backend(backend, scheduler)
+    ex = parallel.current(execution)
+    backend, scheduler = ex.backend, ex.scheduler
     budget = opt.budget or default_budget(N)
-    jobs = parallel.resolve_jobs(jobs, tasks=budget, small=backend != "dask")
-    bar = parallel.Progress(budget, parallel.want_progress(progress, long=False), label="lm-h2 search",
+    jobs = ex.workers(tasks=budget, small=backend != "dask")
+    bar = parallel.Progress(budget, ex.shows_progress(long=False), label="lm-h2 search",
                             unit="evaluations")
     space = _Space(N, data.discrete, max)
     used_backend = "in-process" if jobs <= 1 and backend != "dask" else backend
