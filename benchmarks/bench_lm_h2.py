@@ -40,6 +40,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from synth.linear import LinearModel
+from synth.parallel import Execution
 from synth.problems import lyapunov_metzler as lmp
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis import grid as gridmod
@@ -121,7 +122,8 @@ def naive(data: lmp.LMData, grid: MetzlerGrid) -> Row:
 
 
 def grid_row(case: str, data: lmp.LMData, grid: MetzlerGrid, **kw) -> tuple[Row, gridmod.GridResult]:
-    res = gridmod.solve_grid(data, grid, progress=False, **kw)
+    ex = Execution(jobs=kw.pop("jobs", None), progress=False)
+    res = gridmod.solve_grid(data, grid, execution=ex, **kw)
     best = None if res.best is None else float(res.costs[res.best])
     return Row(case, len(grid), res.solves, res.wall_time, res.solve_time, best, res.jobs), res
 

@@ -40,9 +40,10 @@ t0 = time.perf_counter()
 from synth.pipeline import solve_spec
 from synth.spec import load_spec
 t1 = time.perf_counter()
+from synth.parallel import Execution
 spec = load_spec(sys.argv[1])
-t2 = time.perf_counter(); solve_spec(spec, progress=False); t3 = time.perf_counter()
-solve_spec(spec, progress=False); t4 = time.perf_counter()
+t2 = time.perf_counter(); solve_spec(spec, execution=Execution(progress=False)); t3 = time.perf_counter()
+solve_spec(spec, execution=Execution(progress=False)); t4 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "first_s": t3 - t2, "warm_s": t4 - t3}))
 """
 

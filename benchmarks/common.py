@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from synth.parallel import Execution
+
 ROOT = Path(__file__).resolve().parent.parent
 PLANTS = ROOT / "plants"
 DOCS = ROOT / "docs"
@@ -50,7 +52,7 @@ def solved(name: str, jobs: int | None = None) -> Solved:
 
     spec = load_spec(spec_path(name))
     t0 = time.perf_counter()
-    result = solve_spec(spec, jobs=jobs, progress=False)
+    result = solve_spec(spec, execution=Execution(jobs=jobs, progress=False))
     seconds = time.perf_counter() - t0
     return Solved(name, spec, result.plant, result.design, build_artifact(result), seconds, result.analysis)
 

@@ -29,6 +29,7 @@ import numpy as np
 
 from synth.linear import LinearModel
 from synth.network import Member, NetworkModel, network_model
+from synth.parallel import Execution
 from synth.plants import build_plant
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import check_lm_h2_lmi
@@ -150,7 +151,7 @@ def sdp_grid(net: NetworkModel, rr: sc.PeriodicSolution, jobs: int) -> None:
     for label, balance in (("literal (unbalanced)", None), ("balanced with the round-robin P_l", list(rr.P))):
         data = sdp_data(net, balance)
         t0 = time.perf_counter()
-        res = gridmod.solve_grid(data, grid, jobs=jobs, progress=False)
+        res = gridmod.solve_grid(data, grid, execution=Execution(jobs=jobs, progress=False))
         feas = [(float(grid.p[k // 11]), float(grid.q[k % 11])) for k in range(len(grid)) if res.feasible[k]]
         print(f"  {label}: {len(feas)} feasible points, {res.refined} refined, {res.rejected} rejected, "
               f"{res.solver_errors} solver errors, {res.inaccurate.sum()} inaccurate; {time.perf_counter() - t0:.0f} s")

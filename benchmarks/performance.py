@@ -51,6 +51,7 @@ import numpy as np
 
 from benchmarks import bench_lm_h2 as lmb
 from benchmarks.common import machine, progress, spec_path
+from synth.parallel import Execution
 from synth.synthesis.metzler import grid_size, metzler_grid
 
 #: Seed 002 section 3.3: the guaranteed cost of the IP02 switched design (4 digits printed).
@@ -151,7 +152,8 @@ def _best(res) -> float | None:
 def _grid_run(data, grid, **kw) -> dict[str, Any]:
     from synth.synthesis import grid as gridmod
 
-    res = gridmod.solve_grid(data, grid, progress=False, **kw)
+    ex = Execution(jobs=kw.pop("jobs", None), progress=False)
+    res = gridmod.solve_grid(data, grid, execution=ex, **kw)
     return {"points": len(grid), "solves": res.solves, "wall_s": res.wall_time,
             "clarabel_s": res.solve_time, "compile_s": res.compile_time, "workers": res.jobs,
             "best": _best(res), "feasible": int(res.feasible.sum()), "rejected": res.rejected,
@@ -179,7 +181,7 @@ def _warm_workers(data, grid, jobs: int, formulations: Sequence[str]) -> None:
     for f in formulations:
         gridmod.compiled_problems(data, f)
         if jobs > 1:
-            gridmod.solve_grid(data, few, jobs=jobs, formulation=f, progress=False)
+            gridmod.solve_grid(data, few, formulation=f, execution=Execution(jobs=jobs, progress=False))
 
 
 def _loglog_slope(x: Sequence[float], y: Sequence[float]) -> float:
@@ -510,7 +512,7 @@ def roa_table(*, jobs: int, repeat: int, quick: bool) -> Table:
     prepared = []
     for name in ROA_SPECS:
         spec = load_spec(spec_path(name))
-        solved = solve_spec(dataclasses.replace(spec, analysis=None), jobs=1, progress=False)
+        solved = solve_spec(dataclasses.replace(spec, analysis=None), execution=Execution(jobs=1, progress=False))
         pm, design = solved.plant, solved.design
         # The 1-D sweep of the spec's [analysis] (its 2-D slice, several hundred runs, is left out).
         a = {k: v for k, v in spec.analysis.items() if not k.startswith("slice_")}
@@ -521,7 +523,8 @@ def roa_table(*, jobs: int, repeat: int, quick: bool) -> Table:
     def run(spec, pm, design, j: int) -> Callable[[], dict[str, Any]]:
         def f() -> dict[str, Any]:
             t0 = time.perf_counter()
-            out = region_of_attraction(spec, pm, design, methods.get(design.method), jobs=j, progress=False)
+            out = region_of_attraction(spec, pm, design, methods.get(design.method),
+                                       execution=Execution(jobs=j, progress=False))
             wall = time.perf_counter() - t0
             roa = out["region_of_attraction"]
             return {"wall_s": wall, "simulations": len(roa["grid_deg"]), "theta_u_deg": roa["theta_u_deg"],

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.common import identified, machine, progress, solved
+from synth.parallel import Execution
 
 REPRODUCED = "reproduced"
 DIFFERS = "differs, explained"
@@ -416,7 +417,7 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
                                               f"{_max_rel(P83_K2, -np.asarray(K2)):.2%} (entrywise).")
 
     progress("[reproduction] seed 002: verify and simulate the switched loops ...")
-    checks = {c.name: c for c in verify_artifact(art, jobs=jobs)}
+    checks = {c.name: c for c in verify_artifact(art, execution=Execution(jobs=jobs))}
     lin_chk = checks["linear plant: simulated cost <= guarantee"]
     nl_name = next(n for n in checks if n.startswith("nonlinear") and "cost" in n)
     lin_cost = lin_chk.data["simulated_cost"]
@@ -467,7 +468,7 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
     model = LinearModel(art["model"]["A"], art["model"]["B"])
     outs = [(np.asarray(o["E"], float), np.asarray(o["F"], float)) for o in art["design"]["outputs"]]
     text = lm_h2(model, outs, np.asarray(art["x0"], float), period=art["sampling_period"], step=step,
-                 jobs=jobs, formulation="text")
+                 formulation="text", execution=Execution(jobs=jobs))
     text_best = text.guaranteed if text.guaranteed is not None else float("nan")
     rep.scalar(f"guaranteed cost with Theorem 3's second LMI as printed ([T_ij, *; J_i, S_i], grid step {step:g})",
                "002 Theorem 3, eq. (73)", P_GUARANTEED, text_best, atol=DEC4, tolerance="printed 4 decimals",

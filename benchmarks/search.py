@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from synth.linear import LinearModel
+from synth.parallel import Execution
 from synth.problems import lyapunov_metzler as lmp
 from synth.synthesis import grid as gridmod
 from synth.synthesis import search as sm
@@ -149,8 +150,8 @@ def evaluator_rows(*, quick: bool) -> list[dict[str, Any]]:
     for name, data, grid in cases:
         gridmod.compiled_problems(data, "compact")  # compile outside the timings
         gridmod.riccati_problem(data).solve(grid.points[0], x0=data.x0)
-        ric = gridmod.solve_grid(data, grid, evaluator="riccati", jobs=1, progress=False)
-        sdp = gridmod.solve_grid(data, grid, evaluator="sdp", jobs=1, progress=False)
+        ric = gridmod.solve_grid(data, grid, evaluator="riccati", execution=Execution(jobs=1, progress=False))
+        sdp = gridmod.solve_grid(data, grid, evaluator="sdp", execution=Execution(jobs=1, progress=False))
         both = np.isfinite(ric.mode_costs) & np.isfinite(sdp.mode_costs)
         rel = sdp.mode_costs[both] / ric.mode_costs[both] - 1.0
         lost = np.isfinite(sdp.costs) & np.any(np.isfinite(ric.mode_costs) & ~np.isfinite(sdp.mode_costs), axis=1)
@@ -185,9 +186,9 @@ def search_rows(*, jobs: int, quick: bool) -> tuple[list[dict[str, Any]], dict[s
                 name, pd = case(k, modes, sampled)
             data = pd.data
             t0 = time.perf_counter()
-            g = gridmod.solve_grid(data, grid, evaluator="riccati", jobs=jobs, progress=False)
+            g = gridmod.solve_grid(data, grid, evaluator="riccati", execution=Execution(jobs=jobs, progress=False))
             t_grid.append(time.perf_counter() - t0)
-            found = sm.search_metzler(data, max=None if sampled else VMAX, jobs=1)
+            found = sm.search_metzler(data, max=None if sampled else VMAX, execution=Execution(jobs=1))
             t_search.append(found.wall_time)
             gb = _best(g)
             cost_ratio.append(found.best_cost / gb)
@@ -254,7 +255,7 @@ def unresolved_rows(*, quick: bool) -> list[dict[str, Any]]:
                                  for P in grid.points]))
             best = min(c for c in pd.per_mode if c is not None)
             for key, d, ev in (("old", old, "sdp"), ("sdp", data, "sdp"), ("ric", data, "riccati")):
-                res = gridmod.solve_grid(d, grid, evaluator=ev, jobs=1, progress=False)
+                res = gridmod.solve_grid(d, grid, evaluator=ev, execution=Execution(jobs=1, progress=False))
                 acc[f"{key}_unres"].append(float(np.mean(res.status == "unresolved")))
                 c = res.costs[dec]
                 acc[f"{key}_dec"].append(float(np.isfinite(c) and best <= c * (1 + 1e-9)
@@ -298,8 +299,8 @@ def margin_rows() -> list[dict[str, Any]]:
         old = lmp.lm_data(list(data.A), list(data.B), list(zip(data.E, data.F)), data.x0, discrete=data.discrete,
                           balance=[None if s is None else s[0] for s in pd.singles])
         grid = metzler_grid(2, discrete=data.discrete, step=step, max=vmax)
-        old_res = gridmod.solve_grid(old, grid, evaluator="sdp", jobs=1, progress=False)
-        new = lm_h2(mdl, outs, x0, period=period, step=step, max=vmax, jobs=1)
+        old_res = gridmod.solve_grid(old, grid, evaluator="sdp", execution=Execution(jobs=1, progress=False))
+        new = lm_h2(mdl, outs, x0, period=period, step=step, max=vmax, execution=Execution(jobs=1))
         slowest = min(-np.linalg.eigvals(pd.design_model.A - pd.design_model.B @ s[1]).real.max()
                       if period is None
                       else 1 - np.abs(np.linalg.eigvals(pd.design_model.A - pd.design_model.B @ s[1])).max()

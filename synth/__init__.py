@@ -14,6 +14,10 @@ everything the ``synth`` command line does is available from Python: from a spec
     checks = synth.verify(design)            # synth verify's rows, from the artifact built in memory
     synth.write(design, "design.json")       # the artifact synth verify reads
 
+How batches run (workers, backend, progress) is one :class:`synth.Execution`, given as
+``execution=`` or by an enclosing ``with synth.parallel.execution(...)`` block
+(:mod:`synth.parallel`).
+
 ``docs/architecture.md`` describes the layers.
 """
 
@@ -67,6 +71,7 @@ _LAZY = {
     "load_artifact": "synth.artifact",
     "verify": "synth.verify",
     "verify_artifact": "synth.verify",
+    "Execution": "synth.parallel",
 }
 
 

@@ -259,9 +259,10 @@ def test_import_synth_stays_light_and_exports_the_python_api():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[:3] == ["[]", "True", "converged"]
     for name in ("SwitchedModel", "NetworkModel", "Member", "network_model", "network_h2", "SearchOptions", "verify",
-                 "write", "to_artifact"):
+                 "write", "to_artifact", "Execution"):
         assert name in synth.__all__ and callable(getattr(synth, name)), name
     assert synth.SearchOptions is SearchOptions and synth.NetworkModel is NetworkModel
+    assert synth.Execution is Execution
 
 
 NETWORK = """
