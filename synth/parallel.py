@@ -182,9 +182,9 @@ class Execution:
                 object.__setattr__(self, name, bool(value))
 
     def workers(self, *, tasks: int | None = None, small: bool = False) -> int:
-        """Workers to start for ``tasks`` independent pieces of work (:func:`resolve_jobs`)."""
-        return resolve_jobs(self.jobs, tasks=tasks, small=small, oversubscribe=self.oversubscribe,
-                            backend=self.backend)
+        """Workers to start for ``tasks`` independent pieces of work (:func:`resolve_jobs`; capped at
+        the available cores for every backend, as the grid, the search and the sweeps always were)."""
+        return resolve_jobs(self.jobs, tasks=tasks, small=small, oversubscribe=self.oversubscribe)
 
     def shows_progress(self, *, long: bool) -> bool:
         """``progress`` if given, else whether the work is expected to be long."""

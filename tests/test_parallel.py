@@ -141,7 +141,6 @@ def test_execution_resolves_its_workers_and_progress(monkeypatch):
     with pytest.warns(parallel.OversubscriptionWarning, match="using 2"):
         assert Execution(jobs=3).workers(tasks=100) == 2
     assert Execution().workers(tasks=100, small=True) == 1 and Execution().workers(tasks=100) == 2
-    assert Execution(jobs=3, scheduler="tcp://127.0.0.1:8786").workers(tasks=100) == 3   # a cluster's own
     assert not Execution().shows_progress(long=False) and Execution().shows_progress(long=True)
     assert not Execution(progress=False).shows_progress(long=True)
     with pytest.raises(dataclasses.FrozenInstanceError):
