@@ -256,7 +256,7 @@ def sweep_theta_u(
     chunk : int, optional
         Initial conditions per task (default: about four tasks per worker).
     execution : synth.parallel.Execution, optional
-        How the runs run (``None``: :func:`synth.parallel.current`; by default on all cores,
+        How the simulations run (``None``: :func:`synth.parallel.current`; by default on all cores,
         with a progress line: a sweep takes seconds to minutes).
     """
     require_furuta(plant)
