@@ -19,6 +19,7 @@ from synth.certificates.riccati import single_mode_solutions
 from synth.errors import ArgumentError
 from synth.jsonfile import jsonable
 from synth.linear import LinearModel, SwitchedModel
+from synth.parallel import Execution
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 from synth.synthesis.lm_h2 import lm_h2
 from synth.synthesis.lqr import lqr
@@ -129,7 +130,8 @@ OUTS = [(np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])),
 def _switched(case: str):
     period = 0.1 if case == "sampled" else None
     d = lm_h2(SwitchedModel((A1, A2), (B1, B2)), OUTS, np.array([1.0, 0.0]), period=period,
-              step=1.0 if case == "continuous" else 0.25, max=4.0 if case == "continuous" else None, jobs=1)
+              step=1.0 if case == "continuous" else 0.25, max=4.0 if case == "continuous" else None,
+              execution=Execution(jobs=1))
     assert d.status == "optimal"
     return d
 
@@ -143,7 +145,7 @@ def _random_common(seed: int):
     for _ in range(2):
         E = np.vstack([rng.standard_normal((2, 2)), np.zeros((2, 2))])
         outs.append((E, np.vstack([np.zeros((2, 2)), (0.5 + rng.random()) * np.eye(2)])))
-    d = lm_h2(LinearModel(A, B), outs, np.array([1.0, -0.5]), period=0.1, step=0.25, jobs=1)
+    d = lm_h2(LinearModel(A, B), outs, np.array([1.0, -0.5]), period=0.1, step=0.25, execution=Execution(jobs=1))
     assert d.status == "optimal"
     return d
 

@@ -163,7 +163,7 @@ def test_no_maths_function_takes_an_execution_option():
     import synth
 
     names = ["synth.pipeline", "synth.verify", "synth.checks.network", "synth.methods.base"]
-    for pkg in ("synth.synthesis", "synth.problems", "synth.analysis", "synth.methods"):
+    for pkg in ("synth.synthesis", "synth.problems", "synth.analysis", "synth.methods", "synth.certificates"):
         mod = importlib.import_module(pkg)
         names += [pkg] + [f"{pkg}.{m.name}" for m in pkgutil.walk_packages(mod.__path__) if not m.ispkg]
         names += [f"{pkg}.{m.name}" for m in pkgutil.walk_packages(mod.__path__) if m.ispkg]

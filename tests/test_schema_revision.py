@@ -15,6 +15,7 @@ from synth import artifact
 from synth.artifact import MIGRATIONS, SCHEMA_REVISION, build_artifact, load_artifact, migrate
 from synth.cli import main
 from synth.errors import ArtifactError
+from synth.parallel import Execution
 from synth.pipeline import solve_spec
 from synth.spec import parse_spec
 
@@ -57,7 +58,7 @@ F = [[0.0], [0.5]]
 
 @pytest.fixture(scope="module")
 def fresh() -> dict[str, dict]:
-    return {name: build_artifact(solve_spec(parse_spec(text), jobs=1))
+    return {name: build_artifact(solve_spec(parse_spec(text), execution=Execution(jobs=1)))
             for name, text in {"lqr": LQR, "hysteresis": HYSTERESIS}.items()}
 
 
