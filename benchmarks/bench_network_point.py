@@ -44,7 +44,7 @@ import time
 
 import numpy as np
 
-from synth.network import Member, network_model
+from synth.network import network_model
 from synth.pipeline import build_model
 from synth.problems import coupled_riccati as cr
 from synth.problems import lyapunov_metzler as lmp
@@ -83,9 +83,7 @@ x0 = [{0.01 * k!r}, {math.radians(ANGLES[k % len(ANGLES)])!r}, 0.0, 0.0]
 def network_data(M: int):
     """The LM data of the M-cart network and the best round robin's schedule."""
     pm = build_model(parse_spec(spec_text(M)))
-    members = [Member(mm.plant.model, mm.E, mm.F, np.asarray(mm.x0, float) - mm.plant.x_eq, name=mm.name)
-               for mm in pm.members]
-    net = network_model(members, T)
+    net = network_model(pm.members, T)
     rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0)
     data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
                        balance=nh.balance(net, rr), rate=nh.margin_rate(rr))

@@ -209,9 +209,9 @@ def _plant_entry(p, pm) -> dict[str, Any]:
         # a network: each member's own description, enough to rebuild its (nonlinear) plant
         entry["members"] = []
         for ms, mm in zip(p.members, pm.members):
-            one = _one_plant(ms.plant.model, mm.plant.plant, mm.plant.x_eq, mm.plant.u_eq,
-                             param_set=ms.plant.param_set, linearization=ms.plant.linearization)
-            entry["members"].append(_member_entry(mm.name, one, mm.plant.model))
+            one = _one_plant(ms.plant.model, mm.plant, mm.x_eq, mm.u_eq, param_set=ms.plant.param_set,
+                             linearization=ms.plant.linearization)
+            entry["members"].append(_member_entry(mm.name, one, mm.model))
     return entry
 
 
@@ -236,7 +236,8 @@ def _one_plant(model: str, plant: Plant | None, x_eq, u_eq, *, param_set: str | 
 
 
 def _design_plant_entry(design: Design, plant: Plant | None) -> dict[str, Any]:
-    """The ``plant`` entry of a design made in Python: its built-in plant, else its matrices at the origin."""
+    """The ``plant`` entry of a design made in Python: its built-in plant, else its matrices at the origin
+    (a network: each member's, as its :class:`~synth.network.Member` holds it)."""
     from synth.synthesis.network_h2 import NetworkH2Design
 
     model = design.model
@@ -246,27 +247,38 @@ def _design_plant_entry(design: Design, plant: Plant | None) -> dict[str, Any]:
                                 argument="plant")
         entry = _one_plant("network", None, np.zeros(model.n), np.zeros(model.m), param_set=None,
                            linearization="derived")
-        entry["members"] = [_member_entry(mem.name or f"member {i + 1}",
-                                          _one_plant("linear", None, np.zeros(mem.n), np.zeros(mem.q),
-                                                     param_set=None, linearization="derived"), mem.model)
-                            for i, mem in enumerate(design.network.members)]
+        entry["members"] = [
+            _member_entry(mem.name or f"member {i + 1}",
+                          _one_plant("linear", None, mem.x_eq, mem.u_eq, param_set=None, linearization="derived")
+                          if mem.plant is None else
+                          _builtin_entry(mem.plant, mem.model, f"members[{i}].plant", (mem.x_eq, mem.u_eq)),
+                          mem.model)
+            for i, mem in enumerate(design.network.members)]
         return entry
     if plant is None:
         kind = "switched" if isinstance(model, SwitchedModel) else "linear"
         return _one_plant(kind, None, np.zeros(model.n), np.zeros(model.m), param_set=None, linearization="derived")
+    return _builtin_entry(plant, model, "plant")
+
+
+def _builtin_entry(plant: Plant, model, argument: str,
+                   point: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
+    """The entry of a built-in ``plant`` whose linear model is ``model``: its parameter set, its parameters,
+    its linearization (``printed`` when ``model`` is the seed's printed one), its operating point (``point``,
+    or the plant's equilibrium)."""
     if not isinstance(plant, Plant) or type(plant).NAME not in PLANTS:
         raise ArgumentError(f"expected a built-in plant (synth.build_plant: {', '.join(PLANTS)}) but found "
-                            f"{type(plant).__name__}", argument="plant")
+                            f"{type(plant).__name__}", argument=argument)
     cls = type(plant)
     if (len(cls.STATE_NAMES), len(cls.INPUT_NAMES)) != (model.n, model.m) or isinstance(model, SwitchedModel):
         raise DimensionError(f"expected a plant of the design model's {model.n} states and {model.m} inputs but "
                              f"found the {cls.NAME} plant's {len(cls.STATE_NAMES)} and {len(cls.INPUT_NAMES)}",
-                             argument="plant")
+                             argument=argument)
     params = plant.params()
     named = [k for k, values in cls.PARAM_SETS.items() if cls.from_params(k).params() == params]
     printed = plant.printed_model()
     same = printed is not None and np.array_equal(printed.A, model.A) and np.array_equal(printed.B, model.B)
-    x_eq, u_eq = plant.equilibrium()
+    x_eq, u_eq = plant.equilibrium() if point is None else point
     return _one_plant(cls.NAME, plant, np.asarray(x_eq, float), np.atleast_1d(np.asarray(u_eq, float)),
                       param_set=cls.DEFAULT_SET if cls.DEFAULT_SET in named or not named else named[0],
                       linearization="printed" if same else "derived")

@@ -11,7 +11,8 @@ Model
 -----
 Member ``m`` is a continuous plant ``x_m' = A_m x_m + B_m u_m`` with output
 ``z_m = E_m x_m + F_m u_m`` and initial state ``x0_m``; every member has the
-same number of inputs ``q``.  Sampled exactly with period ``T`` (seed 002,
+same number of inputs ``q`` (states and inputs are deviations from the member's
+operating point).  Sampled exactly with period ``T`` (seed 002,
 Theorem 2, :mod:`synth.sampling`): ``x_m(k+1) = Ad_m x_m(k) + Bd_m v_m(k)`` and
 ``integral_{kT}^{(k+1)T} |z_m|^2 dt = [x_m(k); v_m(k)]' Wd_m [x_m(k); v_m(k)]``
 for the input ``v_m(k)`` held on ``[kT, (k+1)T)``.  The augmented state is
@@ -54,6 +55,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -61,6 +63,9 @@ from synth import tolerances
 from synth.errors import ArgumentError
 from synth.linear import LinearModel, as_model
 from synth.sampling import QuadraticCost, discretize, discretize_cost
+
+if TYPE_CHECKING:
+    from synth.plants.base import Plant
 
 __all__ = ["Member", "NetworkModel", "NetworkState", "network_model"]
 
@@ -102,23 +107,32 @@ def _frozen(arr: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Member:
-    """One plant on the shared channel.
+    """One plant on the shared channel: the one type of a network member, from the spec's
+    ``[[plant.members]]`` (:func:`synth.spec.plant_model`), from Python, and rebuilt from an
+    artifact (:func:`synth.checks.network.rebuild_network`).  Its sizes are checked here, once.
 
     Parameters
     ----------
     model : LinearModel or control.StateSpace
-        Continuous-time plant ``(A_m, B_m)``.
+        Continuous-time plant ``(A_m, B_m)`` (of a built-in plant: its linearization at ``x_eq``, ``u_eq``).
     E, F : array_like, shapes (p, n_m) and (p, q)
-        Continuous cost output ``z_m = E_m x_m + F_m u_m``.
+        Continuous cost output ``z_m = E_m x_m + F_m u_m`` (``x_m``, ``u_m``: deviations from the
+        operating point).
     x0 : array_like, shape (n_m,)
-        Initial state.
+        Initial state, absolute (the plant's own state, as ``[[plant.members]] x0`` and the
+        artifact's ``network.members[i].x0`` give it); :attr:`deviation` is ``x0 - x_eq``.
     name : str
         Label used in reports.
+    plant : Plant or None
+        The built-in nonlinear plant the model linearizes (``None``: a plant given by its matrices).
+    x_eq, u_eq : array_like or None
+        Operating point, shapes ``(n_m,)`` and ``(q,)`` (``None``: zeros).
 
     Raises
     ------
     ArgumentError
-        A discrete-time ``model``, or a size that does not match it.
+        A discrete-time ``model``, or a size that does not match it (naming ``E``, ``F``,
+        ``x0``, ``x_eq``, ``u_eq``).
     """
 
     model: LinearModel
@@ -126,6 +140,9 @@ class Member:
     F: np.ndarray
     x0: np.ndarray
     name: str = ""
+    plant: Plant | None = None
+    x_eq: np.ndarray | None = None
+    u_eq: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "model", as_model(self.model))
@@ -139,6 +156,8 @@ class Member:
         object.__setattr__(self, "E", _frozen(E))
         object.__setattr__(self, "F", _frozen(F))
         object.__setattr__(self, "x0", _frozen(_vector(self.x0, "x0", n)))
+        object.__setattr__(self, "x_eq", _frozen(np.zeros(n) if self.x_eq is None else _vector(self.x_eq, "x_eq", n)))
+        object.__setattr__(self, "u_eq", _frozen(np.zeros(q) if self.u_eq is None else _vector(self.u_eq, "u_eq", q)))
 
     @property
     def n(self) -> int:
@@ -149,6 +168,11 @@ class Member:
     def q(self) -> int:
         """Number of inputs."""
         return self.model.m
+
+    @property
+    def deviation(self) -> np.ndarray:
+        """``x0 - x_eq``: the initial state of the linear model (the member's block of ``xi_0``)."""
+        return self.x0 - self.x_eq
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,7 +201,7 @@ class NetworkModel:
     factors : tuple of (ndarray, ndarray)
         ``(E_i, F_i)`` with ``[E_i F_i]'[E_i F_i] = W_i``.
     x0 : ndarray
-        ``[x0_1; ...; x0_M; 0; ...; 0]``.
+        ``xi_0 = [x0_1 - x_eq_1; ...; x0_M - x_eq_M; 0; ...; 0]`` (:attr:`Member.deviation`).
     states, inputs : tuple of (int, int)
         ``(first, last + 1)`` of member ``m``'s state block and held-input
         block in ``xi``.
@@ -385,6 +409,6 @@ def network_model(members: Sequence[Member], period: float) -> NetworkModel:
 
     x0 = np.zeros(n)
     for m, mem in enumerate(members):
-        x0[slice(*states[m])] = mem.x0
+        x0[slice(*states[m])] = mem.deviation
     return NetworkModel(members, T, tuple(A_modes), tuple(B_modes), tuple(costs), tuple(factors),
                         _frozen(x0), tuple(states), tuple(inputs), tuple(sampled), tuple(mcosts))

@@ -79,8 +79,15 @@ class PlantSpec:
 
 @dataclass(frozen=True)
 class MemberSpec:
-    """One ``[[plant.members]]`` table: a plant, its cost output ``z = E x + F u`` (continuous
-    time) and its initial state."""
+    """One ``[[plant.members]]`` table as written: a plant's *description* (a :class:`PlantSpec`,
+    not a model), its cost output ``z = E x + F u`` (continuous time) and its initial state.
+
+    It is not a second member type: the model is :class:`synth.network.Member`, built from this by
+    :func:`plant_model` once the plant is (``E``, ``F``, ``x0`` are checked against its sizes
+    there, once).  It stays apart because :func:`load_spec` reads and validates a spec without
+    building any plant (that is :func:`synth.pipeline.build_model`'s step), and the artifact's
+    ``plant.members`` entries echo the description (``param_set``, ``linearization``) that a
+    model does not hold."""
 
     name: str
     plant: PlantSpec
@@ -335,7 +342,8 @@ def plant_model(p: PlantSpec, where: str = "plant") -> PlantModel:
     import scipy.linalg
 
     from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel
-    from synth.plants import MemberModel, PlantModel, build_plant
+    from synth.network import Member
+    from synth.plants import PlantModel, build_plant
 
     step = DISCRETE_STEP if p.discrete else None
     names = {"state_names": f"{where}.state_names", "input_names": f"{where}.input_names"}
@@ -344,16 +352,15 @@ def plant_model(p: PlantSpec, where: str = "plant") -> PlantModel:
         for i, ms in enumerate(p.members):
             at = f"{where}.members[{i}]"
             pm = plant_model(ms.plant, at)
-            n, m = pm.model.n, pm.model.m
-            E = sf.matrix(ms.E, f"{at}.E", shape=(None, n))
-            F = sf.matrix(ms.F, f"{at}.F", shape=(E.shape[0], m))
-            x0 = sf.vector(ms.x0, f"{at}.x0", length=n)
-            members.append(MemberModel(ms.name, pm, E, F, x0))
-        blocks = [mm.plant.model for mm in members]
+            keys = {"E": f"{at}.E", "F": f"{at}.F", "x0": f"{at}.x0", "model": at}
+            with sf.spec_keys(keys, default=at):
+                members.append(Member(pm.model, ms.E, ms.F, ms.x0, name=ms.name, plant=pm.plant, x_eq=pm.x_eq,
+                                      u_eq=pm.u_eq))
+        blocks = [mm.model for mm in members]
         model = LinearModel(scipy.linalg.block_diag(*[b.A for b in blocks]),
                             scipy.linalg.block_diag(*[b.B for b in blocks]), None,
-                            tuple(f"{mm.name}: {s}" for mm in members for s in mm.plant.model.state_names),
-                            tuple(f"{mm.name}: {s}" for mm in members for s in mm.plant.model.input_names))
+                            tuple(f"{mm.name}: {s}" for mm in members for s in mm.model.state_names),
+                            tuple(f"{mm.name}: {s}" for mm in members for s in mm.model.input_names))
         return PlantModel(None, model, np.zeros(model.n), np.zeros(model.m), tuple(members))
     if p.model == "switched":
         with sf.spec_keys({**names, "A": f"{where}.modes", "B": f"{where}.modes"}, default=where):

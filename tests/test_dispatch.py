@@ -41,7 +41,7 @@ EXEMPT = ("synth/methods/", "synth/spec.py")
 #: The names of the built-in methods (the registry adds any registered later).
 METHOD_NAMES = {"lqr", "place", "lm-h2", "pid", "pfl", "sida-pbc"}
 #: Types whose ``isinstance`` test tells what structure a plant has.
-PLANT_TYPES = {"LinearModel", "SwitchedModel", "NetworkModel", "NetworkRebuilt", "Rebuilt", "MemberModel",
+PLANT_TYPES = {"LinearModel", "SwitchedModel", "NetworkModel", "NetworkRebuilt", "Rebuilt", "Member",
                "PlantModel", "Furuta", "CartPole", "ReactionWheel"}
 #: The literals of a plant's structure (``SpecContext.kind``).
 KIND_LITERALS = {"single", "switched", "network"}

@@ -164,6 +164,31 @@ def test_errors_name_the_argument():
     assert e.value.argument == "period"
 
 
+def test_a_member_carries_its_operating_point_and_its_absolute_initial_state():
+    """One member type: the plant (None for matrices), the operating point (zeros by default) and the
+    absolute x0; the network's xi0 is the deviation x0 - x_eq."""
+    ip = LinearModel(IP02_A, IP02_B)
+    plain = Member(ip, IP02_E1, IP02_F1, [0.01, 0.02, 0, 0])
+    assert plain.plant is None
+    np.testing.assert_array_equal(plain.x_eq, np.zeros(4))
+    np.testing.assert_array_equal(plain.u_eq, np.zeros(1))
+    off = Member(ip, IP02_E1, IP02_F1, [0.5, 0.02, 0, 0], x_eq=[0.25, 0, 0, 0], u_eq=[0.3], name="off")
+    np.testing.assert_array_equal(off.deviation, [0.25, 0.02, 0, 0])
+    assert not off.x_eq.flags.writeable and not off.x0.flags.writeable
+    net = network_model([plain, off], T)
+    np.testing.assert_array_equal(net.x0, [0.01, 0.02, 0, 0, 0.25, 0.02, 0, 0, 0, 0])
+    np.testing.assert_array_equal(net.members[1].x0, [0.5, 0.02, 0, 0])
+    with pytest.raises(ArgumentError, match="expected 4 entries but found 2") as e:
+        Member(ip, IP02_E1, IP02_F1, [0, 0, 0, 0], x_eq=[0, 0])
+    assert e.value.argument == "x_eq"
+    with pytest.raises(ArgumentError, match="expected 1 entries but found 2") as e:
+        Member(ip, IP02_E1, IP02_F1, [0, 0, 0, 0], u_eq=[0, 0])
+    assert e.value.argument == "u_eq"
+    with pytest.raises(ArgumentError, match="finite entries") as e:
+        Member(ip, IP02_E1, IP02_F1, [0, 0, 0, 0], x_eq=[0, np.nan, 0, 0])
+    assert e.value.argument == "x_eq"
+
+
 # --- the singular Lyapunov matrices and the lifted certificate ---------------------------------------
 
 @pytest.fixture(scope="module")

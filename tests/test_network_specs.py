@@ -164,6 +164,47 @@ def test_library_errors_name_the_argument(scalar_pair):
     assert e.value.argument == "network"
 
 
+def test_members_round_trip_through_the_artifact_as_one_type(scalar_pair):
+    """synth.network.Member from Python, written (plant.members, network.members) and rebuilt: the same
+    type with the same E, F, absolute x0 and operating point; a moved operating point moves the absolute
+    state, not xi0; a bad size is refused naming its artifact key."""
+    import copy
+
+    import synth
+    from synth.checks.network import rebuild_network
+    from synth.errors import ArtifactError
+
+    net, d = scalar_pair
+    art = synth.to_artifact(d)
+    rb = rebuild_network(art)
+    assert all(isinstance(mb, Member) and mb.plant is None for mb in rb.members)
+    assert [mb.name for mb in rb.members] == ["a", "b"]
+    for mine, back in zip(net.members, rb.members):
+        for field in ("E", "F", "x0", "x_eq", "u_eq"):
+            np.testing.assert_array_equal(getattr(back, field), getattr(mine, field))
+    np.testing.assert_array_equal(rb.xi0, net.x0)
+    moved = copy.deepcopy(art)
+    moved["plant"]["members"][0]["operating_point"] = {"x": [0.5], "u": [-0.25]}
+    moved["network"]["members"][0]["x0"] = [1.5]
+    rb2 = rebuild_network(moved)
+    np.testing.assert_array_equal(rb2.members[0].deviation, [1.0])
+    np.testing.assert_array_equal(rb2.xi0, net.x0)
+    np.testing.assert_array_equal(rb2.x0, [1.5, -0.5])
+    np.testing.assert_array_equal(rb2.u_eq, [-0.25, 0.0])
+    for where, key, value, named in (
+            (("network", "members", 1), "E", [[1.0, 2.0], [0.0, 0.0]], "network.members[1].E"),
+            (("network", "members", 0), "x0", [1.0, 2.0], "network.members[0].x0"),
+            (("plant", "members", 0, "operating_point"), "x", [0.0, 1.0], "plant.members[0].operating_point.x")):
+        bad = copy.deepcopy(art)
+        entry = bad
+        for k in where:
+            entry = entry[k]
+        entry[key] = value
+        with pytest.raises(ArtifactError, match="expected") as e:
+            rebuild_network(bad)
+        assert e.value.key == named
+
+
 def test_coordinator_serves_one_member_and_the_others_hold(scalar_pair):
     net, d = scalar_pair
     c = d.controller

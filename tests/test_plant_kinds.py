@@ -14,6 +14,7 @@ import pytest
 
 from synth.cli import main
 from synth.linear import SwitchedModel
+from synth.network import Member
 from synth.pipeline import plant_model
 from synth.spec import parse_plant
 
@@ -123,7 +124,11 @@ F = [[0.0], [0.1]]
 x0 = [5.0]
 """)
     assert [m.name for m in pm.members] == ["cart", "lag"]
-    assert pm.members[0].plant.plant is not None and pm.members[1].plant.plant is None
+    assert type(pm.members[0].plant).NAME == "cartpole" and pm.members[1].plant is None
+    assert all(isinstance(m, Member) for m in pm.members)
+    np.testing.assert_array_equal(pm.members[1].x0, [5.0])  # absolute; a linear member's operating point is 0
+    np.testing.assert_array_equal(pm.members[1].deviation, [5.0])
+    np.testing.assert_array_equal(pm.members[1].E, [[3.0], [0.0]])
     assert (pm.model.n, pm.model.m) == (5, 2)
     np.testing.assert_allclose(pm.model.A[4:, 4:], [[-2.0]])
 

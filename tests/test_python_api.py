@@ -310,3 +310,23 @@ def test_a_python_network_design_verifies_as_the_spec_made_one():
     with pytest.raises(ArgumentError) as exc:
         synth.to_artifact(d, plant=synth.build_plant("cartpole"))
     assert exc.value.argument == "plant"
+
+
+@pytest.mark.slow
+def test_a_python_network_with_an_operating_point_writes_it_and_verifies():
+    """A member off the origin (x_eq, u_eq): the artifact holds its operating point and its absolute x0,
+    the rebuild subtracts it once (xi0 as the design's), and every row passes."""
+    from synth.checks.network import rebuild_network
+
+    def scalar(a, b, x0, name, **point):
+        return synth.Member(synth.LinearModel([[a]], [[b]]), [[1.0], [0.0]], [[0.0], [0.1]], [x0], name=name, **point)
+
+    net = synth.network_model([scalar(1.0, 1.0, 1.5, "a", x_eq=[0.5], u_eq=[-0.5]),
+                               scalar(2.0, 1.5, -0.5, "b")], 0.2)
+    d = synth.network_h2(net, step=0.25, jobs=1)
+    art = synth.to_artifact(d)
+    assert art["plant"]["members"][0]["operating_point"] == {"x": [0.5], "u": [-0.5]}
+    assert art["network"]["members"][0]["x0"] == [1.5] and art["x0"] == [1.0, -0.5, 0.0, 0.0]
+    np.testing.assert_array_equal(rebuild_network(art).xi0, net.x0)
+    rows = synth.verify(d, jobs=1)
+    assert len(rows) > 20 and all(c.passed for c in rows), [c for c in rows if not c.passed]

@@ -35,9 +35,9 @@ from synth.checks.switched import evaluation_rows
 from synth.controllers import codec
 from synth.controllers.network import NetworkCoordinator
 from synth.errors import ArgumentError, ArtifactError
-from synth.linear import LinearModel, as_matrix, as_vector
+from synth.linear import LinearModel, as_matrix
 from synth.network import Member, NetworkModel, network_model
-from synth.plants import PLANTS, Plant, build_plant
+from synth.plants import PLANTS, build_plant
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.sampling import QuadraticCost, discretize
 from synth.simulate import CONVERGED, SETTLED, Trajectory, simulate
@@ -53,20 +53,6 @@ HORIZON_DECAY = 20.0
 
 
 @dataclass(frozen=True, eq=False)
-class MemberRebuilt:
-    """One member of a network artifact, rebuilt."""
-
-    name: str
-    model: LinearModel
-    plant: Plant | None
-    x_eq: np.ndarray
-    u_eq: np.ndarray
-    x0: np.ndarray
-    E: np.ndarray
-    F: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
 class NetworkRebuilt(Rebuilt):
     """A network artifact turned back into objects.
 
@@ -76,14 +62,15 @@ class NetworkRebuilt(Rebuilt):
 
     Attributes
     ----------
-    members : tuple of MemberRebuilt
+    members : tuple of synth.network.Member
+        Each with its plant (built-in: rebuilt from its parameters), operating point and absolute ``x0``.
     network : NetworkModel
         Re-derived from the members (not read from ``discretization.modes``).
     xi0 : ndarray
         ``[x0 - x_eq; 0]``: the augmented initial state of the guarantee.
     """
 
-    members: tuple[MemberRebuilt, ...]
+    members: tuple[Member, ...]
     network: NetworkModel
     xi0: np.ndarray
 
@@ -122,7 +109,7 @@ def _coordinator(c: Any, net: NetworkModel, saturation: float | None, u_eq: np.n
         raise ArtifactError(exc.detail, key=f"controller.{exc.argument}") from None
 
 
-def _member(desc: Any, nm: Any, i: int) -> MemberRebuilt:
+def _member(desc: Any, nm: Any, i: int) -> Member:
     where, at = f"plant.members[{i}]", f"network.members[{i}]"
     kind = _get(desc, "model", where)
     plant = None
@@ -132,18 +119,15 @@ def _member(desc: Any, nm: Any, i: int) -> MemberRebuilt:
         if lin is None:
             raise ArtifactError(f"model {kind!r} has no printed linear model", key=f"{where}.linearization")
         x_eq, u_eq = (np.asarray(v, float).ravel() for v in plant.equilibrium())
-        op = desc.get("operating_point") or {}
-        if "x" in op:
-            x_eq = as_vector(op["x"], f"{where}.operating_point.x", length=lin.n)
-        if "u" in op:
-            u_eq = as_vector(op["u"], f"{where}.operating_point.u", length=lin.m)
         A, B = lin.A, lin.B
     elif kind == "linear":
         A = as_matrix(_get(desc, "A", where), f"{where}.A")
         B = as_matrix(_get(desc, "B", where), f"{where}.B", shape=(A.shape[0], None))
-        x_eq, u_eq = np.zeros(A.shape[0]), np.zeros(B.shape[1])
+        x_eq, u_eq = None, None
     else:
         raise ArtifactError(f"expected \"linear\" or a built-in model but found {kind!r}", key=f"{where}.model")
+    op = desc.get("operating_point") or {}
+    x_eq, u_eq = op.get("x", x_eq), op.get("u", u_eq)
     n, m = A.shape[0], B.shape[1]
     names = {}
     if isinstance(desc.get("state_names"), list) and len(desc["state_names"]) == n:
@@ -151,11 +135,14 @@ def _member(desc: Any, nm: Any, i: int) -> MemberRebuilt:
     if isinstance(desc.get("input_names"), list) and len(desc["input_names"]) == m:
         names["input_names"] = tuple(desc["input_names"])
     model = LinearModel(A, B, None, **names)
-    E = as_matrix(_get(nm, "E", at), f"{at}.E", shape=(None, n))
-    F = as_matrix(_get(nm, "F", at), f"{at}.F", shape=(E.shape[0], m))
-    x0 = as_vector(_get(nm, "x0", at), f"{at}.x0", length=n)
-    name = nm.get("name") if isinstance(nm.get("name"), str) else f"member {i + 1}"
-    return MemberRebuilt(name, model, plant, x_eq, u_eq, x0, E, F)
+    name = nm.get("name") if isinstance(nm, dict) and isinstance(nm.get("name"), str) else f"member {i + 1}"
+    keys = {"E": f"{at}.E", "F": f"{at}.F", "x0": f"{at}.x0", "x_eq": f"{where}.operating_point.x",
+            "u_eq": f"{where}.operating_point.u"}
+    try:
+        return Member(model, _get(nm, "E", at), _get(nm, "F", at), _get(nm, "x0", at), name=name, plant=plant,
+                      x_eq=x_eq, u_eq=u_eq)
+    except ArgumentError as exc:
+        raise ArtifactError(exc.detail, key=keys.get(exc.argument, at)) from None
 
 
 def _rebuild(art: dict[str, Any]) -> NetworkRebuilt:
@@ -170,7 +157,7 @@ def _rebuild(art: dict[str, Any]) -> NetworkRebuilt:
         raise ArtifactError("expected one description per member (at least two) in plant.members and "
                             "network.members", key="network.members")
     members = tuple(_member(d, nm, i) for i, (d, nm) in enumerate(zip(descs, nms)))
-    net = network_model([Member(mb.model, mb.E, mb.F, mb.x0 - mb.x_eq, name=mb.name) for mb in members], T)
+    net = network_model(members, T)
     mdl = art["model"]
     A = as_matrix(_get(mdl, "A", "model"), "model.A")
     B = as_matrix(_get(mdl, "B", "model"), "model.B", shape=(A.shape[0], None))
@@ -804,5 +791,5 @@ def _random_row(rb: NetworkRebuilt, k: int, seed: int, bp: sc.ScheduleSearch, st
                  f"<= 1 + {tolerances.COST_BOUND:g}", bool(worst <= 1 + tolerances.COST_BOUND), detail)
 
 
-__all__ = ["MemberRebuilt", "NetworkRebuilt", "NetworkRun", "continuous_cost", "horizon", "network_checks",
+__all__ = ["NetworkRebuilt", "NetworkRun", "continuous_cost", "horizon", "network_checks",
            "rebuild_network", "sampled_cost", "simulate_network"]

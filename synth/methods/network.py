@@ -77,19 +77,13 @@ def parse(name: str, table: dict[str, Any], ctx: SpecContext) -> NetworkSection:
 
 
 def solve(section: NetworkSection, plant, *, period: float | None, jobs: int | None, progress: bool | None):
-    """The members as :class:`~synth.network.Member` (deviation states), their network, the design."""
-    from synth.network import Member, network_model
+    """The members (:class:`~synth.network.Member`, built with the plant), their network, the design."""
+    from synth.network import network_model
     from synth.synthesis.network_h2 import network_h2
     from synth.synthesis.search import SearchOptions
 
-    members = []
-    for i, mm in enumerate(plant.members):
-        at = f"plant.members[{i}]"
-        keys = {"E": f"{at}.E", "F": f"{at}.F", "x0": f"{at}.x0", "model": at}
-        with sf.spec_keys(keys, default=at):
-            members.append(Member(mm.plant.model, mm.E, mm.F, np.asarray(mm.x0, float) - mm.plant.x_eq, name=mm.name))
     with sf.spec_keys({"members": "plant.members", "period": "sampling.period"}, default="plant"):
-        net = network_model(members, period)
+        net = network_model(plant.members, period)
     search = None if section.search is None else SearchOptions(**section.search)
     keys = {"step": "design.grid.step", "search": "design.search", "evaluator": "design.evaluator",
             "formulation": "design.formulation", "sampled": "plant.members", "x0": "plant.members",

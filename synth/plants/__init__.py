@@ -18,7 +18,7 @@ from synth.errors import ArgumentError
 from synth.plants.base import Plant
 from synth.plants.cartpole import CartPole
 from synth.plants.furuta import Furuta
-from synth.plants.model import MemberModel, PlantModel
+from synth.plants.model import PlantModel
 from synth.plants.reaction_wheel import ReactionWheel
 
 PLANTS: dict[str, type[Plant]] = {
@@ -45,4 +45,4 @@ def build_plant(model: str, param_set: str | None = None, params: dict[str, Any]
     return cls.from_params(param_set, params)
 
 
-__all__ = ["PLANTS", "CartPole", "Furuta", "MemberModel", "Plant", "PlantModel", "ReactionWheel", "build_plant"]
+__all__ = ["PLANTS", "CartPole", "Furuta", "Plant", "PlantModel", "ReactionWheel", "build_plant"]

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from synth.linear import LinearModel, SwitchedModel
 from synth.plants.base import Plant
+
+if TYPE_CHECKING:
+    from synth.network import Member
 
 
 @dataclass(frozen=True, eq=False)
@@ -25,24 +29,13 @@ class PlantModel:
         network, the members' continuous models side by side, block-diagonal).
     x_eq, u_eq : ndarray
         Operating point (zeros for a linear plant).
-    members : tuple of MemberModel
-        A network's plants, in order (empty otherwise).
+    members : tuple of synth.network.Member
+        A network's plants, in order, each with its own plant, model, operating point, cost
+        output and absolute initial state (empty otherwise).
     """
 
     plant: Plant | None
     model: LinearModel | SwitchedModel
     x_eq: np.ndarray
     u_eq: np.ndarray
-    members: tuple[MemberModel, ...] = ()
-
-
-@dataclass(frozen=True, eq=False)
-class MemberModel:
-    """One plant of a network: its own :class:`PlantModel`, its continuous cost output
-    ``z = E x + F u`` and its initial state (absolute, as the plant's state)."""
-
-    name: str
-    plant: PlantModel
-    E: np.ndarray
-    F: np.ndarray
-    x0: np.ndarray
+    members: tuple[Member, ...] = ()
