@@ -342,7 +342,7 @@ def _rwp_pid(art: dict[str, Any]):
 
     rb = rebuild(art)
     law = art["controller"]
-    return rb, ReactionWheelPID.from_dict(law, period=rb.period)
+    return rb, ReactionWheelPID.from_dict(law, period=rb.time.step)
 
 
 def _rwp_runs(rb, factory: Callable[[], Any], x0: np.ndarray, *, t_final: float, saturation: float | None,
@@ -350,7 +350,7 @@ def _rwp_runs(rb, factory: Callable[[], Any], x0: np.ndarray, *, t_final: float,
     """The nonlinear plant (and the linear model) under a fresh controller from ``factory``."""
     from synth.simulate import simulate
 
-    kw = {"t_final": t_final, "period": rb.period, "saturation": saturation, "disturbance": disturbance,
+    kw = {"t_final": t_final, "period": rb.time.step, "saturation": saturation, "disturbance": disturbance,
           "n_inputs": 1}
     runs = {"nonlinear model": simulate(rb.plant.dynamics, factory(), x0, angle_limits={0: math.pi / 2}, **kw)}
     if linear:

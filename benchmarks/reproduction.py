@@ -430,8 +430,8 @@ def _seed002_ip02(rep: Report, *, jobs: int, quick: bool) -> None:
     cont = [QuadraticCost.from_output(o["E"], o["F"]) for o in art["design"]["outputs"]]
     t_final = float(art["simulation"]["t_final"])
     x0 = rb.x0 - rb.x_eq
-    pr_lin = simulate(rb.model, printed, x0, t_final=t_final, period=rb.period, cost=cont)
-    pr_nl = simulate(rb.plant.dynamics, printed, rb.x0, t_final=t_final, period=rb.period, x_eq=rb.x_eq,
+    pr_lin = simulate(rb.model, printed, x0, t_final=t_final, period=rb.time.step, cost=cont)
+    pr_nl = simulate(rb.plant.dynamics, printed, rb.x0, t_final=t_final, period=rb.time.step, x_eq=rb.x_eq,
                      u_eq=rb.u_eq, cost=cont, angle_limits={1: np.pi / 2}, converge_tol=1e-2)
     why_true = ("Not reproducible from the printed design: simulating (80)-(83) themselves gives "
                 f"{pr_lin.cost:.4f} on the sampled linear model and {pr_nl.cost:.4f} on the nonlinear model "

@@ -40,6 +40,7 @@ from synth.errors import (
 _LAZY = {
     "LinearModel": "synth.linear",
     "SwitchedModel": "synth.linear",
+    "TimeBase": "synth.linear",
     "QuadraticCost": "synth.sampling",
     "discretize": "synth.sampling",
     "discretize_cost": "synth.sampling",

@@ -150,7 +150,7 @@ def _assemble(design: Design, *, name: str, plant: dict[str, Any], simulation: d
         methods.TAG_KEY: method.tag,
         "status": design.status,
         # a plant given in discrete time is not sampled: it has no period (model.discrete)
-        "sampling_period": None if model.is_discrete else design.period,
+        "sampling_period": design.time.period,
         "model": {
             "A": _mat(A),
             "B": _mat(B),
@@ -162,7 +162,7 @@ def _assemble(design: Design, *, name: str, plant: dict[str, Any], simulation: d
         art["model"]["modes"] = [{"A": _mat(Ai), "B": _mat(Bi)} for Ai, Bi in zip(model.A, model.B)]
     if model.is_discrete:
         art["model"]["discrete"] = True
-    if design.sampled:
+    if design.time.discrete:
         if switched:
             art["discretization"] = {"Ad": _mat(dm.A[0]), "Bd": _mat(dm.B[0]),
                                      "modes": [{"Ad": _mat(Ai), "Bd": _mat(Bi)} for Ai, Bi in zip(dm.A, dm.B)]}
@@ -292,7 +292,7 @@ def _settings(design: Design, simulation: Mapping[str, Any] | None) -> Simulatio
         raise ArgumentError(f"expected a mapping of [simulation] settings but found {type(simulation).__name__}",
                             argument="simulation")
     try:
-        out = parse_simulation(dict(simulation), period=design.period, discrete=design.model.is_discrete)
+        out = parse_simulation(dict(simulation), period=design.time.step, discrete=design.time.is_given)
     except SpecError as exc:
         raise ArgumentError(exc.detail, argument=exc.key) from None
     if out.x0 is not None and len(out.x0) != design.model.n:

@@ -423,7 +423,7 @@ def reference_run(art: dict[str, Any], steps: int = DEVIATION_STEPS) -> tuple[np
     model = rb.design_model
     if network:
         A, B = np.asarray(model.A, float), np.asarray(model.B, float)
-    elif rb.period is None and not rb.discrete_plant:
+    elif not rb.time.discrete:
         d = discretize(rb.model, 0.01)
         A, B = d.A, d.B
     else:

@@ -259,6 +259,117 @@ class LinearModel:
 #: The time step of a plant given in discrete time without a period: one step is one time unit.
 DISCRETE_STEP = 1.0
 
+_TIME_FORMS = ("continuous", "sampled", "given")
+
+
+@dataclass(frozen=True)
+class TimeBase:
+    """The time base of a design: continuous, or discrete with a step, as a type.
+
+    A discrete time base is either a continuous plant **sampled** with a period ``T`` (seconds;
+    the artifact's ``sampling_period``), or a plant **given** in discrete time, whose step is
+    :data:`DISCRETE_STEP` (one time unit: horizons count steps; a ``control.StateSpace`` given in
+    discrete time in Python keeps its own ``dt``).  A model alone holds only its
+    step (``LinearModel.period``, python-control's ``dt``), which cannot tell the two apart; a
+    design's two models can (:meth:`of`).
+
+    Build one with :meth:`continuous`, :meth:`sampled` or :meth:`given`.
+
+    Attributes
+    ----------
+    form : {"continuous", "sampled", "given"}
+    step : float or None
+        The discrete model's step: ``T`` when sampled, :data:`DISCRETE_STEP` (or the given
+        model's ``dt``) when given, ``None`` in continuous time (the ``period`` of the design model).
+    """
+
+    form: str = "continuous"
+    step: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.form not in _TIME_FORMS:
+            raise ArgumentError(f"expected one of {', '.join(_TIME_FORMS)} but found {self.form!r}", argument="form")
+        if self.form == "continuous":
+            if self.step is not None:
+                raise ArgumentError(f"expected no step in continuous time but found {self.step!r}", argument="step")
+        else:
+            given = self.form == "given"
+            step = DISCRETE_STEP if given and self.step is None else self.step
+            argument, what = ("step", "a step > 0") if given else ("period", "a sampling period > 0 seconds")
+            try:
+                T = float(step)
+            except (TypeError, ValueError):
+                raise ArgumentError(f"expected {what}, found {step!r}", argument=argument) from None
+            if isinstance(step, bool) or not np.isfinite(T) or T <= 0:
+                raise ArgumentError(f"expected {what}, found {step!r}", argument=argument)
+            object.__setattr__(self, "step", T)
+
+    @classmethod
+    def continuous(cls) -> TimeBase:
+        """Continuous time."""
+        return cls("continuous")
+
+    @classmethod
+    def sampled(cls, period: float) -> TimeBase:
+        """A continuous plant sampled every ``period`` seconds (``ArgumentError`` naming ``period``)."""
+        return cls("sampled", period)
+
+    @classmethod
+    def given(cls, step: float = DISCRETE_STEP) -> TimeBase:
+        """A plant given in discrete time: step :data:`DISCRETE_STEP` unless it has its own
+        (``ArgumentError`` naming ``step``)."""
+        return cls("given", step)
+
+    @classmethod
+    def of(cls, model: LinearModel | SwitchedModel, design_model: LinearModel | SwitchedModel | None = None
+           ) -> TimeBase:
+        """The time base of a plant ``model`` (continuous, or given in discrete time) and the model a
+        design ran on (``model`` itself, or its discretization)."""
+        if model.is_discrete:
+            return cls.given(model.period)
+        if design_model is not None and design_model.is_discrete:
+            return cls.sampled(design_model.period)
+        return cls.continuous()
+
+    @property
+    def discrete(self) -> bool:
+        """Discrete time: sampled, or given so."""
+        return self.step is not None
+
+    @property
+    def is_sampled(self) -> bool:
+        """A continuous plant sampled with :attr:`period`."""
+        return self.form == "sampled"
+
+    @property
+    def is_given(self) -> bool:
+        """A plant given in discrete time (nothing was sampled)."""
+        return self.form == "given"
+
+    @property
+    def period(self) -> float | None:
+        """The sampling period ``T`` in seconds (the artifact's ``sampling_period``): ``None`` unless sampled."""
+        return self.step if self.form == "sampled" else None
+
+    @property
+    def unit(self) -> str:
+        """What a horizon counts: ``"steps"`` for a plant given in discrete time, else ``"s"``."""
+        return "steps" if self.form == "given" else "s"
+
+    def steps(self, t_final: float) -> int:
+        """The discrete steps in ``t_final`` (at least one); ``ArgumentError`` in continuous time."""
+        if self.step is None:
+            raise ArgumentError("continuous time has no steps", argument="t_final")
+        return max(1, round(t_final / self.step))
+
+    def span(self, t_final: float) -> str:
+        """``t_final`` as a report says it: ``"40 steps"`` (given in discrete time) or ``"4 s"``."""
+        return f"{self.steps(t_final)} steps" if self.form == "given" else f"{t_final:g} s"
+
+    def __str__(self) -> str:
+        return {"continuous": "continuous time", "sampled": f"sampled every {self.step:g} s",
+                "given": "given in discrete time"}[self.form]
+
 
 @dataclass(frozen=True, eq=False)
 class SwitchedModel:

@@ -103,7 +103,7 @@ def region_of_attraction(spec: Spec, pm: PlantModel, design: Design, method: met
 
     with sf.spec_keys({}, default="analysis"):
         furuta_roa.require_furuta(pm.plant)
-    if design.period is not None:
+    if design.time.discrete:
         raise SpecError("the region-of-attraction sweep needs a continuous-time controller", key="analysis")
     cutoff = spec.simulation.cutoff if spec.simulation.cutoff is not None else math.pi / 4
     sat = spec.simulation.saturation

@@ -19,6 +19,7 @@ import numpy as np
 from synth import methods
 from synth import spec_fields as sf
 from synth.errors import SpecError
+from synth.linear import TimeBase
 
 if TYPE_CHECKING:  # types only
     from synth.plants import PlantModel
@@ -211,7 +212,9 @@ def _parse(raw: dict) -> Spec:
     if plant.model == "network" and simulation.x0 is not None:
         raise SpecError("a network's initial states are its members': give x0 in each [[plant.members]] table",
                         key="simulation.x0")
-    ctx = methods.SpecContext(period=period, plant_model=plant.model, discrete_plant=plant.discrete,
+    time = (TimeBase.given() if plant.discrete else TimeBase.continuous() if period is None
+            else TimeBase.sampled(period))
+    ctx = methods.SpecContext(time=time, plant_model=plant.model,
                               cutoff=simulation.cutoff, modes=len(plant.modes) or len(plant.members) or None)
     design = _parse_design(sf.table(raw["design"], "design"), ctx)
     analysis = None
@@ -341,11 +344,11 @@ def plant_model(p: PlantSpec, where: str = "plant") -> PlantModel:
     plant's modes; a network's members, side by side.  Errors name the key below ``where``."""
     import scipy.linalg
 
-    from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel
+    from synth.linear import LinearModel, SwitchedModel
     from synth.network import Member
     from synth.plants import PlantModel, build_plant
 
-    step = DISCRETE_STEP if p.discrete else None
+    step = TimeBase.given().step if p.discrete else None
     names = {"state_names": f"{where}.state_names", "input_names": f"{where}.input_names"}
     if p.model == "network":
         members = []

@@ -197,7 +197,7 @@ def test_pulse_captions_agree_with_the_pulse_test(sections, name, spec, late_fro
     art = solved(spec).artifact
     rb = rebuild(art)
     if art["method"] == "pid":
-        ctrl = ReactionWheelPID.from_dict(art["controller"], period=rb.period)
+        ctrl = ReactionWheelPID.from_dict(art["controller"], period=rb.time.period)
     else:
         ctrl = rb.controller
     res = pulse_test(rb.plant, ctrl, saturation=12.0, late_from=late_from)

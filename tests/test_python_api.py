@@ -48,7 +48,8 @@ def test_lqr_of_a_discrete_statespace_is_a_discrete_design():
     sysd = control.c2d(_ss(), 0.1, method="zoh")
     cost = synth.QuadraticCost.from_weights(np.eye(2), [[1.0]], n=2, m=1)
     d = synth.lqr(sysd, cost)
-    assert d.sampled and d.period == pytest.approx(0.1) and d.solver == "scipy.linalg.solve_discrete_are"
+    assert d.time == synth.TimeBase.given(0.1) and d.time.period is None  # given in discrete time: not sampled
+    assert d.time.step == pytest.approx(0.1) and d.solver == "scipy.linalg.solve_discrete_are"
     K, _, _ = control.dlqr(sysd, np.eye(2), [[1.0]])
     np.testing.assert_allclose(d.controller.K, K, rtol=1e-9)
     assert np.max(np.abs(d.closed_loop_eigenvalues)) < 1

@@ -35,7 +35,7 @@ from synth.checks.switched import evaluation_rows
 from synth.controllers import codec
 from synth.controllers.network import NetworkCoordinator
 from synth.errors import ArgumentError, ArtifactError
-from synth.linear import LinearModel, as_matrix
+from synth.linear import LinearModel, TimeBase, as_matrix
 from synth.network import Member, NetworkModel, network_model
 from synth.plants import PLANTS, build_plant
 from synth.problems.lmi_check import check_lm_h2_lmi
@@ -413,9 +413,10 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
                       bool(guaranteed <= rr.cost * (1 + tolerances.SDP_COST)),
                       f"guaranteed {guaranteed:.6g}, best round robin {rr.cost:.6g} "
                       f"(schedule {_names(rr.schedule, rb)})"))
-    # the grid / search rows of one plant, on the per-mode data: they read the artifact, the period and
+    # the grid / search rows of one plant, on the per-mode data: they read the artifact, the time base and
     # design_model.A / .B, which coupled_riccati_problem takes per mode (stacked) as well as common
-    rows += evaluation_rows(SimpleNamespace(art=art, period=net.period, design_model=SimpleNamespace(A=A, B=B)),
+    rows += evaluation_rows(SimpleNamespace(art=art, time=TimeBase.sampled(net.period),
+                                            design_model=SimpleNamespace(A=A, B=B)),
                             factors, margin, net.x0)
     rows.append(_modes_radius_row(art, net, ctrl))
 

@@ -20,7 +20,7 @@ from synth.controllers.state_feedback import (
     SwitchedStateFeedback,
 )
 from synth.errors import ArgumentError, ArtifactError
-from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel, as_matrix, as_vector
+from synth.linear import LinearModel, SwitchedModel, TimeBase, as_matrix, as_vector
 from synth.plants import PLANTS, Plant, build_plant
 from synth.sampling import QuadraticCost, discretize
 
@@ -42,15 +42,10 @@ class Rebuilt:
     sampled_costs: tuple[QuadraticCost, ...]
 
     @property
-    def period(self) -> float | None:
-        """The design model's step (``None``: continuous time; a plant given in discrete time
-        has :data:`~synth.linear.DISCRETE_STEP`)."""
-        return self.design_model.period
-
-    @property
-    def discrete_plant(self) -> bool:
-        """The plant itself is given in discrete time (``model.discrete``): nothing was sampled."""
-        return self.model.is_discrete
+    def time(self) -> TimeBase:
+        """Continuous, sampled with ``sampling_period`` (``time.period``), or given in discrete time
+        (``model.discrete``: nothing was sampled, ``time.step`` is :data:`~synth.linear.DISCRETE_STEP`)."""
+        return TimeBase.of(self.model, self.design_model)
 
 
 def _get(d: dict, key: str, where: str):
@@ -93,7 +88,7 @@ def _rebuild(art: dict[str, Any]) -> Rebuilt:
     if isinstance(mdl.get("input_names"), list) and len(mdl["input_names"]) == B.shape[1]:
         names["input_names"] = tuple(mdl["input_names"])
     discrete = mdl.get("discrete", False) is True
-    step = DISCRETE_STEP if discrete else None
+    step = TimeBase.given().step if discrete else None
     if "modes" in mdl:
         model = _switched_model(mdl, A, B, step, names)
     else:

@@ -34,7 +34,7 @@ STIFFNESS_LIMIT = 1e8
 def stiffness_check(rb: Rebuilt, t_final: float) -> Check | None:
     """A failing row when the continuous closed loop is too stiff to simulate over ``t_final``
     (absurd gains), ``None`` otherwise; sampled loops are stepped exactly and never stiff."""
-    if rb.period is not None or rb.controller is None:
+    if rb.time.discrete or rb.controller is None:
         return None
     with np.errstate(all="ignore"):
         fastest = max(float(np.max(np.abs(np.linalg.eigvals(rb.design_model.A - rb.design_model.B @ K))))
@@ -53,9 +53,9 @@ def _fmt(v: float) -> str:
 def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | None) -> list[Check]:
     """The stored ``Ad, Bd`` and sampled costs equal a fresh exact discretization."""
     art = rb.art
-    if rb.period is None:
+    if not rb.time.discrete:
         return []
-    if rb.discrete_plant:
+    if rb.time.is_given:
         # nothing was sampled: the stored outputs must be the given discrete-time costs
         rows = []
         for i, (c, s) in enumerate(zip(continuous_costs or [], rb.sampled_costs)):
@@ -86,10 +86,10 @@ def discretization_checks(rb: Rebuilt, continuous_costs: list[QuadraticCost] | N
     scale = max(1.0, max(np.abs(Af).max() for Af, _ in fresh))
     what = f"each of the {rb.model.modes} modes" if switched else "model.A, model.B"
     rows = [Check("sampled model is the exact discretization [seed 002 eq. (59)]", err, f"<= {_fmt(1e-10 * scale)}",
-                  err <= 1e-10 * scale, f"T = {rb.period:g} s, re-discretized from {what}")]
+                  err <= 1e-10 * scale, f"T = {rb.time.period:g} s, re-discretized from {what}")]
     if continuous_costs:
         for i, (c, s) in enumerate(zip(continuous_costs, rb.sampled_costs)):
-            Wd = discretize_cost(rb.model, c, rb.period, mode=i if switched else None).W
+            Wd = discretize_cost(rb.model, c, rb.time.period, mode=i if switched else None).W
             rel = np.linalg.norm(s.W - Wd) / max(np.linalg.norm(Wd), 1e-300)
             rows.append(Check("sampled cost factor reproduces the exact sampled cost, "
                               f"output {i + 1} [seed 002 eq. (62)]", rel, "<= 1e-09", rel <= 1e-9,
@@ -102,7 +102,7 @@ def stability_check(rb: Rebuilt) -> Check:
     with np.errstate(all="ignore"):
         M = rb.design_model.A - rb.design_model.B @ rb.controller.K
         cl = np.linalg.eigvals(M) if np.all(np.isfinite(M)) else np.array([np.inf])
-    if rb.period is not None:
+    if rb.time.discrete:
         v = float(np.max(np.abs(cl)))
         return Check("closed loop stable: max |z|", v, "< 1", v < 1.0)
     v = float(np.max(cl.real))
@@ -114,12 +114,11 @@ def response_rows(rb: Rebuilt, input_units: tuple[str, ...] = ()) -> list[Check]
     report, one per displaced state): :func:`synth.analysis.response.initial_response_info` on the
     design model (at the samples of a sampled design), ``control.step_info`` on ``1 - x_i / x_i(0)``."""
     from synth.analysis.response import SETTLING_THRESHOLD, initial_response_info
-    from synth.linear import DISCRETE_STEP
 
     if rb.art.get("x0") is None or rb.x0 is None or rb.controller is None or getattr(rb.controller, "n_modes", 1) != 1:
         return []
     dm = rb.design_model
-    dt = rb.period if rb.period is not None else (DISCRETE_STEP if rb.discrete_plant else None)
+    dt = rb.time.step
     with np.errstate(all="ignore"):
         if not (np.all(np.isfinite(dm.A)) and np.all(np.isfinite(rb.controller.K))):
             return []
@@ -131,8 +130,8 @@ def response_rows(rb: Rebuilt, input_units: tuple[str, ...] = ()) -> list[Check]
     unit = f" {input_units[0]}" if input_units and input_units[0] else ""
     where = "linear model, at the samples" if dt else "linear model"
     # a plant given in discrete time has no period: its time is counted in steps
-    tu = " steps" if rb.discrete_plant else " s"
-    tag = "steps" if tu == " steps" else "s"
+    tag = rb.time.unit
+    tu = f" {tag}"
     rows = []
     for r in infos:
         name = names[r.state] if r.state < len(names) else f"x{r.state + 1}"
@@ -165,9 +164,9 @@ def horizon(rb: Rebuilt) -> float:
             ev.extend(np.linalg.eigvals(M) if np.all(np.isfinite(M)) else [np.inf])
     ev = np.array(ev)
     if rb.controller.n_modes > 1:
-        stable = [e for e in ev if (abs(e) < 1 if rb.period else e.real < 0)]
+        stable = [e for e in ev if (abs(e) < 1 if rb.time.discrete else e.real < 0)]
         ev = np.array(stable) if stable else ev
-    return default_horizon(ev, rb.period)
+    return default_horizon(ev, rb.time.step)
 
 
 def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticCost | None = None,
@@ -196,28 +195,29 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
     stiff = stiffness_check(rb, t_final)
     if stiff is not None:
         return [stiff]
-    if rb.period is not None and t_final / rb.period > MAX_SIMULATED_SAMPLES:
+    step = rb.time.step
+    if step is not None and t_final / step > MAX_SIMULATED_SAMPLES:
         return [Check("closed loop simulated", "skipped", f"<= {MAX_SIMULATED_SAMPLES} samples", True,
-                      f"{t_final / rb.period:.3g} samples of {rb.period:g} s over {t_final:g} s are too many to "
+                      f"{t_final / step:.3g} samples of {step:g} s over {t_final:g} s are too many to "
                       "simulate; the certificates above stand on their own")]
     rows: list[Check] = []
     x0 = rb.x0
-    if rb.discrete_plant:
+    if rb.time.is_given:
         # the plant is the discrete model: step it (its cost is the given discrete one)
         W = W if W is not None else Wd
         Wd = None
 
     def linear(noise_std):
-        if rb.discrete_plant:
-            return simulate_discrete(rb.model, rb.controller, x0, steps=max(1, round(t_final / rb.period)), cost=W,
+        if rb.time.is_given:
+            return simulate_discrete(rb.model, rb.controller, x0, steps=rb.time.steps(t_final), cost=W,
                                      saturation=sat, noise_std=noise_std, seed=seed, time_budget=SIMULATION_BUDGET)
-        return simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.period, cost=W, sampled_cost=Wd,
+        return simulate(rb.model, rb.controller, x0, t_final=t_final, period=rb.time.period, cost=W, sampled_cost=Wd,
                         saturation=sat, noise_std=noise_std, seed=seed, time_budget=SIMULATION_BUDGET)
 
     # The certificates speak of the noise-free loop: it is simulated first, and the noisy one (the
     # spec's noise_std) is reported next to it, judged only on staying bounded.
     lin = linear(None)
-    span = f"{round(t_final / rb.period)} steps" if rb.discrete_plant else f"{t_final:g} s"
+    span = rb.time.span(t_final)
     where = f"x0 = {np.array2string(x0, precision=4, separator=', ')}, {span}"
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
                       lin.status == CONVERGED, f"{lin.status}; {where}"))
@@ -245,7 +245,7 @@ def simulation_checks(rb: Rebuilt, *, guaranteed: float | None, cost: QuadraticC
     if rb.plant is not None and sim.get("nonlinear", True):
         limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
         nl = simulate(rb.plant.dynamics, rb.controller, rb.x_eq + (x0 - rb.x_eq), t_final=t_final,
-                      period=rb.period, x_eq=rb.x_eq, u_eq=rb.u_eq, cost=W, saturation=sat,
+                      period=rb.time.period, x_eq=rb.x_eq, u_eq=rb.u_eq, cost=W, saturation=sat,
                       noise_std=noise, seed=seed, angle_limits=limits, converge_tol=1e-2,
                       time_budget=SIMULATION_BUDGET)
         ang = type(rb.plant).ANGLE_STATES[0]

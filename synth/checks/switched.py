@@ -75,7 +75,7 @@ def _discount(rb: Rebuilt) -> float:
     beta = (rb.art.get("design") or {}).get("discount", 1.0)
     if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not 0.0 < beta <= 1.0:
         raise ArgumentError(f"expected a discount factor in (0, 1] but found {beta!r}", argument="design.discount")
-    if beta != 1.0 and not rb.discrete_plant:
+    if beta != 1.0 and not rb.time.is_given:
         raise ArgumentError("expected a plant given in discrete time for a discount factor", argument="design.discount")
     return float(beta)
 
@@ -92,12 +92,12 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     rows = discretization_checks(rb, cont)
     ctrl = rb.controller
     Pi = as_matrix(art["controller"]["metzler"], "controller.metzler", shape=(ctrl.n_modes, ctrl.n_modes))
-    if rb.period is not None:
+    if rb.time.discrete:
         factors = [(np.asarray(o["Ed"], float), np.asarray(o["Fd"], float))
                    for o in art["discretization"]["outputs"]]
     else:
         factors = [(np.asarray(o["E"], float), np.asarray(o["F"], float)) for o in art["design"]["outputs"]]
-    discrete = rb.period is not None
+    discrete = rb.time.discrete
     design_costs = list(rb.sampled_costs) if discrete else cont
     singles = _single_modes(rb.design_model, design_costs)
     margin = _margin(rb.design_model, singles)
@@ -151,37 +151,38 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     k = int(sim.get("random_initial_states", 20) or 0)
     xs = _random_states(k, n, x0, seed)
     t_final = _horizon(rb, xs)
-    if rb.period is not None and not rb.discrete_plant and t_final / rb.period > MAX_SIMULATED_SAMPLES:
+    T = rb.time.period
+    if rb.time.is_sampled and t_final / T > MAX_SIMULATED_SAMPLES:
         # as for one plant: a period far below the loop's time scale would take minutes of stepping
         rows.append(Check("closed loop simulated", "skipped", f"<= {MAX_SIMULATED_SAMPLES} samples", True,
-                          f"{t_final / rb.period:.3g} samples of {rb.period:g} s over {t_final:g} s are too many "
+                          f"{t_final / T:.3g} samples of {T:g} s over {t_final:g} s are too many "
                           "to simulate; the certificates above stand on their own"))
         return rows
     # a plant given in discrete time is stepped; its costs are the given per-step ones
-    sampled = list(rb.sampled_costs) if rb.period is not None and not rb.discrete_plant else None
-    steps = max(1, round(t_final / rb.period)) if rb.discrete_plant else 0
+    sampled = list(rb.sampled_costs) if rb.time.is_sampled else None
+    steps = rb.time.steps(t_final) if rb.time.is_given else 0
 
     def linear(x_init, with_sampled=False, noisy=False, law=None):
         # the certificates speak of the noise-free loop; the spec's noise is a row of its own below
         law = ctrl if law is None else law
-        if rb.discrete_plant:
+        if rb.time.is_given:
             return simulate_discrete(rb.model, law, x_init, steps=steps, cost=cont, saturation=sat,
                                      noise_std=noise if noisy else None, seed=seed)
-        if rb.period is None and sat is None and not noisy:
+        if not rb.time.discrete and sat is None and not noisy:
             return simulate_fast_hold(rb.model, law, x_init, t_final=t_final, hold=period, cost=cont)
         return simulate(rb.model, law, x_init, t_final=t_final, period=period, cost=cont,
                         sampled_cost=sampled if with_sampled else None, saturation=sat,
                         noise_std=noise if noisy else None, seed=seed)
 
     batched = None
-    if rb.period is None and sat is None and not rb.discrete_plant and k:
+    if not rb.time.discrete and sat is None and k:
         # x0 and the random starts through one fast-hold run (each step is a Python loop over the batch)
         runs = simulate_fast_hold(rb.model, ctrl, np.vstack([x0, xs]), t_final=t_final, hold=period, cost=cont)
         lin, batched = runs[0], runs[1:]
     else:
         lin = linear(x0, with_sampled=True)
-    hold = "" if rb.period is not None else f"; continuous rule as a {period:.3g} s hold"
-    span = f"{steps} steps" if rb.discrete_plant else f"{t_final:g} s"
+    hold = "" if rb.time.discrete else f"; continuous rule as a {period:.3g} s hold"
+    span = rb.time.span(t_final)
     above = lin.switches_above()
     rows.append(Check("linear plant: state converges", lin.final_deviation, "<= 1e-3 peak",
                       lin.status == CONVERGED,
@@ -224,7 +225,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     if k:
         if batched is not None:
             trs = batched
-        elif sat is None and not rb.discrete_plant:
+        elif sat is None and not rb.time.is_given:
             # exact propagation over each hold (for a sampled design: the sampled loop itself;
             # the ODE integral was already compared with the exact sum from x0 above)
             trs = simulate_fast_hold(rb.model, ctrl, xs, t_final=t_final, hold=period, cost=cont)
@@ -241,7 +242,7 @@ def _switched_checks(rb: Rebuilt) -> list[Check]:
     if rb.plant is not None and sim.get("nonlinear", True):
         limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
         # a continuous rule acts inside the vector field here (the adaptive solver resolves its switches)
-        nl = simulate(rb.plant.dynamics, ctrl, rb.x0, t_final=t_final, period=rb.period, x_eq=rb.x_eq,
+        nl = simulate(rb.plant.dynamics, ctrl, rb.x0, t_final=t_final, period=rb.time.step, x_eq=rb.x_eq,
                       u_eq=rb.u_eq, cost=cont, saturation=sat, seed=seed, angle_limits=limits,
                       converge_tol=1e-2)  # noise-free: compared with the guarantee, as the linear run
         rows.append(Check(f"nonlinear {art['plant']['model']}: comes to rest upright", nl.final_deviation,
@@ -284,7 +285,7 @@ def closed_loop_rows(rb: Rebuilt) -> list[Check]:
     from synth.synthesis.lm_h2 import mode_closed_loops, stable_alone
 
     cert = rb.art.get("certificates") or {}
-    discrete = rb.period is not None
+    discrete = rb.time.discrete
     key, what = (("closed_loop_spectral_radius", "spectral radius") if discrete else
                  ("closed_loop_spectral_abscissa", "spectral abscissa"))
     stored = cert.get(key)
@@ -376,7 +377,7 @@ def evaluation_rows(rb: Rebuilt, factors, margin: float, x0: np.ndarray) -> list
         return []
     what, pts = found
     rows: list[Check] = []
-    discrete = rb.period is not None
+    discrete = rb.time.discrete
     A, B = _plant_matrices(rb.design_model)
     try:
         prob = riccati_blocks.riccati_problem(A, B, [f[0] for f in factors],
@@ -513,8 +514,8 @@ def _closed_loop_eigs(rb: Rebuilt) -> np.ndarray:
 
 def _hold(rb: Rebuilt) -> tuple[float, float]:
     """The simulation's hold period and the cost-bound slack it warrants."""
-    if rb.period is not None:
-        return rb.period, tolerances.COST_BOUND
+    if rb.time.discrete:
+        return rb.time.step, tolerances.COST_BOUND
     fastest = max(np.abs(_closed_loop_eigs(rb)).max(), 1e-3)
     return 1.0 / (CONTINUOUS_HOLD_PER_TAU * fastest), tolerances.CONTINUOUS_BOUND
 
@@ -536,11 +537,11 @@ def _horizon(rb: Rebuilt, starts: np.ndarray | None = None) -> float:
     if isinstance(rb.model, SwitchedModel):
         return _switched_horizon(rb, starts)
     ev = _closed_loop_eigs(rb)
-    stable = [e for e in ev if (abs(e) < 1 if rb.period is not None else e.real < 0)]
+    stable = [e for e in ev if (abs(e) < 1 if rb.time.discrete else e.real < 0)]
     # a switched loop can be stable with every mode unstable: fall back to a fixed horizon
     if not stable:
         return 30.0
-    return default_horizon(np.array(stable), rb.period, hi=HORIZON_CAP)
+    return default_horizon(np.array(stable), rb.time.step, hi=HORIZON_CAP)
 
 
 def _switched_horizon(rb: Rebuilt, starts: np.ndarray | None = None) -> float:
@@ -556,13 +557,13 @@ def _switched_horizon(rb: Rebuilt, starts: np.ndarray | None = None) -> float:
     hold = _hold(rb)[0]
     T = 2.0
     while True:
-        if rb.discrete_plant and isinstance(ctrl, BudgetedSwitchedFeedback):
+        if rb.time.is_given and isinstance(ctrl, BudgetedSwitchedFeedback):
             # the rule with memory keeps a mode longer than the argmin rule would: its own runs
-            runs = [simulate_discrete(rb.model, ctrl, x, steps=max(1, round(T / rb.period))) for x in X0]
+            runs = [simulate_discrete(rb.model, ctrl, x, steps=rb.time.steps(T)) for x in X0]
             devs = [np.linalg.norm(tr.x, axis=1) for tr in runs]
             diverged = any(tr.status == DIVERGED for tr in runs)
-        elif rb.discrete_plant:
-            devs, diverged = _stepped_norms(rb, X0, max(1, round(T / rb.period)))
+        elif rb.time.is_given:
+            devs, diverged = _stepped_norms(rb, X0, rb.time.steps(T))
         else:
             runs = simulate_fast_hold(rb.model, ctrl, X0, t_final=T, hold=hold)
             devs = [np.linalg.norm(tr.x, axis=1) for tr in runs]
@@ -607,12 +608,12 @@ def switched_plant_run(rb: Rebuilt, x0: np.ndarray, *, t_final: float | None = N
     design sample by sample; ``t_final`` defaults to where the loop from ``x0`` has settled.
     Returns the :class:`~synth.simulate.Trajectory` and the horizon."""
     T = _horizon(rb) if t_final is None else float(t_final)
-    if rb.discrete_plant:
-        return simulate_discrete(rb.model, rb.controller, x0, steps=max(1, round(T / rb.period)),
+    if rb.time.is_given:
+        return simulate_discrete(rb.model, rb.controller, x0, steps=rb.time.steps(T),
                                  saturation=saturation), T
-    if rb.period is None and saturation is None:
+    if not rb.time.discrete and saturation is None:
         return simulate_fast_hold(rb.model, rb.controller, x0, t_final=T, hold=_hold(rb)[0]), T
-    return simulate(rb.model, rb.controller, x0, t_final=T, period=rb.period if rb.period is not None
+    return simulate(rb.model, rb.controller, x0, t_final=T, period=rb.time.step if rb.time.discrete
                     else _hold(rb)[0], saturation=saturation), T
 
 
@@ -620,7 +621,7 @@ def artifact_costs(rb: Rebuilt) -> tuple[list[QuadraticCost], list[QuadraticCost
     """The continuous-time costs ``z_i'z_i`` of a switched artifact's modes, and the costs on its
     design time base (the stored sampled costs when sampled)."""
     cont = [QuadraticCost.from_output(o["E"], o["F"]) for o in rb.art["design"]["outputs"]]
-    return cont, (list(rb.sampled_costs) if rb.period is not None else cont)
+    return cont, (list(rb.sampled_costs) if rb.time.discrete else cont)
 
 
 def single_mode_designs_of(rb: Rebuilt) -> list:
@@ -638,7 +639,7 @@ def switched_vs_single_of(rb: Rebuilt, *, t_final: float, nonlinear: bool = Fals
     from synth.analysis.switched import switched_vs_single
 
     cont, design_costs = artifact_costs(rb)
-    hold = rb.period if rb.period is not None else period
+    hold = rb.time.step if rb.time.discrete else period
     nl = nonlinear and rb.plant is not None
     return switched_vs_single(rb.model, rb.controller, cont, rb.x0, design_model=rb.design_model,
                               design_costs=design_costs, t_final=t_final, period=hold,

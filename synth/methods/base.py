@@ -22,6 +22,7 @@ if TYPE_CHECKING:  # types only: the method modules are imported by the layers t
 
     from synth.checks.rebuild import Rebuilt
     from synth.checks.rows import Check
+    from synth.linear import TimeBase
     from synth.plants.model import PlantModel
     from synth.simulate import Trajectory
     from synth.synthesis.result import Design
@@ -38,12 +39,11 @@ class SpecContext:
 
     Attributes
     ----------
-    period : float or None
-        ``[sampling] period`` (``None``: continuous time).
+    time : synth.linear.TimeBase
+        Continuous, sampled with ``[sampling] period`` (``time.period``), or a plant given in
+        discrete time (``[plant] discrete = true``: ``time.is_given``).
     plant_model : str
         ``[plant] model`` (``"linear"``, ``"furuta"``, ...).
-    discrete_plant : bool
-        The plant is given in discrete time (``discrete = true``).
     cutoff : float or None
         ``[simulation] cutoff``: the safety cut-off ``|theta_u|`` [rad] of the runs.
     modes : int or None
@@ -51,9 +51,8 @@ class SpecContext:
         network (``None`` otherwise).
     """
 
-    period: float | None
+    time: TimeBase
     plant_model: str
-    discrete_plant: bool = False
     cutoff: float | None = None
     modes: int | None = None
 
@@ -61,11 +60,6 @@ class SpecContext:
     def kind(self) -> str:
         """``"single"`` (one plant), ``"switched"`` or ``"network"`` (:func:`plant_kind`)."""
         return plant_kind(self.plant_model)
-
-    @property
-    def sampled(self) -> bool:
-        """The design runs on a discrete-time model (sampled, or given so)."""
-        return self.period is not None or self.discrete_plant
 
 
 @dataclass
@@ -190,10 +184,10 @@ class Method:
             raise SpecError(f"method {self.name!r} is for the {' or '.join(self.plants)} plant"
                             f"{'s' if len(self.plants) > 1 else ''}, found plant model {ctx.plant_model!r}",
                             key="plant.model")
-        if self.sampling == "required" and not ctx.sampled:
+        if self.sampling == "required" and not ctx.time.discrete:
             raise SpecError(f"method {self.name!r} is a discrete-time law: it needs [sampling] period"
                             + (f" ({self.sampling_hint})" if self.sampling_hint else ""), key="sampling.period")
-        if self.sampling == "forbidden" and ctx.sampled:
+        if self.sampling == "forbidden" and ctx.time.discrete:
             raise SpecError(f"method {self.name!r} is a continuous-time law; remove [sampling]"
                             + (f" ({self.sampling_hint})" if self.sampling_hint else ""), key="sampling")
 
@@ -251,15 +245,15 @@ class Method:
         t_final = t_final or horizon(rb)
         if rb.plant is not None and not linear:
             limits = {i: np.pi / 2 for i in type(rb.plant).ANGLE_STATES[:1]}
-            tr = simulate(rb.plant.dynamics, rb.controller, x0, t_final=t_final, period=rb.period, x_eq=rb.x_eq,
+            tr = simulate(rb.plant.dynamics, rb.controller, x0, t_final=t_final, period=rb.time.step, x_eq=rb.x_eq,
                           u_eq=rb.u_eq, saturation=saturation, angle_limits=limits, converge_tol=1e-2)
             label = f"nonlinear {rb.art['plant']['model']}"
-        elif rb.discrete_plant:  # a plant given in discrete time is stepped as given
-            tr = simulate_discrete(rb.model, rb.controller, x0 - rb.x_eq, steps=max(1, round(t_final / rb.period)),
+        elif rb.time.is_given:  # a plant given in discrete time is stepped as given
+            tr = simulate_discrete(rb.model, rb.controller, x0 - rb.x_eq, steps=rb.time.steps(t_final),
                                    saturation=saturation)
             label = "discrete-time model"
         else:
-            tr = simulate(rb.model, rb.controller, x0 - rb.x_eq, t_final=t_final, period=rb.period,
+            tr = simulate(rb.model, rb.controller, x0 - rb.x_eq, t_final=t_final, period=rb.time.step,
                           saturation=saturation)
             label = "linear model"
         return state_feedback_run(rb, tr, label)

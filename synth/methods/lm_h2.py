@@ -97,14 +97,14 @@ class LMH2(SwitchingPlots, Method):
         rule = sf.string(table.get("switching", "argmin"), "design.switching", SWITCHING_RULES)
         eta = None
         if rule == "hysteresis":
-            if not (ctx.sampled or ctx.discrete_plant):
+            if not ctx.time.discrete:
                 raise SpecError("the hysteresis rule acts at sampling instants (its budget loses each sample's "
                                 "cost): give [sampling] period, or a plant in discrete time", key="design.switching")
             eta = sf.number(table.get("hysteresis", DEFAULT_HYSTERESIS), "design.hysteresis", nonnegative=True)
         elif "hysteresis" in table:
             raise SpecError('hysteresis applies to switching = "hysteresis"', key="design.hysteresis")
         beta = discount_factor(table)
-        if beta != 1.0 and not ctx.discrete_plant:
+        if beta != 1.0 and not ctx.time.is_given:
             raise SpecError("a discount factor needs a plant given in discrete time ([plant] discrete = true; "
                             "not a network)", key="design.discount")
         section = self._parse(table, ctx)
@@ -159,7 +159,7 @@ class LMH2(SwitchingPlots, Method):
         sf.check_keys(g, {"step", "max"}, "design.grid")
         step = sf.number(sf.required(g, "step", "design.grid", "the grid step"), "design.grid.step")
         gmax = None
-        if not ctx.sampled:
+        if not ctx.time.discrete:
             gmax = sf.number(sf.required(g, "max", "design.grid", "a continuous-time Metzler grid needs its "
                                          "maximum rate"), "design.grid.max", positive=True)
             if not (0 < step <= gmax):
@@ -245,7 +245,7 @@ class LMH2(SwitchingPlots, Method):
                 "margin": design.margin, "margin_rate": design.margin_rate, "evaluator": design.best_evaluator,
                 "cross_check": cross_check_entry(design.cross_check),
                 # each mode's gain alone on its own plant: a switched loop may be stable with none stable alone
-                closed_loop_key(design.sampled): [float(v) for v in design.closed_loop],
+                closed_loop_key(design.time.discrete): [float(v) for v in design.closed_loop],
                 "stable_alone": [bool(v) for v in design.stable_alone],
             }
             extra.update(objective_mode=design.objective_mode, best_status=design.best_status,
@@ -271,7 +271,7 @@ class LMH2(SwitchingPlots, Method):
             design=dsec,
             certificates=certificates,
             # a sampled design's factors of the sampled costs; a plant given in discrete time: its own outputs
-            outputs=[{"Ed": mat(E), "Fd": mat(F)} for E, F in design.factors] if design.sampled else None,
+            outputs=[{"Ed": mat(E), "Fd": mat(F)} for E, F in design.factors] if design.time.discrete else None,
             grid=None if res is None else grid_entry(res),
             search=None if found is None else search_entry(found),
             extra=extra,
@@ -309,7 +309,7 @@ class LMH2(SwitchingPlots, Method):
 
         # each mode with its own plant, as synth verify runs it (t_final None: until it has settled)
         tr, _ = switched_plant_run(rb, x0 - rb.x_eq, t_final=t_final, saturation=saturation)
-        return state_feedback_run(rb, tr, "discrete-time switched model" if rb.discrete_plant
+        return state_feedback_run(rb, tr, "discrete-time switched model" if rb.time.is_given
                                   else "switched linear model")
 
     def plot_trajectories(self, rb, path, *, t_final, nonlinear, window, name):
@@ -439,7 +439,7 @@ def parse_search(value: Any, ctx: SpecContext) -> dict[str, Any]:
         if tol >= 1:
             raise SpecError(f"expected a number in (0, 1), found {tol}", key="design.search.tol")
         out["tol"] = tol
-    if ctx.sampled:
+    if ctx.time.discrete:
         if "max" in t:
             raise SpecError("a discrete-time search spans the simplices; max applies only to continuous time",
                             key="design.search.max")

@@ -84,7 +84,7 @@ class LQR(RegionSweep, Method):
                     **({"discount": design.discount} if design.discount != 1.0 else {})},
             certificates={"riccati_residual": design.riccati_residual,
                           "closed_loop_eigenvalues": design.closed_loop_eigenvalues},
-            outputs=sampled_outputs([design.cost]) if design.sampled else None,
+            outputs=sampled_outputs([design.cost]) if design.time.discrete else None,
         )
 
     def verify(self, rb, *, jobs):
@@ -105,13 +105,13 @@ class LQR(RegionSweep, Method):
         n, m = rb.model.n, rb.model.m
         cont = QuadraticCost.from_weights(d["Q"], d["R"], d["N"], n=n, m=m, check=False)
         rows = discretization_checks(rb, [cont])
-        cost = rb.sampled_costs[0] if rb.period is not None else cont
+        cost = rb.sampled_costs[0] if rb.time.discrete else cont
         P = as_matrix(art["controller"]["lyapunov"][0], "controller.lyapunov[0]", shape=(n, n))
         K = rb.controller.K
         beta = d.get("discount", 1.0)
         if not (isinstance(beta, (int, float)) and not isinstance(beta, bool) and 0.0 < beta <= 1.0):
             raise SpecError(f"expected a discount factor in (0, 1] but found {beta!r}", key="design.discount")
-        if beta != 1.0 and rb.period is None:
+        if beta != 1.0 and not rb.time.discrete:
             raise SpecError("expected a discrete-time design for a discount factor but found a continuous one",
                             key="design.discount")
         scaled = discounted(rb.design_model, beta)
@@ -120,7 +120,7 @@ class LQR(RegionSweep, Method):
         agrees = isinstance(stored, (int, float)) and abs(stored - res) <= tolerances.RICCATI_RESIDUAL
         rows.append(Check("Riccati residual", res, f"<= {tolerances.RICCATI_RESIDUAL:.3g}",
                           res <= tolerances.RICCATI_RESIDUAL and agrees,
-                          ("discrete ARE" if rb.period is not None else "continuous ARE (C.4)")
+                          ("discrete ARE" if rb.time.discrete else "continuous ARE (C.4)")
                           + f"; stored {stored if stored is None else f'{stored:.3g}'}"
                           + ("" if agrees else " does not match the recomputed residual")))
         # the stabilizing Riccati solution is positive semidefinite (definite when the cost observes
@@ -133,7 +133,7 @@ class LQR(RegionSweep, Method):
         Kopt = lqr_gain(scaled, cost, P)
         rel = np.linalg.norm(K - Kopt) / max(np.linalg.norm(Kopt), 1e-300)
         rows.append(Check("K = optimal gain of P", rel, "<= 1e-08", rel <= 1e-8,
-                          ("K = (R + B'PB)^-1 (B'PA + N')" if rb.period is not None else "K = R^-1 (B'P + N')")
+                          ("K = (R + B'PB)^-1 (B'PA + N')" if rb.time.discrete else "K = R^-1 (B'P + N')")
                           + (f"; with sqrt(beta) A, sqrt(beta) B, beta = {beta:g} (discounted)"
                              if beta != 1.0 else "")))
         rows.append(stability_check(rb))

@@ -89,7 +89,7 @@ class PID(Method):
 
         art = rb.art
         law = art["controller"]
-        ctrl = ReactionWheelPID.from_json(law, period=rb.period)
+        ctrl = ReactionWheelPID.from_json(law, period=rb.time.period)
         ev = linear_closed_loop(rb.model, ctrl, include_wheel_angle=False)
         zmax = float(np.max(np.abs(ev)))
         rows = []

@@ -36,7 +36,7 @@ class Place(Method):
         poles = sf.required(table, "poles", "design", 'method "place" needs poles = [[re, im], ...]')
         return PlaceSpec(method=self.name, poles=sf.poles(poles, "design.poles"),
                          x0=sf.vector(table["x0"], "design.x0") if "x0" in table else None,
-                         plane="z" if ctx.discrete_plant else "s")
+                         plane="z" if ctx.time.is_given else "s")
 
     def solve(self, section: PlaceSpec, plant, *, period, jobs, progress):
         from synth.sampling import discretize
@@ -81,11 +81,11 @@ class Place(Method):
 
         req = np.array([complex(a, b) for a, b in rb.art["design"]["poles"]])
         z_plane = rb.art["design"].get("plane") == "z"
-        target = np.exp(req * rb.period) if rb.period is not None and not z_plane else req
+        target = np.exp(req * rb.time.step) if rb.time.discrete and not z_plane else req
         Acl = rb.design_model.A - rb.design_model.B @ rb.controller.K
         cl = np.linalg.eigvals(Acl)
         rows = discretization_checks(rb, None)
-        where = "z-plane" if z_plane else "z = exp(sT)" if rb.period is not None else "s-plane"
+        where = "z-plane" if z_plane else "z = exp(sT)" if rb.time.discrete else "s-plane"
         repeated = any(np.sum(np.abs(target - p) <= 1e-9 * max(1.0, abs(p))) > 1 for p in target)
         if repeated:
             # a repeated pole moves like eps^(1/k): compare the characteristic polynomials instead

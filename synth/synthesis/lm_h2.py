@@ -160,7 +160,7 @@ class SwitchedH2Design(Design):
     @property
     def stable_alone(self) -> tuple[bool, ...]:
         """Per mode: its gain alone stabilizes its plant (``closed_loop`` inside the stability region)."""
-        return tuple(stable_alone(v, discrete=self.sampled) for v in self.closed_loop)
+        return tuple(stable_alone(v, discrete=self.time.discrete) for v in self.closed_loop)
 
 
 def lm_h2(

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from synth.linear import LinearModel
+from synth.linear import LinearModel, TimeBase
 
 if TYPE_CHECKING:
     from synth.plants import Plant
@@ -69,11 +69,7 @@ class Design:
     plant: Plant | None = None
 
     @property
-    def sampled(self) -> bool:
-        """True when the design ran on a discrete-time model."""
-        return self.design_model.is_discrete
-
-    @property
-    def period(self) -> float | None:
-        """The sampling period of the design model (``None``: continuous time)."""
-        return self.design_model.period
+    def time(self) -> TimeBase:
+        """Continuous, sampled (``time.period``: the design model is ``model`` discretized), or given in
+        discrete time (``model`` itself is discrete): :class:`~synth.linear.TimeBase`."""
+        return TimeBase.of(self.model, self.design_model)
