@@ -296,13 +296,10 @@ class TimeBase:
             given = self.form == "given"
             step = DISCRETE_STEP if given and self.step is None else self.step
             argument, what = ("step", "a step > 0") if given else ("period", "a sampling period > 0 seconds")
-            try:
-                T = float(step)
-            except (TypeError, ValueError):
-                raise ArgumentError(f"expected {what}, found {step!r}", argument=argument) from None
-            if isinstance(step, bool) or not np.isfinite(T) or T <= 0:
+            if isinstance(step, bool) or not isinstance(step, (int, float, np.integer, np.floating)) \
+                    or not np.isfinite(step) or step <= 0:
                 raise ArgumentError(f"expected {what}, found {step!r}", argument=argument)
-            object.__setattr__(self, "step", T)
+            object.__setattr__(self, "step", float(step))
 
     @classmethod
     def continuous(cls) -> TimeBase:
@@ -367,8 +364,9 @@ class TimeBase:
         return f"{self.steps(t_final)} steps" if self.form == "given" else f"{t_final:g} s"
 
     def __str__(self) -> str:
-        return {"continuous": "continuous time", "sampled": f"sampled every {self.step:g} s",
-                "given": "given in discrete time"}[self.form]
+        if self.form == "sampled":
+            return f"sampled every {self.step:g} s"
+        return "continuous time" if self.form == "continuous" else "given in discrete time"
 
 
 @dataclass(frozen=True, eq=False)
