@@ -194,7 +194,8 @@ def test_members_round_trip_through_the_artifact_as_one_type(scalar_pair):
     for where, key, value, named in (
             (("network", "members", 1), "E", [[1.0, 2.0], [0.0, 0.0]], "network.members[1].E"),
             (("network", "members", 0), "x0", [1.0, 2.0], "network.members[0].x0"),
-            (("plant", "members", 0, "operating_point"), "x", [0.0, 1.0], "plant.members[0].operating_point.x")):
+            (("plant", "members", 0, "operating_point"), "x", [0.0, 1.0], "plant.members[0].operating_point.x"),
+            (("plant", "members", 0), "operating_point", [0.0], "plant.members[0].operating_point")):
         bad = copy.deepcopy(art)
         entry = bad
         for k in where:

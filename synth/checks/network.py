@@ -126,8 +126,10 @@ def _member(desc: Any, nm: Any, i: int) -> Member:
         x_eq, u_eq = None, None
     else:
         raise ArtifactError(f"expected \"linear\" or a built-in model but found {kind!r}", key=f"{where}.model")
-    op = desc.get("operating_point") or {}
-    x_eq, u_eq = op.get("x", x_eq), op.get("u", u_eq)
+    op = desc.get("operating_point")
+    if op is not None and not isinstance(op, dict):
+        raise ArtifactError(f"expected an object {{x, u}}, found {op!r:.60}", key=f"{where}.operating_point")
+    x_eq, u_eq = (op or {}).get("x", x_eq), (op or {}).get("u", u_eq)
     n, m = A.shape[0], B.shape[1]
     names = {}
     if isinstance(desc.get("state_names"), list) and len(desc["state_names"]) == n:
