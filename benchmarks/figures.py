@@ -491,7 +491,7 @@ def fig_rwp_offset(figdir: Path, *, jobs: int, quick: bool) -> Figure:
         for name, factory, ctrl in (("PID Table 4", p.controller, p), ("placement", lambda: rb_pl.controller,
                                                                           rb_pl.controller)):
             label = f"{name}, +-{sat:g} V"
-            runs[label] = simulate(rb_pid.plant.dynamics, factory(), x0, t_final=10.0, period=rb_pid.period,
+            runs[label] = simulate(rb_pid.plant.dynamics, factory(), x0, t_final=10.0, period=rb_pid.time.period,
                                    saturation=sat, n_inputs=1, angle_limits={0: math.pi / 2})
             results[label] = offset_test(rb_pid.plant, ctrl, theta0=OFFSET_RAD, saturation=sat)
     bound = offset_voltage_bound(rb_pid.plant, OFFSET_RAD)
