@@ -92,7 +92,7 @@ class LQR(RegionSweep, Method):
             design={"Q": mat(c.Q), "R": mat(c.R), "N": mat(c.N),
                     **({"discount": design.discount} if design.discount != 1.0 else {})},
             certificates=design.certificate.to_json(),
-            outputs=sampled_outputs([design.cost]) if design.sampled else None,
+            outputs=sampled_outputs([design.cost]) if design.time.discrete else None,
         )
 
     def verify(self, rb):
@@ -111,17 +111,17 @@ class LQR(RegionSweep, Method):
         n, m = rb.model.n, rb.model.m
         cont = QuadraticCost.from_weights(d["Q"], d["R"], d["N"], n=n, m=m, check=False)
         rows = discretization_checks(rb, [cont])
-        cost = rb.sampled_costs[0] if rb.period is not None else cont
+        cost = rb.sampled_costs[0] if rb.time.discrete else cont
         P = as_matrix(art["controller"]["lyapunov"][0], "controller.lyapunov[0]", shape=(n, n))
         K = rb.controller.K
         beta = d.get("discount", 1.0)
         if not (isinstance(beta, (int, float)) and not isinstance(beta, bool) and 0.0 < beta <= 1.0):
             raise SpecError(f"expected a discount factor in (0, 1] but found {beta!r}", key="design.discount")
-        if beta != 1.0 and rb.period is None:
+        if beta != 1.0 and not rb.time.discrete:
             raise SpecError("expected a discrete-time design for a discount factor but found a continuous one",
                             key="design.discount")
         try:
-            cert = RiccatiCertificate.from_json(art["certificates"], P=P, K=K, discrete=rb.period is not None,
+            cert = RiccatiCertificate.from_json(art["certificates"], P=P, K=K, discrete=rb.time.discrete,
                                                 discount=beta)
         except ArgumentError as exc:
             # named as the artifact's key; synth verify reports it as a failing row

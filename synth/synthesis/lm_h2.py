@@ -173,14 +173,14 @@ class SwitchedH2Design(Design):
     @property
     def stable_alone(self) -> tuple[bool, ...]:
         """Per mode: its gain alone stabilizes its plant (``closed_loop`` inside the stability region)."""
-        return tuple(stable_alone(v, discrete=self.sampled) for v in self.closed_loop)
+        return tuple(stable_alone(v, discrete=self.time.discrete) for v in self.closed_loop)
 
 
 def _certificate(d: SwitchedH2Design, law: SwitchedStateFeedback) -> LyapunovMetzlerCertificate:
     """The certificate of a feasible design ``d`` whose argmin law (its ``P_i``, ``K_i``) is ``law``."""
     chk = d.check
     return LyapunovMetzlerCertificate(
-        gains=law.gains, lyapunov=law.lyapunov, metzler=d.metzler, discrete=d.sampled, margin=d.margin,
+        gains=law.gains, lyapunov=law.lyapunov, metzler=d.metzler, discrete=d.time.discrete, margin=d.margin,
         margin_rate=d.margin_rate, lmi_min_eig=chk.lmi_min_eig, lmi_margin=chk.lmi_margin,
         lyapunov_min_eig=chk.lyapunov_min_eig, passed=chk.passed, closed_loop=d.closed_loop,
         stable_alone=d.stable_alone, objective_mode=d.objective_mode, objective_value=d.objective_value,

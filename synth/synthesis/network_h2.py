@@ -313,7 +313,7 @@ def network_references(net: NetworkModel, *, max_length: int | None = None, budg
     if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 0 <= starts <= MAX_STARTS:
         raise ArgumentError(f"expected an integer in 0..{MAX_STARTS} but found {starts!r}", argument="starts")
     timings: dict[str, float] = {}
-    ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.x0 for m in net.members])
+    ded = sc.dedicated_channels(net.sampled, net.member_costs, [m.deviation for m in net.members])
     cache = sc.SolutionCache(net.A, net.B, net.costs)
     t = time.perf_counter()
     rr = sc.best_round_robin(net.A, net.B, net.costs, net.x0, cache=cache)
