@@ -172,13 +172,13 @@ def _lm_rows(d, cert=None):
 def test_lyapunov_metzler_certificate_round_trips_and_rechecks(make):
     d = make()
     cert = d.certificate
-    assert cert.discrete is d.sampled and cert.modes == 2
+    assert cert.discrete is d.time.discrete and cert.modes == 2
     back = _lm_reread(cert)
     assert back == cert
     assert back.to_json() == _json(cert.to_json())
     assert _margin(d) == pytest.approx(d.margin, rel=1e-12)   # verify re-derives the design's margin
     rows = _lm_rows(d, back)
-    what = "spectral radius" if d.sampled else "spectral abscissa"
+    what = "spectral radius" if d.time.discrete else "spectral abscissa"
     assert [c.name.split(",")[0].split(" [")[0] for c in rows] == [
         "P_1 > 0", "P_2 > 0", "Lyapunov-Metzler inequality", "Lyapunov-Metzler inequality", "Metzler matrix class",
         f"mode 1 alone: closed-loop {what} as stored", f"mode 2 alone: closed-loop {what} as stored"]

@@ -326,10 +326,10 @@ def test_a_python_network_with_an_operating_point_writes_it_and_verifies():
 
     net = synth.network_model([scalar(1.0, 1.0, 1.5, "a", x_eq=[0.5], u_eq=[-0.5]),
                                scalar(2.0, 1.5, -0.5, "b")], 0.2)
-    d = synth.network_h2(net, step=0.25, jobs=1)
+    d = synth.network_h2(net, step=0.25, execution=synth.Execution(jobs=1))
     art = synth.to_artifact(d)
     assert art["plant"]["members"][0]["operating_point"] == {"x": [0.5], "u": [-0.5]}
     assert art["network"]["members"][0]["x0"] == [1.5] and art["x0"] == [1.0, -0.5, 0.0, 0.0]
     np.testing.assert_array_equal(rebuild_network(art).xi0, net.x0)
-    rows = synth.verify(d, jobs=1)
+    rows = synth.verify(d, execution=synth.Execution(jobs=1))
     assert len(rows) > 20 and all(c.passed for c in rows), [c for c in rows if not c.passed]

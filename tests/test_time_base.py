@@ -11,6 +11,7 @@ from synth.artifact import build_artifact
 from synth.errors import ArgumentError
 from synth.linear import DISCRETE_STEP, LinearModel, TimeBase
 from synth.methods import rebuild_artifact
+from synth.parallel import Execution
 from synth.pipeline import solve_spec
 from synth.sampling import discretize
 from synth.spec import parse_spec
@@ -84,7 +85,7 @@ def test_the_time_base_round_trips_through_the_artifact(discrete, sampling, time
     """The spec's context, the design, the artifact's sampling_period / model.discrete and the rebuild
     say the same time base; verify passes on it."""
     spec = parse_spec(SPEC.format(discrete=discrete, sampling=sampling))
-    solved = solve_spec(spec, jobs=1)
+    solved = solve_spec(spec, execution=Execution(jobs=1))
     assert solved.design.time == time
     art = build_artifact(solved)
     assert art["sampling_period"] == time.period and art["model"].get("discrete", False) is time.is_given
@@ -92,6 +93,6 @@ def test_the_time_base_round_trips_through_the_artifact(discrete, sampling, time
     rb = rebuild_artifact(art)
     assert rb.time == time
     assert rb.design_model.period == time.step and rb.model.is_discrete is time.is_given
-    rows = synth.verify_artifact(art, jobs=1)
+    rows = synth.verify_artifact(art, execution=Execution(jobs=1))
     assert rows and all(c.passed for c in rows), [c for c in rows if not c.passed]
     np.testing.assert_array_equal(rb.x0, [1.0, 0.0])
