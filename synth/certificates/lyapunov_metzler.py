@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -168,6 +168,51 @@ class LyapunovMetzlerCertificate:
         ``S_i``, ``Y_i``, what produced ``P_i, K_i`` (``"riccati"``, ``"sdp"``), the SDP cross-check
         record (``None``: not run).
     """
+
+    #: The JSON Schema of the ``certificates`` entry :meth:`to_json` writes (its keys join the artifact
+    #: schema's ``certificates`` through the methods that write it, :attr:`synth.methods.Method.schema_properties`).
+    JSON_SCHEMA: ClassVar[dict[str, Any]] = {
+        "title": "the certificates entry of a Lyapunov-Metzler design (lm-h2): the a-posteriori figures, each "
+                 "mode's closed loop alone and the solution it came from",
+        "type": "object",
+        "properties": {
+            "lmi_min_eig": {
+                "description": "lambda_min(M_i) of each mode's inequality in P-form (no scale)",
+                "$ref": "#/$defs/vector",
+            },
+            "lmi_margin": {
+                "description": "lambda_min(M_i, P_i): the margin of each mode's inequality (the pass rule)",
+                "$ref": "#/$defs/vector",
+            },
+            "lyapunov_min_eig": {"description": "lambda_min(P_i) of each mode", "$ref": "#/$defs/vector"},
+            "passed": {
+                "description": "the a-posteriori check at solve time: P_i > 0, the inequalities with their margin, "
+                               "the Metzler class",
+                "type": "boolean",
+            },
+            "objective_mode": {
+                "description": "index (from 0) of the mode whose x0' P_k x0 is the guarantee",
+                "type": "integer",
+                "minimum": 0,
+            },
+            "objective_value": {"description": "that mode's x0' P_k x0", "type": "number"},
+            "S": {"description": "the LMI variables S_i (P_i = S_i^-1)", "$ref": "#/$defs/matrices"},
+            "Y": {"description": "the LMI variables Y_i (K_i = -Y_i S_i^-1)", "$ref": "#/$defs/gains"},
+            "closed_loop_spectral_radius": {
+                "title": "lm-h2 on a discrete-time design model: max |eig(Ad_i - Bd_i K_i)| of each mode alone",
+                "$ref": "#/$defs/vector",
+            },
+            "closed_loop_spectral_abscissa": {
+                "title": "lm-h2 in continuous time: max Re eig(A_i - B_i K_i) of each mode alone",
+                "$ref": "#/$defs/vector",
+            },
+            "stable_alone": {
+                "title": "lm-h2: whether each mode's gain alone stabilizes its plant",
+                "type": "array",
+                "items": {"type": "boolean"},
+            },
+        },
+    }
 
     gains: tuple[np.ndarray, ...]
     lyapunov: tuple[np.ndarray, ...]

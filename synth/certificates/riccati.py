@@ -9,7 +9,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.linalg
@@ -283,6 +283,24 @@ class RiccatiCertificate:
     discount : float
         ``beta`` in ``(0, 1]`` (1: none).
     """
+
+    #: The JSON Schema of the ``certificates`` entry :meth:`to_json` writes (its keys join the artifact
+    #: schema's ``certificates`` through the methods that write it, :attr:`synth.methods.Method.schema_properties`).
+    JSON_SCHEMA: ClassVar[dict[str, Any]] = {
+        "title": "the certificates entry of a Riccati design (lqr): the residual and the closed loop's eigenvalues",
+        "type": "object",
+        "properties": {
+            "riccati_residual": {
+                "description": "relative residual of the Riccati equation at P",
+                "type": "number",
+                "minimum": 0,
+            },
+            "closed_loop_eigenvalues": {
+                "description": "the closed loop's eigenvalues [re, im] (z-plane when sampled)",
+                "$ref": "#/$defs/complex_list",
+            },
+        },
+    }
 
     P: np.ndarray
     K: np.ndarray

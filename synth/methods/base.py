@@ -171,10 +171,17 @@ class Method:
     #: ``extra``, ``search``, or dotted keys below them) that :meth:`verify` re-derives and
     #: compares; ``synth verify`` lists every other stored number as not re-checked.
     rechecked: ClassVar[frozenset[str]] = frozenset()
-    #: The JSON Schema of what this method's artifacts hold beyond the common part: the ``then`` of the
-    #: artifact schema's block ``if method is <name>`` (a variant: ``if method_tag is <tag>``), assembled
-    #: into ``synth/schema/artifact.schema.json`` by :mod:`synth.methods.schema`; ``None``: the schema
-    #: checks the common part only.
+    #: The method's part of the artifact schema, assembled into ``synth/schema/artifact.schema.json`` by
+    #: :mod:`synth.methods.schema` (none of the three: the schema checks the common part only).
+    #: ``schema_defs``: the ``$defs`` its fragments refer to, by name (``grid``, ``search``).
+    schema_defs: ClassVar[dict[str, dict[str, Any]]] = {}
+    #: ``schema_properties``: the keys its entries add to the common objects, by the object's path
+    #: (``""`` the artifact's top level, ``"design"``, ``"costs"``, ``"certificates"``, ``"plant"``) and
+    #: key; checked in every artifact (a key keeps its type whatever method wrote it), and a key several
+    #: methods write is given the same schema by each (a shared constant, or its certificate's ``JSON_SCHEMA``).
+    schema_properties: ClassVar[dict[str, dict[str, dict[str, Any]]]] = {}
+    #: ``artifact_schema``: what only this method's artifacts must hold: the ``then`` of the block ``if
+    #: method is <name>`` (a variant: ``if method_tag is <tag>``).
     artifact_schema: ClassVar[dict[str, Any] | None] = None
 
     @property

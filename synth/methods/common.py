@@ -1,5 +1,6 @@
 """Pieces the method modules share: JSON forms of matrices and complex numbers, the initial
-state of a design, the sampled outputs of the artifact, and the summary lines of gains."""
+state of a design, the sampled outputs of the artifact, the summary lines of gains, and the schemas
+of the artifact keys several methods write (one schema per key: :attr:`Method.schema_properties`)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,33 @@ from typing import Any
 import numpy as np
 
 from synth import spec_fields as sf
+from synth.certificates import RiccatiCertificate
 from synth.errors import SpecError
 from synth.synthesis import grid as gridmod
+
+#: ``design.discount`` (lqr, lm-h2).
+DISCOUNT_SCHEMA = {
+    "description": "lqr, lm-h2: discount factor beta of sum_k beta^k stage_k (discrete time; lm-h2: a plant given "
+                   "in discrete time; absent: 1)",
+    "type": "number",
+    "exclusiveMinimum": 0,
+    "maximum": 1,
+}
+#: ``design.filter_time`` (pid, pfl, sida-pbc).
+FILTER_TIME_SCHEMA = {
+    "description": "the velocity filter's time constant [s] (0: exact velocities)",
+    "type": "number",
+    "minimum": 0,
+}
+#: ``costs.per_mode`` (lqr, lm-h2).
+PER_MODE_SCHEMA = {
+    "description": "each mode's optimal H2 cost on its own (null: no stabilizing solution); [guaranteed] for lqr",
+    "type": "array",
+    "minItems": 1,
+    "items": {"$ref": "#/$defs/cost"},
+}
+#: ``certificates.closed_loop_eigenvalues`` (lqr, place, pid): as the Riccati certificate writes it.
+CLOSED_LOOP_EIGENVALUES_SCHEMA = RiccatiCertificate.JSON_SCHEMA["properties"]["closed_loop_eigenvalues"]
 
 
 def mat(M) -> list:

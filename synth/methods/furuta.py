@@ -16,7 +16,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth import tolerances
 from synth.methods.base import Entries, Method, RegionSweep, SpecContext
-from synth.methods.common import design_x0
+from synth.methods.common import FILTER_TIME_SCHEMA, design_x0
 from synth.methods.registry import register
 
 #: The rig's safety cut-off |theta_u| > pi/4 (seed 000, appendix B), when the spec gives none.
@@ -65,6 +65,7 @@ class FurutaLaw(RegionSweep, Method):
     :attr:`gain_keys`, :meth:`gains` (its gains object), :meth:`law` (the library call), its
     artifact ``controller`` entries (:meth:`law_entries`) and its rows (:meth:`law_rows`)."""
 
+    schema_properties = {"design": {"filter_time": FILTER_TIME_SCHEMA}}
     sampling = "forbidden"
     sampling_hint = "seed 000"
     plants = ("furuta",)
@@ -215,6 +216,11 @@ class SidaPBC(FurutaLaw):
     with a PI on the passive output; its Hamiltonian gives a sublevel-set certificate."""
 
     name = "sida-pbc"
+    schema_properties = {
+        **FurutaLaw.schema_properties,
+        "certificates": {"sida_conditions": {"description": "sida-pbc: where the conditions (5.33)-(5.38) hold",
+                                             "type": "object"}},
+    }
     artifact_schema = _law_schema("sida-pbc", "SIDA-PBC (seed 000 chapter 5)",
                                   {"k_e": "SIDA-PBC gain k_e of (5.31)", "k_a": "SIDA-PBC gain k_a",
                                    "K_k": "SIDA-PBC gain K_k", "k_u": "SIDA-PBC gain k_u",

@@ -17,10 +17,13 @@ from typing import Any
 import numpy as np
 
 from synth import spec_fields as sf
+from synth.certificates import LyapunovMetzlerCertificate
 from synth.errors import SpecError
 from synth.linear import SwitchedModel
 from synth.methods.base import Entries, Method, SpecContext, SwitchingPlots, state_feedback_run
 from synth.methods.common import (
+    DISCOUNT_SCHEMA,
+    PER_MODE_SCHEMA,
     cross_check_entry,
     design_x0,
     discount_factor,
@@ -81,8 +84,269 @@ SWITCHING_RULES = ("argmin", "hysteresis")
 DEFAULT_HYSTERESIS = 1.0
 
 
+#: The ``$defs`` of lm-h2's result entries (:attr:`Method.schema_defs`): the searched grid, the search,
+#: a Metzler matrix's status and evaluator.
+LM_H2_SCHEMA_DEFS = {
+    "grid": {
+        "title": "the searched Metzler grid (lm-h2)",
+        "type": "object",
+        "required": ["step", "max", "cost", "best"],
+        "properties": {
+            "step": {"description": "the grid step", "type": "number", "exclusiveMinimum": 0},
+            "max": {
+                "description": "the largest rate in continuous time (null in discrete time)",
+                "type": ["number", "null"],
+                "exclusiveMinimum": 0,
+            },
+        },
+        "if": {"required": ["modes"]},
+        "then": {
+            "$comment": "three or more modes: the grid is a list of Metzler matrices",
+            "required": ["modes", "points"],
+            "properties": {
+                "modes": {"description": "the number of modes N (3 or more)", "type": "integer", "minimum": 3},
+                "points": {"description": "the Metzler matrices of the grid", "$ref": "#/$defs/matrices"},
+                "cost": {
+                    "description": "the guaranteed cost at each point (null: none certified)",
+                    "type": "array",
+                    "items": {"$ref": "#/$defs/cost"},
+                },
+                "status": {
+                    "description": "per point: feasible, infeasible or unresolved",
+                    "type": "array",
+                    "items": {"$ref": "#/$defs/point_status"},
+                },
+                "evaluator": {
+                    "description": "per point: riccati or sdp",
+                    "type": "array",
+                    "items": {"$ref": "#/$defs/point_evaluator"},
+                },
+                "cost_by_mode": {
+                    "description": "x0' P_i x0 of every mode at each point (the guarantee is their minimum)",
+                    "type": "array",
+                    "items": {"type": "array", "items": {"$ref": "#/$defs/cost"}},
+                },
+                "best": {
+                    "description": "the chosen point (null: nothing certified)",
+                    "type": ["object", "null"],
+                    "required": ["index", "metzler"],
+                    "properties": {
+                        "index": {"description": "its index (from 0)", "type": "integer", "minimum": 0},
+                        "metzler": {"description": "the chosen Metzler matrix", "$ref": "#/$defs/matrix"},
+                    },
+                },
+            },
+        },
+        "else": {
+            "$comment": "two modes: cost[a][b] at p[a], q[b]",
+            "required": ["p", "q"],
+            "properties": {
+                "p": {
+                    "description": "the p axis of eq. (77)",
+                    "type": "array",
+                    "minItems": 1,
+                    "items": {"type": "number", "minimum": 0},
+                },
+                "q": {
+                    "description": "the q axis of eq. (77)",
+                    "type": "array",
+                    "minItems": 1,
+                    "items": {"type": "number", "minimum": 0},
+                },
+                "cost": {
+                    "description": "cost[a][b] at p[a], q[b] (null: none certified)",
+                    "type": "array",
+                    "minItems": 1,
+                    "items": {"type": "array", "minItems": 1, "items": {"$ref": "#/$defs/cost"}},
+                },
+                "cost_by_mode": {
+                    "description": "x0' P_i x0 of every mode at each point (the guarantee is their minimum)",
+                    "type": "array",
+                    "items": {"type": "array", "items": {"type": "array", "items": {"$ref": "#/$defs/cost"}}},
+                },
+                "status": {
+                    "description": "status[a][b]: feasible, infeasible or unresolved",
+                    "type": "array",
+                    "items": {"type": "array", "items": {"$ref": "#/$defs/point_status"}},
+                },
+                "evaluator": {
+                    "description": "evaluator[a][b]: riccati or sdp",
+                    "type": "array",
+                    "items": {"type": "array", "items": {"$ref": "#/$defs/point_evaluator"}},
+                },
+                "best": {
+                    "description": "the chosen point (null: nothing certified)",
+                    "type": ["object", "null"],
+                    "required": ["p", "q"],
+                    "properties": {
+                        "p": {"description": "p of the chosen point", "type": "number", "minimum": 0},
+                        "q": {"description": "q of the chosen point", "type": "number", "minimum": 0},
+                    },
+                },
+            },
+        },
+    },
+    "point_status": {
+        "title": "a Metzler matrix: feasible (certified), infeasible (a certificate) or unresolved (neither)",
+        "enum": ["feasible", "infeasible", "unresolved"],
+    },
+    "point_evaluator": {"title": "what decided a Metzler matrix", "enum": ["riccati", "sdp"]},
+    "search": {
+        "title": "the Metzler search (lm-h2 with [design.search]): every evaluated matrix, in order",
+        "type": "object",
+        "required": ["evaluations", "solves", "stopped", "budget", "best"],
+        "properties": {
+            "evaluations": {
+                "description": "every evaluated Metzler matrix, in order",
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "required": ["metzler", "cost", "status"],
+                    "properties": {
+                        "metzler": {"description": "the evaluated Metzler matrix", "$ref": "#/$defs/matrix"},
+                        "cost": {"description": "its guaranteed cost (null: none certified)", "$ref": "#/$defs/cost"},
+                        "cost_by_mode": {
+                            "description": "x0' P_i x0 of every mode",
+                            "type": "array",
+                            "items": {"$ref": "#/$defs/cost"},
+                        },
+                        "status": {
+                            "description": "feasible, infeasible or unresolved",
+                            "$ref": "#/$defs/point_status",
+                        },
+                        "evaluator": {"description": "riccati or sdp", "$ref": "#/$defs/point_evaluator"},
+                        "fallback": {
+                            "description": "the Riccati iteration left it undecided and the SDPs were solved",
+                            "type": "boolean",
+                        },
+                        "phase": {"description": "cover, edge or descent", "enum": ["cover", "edge", "descent"]},
+                    },
+                },
+            },
+            "solves": {"description": "SDP solves", "type": "integer", "minimum": 0},
+            "stopped": {
+                "description": "why the search stopped",
+                "enum": ["budget", "converged", "no feasible point"],
+            },
+            "budget": {"description": "the evaluation budget", "type": "integer", "minimum": 1},
+            "descents": {"description": "descents run", "type": "integer", "minimum": 0},
+            "pruned": {
+                "description": "candidates a necessary condition rejected without a solve",
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "required": ["metzler", "reason"],
+                    "properties": {
+                        "metzler": {"description": "the rejected Metzler matrix", "$ref": "#/$defs/matrix"},
+                        "reason": {"description": "the necessary condition that failed", "type": "string"},
+                    },
+                },
+            },
+            "best": {
+                "description": "the chosen point (null: nothing certified)",
+                "type": ["object", "null"],
+                "required": ["index", "metzler"],
+                "properties": {
+                    "index": {"description": "index into evaluations", "type": "integer", "minimum": 0},
+                    "metzler": {"description": "the chosen Metzler matrix", "$ref": "#/$defs/matrix"},
+                },
+            },
+            "modes": {"description": "the number of modes N", "type": "integer", "minimum": 2},
+            "max": {
+                "description": "the largest rate in continuous time (null in discrete time)",
+                "type": ["number", "null"],
+                "exclusiveMinimum": 0,
+            },
+            "on_lattice": {
+                "description": "whether the chosen matrix lies on the reference grid",
+                "type": ["boolean", "null"],
+            },
+            "reference_step": {"description": "the reference grid's step", "type": "number", "exclusiveMinimum": 0},
+        },
+    },
+}
+#: The keys lm-h2's artifacts add to the common objects (:attr:`Method.schema_properties`).
+LM_H2_SCHEMA_PROPERTIES = {
+    "": {
+        "grid": {"description": "the searched Metzler grid (lm-h2)", "$ref": "#/$defs/grid"},
+        "search": {"description": "the Metzler search (lm-h2)", "$ref": "#/$defs/search"},
+    },
+    "design": {
+        "metzler": {
+            "description": "lm-h2: the Metzler (transition) matrix given in the spec, pi_ji = metzler[j][i]; no "
+                           "grid or search",
+            "$ref": "#/$defs/matrix",
+        },
+        "outputs": {
+            "description": "lm-h2: one continuous-time output z_i = E x + F u per mode",
+            "type": "array",
+            "minItems": 2,
+            "items": {
+                "title": "a continuous-time output {E, F}: z = E x + F u (a plant without input: F has empty rows)",
+                "type": "object",
+                "required": ["E", "F"],
+                "properties": {
+                    "E": {"description": "z = E x + F u: on the state", "$ref": "#/$defs/matrix"},
+                    "F": {"description": "z = E x + F u: on the input", "$ref": "#/$defs/input_matrix"},
+                },
+            },
+        },
+        "grid": {
+            "description": "the [design.grid] options as used",
+            "type": "object",
+            "required": ["step", "max"],
+            "properties": {
+                "step": {"description": "the Metzler grid step", "type": "number", "exclusiveMinimum": 0},
+                "max": {
+                    "description": "the largest rate in continuous time (null in discrete time)",
+                    "type": ["number", "null"],
+                    "exclusiveMinimum": 0,
+                },
+            },
+        },
+        "search": {
+            "title": "the [design.search] options as used (lm-h2)",
+            "type": "object",
+            "required": ["budget", "max"],
+            "properties": {
+                "budget": {"description": "the evaluation budget", "type": "integer", "minimum": 1},
+                "starts": {
+                    "description": "descents started (null: the default)",
+                    "type": ["integer", "null"],
+                    "minimum": 0,
+                },
+                "seed": {"description": "the random seed", "type": "integer", "minimum": 0},
+                "tol": {
+                    "description": "relative improvement that stops a descent",
+                    "type": "number",
+                    "exclusiveMinimum": 0,
+                    "exclusiveMaximum": 1,
+                },
+                "batch": {
+                    "description": "evaluations solved together (null: the default)",
+                    "type": ["integer", "null"],
+                    "minimum": 1,
+                },
+                "max": {
+                    "description": "the largest rate in continuous time (null in discrete time)",
+                    "type": ["number", "null"],
+                    "exclusiveMinimum": 0,
+                },
+            },
+        },
+        "formulation": {"description": "compact or printed LMIs", "enum": ["compact", "printed"]},
+        "evaluator": {"description": "riccati or sdp: what evaluates a Metzler matrix", "enum": ["riccati", "sdp"]},
+        "discount": DISCOUNT_SCHEMA,
+    },
+    "costs": {"per_mode": PER_MODE_SCHEMA},
+    "certificates": LyapunovMetzlerCertificate.JSON_SCHEMA["properties"],
+}
+
+
 class LMH2(SwitchingPlots, Method):
     name = "lm-h2"
+    schema_defs = LM_H2_SCHEMA_DEFS
+    schema_properties = LM_H2_SCHEMA_PROPERTIES
     artifact_schema = {
         "$comment": "the Metzler matrix comes from a grid, from a search, or is given (design.metzler): one of "
                     "the three",

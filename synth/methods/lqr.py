@@ -8,9 +8,19 @@ from typing import Any
 import numpy as np
 
 from synth import spec_fields as sf
+from synth.certificates import RiccatiCertificate
 from synth.errors import ArgumentError, SpecError
 from synth.methods.base import Entries, Method, RegionSweep, SpecContext
-from synth.methods.common import design_x0, discount_factor, eigenvalue_line, gain_lines, mat, sampled_outputs
+from synth.methods.common import (
+    DISCOUNT_SCHEMA,
+    PER_MODE_SCHEMA,
+    design_x0,
+    discount_factor,
+    eigenvalue_line,
+    gain_lines,
+    mat,
+    sampled_outputs,
+)
 from synth.methods.registry import register
 
 #: Library arguments of the LQR call, by the spec key they come from.
@@ -32,6 +42,16 @@ class LQRSpec:
 
 class LQR(RegionSweep, Method):
     name = "lqr"
+    schema_properties = {
+        "design": {
+            "Q": {"description": "state weight (n x n) of x'Qx + u'Ru + 2x'Nu", "$ref": "#/$defs/matrix"},
+            "R": {"description": "input weight (m x m)", "$ref": "#/$defs/matrix"},
+            "N": {"description": "cross weight (n x m)", "$ref": "#/$defs/matrix"},
+            "discount": DISCOUNT_SCHEMA,
+        },
+        "costs": {"per_mode": PER_MODE_SCHEMA},
+        "certificates": RiccatiCertificate.JSON_SCHEMA["properties"],
+    }
     artifact_schema = {
         "properties": {
             "controller": {"$ref": "#/$defs/gain_controller", "required": ["lyapunov"],

@@ -21,7 +21,15 @@ from synth import tolerances
 from synth.errors import SpecError
 from synth.methods.base import Entries, Method, Run, SpecContext, SwitchingPlots
 from synth.methods.common import cross_check_entry, discount_factor, mat, matrix_str, search_lines
-from synth.methods.lm_h2 import LMH2, SWITCHING_RULES, grid_entry, parse_search, search_entry
+from synth.methods.lm_h2 import (
+    LM_H2_SCHEMA_DEFS,
+    LM_H2_SCHEMA_PROPERTIES,
+    LMH2,
+    SWITCHING_RULES,
+    grid_entry,
+    parse_search,
+    search_entry,
+)
 from synth.methods.registry import register
 
 #: The formulations and evaluators a network spec may ask for (as for one plant).
@@ -316,11 +324,362 @@ def channel_share(run, rb) -> str:
     return f"channel share over {len(run.served)} samples of {rb.network.period:g} s: {shares}"
 
 
+#: The ``$defs`` of a network's entries (:attr:`Method.schema_defs`): the network, a member's plant, a
+#: member's block of the network's state or input.
+NETWORK_SCHEMA_DEFS = {
+    "network": {
+        "title": "several plants on one channel (lm-h2 on [plant] model = \"network\"): the members in the "
+                 "augmented state xi = [x_1 - x_eq_1; ...; x_M - x_eq_M; v_1(k-1); ...; v_M(k-1)], the references' "
+                 "schedules, each mode's closed loop alone and the coordinator simulated from x0",
+        "type": "object",
+        "required": ["members"],
+        "properties": {
+            "members": {
+                "description": "the members of the network",
+                "type": "array",
+                "minItems": 2,
+                "items": {
+                    "title": "a member: its name, its blocks [first, last + 1) in xi (states, held input), its "
+                             "continuous cost output z = E x + F u and its initial state x0 (absolute)",
+                    "type": "object",
+                    "required": ["name", "states", "inputs", "E", "F", "x0"],
+                    "properties": {
+                        "name": {"description": "the member's name", "type": "string"},
+                        "states": {
+                            "description": "[first, last + 1) of its state block in xi",
+                            "$ref": "#/$defs/block",
+                        },
+                        "inputs": {
+                            "description": "[first, last + 1) of its held input in xi",
+                            "$ref": "#/$defs/block",
+                        },
+                        "E": {
+                            "description": "the member's continuous cost output, on its state",
+                            "$ref": "#/$defs/matrix",
+                        },
+                        "F": {
+                            "description": "the member's continuous cost output, on its input",
+                            "$ref": "#/$defs/matrix",
+                        },
+                        "x0": {"description": "the member's initial state (absolute)", "$ref": "#/$defs/vector"},
+                    },
+                },
+            },
+            "round_robin": {
+                "title": "the best round robin's schedule (member indices from 0, best start first) and its "
+                         "monodromy spectral radius",
+                "type": "object",
+                "required": ["schedule"],
+                "properties": {
+                    "schedule": {
+                        "description": "member indices from 0, best start first",
+                        "type": ["array", "null"],
+                        "items": {"type": "integer", "minimum": 0},
+                    },
+                    "monodromy_radius": {
+                        "description": "spectral radius of the best round robin's monodromy matrix",
+                        "type": ["number", "null"],
+                        "minimum": 0,
+                    },
+                    "search": {
+                        "description": "exhaustive (every cyclic order, up to 6 members) or local search (2-opt and "
+                                       "or-opt moves, seeded restarts)",
+                        "enum": ["exhaustive", "local search"],
+                    },
+                    "orders_tried": {"description": "cyclic orders solved", "type": "integer", "minimum": 0},
+                    "stopped_by": {"description": "complete, or order budget (the local search)", "type": "string"},
+                },
+            },
+            "dedicated": {
+                "description": "the members on channels of their own",
+                "type": "object",
+                "required": ["per_member"],
+                "properties": {
+                    "per_member": {"description": "each member's cost on its own channel", "$ref": "#/$defs/vector"},
+                },
+            },
+            "modes": {
+                "title": "per mode (member i served for ever): the closed-loop spectral radius of A_i - B_i K_i and "
+                         "whether it is below 1",
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "required": ["spectral_radius", "stable_alone"],
+                    "properties": {
+                        "member": {"description": "the member served", "type": "string"},
+                        "spectral_radius": {
+                            "description": "spectral radius of A_i - B_i K_i (member i served for ever)",
+                            "type": "number",
+                            "minimum": 0,
+                        },
+                        "stable_alone": {"description": "yes or no: below 1", "enum": ["yes", "no"]},
+                    },
+                },
+            },
+            "simulated": {
+                "title": "the coordinator's closed loop from x0 on the sampled model (exact sum of the costs): "
+                         "cost, steps, samples served per member and their share, the first members served",
+                "type": "object",
+                "required": ["cost", "steps", "served", "share"],
+                "properties": {
+                    "cost": {"description": "the coordinator's cost (exact sums)", "type": "number", "minimum": 0},
+                    "steps": {"description": "steps simulated", "type": "integer", "minimum": 1},
+                    "served": {
+                        "description": "samples served per member",
+                        "type": "array",
+                        "items": {"type": "integer", "minimum": 0},
+                    },
+                    "share": {
+                        "description": "each member's share of the channel",
+                        "type": "array",
+                        "items": {"type": "number", "minimum": 0, "maximum": 1},
+                    },
+                    "schedule_head": {
+                        "description": "the first members served",
+                        "type": "array",
+                        "items": {"type": "integer", "minimum": 0},
+                    },
+                },
+            },
+            "state": {"description": "the order of xi, in words", "type": "string"},
+        },
+    },
+    "member_plant": {
+        "title": "one plant of a network: its model as in [[plant.members]] (built-in: param_set, the resolved "
+                 "params, linearization; linear: A, B), its operating point and its names",
+        "type": "object",
+        "required": ["name", "model", "operating_point"],
+        "properties": {
+            "name": {"description": "the member's name", "type": "string"},
+            "model": {"description": "the member's model: linear or a built-in", "type": "string", "minLength": 1},
+            "param_set": {"description": "the built-in plant's parameter set", "type": "string"},
+            "params": {
+                "description": "the resolved physical parameters by name (SI)",
+                "type": "object",
+                "additionalProperties": {"type": "number"},
+            },
+            "linearization": {"description": "derived or printed linear model", "enum": ["derived", "printed"]},
+            "A": {"description": "a linear member's state matrix", "$ref": "#/$defs/matrix"},
+            "B": {"description": "a linear member's input matrix", "$ref": "#/$defs/matrix"},
+            "state_names": {"description": "the states' names (n)", "$ref": "#/$defs/names"},
+            "input_names": {"description": "the inputs' names (m)", "$ref": "#/$defs/names"},
+            "operating_point": {
+                "description": "the equilibrium the laws act around",
+                "type": "object",
+                "required": ["x", "u"],
+                "properties": {
+                    "x": {"description": "x_eq (n)", "$ref": "#/$defs/vector"},
+                    "u": {"description": "u_eq (m)", "$ref": "#/$defs/vector"},
+                },
+            },
+        },
+        "if": {"properties": {"model": {"const": "linear"}}, "required": ["model"]},
+        "then": {"required": ["A", "B"]},
+        "else": {"required": ["param_set", "params", "linearization"]},
+    },
+    "block": {
+        "title": "[first, last + 1) of a block of the augmented state",
+        "type": "array",
+        "minItems": 2,
+        "maxItems": 2,
+        "items": {"type": "integer", "minimum": 0},
+    },
+}
+#: The keys a network's artifacts add to the common objects (:attr:`Method.schema_properties`), beside lm-h2's.
+NETWORK_SCHEMA_PROPERTIES = {
+    "": {"network": {"description": "several plants on one channel", "$ref": "#/$defs/network"}},
+    "plant": {
+        "members": {
+            "title": "a network (model \"network\"): each member's plant, enough to rebuild it (and its nonlinear "
+                     "model) from the artifact alone",
+            "type": "array",
+            "minItems": 2,
+            "items": {"$ref": "#/$defs/member_plant"},
+        },
+    },
+    "costs": {
+        "round_robin": {
+            "description": "a network: the best cyclic schedule's cost (periodic Riccati, best start)",
+            "$ref": "#/$defs/cost",
+        },
+        "dedicated": {
+            "description": "a network: the members' sampled LQR costs on channels of their own, summed (a lower "
+                           "bound of every shared-channel cost)",
+            "$ref": "#/$defs/cost",
+        },
+        "best_periodic": {
+            "description": "a network: the best periodic schedule of least period <= max_length (periodic Riccati, "
+                           "best start); schedule lists member indices from 0, starting at the best phase",
+            "type": "object",
+            "required": ["cost", "schedule", "max_length"],
+            "properties": {
+                "cost": {"description": "the best periodic schedule's cost", "$ref": "#/$defs/cost"},
+                "schedule": {
+                    "description": "member indices from 0, starting at the best phase",
+                    "type": ["array", "null"],
+                    "items": {"type": "integer", "minimum": 0},
+                },
+                "max_length": {
+                    "description": "the longest schedule period the enumeration may reach",
+                    "type": "integer",
+                    "minimum": 1,
+                },
+                "budget": {
+                    "description": "the enumeration's count budget: most schedules solved",
+                    "type": "integer",
+                    "minimum": 1,
+                },
+                "period": {
+                    "description": "the best schedule's least period",
+                    "type": ["integer", "null"],
+                    "minimum": 1,
+                },
+                "complete_length": {
+                    "description": "every schedule of least period <= this was considered",
+                    "type": "integer",
+                    "minimum": 0,
+                },
+                "longest": {
+                    "description": "the longest period the enumeration reached (partially when a budget stopped it)",
+                    "type": "integer",
+                    "minimum": 0,
+                },
+                "considered": {
+                    "description": "words the enumeration considered (solved or pruned unsolved)",
+                    "type": "integer",
+                    "minimum": 0,
+                },
+                "solved": {"description": "schedules the enumeration solved", "type": "integer", "minimum": 0},
+                "seeded": {
+                    "description": "schedules solved beyond the enumeration: prefixes of the relaxed-DP "
+                                   "coordinator's sequence, repeated",
+                    "type": "integer",
+                    "minimum": 0,
+                },
+                "seed_source": {
+                    "description": "whose closed-loop sequence from x0 gave the seeds: relaxed DP, rollout (the "
+                                   "relaxed DP stopped at a cap) or none",
+                    "type": "string",
+                },
+                "stopped_by": {
+                    "description": "why the enumeration ended",
+                    "enum": ["complete", "max_length", "count budget", "time budget"],
+                },
+            },
+        },
+        "rollout": {
+            "description": "a network: the rollout coordinator on the best periodic schedule (Antunes, Heemels "
+                           "2014), certified by the base schedule's value function; null without a stabilizing "
+                           "schedule",
+            "type": ["object", "null"],
+            "required": ["bound", "simulated", "base_schedule"],
+            "properties": {
+                "bound": {
+                    "description": "its certified cost from x0: min over (member, base phase) of x0' "
+                                   "rho_member(P_phase) x0",
+                    "$ref": "#/$defs/cost",
+                },
+                "simulated": {
+                    "description": "its cost simulated from x0 on the sampled model (steps steps, exact sum)",
+                    "$ref": "#/$defs/cost",
+                },
+                "steps": {"description": "steps of that run", "type": "integer", "minimum": 1},
+                "base_schedule": {
+                    "description": "the base periodic schedule, member indices from 0, best phase first",
+                    "type": "array",
+                    "items": {"type": "integer", "minimum": 0},
+                },
+                "base_cost": {"description": "the base schedule's cost from x0 (best phase)", "$ref": "#/$defs/cost"},
+                "base_period": {"description": "the base schedule's period", "type": "integer", "minimum": 1},
+                "virtual_modes": {
+                    "description": "(member, base phase) pairs the rollout chooses among",
+                    "type": "integer",
+                    "minimum": 1,
+                },
+                "random_starts": {
+                    "description": "the rollout from seeded random member states (nothing held, |xi| = |xi0|), "
+                                   "against the base schedule from each",
+                    "type": ["object", "null"],
+                    "properties": {
+                        "count": {"description": "random starts", "type": "integer", "minimum": 1},
+                        "seed": {"description": "numpy default_rng seed", "type": "integer"},
+                        "worst_vs_base": {
+                            "description": "largest rollout cost / base schedule's cost (<= 1)",
+                            "type": "number",
+                        },
+                        "median_vs_base": {"description": "median of that ratio", "type": "number"},
+                        "below_base": {
+                            "description": "starts where the rollout is strictly cheaper",
+                            "type": "integer",
+                            "minimum": 0,
+                        },
+                        "worst_vs_bound": {
+                            "description": "largest rollout cost / its certified bound (<= 1)",
+                            "type": "number",
+                        },
+                        "max_tail": {
+                            "description": "largest certified remainder of a run relative to its cost",
+                            "type": "number",
+                            "minimum": 0,
+                        },
+                    },
+                },
+            },
+        },
+        "relaxed_dp": {
+            "description": "a network: the relaxed-DP coordinator (Zhang, Hu, Abate 2009): its certified bound, its "
+                           "cost simulated from x0 on the sampled model, the DP value",
+            "type": "object",
+            "required": ["bound", "simulated"],
+            "properties": {
+                "bound": {"description": "the relaxed-DP coordinator's certified bound", "$ref": "#/$defs/cost"},
+                "simulated": {
+                    "description": "its cost simulated from x0 on the sampled model",
+                    "$ref": "#/$defs/cost",
+                },
+                "value": {"description": "the DP value estimate", "$ref": "#/$defs/cost"},
+                "virtual_modes": {"description": "virtual modes of the relaxed DP", "type": "integer", "minimum": 0},
+                "iterations": {"description": "relaxed-DP iterations", "type": "integer", "minimum": 0},
+                "steps": {"description": "steps of the simulated closed loop", "type": "integer", "minimum": 1},
+                "stopped_by": {
+                    "description": "why the value iteration ended: converged, max_set (the cap on quadratics: no "
+                                   "certificate), work budget (likewise), max_iterations, diverged",
+                    "type": "string",
+                },
+                "max_set": {
+                    "description": "the cap on the number of quadratics of the value function",
+                    "type": "integer",
+                    "minimum": 1,
+                },
+            },
+        },
+    },
+    "certificates": {
+        "lift": {
+            "description": "a network: how the singular Riccati P_i (zero along the input mode i overwrites) were "
+                           "made positive definite (synth.synthesis.schedules.lift_certificate), and what it cost",
+            "type": ["object", "null"],
+            "required": ["method", "eps"],
+            "properties": {
+                "method": {"description": "projector or lyapunov", "enum": ["projector", "lyapunov"]},
+                "eps": {"description": "the lift's step", "type": "number", "minimum": 0},
+                "margin_before": {"description": "the margin before the lift", "type": "number"},
+                "bound_increase": {"description": "what the lift added to the guarantee", "type": ["number", "null"]},
+                "unlifted_guaranteed": {"description": "the coupled Riccati infimum", "type": ["number", "null"]},
+            },
+        },
+    },
+}
+
+
 class NetworkLMH2(SwitchingPlots, Method):
     """lm-h2 on several plants sharing one channel: the coordinator serves one member a sample."""
 
     name = "lm-h2"
     variant = "network"
+    schema_defs = {**LM_H2_SCHEMA_DEFS, **NETWORK_SCHEMA_DEFS}
+    schema_properties = {path: {**LM_H2_SCHEMA_PROPERTIES.get(path, {}), **NETWORK_SCHEMA_PROPERTIES.get(path, {})}
+                         for path in (*LM_H2_SCHEMA_PROPERTIES, *NETWORK_SCHEMA_PROPERTIES)}
     artifact_schema = {"$comment": "docs/artifact.md: the tag of lm-h2 on a network names the variant that writes the "
                                    "network entry", "required": ["network"]}
     legacy_key = "network"

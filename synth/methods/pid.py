@@ -13,7 +13,7 @@ import numpy as np
 
 from synth import spec_fields as sf
 from synth.methods.base import Entries, Method, SpecContext
-from synth.methods.common import cplx, design_x0, eigenvalue_line
+from synth.methods.common import CLOSED_LOOP_EIGENVALUES_SCHEMA, FILTER_TIME_SCHEMA, cplx, design_x0, eigenvalue_line
 from synth.methods.registry import register
 
 _LOOP_KEYS = {"Kp", "Ki", "Kd"}
@@ -34,6 +34,17 @@ class PIDSpec:
 
 class PID(Method):
     name = "pid"
+    schema_properties = {
+        "design": {"filter_time": FILTER_TIME_SCHEMA},
+        "certificates": {
+            "closed_loop_eigenvalues": CLOSED_LOOP_EIGENVALUES_SCHEMA,
+            "max_abs_eigenvalue": {"description": "pid: the sampled closed loop's spectral radius", "type": "number",
+                                   "minimum": 0},
+            "wheel_angle_eigenvalue_removed": {
+                "description": "pid: the wheel angle's eigenvalue at z = 1 is left out of max_abs_eigenvalue",
+                "type": "boolean"},
+        },
+    }
     artifact_schema = {
         "properties": {
             "sampling_period": {"type": "number"},

@@ -10,7 +10,7 @@ import numpy as np
 from synth import spec_fields as sf
 from synth import tolerances
 from synth.methods.base import Entries, Method, SpecContext
-from synth.methods.common import cplx, design_x0, eigenvalue_line, gain_lines
+from synth.methods.common import CLOSED_LOOP_EIGENVALUES_SCHEMA, cplx, design_x0, eigenvalue_line, gain_lines
 from synth.methods.registry import register
 
 
@@ -27,6 +27,18 @@ class PlaceSpec:
 
 class Place(Method):
     name = "place"
+    schema_properties = {
+        "design": {"poles": {"description": "the requested poles [re, im]", "$ref": "#/$defs/complex_list"}},
+        "certificates": {
+            "closed_loop_eigenvalues": CLOSED_LOOP_EIGENVALUES_SCHEMA,
+            "requested_poles": {"description": "the poles asked for, in the design's plane",
+                                "$ref": "#/$defs/complex_list"},
+            "requested_s_poles": {"description": "sampled place: the s-plane poles mapped by z = exp(s T)",
+                                  "$ref": "#/$defs/complex_list"},
+            "robustness_iteration_converged": {"description": "the robust placement's iteration converged",
+                                               "type": "boolean"},
+        },
+    }
     artifact_schema = {
         "properties": {
             "controller": {"$ref": "#/$defs/gain_controller", "properties": {"gains": {"maxItems": 1}}},
