@@ -131,6 +131,8 @@ def _add_properties(schema: dict, method: Any) -> None:
             node = node.get("properties", {}).get(part)
             if not isinstance(node, dict):
                 break
+        if isinstance(node, dict) and node.get("type") == "object":
+            node.setdefault("properties", {})  # an object the common part leaves open (extra)
         if not isinstance(node, dict) or not isinstance(node.get("properties"), dict):
             raise ArgumentError(f"the schema_properties of method {method.tag!r} name {path!r}, which is no object of "
                                 "the common part (\"\", design, costs, certificates, plant, ...)", argument="methods")

@@ -346,6 +346,72 @@ def test_the_completeness_check_sees_an_undocumented_key(written):
     assert "an_undocumented_key" in _schema_properties(schema, set()) - _documented()
 
 
+def _applying(schema: dict, node) -> list[dict]:
+    """The subschemas that apply where ``node`` does: itself, what it refers to, and the branches of
+    its ``allOf``, ``anyOf``, ``oneOf`` and ``if``/``then``/``else``."""
+    if not isinstance(node, dict):
+        return []
+    out = [node]
+    ref = node.get("$ref")
+    if isinstance(ref, str) and ref.startswith("#/$defs/"):
+        out += _applying(schema, schema["$defs"][ref.removeprefix("#/$defs/")])
+    for key in ("allOf", "anyOf", "oneOf"):
+        for sub in node.get(key, []):
+            out += _applying(schema, sub)
+    for key in ("then", "else"):
+        out += _applying(schema, node.get(key))
+    return out
+
+
+def _keys_without_description(schema: dict, value, nodes: list, path: str = "", out=None) -> set[str]:
+    """The key paths of ``value`` (``[]`` for list items) that no subschema applying at their place
+    describes (a property with a title or description); below :data:`DATA_KEYED`, keys are data."""
+    out = set() if out is None else out
+    nodes = [n for node in nodes for n in _applying(schema, node)]
+    if isinstance(value, dict):
+        for key, sub in value.items():
+            p = f"{path}.{key}" if path else key
+            subs = [n["properties"][key] for n in nodes if isinstance(n.get("properties"), dict)
+                    and key in n["properties"]]
+            if not any(isinstance(s, dict) and ("title" in s or "description" in s) for s in subs):
+                out.add(p)
+            if p not in DATA_KEYED:
+                _keys_without_description(schema, sub, subs, p, out)
+    elif isinstance(value, list):
+        subs = [n["items"] for n in nodes if isinstance(n.get("items"), dict)]
+        for sub in value:
+            _keys_without_description(schema, sub, subs, path + "[]", out)
+    return out
+
+
+def test_the_schema_describes_every_key_synth_writes_where_it_writes_it(written):
+    """Every key of every fresh artifact (its path, not only its name) has a description in the schema:
+    the common part's, a controller type's, a certificate type's or a method's."""
+    schema = artifact_schema()
+    missing: set[str] = set()
+    for _, art in written.values():
+        _keys_without_description(schema, art, [schema], out=missing)
+    assert not missing, f"keys of written artifacts the schema does not describe: {sorted(missing)}"
+
+
+def test_the_description_check_sees_an_undescribed_key(written):
+    schema = artifact_schema()
+    art = copy.deepcopy(written["ip02-pair-network.toml"][1])
+    assert _keys_without_description(schema, art, [schema]) == set()
+    art["certificates"]["lift"]["an_undescribed_key"] = 1.0
+    art["network"]["members"][1]["another"] = 2.0
+    art["grid"]["best"]["third"] = 3.0
+    art["plant"]["params_like"] = {"x": 1.0}
+    art["controller"]["rule_like"] = 0
+    assert _keys_without_description(schema, art, [schema]) == {
+        "certificates.lift.an_undescribed_key", "network.members[].another", "grid.best.third", "plant.params_like",
+        "plant.params_like.x", "controller.rule_like"}
+    # a key named elsewhere in the schema is not described here: the check follows the path
+    art = copy.deepcopy(written["lqr-without-x0"][1])
+    art["design"]["lmi_margin"] = [1.0]
+    assert _keys_without_description(schema, art, [schema]) == {"design.lmi_margin"}
+
+
 def _undescribed(node, path: str = "") -> list[str]:
     """Properties the schema defines (not those an ``if`` tests or the top-level ``allOf``
     narrows) that have neither a title nor a description."""

@@ -211,6 +211,19 @@ class LyapunovMetzlerCertificate:
                 "type": "array",
                 "items": {"type": "boolean"},
             },
+            "margin": {"description": "the margin delta of the strict inequalities"},
+            "margin_rate": {"description": "the closed-loop rate (per step or per second) the margin is relative to"},
+            "evaluator": {"description": "riccati or sdp: what produced P_i, K_i"},
+            "cross_check": {
+                "description": "the SDP of the objective mode at the chosen point, or why it was not run",
+                "properties": {
+                    "status": {"description": "the SDP's status, or \"not run\""},
+                    "cost": {"description": "the SDP's cost (null: not run)"},
+                    "relative_difference": {"description": "its relative difference to the Riccati value"},
+                    "solves": {"description": "SDP solves"},
+                    "reason": {"description": "why it was not run"},
+                },
+            },
         },
     }
 

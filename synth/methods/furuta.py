@@ -59,6 +59,20 @@ def _law_schema(method: str, title: str, gains: dict[str, str]) -> dict[str, Any
                            "design": {"properties": {"method": {"const": method}}}}}
 
 
+def _design_keys(gains: dict[str, str]) -> dict[str, Any]:
+    """A Furuta law's keys of ``design`` (:attr:`Method.schema_properties`): its gains (described, as in
+    ``controller``) and the filter's time constant."""
+    return {"design": {"filter_time": FILTER_TIME_SCHEMA, **{k: {"description": d} for k, d in gains.items()}}}
+
+
+#: The gains of the two laws by key, in words (their schema's descriptions).
+PFL_GAINS = {"collocated": "collocated (true) or non-collocated linearization", "Kp": "proportional gain",
+             "Kd": "derivative gain"}
+SIDA_GAINS = {"k_e": "SIDA-PBC gain k_e of (5.31)", "k_a": "SIDA-PBC gain k_a", "K_k": "SIDA-PBC gain K_k",
+              "k_u": "SIDA-PBC gain k_u", "K_p": "the PI's proportional gain on the passive output",
+              "K_I": "the PI's integral gain on the passive output"}
+
+
 class FurutaLaw(RegionSweep, Method):
     """What the two laws share: the spec section of gains by name, the solve, the sweep's
     controller, the summary lines and the nonlinear run of ``synth verify``.  A law sets
@@ -172,9 +186,8 @@ class PFL(FurutaLaw):
     """Partial feedback linearization (seed 000, chapter 4): collocated or not."""
 
     name = "pfl"
-    artifact_schema = _law_schema("pfl", "partial feedback linearization with a PD (seed 000 chapter 4)",
-                                  {"collocated": "collocated (true) or non-collocated linearization",
-                                   "Kp": "proportional gain", "Kd": "derivative gain"})
+    schema_properties = _design_keys(PFL_GAINS)
+    artifact_schema = _law_schema("pfl", "partial feedback linearization with a PD (seed 000 chapter 4)", PFL_GAINS)
     summary = "partial feedback linearization of the Furuta pendulum (seed 000, ch. 4)"
     gain_keys = ("collocated", "Kp", "Kd")
     keys = frozenset({"method", "x0", "filter_time", *gain_keys})
@@ -217,15 +230,11 @@ class SidaPBC(FurutaLaw):
 
     name = "sida-pbc"
     schema_properties = {
-        **FurutaLaw.schema_properties,
+        **_design_keys(SIDA_GAINS),
         "certificates": {"sida_conditions": {"description": "sida-pbc: where the conditions (5.33)-(5.38) hold",
                                              "type": "object"}},
     }
-    artifact_schema = _law_schema("sida-pbc", "SIDA-PBC (seed 000 chapter 5)",
-                                  {"k_e": "SIDA-PBC gain k_e of (5.31)", "k_a": "SIDA-PBC gain k_a",
-                                   "K_k": "SIDA-PBC gain K_k", "k_u": "SIDA-PBC gain k_u",
-                                   "K_p": "the PI's proportional gain on the passive output",
-                                   "K_I": "the PI's integral gain on the passive output"})
+    artifact_schema = _law_schema("sida-pbc", "SIDA-PBC (seed 000 chapter 5)", SIDA_GAINS)
     summary = "SIDA-PBC, passivity-based control of the Furuta pendulum (seed 000, ch. 5)"
     gain_keys = ("k_e", "k_a", "K_k", "k_u", "K_p", "K_I")
     keys = frozenset({"method", "x0", "filter_time", *gain_keys})

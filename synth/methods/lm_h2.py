@@ -340,6 +340,32 @@ LM_H2_SCHEMA_PROPERTIES = {
     },
     "costs": {"per_mode": PER_MODE_SCHEMA},
     "certificates": LyapunovMetzlerCertificate.JSON_SCHEMA["properties"],
+    "extra": {
+        "formulation": {"description": "as design.formulation"},
+        "evaluator": {"description": "as design.evaluator"},
+        "margin": {"description": "as certificates.margin"},
+        "margin_rate": {"description": "as certificates.margin_rate"},
+        "solver_path": {"description": "how the SDP solves reached the solver: direct, or cvxpy (reason)"},
+        **{key: {"description": f"wall time [s] of {what}"} for key, what in (
+            ("grid_time_s", "the grid"), ("solver_time_s", "its SDP solves"), ("compile_time_s", "building the SDPs"),
+            ("search_time_s", "the search"), ("total_time_s", "the whole design"))},
+        "grid_points": {"description": "the grid's points in all"},
+        "feasible_points": {"description": "points certified"},
+        "inaccurate_points": {"description": "points solved inaccurately"},
+        "unresolved_points": {"description": "points (a search: evaluations) neither certified nor refuted"},
+        "given_metzler": {"description": "true: a given Metzler matrix (design.metzler)"},
+        "evaluations": {"description": "Metzler matrices evaluated (a search)"},
+        "solves": {"description": "SDP solves"},
+        "sdp_fallbacks": {"description": "Riccati points handed to the SDP"},
+        "solver_errors": {"description": "solver failures"},
+        "rejected_solutions": {"description": "solutions the a-posteriori check rejected"},
+        "refined_solutions": {"description": "solutions refined"},
+        "jobs": {"description": "worker processes"},
+        "backend": {"description": "the parallel backend (in-process, ...)"},
+        "objective_mode": {"description": "as certificates.objective_mode"},
+        "best_status": {"description": "the final solve's status"},
+        "best_refined": {"description": "whether the final solve was refined"},
+    },
 }
 
 

@@ -488,6 +488,20 @@ NETWORK_SCHEMA_DEFS = {
 #: The keys a network's artifacts add to the common objects (:attr:`Method.schema_properties`), beside lm-h2's.
 NETWORK_SCHEMA_PROPERTIES = {
     "": {"network": {"description": "several plants on one channel", "$ref": "#/$defs/network"}},
+    "extra": {
+        "references_time_s": {"description": "wall time [s] of the reference costs"},
+        "references_parts_s": {
+            "description": "wall time [s] per reference",
+            "properties": {key: {"description": f"wall time [s] of costs.{key}"}
+                           for key in ("round_robin", "best_periodic", "relaxed_dp", "rollout")},
+        },
+        "chosen": {"description": "where the chosen Metzler matrix came from: grid, search or round robin order"},
+        "order_guaranteed": {"description": "the guarantee at the best cyclic order's permutation"},
+    },
+    "design": {
+        "periodic_max_length": {"description": "the longest schedule period of costs.best_periodic"},
+        "periodic_budget": {"description": "the count budget (schedules solved) of the best-periodic enumeration"},
+    },
     "plant": {
         "members": {
             "title": "a network (model \"network\"): each member's plant, enough to rebuild it (and its nonlinear "
@@ -638,6 +652,7 @@ NETWORK_SCHEMA_PROPERTIES = {
                     "$ref": "#/$defs/cost",
                 },
                 "value": {"description": "the DP value estimate", "$ref": "#/$defs/cost"},
+                "status": {"description": "the relaxed DP's status: optimal (a certified bound) or infeasible"},
                 "virtual_modes": {"description": "virtual modes of the relaxed DP", "type": "integer", "minimum": 0},
                 "iterations": {"description": "relaxed-DP iterations", "type": "integer", "minimum": 0},
                 "steps": {"description": "steps of the simulated closed loop", "type": "integer", "minimum": 1},

@@ -35,7 +35,15 @@ class PIDSpec:
 class PID(Method):
     name = "pid"
     schema_properties = {
-        "design": {"filter_time": FILTER_TIME_SCHEMA},
+        "design": {
+            "filter_time": FILTER_TIME_SCHEMA,
+            **{loop: {"description": f"the {what} loop's PID gains",
+                      "properties": {"Kp": {"description": "proportional gain"}, "Ki": {"description": "integral gain"},
+                                     "Kd": {"description": "derivative gain"}}}
+               for loop, what in (("pendulum", "pendulum-angle"), ("wheel", "wheel-speed"))},
+            "antiwindup": {"description": "the anti-windup gain"},
+            "saturation": {"description": "the input limit [V] (null: none)"},
+        },
         "certificates": {
             "closed_loop_eigenvalues": CLOSED_LOOP_EIGENVALUES_SCHEMA,
             "max_abs_eigenvalue": {"description": "pid: the sampled closed loop's spectral radius", "type": "number",

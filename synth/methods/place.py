@@ -28,7 +28,9 @@ class PlaceSpec:
 class Place(Method):
     name = "place"
     schema_properties = {
-        "design": {"poles": {"description": "the requested poles [re, im]", "$ref": "#/$defs/complex_list"}},
+        "design": {"poles": {"description": "the requested poles [re, im]", "$ref": "#/$defs/complex_list"},
+                   "plane": {"description": "the plane the poles are given in: s, or z for a plant given in discrete "
+                                            "time"}},
         "certificates": {
             "closed_loop_eigenvalues": CLOSED_LOOP_EIGENVALUES_SCHEMA,
             "requested_poles": {"description": "the poles asked for, in the design's plane",
