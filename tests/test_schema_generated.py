@@ -164,3 +164,131 @@ def test_a_fragment_that_is_not_a_schema_is_refused():
     with pytest.raises(ArgumentError) as exc:
         codec.register(Bad)
     assert exc.value.argument == "cls" and "JSON_SCHEMA" in str(exc.value) and Bad.TAG not in codec.CODECS
+
+
+# -- a method's $defs and keys, a certificate's entry ------------------------------------------------
+
+#: The keys and $defs only some methods' artifacts have: none of them is in the common part.
+METHOD_SPECIFIC = {"": {"grid", "search", "network"}, "design": {"Q", "R", "N", "discount", "poles", "metzler",
+                                                                  "outputs", "grid", "search", "filter_time"},
+                   "costs": {"per_mode", "round_robin", "best_periodic", "relaxed_dp"},
+                   "certificates": {"riccati_residual", "closed_loop_eigenvalues", "lmi_margin", "lift"},
+                   "plant": {"members"}}
+
+
+def _properties(schema: dict, path: str) -> dict:
+    node = schema
+    for part in path.split(".") if path else ():
+        node = node["properties"][part]
+    return node.get("properties", {})
+
+
+def test_the_base_holds_only_what_every_artifact_has():
+    from synth.schema import base_schema
+
+    base = base_schema()
+    assert set(_properties(base, "design")) == {"method"}
+    assert set(_properties(base, "costs")) == {"guaranteed"}
+    assert _properties(base, "certificates") == {}
+    assert not {"grid", "search", "network", "member_plant", "block", "point_status", "point_evaluator"} & set(
+        base["$defs"])
+    schema = artifact_schema()
+    for path, keys in METHOD_SPECIFIC.items():
+        assert not keys & set(_properties(base, path)), path
+        assert keys <= set(_properties(schema, path)), path   # the methods give them back
+
+
+def test_the_methods_and_certificates_are_where_the_schema_comes_from():
+    from synth.certificates import LyapunovMetzlerCertificate, RiccatiCertificate
+    from synth.methods.lm_h2 import LM_H2_SCHEMA_DEFS
+    from synth.methods.network import NETWORK_SCHEMA_DEFS
+
+    schema = artifact_schema()
+    for name, fragment in {**LM_H2_SCHEMA_DEFS, **NETWORK_SCHEMA_DEFS}.items():
+        assert schema["$defs"][name] == fragment
+    certificates = _properties(schema, "certificates")
+    for cls in (RiccatiCertificate, LyapunovMetzlerCertificate):
+        for key, fragment in cls.JSON_SCHEMA["properties"].items():
+            assert certificates[key] == fragment
+    assert _properties(schema, "design")["Q"] == methods.get("lqr").schema_properties["design"]["Q"]
+    lift = methods.get("lm-h2/network").schema_properties["certificates"]["lift"]
+    assert certificates["lift"] == lift and lift["required"] == ["method", "eps"]
+
+
+def _certificate_validator(cls):
+    return jsonschema.Draft202012Validator({**cls.JSON_SCHEMA, "$defs": artifact_schema()["$defs"]})
+
+
+def test_each_certificate_entry_validates_against_its_own_fragment():
+    """Each certificate type describes every key its entry holds, and its fragment checks them."""
+    from test_certificates import _json, _lqr, _switched
+
+    from synth.certificates import LyapunovMetzlerCertificate, RiccatiCertificate
+
+    for cls, design in ((RiccatiCertificate, _lqr(0, "sampled")[0]), (LyapunovMetzlerCertificate,
+                                                                        _switched("sampled"))):
+        entry = _json(design.certificate.to_json())
+        assert isinstance(design.certificate, cls)
+        assert set(entry) <= set(cls.JSON_SCHEMA["properties"]), cls
+        validator = _certificate_validator(cls)
+        assert list(validator.iter_errors(entry)) == []
+        key = "riccati_residual" if cls is RiccatiCertificate else "lmi_margin"
+        assert not validator.is_valid({**entry, key: "small"})
+    assert not _certificate_validator(RiccatiCertificate).is_valid({"riccati_residual": -1.0})
+
+
+class _OwnMethod:
+    """A method of one's own as assemble sees it (name, variant, tag and the schema attributes)."""
+
+    name, variant, tag = "own-method", None, "own-method"
+
+    def __init__(self, **attributes):
+        self.__dict__.update(attributes)
+
+
+def test_a_method_of_ones_own_adds_its_defs_and_keys_for_every_artifact():
+    own = _OwnMethod(schema_defs={"own_gain": {"title": "a gain", "type": "number", "minimum": 0}},
+                     schema_properties={"design": {"own_gain": {"description": "its gain", "$ref": "#/$defs/own_gain"}},
+                                        "extra": {"own_time_s": {"description": "its time [s]"}}})
+    schema = assemble(codec.CODECS.values(), [*methods.METHODS.values(), own])
+    assert schema["$defs"]["own_gain"]["minimum"] == 0
+    assert schema["properties"]["extra"]["properties"]["own_time_s"] == {"description": "its time [s]"}
+    validator = jsonschema.Draft202012Validator(schema)
+    good = {**_minimal_artifact(), "design": {"method": "own-method", "own_gain": 2.0}}
+    assert list(validator.iter_errors(good)) == []
+    bad = {**good, "design": {"method": "own-method", "own_gain": -1.0}}
+    assert [list(e.absolute_path) for e in validator.iter_errors(bad)] == [["design", "own_gain"]]
+    # a key keeps its type whatever method wrote it
+    other = {**bad, "method": "another", "method_tag": "another", "design": {**bad["design"], "method": "another"}}
+    assert not validator.is_valid(other)
+
+
+def test_a_method_without_fragments_adds_nothing():
+    class Bare:
+        name, variant, tag = "bare", None, "bare"
+
+    assert assemble([], [Bare()]) == assemble([], [])
+    assert assemble([], [_OwnMethod(schema_defs={}, schema_properties={}, artifact_schema=None)]) == assemble([], [])
+
+
+@pytest.mark.parametrize("attributes, words", [
+    ({"schema_properties": {"design": {"Q": {"description": "another Q", "type": "string"}}}},
+     ["'design.Q'", "'own-method'", "one key, one schema"]),
+    ({"schema_defs": {"grid": {"type": "object"}}}, ["$defs['grid']", "'own-method'"]),
+    ({"schema_defs": {"matrix": {"type": "object"}}}, ["$defs['matrix']"]),          # the common part's own
+    ({"schema_properties": {"design.nowhere": {"k": {"description": "k"}}}}, ["'design.nowhere'", "no object"]),
+    ({"schema_properties": {"design": {"k": "a number"}}}, ["'design.k'", "found str"]),
+    ({"schema_defs": ["grid"]}, ["schema_defs", "found list"]),
+])
+def test_a_fragment_that_contradicts_another_or_names_no_object_is_refused(attributes, words):
+    with pytest.raises(ArgumentError) as exc:
+        assemble([], [*methods.METHODS.values(), _OwnMethod(**attributes)])
+    assert exc.value.argument == "methods"
+    assert all(w in str(exc.value) for w in words), exc.value
+
+
+def test_the_same_schema_from_two_methods_is_one_key():
+    lqr = methods.get("lqr")
+    same = _OwnMethod(schema_properties={"design": {"Q": lqr.schema_properties["design"]["Q"]}},
+                      schema_defs={"grid": methods.get("lm-h2").schema_defs["grid"]})
+    assert assemble(codec.CODECS.values(), [*methods.METHODS.values(), same]) == generated.generate(builtin=False)
