@@ -28,7 +28,7 @@ import numpy as np
 import scipy.linalg
 
 from synth import tolerances
-from synth.certificates.lyapunov_metzler import lmi_rows
+from synth.certificates.network import NetworkCertificate
 from synth.certificates.riccati import single_mode_solution
 from synth.checks.rebuild import Rebuilt
 from synth.checks.rows import Check
@@ -354,7 +354,6 @@ def network_checks(rb: NetworkRebuilt) -> list[Check]:
 
 def _rows(rb: NetworkRebuilt) -> list[Check]:
     art, net = rb.art, rb.network
-    N = net.modes
     rows: list[Check] = []
     # --- the models ---------------------------------------------------------------------
     blk_A = scipy.linalg.block_diag(*[mb.model.A for mb in rb.members])
@@ -387,19 +386,10 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
     rr = refs.round_robin
     rate = nh.margin_rate(rr)
     margin = tolerances.LM_MARGIN * rate
-    Pi = as_matrix(art["controller"]["metzler"], "controller.metzler", shape=(N, N))
     A, B = np.stack(net.A), np.stack(net.B)
     factors = list(net.factors)
-    lmi = check_lm_h2_lmi(A, B, factors, ctrl.gains, ctrl.lyapunov, Pi, discrete=True, margin=margin)
-    lift = ((art.get("certificates") or {}).get("lift") or {})
-    for c in lmi_rows(lmi):
-        if c.name.startswith("Lyapunov-Metzler inequality"):
-            c = dataclasses.replace(c, detail=c.detail + f"; margin relative to the round robin's rate {rate:.4g} "
-                                    "per step (no mode stabilizes alone)")
-        elif c.name.startswith("P_") and lift.get("method"):
-            c = dataclasses.replace(c, detail=c.detail + f"; P_i lifted along the overwritten input "
-                                    f"({lift['method']}, eps {lift.get('eps', 0):.3g})")
-        rows.append(c)
+    # the certificate re-checks itself on the network's modes, with the margin of the round robin's rate
+    rows += certificate_of(rb).recheck(net.A, net.B, factors, margin_rate=rate)
     with np.errstate(all="ignore"):
         guaranteed = float(np.min(ctrl.values(net.x0)))
     costs = art.get("costs") or {}
@@ -436,6 +426,25 @@ def _rows(rb: NetworkRebuilt) -> list[Check]:
                       "<= 1 + 1e-9", bool(ded <= low * (1 + 1e-9)),
                       f"dedicated {ded:.6g}; " + ", ".join(f"{k} {v:.6g}" for k, v in finite.items())))
     return rows
+
+
+def certificate_of(rb: NetworkRebuilt) -> NetworkCertificate:
+    """The artifact's network certificate: its ``certificates`` entry read back with the coordinator's
+    gains, Lyapunov matrices and ``controller.metzler``.
+
+    Raises
+    ------
+    ArgumentError
+        Naming the artifact's key (``controller.metzler``, ``certificates.lift.eps``) on bad content
+        (``synth verify`` reports it as a failing row).
+    """
+    ctrl, N = rb.controller, rb.network.modes
+    Pi = as_matrix(rb.art["controller"]["metzler"], "controller.metzler", shape=(N, N))
+    try:
+        return NetworkCertificate.from_json(rb.art.get("certificates") or {}, gains=ctrl.gains,
+                                            lyapunov=ctrl.lyapunov, metzler=Pi)
+    except ArgumentError as exc:
+        raise ArgumentError(exc.detail, argument=f"certificates.{exc.argument}") from None
 
 
 def _names(schedule, rb: NetworkRebuilt) -> str:
@@ -793,5 +802,5 @@ def _random_row(rb: NetworkRebuilt, k: int, seed: int, bp: sc.ScheduleSearch, st
                  f"<= 1 + {tolerances.COST_BOUND:g}", bool(worst <= 1 + tolerances.COST_BOUND), detail)
 
 
-__all__ = ["NetworkRebuilt", "NetworkRun", "continuous_cost", "horizon", "network_checks",
+__all__ = ["NetworkRebuilt", "NetworkRun", "certificate_of", "continuous_cost", "horizon", "network_checks",
            "rebuild_network", "sampled_cost", "simulate_network"]

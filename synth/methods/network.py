@@ -152,19 +152,8 @@ def entries(design) -> Entries:
         # the law acts on the augmented state: controller.switching is argmin_i xi' P_i xi
         ctrl = {**design.controller.to_json(), "metzler": mat(design.metzler),
                 "law": "member i = argmin_i xi' P_i xi receives u_i = u_eq_i + w, w = -K_i xi; the others hold theirs"}
-        chk = design.check
-        lift = design.lift
-        certificates = {
-            "lmi_min_eig": list(chk.lmi_min_eig), "lmi_margin": list(chk.lmi_margin),
-            "lyapunov_min_eig": list(chk.lyapunov_min_eig), "passed": bool(chk.passed),
-            "objective_mode": design.objective_mode, "objective_value": design.objective_value,
-            "margin": design.margin, "margin_rate": design.margin_rate, "evaluator": design.best_evaluator,
-            "cross_check": cross_check_entry(design.cross_check),
-            "lift": None if lift is None else {"method": lift.method, "eps": float(lift.eps),
-                                               "margin_before": float(lift.margin_before),
-                                               "bound_increase": _num(lift.bound_increase),
-                                               "unlifted_guaranteed": _num(design.unlifted_guaranteed)},
-        }
+        # the certificate writes itself; a cross-check not run is said so in the spec's terms
+        certificates = {**design.certificate.to_json(), "cross_check": cross_check_entry(design.cross_check)}
         network["modes"] = [{"member": net.members[i].name, "spectral_radius": float(r),
                              "stable_alone": "yes" if r < 1 else "no"} for i, r in enumerate(design.mode_radius)]
         sim = design.simulated

@@ -66,8 +66,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth import parallel, tolerances
-from synth.certificates.lyapunov_metzler import cyclic_metzler
+from synth import parallel
+from synth.certificates.lyapunov_metzler import LyapunovMetzlerCertificate, cyclic_metzler
+from synth.certificates.network import Lift, NetworkCertificate, cycle_rate
 from synth.certificates.riccati import single_mode_solution
 from synth.controllers.network import NetworkCoordinator
 from synth.errors import ArgumentError, SolverError
@@ -383,8 +384,7 @@ def margin_rate(round_robin: sc.ScheduleSearch) -> float:
     sol = round_robin.solution
     if sol is None:
         return 1.0
-    r = 1.0 - float(sol.monodromy_radius) ** (2.0 / len(sol.schedule))
-    return float(min(1.0, max(r, tolerances.LM_RATE_FLOOR)))
+    return cycle_rate(sol.monodromy_radius, len(sol.schedule))
 
 
 def balance(net: NetworkModel, round_robin: sc.ScheduleSearch) -> list[np.ndarray] | None:
@@ -463,6 +463,10 @@ class NetworkH2Design(Design):
         is evaluated in every design and kept when its guarantee is lower.
     order_guaranteed : float or None
         The certified guarantee at that cyclic permutation (``None``: not certified).
+    certificate : NetworkCertificate or None
+        What the design certifies (:mod:`synth.certificates.network`; ``None`` when infeasible): the
+        Lyapunov-Metzler certificate of the lifted ``P_i`` and the lift's record; it writes the
+        artifact's ``certificates`` entry and re-checks itself against the network's modes.
     """
 
     network: NetworkModel
@@ -489,6 +493,7 @@ class NetworkH2Design(Design):
     total_time: float = 0.0
     chosen: str = ""
     order_guaranteed: float | None = None
+    certificate: NetworkCertificate | None = None
 
 
 def network_h2(
@@ -638,7 +643,23 @@ def network_h2(
                                         net.x0, steps=steps)
     radius = tuple(float(np.abs(np.linalg.eigvals(net.A[i] - net.B[i] @ ctrl.gains[i])).max()) for i in range(N))
     return NetworkH2Design(status=OPTIMAL, controller=ctrl, mode_radius=radius, simulated=simulated,
-                           solver_path=solver_path, total_time=time.perf_counter() - t_start, **final, **common)
+                           solver_path=solver_path, total_time=time.perf_counter() - t_start,
+                           certificate=_certificate(ctrl, final, margin=data.margin, margin_rate=rate),
+                           **final, **common)
+
+
+def _certificate(ctrl: NetworkCoordinator, final: dict, *, margin: float, margin_rate: float) -> NetworkCertificate:
+    """The certificate of the chosen point ``final`` (:func:`_certified`) whose coordinator is ``ctrl``."""
+    chk, lift = final["check"], final["lift"]
+    switching = LyapunovMetzlerCertificate(
+        gains=ctrl.gains, lyapunov=ctrl.lyapunov, metzler=final["metzler"], discrete=True, margin=margin,
+        margin_rate=margin_rate, lmi_min_eig=chk.lmi_min_eig, lmi_margin=chk.lmi_margin,
+        lyapunov_min_eig=chk.lyapunov_min_eig, passed=bool(chk.passed), objective_mode=final["objective_mode"],
+        objective_value=final["objective_value"], evaluator=final["best_evaluator"],
+        cross_check=final.get("cross_check"))
+    return NetworkCertificate(switching, None if lift is None else Lift(
+        method=lift.method, eps=lift.eps, margin_before=lift.margin_before, bound_increase=lift.bound_increase,
+        unlifted_guaranteed=final["unlifted_guaranteed"]))
 
 
 def _order_gains(rr: sc.ScheduleSearch, members: int) -> tuple[np.ndarray, ...] | None:
