@@ -6,12 +6,15 @@ spec, step 0.1, and the trio run in the slow tier, as test_shipped_specs does wi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 from conftest import IP02_A, IP02_B, PLANTS_DIR
 
+from synth import tolerances
+from synth.certificates.network import Lift, NetworkCertificate, cycle_rate
 from synth.cli import main
 from synth.controllers.network import NetworkCoordinator
 from synth.errors import ArgumentError
@@ -19,7 +22,7 @@ from synth.linear import LinearModel
 from synth.network import Member, network_model
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.synthesis import schedules as sc
-from synth.synthesis.network_h2 import network_h2, periodic_length
+from synth.synthesis.network_h2 import margin_rate, network_h2, periodic_length
 from synth.synthesis.search import SearchOptions
 
 #: The guarantee may exceed the round robin by the margin (about 1e-6 relative; the check allows 1e-4).
@@ -204,6 +207,119 @@ def test_members_round_trip_through_the_artifact_as_one_type(scalar_pair):
         with pytest.raises(ArtifactError, match="expected") as e:
             rebuild_network(bad)
         assert e.value.key == named
+
+
+def _rows(net, cert, d) -> list:
+    """The certificate's rows as verify makes them: on the network's modes, the margin of the round robin's rate."""
+    return cert.recheck(net.A, net.B, list(net.factors), margin_rate=margin_rate(d.references.round_robin))
+
+
+def test_the_network_certificate_round_trips_and_rechecks(scalar_pair):
+    """The design holds its certificate (synth.certificates.network): the artifact's certificates entry is
+    its JSON (the cross-check record in the spec's terms), verify reads the same certificate back, and a
+    fresh design passes its own rows."""
+    import synth
+    from synth.checks.network import certificate_of, rebuild_network
+
+    net, d = scalar_pair
+    cert = d.certificate
+    assert isinstance(cert, NetworkCertificate) and cert.modes == 2
+    assert cert.lift == Lift("projector", d.lift.eps, d.lift.margin_before, 0.0, d.unlifted_guaranteed)
+    np.testing.assert_array_equal(cert.metzler, d.metzler)
+    for P, Q in zip(cert.lyapunov, d.controller.lyapunov):
+        np.testing.assert_array_equal(P, Q)
+    art = json.loads(json.dumps(synth.to_artifact(d)))
+    entry = art["certificates"]
+    assert list(entry) == ["lmi_min_eig", "lmi_margin", "lyapunov_min_eig", "passed", "objective_mode",
+                           "objective_value", "margin", "margin_rate", "evaluator", "cross_check", "lift"]
+    assert {k: v for k, v in entry.items() if k != "cross_check"} == \
+        {k: v for k, v in json.loads(json.dumps(cert.to_json())).items() if k != "cross_check"}
+    assert entry["cross_check"]["status"] == "not run" and entry["lift"]["method"] == "projector"
+    back = certificate_of(rebuild_network(art))
+    assert back.to_json() == entry
+    assert NetworkCertificate(dataclasses.replace(back.switching, cross_check=None), back.lift) == cert
+    # verify's margin is the design's, re-derived from the round robin
+    assert tolerances.LM_MARGIN * margin_rate(d.references.round_robin) == pytest.approx(d.margin, rel=1e-12)
+    rows = _rows(net, back, d)
+    assert [c.name.split(",")[0] for c in rows] == ["P_1 > 0", "P_2 > 0", "Lyapunov-Metzler inequality",
+                                                    "Lyapunov-Metzler inequality", "Metzler matrix class"]
+    assert all(c.passed for c in rows), [c for c in rows if not c.passed]
+    assert all("lifted along the overwritten input (projector, eps" in c.detail for c in rows[:2])
+    # the figures the design stored are those the check finds again
+    np.testing.assert_allclose([c.value for c in rows[2:4]], cert.switching.lmi_margin, rtol=1e-9)
+
+
+def test_a_tampered_network_certificate_fails_the_row_it_touches(scalar_pair):
+    net, d = scalar_pair
+    cert = d.certificate
+    sw = cert.switching
+
+    def failed(switching):
+        return [c.name for c in _rows(net, NetworkCertificate(switching, cert.lift), d) if not c.passed]
+
+    assert failed(sw) == []
+    # the lifted P_2 made indefinite along the overwritten held input of member 2 (the lift undone and more)
+    V = net.overwritten(1)
+    bad = sw.lyapunov[1] - 2.0 * cert.lift.eps * (V @ V.T) - 1e-3 * np.linalg.norm(sw.lyapunov[1], 2) * (V @ V.T)
+    assert np.linalg.eigvalsh(bad).min() < 0
+    assert "P_2 > 0" in failed(dataclasses.replace(sw, lyapunov=(sw.lyapunov[0], bad)))
+    assert "P_1 > 0" not in failed(dataclasses.replace(sw, lyapunov=(sw.lyapunov[0], bad)))
+    # a gain off by 5 %: mode 1's inequality loses its margin
+    assert failed(dataclasses.replace(sw, gains=(1.05 * sw.gains[0], sw.gains[1]))) == [
+        "Lyapunov-Metzler inequality, mode 1"]
+    # Pi not column-stochastic
+    Pi = sw.metzler.copy()
+    Pi[0, 0] += 0.1
+    assert "Metzler matrix class" in failed(dataclasses.replace(sw, metzler=Pi))
+
+
+def test_the_network_certificate_refuses_bad_content_naming_the_field(scalar_pair):
+    from synth.checks.network import certificate_of, rebuild_network
+
+    _, d = scalar_pair
+    cert = d.certificate
+    entry = json.loads(json.dumps(cert.to_json()))
+    kw = {"gains": cert.gains, "lyapunov": cert.lyapunov, "metzler": cert.metzler}
+    assert NetworkCertificate.from_json(entry, **kw) == cert
+    assert NetworkCertificate.from_json({**entry, "lift": None}, **kw).lift is None
+    lift = entry["lift"]
+    for field, value, named in (("lmi_margin", [1.0, "x"], "lmi_margin"), ("passed", "yes", "passed"),
+                                ("objective_mode", 5, "objective_mode"), ("S", [[[1.0]]], "S"),
+                                ("lift", "projector", "lift"), ("lift", {**lift, "method": "auto"}, "lift.method"),
+                                ("lift", {**lift, "eps": "small"}, "lift.eps"),
+                                ("lift", {k: v for k, v in lift.items() if k != "margin_before"}, "lift.margin_before"),
+                                ("lift", {**lift, "bound_increase": [0.0]}, "lift.bound_increase")):
+        with pytest.raises(ArgumentError) as exc:
+            NetworkCertificate.from_json({**entry, field: value}, **kw)
+        assert exc.value.argument == named, field
+    with pytest.raises(ArgumentError) as exc:
+        NetworkCertificate.from_json(entry, **{**kw, "metzler": np.eye(3)})
+    assert exc.value.argument == "metzler"
+    with pytest.raises(ArgumentError) as exc:
+        NetworkCertificate(dataclasses.replace(cert.switching, discrete=False), cert.lift)
+    assert exc.value.argument == "switching"
+    # a non-finite optional figure is a hole, a non-finite eps is refused
+    assert Lift("lyapunov", 3e-10, 1e-7, float("inf")).bound_increase is None
+    with pytest.raises(ArgumentError) as exc:
+        Lift("lyapunov", float("nan"), 1e-7)
+    assert exc.value.argument == "eps"
+    # through the artifact: the key is the artifact's
+    import synth
+
+    art = json.loads(json.dumps(synth.to_artifact(d)))
+    art["certificates"]["lift"]["eps"] = "small"
+    with pytest.raises(ArgumentError) as exc:
+        certificate_of(rebuild_network(art))
+    assert exc.value.argument == "certificates.lift.eps"
+
+
+def test_the_cycle_rate_is_the_round_robin_s_margin_rate():
+    assert cycle_rate(None, 2) == 1.0
+    assert cycle_rate(0.5, 1) == pytest.approx(0.75)      # 1 - rho^(2 / L), per step of the cycle
+    assert cycle_rate(0.5, 2) == pytest.approx(0.5)
+    assert cycle_rate(0.25, 4) == pytest.approx(0.5)
+    assert cycle_rate(1.0 - 1e-15, 2) == tolerances.LM_RATE_FLOOR
+    assert cycle_rate(0.0, 3) == 1.0
 
 
 def test_coordinator_serves_one_member_and_the_others_hold(scalar_pair):

@@ -12,13 +12,17 @@ imports neither :mod:`synth.synthesis` nor cvxpy.
   :class:`~synth.certificates.riccati.RiccatiCertificate`;
 * :mod:`synth.certificates.lyapunov_metzler`: each mode's plant and closed loop, the margin, the
   rows of the a-posteriori check, and
-  :class:`~synth.certificates.lyapunov_metzler.LyapunovMetzlerCertificate`.
+  :class:`~synth.certificates.lyapunov_metzler.LyapunovMetzlerCertificate`;
+* :mod:`synth.certificates.network`: a network's coordinator,
+  :class:`~synth.certificates.network.NetworkCertificate` (that certificate on the augmented
+  modes and the record of the lift of its ``P_i``, :class:`~synth.certificates.network.Lift`).
 """
 
 from __future__ import annotations
 
 from synth.certificates.lyapunov_metzler import LyapunovMetzlerCertificate
+from synth.certificates.network import Lift, NetworkCertificate
 from synth.certificates.riccati import RiccatiCertificate
 from synth.certificates.rows import Check
 
-__all__ = ["Check", "LyapunovMetzlerCertificate", "RiccatiCertificate"]
+__all__ = ["Check", "Lift", "LyapunovMetzlerCertificate", "NetworkCertificate", "RiccatiCertificate"]
