@@ -432,3 +432,14 @@ def _undescribed(node, path: str = "") -> list[str]:
 
 def test_every_property_the_schema_defines_has_a_title_or_description():
     assert not _undescribed(artifact_schema())
+
+
+def test_a_network_artifacts_certificates_are_its_certificate_types_entry(written):
+    """The network's certificate type describes every key of the entry it writes, and checks them."""
+    from synth.certificates.network import NetworkCertificate
+
+    entry = written["ip02-pair-network.toml"][1]["certificates"]
+    assert set(entry) == set(NetworkCertificate.JSON_SCHEMA["properties"])
+    validator = jsonschema.Draft202012Validator({**NetworkCertificate.JSON_SCHEMA, "$defs": artifact_schema()["$defs"]})
+    assert list(validator.iter_errors(entry)) == []
+    assert not validator.is_valid({**entry, "lift": {**entry["lift"], "method": "guess"}})

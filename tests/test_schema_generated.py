@@ -211,7 +211,10 @@ def test_the_methods_and_certificates_are_where_the_schema_comes_from():
         for key, fragment in cls.JSON_SCHEMA["properties"].items():
             assert certificates[key] == fragment
     assert _properties(schema, "design")["Q"] == methods.get("lqr").schema_properties["design"]["Q"]
-    lift = methods.get("lm-h2/network").schema_properties["certificates"]["lift"]
+    from synth.certificates.network import NetworkCertificate
+
+    lift = NetworkCertificate.JSON_SCHEMA["properties"]["lift"]
+    assert methods.get("lm-h2/network").schema_properties["certificates"]["lift"] == lift
     assert certificates["lift"] == lift and lift["required"] == ["method", "eps"]
 
 

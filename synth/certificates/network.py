@@ -19,7 +19,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -137,6 +137,35 @@ class NetworkCertificate:
     lift : Lift or None
         ``None`` when the SDP produced ``P_i > 0`` (nothing lifted).
     """
+
+    #: The JSON Schema of the ``certificates`` entry :meth:`to_json` writes: the Lyapunov-Metzler
+    #: certificate's keys it holds and ``lift`` (joined to the artifact schema through the network
+    #: method, :attr:`synth.methods.Method.schema_properties`).
+    JSON_SCHEMA: ClassVar[dict[str, Any]] = {
+        "title": "the certificates entry of a network's coordinator: the Lyapunov-Metzler figures of the augmented "
+                 "modes and the lift",
+        "type": "object",
+        "properties": {
+            **{key: LyapunovMetzlerCertificate.JSON_SCHEMA["properties"][key]
+               for key in ("lmi_min_eig", "lmi_margin", "lyapunov_min_eig", "passed", "objective_mode",
+                           "objective_value", "margin", "margin_rate", "evaluator", "cross_check")},
+            "lift": {
+                "description": "a network: how the singular Riccati P_i (zero along the input mode i overwrites) were "
+                               "made positive definite (synth.synthesis.schedules.lift_certificate), and what it cost",
+                "type": ["object", "null"],
+                "required": ["method", "eps"],
+                "properties": {
+                    "method": {"description": "projector or lyapunov", "enum": ["projector", "lyapunov"]},
+                    "eps": {"description": "the lift's step", "type": "number", "minimum": 0},
+                    "margin_before": {"description": "the margin before the lift", "type": "number"},
+                    "bound_increase": {"description": "what the lift added to the guarantee",
+                                       "type": ["number", "null"]},
+                    "unlifted_guaranteed": {"description": "the coupled Riccati infimum",
+                                            "type": ["number", "null"]},
+                },
+            },
+        },
+    }
 
     switching: LyapunovMetzlerCertificate
     lift: Lift | None = None

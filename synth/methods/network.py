@@ -18,6 +18,7 @@ import numpy as np
 
 from synth import spec_fields as sf
 from synth import tolerances
+from synth.certificates.network import NetworkCertificate
 from synth.errors import SpecError
 from synth.methods.base import Entries, Method, Run, SpecContext, SwitchingPlots
 from synth.methods.common import cross_check_entry, discount_factor, mat, matrix_str, search_lines
@@ -658,21 +659,7 @@ NETWORK_SCHEMA_PROPERTIES = {
             },
         },
     },
-    "certificates": {
-        "lift": {
-            "description": "a network: how the singular Riccati P_i (zero along the input mode i overwrites) were "
-                           "made positive definite (synth.synthesis.schedules.lift_certificate), and what it cost",
-            "type": ["object", "null"],
-            "required": ["method", "eps"],
-            "properties": {
-                "method": {"description": "projector or lyapunov", "enum": ["projector", "lyapunov"]},
-                "eps": {"description": "the lift's step", "type": "number", "minimum": 0},
-                "margin_before": {"description": "the margin before the lift", "type": "number"},
-                "bound_increase": {"description": "what the lift added to the guarantee", "type": ["number", "null"]},
-                "unlifted_guaranteed": {"description": "the coupled Riccati infimum", "type": ["number", "null"]},
-            },
-        },
-    },
+    "certificates": NetworkCertificate.JSON_SCHEMA["properties"],
 }
 
 
