@@ -61,7 +61,7 @@ import numpy as np
 
 from synth import tolerances
 from synth.errors import ArgumentError
-from synth.linear import LinearModel, as_model
+from synth.linear import LinearModel, SwitchedModel, as_model
 from synth.sampling import QuadraticCost, discretize, discretize_cost
 
 if TYPE_CHECKING:
@@ -192,10 +192,9 @@ class NetworkModel:
     Attributes
     ----------
     members : tuple of Member
-    period : float
-        Sampling period ``T`` in seconds.
-    A, B : tuple of ndarray
-        ``A_i`` (``(n, n)``) and ``B_i`` (``(n, q)``) of mode ``i`` (member ``i`` served).
+    switched : SwitchedModel
+        The modes: ``A_i`` (``(n, n)``) and ``B_i`` (``(n, q)``) of mode ``i`` (member ``i``
+        served), discrete with step ``T``; :attr:`A`, :attr:`B` and :attr:`period` read it.
     costs : tuple of QuadraticCost
         ``W_i`` on ``(xi, w)``: the exact cost of the period in mode ``i``.
     factors : tuple of (ndarray, ndarray)
@@ -212,9 +211,7 @@ class NetworkModel:
     """
 
     members: tuple[Member, ...]
-    period: float
-    A: tuple[np.ndarray, ...]
-    B: tuple[np.ndarray, ...]
+    switched: SwitchedModel
     costs: tuple[QuadraticCost, ...]
     factors: tuple[tuple[np.ndarray, np.ndarray], ...]
     x0: np.ndarray
@@ -229,14 +226,29 @@ class NetworkModel:
         return len(self.members)
 
     @property
+    def A(self) -> tuple[np.ndarray, ...]:
+        """``A_i`` of mode ``i`` (``switched.A``)."""
+        return self.switched.A
+
+    @property
+    def B(self) -> tuple[np.ndarray, ...]:
+        """``B_i`` of mode ``i`` (``switched.B``)."""
+        return self.switched.B
+
+    @property
+    def period(self) -> float:
+        """Sampling period ``T`` in seconds (``switched.period``)."""
+        return self.switched.period
+
+    @property
     def n(self) -> int:
         """Dimension of the augmented state ``xi``."""
-        return self.A[0].shape[0]
+        return self.switched.n
 
     @property
     def q(self) -> int:
         """Dimension of the fresh input ``w``."""
-        return self.B[0].shape[1]
+        return self.switched.m
 
     def _xi(self, xi: np.ndarray) -> np.ndarray:
         return _vector(xi, "xi", self.n)
@@ -402,13 +414,14 @@ def network_model(members: Sequence[Member], period: float) -> NetworkModel:
             erows.append(row[:, :n])
             frows.append(row[:, n:])
         B[slice(*inputs[i]), :] = np.eye(q)
-        A_modes.append(_frozen(A))
-        B_modes.append(_frozen(B))
+        A_modes.append(A)
+        B_modes.append(B)
         costs.append(QuadraticCost(W, n))
         factors.append((_frozen(np.vstack(erows)), _frozen(np.vstack(frows))))
 
     x0 = np.zeros(n)
     for m, mem in enumerate(members):
         x0[slice(*states[m])] = mem.deviation
-    return NetworkModel(members, T, tuple(A_modes), tuple(B_modes), tuple(costs), tuple(factors),
-                        _frozen(x0), tuple(states), tuple(inputs), tuple(sampled), tuple(mcosts))
+    switched = SwitchedModel(tuple(A_modes), tuple(B_modes), T)
+    return NetworkModel(members, switched, tuple(costs), tuple(factors), _frozen(x0), tuple(states), tuple(inputs),
+                        tuple(sampled), tuple(mcosts))

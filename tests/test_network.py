@@ -14,7 +14,7 @@ from conftest import IP02_A, IP02_B, IP02_E1, IP02_F1, random_plant
 from scipy.integrate import solve_ivp
 
 from synth.errors import ArgumentError
-from synth.linear import LinearModel
+from synth.linear import LinearModel, SwitchedModel
 from synth.network import Member, network_model
 from synth.problems.lmi_check import check_lm_h2_lmi
 from synth.synthesis import schedules as sc
@@ -118,6 +118,19 @@ def test_sizes_blocks_and_factors(rng):
         V = net.overwritten(i)
         np.testing.assert_array_equal(V[a:b], np.eye(1))
         np.testing.assert_array_equal(np.delete(V, np.s_[a:b], axis=0), 0.0)
+
+
+def test_the_modes_are_one_switched_model(pair):
+    """The network holds its modes once, as a SwitchedModel sampled with T: A, B, period read it."""
+    sw = pair.switched
+    assert isinstance(sw, SwitchedModel)
+    assert (sw.modes, sw.n, sw.m, sw.period) == (2, 10, 1, T)
+    assert pair.A is sw.A and pair.B is sw.B and pair.period == T
+    # Mode 0 serves member 0: its fresh input drives member 0's state block, member 1 keeps v_1.
+    np.testing.assert_array_equal(sw.B[0][:4], pair.sampled[0].B)
+    np.testing.assert_array_equal(sw.A[0][4:8, 9:10], pair.sampled[1].B)
+    np.testing.assert_array_equal(sw.mode(1).closed_loop(np.zeros((1, 10))), sw.A[1])
+    assert not sw.A[0].flags.writeable
 
 
 def test_state_helpers_round_trip(pair):
