@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 
 from synth import parallel
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import LinearModel
+from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel
 from synth.parallel import Execution
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import check_lm_h2_lmi
@@ -463,6 +463,35 @@ def test_bad_cheap_control_continuous():
     """Theorem 1 needs F_i'F_i > 0: F_2 = 0 of IP02 is a cheap-control problem in continuous time."""
     _raises("outputs[1].F", "F_2'F_2 is singular, a cheap-control problem",
             period=None, step=1.0, max=2.0)
+
+
+def test_problem_data_hold_their_modes_as_one_switched_model():
+    """LMData holds the plant as a SwitchedModel: A, B and discrete read it; a model gives the time
+    base, matrices need discrete=, and a model's time base or number of modes that disagree are refused."""
+    Ad = discretize(LinearModel(A47, B47), 0.1)
+    outs = [(E1, F1), (E2, F2)]
+    from_model = lmp.lm_data(Ad, None, outs, X0)
+    from_arrays = lmp.lm_data(Ad.A, Ad.B, outs, X0, discrete=True)
+    for data in (from_model, from_arrays):
+        assert isinstance(data.plant, SwitchedModel) and data.plant.modes == 2
+        assert data.discrete and (data.modes, data.n, data.m) == (2, 4, 1)
+        assert data.A is data.plant.A
+        np.testing.assert_array_equal(data.A[1], Ad.A)
+        np.testing.assert_array_equal(data.B[0], Ad.B)
+    assert from_model.plant.period == 0.1 and from_arrays.plant.period == DISCRETE_STEP
+    assert from_model.key() == from_arrays.key()  # the inequalities do not depend on the step
+    sw = SwitchedModel((A47, 0.5 * A47), (B47, B47))
+    cont = lmp.lm_data(sw, None, [(E1, F1), (E2, np.array([[0.0], [0.05]]))], X0)
+    assert not cont.discrete and cont.plant is not sw
+    np.testing.assert_array_equal(cont.A[1], 0.5 * A47)
+    with pytest.raises(ArgumentError, match="discrete: expected discrete=True"):
+        lmp.lm_data(Ad, None, outs, X0, discrete=False)
+    with pytest.raises(ArgumentError, match="B: expected B=None"):
+        lmp.lm_data(Ad, Ad.B, outs, X0)
+    with pytest.raises(ArgumentError, match="discrete: expected the time base"):
+        lmp.lm_data(Ad.A, Ad.B, outs, X0)
+    with pytest.raises(DimensionError, match="A: expected one mode per output"):
+        lmp.lm_data(sw, None, [*outs, (E1, F1)], X0)
 
 
 def test_bad_step():

@@ -108,7 +108,7 @@ import numpy as np
 
 from synth import tolerances
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import as_matrix, as_vector, sym
+from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel, as_matrix, as_vector, sym
 
 if TYPE_CHECKING:
     import cvxpy as cp
@@ -153,15 +153,15 @@ class LMData:
 
     Attributes
     ----------
-    A, B : tuple of ndarray
-        One plant ``(A_i, B_i)`` per mode (repeated for a common plant).
+    plant : SwitchedModel
+        One plant ``(A_i, B_i)`` per mode (repeated for a common plant), in the problem's time
+        base: :attr:`A`, :attr:`B` and :attr:`discrete` (Theorem 3 in discrete time, Theorem 1
+        in continuous time) read it.
     E, F : tuple of ndarray
         Output of mode ``i``: ``z = E_i x + F_i u``.  In discrete time these
         are the factors ``(E_di, F_di)`` of the sampled cost (eq. (62)).
     x0 : ndarray
         Initial state ``H`` of the cost (eqs. (55), (76)).
-    discrete : bool
-        Theorem 3 (discrete time) or Theorem 1 (continuous time).
     coordinates : tuple of ndarray
         Invertible ``T_i``, one per mode: the solver's variables are
         ``S~_i = T_i^{-1} S_i T_i^{-T}`` and ``Y~_i = Y_i T_i^{-T}`` (see
@@ -169,14 +169,27 @@ class LMData:
         original coordinates.
     """
 
-    A: tuple[np.ndarray, ...]
-    B: tuple[np.ndarray, ...]
+    plant: SwitchedModel
     E: tuple[np.ndarray, ...]
     F: tuple[np.ndarray, ...]
     x0: np.ndarray
-    discrete: bool
     coordinates: tuple[np.ndarray, ...]
     rate: float | None = None
+
+    @property
+    def A(self) -> tuple[np.ndarray, ...]:
+        """``A_i`` per mode (``plant.A``)."""
+        return self.plant.A
+
+    @property
+    def B(self) -> tuple[np.ndarray, ...]:
+        """``B_i`` per mode (``plant.B``)."""
+        return self.plant.B
+
+    @property
+    def discrete(self) -> bool:
+        """Theorem 3 (discrete time) or Theorem 1 (continuous time): the plant's time base."""
+        return self.plant.is_discrete
 
     @property
     def modes(self) -> int:
@@ -186,12 +199,12 @@ class LMData:
     @property
     def n(self) -> int:
         """Number of states."""
-        return self.A[0].shape[0]
+        return self.plant.n
 
     @property
     def m(self) -> int:
         """Number of inputs."""
-        return self.B[0].shape[1]
+        return self.plant.m
 
     @property
     def margin(self) -> float:
@@ -238,12 +251,12 @@ class LMData:
 
 
 def lm_data(
-    A: np.ndarray | Sequence[np.ndarray],
-    B: np.ndarray | Sequence[np.ndarray],
+    A: np.ndarray | Sequence[np.ndarray] | LinearModel | SwitchedModel,
+    B: np.ndarray | Sequence[np.ndarray] | None,
     outputs: Sequence[tuple[np.ndarray, np.ndarray]],
     x0: np.ndarray,
     *,
-    discrete: bool,
+    discrete: bool | None = None,
     balance: np.ndarray | Sequence[np.ndarray | None] | None = None,
     rate: float | None = None,
 ) -> LMData:
@@ -251,15 +264,20 @@ def lm_data(
 
     Parameters
     ----------
-    A, B : array_like or sequence of array_like
-        A common plant ``(A, B)``, or one per mode (``N`` of each, same sizes).
+    A, B : array_like or sequence of array_like, or a model and None
+        A common plant ``(A, B)``, or one per mode (``N`` of each, same sizes); or the plant
+        itself as ``A`` with ``B=None``: a :class:`~synth.linear.SwitchedModel` (its modes) or a
+        :class:`~synth.linear.LinearModel` (common to every mode), whose time base is the
+        problem's.
     outputs : sequence of (E, F)
         ``N >= 2`` outputs ``z_i = E_i x + F_i u``; ``E_i`` is ``(p_i, n)``,
         ``F_i`` is ``(p_i, m)``.
     x0 : array_like, shape (n,)
         Initial state, not all zero.
     discrete : bool
-        Time base of ``A, B`` and of the outputs.
+        Time base of ``A, B`` and of the outputs; required with matrices (they are then held as a
+        :class:`~synth.linear.SwitchedModel` of step :data:`~synth.linear.DISCRETE_STEP`: the
+        inequalities do not depend on the step), and, with a model, its time base if given.
     balance : ndarray or sequence of (ndarray or None), optional
         Positive semidefinite matrices of the scale of the expected ``P_i``
         (e.g. the single-mode Riccati solutions): one for all modes or one per
@@ -290,7 +308,24 @@ def lm_data(
             argument="outputs",
         )
     N = len(outputs)
-    As, Bs = _per_mode(A, N, "A"), _per_mode(B, N, "B")
+    if isinstance(A, (LinearModel, SwitchedModel)):
+        model = A
+        if B is not None:
+            raise ArgumentError("expected B=None with a model (its modes hold B)", argument="B")
+        if discrete is not None and bool(discrete) != model.is_discrete:
+            raise ArgumentError(f"expected discrete={model.is_discrete} (the model's time base) but found "
+                                f"{discrete}", argument="discrete")
+        discrete, period = model.is_discrete, model.period
+        if isinstance(model, SwitchedModel) and model.modes != N:
+            raise DimensionError(f"expected one mode per output ({N}) but found {model.modes}", argument="A")
+        As = list(model.A) if isinstance(model, SwitchedModel) else [model.A] * N
+        Bs = list(model.B) if isinstance(model, SwitchedModel) else [model.B] * N
+    else:
+        if discrete is None:
+            raise ArgumentError("expected the time base (discrete=True or False) of the matrices",
+                                argument="discrete")
+        period = DISCRETE_STEP if discrete else None
+        As, Bs = _per_mode(A, N, "A"), _per_mode(B, N, "B")
     n = As[0].shape[0]
     for i, Ai in enumerate(As):
         if Ai.shape != (n, n):
@@ -332,7 +367,8 @@ def lm_data(
             raise ArgumentError(f"expected a positive number, found {rate!r}", argument="rate") from None
         if not (np.isfinite(rate) and rate > 0):
             raise ArgumentError(f"expected a positive number, found {rate!r}", argument="rate")
-    return LMData(tuple(As), tuple(Bs), tuple(Es), tuple(Fs), x, bool(discrete), coords, rate)
+    plant = SwitchedModel(tuple(As), tuple(Bs), period)
+    return LMData(plant, tuple(Es), tuple(Fs), x, coords, rate)
 
 
 def rebalanced(data: LMData, balance: Sequence[np.ndarray]) -> LMData:

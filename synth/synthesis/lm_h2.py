@@ -496,8 +496,7 @@ def problem_data(model: LinearModel | SwitchedModel, outputs: Sequence[tuple[np.
         _check_period_resolves(design_model, singles, design_model.period)
     # Each mode is solved in the coordinates of its own Riccati solution (conditioning only).
     balance = riccati if any(P is not None for P in riccati) else None
-    Ad, Bd = plant_matrices(design_model)
-    data = lmp.lm_data(Ad, Bd, factors, x0v, discrete=discrete, balance=balance, rate=rate)
+    data = lmp.lm_data(design_model, None, factors, x0v, balance=balance, rate=rate)
     given = tuple((np.asarray(E, float), np.asarray(F, float)) for E, F in zip(checked.E, checked.F))
     return ProblemData(continuous, design_model, costs, ccosts, factors, singles, per_mode, rate, data, given)
 

@@ -569,7 +569,7 @@ def network_h2(
                           net.period)
     refs = network_references(net, max_length=max_length, budget=periodic_budget)
     rate = margin_rate(refs.round_robin)
-    data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
+    data = lmp.lm_data(net.switched, None, list(net.factors), net.x0,
                        balance=balance(net, refs.round_robin), rate=rate)
     res = found = None
     if search is None:
