@@ -19,7 +19,7 @@ from conftest import IP02_A, IP02_B, IP02_E1, IP02_F1, random_plant
 
 from synth import tolerances
 from synth.errors import ArgumentError
-from synth.linear import LinearModel
+from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel
 from synth.network import Member, network_model
 from synth.problems import lyapunov_metzler as lmp
 from synth.problems.lmi_check import check_lm_h2_lmi
@@ -53,6 +53,39 @@ def trio():
 def _random_cost(rng: np.random.Generator, n: int, m: int) -> QuadraticCost:
     L = rng.standard_normal((n + m, n + m))
     return QuadraticCost(L @ L.T + 0.1 * np.eye(n + m), n)
+
+
+# --- the modes' data ----------------------------------------------------------------------------------
+
+def test_mode_data_hold_the_modes_as_one_model(pair, rng):
+    """ModeData holds its modes as a SwitchedModel (a network's own, with its period), or the
+    LinearModel of one mode; split_modes keeps the period; a continuous model is refused."""
+    from synth.synthesis.schedules.modes import mode_data
+    from synth.synthesis.schedules.periodic import split_modes
+
+    d = mode_data(pair.switched, None, pair.costs)
+    assert isinstance(d.plant, SwitchedModel) and d.plant.period == T
+    assert d.A is d.plant.A and d.B is d.plant.B and (d.N, d.n, d.m) == (2, 10, 1)
+    arrays = mode_data(list(pair.A), list(pair.B), pair.costs)
+    assert arrays.plant.period == DISCRETE_STEP
+    for i in range(2):
+        np.testing.assert_array_equal(arrays.A[i], pair.A[i])
+        np.testing.assert_array_equal(arrays.B[i], pair.B[i])
+    parts = split_modes(d)
+    assert [idx for idx, _ in parts] == [(0, 1, 2, 3, 8), (4, 5, 6, 7, 9)]
+    for idx, part in parts:
+        assert part.plant.period == T and (part.N, part.n, part.m) == (2, 5, 1)
+        np.testing.assert_array_equal(part.A[1], pair.A[1][np.ix_(idx, idx)])
+    A, B = random_plant(rng, 3, 1)
+    one = mode_data([A], [B], [_random_cost(rng, 3, 1)])
+    assert isinstance(one.plant, LinearModel) and one.N == 1
+    np.testing.assert_array_equal(one.A[0], A)
+    with pytest.raises(ArgumentError, match="A: expected the discrete-time modes"):
+        mode_data(LinearModel(A, B), None, one.W)
+    with pytest.raises(ArgumentError, match="B: expected B=None"):
+        mode_data(pair.switched, pair.B, pair.costs)
+    with pytest.raises(ArgumentError, match=r"A\[1\]: expected shape \(10, 10\)"):
+        mode_data([pair.A[0], pair.A[1][:3, :3]], list(pair.B), pair.costs)
 
 
 # --- periodic Riccati ------------------------------------------------------------------------------

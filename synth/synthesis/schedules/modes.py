@@ -1,20 +1,20 @@
 """The per-mode data of a switched system and the Riccati step every reference is built of.
 
-:class:`ModeData` holds the validated ``(A_i, B_i, W_i)``; the checks of schedules, initial
-states and counts name their argument.  :func:`riccati_step` is the step ``rho_i(P)``, ``K_i(P)``
-of :mod:`synth.synthesis.schedules` (:func:`riccati_batch` on a stack of ``P``), and
-:func:`stage_weight` the stage cost of a gain as a form in ``x``.
+:class:`ModeData` holds the validated modes ``(A_i, B_i)`` as one model and the costs ``W_i``;
+the checks of schedules, initial states and counts name their argument.  :func:`riccati_step` is
+the step ``rho_i(P)``, ``K_i(P)`` of :mod:`synth.synthesis.schedules` (:func:`riccati_batch` on a
+stack of ``P``), and :func:`stage_weight` the stage cost of a gain as a form in ``x``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from synth.errors import ArgumentError
-from synth.linear import sym
+from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel, sym
 from synth.sampling import QuadraticCost
 
 #: Statuses, after :mod:`synth.synthesis.result`.
@@ -24,11 +24,28 @@ INFEASIBLE = "infeasible"
 
 @dataclass(frozen=True, eq=False)
 class ModeData:
-    """The validated per-mode data ``(A_i, B_i, W_i)`` of a switched system (:func:`mode_data`)."""
+    """The validated per-mode data of a switched system (:func:`mode_data`): its discrete modes
+    ``(A_i, B_i)`` as one model and the stage costs ``W_i``.
 
-    A: tuple[np.ndarray, ...]
-    B: tuple[np.ndarray, ...]
+    Attributes
+    ----------
+    plant : SwitchedModel or LinearModel
+        The modes: a :class:`~synth.linear.SwitchedModel`, or for one mode (a schedule of one
+        plant) the :class:`~synth.linear.LinearModel` it is; :attr:`A` and :attr:`B` read it.
+    W : tuple of QuadraticCost
+        ``W_i`` on ``(x, u)``: the stage cost of mode ``i``.
+    """
+
+    plant: SwitchedModel | LinearModel
     W: tuple[QuadraticCost, ...]
+    A: tuple[np.ndarray, ...] = field(init=False, repr=False)
+    B: tuple[np.ndarray, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        switched = isinstance(self.plant, SwitchedModel)
+        # The plant's own arrays (read-only), as a tuple per mode: read in the schedules' inner loops.
+        object.__setattr__(self, "A", self.plant.A if switched else (self.plant.A,))
+        object.__setattr__(self, "B", self.plant.B if switched else (self.plant.B,))
 
     @property
     def N(self) -> int:
@@ -36,14 +53,39 @@ class ModeData:
 
     @property
     def n(self) -> int:
-        return self.A[0].shape[0]
+        return self.plant.n
 
     @property
     def m(self) -> int:
-        return self.B[0].shape[1]
+        return self.plant.m
 
 
-def mode_data(A: Sequence[np.ndarray], B: Sequence[np.ndarray], costs: Sequence[QuadraticCost]) -> ModeData:
+def modes_plant(A: Sequence[np.ndarray], B: Sequence[np.ndarray], period: float | None = None
+                ) -> SwitchedModel | LinearModel:
+    """Discrete modes ``(A_i, B_i)`` (one or more, validated) as the model :class:`ModeData` holds:
+    a :class:`~synth.linear.SwitchedModel` of ``period`` (:data:`~synth.linear.DISCRETE_STEP` when
+    not known: the schedules do not depend on the step), the :class:`~synth.linear.LinearModel` of
+    the one mode."""
+    step = DISCRETE_STEP if period is None else period
+    if len(A) == 1:
+        return LinearModel(A[0], B[0], step)
+    return SwitchedModel(tuple(A), tuple(B), step)
+
+
+def mode_data(A: Sequence[np.ndarray] | SwitchedModel | LinearModel, B: Sequence[np.ndarray] | None,
+              costs: Sequence[QuadraticCost]) -> ModeData:
+    """The modes ``(A_i, B_i)`` and their costs, validated (``ArgumentError`` naming ``A[i]``,
+    ``B[i]``, ``costs[i]``).  ``A`` may be the discrete model itself with ``B=None`` (a network's
+    :attr:`~synth.network.NetworkModel.switched`)."""
+    period = None
+    if isinstance(A, (SwitchedModel, LinearModel)):
+        if B is not None:
+            raise ArgumentError("expected B=None with a model (its modes hold B)", argument="B")
+        if not A.is_discrete:
+            raise ArgumentError("expected the discrete-time modes (a sampled model) but found a "
+                                "continuous-time one", argument="A")
+        period = A.period
+        A, B = (A.A, A.B) if isinstance(A, SwitchedModel) else ([A.A], [A.B])
     A, B, costs = list(A), list(B), list(costs)
     if not A:
         raise ArgumentError("expected at least one mode but found none", argument="A")
@@ -74,7 +116,7 @@ def mode_data(A: Sequence[np.ndarray], B: Sequence[np.ndarray], costs: Sequence[
                                 f"{ev.min():.3g}", argument=f"costs[{i}]")
         As.append(a)
         Bs.append(b)
-    return ModeData(tuple(As), tuple(Bs), tuple(costs))
+    return ModeData(modes_plant(As, Bs, period), tuple(costs))
 
 
 def check_schedule(schedule: Sequence[int], N: int, argument: str = "schedule") -> tuple[int, ...]:

@@ -25,6 +25,7 @@ from synth.synthesis.schedules.modes import (
     check_schedule,
     check_x0,
     mode_data,
+    modes_plant,
     riccati_pair,
     stage_weight,
 )
@@ -224,7 +225,7 @@ def split_modes(d: ModeData) -> list[tuple[tuple[int, ...], ModeData]]:
             As.append(d.A[i][np.ix_(ix, ix)])
             Bs.append(Bc)
             Ws.append(QuadraticCost(W, len(idx)))
-        out.append((tuple(int(k) for k in idx), ModeData(tuple(As), tuple(Bs), tuple(Ws))))
+        out.append((tuple(int(k) for k in idx), ModeData(modes_plant(As, Bs, d.plant.period), tuple(Ws))))
     return out
 
 
