@@ -656,7 +656,7 @@ def _single_mode(net: NetworkModel, i: int) -> float | None:
     """``xi_0' P xi_0`` of mode ``i`` alone (member ``i`` served for ever), ``None`` without a
     stabilizing solution (the usual case: the others' held inputs stay where they are)."""
     with np.errstate(all="ignore"):
-        sol = single_mode_solution(LinearModel(net.A[i], net.B[i], net.period), net.costs[i])
+        sol = single_mode_solution(net.switched.mode(i), net.costs[i])
     return None if sol is None else float(net.x0 @ sol[0] @ net.x0)
 
 
