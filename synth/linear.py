@@ -386,13 +386,19 @@ class SwitchedModel:
         As :class:`LinearModel`: ``None`` continuous time, else the step of a
         discrete-time model.
     state_names, input_names : tuple of str, optional
+    outputs : sequence of (E, F), optional
+        One output ``z_i = E_i x + F_i u`` per mode (``E_i`` is ``(p_i, n)``, ``F_i`` is
+        ``(p_i, m)``), in this model's time base (a sampled cost's factors on a discrete model),
+        or none (the default).  :func:`discounted` keeps them; a discretization, which has
+        outputs of its own (the factors of the sampled cost), does not.
 
     Raises
     ------
     DimensionError
-        Fewer than two modes, modes of different sizes, ``B`` for some modes only.
+        Fewer than two modes, modes of different sizes, ``B`` for some modes only, outputs for
+        some modes only or of the wrong size.
     ArgumentError
-        A non-finite entry or a bad period.
+        A non-finite entry, a bad period, an output that is not a pair.
     """
 
     A: tuple[np.ndarray, ...]
@@ -400,6 +406,7 @@ class SwitchedModel:
     period: float | None = None
     state_names: tuple[str, ...] = field(default=())
     input_names: tuple[str, ...] = field(default=())
+    outputs: tuple[tuple[np.ndarray, np.ndarray], ...] = field(default=(), repr=False)
 
     def __post_init__(self) -> None:
         As = list(self.A)
@@ -438,6 +445,7 @@ class SwitchedModel:
             object.__setattr__(self, "period", p)
         object.__setattr__(self, "A", tuple(frozen_array(M) for M in A))
         object.__setattr__(self, "B", tuple(frozen_array(M) for M in B))
+        object.__setattr__(self, "outputs", _mode_outputs(self.outputs, len(A), n, m))
         sn = tuple(self.state_names) or tuple(f"x{i + 1}" for i in range(n))
         un = tuple(self.input_names) or tuple(f"u{i + 1}" for i in range(m))
         if len(sn) != n:
@@ -485,6 +493,24 @@ class SwitchedModel:
         return f"SwitchedModel(N={self.modes}, n={self.n}, m={self.m}, {base})"
 
 
+def _mode_outputs(outputs: Any, N: int, n: int, m: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """``outputs`` as ``N`` validated, read-only pairs ``(E_i, F_i)``, or ``()`` for none."""
+    outs = tuple(outputs or ())
+    if outs and len(outs) != N:
+        raise DimensionError(f"expected an output for each of the {N} modes (or none) but found {len(outs)}",
+                             argument="outputs")
+    pairs = []
+    for i, pair in enumerate(outs):
+        try:
+            E, F = pair
+        except (TypeError, ValueError):
+            raise ArgumentError("expected a pair (E, F)", argument=f"outputs[{i}]") from None
+        E = as_matrix(E, f"outputs[{i}].E", shape=(None, n))
+        F = as_matrix(F, f"outputs[{i}].F", shape=(E.shape[0], m))
+        pairs.append((frozen_array(E), frozen_array(F)))
+    return tuple(pairs)
+
+
 def as_model(value: Any, argument: str = "model", *, switched: bool = False) -> LinearModel | SwitchedModel:
     """The plant ``value`` as synth's state-space type: where the library takes a linear plant.
 
@@ -524,6 +550,6 @@ def discounted(model: LinearModel | SwitchedModel, discount: float) -> LinearMod
     r = float(np.sqrt(discount))
     if isinstance(model, SwitchedModel):
         return SwitchedModel(tuple(r * A for A in model.A), tuple(r * B for B in model.B), model.period,
-                             state_names=model.state_names, input_names=model.input_names)
+                             state_names=model.state_names, input_names=model.input_names, outputs=model.outputs)
     return LinearModel(r * model.A, r * model.B, model.period, state_names=model.state_names,
                        input_names=model.input_names)

@@ -194,11 +194,11 @@ class NetworkModel:
     members : tuple of Member
     switched : SwitchedModel
         The modes: ``A_i`` (``(n, n)``) and ``B_i`` (``(n, q)``) of mode ``i`` (member ``i``
-        served), discrete with step ``T``; :attr:`A`, :attr:`B` and :attr:`period` read it.
+        served), discrete with step ``T``, and their outputs ``(E_i, F_i)`` with
+        ``[E_i F_i]'[E_i F_i] = W_i``; :attr:`A`, :attr:`B`, :attr:`period` and
+        :attr:`factors` read it.
     costs : tuple of QuadraticCost
         ``W_i`` on ``(xi, w)``: the exact cost of the period in mode ``i``.
-    factors : tuple of (ndarray, ndarray)
-        ``(E_i, F_i)`` with ``[E_i F_i]'[E_i F_i] = W_i``.
     x0 : ndarray
         ``xi_0 = [x0_1 - x_eq_1; ...; x0_M - x_eq_M; 0; ...; 0]`` (:attr:`Member.deviation`).
     states, inputs : tuple of (int, int)
@@ -213,7 +213,6 @@ class NetworkModel:
     members: tuple[Member, ...]
     switched: SwitchedModel
     costs: tuple[QuadraticCost, ...]
-    factors: tuple[tuple[np.ndarray, np.ndarray], ...]
     x0: np.ndarray
     states: tuple[tuple[int, int], ...]
     inputs: tuple[tuple[int, int], ...]
@@ -234,6 +233,11 @@ class NetworkModel:
     def B(self) -> tuple[np.ndarray, ...]:
         """``B_i`` of mode ``i`` (``switched.B``)."""
         return self.switched.B
+
+    @property
+    def factors(self) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+        """``(E_i, F_i)`` of mode ``i``, ``[E_i F_i]'[E_i F_i] = W_i`` (``switched.outputs``)."""
+        return self.switched.outputs
 
     @property
     def period(self) -> float:
@@ -417,11 +421,11 @@ def network_model(members: Sequence[Member], period: float) -> NetworkModel:
         A_modes.append(A)
         B_modes.append(B)
         costs.append(QuadraticCost(W, n))
-        factors.append((_frozen(np.vstack(erows)), _frozen(np.vstack(frows))))
+        factors.append((np.vstack(erows), np.vstack(frows)))
 
     x0 = np.zeros(n)
     for m, mem in enumerate(members):
         x0[slice(*states[m])] = mem.deviation
-    switched = SwitchedModel(tuple(A_modes), tuple(B_modes), T)
-    return NetworkModel(members, switched, tuple(costs), tuple(factors), _frozen(x0), tuple(states), tuple(inputs),
-                        tuple(sampled), tuple(mcosts))
+    switched = SwitchedModel(tuple(A_modes), tuple(B_modes), T, outputs=tuple(factors))
+    return NetworkModel(members, switched, tuple(costs), _frozen(x0), tuple(states), tuple(inputs), tuple(sampled),
+                        tuple(mcosts))

@@ -476,6 +476,9 @@ def test_problem_data_hold_their_modes_as_one_switched_model():
         assert isinstance(data.plant, SwitchedModel) and data.plant.modes == 2
         assert data.discrete and (data.modes, data.n, data.m) == (2, 4, 1)
         assert data.A is data.plant.A
+        assert [E.shape for E, _ in data.plant.outputs] == [E1.shape, E2.shape]
+        np.testing.assert_array_equal(data.F[1], F2)
+        np.testing.assert_array_equal(data.E[0], E1)
         np.testing.assert_array_equal(data.A[1], Ad.A)
         np.testing.assert_array_equal(data.B[0], Ad.B)
     assert from_model.plant.period == 0.1 and from_arrays.plant.period == DISCRETE_STEP

@@ -126,6 +126,7 @@ def test_the_modes_are_one_switched_model(pair):
     assert isinstance(sw, SwitchedModel)
     assert (sw.modes, sw.n, sw.m, sw.period) == (2, 10, 1, T)
     assert pair.A is sw.A and pair.B is sw.B and pair.period == T
+    assert pair.factors is sw.outputs and len(sw.outputs) == 2  # the sampled cost's factors, per mode
     # Mode 0 serves member 0: its fresh input drives member 0's state block, member 1 keeps v_1.
     np.testing.assert_array_equal(sw.B[0][:4], pair.sampled[0].B)
     np.testing.assert_array_equal(sw.A[0][4:8, 9:10], pair.sampled[1].B)

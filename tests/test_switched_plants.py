@@ -430,3 +430,31 @@ def test_a_given_metzler_matrix_is_the_markov_jump_design(tmp_path, capsys):
     spec.write_text(text.replace("[0.1, 0.8]]", "[0.2, 0.8]]"))
     assert main(["solve", str(spec), "--out", str(out)]) == 2
     assert "design.metzler: expected columns summing to 1" in capsys.readouterr().err
+
+
+def test_a_switched_model_holds_one_output_per_mode():
+    """SwitchedModel.outputs: (E_i, F_i) per mode, validated and read-only, kept by discounted,
+    none by default; the sizes and the count are checked naming outputs[i].E / .F."""
+    from synth.errors import ArgumentError, DimensionError
+    from synth.linear import discounted
+
+    plain = SwitchedModel((A1, A2), (B1, B2), 0.1)
+    assert plain.outputs == ()
+    sw = SwitchedModel((A1, A2), (B1, B2), 0.1, outputs=OUTS)
+    assert len(sw.outputs) == 2 and not sw.outputs[1][0].flags.writeable
+    np.testing.assert_array_equal(sw.outputs[1][1], [[0.0], [0.5]])
+    half = discounted(sw, 0.25)
+    np.testing.assert_array_equal(half.A[0], 0.5 * A1)
+    for (E, F), (E0, F0) in zip(half.outputs, OUTS):  # z = E x + F u: the same form along the scaled model
+        np.testing.assert_array_equal(E, E0)
+        np.testing.assert_array_equal(F, F0)
+    none = SwitchedModel((A1, A2), None, outputs=[(OUTS[0][0], np.zeros((2, 0)))] * 2)
+    assert none.outputs[0][1].shape == (2, 0)
+    with pytest.raises(DimensionError, match="outputs: expected an output for each of the 2 modes"):
+        SwitchedModel((A1, A2), (B1, B2), outputs=OUTS[:1])
+    with pytest.raises(DimensionError, match=r"outputs\[1\]\.E: expected shape \(2, 2\)"):
+        SwitchedModel((A1, A2), (B1, B2), outputs=[OUTS[0], (np.eye(3)[:2], OUTS[1][1])])
+    with pytest.raises(DimensionError, match=r"outputs\[0\]\.F"):
+        SwitchedModel((A1, A2), (B1, B2), outputs=[(OUTS[0][0], np.ones((2, 2))), OUTS[1]])
+    with pytest.raises(ArgumentError, match=r"outputs\[0\]: expected a pair"):
+        SwitchedModel((A1, A2), (B1, B2), outputs=[(OUTS[0][0],), OUTS[1]])

@@ -154,12 +154,11 @@ class LMData:
     Attributes
     ----------
     plant : SwitchedModel
-        One plant ``(A_i, B_i)`` per mode (repeated for a common plant), in the problem's time
-        base: :attr:`A`, :attr:`B` and :attr:`discrete` (Theorem 3 in discrete time, Theorem 1
-        in continuous time) read it.
-    E, F : tuple of ndarray
-        Output of mode ``i``: ``z = E_i x + F_i u``.  In discrete time these
-        are the factors ``(E_di, F_di)`` of the sampled cost (eq. (62)).
+        One plant ``(A_i, B_i)`` per mode (repeated for a common plant) with its output
+        ``z = E_i x + F_i u`` (``plant.outputs``), in the problem's time base: :attr:`A`,
+        :attr:`B`, :attr:`E`, :attr:`F` and :attr:`discrete` (Theorem 3 in discrete time,
+        Theorem 1 in continuous time) read it.  In discrete time the outputs are the factors
+        ``(E_di, F_di)`` of the sampled cost (eq. (62)).
     x0 : ndarray
         Initial state ``H`` of the cost (eqs. (55), (76)).
     coordinates : tuple of ndarray
@@ -170,8 +169,6 @@ class LMData:
     """
 
     plant: SwitchedModel
-    E: tuple[np.ndarray, ...]
-    F: tuple[np.ndarray, ...]
     x0: np.ndarray
     coordinates: tuple[np.ndarray, ...]
     rate: float | None = None
@@ -187,6 +184,16 @@ class LMData:
         return self.plant.B
 
     @property
+    def E(self) -> tuple[np.ndarray, ...]:
+        """``E_i`` of each mode's output (``plant.outputs``)."""
+        return tuple(E for E, _ in self.plant.outputs)
+
+    @property
+    def F(self) -> tuple[np.ndarray, ...]:
+        """``F_i`` of each mode's output (``plant.outputs``)."""
+        return tuple(F for _, F in self.plant.outputs)
+
+    @property
     def discrete(self) -> bool:
         """Theorem 3 (discrete time) or Theorem 1 (continuous time): the plant's time base."""
         return self.plant.is_discrete
@@ -194,7 +201,7 @@ class LMData:
     @property
     def modes(self) -> int:
         """Number of modes ``N``."""
-        return len(self.E)
+        return self.plant.modes
 
     @property
     def n(self) -> int:
@@ -367,8 +374,8 @@ def lm_data(
             raise ArgumentError(f"expected a positive number, found {rate!r}", argument="rate") from None
         if not (np.isfinite(rate) and rate > 0):
             raise ArgumentError(f"expected a positive number, found {rate!r}", argument="rate")
-    plant = SwitchedModel(tuple(As), tuple(Bs), period)
-    return LMData(plant, tuple(Es), tuple(Fs), x, coords, rate)
+    plant = SwitchedModel(tuple(As), tuple(Bs), period, outputs=tuple(zip(Es, Fs)))
+    return LMData(plant, x, coords, rate)
 
 
 def rebalanced(data: LMData, balance: Sequence[np.ndarray]) -> LMData:
