@@ -574,7 +574,7 @@ def network_h2(
                           net.period)
     refs = network_references(net, max_length=max_length, budget=periodic_budget)
     rate = margin_rate(refs.round_robin)
-    data = lmp.lm_data(list(net.A), list(net.B), list(net.factors), net.x0, discrete=True,
+    data = lmp.lm_data(net.switched, None, list(net.factors), net.x0,
                        balance=balance(net, refs.round_robin), rate=rate)
     res = found = None
     if search is None:
@@ -677,7 +677,7 @@ def _single_mode(net: NetworkModel, i: int) -> float | None:
     """``xi_0' P xi_0`` of mode ``i`` alone (member ``i`` served for ever), ``None`` without a
     stabilizing solution (the usual case: the others' held inputs stay where they are)."""
     with np.errstate(all="ignore"):
-        sol = single_mode_solution(LinearModel(net.A[i], net.B[i], net.period), net.costs[i])
+        sol = single_mode_solution(net.switched.mode(i), net.costs[i])
     return None if sol is None else float(net.x0 @ sol[0] @ net.x0)
 
 
