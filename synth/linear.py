@@ -445,7 +445,7 @@ class SwitchedModel:
             object.__setattr__(self, "period", p)
         object.__setattr__(self, "A", tuple(frozen_array(M) for M in A))
         object.__setattr__(self, "B", tuple(frozen_array(M) for M in B))
-        object.__setattr__(self, "outputs", _mode_outputs(self.outputs, len(A), n, m))
+        object.__setattr__(self, "outputs", mode_outputs(self.outputs, len(A), n, m))
         sn = tuple(self.state_names) or tuple(f"x{i + 1}" for i in range(n))
         un = tuple(self.input_names) or tuple(f"u{i + 1}" for i in range(m))
         if len(sn) != n:
@@ -493,7 +493,7 @@ class SwitchedModel:
         return f"SwitchedModel(N={self.modes}, n={self.n}, m={self.m}, {base})"
 
 
-def _mode_outputs(outputs: Any, N: int, n: int, m: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+def mode_outputs(outputs: Any, N: int, n: int, m: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """``outputs`` as ``N`` validated, read-only pairs ``(E_i, F_i)``, or ``()`` for none."""
     outs = tuple(outputs or ())
     if outs and len(outs) != N:

@@ -108,7 +108,7 @@ import numpy as np
 
 from synth import tolerances
 from synth.errors import ArgumentError, DimensionError
-from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel, as_matrix, as_vector, sym
+from synth.linear import DISCRETE_STEP, LinearModel, SwitchedModel, as_matrix, as_vector, mode_outputs, sym
 
 if TYPE_CHECKING:
     import cvxpy as cp
@@ -342,13 +342,7 @@ def lm_data(
         if Bi.shape != (n, m):
             raise DimensionError(f"expected shape {(n, m)} but found {Bi.shape}", argument=f"B[{i}]")
     Es, Fs = [], []
-    for i, pair in enumerate(outputs):
-        try:
-            E, F = pair
-        except (TypeError, ValueError):
-            raise ArgumentError("expected a pair (E, F)", argument=f"outputs[{i}]") from None
-        E = as_matrix(E, f"outputs[{i}].E", shape=(None, n))
-        F = as_matrix(F, f"outputs[{i}].F", shape=(E.shape[0], m))
+    for i, (E, F) in enumerate(mode_outputs(outputs, N, n, m)):   # validated as a switched model's outputs
         if not discrete and m:  # a plant without input (m = 0) has no control weight to check
             FtF = F.T @ F
             lam = np.linalg.eigvalsh(FtF)
