@@ -705,7 +705,7 @@ def test_the_network_comparison_page(bench_out):
 
 def _carts(M: int, T: float = 0.02):
     """``M`` IP02 carts (identified parameters, printed linearization) on one channel, as
-    /work/scratch/carts.py writes them: angles 4, -2, 3, -3, 1, 2, -1, 5 degrees, carts 1 cm apart."""
+    benchmarks/network_scaling.py builds them: angles 4, -2, 3, -3, 1, 2, -1, 5 degrees, carts 1 cm apart."""
     import math
 
     from synth.plants import build_plant
