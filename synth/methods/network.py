@@ -453,15 +453,8 @@ NETWORK_SCHEMA_DEFS = {
             "B": {"description": "a linear member's input matrix", "$ref": "#/$defs/matrix"},
             "state_names": {"description": "the states' names (n)", "$ref": "#/$defs/names"},
             "input_names": {"description": "the inputs' names (m)", "$ref": "#/$defs/names"},
-            "operating_point": {
-                "description": "the equilibrium the laws act around",
-                "type": "object",
-                "required": ["x", "u"],
-                "properties": {
-                    "x": {"description": "x_eq (n)", "$ref": "#/$defs/vector"},
-                    "u": {"description": "u_eq (m)", "$ref": "#/$defs/vector"},
-                },
-            },
+            "operating_point": {"description": "the equilibrium the laws act around",
+                                "$ref": "#/$defs/operating_point"},
         },
         "if": {"properties": {"model": {"const": "linear"}}, "required": ["model"]},
         "then": {"required": ["A", "B"]},
